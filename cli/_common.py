@@ -1,0 +1,55 @@
+"""Helpers shared by the commands: option parsing and output formatting (no algorithms)."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import click
+
+
+def parse_xy(value: str | None, name: str = "--start") -> tuple[float, float] | None:
+    """Parse ``"X,Y"`` (pixels, y down) into a tuple; a bad value is a usage error (exit 2)."""
+    if value is None:
+        return None
+    try:
+        x, y = (float(v) for v in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"expected X,Y in pixels, got {value!r}", param_hint=name)
+    return (x, y)
+
+
+def parse_floats(value: str | None, n: int | None = None, name: str = "") -> tuple[float, ...] | None:
+    """Parse a comma-separated list of numbers (``n`` of them when given)."""
+    if value is None:
+        return None
+    try:
+        out = tuple(float(v) for v in value.split(",") if v.strip())
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated numbers, got {value!r}", param_hint=name)
+    if n is not None and len(out) != n:
+        raise click.BadParameter(f"expected {n} comma-separated numbers, got {value!r}", param_hint=name)
+    return out
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if hasattr(obj, "tolist"):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def echo_json(obj: Any) -> None:
+    """Print ``obj`` as JSON on stdout (numpy values converted, non-finite floats as null)."""
+    click.echo(json.dumps(_jsonable(obj), indent=2))
+
+
+def progress(message: str) -> None:
+    """A progress line on stderr (stages never print; the CLI does)."""
+    click.echo(message, err=True)

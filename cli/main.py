@@ -1,0 +1,55 @@
+"""Entry point of the ``coast`` console script."""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+import sys
+
+import click
+
+from coast_vision import __version__
+from coast_vision.errors import CoastError
+
+
+class CoastGroup(click.Group):
+    """A click group that turns every :class:`CoastError` into exit code 1 with its message."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except CoastError as exc:
+            click.echo(f"error: {exc}", err=True)
+            ctx.exit(1)
+
+
+@click.group(cls=CoastGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="coast")
+def cli() -> None:
+    """coast-vision: C-arm frames to follow-the-leader plans for the COAST guidewire robot.
+
+    Pixel coordinates are (x, y) with y down. Lengths in mm, curvature in 1/m, angles in degrees.
+    """
+
+
+def _register_commands(group: click.Group) -> None:
+    package = importlib.import_module("coast_vision.cli")
+    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda m: m.name):
+        if not info.name.startswith("cmd_"):
+            continue
+        module = importlib.import_module(f"coast_vision.cli.{info.name}")
+        command = getattr(module, "command", None)
+        if isinstance(command, click.Command):
+            group.add_command(command)
+
+
+_register_commands(cli)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the CLI (``coast``)."""
+    cli.main(args=argv, prog_name="coast", standalone_mode=True)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main(sys.argv[1:])

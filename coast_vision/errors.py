@@ -1,0 +1,63 @@
+"""Exceptions a user can cause, one small hierarchy.
+
+Every error a user can provoke (a bad file, no vessel in the frame, a path the mechanism cannot
+follow, a parameter out of range) raises a subclass of :class:`CoastError` whose message says what
+was seen and what to do. The CLI turns a ``CoastError`` into exit code 1 with that message, and
+never prints a traceback for it.
+"""
+
+from __future__ import annotations
+
+
+class CoastError(Exception):
+    """Base class of every error a user can cause."""
+
+
+class FrameReadError(CoastError):
+    """A frame source could not be read (missing, corrupt, truncated, empty, or no decoder)."""
+
+
+class DecoderMissingError(FrameReadError):
+    """Compressed pixel data with no working decoder installed; the message names the package."""
+
+
+class NoVesselFound(CoastError):
+    """The wall stage found no vessel, only one wall, or two equally good candidates."""
+
+
+class NoWireFound(CoastError):
+    """The tip stage found no guidewire, or one too short to fit."""
+
+
+class CalibrationError(CoastError):
+    """Camera calibration failed (board not found, too few views, bad calibration file)."""
+
+
+class PlanError(CoastError):
+    """A path the mechanism cannot follow: names the axis, where, and by how much."""
+
+
+class ParamsError(CoastError):
+    """A model or mechanism parameter file has an unknown key or a value out of range."""
+
+
+class DataError(CoastError):
+    """A measurement file is malformed: the message lists the offending rows and columns."""
+
+
+class SettingsError(CoastError):
+    """A stage's settings (or a pipeline recipe's table) has an unknown key or a bad value."""
+
+
+__all__ = [
+    "CoastError",
+    "FrameReadError",
+    "DecoderMissingError",
+    "NoVesselFound",
+    "NoWireFound",
+    "CalibrationError",
+    "PlanError",
+    "ParamsError",
+    "DataError",
+    "SettingsError",
+]

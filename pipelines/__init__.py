@@ -1,0 +1,1 @@
+"""Pipeline recipes (TOML). See :func:`coast_vision.pipeline.list_recipes`."""
