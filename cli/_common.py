@@ -16,20 +16,26 @@ def parse_xy(value: str | None, name: str = "--start") -> tuple[float, float] | 
     try:
         x, y = (float(v) for v in value.split(","))
     except ValueError:
-        raise click.BadParameter(f"expected X,Y in pixels, got {value!r}", param_hint=name)
+        raise click.BadParameter(f"expected X,Y in pixels, got {value!r}", param_hint=name) from None
     return (x, y)
 
 
-def parse_floats(value: str | None, n: int | None = None, name: str = "") -> tuple[float, ...] | None:
+def parse_floats(
+    value: str | None, n: int | None = None, name: str = ""
+) -> tuple[float, ...] | None:
     """Parse a comma-separated list of numbers (``n`` of them when given)."""
     if value is None:
         return None
     try:
         out = tuple(float(v) for v in value.split(",") if v.strip())
     except ValueError:
-        raise click.BadParameter(f"expected comma-separated numbers, got {value!r}", param_hint=name)
+        raise click.BadParameter(
+            f"expected comma-separated numbers, got {value!r}", param_hint=name
+        ) from None
     if n is not None and len(out) != n:
-        raise click.BadParameter(f"expected {n} comma-separated numbers, got {value!r}", param_hint=name)
+        raise click.BadParameter(
+            f"expected {n} comma-separated numbers, got {value!r}", param_hint=name
+        )
     return out
 
 

@@ -18,11 +18,20 @@ from __future__ import annotations
 from importlib.metadata import PackageNotFoundError, version
 
 from .errors import CoastError
-from .fitting import CircleFit, fit_circle, fit_circle_ransac
+from .fitting import CircleFit, LineFit, fit_circle, fit_circle_ransac, fit_line
+
 
 try:
     __version__ = version("coast-vision")
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
-__all__ = ["CoastError", "CircleFit", "fit_circle", "fit_circle_ransac", "__version__"]
+__all__ = [
+    "CoastError",
+    "CircleFit",
+    "LineFit",
+    "fit_circle",
+    "fit_circle_ransac",
+    "fit_line",
+    "__version__",
+]

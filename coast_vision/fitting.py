@@ -1,0 +1,537 @@
+"""Circle and line fits to 2-D points, with uncertainties.
+
+Points are an ``(N, 2)`` array of ``(x, y)``; in image use ``x`` is the column and ``y`` the row
+(y down), but nothing here depends on the axis orientation.
+
+Circle fits
+-----------
+Algebraic fits write a circle as ``A (x^2 + y^2) + B x + C y + D = 0`` and minimise
+``a^T M a`` for the moment matrix ``M`` of the points, subject to a normalisation ``a^T N a = 1``
+that names the method (Chernov, *Circular and Linear Regression*, 2010):
+
+========== ================================================= ======================================
+method     constraint                                        notes
+========== ================================================= ======================================
+"kasa"     ``A = 1`` (plain linear least squares)            shrinks circles on short arcs
+"pratt"    ``B^2 + C^2 - 4 A D = 1``                         Pratt 1987
+"taubin"   gradient-weighted (Taubin 1991)                   nearly unbiased
+"hyper"    ``2 Taubin - Pratt`` (Al-Sharadqah, Chernov 2009) no essential bias; the default start
+"geometric" minimum sum of squared point-to-circle distances Levenberg-Marquardt from "hyper"
+========== ================================================= ======================================
+
+The geometric fit runs in the *natural* parametrisation ``(A, D, phi)`` with
+``B = s cos(phi)``, ``C = s sin(phi)``, ``s = sqrt(1 + 4 A D)`` (Gander, Golub and Strebel 1994;
+Chernov and Lesort 2005). Its signed point-to-circle distance, ``d = 2 P / (1 + sqrt(1 + 4 A P))``
+with ``P = A z + B x + C y + D``, stays smooth as the circle opens into a line (``A -> 0``), so a
+nearly straight set of points is fitted without overflow and reports a huge radius and a curvature
+``2 A`` near zero with its standard error, instead of failing. Data are centred and scaled before
+fitting, which keeps the problem well conditioned at any pixel offset.
+
+Uncertainties are the usual least-squares ones: ``cov = s^2 (J^T J)^-1`` with
+``s^2 = SS / (N - 3)`` and ``J`` the Jacobian of the geometric distances, propagated to the radius
+and the curvature. For the algebraic methods the same Jacobian is evaluated at their solution.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = [
+    "CircleFit",
+    "LineFit",
+    "CIRCLE_METHODS",
+    "fit_circle",
+    "fit_circle_ransac",
+    "fit_line",
+    "circle_distances",
+]
+
+CIRCLE_METHODS = ("kasa", "pratt", "taubin", "hyper", "geometric")
+
+
+@dataclass(frozen=True)
+class CircleFit:
+    """A circle fitted to points.
+
+    Attributes
+    ----------
+    center_x, center_y : float
+        Centre, in the points' units (pixels for image points). Infinite for an exact line.
+    radius : float
+        Radius (``inf`` for an exact line).
+    rms : float
+        RMS geometric (point-to-circle) distance.
+    n_points : int
+        Number of points fitted.
+    arc_span_deg : float
+        Angular extent of the points seen from the centre, in degrees (360 minus the largest
+        angular gap; 0 for a line).
+    radius_std : float
+        Standard error of the radius from the fit.
+    curvature_std : float
+        Standard error of the curvature (``1 / radius``); finite even for a line.
+    method : str
+        The method that produced the fit.
+    converged : bool
+        For "geometric": whether Levenberg-Marquardt met its tolerance. Always True otherwise.
+    """
+
+    center_x: float
+    center_y: float
+    radius: float
+    rms: float
+    n_points: int
+    arc_span_deg: float
+    radius_std: float
+    curvature_std: float
+    method: str
+    converged: bool = True
+
+    @property
+    def curvature(self) -> float:
+        """Unsigned curvature ``1 / radius`` (0 for a line), in 1/(points' unit)."""
+        return 0.0 if not math.isfinite(self.radius) or self.radius == 0 else 1.0 / self.radius
+
+    @property
+    def well_determined(self) -> bool:
+        """False when the radius's standard error exceeds 10 % of the radius."""
+        return bool(np.isfinite(self.radius_std) and self.radius_std < 0.1 * self.radius)
+
+    def to_dict(self) -> dict:
+        """Fields and the curvature, as plain floats."""
+        d = asdict(self)
+        d["curvature"] = self.curvature
+        return d
+
+
+@dataclass(frozen=True)
+class LineFit:
+    """A total-least-squares line: a point on it, a unit direction, and the RMS distance."""
+
+    point_x: float
+    point_y: float
+    direction_x: float
+    direction_y: float
+    rms: float
+    n_points: int
+
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        """Signed perpendicular distances of ``points`` (positive to the left of the direction
+        in a y-up frame, i.e. to the right on screen with y down)."""
+        p = np.asarray(points, dtype=float)
+        dx, dy = p[:, 0] - self.point_x, p[:, 1] - self.point_y
+        return dx * (-self.direction_y) + dy * self.direction_x
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# ----------------------------------------------------------------------------------------------
+# input handling
+
+
+def _as_points(points, min_points: int = 3) -> np.ndarray:
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"points must be an (N, 2) array of (x, y); got shape {p.shape}")
+    if p.shape[0] < min_points:
+        raise ValueError(f"need at least {min_points} points to fit, got {p.shape[0]}")
+    if not np.all(np.isfinite(p)):
+        bad = int(np.count_nonzero(~np.isfinite(p).all(axis=1)))
+        raise ValueError(f"points contain {bad} row(s) with NaN or infinite values")
+    return p
+
+
+def _normalise(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Centre on the centroid and scale to unit RMS distance from it. Returns x, y (1-D,
+    contiguous, normalised), the centroid and the scale."""
+    n = p.shape[0]
+    x = p[:, 0].copy()
+    y = p[:, 1].copy()
+    cx, cy = x.sum() / n, y.sum() / n
+    x -= cx
+    y -= cy
+    s = math.sqrt((x @ x + y @ y) / n)
+    if s == 0.0:
+        raise ValueError("all points coincide; a circle is not defined")
+    x /= s
+    y /= s
+    return x, y, np.array([cx, cy]), s
+
+
+# ----------------------------------------------------------------------------------------------
+# algebraic fits, on normalised data; each returns a = (A, B, C, D)
+
+
+def _kasa(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    # centred data: sum x = sum y = 0, sum z = n; normal equations of z + B x + C y + D = 0
+    n = x.size
+    xx, xy, yy = x @ x, x @ y, y @ y
+    G = np.array([[xx, xy, 0.0], [xy, yy, 0.0], [0.0, 0.0, n]])
+    rhs = -np.array([z @ x, z @ y, z.sum()])
+    b, c, d = np.linalg.solve(G, rhs)
+    return np.array([1.0, b, c, d])
+
+
+# Constraint matrices on centred data scaled to unit RMS radius (mean z = 1, mean x = mean y = 0)
+_PRATT = np.array([[0, 0, 0, -2], [0, 1, 0, 0], [0, 0, 1, 0], [-2, 0, 0, 0]], dtype=float)
+_TAUBIN = np.array([[4, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 0]], dtype=float)
+_CONSTRAINTS = {"pratt": _PRATT, "taubin": _TAUBIN, "hyper": 2.0 * _TAUBIN - _PRATT}
+
+
+def _generalised_eig_fit(x: np.ndarray, y: np.ndarray, z: np.ndarray, method: str) -> np.ndarray:
+    """Minimise a^T M a subject to a^T N a = 1 (M the moment matrix of [z, x, y, 1], N the
+    method's constraint): the eigenvector of the smallest positive eigenvalue of M a = eta N a."""
+    n = float(x.size)
+    N = _CONSTRAINTS[method]
+    zz, zx, zy, zs = z @ z, z @ x, z @ y, z.sum()
+    xx, xy, yy = x @ x, x @ y, y @ y
+    M = np.array(
+        [[zz, zx, zy, zs], [zx, xx, xy, 0.0], [zy, xy, yy, 0.0], [zs, 0.0, 0.0, n]]
+    )
+    # a is an eigenvector of M^-1 N with eigenvalue 1/eta: the smallest positive eta is the
+    # largest positive eigenvalue. M is well conditioned on normalised data unless the points
+    # lie (almost) exactly on a circle, handled below through the SVD.
+    dM = np.diag(M)
+    if n > 4 and M[3, 3] > 0 and np.linalg.det(M) > 1e-10 * float(np.prod(dM)):
+        w, vecs = np.linalg.eig(np.linalg.solve(M, N))
+        w = w.real
+        k = int(np.argmax(w))
+        if w[k] > 0:
+            return vecs[:, k].real
+    # near-exact circle (M almost singular): the same through the SVD of Z (Chernov's code)
+    Z = np.column_stack([z, x, y, np.ones_like(x)])
+    _, sv, vt = np.linalg.svd(Z, full_matrices=False)
+    if sv[-1] < 1e-12 * sv[0]:
+        return vt[-1]  # the points lie exactly on a circle (or line)
+    Yinv = vt.T @ np.diag(1.0 / sv) @ vt
+    w, vecs = np.linalg.eigh(Yinv @ N @ Yinv)
+    pos = np.flatnonzero(w > 0)
+    if pos.size == 0:
+        return vt[-1]
+    return Yinv @ vecs[:, pos[np.argmax(w[pos])]]
+
+
+# ----------------------------------------------------------------------------------------------
+# natural parametrisation and geometric distances
+
+
+def _to_natural(a: np.ndarray) -> tuple[float, float, float] | None:
+    A, B, C, D = (float(v) for v in a)
+    disc = B * B + C * C - 4 * A * D
+    if not disc > 0:
+        return None
+    k = math.sqrt(disc)
+    A, B, C, D = A / k, B / k, C / k, D / k
+    return A, D, math.atan2(C, B)
+
+
+def _residuals_jac(x: np.ndarray, y: np.ndarray, z: np.ndarray, A: float, D: float, phi: float,
+                   want_jac: bool = True):
+    s2 = 1.0 + 4.0 * A * D
+    if s2 <= 0:
+        return None, None
+    s = math.sqrt(s2)
+    cph, sph = math.cos(phi), math.sin(phi)
+    u = cph * x + sph * y
+    P = A * z + s * u + D
+    Q = np.sqrt(np.maximum(1.0 + 4.0 * A * P, 0.0))
+    inv1q = 1.0 / (1.0 + Q)
+    d = 2.0 * P * inv1q
+    if not want_jac:
+        return d, None
+    # dd/dP = 2/(1+Q) - 4AP/(Q(1+Q)^2) = 1/Q  (using Q^2 = 1 + 4AP)
+    Qs = np.maximum(Q, 1e-300)
+    g = 1.0 / Qs
+    h = -d * d / Qs  # dd/dA at fixed P = -4P^2/(Q(1+Q)^2)
+    J = np.empty((x.size, 3))
+    J[:, 0] = g * (z + u * (2.0 * D / s)) + h
+    J[:, 1] = g * (1.0 + u * (2.0 * A / s))
+    J[:, 2] = g * (s * (cph * y - sph * x))
+    return d, J
+
+
+def _lm(x, y, z, start: tuple[float, float, float], max_iter: int = 200):
+    """Levenberg-Marquardt on geometric distances in (A, D, phi). Returns (theta, J, ss, ok)."""
+    theta = np.array(start, dtype=float)
+    r, J = _residuals_jac(x, y, z, *theta)
+    ss = float(r @ r)
+    lam = 1e-4
+    converged = False
+    for _ in range(max_iter):
+        JtJ = J.T @ J
+        g = J.T @ r
+        diag = np.diag(np.maximum(np.diag(JtJ), 1e-300))
+        improved = False
+        for _inner in range(40):
+            try:
+                step = -np.linalg.solve(JtJ + lam * diag, g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            cand = theta + step
+            r_new, J_new = _residuals_jac(x, y, z, *cand)
+            if r_new is not None:
+                ss_new = float(r_new @ r_new)
+                if ss_new <= ss:
+                    improved = True
+                    break
+            lam *= 10.0
+        if not improved:
+            converged = True  # no downhill step exists at machine precision: a minimum
+            break
+        gain = ss - ss_new
+        small_step = bool(np.all(np.abs(step) <= 1e-10 * (np.abs(cand) + 1e-10)))
+        theta, r, J, ss = cand, r_new, J_new, ss_new
+        lam = max(lam / 10.0, 1e-12)
+        if small_step or gain <= 1e-13 * max(ss, 1e-300):
+            converged = True
+            break
+    return theta, J, ss, converged
+
+
+# ----------------------------------------------------------------------------------------------
+# public API
+
+
+def circle_distances(points, center_x: float, center_y: float, radius: float) -> np.ndarray:
+    """Signed distances of ``points`` to a circle (positive outside)."""
+    p = np.asarray(points, dtype=float)
+    return np.hypot(p[:, 0] - center_x, p[:, 1] - center_y) - radius
+
+
+def _arc_span_deg(x: np.ndarray, y: np.ndarray, cx: float, cy: float) -> float:
+    """Angular extent of normalised points about the normalised centre (cx, cy)."""
+    if not (math.isfinite(cx) and math.isfinite(cy)):
+        return 0.0
+    ang = np.arctan2(y - cy, x - cx)
+    ang.sort()
+    gaps = np.diff(ang)
+    largest = max(float(gaps.max()) if gaps.size else 0.0, float(ang[0] + 2 * math.pi - ang[-1]))
+    return math.degrees(2 * math.pi - largest)
+
+
+def _var_first(JtJ: np.ndarray) -> float:
+    """[0, 0] element of the inverse of a symmetric 3x3 matrix (by cofactors)."""
+    (a, b, c), (_, e, f), (_, _, i) = JtJ.tolist()
+    cof00 = e * i - f * f
+    det = a * cof00 - b * (b * i - f * c) + c * (b * f - e * c)
+    if not det > 0:
+        return math.inf
+    return cof00 / det
+
+
+def _finish(x, y, n, c, scale, theta, J, ss, method, converged) -> CircleFit:
+    A, D, phi = (float(v) for v in theta)
+    s2 = ss / max(n - 3, 1)
+    var_A = s2 * _var_first(J.T @ J)
+    # curvature of the circle in normalised units is |2A|; back to the points' units
+    kappa = abs(2.0 * A) / scale
+    kappa_std = 2.0 * math.sqrt(max(var_A, 0.0)) / scale if math.isfinite(var_A) else math.inf
+    if A == 0.0:
+        cx = cy = radius = radius_std = math.inf
+        span = 0.0
+    else:
+        sq = math.sqrt(max(1.0 + 4.0 * A * D, 0.0))
+        cxn, cyn = -sq * math.cos(phi) / (2 * A), -sq * math.sin(phi) / (2 * A)
+        radius = 1.0 / kappa
+        cx, cy = cxn * scale + c[0], cyn * scale + c[1]
+        radius_std = kappa_std / (kappa * kappa)
+        span = _arc_span_deg(x, y, cxn, cyn)
+    return CircleFit(
+        center_x=float(cx),
+        center_y=float(cy),
+        radius=float(radius),
+        rms=math.sqrt(ss / n) * scale,
+        n_points=int(n),
+        arc_span_deg=span,
+        radius_std=float(radius_std),
+        curvature_std=float(kappa_std),
+        method=method,
+        converged=bool(converged),
+    )
+
+
+def fit_circle(points, *, method: str = "geometric", max_iter: int = 200) -> CircleFit:
+    """Fit a circle to 2-D points.
+
+    Parameters
+    ----------
+    points : (N, 2) array_like
+        Points ``(x, y)``; N >= 3.
+    method : {"geometric", "hyper", "taubin", "pratt", "kasa"}
+        See the module docstring. "geometric" (the default) minimises the sum of squared
+        point-to-circle distances by Levenberg-Marquardt started from "hyper".
+    max_iter : int
+        Iteration cap of the geometric fit.
+
+    Returns
+    -------
+    CircleFit
+        Centre, radius, RMS distance, arc span, and the standard errors of radius and curvature.
+        A nearly straight set of points gives a huge radius and a curvature near zero with its
+        standard error.
+
+    Raises
+    ------
+    ValueError
+        If ``points`` is not (N, 2), N < 3, any value is NaN/inf, all points coincide, or
+        ``method`` is unknown.
+    """
+    if method not in CIRCLE_METHODS:
+        raise ValueError(f"unknown method {method!r}; choose one of {', '.join(CIRCLE_METHODS)}")
+    p = _as_points(points)
+    x, y, c, scale = _normalise(p)
+    z = x * x + y * y
+    if method == "kasa":
+        a = _kasa(x, y, z)
+    else:
+        a = _generalised_eig_fit(x, y, z, "hyper" if method == "geometric" else method)
+    start = _to_natural(a)
+    if start is None:  # imaginary circle from a degenerate algebraic fit: start from a line
+        start = (0.0, 0.0, 0.0)
+    if method == "geometric":
+        theta, J, ss, ok = _lm(x, y, z, start, max_iter=max_iter)
+    else:
+        theta = np.array(start)
+        r, J = _residuals_jac(x, y, z, *theta)
+        ss, ok = float(r @ r), True
+    return _finish(x, y, p.shape[0], c, scale, theta, J, ss, method, ok)
+
+
+def _circles_through_triplets(p: np.ndarray, idx: np.ndarray):
+    """Circumcircles of point triplets (vectorised). Returns cx, cy, r (nan for collinear)."""
+    a, b, c = p[idx[:, 0]], p[idx[:, 1]], p[idx[:, 2]]
+    ax, ay, bx, by, cx, cy = a[:, 0], a[:, 1], b[:, 0], b[:, 1], c[:, 0], c[:, 1]
+    d = 2.0 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a2, b2, c2 = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
+        ux = (a2 * (by - cy) + b2 * (cy - ay) + c2 * (ay - by)) / d
+        uy = (a2 * (cx - bx) + b2 * (ax - cx) + c2 * (bx - ax)) / d
+        r = np.hypot(ax - ux, ay - uy)
+    bad = np.abs(d) < 1e-12
+    ux[bad] = uy[bad] = r[bad] = np.nan
+    return ux, uy, r
+
+
+def fit_circle_ransac(
+    points,
+    *,
+    threshold: float,
+    max_trials: int = 1000,
+    stop_probability: float = 0.999,
+    min_inliers: int = 3,
+    rng: int | np.random.Generator | None = 0,
+    method: str = "geometric",
+) -> tuple[CircleFit, np.ndarray]:
+    """Fit a circle robustly: RANSAC on point triplets, then a refit on the inliers.
+
+    Parameters
+    ----------
+    points : (N, 2) array_like
+        Points ``(x, y)`` with outliers.
+    threshold : float
+        A point is an inlier when its distance to the circle is below this (points' units).
+    max_trials : int
+        Upper bound on the number of random triplets.
+    stop_probability : float
+        Stop early once a triplet of pure inliers has been drawn with this probability, given
+        the best inlier fraction so far.
+    min_inliers : int
+        Fewest inliers accepted.
+    rng : int or numpy.random.Generator, optional
+        Seed or generator (seeded by default, so results repeat).
+    method : str
+        Method of the final refit on the inliers (see :func:`fit_circle`).
+
+    Returns
+    -------
+    fit : CircleFit
+        The refit on the final inliers.
+    inliers : (N,) bool ndarray
+
+    Raises
+    ------
+    ValueError
+        Bad ``points`` or ``threshold``, or no circle with ``min_inliers`` inliers was found.
+    """
+    p = _as_points(points)
+    if not (threshold > 0 and math.isfinite(threshold)):
+        raise ValueError(f"threshold must be a positive distance, got {threshold!r}")
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    n = p.shape[0]
+    best_count, best_mask = 0, None
+    trials_needed = max_trials
+    done = 0
+    batch = 64
+    while done < min(max_trials, trials_needed):
+        m = min(batch, max_trials - done)
+        idx = np.stack([gen.choice(n, 3, replace=False) for _ in range(m)])
+        ux, uy, r = _circles_through_triplets(p, idx)
+        ok = np.isfinite(r)
+        if ok.any():
+            dist = np.abs(
+                np.hypot(p[None, :, 0] - ux[ok, None], p[None, :, 1] - uy[ok, None]) - r[ok, None]
+            )
+            masks = dist < threshold
+            counts = masks.sum(axis=1)
+            k = int(np.argmax(counts))
+            if counts[k] > best_count:
+                best_count, best_mask = int(counts[k]), masks[k]
+                frac = best_count / n
+                if frac >= 1.0:
+                    trials_needed = 0
+                else:
+                    denom = math.log(max(1e-12, 1.0 - frac**3))
+                    trials_needed = int(math.ceil(math.log(1.0 - stop_probability) / denom))
+        done += m
+    if best_mask is None or best_count < max(min_inliers, 3):
+        raise ValueError(
+            f"RANSAC found no circle with at least {max(min_inliers, 3)} inliers within "
+            f"{threshold} of it; raise the threshold or check the points"
+        )
+    mask = best_mask
+    fit = fit_circle(p[mask], method=method)
+    # one consensus refinement: re-select inliers against the refit, refit once more
+    for _ in range(3):
+        new_mask = np.abs(circle_distances(p, fit.center_x, fit.center_y, fit.radius)) < threshold
+        if new_mask.sum() < 3 or np.array_equal(new_mask, mask):
+            break
+        mask = new_mask
+        fit = fit_circle(p[mask], method=method)
+    return fit, mask
+
+
+def fit_line(points) -> LineFit:
+    """Total-least-squares line through 2-D points.
+
+    Parameters
+    ----------
+    points : (N, 2) array_like
+        Points ``(x, y)``; N >= 2.
+
+    Returns
+    -------
+    LineFit
+        Centroid, unit direction (the principal axis, oriented from the first point toward the
+        last), RMS perpendicular distance.
+
+    Raises
+    ------
+    ValueError
+        Bad shape, N < 2, non-finite values, or coincident points.
+    """
+    p = _as_points(points, min_points=2)
+    c = p.mean(axis=0)
+    q = p - c
+    _, sv, vt = np.linalg.svd(q, full_matrices=False)
+    if sv[0] == 0:
+        raise ValueError("all points coincide; a line is not defined")
+    d = vt[0]
+    if np.dot(p[-1] - p[0], d) < 0:
+        d = -d
+    rms = float(sv[1] / math.sqrt(p.shape[0])) if sv.size > 1 else 0.0
+    return LineFit(float(c[0]), float(c[1]), float(d[0]), float(d[1]), rms, int(p.shape[0]))
