@@ -182,6 +182,56 @@ _TAUBIN = np.array([[4, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 0]], dty
 _CONSTRAINTS = {"pratt": _PRATT, "taubin": _TAUBIN, "hyper": 2.0 * _TAUBIN - _PRATT}
 
 
+# (N[0][0], N[0][3]) of each constraint on normalised data; N[1][1] = N[2][2] = 1 for all
+_NEWTON_COEFFS = {"pratt": (0.0, -2.0), "taubin": (4.0, 0.0), "hyper": (8.0, 2.0)}
+
+
+def _algebraic_newton(x: np.ndarray, y: np.ndarray, z: np.ndarray, method: str):
+    """The same solution as :func:`_generalised_eig_fit`, by Newton's method on the
+    characteristic polynomial (Chernov's approach), in scalar arithmetic.
+
+    On centred data with mean z = 1 the last row of ``(M - eta N) a = 0`` gives
+    ``D = -(1 - c14 eta) A`` and rows 2-3 give ``(B, C)`` from a 2x2 solve, so ``det(M - eta N)``
+    is proportional to ``p(eta) = u(eta) det2(eta) - q(eta)``. Newton from ``eta = 0`` descends
+    monotonically to the smallest non-negative root. Returns None if it does not settle, and
+    the caller falls back to the eigen-solver."""
+    n = float(x.size)
+    c11, c14 = _NEWTON_COEFFS[method]
+    Mzz, Mxz, Myz = (z @ z) / n, (z @ x) / n, (z @ y) / n
+    Mxx, Mxy, Myy = (x @ x) / n, (x @ y) / n, (y @ y) / n
+    e = 0.0
+    p_prev = math.inf
+    for _ in range(40):
+        a, b = Mxx - e, Myy - e
+        det2 = a * b - Mxy * Mxy
+        u = (Mzz - c11 * e) - (1.0 - c14 * e) ** 2
+        q = Mxz * Mxz * b + Myz * Myz * a - 2.0 * Mxz * Myz * Mxy
+        p = u * det2 - q
+        if abs(p) >= abs(p_prev):
+            break
+        p_prev = p
+        dp = (-c11 + 2.0 * c14 * (1.0 - c14 * e)) * det2 + u * (2.0 * e - Mxx - Myy) + (
+            Mxz * Mxz + Myz * Myz
+        )
+        if dp == 0.0:
+            return None
+        step = p / dp
+        e_new = e - step
+        if e_new < 0.0:
+            return None
+        if abs(step) <= 1e-15 * max(abs(e_new), 1e-300):
+            e = e_new
+            break
+        e = e_new
+    a, b = Mxx - e, Myy - e
+    det2 = a * b - Mxy * Mxy
+    if abs(det2) < 1e-14:
+        return None
+    B = -(b * Mxz - Mxy * Myz) / det2
+    C = -(a * Myz - Mxy * Mxz) / det2
+    return np.array([1.0, B, C, -(1.0 - c14 * e)])
+
+
 def _generalised_eig_fit(x: np.ndarray, y: np.ndarray, z: np.ndarray, method: str) -> np.ndarray:
     """Minimise a^T M a subject to a^T N a = 1 (M the moment matrix of [z, x, y, 1], N the
     method's constraint): the eigenvector of the smallest positive eigenvalue of M a = eta N a."""
@@ -389,7 +439,10 @@ def fit_circle(points, *, method: str = "geometric", max_iter: int = 200) -> Cir
     if method == "kasa":
         a = _kasa(x, y, z)
     else:
-        a = _generalised_eig_fit(x, y, z, "hyper" if method == "geometric" else method)
+        alg = "hyper" if method == "geometric" else method
+        a = _algebraic_newton(x, y, z, alg)
+        if a is None:
+            a = _generalised_eig_fit(x, y, z, alg)
     start = _to_natural(a)
     if start is None:  # imaginary circle from a degenerate algebraic fit: start from a line
         start = (0.0, 0.0, 0.0)

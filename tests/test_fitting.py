@@ -233,3 +233,22 @@ def test_fit_line():
 def test_exported_from_package():
     assert coast_vision.fit_circle is fit_circle
     assert coast_vision.fit_circle_ransac is fit_circle_ransac
+
+
+def test_newton_and_eigen_solvers_agree():
+    """The fast scalar Newton path and the 4x4 eigen-solver give the same algebraic circle."""
+    from coast_vision import fitting as F
+
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        n = int(rng.integers(4, 60))
+        t = rng.uniform(0, np.radians(rng.uniform(5, 360)), n)
+        p = np.column_stack([np.cos(t), np.sin(t)]) * 50 + rng.normal(0, rng.uniform(0.01, 5), (n, 2))
+        x, y, _, _ = F._normalise(p)
+        z = x * x + y * y
+        for m in ("pratt", "taubin", "hyper"):
+            a1 = F._algebraic_newton(x, y, z, m)
+            a2 = F._generalised_eig_fit(x, y, z, m)
+            assert a1 is not None
+            a1, a2 = a1 / np.linalg.norm(a1), a2 / np.linalg.norm(a2)
+            assert min(np.abs(a1 - a2).max(), np.abs(a1 + a2).max()) < 1e-6
