@@ -62,7 +62,7 @@ def main() -> None:
             row[m] = _time_us(lambda m=m, pts=pts: fit_circle(pts, method=m), args.repeats)
         rows.append(row)
     cols = ["N", "svd baseline", *CIRCLE_METHODS]
-    print("circle fit, microseconds per fit (median of %d repeats, 1 BLAS thread)" % args.repeats)
+    print(f"circle fit, microseconds per fit (median of {args.repeats} repeats, 1 BLAS thread)")
     print(" | ".join(f"{c:>12}" for c in cols))
     for row in rows:
         print(" | ".join(f"{row[c]:>12.1f}" if c != "N" else f"{row[c]:>12d}" for c in cols))

@@ -16,7 +16,9 @@ def parse_xy(value: str | None, name: str = "--start") -> tuple[float, float] | 
     try:
         x, y = (float(v) for v in value.split(","))
     except ValueError:
-        raise click.BadParameter(f"expected X,Y in pixels, got {value!r}", param_hint=name) from None
+        raise click.BadParameter(
+            f"expected X,Y in pixels, got {value!r}", param_hint=name
+        ) from None
     return (x, y)
 
 

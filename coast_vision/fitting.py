@@ -210,8 +210,10 @@ def _algebraic_newton(x: np.ndarray, y: np.ndarray, z: np.ndarray, method: str):
         if abs(p) >= abs(p_prev):
             break
         p_prev = p
-        dp = (-c11 + 2.0 * c14 * (1.0 - c14 * e)) * det2 + u * (2.0 * e - Mxx - Myy) + (
-            Mxz * Mxz + Myz * Myz
+        dp = (
+            (-c11 + 2.0 * c14 * (1.0 - c14 * e)) * det2
+            + u * (2.0 * e - Mxx - Myy)
+            + (Mxz * Mxz + Myz * Myz)
         )
         if dp == 0.0:
             return None
@@ -239,9 +241,7 @@ def _generalised_eig_fit(x: np.ndarray, y: np.ndarray, z: np.ndarray, method: st
     N = _CONSTRAINTS[method]
     zz, zx, zy, zs = z @ z, z @ x, z @ y, z.sum()
     xx, xy, yy = x @ x, x @ y, y @ y
-    M = np.array(
-        [[zz, zx, zy, zs], [zx, xx, xy, 0.0], [zy, xy, yy, 0.0], [zs, 0.0, 0.0, n]]
-    )
+    M = np.array([[zz, zx, zy, zs], [zx, xx, xy, 0.0], [zy, xy, yy, 0.0], [zs, 0.0, 0.0, n]])
     # a is an eigenvector of M^-1 N with eigenvalue 1/eta: the smallest positive eta is the
     # largest positive eigenvalue. M is well conditioned on normalised data unless the points
     # lie (almost) exactly on a circle, handled below through the SVD.
@@ -279,8 +279,15 @@ def _to_natural(a: np.ndarray) -> tuple[float, float, float] | None:
     return A, D, math.atan2(C, B)
 
 
-def _residuals_jac(x: np.ndarray, y: np.ndarray, z: np.ndarray, A: float, D: float, phi: float,
-                   want_jac: bool = True):
+def _residuals_jac(
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    A: float,
+    D: float,
+    phi: float,
+    want_jac: bool = True,
+):
     s2 = 1.0 + 4.0 * A * D
     if s2 <= 0:
         return None, None

@@ -85,8 +85,10 @@ def test_unbiased_at_60_degrees(method):
     rng = np.random.default_rng(1234)
     radius = 100.0
     errs = np.array(
-        [fit_circle(_arc(rng, 50, 60, radius, 0.01), method=method).radius - radius
-         for _ in range(200)]
+        [
+            fit_circle(_arc(rng, 50, 60, radius, 0.01), method=method).radius - radius
+            for _ in range(200)
+        ]
     )
     se = errs.std(ddof=1) / math.sqrt(errs.size)
     assert abs(errs.mean()) < 3 * se, (errs.mean(), se)
@@ -96,8 +98,10 @@ def test_kasa_shrinks_on_short_arcs():
     rng = np.random.default_rng(99)
     radius = 100.0
     errs = np.array(
-        [fit_circle(_arc(rng, 50, 60, radius, 0.01), method="kasa").radius - radius
-         for _ in range(200)]
+        [
+            fit_circle(_arc(rng, 50, 60, radius, 0.01), method="kasa").radius - radius
+            for _ in range(200)
+        ]
     )
     se = errs.std(ddof=1) / math.sqrt(errs.size)
     assert errs.mean() < -5 * se
@@ -243,7 +247,9 @@ def test_newton_and_eigen_solvers_agree():
     for _ in range(300):
         n = int(rng.integers(4, 60))
         t = rng.uniform(0, np.radians(rng.uniform(5, 360)), n)
-        p = np.column_stack([np.cos(t), np.sin(t)]) * 50 + rng.normal(0, rng.uniform(0.01, 5), (n, 2))
+        p = np.column_stack([np.cos(t), np.sin(t)]) * 50 + rng.normal(
+            0, rng.uniform(0.01, 5), (n, 2)
+        )
         x, y, _, _ = F._normalise(p)
         z = x * x + y * y
         for m in ("pratt", "taubin", "hyper"):
