@@ -1,0 +1,1276 @@
+"""The bending-joint model of the modified COAST guidewire: kinematics, statics, friction, fit.
+
+The model is the seed's Eq. (4), built as settled in ``shared/design/bending_model.md``
+("Decisions")::
+
+    X_t = dL_kin_mod(kappa, X_b) + F(X_b, X_d) * E I_out kappa / dy_t * L_total / (E_t pi r_t^2)
+
+* ``dL_kin_mod`` (:func:`geometric_stroke`): the tendon leaves the internal tube (offset ``e0``
+  toward the concave side), runs straight and tangent to the concave inner wall of the external
+  tube, then lies on that wall (offset ``delta_w = r_i,out - r_t``) up to its anchor (offset
+  ``e1``). With no wall contact the path is one chord. ``L_i`` is the same path at the
+  pre-curvature ``kappa_pc``: ``dL_kin_mod = L(kappa_pc) - L(kappa)``. York's linear law
+  ``(ybar + delta_w)(kappa - kappa_pc) X_b`` is the simple variant (``stroke_model = "york"``).
+* The elastic stretch of the tendon (:func:`elastic_stroke_unit`, F = 1): tip tension
+  ``E I_out kappa / dy_t`` with ``dy_t = ybar + r_i,out - r_t``, times ``L_total / (E_t A_t)``.
+  ``elastic_reference = "kappa_minus_pc"`` uses ``kappa - kappa_pc`` instead of the seed's
+  ``kappa``.
+* The friction factor F of the seed's Eq. (3) (:func:`friction_factor`), the product of
+  :func:`notch_friction_factor` (``eta ** N_f``), :func:`spool_friction_factor`
+  (``exp(mu_inn 2 pi n_rot)``), :func:`proximal_friction_factor` (``exp(mu_inn alpha_o)``) and
+  :func:`path_friction_factor` (``exp(mu_inn alpha_inn + mu_poly alpha_poly)`` with
+  ``alpha_inn = alpha_path X_b / L_notch``).
+
+Units: millimetres, 1/m, GPa and radians at every interface (the names carry them); SI inside.
+Curvature is positive toward the notch (tendon) side. All model functions are vectorised: they
+broadcast numpy arrays and return a float for scalar input. NaN inputs propagate to NaN outputs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ParamsError, PlanError
+from .settings import load_toml
+
+__all__ = [
+    "ModelParams",
+    "ModelDomainError",
+    "NotchSection",
+    "SectionProperties",
+    "StrokeParts",
+    "AxisLimits",
+    "Transmission",
+    "Mechanism",
+    "notch_section",
+    "n_notches",
+    "section_properties",
+    "tendon_path_length",
+    "geometric_stroke",
+    "york_stroke",
+    "notch_tendon_shortening",
+    "notch_curvature",
+    "path_split",
+    "elastic_stroke_unit",
+    "n_rot",
+    "notch_friction_factor",
+    "spool_friction_factor",
+    "proximal_friction_factor",
+    "path_friction_factor",
+    "friction_factor",
+    "tendon_stroke",
+    "stroke_parts",
+    "curvature",
+    "load_params",
+    "load_mechanism",
+    "params_from_mapping",
+    "parse_overrides",
+    "write_params_toml",
+    "default_mechanism_path",
+]
+
+_MM = 1e-3  # metres per millimetre
+_GPA = 1e9  # pascal per GPa
+
+
+class ModelDomainError(PlanError):
+    """An input outside the model's domain (curvature below kappa_pc or past the notch hard stop,
+    a bending length outside [0, notched length], a negative advancement)."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Parameters
+# ----------------------------------------------------------------------------------------------
+
+_STROKE_MODELS = ("tangent_arc", "york")
+_ELASTIC_REFERENCES = ("kappa", "kappa_minus_pc")
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """Parameters of the bending-joint model (canonical keys of bending_model.md).
+
+    Defaults are the seed's Table I and its hand-tuned friction values; the angles, wound length,
+    ``e0_mm`` and ``e1_mm`` are assumptions (see the design notes). Construct with keywords, from
+    a TOML file (:func:`load_params`) or a mapping (:func:`params_from_mapping`); every value is
+    checked against its physical range (:class:`~coast_vision.errors.ParamsError` names the key).
+
+    Attributes
+    ----------
+    E_gpa, E_t_gpa : float
+        Young's modulus of the nitinol tubes and of the tendon [GPa].
+    od_out_mm, id_out_mm : float
+        External (notched) tube diameters [mm].
+    notch_depth_mm, notch_height_mm, notch_spacing_mm : float
+        Depth of cut from the outer surface, axial width of a cut, uncut length between cuts [mm].
+    notched_length_mm : float
+        Length of the notched section (the longest bending segment) [mm].
+    od_in_mm, id_in_mm : float
+        Internal tube diameters [mm].
+    tendon_od_mm, tendon_length_mm : float
+        Tendon diameter and length L_total [mm].
+    eta : float
+        Per-notch friction factor (>= 1).
+    mu_inn, mu_poly : float
+        Friction coefficients of the tendon on the internal tube and on the polyimide tube.
+    kappa_pc_per_m : float
+        Machining pre-curvature of the notched section [1/m] (>= 0; a curl toward the backbone
+        would mirror the geometry, which is not modelled).
+    alpha_o_rad, alpha_path_rad : float
+        Wrap angle of the curved proximal part; total angle of the curved internal path [rad].
+    spool_od_mm, wound_length_mm : float
+        Spool diameter; guidewire length wound on the spool at X_d = 0 [mm].
+    e0_mm, e1_mm : float or None
+        Tendon-axis offset toward the concave side where it leaves the internal tube and at the
+        tip anchor [mm]. ``None``: ``e0 = r_i,in - r_t`` (pulled against the internal lumen) and
+        ``e1 = r_i,out - r_t`` (anchored on the wall).
+    i_out_mm4 : float or None
+        Second moment of area used in the elastic term [mm^4]; ``None`` = the notch-section value
+        computed from the tube and notch dimensions (2.6635e-5 mm^4 for Table I).
+    stroke_model : {"tangent_arc", "york"}
+        Geometric stroke: tangent + arc tendon path (default) or York's linear law.
+    elastic_reference : {"kappa", "kappa_minus_pc"}
+        Curvature in the elastic term: the seed's ``kappa`` (default) or ``kappa - kappa_pc``.
+    """
+
+    E_gpa: float = 43.0
+    E_t_gpa: float = 53.965
+    od_out_mm: float = 0.480
+    id_out_mm: float = 0.400
+    notch_depth_mm: float = 0.341
+    notch_height_mm: float = 0.290
+    notch_spacing_mm: float = 0.270
+    notched_length_mm: float = 75.0
+    od_in_mm: float = 0.270
+    id_in_mm: float = 0.190
+    tendon_od_mm: float = 0.076
+    tendon_length_mm: float = 525.0
+    eta: float = 1.0065
+    mu_inn: float = 0.26
+    mu_poly: float = 0.70
+    kappa_pc_per_m: float = 0.0
+    alpha_o_rad: float = math.pi / 2
+    alpha_path_rad: float = math.pi / 2
+    spool_od_mm: float = 100.0
+    wound_length_mm: float = 330.0
+    e0_mm: float | None = None
+    e1_mm: float | None = None
+    i_out_mm4: float | None = None
+    stroke_model: str = "tangent_arc"
+    elastic_reference: str = "kappa"
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            object.__setattr__(self, f.name, _coerce(f.name, value))
+        _validate(self)
+
+    def replace(self, **changes: Any) -> ModelParams:
+        """A copy with ``changes`` applied (validated; an unknown key is a ParamsError)."""
+        _check_keys(changes, where="replace()")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """All keys and values (``None`` for the derived options)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        """The valid parameter keys."""
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+
+_NUMERIC_OPTIONAL = ("e0_mm", "e1_mm", "i_out_mm4")
+_STRING_KEYS = ("stroke_model", "elastic_reference")
+
+# (low, high, low_inclusive, high_inclusive, meaning)
+_RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
+    "E_gpa": (0.0, 1000.0, False, True, "Young's modulus of the tubes"),
+    "E_t_gpa": (0.0, 1000.0, False, True, "Young's modulus of the tendon"),
+    "od_out_mm": (0.0, 10.0, False, True, "external tube OD"),
+    "id_out_mm": (0.0, 10.0, False, True, "external tube ID"),
+    "notch_depth_mm": (0.0, 10.0, False, True, "depth of cut"),
+    "notch_height_mm": (0.0, 10.0, False, True, "notch height"),
+    "notch_spacing_mm": (0.0, 10.0, False, True, "uncut length between notches"),
+    "notched_length_mm": (0.0, 1000.0, False, True, "notched length"),
+    "od_in_mm": (0.0, 10.0, False, True, "internal tube OD"),
+    "id_in_mm": (0.0, 10.0, False, True, "internal tube ID"),
+    "tendon_od_mm": (0.0, 10.0, False, True, "tendon OD"),
+    "tendon_length_mm": (0.0, 1e5, False, True, "tendon length"),
+    "eta": (1.0, 1.1, True, True, "per-notch friction factor"),
+    "mu_inn": (0.0, 2.0, True, True, "friction coefficient on the internal tube"),
+    "mu_poly": (0.0, 2.0, True, True, "friction coefficient on the polyimide tube"),
+    "kappa_pc_per_m": (0.0, 1000.0, True, True, "pre-curvature"),
+    "alpha_o_rad": (0.0, 4 * math.pi, True, True, "proximal wrap angle"),
+    "alpha_path_rad": (0.0, 4 * math.pi, True, True, "curved-path angle"),
+    "spool_od_mm": (0.0, 1e4, False, True, "spool OD"),
+    "wound_length_mm": (0.0, 1e5, True, True, "wound length at X_d = 0"),
+    "i_out_mm4": (0.0, 1.0, False, True, "second moment of area"),
+}
+
+
+def _fmt_range(key: str) -> str:
+    lo, hi, lo_in, hi_in, _ = _RANGES[key]
+    return f"{'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'}"
+
+
+def _check_keys(mapping: Mapping[str, Any], *, where: str) -> None:
+    valid = ModelParams.keys()
+    unknown = sorted(set(mapping) - set(valid))
+    if unknown:
+        loc = f" in {where}" if where else ""
+        raise ParamsError(
+            f"unknown model parameter(s){loc}: {', '.join(unknown)}; "
+            f"valid keys are: {', '.join(valid)}"
+        )
+
+
+def _coerce(key: str, value: Any) -> Any:
+    if key in _STRING_KEYS:
+        if not isinstance(value, str):
+            raise ParamsError(f"model parameter {key} must be a string, got {value!r}")
+        return value.strip()
+    if value is None:
+        if key in _NUMERIC_OPTIONAL:
+            return None
+        raise ParamsError(f"model parameter {key} must be a number, got None")
+    if isinstance(value, str):
+        text = value.strip()
+        if key in _NUMERIC_OPTIONAL and text.lower() in ("none", "auto", ""):
+            return None
+        try:
+            value = float(text)
+        except ValueError:
+            raise ParamsError(f"model parameter {key} must be a number, got {value!r}") from None
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ParamsError(f"model parameter {key} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParamsError(f"model parameter {key} must be finite, got {value!r}")
+    return value
+
+
+def _range_error(key: str, value: float, extra: str = "") -> ParamsError:
+    meaning = _RANGES[key][4] if key in _RANGES else key
+    msg = (
+        f"model parameter {key} = {value:g} is out of range: "
+        f"{meaning} must be in {_fmt_range(key)}"
+    )
+    if extra:
+        msg = f"model parameter {key} = {value:g} is out of range: {extra}"
+    return ParamsError(msg)
+
+
+def _validate(p: ModelParams) -> None:
+    for key, (lo, hi, lo_in, hi_in, _) in _RANGES.items():
+        v = getattr(p, key)
+        if v is None:
+            continue
+        ok_lo = v >= lo if lo_in else v > lo
+        ok_hi = v <= hi if hi_in else v < hi
+        if not (ok_lo and ok_hi):
+            raise _range_error(key, v)
+    if p.id_out_mm >= p.od_out_mm:
+        raise _range_error("id_out_mm", p.id_out_mm, f"must be below od_out_mm = {p.od_out_mm:g}")
+    if p.id_in_mm >= p.od_in_mm:
+        raise _range_error("id_in_mm", p.id_in_mm, f"must be below od_in_mm = {p.od_in_mm:g}")
+    if p.od_in_mm > p.id_out_mm:
+        raise _range_error(
+            "od_in_mm", p.od_in_mm, f"the internal tube must fit in id_out_mm = {p.id_out_mm:g}"
+        )
+    if p.tendon_od_mm >= p.id_in_mm:
+        raise _range_error(
+            "tendon_od_mm", p.tendon_od_mm, f"the tendon must fit in id_in_mm = {p.id_in_mm:g}"
+        )
+    if p.notch_depth_mm >= p.od_out_mm:
+        raise _range_error(
+            "notch_depth_mm", p.notch_depth_mm, f"must be in (0, od_out_mm = {p.od_out_mm:g})"
+        )
+    if p.notched_length_mm < p.notch_height_mm + p.notch_spacing_mm:
+        raise _range_error(
+            "notched_length_mm",
+            p.notched_length_mm,
+            "must hold at least one notch pitch (notch_height_mm + notch_spacing_mm)",
+        )
+    r_i_in, r_i_out, r_t = p.id_in_mm / 2, p.id_out_mm / 2, p.tendon_od_mm / 2
+    if p.e0_mm is not None and abs(p.e0_mm) > r_i_in - r_t + 1e-12:
+        raise _range_error(
+            "e0_mm", p.e0_mm, f"|e0_mm| must be <= r_i,in - r_t = {r_i_in - r_t:g} mm"
+        )
+    if p.e1_mm is not None and abs(p.e1_mm) > r_i_out - r_t + 1e-12:
+        raise _range_error(
+            "e1_mm", p.e1_mm, f"|e1_mm| must be <= r_i,out - r_t = {r_i_out - r_t:g} mm"
+        )
+    if p.stroke_model not in _STROKE_MODELS:
+        raise ParamsError(
+            f"model parameter stroke_model = {p.stroke_model!r} is not one of {_STROKE_MODELS}"
+        )
+    if p.elastic_reference not in _ELASTIC_REFERENCES:
+        raise ParamsError(
+            f"model parameter elastic_reference = {p.elastic_reference!r} is not one of "
+            f"{_ELASTIC_REFERENCES}"
+        )
+    props = section_properties(p)
+    if p.kappa_pc_per_m >= props.kappa_max_per_m:
+        raise _range_error(
+            "kappa_pc_per_m",
+            p.kappa_pc_per_m,
+            f"must be below the notch hard stop {props.kappa_max_per_m:.4g} 1/m",
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# Section properties
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NotchSection:
+    """Cross-section of a tube with one asymmetric notch (y toward the uncut backbone).
+
+    Attributes
+    ----------
+    area_mm2 : float
+        Remaining area.
+    ybar_mm : float
+        Neutral-axis (centroid) offset from the tube centre toward the backbone.
+    i_mm4 : float
+        Second moment of area about the neutral axis (parallel to the cut plane).
+    case : str
+        "lumen_intact" (d <= r_o - r_i), "lumen_open" (both segments), "solid" (d >= r_o + r_i).
+    """
+
+    area_mm2: float
+    ybar_mm: float
+    i_mm4: float
+    case: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def _segment(r: float, d_c: float) -> tuple[float, float, float]:
+    """Area, centroid and I about the centre of the part y >= d_c of a disc of radius r."""
+    if d_c <= -r:
+        return math.pi * r**2, 0.0, math.pi * r**4 / 4
+    if d_c >= r:
+        return 0.0, 0.0, 0.0
+    a = math.acos(d_c / r)  # half angle phi/2
+    phi = 2 * a
+    area = r**2 * (phi - math.sin(phi)) / 2
+    ybar = 4 * r * math.sin(a) ** 3 / (3 * (phi - math.sin(phi)))
+    i0 = r**4 / 4 * (a - math.sin(a) * math.cos(a) + 2 * math.sin(a) ** 3 * math.cos(a))
+    return area, ybar, i0
+
+
+def notch_section(od_mm: float, id_mm: float, depth_mm: float) -> NotchSection:
+    """Area, neutral-axis offset and second moment of a notched tube section (section 2).
+
+    Parameters
+    ----------
+    od_mm, id_mm : float
+        Tube diameters [mm], ``0 <= id < od``.
+    depth_mm : float
+        Depth of cut from the outer surface on the tendon side [mm], ``0 <= depth < od``.
+        ``0`` gives the full annulus.
+
+    Returns
+    -------
+    NotchSection
+    """
+    r_o, r_i = od_mm / 2, id_mm / 2
+    if not (0 <= r_i < r_o) or not (0 <= depth_mm < od_mm):
+        raise ParamsError(
+            f"notch section needs 0 <= id < od and 0 <= depth < od, got od={od_mm}, id={id_mm}, "
+            f"depth={depth_mm}"
+        )
+    d_c = depth_mm - r_o
+    a_o, y_o, i_o = _segment(r_o, d_c)
+    if depth_mm <= r_o - r_i:
+        a_i, y_i, i_i = math.pi * r_i**2, 0.0, math.pi * r_i**4 / 4
+        case = "lumen_intact"
+    elif depth_mm >= r_o + r_i:
+        a_i, y_i, i_i = 0.0, 0.0, 0.0
+        case = "solid"
+    else:
+        a_i, y_i, i_i = _segment(r_i, d_c)
+        case = "lumen_open"
+    area = a_o - a_i
+    ybar = (a_o * y_o - a_i * y_i) / area
+    i_na = (i_o - i_i) - area * ybar**2
+    return NotchSection(area_mm2=area, ybar_mm=ybar, i_mm4=i_na, case=case)
+
+
+def n_notches(notched_length_mm: float, notch_height_mm: float, notch_spacing_mm: float) -> int:
+    """Number of notches: ``round(L / (h + c))`` (134 for Table I).
+
+    The alternative count with N cuts and N - 1 gaps, ``(L + c) / (h + c)``, gives the same
+    integer for Table I.
+    """
+    return int(round(notched_length_mm / (notch_height_mm + notch_spacing_mm)))
+
+
+@dataclass(frozen=True)
+class SectionProperties:
+    """Quantities derived from :class:`ModelParams` (mm unless named otherwise).
+
+    Attributes
+    ----------
+    area_mm2, ybar_mm, i_notch_mm4 : float
+        Notch section of the external tube.
+    i_out_mm4 : float
+        The value used in the elastic term (``params.i_out_mm4`` or the notch value).
+    delta_w_mm : float
+        Tendon-axis offset on the wall, ``r_i,out - r_t``.
+    dy_t_mm : float
+        Moment arm of the tendon about the neutral axis, ``ybar + delta_w`` (0.3413 mm).
+    e0_mm, e1_mm : float
+        Effective tendon offsets at the internal-tube exit and at the anchor.
+    n_out : int
+        Number of notches over the notched length.
+    notches_per_mm : float
+        ``n_out / notched_length``.
+    theta_j_max_rad : float
+        Per-notch closing angle ``h / (r_o + ybar)`` (hard stop).
+    kappa_max_per_m : float
+        Curvature at which the notches close (and well below ``1 / dy_t``).
+    elastic_mm_per_inv_m : float
+        Elastic stroke per 1/m of curvature with F = 1.
+    """
+
+    area_mm2: float
+    ybar_mm: float
+    i_notch_mm4: float
+    i_out_mm4: float
+    delta_w_mm: float
+    dy_t_mm: float
+    e0_mm: float
+    e1_mm: float
+    n_out: int
+    notches_per_mm: float
+    theta_j_max_rad: float
+    kappa_max_per_m: float
+    elastic_mm_per_inv_m: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@functools.lru_cache(maxsize=256)
+def section_properties(params: ModelParams) -> SectionProperties:
+    """Derived section and path quantities of ``params`` (cached; params are frozen)."""
+    p = params
+    sec = notch_section(p.od_out_mm, p.id_out_mm, p.notch_depth_mm)
+    r_o, r_i = p.od_out_mm / 2, p.id_out_mm / 2
+    r_t = p.tendon_od_mm / 2
+    delta_w = r_i - r_t
+    e0 = p.id_in_mm / 2 - r_t if p.e0_mm is None else p.e0_mm
+    e1 = delta_w if p.e1_mm is None else p.e1_mm
+    dy_t = sec.ybar_mm + delta_w
+    n_out = n_notches(p.notched_length_mm, p.notch_height_mm, p.notch_spacing_mm)
+    per_mm = n_out / p.notched_length_mm
+    theta_j_max = p.notch_height_mm / (r_o + sec.ybar_mm)
+    kappa_stop = per_mm * theta_j_max * 1e3  # 1/m
+    offset_max = sec.ybar_mm + max(delta_w, abs(e0), abs(e1))
+    kappa_max = min(kappa_stop, 0.5e3 / offset_max)
+    i_out = sec.i_mm4 if p.i_out_mm4 is None else p.i_out_mm4
+    # elastic stroke per 1/m, F = 1: E I kappa / dy_t * L / (E_t pi r_t^2), SI inside
+    e_i = p.E_gpa * _GPA * i_out * _MM**4
+    tension_per_kappa = e_i / (dy_t * _MM)  # N per (1/m)
+    stretch_per_newton = p.tendon_length_mm * _MM / (p.E_t_gpa * _GPA * math.pi * (r_t * _MM) ** 2)
+    elastic = tension_per_kappa * stretch_per_newton / _MM  # mm per (1/m)
+    return SectionProperties(
+        area_mm2=sec.area_mm2,
+        ybar_mm=sec.ybar_mm,
+        i_notch_mm4=sec.i_mm4,
+        i_out_mm4=i_out,
+        delta_w_mm=delta_w,
+        dy_t_mm=dy_t,
+        e0_mm=e0,
+        e1_mm=e1,
+        n_out=n_out,
+        notches_per_mm=per_mm,
+        theta_j_max_rad=theta_j_max,
+        kappa_max_per_m=kappa_max,
+        elastic_mm_per_inv_m=elastic,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# Input handling
+# ----------------------------------------------------------------------------------------------
+
+
+def _out(value: np.ndarray, scalar: bool) -> Any:
+    return float(value) if scalar else value
+
+
+def _is_scalar(*values: Any) -> bool:
+    return all(np.ndim(v) == 0 for v in values)
+
+
+def _check_xb(x_b: np.ndarray, p: ModelParams) -> np.ndarray:
+    bad = (x_b < 0) | (x_b > p.notched_length_mm * (1 + 1e-9))
+    if np.any(bad):
+        v = np.asarray(x_b)[bad].ravel()[0]
+        raise ModelDomainError(
+            f"bending length x_b_mm = {v:g} is outside [0, {p.notched_length_mm:g}] mm "
+            "(the notched length); retract the internal tube no further than the notched section"
+        )
+    return np.clip(x_b, 0.0, p.notched_length_mm)
+
+
+def _check_xd(x_d: np.ndarray) -> np.ndarray:
+    if np.any(x_d < 0):
+        v = np.asarray(x_d)[x_d < 0].ravel()[0]
+        raise ModelDomainError(f"advancement x_d_mm = {v:g} is negative; X_d starts at 0 mm")
+    return x_d
+
+
+def _check_kappa(kappa: np.ndarray, p: ModelParams) -> np.ndarray:
+    props = section_properties(p)
+    tol = 1e-9 * max(1.0, p.kappa_pc_per_m)
+    low = kappa < p.kappa_pc_per_m - tol
+    if np.any(low):
+        v = np.asarray(kappa)[low].ravel()[0]
+        raise ModelDomainError(
+            f"curvature {v:g} 1/m is below the pre-curvature kappa_pc = {p.kappa_pc_per_m:g} 1/m; "
+            "the tendon can only bend the joint toward the notch side from its rest shape "
+            "(roll the wire 180 deg for the other side)"
+        )
+    high = kappa > props.kappa_max_per_m
+    if np.any(high):
+        v = np.asarray(kappa)[high].ravel()[0]
+        raise ModelDomainError(
+            f"curvature {v:g} 1/m is past the notch hard stop {props.kappa_max_per_m:.4g} 1/m"
+        )
+    return np.maximum(kappa, p.kappa_pc_per_m)
+
+
+def _asfloat(x: Any) -> np.ndarray:
+    return np.asarray(x, dtype=float)
+
+
+# ----------------------------------------------------------------------------------------------
+# Geometric stroke
+# ----------------------------------------------------------------------------------------------
+
+
+def tendon_path_length(
+    kappa_per_m: Any, x_b_mm: Any, params: ModelParams
+) -> tuple[Any, Any, Any]:
+    """Tendon length inside the bending segment, tangent + arc path (section 3.2).
+
+    Parameters
+    ----------
+    kappa_per_m : array_like
+        Neutral-axis curvature [1/m], ``>= 0``.
+    x_b_mm : array_like
+        Bending length (neutral-axis length of the segment) [mm].
+    params : ModelParams
+
+    Returns
+    -------
+    length_mm, curved_mm, straight_mm : float or ndarray
+        ``L = L_cur + L_str``. With no wall contact (``theta < beta_0 + beta_1``) the path is one
+        chord and ``L_cur = 0``. At ``kappa <= 1e-9`` 1/m the exact straight limit
+        ``sqrt(X_b^2 + (e1 - e0)^2)``.
+    """
+    scalar = _is_scalar(kappa_per_m, x_b_mm)
+    props = section_properties(params)
+    k, xb = np.broadcast_arrays(_asfloat(kappa_per_m) * 1e-3, _asfloat(x_b_mm))  # 1/mm, mm
+    ybar, dw, e0, e1 = props.ybar_mm, props.delta_w_mm, props.e0_mm, props.e1_mm
+    # below 1e-9 1/m the path is straight to far better than 1e-12 mm (and 1/kappa would overflow)
+    straight0 = k <= 1e-12
+    ks = np.where(straight0, 1.0, k)
+    R = 1.0 / ks
+    theta = ks * xb
+    rho_w = R - ybar - dw
+    rho_0 = R - ybar - e0
+    rho_1 = R - ybar - e1
+    # tangent lengths: sqrt(rho^2 - rho_w^2) = sqrt((rho - rho_w)(rho + rho_w)), stable
+    t0 = np.sqrt(np.maximum(dw - e0, 0.0) * (rho_0 + rho_w))
+    t1 = np.sqrt(np.maximum(dw - e1, 0.0) * (rho_1 + rho_w))
+    beta_0 = np.arctan2(t0, rho_w)
+    beta_1 = np.arctan2(t1, rho_w)
+    wrap = theta >= beta_0 + beta_1
+    l_cur = np.where(wrap, rho_w * (theta - beta_0 - beta_1), 0.0)
+    # rho_0 - rho_1 = e1 - e0 exactly (computing it from R cancels badly for small kappa)
+    chord = np.sqrt((e1 - e0) ** 2 + 4.0 * rho_0 * rho_1 * np.sin(theta / 2) ** 2)
+    l_str = np.where(wrap, t0 + t1, chord)
+    l0 = np.sqrt(xb**2 + (e1 - e0) ** 2)
+    l_str = np.where(straight0, l0, l_str)
+    l_cur = np.where(straight0, 0.0, l_cur)
+    length = l_cur + l_str
+    return _out(length, scalar), _out(l_cur, scalar), _out(l_str, scalar)
+
+
+def notch_tendon_shortening(kappa_per_m: Any, params: ModelParams) -> Any:
+    """Tendon shortening across one notch (York/Swaney) [mm].
+
+    ``dl_j = h kappa (r_i + ybar) / (1 + ybar kappa)``.
+
+    ``kappa`` is the tube-centre-axis curvature inside the cut [1/m]; the tendon lies on the
+    inner wall (York's convention, tendon radius ignored).
+    """
+    scalar = _is_scalar(kappa_per_m)
+    k = _asfloat(kappa_per_m) * 1e-3
+    ybar = section_properties(params).ybar_mm
+    r_i, h = params.id_out_mm / 2, params.notch_height_mm
+    return _out(np.asarray(h * k * (r_i + ybar) / (1 + ybar * k)), scalar)
+
+
+def notch_curvature(dl_mm: Any, params: ModelParams) -> Any:
+    """Inverse of :func:`notch_tendon_shortening`: ``dl / (h (r_i + ybar) - dl ybar)`` [1/m]."""
+    scalar = _is_scalar(dl_mm)
+    dl = _asfloat(dl_mm)
+    ybar = section_properties(params).ybar_mm
+    r_i, h = params.id_out_mm / 2, params.notch_height_mm
+    return _out(np.asarray(dl / (h * (r_i + ybar) - dl * ybar) * 1e3), scalar)
+
+
+def york_stroke(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> Any:
+    """York's linear law ``(ybar + delta_w)(kappa - kappa_pc) X_b`` [mm] (section 3.1)."""
+    scalar = _is_scalar(kappa_per_m, x_b_mm)
+    props = section_properties(params)
+    k = _asfloat(kappa_per_m)
+    xb = _asfloat(x_b_mm)
+    out = props.dy_t_mm * (k - params.kappa_pc_per_m) * 1e-3 * xb
+    return _out(np.asarray(out, dtype=float), scalar)
+
+
+def geometric_stroke(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> Any:
+    """Geometric tendon stroke ``dL_kin_mod = L(kappa_pc, X_b) - L(kappa, X_b)`` [mm].
+
+    Uses ``params.stroke_model``: the tangent + arc path (default) or York's linear law. Zero at
+    ``kappa = kappa_pc``, increasing with ``kappa``.
+
+    Parameters
+    ----------
+    kappa_per_m : array_like
+        Curvature [1/m], ``kappa_pc <= kappa <= kappa_max``.
+    x_b_mm : array_like
+        Bending length [mm], in ``[0, notched_length]``.
+    params : ModelParams
+
+    Returns
+    -------
+    float or ndarray
+        Stroke [mm].
+
+    Raises
+    ------
+    ModelDomainError
+        Curvature or bending length outside the model's domain.
+    """
+    scalar = _is_scalar(kappa_per_m, x_b_mm)
+    k = _check_kappa(_asfloat(kappa_per_m), params)
+    xb = _check_xb(_asfloat(x_b_mm), params)
+    return _out(np.asarray(_geometric(k, xb, params)), scalar)
+
+
+def _geometric(k: np.ndarray, xb: np.ndarray, p: ModelParams) -> np.ndarray:
+    if p.stroke_model == "york":
+        return np.asarray(york_stroke(k, xb, p), dtype=float)
+    l_i, _, _ = tendon_path_length(np.full_like(k, p.kappa_pc_per_m, dtype=float), xb, p)
+    l, _, _ = tendon_path_length(k, xb, p)
+    return np.asarray(l_i - l, dtype=float)
+
+
+def elastic_stroke_unit(kappa_per_m: Any, params: ModelParams) -> Any:
+    """Tendon elongation with F = 1: ``E I_out kappa_ref / dy_t * L_total / (E_t pi r_t^2)`` [mm].
+
+    ``kappa_ref`` is ``kappa`` (the seed's form, default) or ``kappa - kappa_pc``
+    (``elastic_reference = "kappa_minus_pc"``).
+    """
+    scalar = _is_scalar(kappa_per_m)
+    k = _asfloat(kappa_per_m)
+    ref = k - params.kappa_pc_per_m if params.elastic_reference == "kappa_minus_pc" else k
+    return _out(np.asarray(section_properties(params).elastic_mm_per_inv_m * ref), scalar)
+
+
+# ----------------------------------------------------------------------------------------------
+# Friction
+# ----------------------------------------------------------------------------------------------
+
+
+def n_rot(x_d_mm: Any, params: ModelParams) -> Any:
+    """Turns of guidewire on the spool: ``max(0, L_wound - X_d) / (pi (spool_od + od_out))``."""
+    scalar = _is_scalar(x_d_mm)
+    xd = _check_xd(_asfloat(x_d_mm))
+    pitch = math.pi * (params.spool_od_mm + params.od_out_mm)
+    return _out(np.maximum(0.0, params.wound_length_mm - xd) / pitch, scalar)
+
+
+def notch_friction_factor(x_b_mm: Any, params: ModelParams) -> Any:
+    """``eta ** N_f`` with ``N_f = X_b N_out / L_notch`` (notches in contact with the tendon)."""
+    scalar = _is_scalar(x_b_mm)
+    xb = _check_xb(_asfloat(x_b_mm), params)
+    n_f = xb * section_properties(params).notches_per_mm
+    return _out(np.asarray(params.eta**n_f), scalar)
+
+
+def spool_friction_factor(x_d_mm: Any, params: ModelParams) -> Any:
+    """Capstan factor of the turns on the spool: ``exp(mu_inn 2 pi n_rot(X_d))``."""
+    scalar = _is_scalar(x_d_mm)
+    return _out(np.exp(params.mu_inn * 2 * math.pi * np.asarray(n_rot(x_d_mm, params))), scalar)
+
+
+def proximal_friction_factor(params: ModelParams) -> float:
+    """Capstan factor of the curved proximal part: ``exp(mu_inn alpha_o)``."""
+    return math.exp(params.mu_inn * params.alpha_o_rad)
+
+
+def path_split(x_b_mm: Any, params: ModelParams) -> tuple[Any, Any]:
+    """``(alpha_inn, alpha_poly)`` [rad]: ``alpha_inn = alpha_path X_b / L_notch`` (assumed)."""
+    scalar = _is_scalar(x_b_mm)
+    xb = _check_xb(_asfloat(x_b_mm), params)
+    a_inn = params.alpha_path_rad * xb / params.notched_length_mm
+    return _out(a_inn, scalar), _out(params.alpha_path_rad - a_inn, scalar)
+
+
+def path_friction_factor(x_b_mm: Any, params: ModelParams) -> Any:
+    """Curved internal path: ``exp(mu_inn alpha_inn + mu_poly alpha_poly)``."""
+    scalar = _is_scalar(x_b_mm)
+    a_inn, a_poly = path_split(_asfloat(x_b_mm), params)
+    return _out(np.exp(params.mu_inn * a_inn + params.mu_poly * a_poly), scalar)
+
+
+def friction_factor(x_b_mm: Any, x_d_mm: Any, params: ModelParams) -> Any:
+    """The friction factor F of the seed's Eq. (3).
+
+    ``F = eta^N_f exp(mu_inn (alpha_rot + alpha_o + alpha_inn)) exp(mu_poly alpha_poly)``.
+
+    Parameters
+    ----------
+    x_b_mm, x_d_mm : array_like
+        Bending length and advancement [mm]; broadcast together.
+    params : ModelParams
+
+    Returns
+    -------
+    float or ndarray
+        F >= 1 (exactly 1 when eta = 1 and mu_inn = mu_poly = 0).
+    """
+    scalar = _is_scalar(x_b_mm, x_d_mm)
+    xb, xd = np.broadcast_arrays(_asfloat(x_b_mm), _asfloat(x_d_mm))
+    f = (
+        np.asarray(notch_friction_factor(xb, params))
+        * np.asarray(spool_friction_factor(xd, params))
+        * proximal_friction_factor(params)
+        * np.asarray(path_friction_factor(xb, params))
+    )
+    return _out(f, scalar)
+
+
+# ----------------------------------------------------------------------------------------------
+# Stroke and its inverse
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StrokeParts:
+    """The parts of the tendon stroke: ``x_t_mm = geometric_mm + elastic_mm``.
+
+    ``elastic_mm`` already includes the friction factor (``friction_factor * elastic_unit``).
+    Fields are floats for scalar input, arrays otherwise.
+    """
+
+    x_t_mm: Any
+    geometric_mm: Any
+    elastic_mm: Any
+    friction_factor: Any
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            k: (v.tolist() if isinstance(v, np.ndarray) else v)
+            for k, v in dataclasses.asdict(self).items()
+        }
+
+
+def stroke_parts(kappa_per_m: Any, x_b_mm: Any, x_d_mm: Any, params: ModelParams) -> StrokeParts:
+    """Tendon stroke and its parts at curvature ``kappa_per_m`` (the seed's Eq. 4).
+
+    Parameters
+    ----------
+    kappa_per_m : array_like
+        Curvature [1/m], in ``[kappa_pc, kappa_max]``.
+    x_b_mm, x_d_mm : array_like
+        Bending length [mm] in ``[0, notched_length]``, advancement [mm] ``>= 0``.
+    params : ModelParams
+
+    Returns
+    -------
+    StrokeParts
+
+    Raises
+    ------
+    ModelDomainError
+        An input outside the model's domain (the message names it).
+    """
+    scalar = _is_scalar(kappa_per_m, x_b_mm, x_d_mm)
+    k, xb, xd = np.broadcast_arrays(_asfloat(kappa_per_m), _asfloat(x_b_mm), _asfloat(x_d_mm))
+    k = _check_kappa(k, params)
+    xb = _check_xb(xb, params)
+    f = np.asarray(friction_factor(xb, xd, params), dtype=float)
+    geo = _geometric(k, xb, params)
+    ela = f * np.asarray(elastic_stroke_unit(k, params))
+    return StrokeParts(
+        x_t_mm=_out(geo + ela, scalar),
+        geometric_mm=_out(geo, scalar),
+        elastic_mm=_out(ela, scalar),
+        friction_factor=_out(f, scalar),
+    )
+
+
+def tendon_stroke(kappa_per_m: Any, x_b_mm: Any, x_d_mm: Any, params: ModelParams) -> Any:
+    """Tendon stroke X_t [mm] that holds curvature ``kappa_per_m`` (the seed's Eq. 4).
+
+    Vectorised: the inputs broadcast together; a float for scalar input. See
+    :func:`stroke_parts` for parameters and errors.
+    """
+    return stroke_parts(kappa_per_m, x_b_mm, x_d_mm, params).x_t_mm
+
+
+def _stroke_fn(xb: np.ndarray, f: np.ndarray, p: ModelParams):
+    """X_t(kappa) for fixed, already-checked X_b and friction factor (L_i computed once)."""
+    unit = section_properties(p).elastic_mm_per_inv_m
+    ref_pc = p.kappa_pc_per_m if p.elastic_reference == "kappa_minus_pc" else 0.0
+    if p.stroke_model == "york":
+        arm = section_properties(p).dy_t_mm * 1e-3 * xb
+
+        def g(k: np.ndarray, idx: Any = slice(None)) -> np.ndarray:
+            return arm[idx] * (k - p.kappa_pc_per_m) + f[idx] * unit * (k - ref_pc)
+
+        return g
+    l_i = np.asarray(tendon_path_length(np.full(xb.shape, p.kappa_pc_per_m), xb, p)[0])
+
+    def g(k: np.ndarray, idx: Any = slice(None)) -> np.ndarray:
+        length = np.asarray(tendon_path_length(k, xb[idx], p)[0])
+        return l_i[idx] - length + f[idx] * unit * (k - ref_pc)
+
+    return g
+
+
+def curvature(
+    x_t_mm: Any,
+    x_b_mm: Any,
+    x_d_mm: Any,
+    params: ModelParams,
+    *,
+    tol_per_m: float = 1e-9,
+    max_iter: int = 100,
+) -> Any:
+    """Curvature [1/m] reached by tendon stroke ``x_t_mm``: the inverse of :func:`tendon_stroke`.
+
+    Vectorised bracketed root finding run on whole arrays (no Python loop over points): the
+    bracket starts from York's linear law (a lower bound, since the tangent + arc stroke lies
+    below it) and is refined by Illinois-modified regula falsi with a bisection safeguard, on
+    the points not yet converged. The stroke is monotone in kappa on ``[kappa_pc, kappa_max]``.
+
+    * Slack: a stroke at or below the stroke at ``kappa_pc`` (zero, or the elastic stroke at
+      kappa_pc with the seed's ``"kappa"`` reference) gives ``kappa_pc``: the tendon is slack
+      and the joint keeps its rest shape.
+    * Hard stop: a stroke past the stroke at ``kappa_max`` (the notches close) gives
+      ``kappa_max``.
+
+    Parameters
+    ----------
+    x_t_mm : array_like
+        Tendon stroke [mm].
+    x_b_mm, x_d_mm : array_like
+        Bending length [mm] in ``[0, notched_length]``, advancement [mm] ``>= 0``.
+    params : ModelParams
+    tol_per_m : float, optional
+        Absolute tolerance on curvature [1/m].
+    max_iter : int, optional
+        Iteration cap (convergence normally takes fewer than 10).
+
+    Returns
+    -------
+    float or ndarray
+        Curvature [1/m]; NaN where ``x_t_mm`` is NaN.
+
+    Raises
+    ------
+    ModelDomainError
+        Bending length or advancement outside the model's domain.
+    """
+    scalar = _is_scalar(x_t_mm, x_b_mm, x_d_mm)
+    xt, xb, xd = np.broadcast_arrays(_asfloat(x_t_mm), _asfloat(x_b_mm), _asfloat(x_d_mm))
+    shape = xt.shape
+    xt, xb, xd = xt.ravel(), xb.ravel(), xd.ravel()
+    xb = _check_xb(xb, params)
+    f = np.asarray(friction_factor(xb, xd, params), dtype=float).ravel()
+    props = section_properties(params)
+    kpc, kmax = params.kappa_pc_per_m, props.kappa_max_per_m
+    g = _stroke_fn(xb, f, params)
+    s_lo = g(np.full(xt.shape, kpc))
+    s_hi = g(np.full(xt.shape, kmax))
+    out = np.full(xt.shape, np.nan)
+    out[xt <= s_lo] = kpc
+    out[xt >= s_hi] = kmax
+    act = np.flatnonzero((xt > s_lo) & (xt < s_hi))
+    if act.size:
+        t = xt[act]
+        # York's linear law + elastic term: exact for "york", a lower bound for "tangent_arc"
+        slope = props.dy_t_mm * 1e-3 * xb[act] + f[act] * props.elastic_mm_per_inv_m
+        k_lin = np.clip(kpc + (t - s_lo[act]) / slope, kpc, kmax)
+        a = k_lin
+        fa = g(a, act) - t
+        b = np.minimum(kpc + 1.25 * (k_lin - kpc) + 0.5, kmax)
+        fb = g(b, act) - t
+        # repair the rare brackets that do not hold
+        lo_bad = fa > 0
+        a = np.where(lo_bad, kpc, a)
+        fa = np.where(lo_bad, s_lo[act] - t, fa)
+        hi_bad = fb < 0
+        b = np.where(hi_bad, kmax, b)
+        fb = np.where(hi_bad, s_hi[act] - t, fb)
+        res = np.where(fa == 0, a, np.where(fb == 0, b, np.nan))
+        live = np.flatnonzero(np.isnan(res))
+        side = np.zeros(act.size, dtype=np.int8)
+        for _ in range(max_iter):
+            if live.size == 0:
+                break
+            al, bl, fal, fbl = a[live], b[live], fa[live], fb[live]
+            x = (al * fbl - bl * fal) / (fbl - fal)
+            bad = ~np.isfinite(x) | (x <= al) | (x >= bl)
+            x = np.where(bad, 0.5 * (al + bl), x)
+            fx = g(x, act[live]) - t[live]
+            left = fx < 0  # root in (x, b]
+            sd = side[live]
+            fbl = np.where(left & (sd == 1), 0.5 * fbl, fbl)
+            fal = np.where(~left & (sd == -1), 0.5 * fal, fal)
+            a[live] = np.where(left, x, al)
+            fa[live] = np.where(left, fx, fal)
+            b[live] = np.where(left, bl, x)
+            fb[live] = np.where(left, fbl, fx)
+            side[live] = np.where(left, 1, -1)
+            conv = (fx == 0) | (b[live] - a[live] <= tol_per_m) | (
+                np.abs(fx) <= 1e-15 * np.maximum(1.0, np.abs(t[live]))
+            )
+            res[live[conv]] = x[conv]
+            live = live[~conv]
+        if live.size:
+            res[live] = 0.5 * (a[live] + b[live])
+        out[act] = res
+    out[np.isnan(xt)] = np.nan
+    return _out(out.reshape(shape), scalar)
+
+
+# ----------------------------------------------------------------------------------------------
+# Loading parameters and the mechanism
+# ----------------------------------------------------------------------------------------------
+
+
+def default_mechanism_path() -> Path:
+    """The packaged ``mechanism.toml``."""
+    return Path(__file__).with_name("data") / "mechanism.toml"
+
+
+def params_from_mapping(
+    mapping: Mapping[str, Any] | None, *, base: ModelParams | None = None, where: str = ""
+) -> ModelParams:
+    """Build :class:`ModelParams` from ``mapping`` over ``base`` (the defaults when None).
+
+    Values may be numbers or strings (``--set eta=1.01``). An unknown key or a value out of range
+    raises :class:`~coast_vision.errors.ParamsError` naming it (and ``where``).
+    """
+    mapping = dict(mapping or {})
+    _check_keys(mapping, where=where)
+    base = base or ModelParams()
+    try:
+        return dataclasses.replace(base, **mapping)
+    except ParamsError as exc:
+        if where:
+            raise ParamsError(f"{where}: {exc}") from None
+        raise
+
+
+_SECTION_NAMES = ("limits", "transmission", "orientation", "fit")
+
+
+def _model_table(data: Mapping[str, Any], where: str) -> dict[str, Any]:
+    if "model" in data:
+        table = data["model"]
+        if not isinstance(table, Mapping):
+            raise ParamsError(f"{where}: [model] must be a table")
+        return dict(table)
+    out = {}
+    for key, value in data.items():
+        if isinstance(value, Mapping) and key in _SECTION_NAMES:
+            continue
+        out[key] = value
+    return out
+
+
+def _read_toml(path: str | Path) -> dict[str, Any]:
+    from .errors import SettingsError
+
+    try:
+        return load_toml(path)
+    except SettingsError as exc:
+        raise ParamsError(str(exc)) from None
+
+
+def load_params(
+    path: str | Path | None = None, *, overrides: Mapping[str, Any] | None = None
+) -> ModelParams:
+    """Model parameters from a TOML file, then ``overrides`` key by key.
+
+    Parameters
+    ----------
+    path : path-like or None
+        A TOML file holding the keys in a ``[model]`` table (a mechanism file) or at top level (a
+        fitted-params file written by :func:`write_params_toml`). Keys it omits keep their
+        defaults. ``None``: the packaged ``mechanism.toml``.
+    overrides : mapping, optional
+        ``{key: value}`` applied last (values may be strings, as from ``--set KEY=VALUE``).
+
+    Returns
+    -------
+    ModelParams
+
+    Raises
+    ------
+    ParamsError
+        Missing or invalid file, unknown key, or a value out of its physical range.
+    """
+    p = Path(path) if path is not None else default_mechanism_path()
+    data = _read_toml(p)
+    params = params_from_mapping(_model_table(data, str(p)), where=str(p))
+    if overrides:
+        params = params_from_mapping(overrides, base=params, where="--set")
+    return params
+
+
+def parse_overrides(items: Any) -> dict[str, str]:
+    """Parse ``["KEY=VALUE", ...]`` (``--set`` options) into a dict; a bad item is a ParamsError."""
+    out: dict[str, str] = {}
+    for item in items or ():
+        if "=" not in item:
+            raise ParamsError(f"--set expects KEY=VALUE, got {item!r}")
+        key, value = item.split("=", 1)
+        key = key.strip()
+        if not key:
+            raise ParamsError(f"--set expects KEY=VALUE, got {item!r}")
+        out[key] = value.strip()
+    return out
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """Travel, speed and acceleration limits of one axis (mm, mm/s, mm/s^2)."""
+
+    min_mm: float
+    max_mm: float
+    v_max_mm_per_s: float
+    a_max_mm_per_s2: float
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ParamsError(f"axis limit {f.name} must be a finite number, got {v!r}")
+            object.__setattr__(self, f.name, float(v))
+        if self.max_mm <= self.min_mm:
+            raise ParamsError(f"axis limits need min_mm < max_mm, got {self.min_mm}, {self.max_mm}")
+        if self.v_max_mm_per_s <= 0 or self.a_max_mm_per_s2 <= 0:
+            raise ParamsError("axis limits v_max_mm_per_s and a_max_mm_per_s2 must be positive")
+
+    def contains(self, value_mm: Any) -> Any:
+        """Whether ``value_mm`` lies in ``[min_mm, max_mm]`` (vectorised)."""
+        v = np.asarray(value_mm, dtype=float)
+        return (v >= self.min_mm) & (v <= self.max_mm)
+
+    def to_dict(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Transmission:
+    """Motor counts per axis travel: ``counts_per_mm = counts_per_motor_rev / mm_per_motor_rev``."""
+
+    counts_per_motor_rev: float
+    mm_per_motor_rev: float
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (v > 0):
+                raise ParamsError(f"transmission {f.name} must be a positive number, got {v!r}")
+            object.__setattr__(self, f.name, float(v))
+
+    @property
+    def counts_per_mm(self) -> float:
+        return self.counts_per_motor_rev / self.mm_per_motor_rev
+
+    def to_dict(self) -> dict[str, float]:
+        return {**dataclasses.asdict(self), "counts_per_mm": self.counts_per_mm}
+
+
+_AXES = ("x_t", "x_b", "x_d")
+
+
+@dataclass(frozen=True)
+class Mechanism:
+    """Model parameters plus the mechanism's limits, transmissions and notch side.
+
+    Attributes
+    ----------
+    params : ModelParams
+    limits : dict[str, AxisLimits]
+        Keyed ``"x_t"``, ``"x_b"``, ``"x_d"``.
+    transmission : dict[str, Transmission]
+        Same keys.
+    notch_side : {"left", "right"}
+        Screen side, along the direction of travel, toward which the tip bends when pulled.
+    """
+
+    params: ModelParams
+    limits: dict[str, AxisLimits] = field(default_factory=dict)
+    transmission: dict[str, Transmission] = field(default_factory=dict)
+    notch_side: str = "left"
+
+    def __post_init__(self) -> None:
+        if self.notch_side not in ("left", "right"):
+            raise ParamsError(f"notch_side must be 'left' or 'right', got {self.notch_side!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "params": self.params.to_dict(),
+            "limits": {k: v.to_dict() for k, v in self.limits.items()},
+            "transmission": {k: v.to_dict() for k, v in self.transmission.items()},
+            "notch_side": self.notch_side,
+        }
+
+
+def _axis_tables(
+    data: Mapping[str, Any], name: str, cls: type, default: Mapping[str, Any], where: str
+) -> dict[str, Any]:
+    tables = data.get(name, default.get(name, {}))
+    if not isinstance(tables, Mapping):
+        raise ParamsError(f"{where}: [{name}] must hold tables [{name}.x_t] etc.")
+    unknown = sorted(set(tables) - set(_AXES))
+    if unknown:
+        raise ParamsError(
+            f"{where}: unknown axis in [{name}]: {', '.join(unknown)}; axes are x_t, x_b, x_d"
+        )
+    out = {}
+    valid = [f.name for f in dataclasses.fields(cls)]
+    for axis in _AXES:
+        table = tables.get(axis, default.get(name, {}).get(axis))
+        if table is None:
+            raise ParamsError(f"{where}: missing [{name}.{axis}]")
+        bad = sorted(set(table) - set(valid))
+        if bad:
+            raise ParamsError(
+                f"{where}: unknown key(s) in [{name}.{axis}]: {', '.join(bad)}; valid keys are: "
+                f"{', '.join(valid)}"
+            )
+        missing = sorted(set(valid) - set(table))
+        if missing:
+            raise ParamsError(f"{where}: [{name}.{axis}] is missing {', '.join(missing)}")
+        try:
+            out[axis] = cls(**table)
+        except ParamsError as exc:
+            raise ParamsError(f"{where}: [{name}.{axis}]: {exc}") from None
+    return out
+
+
+def load_mechanism(
+    path: str | Path | None = None, *, overrides: Mapping[str, Any] | None = None
+) -> Mechanism:
+    """The mechanism (model parameters, limits, transmissions, notch side) from a TOML file.
+
+    Parameters
+    ----------
+    path : path-like or None
+        A mechanism TOML (``[model]``, ``[limits.x_t|x_b|x_d]``, ``[transmission.*]``,
+        ``[orientation] notch_side``). Sections it omits come from the packaged file. ``None``:
+        the packaged ``mechanism.toml``.
+    overrides : mapping, optional
+        Model keys (``eta``) or dotted keys for the other sections (``limits.x_t.max_mm``,
+        ``transmission.x_d.mm_per_motor_rev``, ``orientation.notch_side``).
+
+    Returns
+    -------
+    Mechanism
+
+    Raises
+    ------
+    ParamsError
+        Missing or invalid file, unknown key, or a value out of range.
+    """
+    default = _read_toml(default_mechanism_path())
+    p = Path(path) if path is not None else default_mechanism_path()
+    data = _read_toml(p) if path is not None else default
+    data = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in data.items()}
+    model_over: dict[str, Any] = {}
+    for key, value in (overrides or {}).items():
+        parts = key.split(".")
+        if len(parts) == 1:
+            model_over[key] = value
+            continue
+        if parts[0] in ("limits", "transmission") and len(parts) == 3:
+            sec = data.setdefault(parts[0], {k: dict(v) for k, v in default[parts[0]].items()})
+            sec.setdefault(parts[1], dict(default[parts[0]].get(parts[1], {})))
+            sec[parts[1]] = dict(sec[parts[1]])
+            try:
+                sec[parts[1]][parts[2]] = float(value)
+            except ValueError:
+                raise ParamsError(f"--set {key} must be a number, got {value!r}") from None
+        elif parts == ["orientation", "notch_side"]:
+            data.setdefault("orientation", {})
+            data["orientation"] = {**data["orientation"], "notch_side": str(value)}
+        elif parts[0] == "model" and len(parts) == 2:
+            model_over[parts[1]] = value
+        else:
+            raise ParamsError(
+                f"unknown mechanism key {key!r}; use a model key, limits.AXIS.KEY, "
+                "transmission.AXIS.KEY or orientation.notch_side"
+            )
+    params = params_from_mapping(_model_table(data, str(p)), where=str(p))
+    if model_over:
+        params = params_from_mapping(model_over, base=params, where="--set")
+    limits = _axis_tables(data, "limits", AxisLimits, default, str(p))
+    trans = _axis_tables(data, "transmission", Transmission, default, str(p))
+    orient = data.get("orientation", default.get("orientation", {}))
+    bad = sorted(set(orient) - {"notch_side"})
+    if bad:
+        raise ParamsError(f"{p}: unknown key(s) in [orientation]: {', '.join(bad)}")
+    side = orient.get("notch_side", default["orientation"]["notch_side"])
+    return Mechanism(params=params, limits=limits, transmission=trans, notch_side=side)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(float(v))
+
+
+def write_params_toml(path: str | Path, params: ModelParams, *, comment: str | None = None) -> None:
+    """Write ``params`` as a top-level TOML file (atomic), readable by :func:`load_params`.
+
+    Keys whose value is ``None`` (derived options) are left out. ``comment`` lines go at the top.
+    """
+    from .io import write_text_atomic
+
+    lines = []
+    if comment:
+        lines += [f"# {line}" for line in comment.splitlines()]
+    lines.append("# coast-vision bending-joint model parameters (canonical keys, bending_model.md)")
+    for key, value in params.to_dict().items():
+        if value is None:
+            continue
+        lines.append(f"{key} = {_toml_value(value)}")
+    write_text_atomic(path, "\n".join(lines) + "\n")

@@ -1,0 +1,420 @@
+"""Tests of coast_vision.model: section 6 of bending_model.md (worked example) and section 7
+(invariants)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from coast_vision.errors import ParamsError, PlanError
+from coast_vision.model import (
+    AxisLimits,
+    ModelDomainError,
+    ModelParams,
+    curvature,
+    elastic_stroke_unit,
+    friction_factor,
+    geometric_stroke,
+    load_mechanism,
+    load_params,
+    n_rot,
+    notch_curvature,
+    notch_friction_factor,
+    notch_section,
+    notch_tendon_shortening,
+    parse_overrides,
+    path_friction_factor,
+    path_split,
+    proximal_friction_factor,
+    section_properties,
+    spool_friction_factor,
+    stroke_parts,
+    tendon_path_length,
+    tendon_stroke,
+    write_params_toml,
+    york_stroke,
+)
+
+P = ModelParams()
+NO_FRICTION = P.replace(eta=1.0, mu_inn=0.0, mu_poly=0.0)
+XD_N0 = P.wound_length_mm  # n_rot = 0
+XD_N1 = P.wound_length_mm - math.pi * (P.spool_od_mm + P.od_out_mm)  # n_rot = 1
+
+
+# ---------------------------------------------------------------- section properties (2.3)
+
+
+def _grid_section(od, idd, depth, n=3000):
+    """Brute-force area, centroid and I of the notched annulus on an n x n grid."""
+    r_o, r_i = od / 2, idd / 2
+    d_c = depth - r_o
+    h = 2 * r_o / n
+    c = -r_o + h * (np.arange(n) + 0.5)
+    x, y = np.meshgrid(c, c)
+    rr = x**2 + y**2
+    keep = (rr <= r_o**2) & (rr >= r_i**2) & (y >= d_c)
+    area = keep.sum() * h * h
+    ybar = (y * keep).sum() * h * h / area
+    i_na = (((y - ybar) ** 2) * keep).sum() * h * h
+    return area, ybar, i_na
+
+
+@pytest.mark.parametrize(
+    "od,idd,depth",
+    [
+        (0.480, 0.400, 0.341),  # Table I: lumen opened
+        (0.480, 0.400, 0.030),  # cut inside the wall, lumen intact
+        (0.480, 0.400, 0.450),  # past r_o + r_i: solid segment
+        (0.480, 0.300, 0.200),  # thick wall, lumen opened below the centre
+    ],
+)
+def test_notch_section_matches_brute_force_integration(od, idd, depth):
+    sec = notch_section(od, idd, depth)
+    area, ybar, i_na = _grid_section(od, idd, depth)
+    assert sec.area_mm2 == pytest.approx(area, rel=1e-2)
+    assert sec.ybar_mm == pytest.approx(ybar, abs=2e-4)
+    assert sec.i_mm4 == pytest.approx(i_na, rel=2e-2)
+
+
+def test_notch_section_table_one_values():
+    sec = notch_section(0.480, 0.400, 0.341)
+    assert sec.case == "lumen_open"
+    assert sec.area_mm2 == pytest.approx(0.019248, abs=2e-6)
+    assert sec.ybar_mm == pytest.approx(0.17925, abs=1e-5)
+    assert sec.i_mm4 == pytest.approx(2.6635e-5, rel=1e-4)
+    props = section_properties(P)
+    assert props.n_out == 134
+    assert props.dy_t_mm == pytest.approx(0.3413, abs=1e-4)
+    assert P.E_gpa * 1e3 * props.i_out_mm4 == pytest.approx(1.1453, rel=1e-4)  # N mm^2
+
+
+def test_notch_section_on_axis_and_whole_disc_limits():
+    r_o, r_i = 0.24, 0.20
+    half = notch_section(0.48, 0.40, r_o)  # cut exactly to the centre: half annulus
+    assert half.ybar_mm == pytest.approx(4 * (r_o**3 - r_i**3) / (3 * math.pi * (r_o**2 - r_i**2)))
+    assert half.area_mm2 == pytest.approx(math.pi * (r_o**2 - r_i**2) / 2)
+    full = notch_section(0.48, 0.40, 0.0)  # no cut: the full annulus
+    assert full.case == "lumen_intact"
+    assert full.ybar_mm == pytest.approx(0.0, abs=1e-15)
+    assert full.i_mm4 == pytest.approx(math.pi * (r_o**4 - r_i**4) / 4)
+    assert full.i_mm4 == pytest.approx(1.3491e-3, rel=1e-4)
+
+
+# ---------------------------------------------------------------- worked example (section 6)
+
+
+def test_worked_example_tendon_path():
+    length, l_cur, l_str = tendon_path_length(10.0, 40.0, P)
+    assert l_str == pytest.approx(4.576, abs=1e-3)
+    assert l_cur == pytest.approx(35.291, abs=1e-3)
+    assert length == pytest.approx(39.8667, abs=1e-4)
+    l_i, cur_i, _ = tendon_path_length(0.0, 40.0, P)
+    assert l_i == pytest.approx(40.0001, abs=1e-4)
+    assert cur_i == 0.0  # a chord, no wall contact
+
+
+def test_worked_example_geometric_and_elastic():
+    assert geometric_stroke(10.0, 40.0, P) == pytest.approx(0.1334, abs=5e-5)
+    assert york_stroke(10.0, 40.0, P) == pytest.approx(0.1365, abs=5e-5)
+    assert elastic_stroke_unit(10.0, P) == pytest.approx(0.0720, abs=5e-5)
+
+
+def test_worked_example_friction():
+    assert notch_friction_factor(40.0, P) == pytest.approx(1.5889, abs=1e-4)
+    a_inn, a_poly = path_split(40.0, P)
+    assert a_inn == pytest.approx(0.8378, abs=1e-4)
+    assert a_poly == pytest.approx(0.7330, abs=1e-4)
+    assert n_rot(XD_N0, P) == 0.0
+    assert n_rot(XD_N1, P) == pytest.approx(1.0)
+    assert friction_factor(40.0, XD_N0, P) == pytest.approx(4.965, abs=1e-3)
+    assert friction_factor(40.0, XD_N1, P) == pytest.approx(25.43, abs=1e-2)
+    # the product of the single factors
+    f = (
+        notch_friction_factor(40.0, P)
+        * spool_friction_factor(XD_N1, P)
+        * proximal_friction_factor(P)
+        * path_friction_factor(40.0, P)
+    )
+    assert friction_factor(40.0, XD_N1, P) == pytest.approx(f, rel=1e-12)
+    assert spool_friction_factor(XD_N1, P) == pytest.approx(math.exp(0.26 * 2 * math.pi))
+
+
+def test_worked_example_stroke():
+    assert tendon_stroke(10.0, 40.0, XD_N0, NO_FRICTION) == pytest.approx(0.205, abs=5e-4)
+    assert tendon_stroke(10.0, 40.0, XD_N0, P) == pytest.approx(0.491, abs=5e-4)
+    assert tendon_stroke(10.0, 40.0, XD_N1, P) == pytest.approx(1.964, abs=5e-4)
+    parts = stroke_parts(10.0, 40.0, XD_N0, P)
+    assert parts.friction_factor == pytest.approx(4.965, abs=1e-3)
+    assert parts.x_t_mm == pytest.approx(parts.geometric_mm + parts.elastic_mm, rel=1e-12)
+    assert set(parts.to_dict()) == {"x_t_mm", "geometric_mm", "elastic_mm", "friction_factor"}
+
+
+def test_worked_example_pre_curvature_variants():
+    pc = P.replace(kappa_pc_per_m=2.0)
+    assert geometric_stroke(10.0, 40.0, pc) == pytest.approx(0.1074, abs=5e-5)
+    nf = pc.replace(eta=1.0, mu_inn=0.0, mu_poly=0.0)
+    assert tendon_stroke(10.0, 40.0, 0.0, nf) == pytest.approx(0.179, abs=5e-4)
+    alt = nf.replace(elastic_reference="kappa_minus_pc")
+    assert tendon_stroke(10.0, 40.0, 0.0, alt) == pytest.approx(0.165, abs=5e-4)
+
+
+@pytest.mark.parametrize(
+    "x_b,kappa,tangent,linear",
+    [(5, 10, 0.0150, 0.0171), (10, 20, 0.0643, 0.0683), (40, 40, 0.5397, 0.5460),
+     (75, 5, 0.1258, 0.1280)],
+)
+def test_stroke_table_of_section_3_2(x_b, kappa, tangent, linear):
+    assert geometric_stroke(kappa, x_b, P) == pytest.approx(tangent, abs=1e-4)
+    assert york_stroke(kappa, x_b, P) == pytest.approx(linear, abs=1e-4)
+
+
+# ---------------------------------------------------------------- invariants (section 7)
+
+
+def test_geometric_stroke_zero_at_pc_and_increasing():
+    for pp in (P, P.replace(kappa_pc_per_m=3.0), P.replace(e0_mm=0.0, e1_mm=0.1)):
+        k = np.linspace(pp.kappa_pc_per_m, 80, 400)
+        for x_b in (2.0, 30.0, 75.0):
+            g = geometric_stroke(k, x_b, pp)
+            assert g[0] == pytest.approx(0.0, abs=1e-12)
+            assert np.all(np.diff(g) > 0)
+
+
+def test_tangent_arc_agrees_with_york_within_a_few_percent():
+    k = np.linspace(5, 60, 12)
+    for x_b in (30.0, 40.0, 60.0, 75.0):
+        ratio = geometric_stroke(k, x_b, P) / york_stroke(k, x_b, P)
+        assert np.all(ratio < 1.0)
+        assert np.all(ratio > 0.95)
+
+
+def test_tangent_arc_asymptotics_sqrt_correction():
+    # dL ~ (ybar + dw)(k - kpc) X_b - (1/3)(2 (dw - e0))^{3/2} (sqrt(k) - sqrt(kpc)), k in 1/mm
+    props = section_properties(P)
+    for kpc in (0.0, 2.0):
+        pp = P.replace(kappa_pc_per_m=kpc)
+        k = np.array([5.0, 20.0, 60.0])
+        approx = york_stroke(k, 40.0, pp) - (2 * (props.delta_w_mm - props.e0_mm)) ** 1.5 / 3 * (
+            np.sqrt(k * 1e-3) - np.sqrt(kpc * 1e-3)
+        )
+        geo = geometric_stroke(k, 40.0, pp)
+        assert np.allclose(geo, approx, rtol=5e-3)
+        # the correction explains most of the gap to the linear law
+        assert np.all(np.abs(geo - approx) < 0.1 * np.abs(geo - york_stroke(k, 40.0, pp)))
+
+
+@pytest.mark.parametrize("e1", [None, 0.10, 0.0])
+def test_chord_and_wrap_regimes_meet_continuously(e1):
+    pp = P.replace(e1_mm=e1)
+    props = section_properties(pp)
+    x_b = 5.0
+    # find the kappa where theta = beta_0 + beta_1 by bisection on the regime flag
+    lo, hi = 1e-3, 200.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        _, cur, _ = tendon_path_length(mid, x_b, pp)
+        lo, hi = (lo, mid) if cur > 0 else (mid, hi)
+    k_star = 0.5 * (lo + hi)
+    assert 0.1 < k_star < 200  # contact starts inside the range
+    if e1 is None:  # contact starts near kappa = 2 (delta_w - e0) / X_b^2 (section 3.2)
+        k_contact = 2 * (props.delta_w_mm - props.e0_mm) / x_b**2 * 1e3
+        assert k_star == pytest.approx(k_contact, rel=0.05)
+    below = tendon_path_length(k_star * (1 - 1e-11), x_b, pp)
+    above = tendon_path_length(k_star * (1 + 1e-11), x_b, pp)
+    assert below[1] == 0.0 and above[1] >= 0.0
+    assert above[0] == pytest.approx(below[0], abs=1e-9)
+    # and the slope is continuous too (a taut string's length is C^1 across first contact)
+    eps = 1e-4 * k_star
+    s_below = (below[0] - tendon_path_length(k_star - eps, x_b, pp)[0]) / eps
+    s_above = (tendon_path_length(k_star + eps, x_b, pp)[0] - above[0]) / eps
+    assert s_above == pytest.approx(s_below, rel=2e-2)
+
+
+def test_straight_path_exact_limit():
+    length, cur, straight = tendon_path_length(0.0, 40.0, P)
+    assert length == pytest.approx(math.hypot(40.0, 0.162 - 0.057), rel=1e-15)
+    near, _, _ = tendon_path_length(1e-9, 40.0, P)
+    assert near == pytest.approx(length, abs=1e-10)
+
+
+def test_york_notch_round_trip():
+    k = np.array([0.0, 1.0, 10.0, 200.0, 900.0])
+    dl = notch_tendon_shortening(k, P)
+    assert np.allclose(notch_curvature(dl, P), k, rtol=1e-12, atol=1e-12)
+    # the per-notch joint angle for Table I at 10 1/m is about 0.006 rad (section 3.1)
+    ybar = section_properties(P).ybar_mm
+    assert notch_tendon_shortening(10.0, P) / (0.2 + ybar) == pytest.approx(0.0029, abs=1e-4)
+
+
+def test_friction_factor_is_one_without_friction():
+    xb = np.linspace(0, 75, 7)
+    xd = np.array([0.0, 100.0, 330.0, 1000.0])[:, None]
+    assert np.allclose(friction_factor(xb, xd, NO_FRICTION), 1.0, atol=1e-15)
+    no_angles = P.replace(alpha_o_rad=0.0, alpha_path_rad=0.0, wound_length_mm=0.0)
+    assert friction_factor(0.0, 50.0, no_angles) == pytest.approx(1.0, abs=1e-15)
+    # friction only raises the stroke
+    assert np.all(friction_factor(xb, xd, P) > 1.0)
+
+
+def test_stroke_is_linear_in_ei_over_dyt():
+    base = stroke_parts(12.0, 50.0, 200.0, P)
+    i_out = section_properties(P).i_out_mm4
+    double = stroke_parts(12.0, 50.0, 200.0, P.replace(i_out_mm4=2 * i_out))
+    stiff = stroke_parts(12.0, 50.0, 200.0, P.replace(E_gpa=2 * P.E_gpa))
+    assert double.geometric_mm == pytest.approx(base.geometric_mm, rel=1e-14)
+    assert double.elastic_mm == pytest.approx(2 * base.elastic_mm, rel=1e-12)
+    assert stiff.elastic_mm == pytest.approx(2 * base.elastic_mm, rel=1e-12)
+    # dy_t = ybar + r_i - r_t: a thicker tendon shortens the arm
+    arm = section_properties(P).dy_t_mm
+    thick = P.replace(tendon_od_mm=0.096)
+    arm2 = section_properties(thick).dy_t_mm
+    assert arm2 == pytest.approx(arm - 0.01)
+
+
+def test_york_stroke_model_option():
+    pp = P.replace(stroke_model="york")
+    assert geometric_stroke(10.0, 40.0, pp) == pytest.approx(york_stroke(10.0, 40.0, P))
+
+
+# ---------------------------------------------------------------- inverse
+
+
+@pytest.mark.parametrize(
+    "pp",
+    [P, P.replace(kappa_pc_per_m=2.0), P.replace(stroke_model="york"),
+     P.replace(kappa_pc_per_m=1.0, elastic_reference="kappa_minus_pc"), NO_FRICTION],
+    ids=["default", "pc2", "york", "pc_minus", "nofriction"],
+)
+def test_curvature_round_trip_vectorised(pp):
+    rng = np.random.default_rng(5)
+    n = 20000
+    k = rng.uniform(pp.kappa_pc_per_m, 150.0, n)
+    xb = rng.uniform(0.0, 75.0, n)
+    xd = rng.uniform(0.0, 600.0, n)
+    xt = tendon_stroke(k, xb, xd, pp)
+    assert np.abs(curvature(xt, xb, xd, pp) - k).max() < 1e-6
+
+
+def test_curvature_scalar_broadcast_slack_and_stop():
+    xt = tendon_stroke(10.0, 40.0, XD_N0, P)
+    k = curvature(xt, 40.0, XD_N0, P)
+    assert isinstance(k, float) and k == pytest.approx(10.0, abs=1e-8)
+    grid = curvature(np.array([[0.1], [0.3]]), np.array([30.0, 40.0, 50.0]), 200.0, P)
+    assert grid.shape == (2, 3)
+    assert np.all(np.diff(grid, axis=0) > 0)  # more stroke, more curvature
+    assert np.all(np.diff(grid, axis=1) < 0)  # longer segment, less curvature (more friction too)
+    # slack: at or below the stroke at kappa_pc the answer is kappa_pc
+    assert curvature(-0.2, 40.0, 200.0, P) == 0.0
+    pc = P.replace(kappa_pc_per_m=2.0)
+    slack = tendon_stroke(2.0, 40.0, 200.0, pc)
+    assert slack > 0  # the seed's "* kappa" form stretches the tendon already at kappa_pc
+    assert curvature([0.0, 0.5 * slack, slack], 40.0, 200.0, pc).tolist() == [2.0, 2.0, 2.0]
+    # hard stop and NaN
+    kmax = section_properties(P).kappa_max_per_m
+    assert curvature(1e4, 40.0, 200.0, P) == pytest.approx(kmax)
+    assert math.isnan(curvature(float("nan"), 40.0, 200.0, P))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    k=st.floats(0.0, 300.0),
+    xb=st.floats(0.0, 75.0),
+    xd=st.floats(0.0, 1500.0),
+    eta=st.floats(1.0, 1.02),
+    mu=st.floats(0.0, 1.0),
+)
+def test_round_trip_property(k, xb, xd, eta, mu):
+    pp = P.replace(eta=eta, mu_inn=mu, mu_poly=mu)
+    xt = tendon_stroke(k, xb, xd, pp)
+    assert curvature(xt, xb, xd, pp) == pytest.approx(k, abs=1e-6)
+
+
+def test_domain_errors_name_the_input():
+    with pytest.raises(ModelDomainError, match="below the pre-curvature"):
+        tendon_stroke(1.0, 40.0, 0.0, P.replace(kappa_pc_per_m=2.0))
+    with pytest.raises(ModelDomainError, match="x_b_mm = 80"):
+        tendon_stroke(1.0, 80.0, 0.0, P)
+    with pytest.raises(ModelDomainError, match="x_d_mm = -1"):
+        curvature(0.2, 40.0, -1.0, P)
+    with pytest.raises(ModelDomainError, match="hard stop"):
+        tendon_stroke(5000.0, 40.0, 0.0, P)
+    assert issubclass(ModelDomainError, PlanError)
+
+
+# ---------------------------------------------------------------- parameters and files
+
+
+def test_params_validation_names_key_and_range():
+    with pytest.raises(ParamsError, match=r"unknown model parameter.*etta.*valid keys are: E_gpa"):
+        P.replace(etta=1.0)
+    with pytest.raises(ParamsError, match=r"eta = 0.9 .*\[1, 1.1\]"):
+        ModelParams(eta=0.9)
+    with pytest.raises(ParamsError, match=r"mu_poly = 2.5 .*\[0, 2\]"):
+        ModelParams(mu_poly=2.5)
+    with pytest.raises(ParamsError, match="id_out_mm = 0.5.*below od_out_mm"):
+        ModelParams(id_out_mm=0.5)
+    with pytest.raises(ParamsError, match="notch_depth_mm = 0.5"):
+        ModelParams(notch_depth_mm=0.5)
+    with pytest.raises(ParamsError, match="kappa_pc_per_m = -1"):
+        ModelParams(kappa_pc_per_m=-1.0)
+    with pytest.raises(ParamsError, match="alpha_o_rad"):
+        ModelParams(alpha_o_rad=-0.1)
+    with pytest.raises(ParamsError, match="stroke_model"):
+        ModelParams(stroke_model="spline")
+    with pytest.raises(ParamsError, match="E_gpa must be a number"):
+        ModelParams(E_gpa="stiff")
+    with pytest.raises(ParamsError, match="must be finite"):
+        ModelParams(mu_inn=float("nan"))
+
+
+def test_packaged_file_and_defaults_agree():
+    assert load_params() == ModelParams()
+    assert load_mechanism().params == ModelParams()
+
+
+def test_load_params_files_and_overrides(tmp_path):
+    model_file = tmp_path / "rig.toml"
+    model_file.write_text("[model]\neta = 1.004\nmu_inn = 0.3\n[limits.x_t]\nmin_mm = 0\n")
+    p = load_params(model_file, overrides=parse_overrides(["mu_poly=0.5", "e0_mm = 0.0"]))
+    assert (p.eta, p.mu_inn, p.mu_poly, p.e0_mm) == (1.004, 0.3, 0.5, 0.0)
+    assert p.E_gpa == 43.0  # unlisted keys keep their defaults
+    top = tmp_path / "fitted.toml"
+    write_params_toml(top, p, comment="fitted on test data")
+    assert load_params(top) == p
+    assert top.read_text().startswith("# fitted on test data")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("eta = 1.0\nmu_in = 0.2\n")
+    with pytest.raises(ParamsError, match=r"bad.toml.*mu_in"):
+        load_params(bad)
+    with pytest.raises(ParamsError, match="--set.*eta = 3"):
+        load_params(overrides={"eta": "3"})
+    with pytest.raises(ParamsError, match="no such file"):
+        load_params(tmp_path / "missing.toml")
+    with pytest.raises(ParamsError, match="KEY=VALUE"):
+        parse_overrides(["eta"])
+
+
+def test_load_mechanism_limits_transmissions_and_dotted_overrides(tmp_path):
+    m = load_mechanism()
+    assert m.limits["x_b"] == AxisLimits(0.0, 75.0, 5.0, 20.0)
+    assert m.limits["x_t"].max_mm == 5.0
+    assert m.transmission["x_d"].counts_per_mm == pytest.approx(4560.0 / 105.22)
+    assert m.notch_side == "left"
+    m2 = load_mechanism(
+        overrides={"limits.x_t.max_mm": "4", "orientation.notch_side": "right", "eta": "1.0"}
+    )
+    assert m2.limits["x_t"].max_mm == 4.0 and m2.notch_side == "right" and m2.params.eta == 1.0
+    assert m2.limits["x_b"] == m.limits["x_b"]
+    with pytest.raises(ParamsError, match="notch_side"):
+        load_mechanism(overrides={"orientation.notch_side": "up"})
+    f = tmp_path / "m.toml"
+    f.write_text("[model]\neta = 1.0\n[limits.x_t]\nmin_mm = 0\nmax_mm = 5\nv_max = 1\n")
+    with pytest.raises(ParamsError, match=r"unknown key\(s\) in \[limits.x_t\]: v_max"):
+        load_mechanism(f)
+    f.write_text("[model]\neta = 1.0\n")  # other sections from the packaged file
+    assert load_mechanism(f).limits == m.limits
+    assert set(m.to_dict()) == {"params", "limits", "transmission", "notch_side"}
