@@ -1,0 +1,43 @@
+"""Atomic writes: a failed write leaves the old file and no temporary behind."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from coast_vision.io import atomic_write, write_image_atomic, write_json_atomic, write_text_atomic
+
+
+def test_atomic_write_replaces_on_success(tmp_path):
+    p = tmp_path / "sub" / "out.txt"
+    write_text_atomic(p, "first")
+    write_text_atomic(p, "second")
+    assert p.read_text() == "second"
+    assert [f.name for f in p.parent.iterdir()] == ["out.txt"]
+
+
+def test_atomic_write_keeps_old_file_on_failure(tmp_path):
+    p = tmp_path / "out.csv"
+    p.write_text("old content")
+    with pytest.raises(RuntimeError), atomic_write(p) as fh:
+        fh.write("half a fi")
+        raise RuntimeError("disk on fire")
+    assert p.read_text() == "old content"
+    assert [f.name for f in tmp_path.iterdir()] == ["out.csv"]
+
+
+def test_atomic_write_rejects_append_mode(tmp_path):
+    with pytest.raises(ValueError, match="mode"), atomic_write(tmp_path / "x", "a"):
+        pass
+
+
+def test_json_and_image_round_trip(tmp_path):
+    import cv2
+
+    write_json_atomic(tmp_path / "a.json", {"delta_mm": 159.6})
+    assert json.loads((tmp_path / "a.json").read_text()) == {"delta_mm": 159.6}
+    img = (np.arange(64 * 48) % 251).astype(np.uint8).reshape(48, 64)
+    write_image_atomic(tmp_path / "a.png", img)
+    assert np.array_equal(cv2.imread(str(tmp_path / "a.png"), cv2.IMREAD_UNCHANGED), img)
