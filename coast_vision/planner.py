@@ -1,0 +1,1151 @@
+"""Follow-the-leader (FTL) planning: a path {straights, arcs} to a timed X_t / X_b / X_d plan.
+
+The COAST guidewire has three axes (seed, section II): ``X_t`` the tendon stroke, ``X_b`` the
+bending-segment length (how far the internal tube is retracted behind the tip) and ``X_d`` the
+guidewire displacement (how much wire the spool has fed). This module turns a :class:`Path` into
+a :class:`Plan` of rows ``t_s, x_t_mm, x_b_mm, x_d_mm, kappa_target_per_m, phase`` that respect
+every axis limit of the mechanism file, and predicts where the tip goes (:func:`simulate_plan`).
+
+Frames and signs
+----------------
+A path lives in its own millimetre frame: it starts at the origin heading along +x, and +y is to
+the *left* of the direction of travel (a left turn is counter-clockwise, signed curvature > 0).
+"left" / "right" are screen turns seen along the direction of travel, as in :mod:`walls`. To
+draw the path on a frame (pixels ``(x, y)``, y down, origin at the top-left pixel centre), a
+point ``(x, y)`` maps to ``start_px + (x * d + y * n) / mm_per_px`` where ``d`` is the unit
+direction of travel on screen and ``n = (d_y, -d_x)`` is its left side on screen
+(:func:`path_to_pixels`).
+
+The wire bends only toward its notch side (mechanism file, ``[orientation] notch_side``). An arc
+turning the other way raises :class:`~coast_vision.errors.PlanError` telling the user to roll the
+wire 180 deg about its axis and plan with ``rolled=True`` (CLI ``--rolled``), which flips the
+notch side for the whole plan. COAST has no roll axis, so one plan cannot contain bends both ways.
+
+Follow-the-leader kinematics
+----------------------------
+``s`` is the arc length of the target tip position along the path, ``s = X_d - X_d0`` with
+``X_d0`` the displacement at which the tip sits at the path's start (``x_d_start_mm``)::
+
+      straight a                       arc, radius delta (kappa = 1/delta)
+    o=====================o- - - - -.
+    start             arc start      ` .   <- bending segment, length X_b = s_arc,
+     X_b = 0, X_t = 0 (slack)              `.   curvature 1/delta; X_t = tendon_stroke(1/delta, X_b, X_d)
+                                             \\
+                                              o tip (s = a + s_arc)
+    ======= non-bending segment (internal tube inside): rigid, straight in free space
+
+* ``straight``: X_d advances, ``X_b = 0`` and ``X_t = 0``. X_t = 0 is the slack value; with the
+  packaged model (kappa_pc = 0) it equals ``tendon_stroke(0, 0, X_d) = 0``. A pre-curved tip
+  (kappa_pc > 0) is not straightened: a tendon cannot push.
+* ``tension``: at an arc's start, X_b and X_d hold while X_t goes to
+  ``tendon_stroke(1/delta, 0, X_d)``. The elastic (tendon-stretch) term of the model does not
+  depend on X_b, so the stroke is not zero even for a zero-length bending segment.
+* ``arc``: X_d and X_b advance together (``X_b = s_arc``, so the internal tube's end stays at the
+  arc's start) and every row has ``X_t = tendon_stroke(1/delta, X_b, X_d)`` evaluated at that
+  row's X_b and X_d: the spool friction changes as the wire unwinds.
+* ``arc_hold`` (strategy ``"hold"``, the default): an arc longer than the longest bending segment
+  (``min(limits.x_b.max_mm, notched_length_mm)``, 75 mm; the seed's path has 112.7 mm of arc)
+  keeps X_b at that limit and the curvature at 1/delta while X_d advances. In a vessel (the
+  "conforming" body) the tip stays on the centreline; in free space the rigid part pushes along
+  the insertion axis and the tip leaves the path. The plan's meta reports both predictions.
+  Strategy ``"error"`` raises PlanError instead.
+* ``straighten`` / ``release``: on leaving an arc for a straight (or another arc) X_d holds while
+  X_b shortens to 0 at the same curvature (the tip stays put in a vessel), then X_t returns to
+  slack (or to the next arc's tension). A path built from {a, delta, theta} ends where the arc
+  ends, with the tip bent.
+
+Timing
+------
+Each phase is one move ``u -> (X_t(u), X_b(u), X_d(u))`` from rest to rest along a progress
+variable ``u`` (mm of arc, or a 0..1 fraction for point-to-point moves). ``u(t)`` is a
+trapezoidal profile whose speed and acceleration are the largest that keep every axis within its
+``v_max`` and ``a_max`` (``|X'| u'' + |X''| u'^2 <= a_max``), so the slowest axis sets the move's
+time; durations are rounded up to whole rows of ``1 / rate_hz`` so that every phase boundary is
+a row. Rows are then checked by finite differences; a move that exceeds a limit is slowed and
+re-timed. Ranges (``min_mm``..``max_mm`` of every axis) are never clipped: a row out of range
+raises PlanError naming the axis, the arc length and time, and by how much.
+
+Forward kinematics (:func:`simulate_plan`)
+-----------------------------------------
+The curvature of the bending segment comes from the commanded X_t through
+``model.curvature(X_t, X_b, X_d)``, so the plan and the model are checked against each other.
+``body="free"``: the wire behind the bending segment is straight along the insertion axis (the
+path's start heading), ``tip = (X_d - X_d0 - X_b, 0) + arc(X_b, kappa)``. ``body="conforming"``:
+the wire behind the bending segment lies on the path's centreline up to arc length
+``X_d - X_d0 - X_b``, and the bending segment leaves it tangentially. Deviation is the distance
+from the tip to the nearest point of the path; heading error is the tip heading minus the path
+heading there.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path as FsPath
+from typing import Any, Callable, ClassVar
+
+import numpy as np
+
+from .errors import PlanError, SettingsError
+from .io import write_json_atomic, write_text_atomic
+from .settings import load_toml, settings_from_mapping
+
+__all__ = [
+    "Straight",
+    "Arc",
+    "Path",
+    "PlanSettings",
+    "Plan",
+    "TipSimulation",
+    "STRATEGIES",
+    "PHASES",
+    "CSV_COLUMNS",
+    "COUNT_COLUMNS",
+    "plan_ftl",
+    "simulate_plan",
+    "load_path",
+    "file_sha256",
+    "path_to_pixels",
+]
+
+AXES = ("x_t", "x_b", "x_d")
+STRATEGIES = ("hold", "error")
+PHASES = ("straight", "tension", "arc", "arc_hold", "straighten", "release")
+CSV_COLUMNS = ("t_s", "x_t_mm", "x_b_mm", "x_d_mm", "kappa_target_per_m", "phase")
+COUNT_COLUMNS = ("x_t_counts", "x_b_counts", "x_d_counts")
+
+STRATEGY_TEXT = {
+    "hold": (
+        "arc longer than the longest bending segment: X_b held at its limit and the curvature at "
+        "1/delta while X_d advances (the tip stays on the centreline when the wire conforms to "
+        "the vessel; in free space it leaves the path, see predicted.free)"
+    ),
+    "error": "an arc longer than the longest bending segment raises PlanError",
+}
+
+
+# --------------------------------------------------------------------------------------------
+# Paths
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Straight:
+    """A straight segment of ``length_mm`` (>= 0)."""
+
+    length_mm: float
+    kind: ClassVar[str] = "straight"
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.length_mm) and self.length_mm >= 0):
+            raise PlanError(f"a straight segment needs length_mm >= 0, got {self.length_mm!r}")
+
+    @property
+    def curvature_per_mm(self) -> float:
+        """Signed curvature (0)."""
+        return 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"type": "straight", "length_mm": float(self.length_mm)}
+
+
+@dataclass(frozen=True)
+class Arc:
+    """A circular arc of ``radius_mm`` turning ``angle_deg`` to the ``turn`` side.
+
+    ``turn`` is "left" or "right" as seen on screen along the direction of travel.
+    """
+
+    radius_mm: float
+    angle_deg: float
+    turn: str
+    kind: ClassVar[str] = "arc"
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.radius_mm) and self.radius_mm > 0):
+            raise PlanError(f"an arc needs radius_mm > 0, got {self.radius_mm!r}")
+        if not (math.isfinite(self.angle_deg) and 0 < self.angle_deg < 360):
+            raise PlanError(f"an arc needs 0 < angle_deg < 360, got {self.angle_deg!r}")
+        if self.turn not in ("left", "right"):
+            raise PlanError(f"an arc's turn must be 'left' or 'right', got {self.turn!r}")
+
+    @property
+    def length_mm(self) -> float:
+        """Arc length in mm."""
+        return self.radius_mm * math.radians(self.angle_deg)
+
+    @property
+    def kappa_per_m(self) -> float:
+        """Unsigned curvature 1/radius in 1/m."""
+        return 1000.0 / self.radius_mm
+
+    @property
+    def curvature_per_mm(self) -> float:
+        """Signed curvature in 1/mm in the path frame (left > 0)."""
+        return (1.0 if self.turn == "left" else -1.0) / self.radius_mm
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "type": "arc",
+            "radius_mm": float(self.radius_mm),
+            "angle_deg": float(self.angle_deg),
+            "turn": self.turn,
+            "length_mm": float(self.length_mm),
+        }
+
+
+Segment = Straight | Arc
+
+
+def _arc_end(x, y, h, k, length):
+    """Pose after a constant-curvature piece (signed curvature ``k``, 1/mm) of ``length`` mm."""
+    half = 0.5 * k * length
+    chord = length * np.sinc(half / np.pi)  # = 2 sin(half) / k, stable as k -> 0
+    return x + chord * np.cos(h + half), y + chord * np.sin(h + half), h + 2.0 * half
+
+
+@dataclass(frozen=True)
+class Path:
+    """A planar path: segments in order, starting at the origin heading along +x (mm frame).
+
+    Build one with :meth:`from_params` ({a, delta, theta, turn}), :meth:`from_estimate` (a walls
+    ``PathEstimate``), :meth:`from_mapping` or :func:`load_path` (a TOML or JSON path file).
+    """
+
+    segments: tuple[Segment, ...]
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        segs = tuple(self.segments)
+        if not segs:
+            raise PlanError("a path needs at least one segment")
+        for s in segs:
+            if not isinstance(s, Straight | Arc):
+                raise PlanError(f"a path segment must be Straight or Arc, got {type(s).__name__}")
+        object.__setattr__(self, "segments", segs)
+        if self.length_mm <= 0:
+            raise PlanError("a path must have a positive length")
+
+    # ---- constructors -----------------------------------------------------------------------
+    @classmethod
+    def from_params(
+        cls, a_mm: float, delta_mm: float, theta_deg: float, turn: str, *, source: str = ""
+    ) -> Path:
+        """The seed's path: a straight of ``a_mm`` then an arc of radius ``delta_mm`` turning
+        ``theta_deg`` to ``turn``. The path ends where the arc ends."""
+        segs: list[Segment] = []
+        if a_mm < 0:
+            raise PlanError(f"a (straight length) must be >= 0 mm, got {a_mm}")
+        if a_mm > 0:
+            segs.append(Straight(float(a_mm)))
+        segs.append(Arc(float(delta_mm), float(theta_deg), str(turn)))
+        return cls(tuple(segs), source=source)
+
+    @classmethod
+    def from_estimate(cls, estimate: Any, *, source: str = "walls") -> Path:
+        """From a :class:`coast_vision.walls.PathEstimate` (uses a_mm, delta_mm, theta_deg, turn)."""
+        return cls.from_params(
+            estimate.a_mm, estimate.delta_mm, estimate.theta_deg, estimate.turn, source=source
+        )
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], *, where: str = "path") -> Path:
+        """From a mapping: ``{"segments": [{"type": "straight", "length_mm": ..}, {"type": "arc",
+        "radius_mm": .., "angle_deg": .., "turn": ..}, ...]}`` (TOML: ``[[segment]]`` tables), or
+        ``{a_mm, delta_mm, theta_deg, turn}`` (e.g. the path.json that ``coast walls --json`` or
+        ``coast run`` writes).
+
+        Raises
+        ------
+        SettingsError
+            Unknown keys, a missing key, or a segment of unknown type.
+        PlanError
+            A segment with impossible geometry (radius <= 0, ...).
+        """
+        if not isinstance(data, Mapping):
+            raise SettingsError(f"{where}: expected a table/object, got {type(data).__name__}")
+        seg_list = data.get("segments", data.get("segment"))
+        if seg_list is None:
+            need = ("a_mm", "delta_mm", "theta_deg", "turn")
+            missing = [k for k in need if k not in data]
+            if missing:
+                raise SettingsError(
+                    f"{where}: no 'segments' list and missing {', '.join(missing)}; give either "
+                    "[[segment]] tables or a_mm, delta_mm, theta_deg and turn"
+                )
+            return cls.from_params(
+                float(data["a_mm"]), float(data["delta_mm"]), float(data["theta_deg"]),
+                str(data["turn"]), source=where,
+            )
+        if not isinstance(seg_list, list | tuple) or not seg_list:
+            raise SettingsError(f"{where}: 'segments' must be a non-empty list")
+        segs: list[Segment] = []
+        for i, item in enumerate(seg_list, 1):
+            if not isinstance(item, Mapping):
+                raise SettingsError(f"{where}: segment {i} must be a table, got {item!r}")
+            kind = item.get("type")
+            keys = set(item) - {"type"}
+            try:
+                if kind == "straight":
+                    allowed = {"length_mm"}
+                    _check_keys(keys, allowed, f"{where}: segment {i} (straight)")
+                    segs.append(Straight(float(item["length_mm"])))
+                elif kind == "arc":
+                    allowed = {"radius_mm", "angle_deg", "turn", "length_mm"}
+                    _check_keys(keys, allowed, f"{where}: segment {i} (arc)")
+                    segs.append(
+                        Arc(float(item["radius_mm"]), float(item["angle_deg"]), str(item["turn"]))
+                    )
+                else:
+                    raise SettingsError(
+                        f"{where}: segment {i} has type {kind!r}; use 'straight' or 'arc'"
+                    )
+            except KeyError as exc:
+                raise SettingsError(f"{where}: segment {i} ({kind}) is missing {exc}") from exc
+            except (TypeError, ValueError) as exc:
+                raise SettingsError(f"{where}: segment {i} has a bad value: {exc}") from exc
+            except PlanError as exc:
+                raise PlanError(f"{where}: segment {i}: {exc}") from exc
+        return cls(tuple(segs), source=where)
+
+    # ---- geometry ---------------------------------------------------------------------------
+    @property
+    def length_mm(self) -> float:
+        """Total arc length in mm."""
+        return float(sum(s.length_mm for s in self.segments))
+
+    @property
+    def arcs(self) -> tuple[Arc, ...]:
+        return tuple(s for s in self.segments if isinstance(s, Arc))
+
+    def _starts(self) -> list[tuple[float, float, float, float]]:
+        """(s0, x0, y0, h0) at the start of every segment."""
+        out = []
+        s, x, y, h = 0.0, 0.0, 0.0, 0.0
+        for seg in self.segments:
+            out.append((s, x, y, h))
+            x, y, h = (float(v) for v in _arc_end(x, y, h, seg.curvature_per_mm, seg.length_mm))
+            s += seg.length_mm
+        out.append((s, x, y, h))
+        return out
+
+    def sample(self, s_mm: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pose at arc length ``s_mm`` (vectorised): ``(x_mm, y_mm, heading_rad)``.
+
+        Outside ``[0, length_mm]`` the path is extended straight along its end headings.
+        """
+        s = np.asarray(s_mm, dtype=float)
+        x = np.zeros_like(s)
+        y = np.zeros_like(s)
+        h = np.zeros_like(s)
+        starts = self._starts()
+        # before the start: straight back along +x
+        m = s < 0
+        x[m], y[m], h[m] = s[m], 0.0, 0.0
+        for seg, (s0, x0, y0, h0) in zip(self.segments, starts[:-1], strict=True):
+            m = (s >= s0) & (s <= s0 + seg.length_mm)
+            if m.any():
+                x[m], y[m], h[m] = _arc_end(x0, y0, h0, seg.curvature_per_mm, s[m] - s0)
+        s_end, xe, ye, he = starts[-1]
+        m = s > s_end
+        if m.any():
+            x[m], y[m], h[m] = _arc_end(xe, ye, he, 0.0, s[m] - s_end)
+        return x, y, h
+
+    def nearest(self, x_mm: Any, y_mm: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Nearest point of the path to points ``(x_mm, y_mm)`` (vectorised).
+
+        Returns
+        -------
+        distance_mm, s_mm, heading_rad : ndarray
+            Distance to the path, arc length and path heading at the nearest point.
+        """
+        px = np.asarray(x_mm, dtype=float)
+        py = np.asarray(y_mm, dtype=float)
+        best_d = np.full(px.shape, np.inf)
+        best_s = np.zeros(px.shape)
+        for seg, (s0, x0, y0, h0) in zip(self.segments, self._starts()[:-1], strict=True):
+            L = seg.length_mm
+            if isinstance(seg, Straight):
+                t = np.clip((px - x0) * math.cos(h0) + (py - y0) * math.sin(h0), 0.0, L)
+                cand = [t]
+            else:
+                k = seg.curvature_per_mm
+                r = 1.0 / abs(k)
+                sgn = 1.0 if k > 0 else -1.0
+                cx, cy = x0 - sgn * r * math.sin(h0), y0 + sgn * r * math.cos(h0)
+                r0x, r0y = x0 - cx, y0 - cy
+                vx, vy = px - cx, py - cy
+                ang = np.arctan2(r0x * vy - r0y * vx, r0x * vx + r0y * vy) * sgn
+                cand = [np.clip(ang, 0.0, L / r) * r, np.zeros_like(px), np.full(px.shape, L)]
+            for t in cand:
+                qx, qy, _ = _arc_end(x0, y0, h0, seg.curvature_per_mm, t)
+                d = np.hypot(px - qx, py - qy)
+                better = d < best_d
+                best_d = np.where(better, d, best_d)
+                best_s = np.where(better, s0 + t, best_s)
+        _, _, hh = self.sample(best_s)
+        return best_d, best_s, hh
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "segments": [s.to_dict() for s in self.segments],
+            "length_mm": self.length_mm,
+            "frame": "mm; start at origin heading +x; +y to the left of travel",
+        }
+        if self.source:
+            out["source"] = self.source
+        return out
+
+
+def _check_keys(keys: set, allowed: set, where: str) -> None:
+    unknown = sorted(keys - allowed)
+    if unknown:
+        raise SettingsError(
+            f"{where}: unknown key(s) {', '.join(unknown)}; valid keys are {', '.join(sorted(allowed))}"
+        )
+
+
+def load_path(file: str | os.PathLike) -> Path:
+    """Read a path file (``.toml`` or ``.json``); see :meth:`Path.from_mapping` for the format.
+
+    Raises
+    ------
+    SettingsError
+        Missing or unreadable file, bad syntax, unknown keys.
+    """
+    p = FsPath(file)
+    if p.suffix.lower() == ".json":
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError as exc:
+            raise SettingsError(f"{p}: no such path file") from exc
+        except json.JSONDecodeError as exc:
+            raise SettingsError(f"{p}: not valid JSON ({exc})") from exc
+    else:
+        data = load_toml(p)
+    return Path.from_mapping(data, where=str(p))
+
+
+def path_to_pixels(
+    x_mm: Any, y_mm: Any, *, start_px: Sequence[float], direction: Sequence[float], mm_per_px: float
+) -> np.ndarray:
+    """Map path-frame points (mm) to image pixels ``(x, y)`` (y down, origin at the top-left
+    pixel centre). ``direction`` is the direction of travel at the start, in pixel axes."""
+    d = np.asarray(direction, dtype=float)
+    d = d / np.linalg.norm(d)
+    n = np.array([d[1], -d[0]])  # left of travel on screen (y down)
+    pts = np.stack([np.asarray(x_mm, float), np.asarray(y_mm, float)], axis=-1)
+    return np.asarray(start_px, float) + (pts[..., :1] * d + pts[..., 1:] * n) / mm_per_px
+
+
+# --------------------------------------------------------------------------------------------
+# Settings and results
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """Settings of :func:`plan_ftl` (the ``[plan]`` table of a recipe).
+
+    Attributes
+    ----------
+    rate_hz : float
+        Rows per second of the emitted plan.
+    x_d_start_mm : float
+        Guidewire displacement X_d at which the tip sits at the path's start.
+    strategy : {"hold", "error"}
+        What to do with an arc longer than the longest bending segment (see module docs).
+    rolled : bool
+        The wire has been rolled 180 deg: it bends toward the side opposite the mechanism file's
+        notch_side.
+    max_step_mm : float
+        Arc-length step used to estimate the derivatives of a curved move (timing only).
+    """
+
+    rate_hz: float = 20.0
+    x_d_start_mm: float = 0.0
+    strategy: str = "hold"
+    rolled: bool = False
+    max_step_mm: float = 0.25
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate_hz) and 0 < self.rate_hz <= 10000):
+            raise SettingsError(f"rate_hz must be in (0, 10000], got {self.rate_hz!r}")
+        if self.strategy not in STRATEGIES:
+            raise SettingsError(f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
+        if not math.isfinite(self.x_d_start_mm):
+            raise SettingsError("x_d_start_mm must be finite")
+        if not (0 < self.max_step_mm <= 10):
+            raise SettingsError(f"max_step_mm must be in (0, 10], got {self.max_step_mm!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class TipSimulation:
+    """Tip trajectory of a plan under one body model (path frame, mm; see module docs)."""
+
+    body: str
+    t_s: np.ndarray
+    tip_x_mm: np.ndarray
+    tip_y_mm: np.ndarray
+    tip_heading_deg: np.ndarray
+    kappa_per_m: np.ndarray
+    deviation_mm: np.ndarray
+    heading_error_deg: np.ndarray
+    phase: np.ndarray
+
+    @property
+    def max_deviation_mm(self) -> float:
+        return float(np.max(self.deviation_mm))
+
+    @property
+    def rms_deviation_mm(self) -> float:
+        return float(np.sqrt(np.mean(self.deviation_mm**2)))
+
+    @property
+    def max_heading_error_deg(self) -> float:
+        return float(np.max(np.abs(self.heading_error_deg)))
+
+    @property
+    def final_deviation_mm(self) -> float:
+        return float(self.deviation_mm[-1])
+
+    def to_dict(self) -> dict[str, Any]:
+        per_phase = {}
+        for ph in PHASES:
+            m = self.phase == ph
+            if m.any():
+                per_phase[ph] = {
+                    "max_deviation_mm": float(self.deviation_mm[m].max()),
+                    "max_heading_error_deg": float(np.abs(self.heading_error_deg[m]).max()),
+                }
+        return {
+            "body": self.body,
+            "max_deviation_mm": self.max_deviation_mm,
+            "rms_deviation_mm": self.rms_deviation_mm,
+            "max_heading_error_deg": self.max_heading_error_deg,
+            "final_deviation_mm": self.final_deviation_mm,
+            "final_heading_error_deg": float(self.heading_error_deg[-1]),
+            "final_tip_mm": [float(self.tip_x_mm[-1]), float(self.tip_y_mm[-1])],
+            "per_phase": per_phase,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A timed FTL plan: one row per command at ``settings.rate_hz``.
+
+    Attributes
+    ----------
+    t_s, x_t_mm, x_b_mm, x_d_mm, kappa_target_per_m : ndarray
+        Row values; ``t_s`` strictly increasing from 0.
+    phase : ndarray of str
+        One of :data:`PHASES` per row.
+    path : Path
+    mechanism : coast_vision.model.Mechanism
+    settings : PlanSettings
+    meta : dict
+        Strategy, notch side, moves (phase, times, arc lengths), limit usage, predicted
+        deviations under both body models.
+    """
+
+    t_s: np.ndarray
+    x_t_mm: np.ndarray
+    x_b_mm: np.ndarray
+    x_d_mm: np.ndarray
+    kappa_target_per_m: np.ndarray
+    phase: np.ndarray
+    path: Path
+    mechanism: Any
+    settings: PlanSettings
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return int(self.t_s.size)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+    @property
+    def s_target_mm(self) -> np.ndarray:
+        """Arc length of the target tip position for each row (``X_d - x_d_start_mm``)."""
+        return self.x_d_mm - self.settings.x_d_start_mm
+
+    def axis(self, name: str) -> np.ndarray:
+        return {"x_t": self.x_t_mm, "x_b": self.x_b_mm, "x_d": self.x_d_mm}[name]
+
+    def limit_usage(self) -> dict[str, dict[str, float]]:
+        """Range, peak speed and peak acceleration of every axis (finite differences of rows)."""
+        return _limit_usage(self.t_s, [self.axis(a) for a in AXES], self.mechanism, self.settings.rate_hz)
+
+    def counts(self) -> dict[str, np.ndarray]:
+        """Motor counts of every axis (rounded), from the mechanism's transmissions."""
+        out = {}
+        for a in AXES:
+            cpm = float(self.mechanism.transmission[a].counts_per_mm)
+            out[a] = np.rint(self.axis(a) * cpm).astype(np.int64)
+        return out
+
+    def csv_text(self, *, counts: bool = False) -> str:
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        header = list(CSV_COLUMNS) + (list(COUNT_COLUMNS) if counts else [])
+        w.writerow(header)
+        cnt = self.counts() if counts else None
+        for i in range(self.n):
+            row = [
+                f"{self.t_s[i]:.6f}",
+                f"{self.x_t_mm[i]:.6f}",
+                f"{self.x_b_mm[i]:.6f}",
+                f"{self.x_d_mm[i]:.6f}",
+                f"{self.kappa_target_per_m[i]:.6f}",
+                str(self.phase[i]),
+            ]
+            if cnt is not None:
+                row += [str(int(cnt[a][i])) for a in AXES]
+            w.writerow(row)
+        return buf.getvalue()
+
+    def to_csv(self, dest: str | os.PathLike, *, counts: bool = False) -> None:
+        """Write the rows as CSV (header :data:`CSV_COLUMNS` [+ :data:`COUNT_COLUMNS`]), atomically."""
+        write_text_atomic(dest, self.csv_text(counts=counts))
+
+    def sidecar(self, *, inputs: Mapping[str, Any] | None = None, csv_file: str | None = None,
+                csv_sha256: str | None = None) -> dict[str, Any]:
+        """The JSON sidecar: path, model params, limits, strategy, predictions, version, inputs."""
+        from . import __version__
+
+        mech = self.mechanism
+        out: dict[str, Any] = {
+            "format": "coast-vision follow-the-leader plan",
+            "software": {"name": "coast-vision", "version": __version__},
+            "inputs": dict(inputs or {}),
+            "csv": {"file": csv_file, "sha256": csv_sha256, "columns": list(CSV_COLUMNS)},
+            "path": self.path.to_dict(),
+            "settings": dataclasses.asdict(self.settings),
+            "model_params": _params_dict(mech.params),
+            "limits": {a: _limits_dict(mech.limits[a]) for a in AXES},
+            "transmission": {
+                a: {"counts_per_mm": float(mech.transmission[a].counts_per_mm)} for a in AXES
+            },
+            "notch_side": mech.notch_side,
+            "summary": self.summary(),
+        }
+        out.update({k: v for k, v in self.meta.items() if k not in out})
+        return out
+
+    def to_json(self, dest: str | os.PathLike, *, inputs: Mapping[str, Any] | None = None,
+                csv_file: str | os.PathLike | None = None) -> None:
+        """Write the JSON sidecar atomically (``csv_file``: the CSV it describes, hashed)."""
+        sha = file_sha256(csv_file) if csv_file is not None and FsPath(csv_file).exists() else None
+        name = FsPath(csv_file).name if csv_file is not None else None
+        write_json_atomic(dest, _jsonable(self.sidecar(inputs=inputs, csv_file=name, csv_sha256=sha)))
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "n_rows": self.n,
+            "duration_s": self.duration_s,
+            "rate_hz": self.settings.rate_hz,
+            "path_length_mm": self.path.length_mm,
+            "limit_usage": self.limit_usage(),
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """Summary for ``--json`` (no rows): path, strategy, predictions, limit usage."""
+        return _jsonable({
+            "path": self.path.to_dict(),
+            "summary": self.summary(),
+            **{k: v for k, v in self.meta.items() if k != "moves"},
+        })
+
+
+def _params_dict(params: Any) -> dict[str, Any]:
+    if hasattr(params, "to_dict"):
+        return dict(params.to_dict())
+    return dataclasses.asdict(params)
+
+
+def _limits_dict(lim: Any) -> dict[str, float]:
+    return {
+        "min_mm": float(lim.min_mm),
+        "max_mm": float(lim.max_mm),
+        "v_max_mm_per_s": float(lim.v_max_mm_per_s),
+        "a_max_mm_per_s2": float(lim.a_max_mm_per_s2),
+    }
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return _jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def file_sha256(file: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes (hex)."""
+    h = hashlib.sha256()
+    with open(file, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+# --------------------------------------------------------------------------------------------
+# Planning
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Move:
+    """One rest-to-rest move along a progress variable u in [0, length]."""
+
+    phase: str
+    length: float  # of u
+    func: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+    kappa_target_per_m: float
+    segment: int  # index of the path segment (1-based in messages)
+    scale: float = 1.0  # slow-down factor from the limit check
+    # filled by timing
+    n_steps: int = 0
+    v_u: float = 0.0
+    a_u: float = 0.0
+
+
+def _linear(p0: Sequence[float], p1: Sequence[float]):
+    p0 = np.asarray(p0, float)
+    p1 = np.asarray(p1, float)
+
+    def f(u):
+        u = np.asarray(u, float)
+        return tuple(p0[i] + u * (p1[i] - p0[i]) for i in range(3))
+
+    return f
+
+
+def _resolve_mechanism(mechanism: Any):
+    from . import model
+
+    if mechanism is None:
+        return model.load_mechanism()
+    if hasattr(mechanism, "limits") and hasattr(mechanism, "params"):
+        return mechanism
+    if dataclasses.is_dataclass(mechanism):  # ModelParams: packaged limits with these params
+        return dataclasses.replace(model.load_mechanism(), params=mechanism)
+    raise TypeError(f"expected a Mechanism or ModelParams, got {type(mechanism).__name__}")
+
+
+def _notch_sign(mech: Any, rolled: bool) -> tuple[str, float]:
+    side = mech.notch_side
+    if rolled:
+        side = "right" if side == "left" else "left"
+    return side, (1.0 if side == "left" else -1.0)
+
+
+def plan_ftl(path: Path, mechanism: Any = None, *, settings: PlanSettings | None = None,
+             **overrides: Any) -> Plan:
+    """Plan follow-the-leader motion along ``path`` (see the module docs for the kinematics).
+
+    Parameters
+    ----------
+    path : Path
+    mechanism : coast_vision.model.Mechanism or ModelParams, optional
+        Model parameters, axis limits, transmissions and notch side. ``None``: the packaged
+        mechanism file. A bare ``ModelParams`` uses the packaged limits.
+    settings : PlanSettings, optional
+    **overrides
+        Fields of :class:`PlanSettings` (e.g. ``rate_hz=50``, ``strategy="error"``).
+
+    Returns
+    -------
+    Plan
+        Rows at ``rate_hz``; ``plan.meta["predicted"]`` holds the deviations that
+        :func:`simulate_plan` predicts under the "free" and "conforming" body models.
+
+    Raises
+    ------
+    PlanError
+        An arc turning away from the notch side (roll the wire), an arc longer than the longest
+        bending segment with ``strategy="error"``, or any axis leaving its range (names the axis,
+        the arc length and time, and by how much). Nothing is ever clipped.
+    """
+    from . import model
+
+    settings = settings or PlanSettings()
+    if overrides:
+        try:
+            settings = dataclasses.replace(settings, **overrides)
+        except TypeError as exc:
+            raise SettingsError(f"bad plan setting: {exc}") from exc
+    mech = _resolve_mechanism(mechanism)
+    params = mech.params
+    side, _ = _notch_sign(mech, settings.rolled)
+    lim_b = mech.limits["x_b"]
+    xb_max = float(min(lim_b.max_mm, params.notched_length_mm))
+
+    # ---- direction check ---------------------------------------------------------------------
+    turns = {a.turn for a in path.arcs}
+    if len(turns) > 1:
+        raise PlanError(
+            "the path bends both left and right, but the wire bends only toward its notch side "
+            f"({side}) and COAST cannot roll it during a plan; split the path into one plan per "
+            "direction and roll the wire 180 deg between them"
+        )
+    for i, seg in enumerate(path.segments, 1):
+        if isinstance(seg, Arc) and seg.turn != side:
+            how = "plan without --rolled" if settings.rolled else "plan with --rolled (rolled = true)"
+            raise PlanError(
+                f"segment {i} turns {seg.turn} but the wire bends only toward its notch side, "
+                f"{side} (mechanism file [orientation] notch_side = {mech.notch_side!r}"
+                f"{', rolled' if settings.rolled else ''}); roll the wire 180 deg about its axis "
+                f"so the notches face {seg.turn}, then {how}"
+            )
+
+    def stroke(kappa, xb, xd):
+        return np.asarray(model.tendon_stroke(kappa, xb, xd, params), dtype=float)
+
+    # ---- moves -------------------------------------------------------------------------------
+    moves: list[_Move] = []
+    xd = float(settings.x_d_start_mm)
+    xt = 0.0
+    xb = 0.0
+    cur_kappa = 0.0  # curvature target currently held (1/m)
+    segs = path.segments
+    for i, seg in enumerate(segs):
+        idx = i + 1
+        if isinstance(seg, Straight):
+            if xb > 0 or xt != 0.0:  # leave an arc: straighten, then release
+                if xb > 0:
+                    moves.append(_straighten(cur_kappa, xb, xd, stroke, idx))
+                    xb = 0.0
+                    xt = float(stroke(cur_kappa, 0.0, xd))
+                if xt != 0.0:
+                    moves.append(_Move("release", 1.0, _linear((xt, 0, xd), (0.0, 0, xd)), 0.0, idx))
+                    xt = 0.0
+                cur_kappa = 0.0
+            if seg.length_mm > 0:
+                moves.append(
+                    _Move("straight", 1.0, _linear((0, 0, xd), (0, 0, xd + seg.length_mm)),
+                          0.0, idx)
+                )
+                xd += seg.length_mm
+            continue
+        # arc
+        k = seg.kappa_per_m
+        L = seg.length_mm
+        if L > xb_max and settings.strategy == "error":
+            s_arc0 = xd - settings.x_d_start_mm
+            raise PlanError(
+                f"x_b would go above its max {xb_max:g} mm: segment {idx} (arc) is {L:.1f} mm "
+                f"long, so X_b would pass {xb_max:g} mm at path arc length {s_arc0 + xb_max:.1f} "
+                f"mm and reach {L:.1f} mm at arc length {s_arc0 + L:.1f} mm, {L - xb_max:.1f} mm "
+                "beyond its max (strategy 'error'); use strategy 'hold' (X_b held at its limit) "
+                "or a path whose arcs are no longer than the notched section"
+            )
+        if xb > 0:  # arc after arc: straighten the previous bend first
+            moves.append(_straighten(cur_kappa, xb, xd, stroke, idx))
+            xb = 0.0
+            xt = float(stroke(cur_kappa, 0.0, xd))
+        xt1 = float(stroke(k, 0.0, xd))
+        if xt1 != xt:
+            moves.append(_Move("tension", 1.0, _linear((xt, 0, xd), (xt1, 0, xd)), k, idx))
+            xt = xt1
+        cur_kappa = k
+        grow = min(L, xb_max)
+        xd0 = xd
+
+        def f_arc(u, k=k, xd0=xd0):
+            u = np.asarray(u, float)
+            return stroke(k, u, xd0 + u), u, xd0 + u
+
+        moves.append(_Move("arc", grow, f_arc, k, idx))
+        xb = grow
+        xd = xd0 + grow
+        if L > grow:
+
+            def f_hold(u, k=k, xd0=xd, xbm=grow):
+                u = np.asarray(u, float)
+                return stroke(k, np.full_like(u, xbm), xd0 + u), np.full_like(u, xbm), xd0 + u
+
+            moves.append(_Move("arc_hold", L - grow, f_hold, k, idx))
+            xd += L - grow
+        xt = float(stroke(k, xb, xd))
+
+    # ---- timing, with re-timing of moves that break a limit ------------------------------------
+    for _attempt in range(12):
+        rows = _time_moves(moves, mech, settings)
+        bad = _limit_violations(rows, mech, settings.rate_hz)
+        if not bad:
+            break
+        for j in bad:
+            moves[j].scale *= 0.8
+    else:  # pragma: no cover - would be a bug in the timing
+        raise RuntimeError("plan timing did not converge within the axis limits")
+
+    t, xt_r, xb_r, xd_r, kap_r, ph_r, move_idx = rows
+    _check_ranges(t, (xt_r, xb_r, xd_r), ph_r, mech, settings)
+
+    plan = Plan(
+        t_s=t, x_t_mm=xt_r, x_b_mm=xb_r, x_d_mm=xd_r, kappa_target_per_m=kap_r, phase=ph_r,
+        path=path, mechanism=mech, settings=settings, meta={},
+    )
+    sims = {b: simulate_plan(plan, body=b) for b in ("free", "conforming")}
+    k_moves = []
+    step = 1.0 / settings.rate_hz
+    t0 = 0
+    for m in moves:
+        k_moves.append({
+            "phase": m.phase, "segment": m.segment, "t_start_s": t0 * step,
+            "duration_s": m.n_steps * step, "kappa_target_per_m": m.kappa_target_per_m,
+        })
+        t0 += m.n_steps
+    arcs_long = [
+        {"segment": i + 1, "arc_length_mm": s.length_mm, "beyond_mm": s.length_mm - xb_max}
+        for i, s in enumerate(segs) if isinstance(s, Arc) and s.length_mm > xb_max
+    ]
+    plan.meta.update({
+        "strategy": {"name": settings.strategy, "description": STRATEGY_TEXT[settings.strategy],
+                     "max_bending_length_mm": xb_max, "arcs_beyond_limit": arcs_long},
+        "bend_side": side,
+        "x_t_on_straights": "0 (slack)",
+        "predicted": {b: s.to_dict() for b, s in sims.items()},
+        "moves": k_moves,
+    })
+    return plan
+
+
+def _straighten(kappa: float, xb: float, xd: float, stroke, idx: int) -> _Move:
+    def f(u, k=kappa, xb0=xb, xd0=xd):
+        u = np.asarray(u, float)
+        b = xb0 - u
+        return stroke(k, b, np.full_like(u, xd0)), b, np.full_like(u, xd0)
+
+    return _Move("straighten", xb, f, kappa, idx)
+
+
+def _trapezoid(D: float, v: float, a: float, n_min_steps: int, rate: float):
+    """Steps and (cruise speed, accel) of a rest-to-rest trapezoid of distance D, rounded up to
+    whole rows."""
+    if D <= 0:
+        return 0, 0.0, a
+    if D >= v * v / a:
+        T = D / v + v / a
+    else:
+        T = 2.0 * math.sqrt(D / a)
+    n = max(n_min_steps, int(math.ceil(T * rate - 1e-9)))
+    T = n / rate
+    disc = max(a * a * T * T - 4.0 * a * D, 0.0)
+    vc = (a * T - math.sqrt(disc)) / 2.0
+    return n, vc, a
+
+
+def _trap_pos(t: np.ndarray, D: float, T: float, vc: float, a: float) -> np.ndarray:
+    ta = vc / a
+    u = np.where(
+        t < ta, 0.5 * a * t * t,
+        np.where(t <= T - ta, 0.5 * a * ta * ta + vc * (t - ta), D - 0.5 * a * (T - t) ** 2),
+    )
+    return np.clip(u, 0.0, D)
+
+
+def _time_moves(moves: list[_Move], mech: Any, settings: PlanSettings):
+    rate = settings.rate_hz
+    lims = [mech.limits[a] for a in AXES]
+    for m in moves:
+        n = max(8, int(math.ceil(m.length / settings.max_step_mm)) + 1)
+        u = np.linspace(0.0, m.length, n)
+        X = np.stack(m.func(u))
+        du = u[1] - u[0]
+        d1 = np.max(np.abs(np.gradient(X, du, axis=1)), axis=1)
+        d2 = np.max(np.abs(np.gradient(np.gradient(X, du, axis=1), du, axis=1)), axis=1) if n > 3 else np.zeros(3)
+        v_u = math.inf
+        for i, lim in enumerate(lims):
+            if d1[i] > 1e-12:
+                v_u = min(v_u, lim.v_max_mm_per_s / d1[i])
+            if d2[i] > 1e-12:
+                v_u = min(v_u, math.sqrt(lim.a_max_mm_per_s2 / (2.0 * d2[i])))
+        a_u = math.inf
+        for i, lim in enumerate(lims):
+            if d1[i] > 1e-12:
+                a_u = min(a_u, (lim.a_max_mm_per_s2 - d2[i] * v_u * v_u) / d1[i])
+        if not math.isfinite(v_u) or not math.isfinite(a_u):  # nothing moves
+            v_u, a_u = 1.0, 1.0
+        safety = 0.98 * m.scale
+        m.v_u, m.a_u = v_u * safety, a_u * safety * safety
+        m.n_steps, _, _ = _trapezoid(m.length, m.v_u, m.a_u, 1, rate)
+
+    total = sum(m.n_steps for m in moves)
+    k = np.arange(total + 1)
+    t = k / rate
+    X = np.zeros((3, total + 1))
+    kap = np.zeros(total + 1)
+    phase = np.empty(total + 1, dtype=object)
+    move_idx = np.zeros(total + 1, dtype=int)
+    k0 = 0
+    for j, m in enumerate(moves):
+        last = j == len(moves) - 1
+        n = m.n_steps
+        ks = np.arange(0, n + (1 if last else 0))
+        T = n / rate
+        _, vc, a = _trapezoid(m.length, m.v_u, m.a_u, n, rate)
+        u = _trap_pos(ks / rate, m.length, T, vc, a)
+        if last:
+            u[-1] = m.length
+        vals = m.func(u)
+        for i in range(3):
+            X[i, k0 + ks] = vals[i]
+        kap[k0 + ks] = m.kappa_target_per_m
+        phase[k0 + ks] = m.phase
+        move_idx[k0 + ks] = j
+        k0 += n
+    if not moves:
+        raise PlanError("the path gives nothing to do (zero length)")
+    return t, X[0], X[1], X[2], kap, phase.astype(str), move_idx
+
+
+def _limit_usage(t, axes_vals, mech, rate):
+    out = {}
+    for name, x in zip(AXES, axes_vals, strict=True):
+        lim = mech.limits[name]
+        xp = np.concatenate([[x[0]], x, [x[-1]]])  # at rest before and after
+        v = np.diff(xp) * rate
+        acc = np.diff(xp, 2) * rate * rate
+        out[name] = {
+            "min_mm": float(x.min()), "max_mm": float(x.max()),
+            "peak_speed_mm_per_s": float(np.abs(v).max()),
+            "peak_accel_mm_per_s2": float(np.abs(acc).max()),
+            "range_mm": [float(lim.min_mm), float(lim.max_mm)],
+            "v_max_mm_per_s": float(lim.v_max_mm_per_s),
+            "a_max_mm_per_s2": float(lim.a_max_mm_per_s2),
+        }
+    return out
+
+
+def _limit_violations(rows, mech, rate) -> set[int]:
+    t, xt, xb, xd, _, _, move_idx = rows
+    bad: set[int] = set()
+    for name, x in zip(AXES, (xt, xb, xd), strict=True):
+        lim = mech.limits[name]
+        xp = np.concatenate([[x[0]], x, [x[-1]]])
+        v = np.abs(np.diff(xp)) * rate  # v[k] between rows k-1 and k
+        acc = np.abs(np.diff(xp, 2)) * rate * rate  # acc[k] at row k
+        tol_v = lim.v_max_mm_per_s * (1 + 1e-9) + 1e-12
+        tol_a = lim.a_max_mm_per_s2 * (1 + 1e-9) + 1e-12
+        for kk in np.nonzero(v > tol_v)[0]:
+            bad.add(int(move_idx[min(kk, len(move_idx) - 1)]))
+            bad.add(int(move_idx[max(kk - 1, 0)]))
+        for kk in np.nonzero(acc > tol_a)[0]:
+            bad.add(int(move_idx[kk]))
+    return bad
+
+
+def _check_ranges(t, vals, phase, mech, settings) -> None:
+    for name, x in zip(AXES, vals, strict=True):
+        lim = mech.limits[name]
+        tol = 1e-9
+        for side, mask, excess in (
+            ("max", x > lim.max_mm + tol, x - lim.max_mm),
+            ("min", x < lim.min_mm - tol, lim.min_mm - x),
+        ):
+            if mask.any():
+                k = int(np.nonzero(mask)[0][0])
+                kw = int(np.argmax(np.where(mask, excess, -np.inf)))
+                bound = lim.max_mm if side == "max" else lim.min_mm
+                s = float(vals[2][k] - settings.x_d_start_mm)
+                sw = float(vals[2][kw] - settings.x_d_start_mm)
+                hint = {
+                    "x_t": "the curvature needs more tendon stroke than the mechanism has; use a "
+                    "path with a larger radius, a different x_d_start_mm (spool friction), or "
+                    "check [limits.x_t] and the model parameters",
+                    "x_b": "check [limits.x_b] in the mechanism file",
+                    "x_d": "the path is longer than the wire the mechanism can dispense; shorten "
+                    "it or lower x_d_start_mm",
+                }[name]
+                raise PlanError(
+                    f"{name} would go {'above' if side == 'max' else 'below'} its {side} "
+                    f"{bound:g} mm: first at path arc length {s:.1f} mm (t = {t[k]:.2f} s, phase "
+                    f"{phase[k]}), by up to {float(excess[kw]):.3f} mm (at arc length {sw:.1f} mm, "
+                    f"t = {t[kw]:.2f} s); {hint}. The plan is not clipped."
+                )
+
+
+# --------------------------------------------------------------------------------------------
+# Forward kinematics
+# --------------------------------------------------------------------------------------------
+
+
+def simulate_plan(plan: Plan, params: Any = None, *, body: str = "free") -> TipSimulation:
+    """Tip trajectory of ``plan`` from its commanded X_t, X_b, X_d (see module docs).
+
+    Parameters
+    ----------
+    plan : Plan
+    params : ModelParams or Mechanism, optional
+        Model used for the forward kinematics; default the plan's own (pass another, e.g. a
+        calibrated one, to see what the plan does on that wire).
+    body : {"free", "conforming"}
+        "free": wire behind the bending segment straight along the insertion axis;
+        "conforming": wire behind the bending segment on the path's centreline.
+
+    Returns
+    -------
+    TipSimulation
+        Tip pose per row, its distance to the path and heading error.
+    """
+    from . import model
+
+    if body not in ("free", "conforming"):
+        raise ValueError(f"body must be 'free' or 'conforming', got {body!r}")
+    if params is None:
+        params = plan.mechanism.params
+    elif hasattr(params, "params") and hasattr(params, "limits"):
+        params = params.params
+    _, sign = _notch_sign(plan.mechanism, plan.settings.rolled)
+    xb = plan.x_b_mm
+    kap = np.zeros(plan.n)
+    m = xb > 0
+    if m.any():
+        kap[m] = np.asarray(model.curvature(plan.x_t_mm[m], xb[m], plan.x_d_mm[m], params), float)
+    k_mm = sign * kap / 1000.0  # signed, 1/mm, path frame
+    q = plan.x_d_mm - plan.settings.x_d_start_mm - xb  # end of the non-bending segment
+    if body == "free":
+        x0, y0, h0 = q, np.zeros_like(q), np.zeros_like(q)
+    else:
+        x0, y0, h0 = plan.path.sample(q)
+    tx, ty, th = _arc_end(x0, y0, h0, k_mm, xb)
+    d, _, hp = plan.path.nearest(tx, ty)
+    herr = np.degrees(np.angle(np.exp(1j * (th - hp))))
+    return TipSimulation(
+        body=body, t_s=plan.t_s, tip_x_mm=tx, tip_y_mm=ty, tip_heading_deg=np.degrees(th),
+        kappa_per_m=kap, deviation_mm=d, heading_error_deg=herr, phase=plan.phase,
+    )
+
+
+def settings_from_table(table: Mapping[str, Any] | None, *, where: str = "[plan]") -> PlanSettings:
+    """PlanSettings from a recipe's ``[plan]`` table (unknown keys are an error)."""
+    return settings_from_mapping(PlanSettings, table, where=where)
+
+
+def iter_rows(plan: Plan) -> Iterable[dict[str, Any]]:
+    """Rows of a plan as dicts keyed by :data:`CSV_COLUMNS`."""
+    for i in range(plan.n):
+        yield {
+            "t_s": float(plan.t_s[i]), "x_t_mm": float(plan.x_t_mm[i]),
+            "x_b_mm": float(plan.x_b_mm[i]), "x_d_mm": float(plan.x_d_mm[i]),
+            "kappa_target_per_m": float(plan.kappa_target_per_m[i]), "phase": str(plan.phase[i]),
+        }

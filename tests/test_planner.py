@@ -1,0 +1,369 @@
+"""Tests of coast_vision.planner: paths, FTL plans, timing under limits, forward kinematics."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from coast_vision import __version__, model
+from coast_vision.errors import PlanError, SettingsError
+from coast_vision.planner import (
+    CSV_COLUMNS,
+    COUNT_COLUMNS,
+    Arc,
+    Path,
+    PlanSettings,
+    Straight,
+    file_sha256,
+    load_path,
+    path_to_pixels,
+    plan_ftl,
+    simulate_plan,
+)
+
+SEED = dict(a_mm=40.0, delta_mm=159.6, theta_deg=40.45, turn="left")
+
+
+@pytest.fixture(scope="module")
+def mech():
+    return model.load_mechanism()
+
+
+@pytest.fixture(scope="module")
+def seed_plan(mech):
+    return plan_ftl(Path.from_params(**SEED), mech)
+
+
+def _fd_limits(plan):
+    """Independent finite-difference check of every axis: returns the worst ratio to a limit."""
+    worst = 0.0
+    dt = 1.0 / plan.settings.rate_hz
+    for name in ("x_t", "x_b", "x_d"):
+        x = plan.axis(name)
+        lim = plan.mechanism.limits[name]
+        xp = np.concatenate([[x[0]], x, [x[-1]]])
+        v = np.abs(np.diff(xp)) / dt
+        a = np.abs(np.diff(xp, 2)) / dt**2
+        worst = max(worst, v.max() / lim.v_max_mm_per_s, a.max() / lim.a_max_mm_per_s2)
+        assert x.min() >= lim.min_mm - 1e-9, name
+        assert x.max() <= lim.max_mm + 1e-9, name
+    return worst
+
+
+# ---- paths ---------------------------------------------------------------------------------
+
+
+def test_seed_path_geometry():
+    p = Path.from_params(**SEED)
+    arc = p.segments[1]
+    assert arc.length_mm == pytest.approx(112.675, abs=1e-3)  # the seed's 112.7 mm of arc
+    x, y, h = p.sample(np.array([0.0, 40.0, p.length_mm]))
+    th = math.radians(40.45)
+    assert x[-1] == pytest.approx(40 + 159.6 * math.sin(th), abs=1e-9)
+    assert y[-1] == pytest.approx(159.6 * (1 - math.cos(th)), abs=1e-9)
+    assert math.degrees(h[-1]) == pytest.approx(40.45, abs=1e-9)
+    assert (x[1], y[1]) == pytest.approx((40.0, 0.0))
+
+
+def test_right_turn_mirrors_left():
+    left = Path.from_params(10, 50, 60, "left")
+    right = Path.from_params(10, 50, 60, "right")
+    s = np.linspace(0, left.length_mm, 9)
+    xl, yl, hl = left.sample(s)
+    xr, yr, hr = right.sample(s)
+    np.testing.assert_allclose(xl, xr, atol=1e-12)
+    np.testing.assert_allclose(yl, -yr, atol=1e-12)
+    np.testing.assert_allclose(hl, -hr, atol=1e-12)
+
+
+def test_nearest_point_known_answers():
+    p = Path.from_params(40, 100, 90, "left")  # arc centre at (40, 100)
+    d, s, h = p.nearest(np.array([20.0, 40.0, 40.0]), np.array([3.0, 50.0, 100.0]))
+    assert d[0] == pytest.approx(3.0)  # above the straight
+    assert s[0] == pytest.approx(20.0)
+    assert d[1] == pytest.approx(50.0)  # inside the arc, 50 mm from the circle at angle 0..90
+    assert d[2] == pytest.approx(100.0)  # the centre itself
+    # a point on the arc at 45 deg, pushed 2 mm outward
+    ang = math.radians(45)
+    px, py = 40 + 102 * math.sin(ang), 100 - 102 * math.cos(ang)
+    d, s, h = p.nearest(np.array([px]), np.array([py]))
+    assert d[0] == pytest.approx(2.0, abs=1e-9)
+    assert s[0] == pytest.approx(40 + 100 * ang, abs=1e-9)
+    assert math.degrees(h[0]) == pytest.approx(45.0, abs=1e-9)
+
+
+def test_path_files_toml_json_and_walls_json(tmp_path):
+    toml = tmp_path / "p.toml"
+    toml.write_text(
+        '[[segment]]\ntype = "straight"\nlength_mm = 20\n'
+        '[[segment]]\ntype = "arc"\nradius_mm = 80\nangle_deg = 30\nturn = "left"\n'
+        '[[segment]]\ntype = "straight"\nlength_mm = 15\n'
+    )
+    p = load_path(toml)
+    assert [s.kind for s in p.segments] == ["straight", "arc", "straight"]
+    assert p.length_mm == pytest.approx(35 + 80 * math.radians(30))
+    js = tmp_path / "p.json"
+    js.write_text(json.dumps(p.to_dict()))
+    q = load_path(js)
+    assert q.segments == p.segments
+    w = tmp_path / "path.json"  # what coast walls --json writes
+    w.write_text(json.dumps({"a_mm": 40, "delta_mm": 159.6, "theta_deg": 40.45, "turn": "left",
+                             "a_std_mm": 0.1}))
+    with pytest.raises(SettingsError, match="no such path file"):
+        load_path(tmp_path / "missing.json")
+    r = load_path(w)
+    assert r.segments == Path.from_params(**SEED).segments
+
+
+def test_path_file_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[segment]]\ntype = "arc"\nradius_mm = 80\nangle_deg = 30\nturn = "left"\nradus = 3\n')
+    with pytest.raises(SettingsError, match="radus"):
+        load_path(bad)
+    bad.write_text('[[segment]]\ntype = "spiral"\nlength_mm = 3\n')
+    with pytest.raises(SettingsError, match="spiral"):
+        load_path(bad)
+    bad.write_text('[[segment]]\ntype = "arc"\nradius_mm = -5\nangle_deg = 30\nturn = "left"\n')
+    with pytest.raises(PlanError, match="radius_mm > 0"):
+        load_path(bad)
+
+
+def test_path_to_pixels_y_down():
+    # travelling right on screen, a left turn goes up on screen (smaller y)
+    p = Path.from_params(10, 50, 90, "left")
+    x, y, _ = p.sample(np.array([p.length_mm]))
+    px = path_to_pixels(x, y, start_px=(100, 200), direction=(1, 0), mm_per_px=0.5)
+    assert px[0, 0] == pytest.approx(100 + (10 + 50) / 0.5)
+    assert px[0, 1] == pytest.approx(200 - 50 / 0.5)
+
+
+# ---- the seed's path -----------------------------------------------------------------------
+
+
+def test_seed_plan_arc_rows_follow_the_model(seed_plan, mech):
+    p = seed_plan
+    k = 1000.0 / 159.6
+    arc = (p.phase == "arc") & (p.x_b_mm < 75.0)
+    assert arc.sum() > 50
+    expect = model.tendon_stroke(k, p.x_b_mm[arc], p.x_d_mm[arc], mech.params)
+    assert np.max(np.abs(p.x_t_mm[arc] - expect)) <= 1e-6
+    # X_b grows with the arc length advanced
+    np.testing.assert_allclose(p.x_b_mm[arc], p.x_d_mm[arc] - 40.0, atol=1e-9)
+    np.testing.assert_allclose(p.kappa_target_per_m[arc], k)
+    # straights: X_b = 0 and the tendon slack
+    st_ = p.phase == "straight"
+    assert np.all(p.x_b_mm[st_] == 0) and np.all(p.x_t_mm[st_] == 0)
+    # beyond 75 mm of arc: X_b held at the limit, the curvature target kept
+    hold = p.phase == "arc_hold"
+    assert hold.any() and np.all(p.x_b_mm[hold] == 75.0)
+    expect = model.tendon_stroke(k, 75.0, p.x_d_mm[hold], mech.params)
+    assert np.max(np.abs(p.x_t_mm[hold] - expect)) <= 1e-6
+    # the path from {a, delta, theta} ends where the arc ends
+    assert p.x_d_mm[-1] == pytest.approx(40 + 159.6 * math.radians(40.45), abs=1e-9)
+
+
+def test_seed_plan_meta_states_strategy_and_predictions(seed_plan):
+    meta = seed_plan.meta
+    assert meta["strategy"]["name"] == "hold"
+    assert meta["strategy"]["arcs_beyond_limit"][0]["beyond_mm"] == pytest.approx(37.675, abs=1e-3)
+    free, conf = meta["predicted"]["free"], meta["predicted"]["conforming"]
+    assert conf["max_deviation_mm"] < 0.1
+    # free space: the rigid part pushes along the insertion axis; the tip leaves the path
+    assert free["per_phase"]["arc"]["max_deviation_mm"] < 0.1
+    assert free["per_phase"]["arc_hold"]["max_deviation_mm"] > 5.0
+    sim = simulate_plan(seed_plan, body="free")
+    assert free["max_deviation_mm"] == pytest.approx(sim.max_deviation_mm)
+    # the analytic free-space end point: straight X_d - X_b along x, then a 75 mm arc
+    R, L = 159.6, 75.0
+    lr = 40 + R * math.radians(40.45) - L
+    assert sim.tip_x_mm[-1] == pytest.approx(lr + R * math.sin(L / R), abs=1e-3)
+    assert sim.tip_y_mm[-1] == pytest.approx(R * (1 - math.cos(L / R)), abs=1e-3)
+
+
+def test_seed_plan_respects_limits_and_time(seed_plan):
+    assert _fd_limits(seed_plan) <= 1.0 + 1e-9
+    dt = np.diff(seed_plan.t_s)
+    assert np.all(dt > 0)
+    np.testing.assert_allclose(dt, 1 / 20.0)
+    assert seed_plan.t_s[0] == 0.0
+
+
+# ---- figures of issue point 4 ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("a, delta, theta", [(30, 80, 50), (0, 60, 70), (60, 300, 14)])
+def test_free_space_follows_straight_plus_short_arc(mech, a, delta, theta):
+    path = Path.from_params(a, delta, theta, "left")
+    assert path.arcs[0].length_mm <= 75
+    plan = plan_ftl(path, mech)
+    sim = simulate_plan(plan, body="free")
+    assert sim.max_deviation_mm < 0.1
+    assert sim.max_heading_error_deg < 0.1
+    assert _fd_limits(plan) <= 1 + 1e-9
+
+
+def test_conforming_follows_several_bends(mech):
+    path = Path((Straight(20), Arc(100, 30, "left"), Straight(30), Arc(60, 60, "left"),
+                 Straight(10), Arc(200, 20, "left")))
+    plan = plan_ftl(path, mech, rate_hz=25)
+    conf = simulate_plan(plan, body="conforming")
+    assert conf.max_deviation_mm < 0.1
+    free = simulate_plan(plan, body="free")
+    assert free.max_deviation_mm > 1.0  # free space cannot follow a second bend
+    phases = list(dict.fromkeys(plan.phase))
+    assert phases == ["straight", "tension", "arc", "straighten", "release"]
+    assert _fd_limits(plan) <= 1 + 1e-9
+    # after each arc the tip straightens: X_b back to 0 before the next straight
+    assert np.all(plan.x_b_mm[plan.phase == "straight"] == 0)
+
+
+def test_model_and_plan_checked_against_each_other(mech):
+    plan = plan_ftl(Path.from_params(30, 80, 50, "left"), mech)
+    other = mech.params.replace(mu_inn=0.40)  # a wire with more friction than planned for
+    sim = simulate_plan(plan, other, body="free")
+    assert sim.max_deviation_mm > 0.5
+    assert simulate_plan(plan, body="free").max_deviation_mm < 0.1
+
+
+# ---- errors ----------------------------------------------------------------------------------
+
+
+def test_wrong_turn_asks_to_roll_and_rolled_plans(mech):
+    path = Path.from_params(20, 80, 40, "right")
+    with pytest.raises(PlanError, match=r"roll the wire 180 deg.*--rolled"):
+        plan_ftl(path, mech)
+    plan = plan_ftl(path, mech, rolled=True)
+    assert simulate_plan(plan, body="free").max_deviation_mm < 0.1
+    both = Path((Arc(80, 20, "left"), Arc(80, 20, "right")))
+    with pytest.raises(PlanError, match="both left and right"):
+        plan_ftl(both, mech)
+
+
+def test_strategy_error_rejects_long_arc(mech):
+    with pytest.raises(PlanError, match=r"x_b would go above its max 75 mm.*reach 112\.7 mm.*37\.7 mm beyond"):
+        plan_ftl(Path.from_params(**SEED), mech, strategy="error")
+
+
+def test_x_t_range_error_names_axis_place_and_amount(mech):
+    lim = dict(mech.limits)
+    lim["x_t"] = dataclasses.replace(lim["x_t"], max_mm=0.6)
+    tight = dataclasses.replace(mech, limits=lim)
+    path = Path.from_params(10, 60, 60, "left")
+    with pytest.raises(PlanError) as err:
+        plan_ftl(path, tight)
+    msg = str(err.value)
+    assert msg.startswith("x_t would go above its max 0.6 mm")
+    m = re.search(r"first at path arc length ([\d.]+) mm \(t = ([\d.]+) s.*by up to ([\d.]+) mm", msg)
+    assert m, msg
+    assert float(m.group(1)) == pytest.approx(10.0, abs=0.05)  # the tension at the arc's start
+    # by how much: the largest stroke the model needs over this arc, minus the limit
+    xb = np.linspace(0, path.arcs[0].length_mm, 2001)
+    need = model.tendon_stroke(1000 / 60, xb, 10 + xb, mech.params)
+    assert float(m.group(3)) == pytest.approx(need.max() - 0.6, abs=2e-3)
+    assert "not clipped" in msg
+
+
+def test_x_d_range_error(mech):
+    with pytest.raises(PlanError, match=r"x_d would go above its max 1500 mm.*by up to 2\.6"):
+        plan_ftl(Path.from_params(**SEED), mech, x_d_start_mm=1350.0)
+
+
+def test_bad_settings():
+    with pytest.raises(SettingsError, match="strategy"):
+        PlanSettings(strategy="clip")
+    with pytest.raises(SettingsError, match="rate_hz"):
+        PlanSettings(rate_hz=0)
+
+
+# ---- export ----------------------------------------------------------------------------------
+
+
+def test_csv_and_sidecar(tmp_path, seed_plan):
+    out = tmp_path / "plan.csv"
+    seed_plan.to_csv(out, counts=True)
+    with out.open() as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == list(CSV_COLUMNS) + list(COUNT_COLUMNS)
+    assert len(rows) - 1 == seed_plan.n
+    t = np.array([float(r[0]) for r in rows[1:]])
+    assert np.all(np.diff(t) > 0)
+    xd = np.array([float(r[3]) for r in rows[1:]])
+    np.testing.assert_allclose(xd, seed_plan.x_d_mm, atol=1e-6)
+    cpm = seed_plan.mechanism.transmission["x_d"].counts_per_mm
+    assert int(rows[-1][8]) == round(seed_plan.x_d_mm[-1] * cpm)
+    # plain CSV: exactly the six columns
+    seed_plan.to_csv(tmp_path / "p2.csv")
+    assert (tmp_path / "p2.csv").read_text().splitlines()[0] == ",".join(CSV_COLUMNS)
+    src = tmp_path / "input.png"
+    src.write_bytes(b"frame bytes")
+    side = tmp_path / "plan.json"
+    seed_plan.to_json(side, inputs={"frame": {"file": str(src), "sha256": file_sha256(src)}},
+                      csv_file=out)
+    meta = json.loads(side.read_text())
+    assert meta["software"]["version"] == __version__
+    assert meta["inputs"]["frame"]["sha256"] == file_sha256(src)
+    assert meta["csv"]["sha256"] == file_sha256(out)
+    assert meta["model_params"]["eta"] == pytest.approx(1.0065)
+    assert meta["limits"]["x_b"]["max_mm"] == 75.0
+    assert meta["strategy"]["name"] == "hold"
+    assert set(meta["predicted"]) == {"free", "conforming"}
+    assert meta["path"]["segments"][1]["radius_mm"] == 159.6
+
+
+# ---- property test ----------------------------------------------------------------------------
+
+segment_st = st.one_of(
+    st.builds(Straight, st.floats(0.0, 80.0)),
+    st.builds(Arc, st.floats(12.0, 400.0), st.floats(3.0, 120.0), st.just("left")),
+)
+
+
+@settings(max_examples=30, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(segs=st.lists(segment_st, min_size=1, max_size=4),
+       rate=st.sampled_from([10.0, 20.0, 50.0]),
+       xd0=st.floats(0.0, 400.0),
+       xt_max=st.sampled_from([1.0, 5.0]))
+def test_property_every_plan_respects_every_limit_or_raises(segs, rate, xd0, xt_max):
+    mech = model.load_mechanism()
+    lim = dict(mech.limits)
+    lim["x_t"] = dataclasses.replace(lim["x_t"], max_mm=xt_max)
+    mech = dataclasses.replace(mech, limits=lim)
+    try:
+        path = Path(tuple(segs))
+    except PlanError:
+        return  # zero-length path
+    try:
+        plan = plan_ftl(path, mech, rate_hz=rate, x_d_start_mm=xd0)
+    except PlanError as exc:
+        msg = str(exc)
+        assert re.match(r"(x_t|x_b|x_d) would go|curvature .* past the notch hard stop", msg), msg
+        if msg.startswith("x_t would go above"):
+            # justified: some arc needs more stroke than the limit allows
+            need = 0.0
+            xd = xd0
+            for s in segs:
+                if isinstance(s, Arc):
+                    xb = np.linspace(0, min(s.length_mm, 75.0), 400)
+                    need = max(need, float(np.max(model.tendon_stroke(
+                        s.kappa_per_m, xb, xd + xb, mech.params))))
+                xd += s.length_mm
+            assert need > xt_max - 1e-6
+        return
+    assert _fd_limits(plan) <= 1 + 1e-9
+    assert np.all(np.diff(plan.t_s) > 0)
+    # never clipped: every arc row is exactly the model's stroke for its target curvature
+    m = np.isin(plan.phase, ["arc", "arc_hold"])
+    if m.any():
+        expect = model.tendon_stroke(plan.kappa_target_per_m[m], plan.x_b_mm[m], plan.x_d_mm[m],
+                                     mech.params)
+        assert np.max(np.abs(plan.x_t_mm[m] - expect)) <= 1e-6
+    assert plan.x_d_mm[-1] == pytest.approx(xd0 + path.length_mm, abs=1e-9)
