@@ -75,6 +75,12 @@ __all__ = [
     "parse_overrides",
     "write_params_toml",
     "default_mechanism_path",
+    "GroupRMSE",
+    "ModelFit",
+    "fit_bounds",
+    "fit_params",
+    "write_fit_report",
+    "sweep_design",
 ]
 
 _MM = 1e-3  # metres per millimetre
@@ -1274,3 +1280,366 @@ def write_params_toml(path: str | Path, params: ModelParams, *, comment: str | N
             continue
         lines.append(f"{key} = {_toml_value(value)}")
     write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+# ----------------------------------------------------------------------------------------------
+# Calibration: fit parameters to measured curvature
+# ----------------------------------------------------------------------------------------------
+
+_FIXED_KEYS = _STRING_KEYS
+_IDENT_CORR = 0.95
+
+
+@dataclass(frozen=True)
+class GroupRMSE:
+    """Curvature RMSE of one (X_d, X_b) group, before and after the fit (the seed's Table II)."""
+
+    x_d_mm: float
+    x_b_mm: float
+    n: int
+    rmse_initial_per_m: float
+    rmse_fitted_per_m: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True, eq=False)
+class ModelFit:
+    """Result of :func:`fit_params`.
+
+    Attributes
+    ----------
+    params : ModelParams
+        Fitted parameters (the free keys replaced, the others as given).
+    initial_params : ModelParams
+        The starting point.
+    free : tuple of str
+        The fitted keys, in the order of ``correlation``.
+    estimates, std_errors : dict
+        Estimate and standard error per free key (standard errors from the Jacobian at the
+        solution, scaled by the residual variance ``sum(r^2) / (n - p)``).
+    correlation : ndarray, shape (p, p)
+        Correlation matrix of the estimates.
+    rmse_per_m, rmse_initial_per_m : float
+        Curvature RMSE over all points, after and before the fit.
+    groups : tuple of GroupRMSE
+        RMSE per (X_d, X_b) group.
+    residuals_per_m : ndarray
+        ``kappa_model - kappa_measured`` at the fitted parameters.
+    kappa_model_per_m, kappa_initial_per_m : ndarray
+        Model curvature at each measured point, after and before the fit.
+    n_points, dof : int
+        Number of points, and ``n - p``.
+    success : bool
+    message : str
+        The optimiser's message.
+    nfev : int
+        Residual evaluations.
+    warnings : tuple of str
+        Non-identifiable pairs (``|corr| > 0.95``), estimates at a bound, no convergence.
+    """
+
+    params: ModelParams
+    initial_params: ModelParams
+    free: tuple[str, ...]
+    estimates: dict[str, float]
+    std_errors: dict[str, float]
+    correlation: np.ndarray
+    rmse_per_m: float
+    rmse_initial_per_m: float
+    groups: tuple[GroupRMSE, ...]
+    residuals_per_m: np.ndarray
+    kappa_model_per_m: np.ndarray
+    kappa_initial_per_m: np.ndarray
+    n_points: int
+    dof: int
+    success: bool
+    message: str
+    nfev: int
+    warnings: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """Estimates, errors, correlation, RMSEs and warnings (no per-point arrays)."""
+        return {
+            "free": list(self.free),
+            "estimates": dict(self.estimates),
+            "std_errors": dict(self.std_errors),
+            "initial": {k: _param_value(self.initial_params, k) for k in self.free},
+            "correlation": self.correlation.tolist(),
+            "rmse_per_m": self.rmse_per_m,
+            "rmse_initial_per_m": self.rmse_initial_per_m,
+            "groups": [g.to_dict() for g in self.groups],
+            "n_points": self.n_points,
+            "dof": self.dof,
+            "success": self.success,
+            "message": self.message,
+            "nfev": self.nfev,
+            "warnings": list(self.warnings),
+            "params": self.params.to_dict(),
+        }
+
+
+def _param_value(p: ModelParams, key: str) -> float:
+    """The value of ``key`` in ``p``, resolving the derived options (None) to their values."""
+    v = getattr(p, key)
+    if v is not None:
+        return float(v)
+    props = section_properties(p)
+    return float({"e0_mm": props.e0_mm, "e1_mm": props.e1_mm, "i_out_mm4": props.i_out_mm4}[key])
+
+
+def fit_bounds(key: str, params: ModelParams) -> tuple[float, float]:
+    """Physical bounds of a free parameter for :func:`fit_params`.
+
+    Friction and angle keys use their validation ranges; tube, notch and tendon dimensions,
+    moduli and lengths are kept within 0.5 to 1.5 times their starting value (and their range),
+    so that trial steps stay inside the geometry's consistency checks.
+    """
+    start = _param_value(params, key)
+    if key in ("e0_mm", "e1_mm"):
+        r = params.id_in_mm / 2 if key == "e0_mm" else params.id_out_mm / 2
+        lim = r - params.tendon_od_mm / 2
+        return (-lim, lim)
+    if key == "i_out_mm4":
+        return (start / 4, start * 4)
+    lo, hi, _, _, _ = _RANGES[key]
+    if key in ("eta", "mu_inn", "mu_poly", "alpha_o_rad", "alpha_path_rad", "kappa_pc_per_m",
+               "wound_length_mm"):
+        if key == "kappa_pc_per_m":
+            hi = min(hi, 0.5 * section_properties(params).kappa_max_per_m)
+        if key == "wound_length_mm":
+            hi = max(start * 3, 1.0)
+        return (lo, hi)
+    return (max(lo, 0.5 * start), min(hi, 1.5 * start))
+
+
+def fit_params(
+    data: Any,
+    *,
+    free: Any = ("eta", "mu_inn", "mu_poly"),
+    params: ModelParams | None = None,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    weighted: bool | None = None,
+) -> ModelFit:
+    """Fit model parameters to measured curvature by nonlinear least squares.
+
+    The residuals are ``curvature(x_t, x_b, x_d; params) - kappa_measured`` (the model's inverse
+    at each measured stroke), minimised with :func:`scipy.optimize.least_squares` (trust region
+    reflective) inside physical bounds (:func:`fit_bounds`). This replaces the seed's hand-tuning.
+
+    Parameters
+    ----------
+    data : Measurements
+        Measured points (at least one more than the number of free keys).
+    free : sequence of str or str, optional
+        The keys to fit (comma-separated string accepted); any numeric ModelParams keys.
+    params : ModelParams, optional
+        Starting values and the fixed keys; the defaults when None.
+    bounds : mapping, optional
+        ``{key: (low, high)}`` overriding :func:`fit_bounds`.
+    weighted : bool or None, optional
+        Weight residuals by ``1 / kappa_std_per_m``; None = when the data have that column.
+
+    Returns
+    -------
+    ModelFit
+
+    Raises
+    ------
+    ParamsError
+        An unknown or non-numeric free key, or a bound that does not hold the start.
+    DataError
+        Too few points for the number of free keys.
+    """
+    from scipy.optimize import least_squares
+
+    from .errors import DataError
+
+    base = params or ModelParams()
+    if isinstance(free, str):
+        free = [k.strip() for k in free.split(",") if k.strip()]
+    free = tuple(free)
+    if not free:
+        raise ParamsError("fit_params needs at least one free parameter")
+    _check_keys(dict.fromkeys(free), where="free")
+    bad = [k for k in free if k in _FIXED_KEYS]
+    if bad:
+        raise ParamsError(f"cannot fit the option(s) {', '.join(bad)}; free keys must be numeric")
+    if len(set(free)) != len(free):
+        raise ParamsError(f"free keys repeat: {', '.join(free)}")
+    n, p = int(data.n), len(free)
+    if n <= p:
+        raise DataError(f"{n} measured points cannot fit {p} free parameters; measure more")
+    x0 = np.array([_param_value(base, k) for k in free])
+    lo = np.empty(p)
+    hi = np.empty(p)
+    for j, k in enumerate(free):
+        b = (bounds or {}).get(k) or fit_bounds(k, base)
+        lo[j], hi[j] = float(b[0]), float(b[1])
+        if not lo[j] <= x0[j] <= hi[j]:
+            raise ParamsError(
+                f"start value {k} = {x0[j]:g} is outside its bounds [{lo[j]:g}, {hi[j]:g}]"
+            )
+    xt = np.asarray(data.x_t_mm, dtype=float)
+    xb = np.asarray(data.x_b_mm, dtype=float)
+    xd = np.asarray(data.x_d_mm, dtype=float)
+    kap = np.asarray(data.kappa_per_m, dtype=float)
+    std = getattr(data, "kappa_std_per_m", None)
+    use_w = (std is not None) if weighted is None else bool(weighted)
+    if use_w and std is None:
+        raise DataError("weighted fit asked for, but the data have no kappa_std_per_m column")
+    w = 1.0 / np.asarray(std, dtype=float) if use_w else np.ones(n)
+
+    def make(x: np.ndarray) -> ModelParams:
+        return dataclasses.replace(base, **{k: float(v) for k, v in zip(free, x, strict=True)})
+
+    def model_kappa(pp: ModelParams) -> np.ndarray:
+        return np.asarray(curvature(xt, xb, xd, pp), dtype=float)
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        try:
+            pp = make(x)
+        except ParamsError:
+            return np.full(n, 1e3)
+        return (model_kappa(pp) - kap) * w
+
+    k_init = model_kappa(base)
+    x0 = np.clip(x0, lo, hi)
+    # strictly inside for the trust-region method
+    span = hi - lo
+    x0 = np.minimum(np.maximum(x0, lo + 1e-10 * span), hi - 1e-10 * span)
+    res = least_squares(resid, x0, bounds=(lo, hi), x_scale="jac", method="trf",
+                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200 * (p + 1))
+    fitted = make(res.x)
+    k_fit = model_kappa(fitted)
+    r = k_fit - kap
+    dof = n - p
+    # covariance from the Jacobian (of the weighted residuals), scaled by the residual variance
+    jac = np.asarray(res.jac, dtype=float)
+    s2 = float(np.sum(res.fun**2) / dof)
+    u, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    tiny = sv.max() * max(jac.shape) * np.finfo(float).eps if sv.size else 0.0
+    inv = np.where(sv > tiny, 1.0 / np.where(sv > tiny, sv, 1.0) ** 2, np.inf)
+    cov = (vt.T * inv) @ vt * s2
+    if np.any(~np.isfinite(inv)):
+        cov = np.where(np.isfinite(cov), cov, np.inf)
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, np.inf))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    corr = np.where(np.isfinite(corr), corr, np.nan)
+    np.fill_diagonal(corr, 1.0)
+    warns: list[str] = []
+    for i in range(p):
+        for j in range(i + 1, p):
+            c = corr[i, j]
+            if not np.isfinite(c) or abs(c) > _IDENT_CORR:
+                cs = "undefined" if not np.isfinite(c) else f"{c:+.3f}"
+                warns.append(
+                    f"{free[i]} and {free[j]} are not separately identifiable from these data "
+                    f"(correlation {cs}); fix one of them (leave it out of --free) or measure at "
+                    "more X_b / X_d settings"
+                )
+    for j, k in enumerate(free):
+        if res.active_mask[j] != 0 or np.isclose(res.x[j], lo[j], rtol=0, atol=1e-9 * span[j]) \
+                or np.isclose(res.x[j], hi[j], rtol=0, atol=1e-9 * span[j]):
+            side = "lower" if abs(res.x[j] - lo[j]) <= abs(res.x[j] - hi[j]) else "upper"
+            warns.append(
+                f"{k} ended at its {side} bound {lo[j] if side == 'lower' else hi[j]:g}; "
+                "its standard error is not meaningful"
+            )
+    if not res.success:
+        warns.append(f"the optimiser did not converge: {res.message}")
+    groups = []
+    for (g_xd, g_xb), idx in data.groups().items():
+        groups.append(
+            GroupRMSE(
+                x_d_mm=float(g_xd),
+                x_b_mm=float(g_xb),
+                n=int(idx.size),
+                rmse_initial_per_m=float(np.sqrt(np.mean((k_init[idx] - kap[idx]) ** 2))),
+                rmse_fitted_per_m=float(np.sqrt(np.mean(r[idx] ** 2))),
+            )
+        )
+    return ModelFit(
+        params=fitted,
+        initial_params=base,
+        free=free,
+        estimates={k: float(v) for k, v in zip(free, res.x, strict=True)},
+        std_errors={k: float(v) for k, v in zip(free, se, strict=True)},
+        correlation=corr,
+        rmse_per_m=float(np.sqrt(np.mean(r**2))),
+        rmse_initial_per_m=float(np.sqrt(np.mean((k_init - kap) ** 2))),
+        groups=tuple(groups),
+        residuals_per_m=r,
+        kappa_model_per_m=k_fit,
+        kappa_initial_per_m=k_init,
+        n_points=n,
+        dof=dof,
+        success=bool(res.success),
+        message=str(res.message),
+        nfev=int(res.nfev),
+        warnings=tuple(warns),
+    )
+
+
+def write_fit_report(directory: str | Path, fit: ModelFit, data: Any) -> dict[str, Path]:
+    """Write a fit report: ``fit.json``, ``group_rmse.csv`` and ``fit.png`` (data vs model).
+
+    Returns the paths written, keyed ``"json"``, ``"groups_csv"``, ``"figure"``.
+    """
+    from .io import write_json_atomic, write_text_atomic
+    from .plots.model import plot_fit
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    paths = {"json": d / "fit.json", "groups_csv": d / "group_rmse.csv", "figure": d / "fit.png"}
+    write_json_atomic(paths["json"], _jsonable(fit.to_dict()))
+    lines = ["x_d_mm,x_b_mm,n,rmse_initial_per_m,rmse_fitted_per_m"]
+    for g in fit.groups:
+        lines.append(
+            f"{g.x_d_mm:g},{g.x_b_mm:g},{g.n},{g.rmse_initial_per_m:.6g},{g.rmse_fitted_per_m:.6g}"
+        )
+    lines.append(f"all,all,{fit.n_points},{fit.rmse_initial_per_m:.6g},{fit.rmse_per_m:.6g}")
+    write_text_atomic(paths["groups_csv"], "\n".join(lines) + "\n")
+    plot_fit(fit, data, out=paths["figure"])
+    return paths
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def sweep_design(
+    params: ModelParams,
+    *,
+    x_b_mm: Any = (30.0, 40.0, 50.0, 60.0),
+    x_d_mm: Any = (200.0, 250.0),
+    n_strokes: int = 20,
+    kappa_end_per_m: float = 30.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The seed's validation design: at each (X_d, X_b), ``n_strokes`` strokes from 0 to the
+    stroke that gives ``kappa_end_per_m`` under ``params``.
+
+    Returns
+    -------
+    x_t_mm, x_b_mm, x_d_mm, kappa_per_m : ndarray
+        One row per point (X_d outer, X_b inner, stroke innermost); ``kappa_per_m`` is the
+        model's noise-free curvature.
+    """
+    rows = []
+    for xd in np.atleast_1d(np.asarray(x_d_mm, dtype=float)):
+        for xb in np.atleast_1d(np.asarray(x_b_mm, dtype=float)):
+            x_end = tendon_stroke(kappa_end_per_m, xb, xd, params)
+            xt = np.linspace(0.0, x_end, n_strokes)
+            rows.append((xt, np.full(n_strokes, xb), np.full(n_strokes, xd)))
+    xt = np.concatenate([r[0] for r in rows])
+    xb = np.concatenate([r[1] for r in rows])
+    xd = np.concatenate([r[2] for r in rows])
+    return xt, xb, xd, np.asarray(curvature(xt, xb, xd, params), dtype=float)

@@ -10,13 +10,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coast_vision.errors import ParamsError, PlanError
+from coast_vision.errors import DataError, ParamsError, PlanError
 from coast_vision.model import (
     AxisLimits,
     ModelDomainError,
     ModelParams,
     curvature,
     elastic_stroke_unit,
+    fit_params,
     friction_factor,
     geometric_stroke,
     load_mechanism,
@@ -33,8 +34,10 @@ from coast_vision.model import (
     section_properties,
     spool_friction_factor,
     stroke_parts,
+    sweep_design,
     tendon_path_length,
     tendon_stroke,
+    write_fit_report,
     write_params_toml,
     york_stroke,
 )
@@ -418,3 +421,102 @@ def test_load_mechanism_limits_transmissions_and_dotted_overrides(tmp_path):
     f.write_text("[model]\neta = 1.0\n")  # other sections from the packaged file
     assert load_mechanism(f).limits == m.limits
     assert set(m.to_dict()) == {"params", "limits", "transmission", "notch_side"}
+
+
+# ---------------------------------------------------------------- fit
+
+
+def _synthetic(truth, *, sigma, seed, x_d=(200.0, 250.0)):
+    from coast_vision.measurements import Measurements
+
+    xt, xb, xd, k = sweep_design(truth, x_d_mm=x_d)
+    rng = np.random.default_rng(seed)
+    return Measurements.from_arrays(xt, xb, xd, k + rng.normal(0.0, sigma, k.size))
+
+
+TRUTH = P.replace(eta=1.0080, mu_inn=0.30, mu_poly=0.62)
+
+
+def test_fit_recovers_noise_free_truth():
+    fit = fit_params(_synthetic(TRUTH, sigma=1e-6, seed=0), params=P)
+    assert fit.success
+    assert fit.estimates["eta"] == pytest.approx(TRUTH.eta, abs=1e-7)
+    assert fit.estimates["mu_inn"] == pytest.approx(TRUTH.mu_inn, abs=1e-5)
+    assert fit.estimates["mu_poly"] == pytest.approx(TRUTH.mu_poly, abs=1e-5)
+    assert fit.rmse_per_m < 1e-5
+    assert fit.rmse_initial_per_m > 1.0  # the start (the seed's values) was really off
+    assert fit.params == P.replace(**fit.estimates)
+
+
+def test_fit_with_noise_standard_errors_and_groups():
+    sigma = 0.2
+    data = _synthetic(TRUTH, sigma=sigma, seed=4)
+    fit = fit_params(data, params=P)
+    for k in fit.free:
+        assert abs(fit.estimates[k] - getattr(TRUTH, k)) < 4 * fit.std_errors[k]
+    assert fit.rmse_per_m == pytest.approx(sigma, rel=0.15)
+    assert fit.correlation.shape == (3, 3)
+    assert np.allclose(np.diag(fit.correlation), 1.0)
+    assert np.allclose(fit.correlation, fit.correlation.T)
+    # per (X_d, X_b) group RMSE as in the seed's Table II
+    assert [(g.x_d_mm, g.x_b_mm) for g in fit.groups] == [
+        (xd, xb) for xd in (200.0, 250.0) for xb in (30.0, 40.0, 50.0, 60.0)
+    ]
+    g0 = fit.groups[0]
+    idx = data.groups()[(200.0, 30.0)]
+    assert g0.n == 20
+    assert g0.rmse_fitted_per_m == pytest.approx(np.sqrt(np.mean(fit.residuals_per_m[idx] ** 2)))
+    # standard errors scale with the noise
+    fit2 = fit_params(_synthetic(TRUTH, sigma=2 * sigma, seed=4), params=P)
+    ratio = fit2.std_errors["mu_inn"] / fit.std_errors["mu_inn"]
+    assert ratio == pytest.approx(2.0, rel=0.2)
+    d = fit.to_dict()
+    assert set(d["estimates"]) == {"eta", "mu_inn", "mu_poly"} and len(d["groups"]) == 8
+
+
+def test_fit_single_key_and_string_free():
+    data = _synthetic(P.replace(mu_inn=0.33), sigma=0.05, seed=2)
+    fit = fit_params(data, free="mu_inn", params=P)
+    assert fit.free == ("mu_inn",)
+    assert fit.estimates["mu_inn"] == pytest.approx(0.33, abs=4 * fit.std_errors["mu_inn"])
+    assert fit.warnings == ()
+    # a derived option can be fitted too: I_out (the elastic term scales with it)
+    i0 = section_properties(P).i_out_mm4
+    truth = P.replace(i_out_mm4=1.4 * i0)
+    fit = fit_params(_synthetic(truth, sigma=0.05, seed=3), free=("i_out_mm4",), params=P)
+    assert fit.estimates["i_out_mm4"] == pytest.approx(1.4 * i0, rel=0.02)
+
+
+def test_fit_warns_when_parameters_are_not_identifiable():
+    # one X_d only: eta, mu_inn and mu_poly enter F through two combinations
+    data = _synthetic(TRUTH, sigma=0.2, seed=1, x_d=(200.0,))
+    fit = fit_params(data, params=P)
+    assert any("not separately identifiable" in w for w in fit.warnings)
+
+
+def test_fit_warns_at_a_bound_and_rejects_bad_requests():
+    data = _synthetic(P.replace(mu_poly=0.5), sigma=0.1, seed=5)
+    fit = fit_params(data, free=("mu_poly",), params=P, bounds={"mu_poly": (0.68, 0.9)})
+    assert fit.estimates["mu_poly"] == pytest.approx(0.68)
+    assert any("mu_poly ended at its lower bound" in w for w in fit.warnings)
+    with pytest.raises(ParamsError, match="unknown model parameter.*mu_pol"):
+        fit_params(data, free=("mu_pol",))
+    with pytest.raises(ParamsError, match="stroke_model"):
+        fit_params(data, free=("stroke_model",))
+    with pytest.raises(DataError, match="cannot fit 3 free parameters"):
+        fit_params(data.subset(np.arange(3)), params=P)
+
+
+def test_fit_report_and_params_file(tmp_path):
+    data = _synthetic(TRUTH, sigma=0.2, seed=6)
+    fit = fit_params(data, params=P)
+    paths = write_fit_report(tmp_path / "rep", fit, data)
+    assert paths["figure"].stat().st_size > 20000
+    rows = paths["groups_csv"].read_text().splitlines()
+    assert rows[0] == "x_d_mm,x_b_mm,n,rmse_initial_per_m,rmse_fitted_per_m" and len(rows) == 10
+    import json
+
+    js = json.loads(paths["json"].read_text())
+    assert js["estimates"]["eta"] == pytest.approx(fit.estimates["eta"])
+    write_params_toml(tmp_path / "fitted.toml", fit.params)
+    assert load_params(tmp_path / "fitted.toml") == fit.params
