@@ -1,0 +1,1622 @@
+"""Frame ingestion: every C-arm and camera source as one stream of :class:`Frame` objects.
+
+Sources (``source`` argument of :func:`read_frames` and :func:`probe`):
+
+* a single image file: PNG, JPEG, BMP, PGM/PPM/PBM/PNM, TIFF (multi-page stacks, 8- and 16-bit);
+* a folder of such images and/or DICOM files, read in natural order ("f2" before "f10"); files
+  that are not images are skipped with a :class:`FrameReadWarning`, hidden files silently;
+* a DICOM file (single- or multi-frame; XA, RF, secondary capture or any other image storage
+  class; uncompressed or compressed: RLE, JPEG baseline, JPEG lossless, JPEG-LS, JPEG 2000),
+  decoded by pydicom with whichever decoder plugin is installed (python-gdcm is a dependency);
+* a video file (anything the installed OpenCV/FFmpeg reads: AVI, MP4, MOV, MKV, ...);
+* a live device written ``"camera:N"`` (``cv2.VideoCapture(N)``: frame grabbers, webcams).
+
+Pixel values
+------------
+Frames are always 2-D (rows, columns). Colour input (RGB/BGR/BGRA images, colour video, RGB or
+YBR DICOM, palette colour DICOM) is converted to gray with the ITU-R BT.601 luma weights
+(0.299 R + 0.587 G + 0.114 B, as :func:`cv2.cvtColor`). The bit depth is kept: 16-bit images stay
+``uint16`` (signed DICOM data ``int16``). DICOM values are the raw *stored* values: RescaleSlope /
+RescaleIntercept are **not** applied (they are an affine map and change no edge), but the DICOM
+window is converted to stored-value units so that ``to_uint8(frame.image, window=frame.window)``
+is exactly the DICOM display window. Photometric ``MONOCHROME1`` data (where a higher stored value
+is darker) are inverted on reading, ``v -> (2**BitsStored - 1) - v`` (``-1 - v`` for signed data),
+so that in every frame from every source a higher value is brighter.
+
+Pixel coordinates of every downstream stage are (x, y) with y down and the origin at the centre of
+the top-left pixel, i.e. ``image[y, x]``.
+
+Pixel spacing (``Frame.mm_per_px``, ``Frame.mm_per_px_source``)
+----------------------------------------------------------------
+A value given by the user wins (``"user"``); else DICOM PixelSpacing (``"PixelSpacing"``, also
+found in the shared functional groups of enhanced multi-frame objects); else ImagerPixelSpacing
+divided by EstimatedRadiographicMagnificationFactor, which is the spacing at the isocentre
+(``"ImagerPixelSpacing/EstimatedRadiographicMagnificationFactor"``); else ImagerPixelSpacing alone
+(``"ImagerPixelSpacing"``, with a :class:`PixelSpacingWarning` because that is the spacing at the
+detector, larger than at the patient); else ``None`` (``"none"``) and stages that need millimetres
+ask for ``--mm-per-px``. Non-square pixels give a warning and the mean of the two spacings.
+
+Frame times (``Frame.time_s``, ``Frame.time_source``)
+-----------------------------------------------------
+DICOM FrameTime (``"FrameTime"``, ms per frame) or FrameTimeVector (``"FrameTimeVector"``, the
+increments in ms, the first being 0) as pointed to by FrameIncrementPointer, else CineRate
+(``"CineRate"``, frames per second); a video's frame rate (``"fps"``); a live device's monotonic
+clock from its first frame (``"clock"``); otherwise the frame index itself (``"index"``, so
+``time_s`` is then a frame number, not seconds).
+"""
+
+from __future__ import annotations
+
+import bisect
+import contextlib
+import itertools
+import math
+import os
+import re
+import time
+import warnings
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from .errors import DecoderMissingError, FrameReadError, SettingsError
+
+__all__ = [
+    "Frame",
+    "SourceInfo",
+    "FrameReadWarning",
+    "PixelSpacingWarning",
+    "read_frames",
+    "probe",
+    "to_uint8",
+    "natural_key",
+    "IMAGE_SUFFIXES",
+    "DICOM_SUFFIXES",
+    "VIDEO_SUFFIXES",
+]
+
+IMAGE_SUFFIXES = frozenset(
+    {
+        ".png",
+        ".jpg",
+        ".jpeg",
+        ".jpe",
+        ".bmp",
+        ".dib",
+        ".pgm",
+        ".ppm",
+        ".pbm",
+        ".pnm",
+        ".tif",
+        ".tiff",
+    }
+)
+DICOM_SUFFIXES = frozenset({".dcm", ".dicom", ".dic"})
+VIDEO_SUFFIXES = frozenset(
+    {".avi", ".mp4", ".mov", ".mkv", ".mpg", ".mpeg", ".m4v", ".wmv", ".webm", ".ogv", ".mjpeg"}
+)
+_TIFF_SUFFIXES = frozenset({".tif", ".tiff"})
+
+SPACING_SOURCES = (
+    "user",
+    "PixelSpacing",
+    "ImagerPixelSpacing/EstimatedRadiographicMagnificationFactor",
+    "ImagerPixelSpacing",
+    "none",
+)
+
+_CAMERA_RE = re.compile(r"^camera:(.*)$")
+
+
+# --------------------------------------------------------------------------------------------
+# Public result types
+# --------------------------------------------------------------------------------------------
+
+
+class FrameReadWarning(UserWarning):
+    """A file or frame was skipped (not an image, or unreadable) and reading went on.
+
+    Attributes
+    ----------
+    path : str
+        The file that was skipped.
+    reason : str
+        Why.
+    """
+
+    def __init__(self, message: str, *, path: str = "", reason: str = "") -> None:
+        super().__init__(message)
+        self.path = path
+        self.reason = reason
+
+
+class PixelSpacingWarning(UserWarning):
+    """The pixel spacing is usable but questionable (detector spacing, non-square pixels)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """One frame of a source.
+
+    Attributes
+    ----------
+    image : ndarray, shape (rows, columns)
+        Always 2-D: colour input is converted to gray (BT.601 luma). The depth is kept (``uint8``,
+        ``uint16``, ``int16``, ``float32``). DICOM: raw stored values (no rescale), MONOCHROME1
+        inverted so that higher is brighter. Index as ``image[y, x]`` (y down, origin at the
+        centre of the top-left pixel).
+    index : int
+        Index of the frame in its source (0-based; for a folder, across all its files in natural
+        order, counting every frame of a multi-frame file).
+    time_s : float
+        Acquisition time relative to the first frame, in seconds; equal to ``index`` when the
+        source has no timing (then ``time_source == "index"``).
+    mm_per_px : float or None
+        Millimetres per pixel in the image plane (at the isocentre for C-arm DICOM), or None.
+    mm_per_px_source : str
+        Where ``mm_per_px`` came from: "user", "PixelSpacing",
+        "ImagerPixelSpacing/EstimatedRadiographicMagnificationFactor", "ImagerPixelSpacing"
+        (detector spacing, a warning was given) or "none".
+    source : str
+        The file the frame came from (for a folder: the file inside it), or ``"camera:N"``.
+    modality : str or None
+        DICOM Modality (e.g. "XA", "RF", "OT") when known.
+    window : tuple of float or None
+        DICOM (WindowCenter, WindowWidth) in stored-value units of ``image`` when present, for
+        :func:`to_uint8`.
+    time_source : str
+        "FrameTime", "FrameTimeVector", "CineRate", "fps", "clock" or "index".
+    """
+
+    image: np.ndarray
+    index: int
+    time_s: float
+    mm_per_px: float | None
+    mm_per_px_source: str
+    source: str
+    modality: str | None = None
+    window: tuple[float, float] | None = None
+    time_source: str = "index"
+
+    @property
+    def height(self) -> int:
+        """Number of rows."""
+        return int(self.image.shape[0])
+
+    @property
+    def width(self) -> int:
+        """Number of columns."""
+        return int(self.image.shape[1])
+
+    def to_dict(self) -> dict[str, Any]:
+        """Everything but the pixels (plus width, height and dtype), for ``--json``."""
+        return {
+            "index": self.index,
+            "time_s": self.time_s,
+            "time_source": self.time_source,
+            "mm_per_px": self.mm_per_px,
+            "mm_per_px_source": self.mm_per_px_source,
+            "source": self.source,
+            "modality": self.modality,
+            "window": list(self.window) if self.window is not None else None,
+            "width": self.width,
+            "height": self.height,
+            "dtype": str(self.image.dtype),
+        }
+
+
+@dataclass(frozen=True)
+class SourceInfo:
+    """What a user needs to know about a source before processing it (``coast info``).
+
+    Attributes
+    ----------
+    frames : int or None
+        Number of frames (None for a live device, or a video whose container does not say).
+    width, height : int
+        Frame size in pixels (of the first readable frame for a folder).
+    dtype : str
+        NumPy dtype of ``Frame.image`` ("uint8", "uint16", ...).
+    mm_per_px : float or None
+        Pixel spacing as :func:`read_frames` will report it.
+    mm_per_px_source : str
+        Its origin (see :class:`Frame`).
+    frame_time_s : float or None
+        Seconds between frames (the mean increment for a FrameTimeVector), None if unknown.
+    modality : str or None
+        DICOM Modality when known.
+    source : str
+        The source as given.
+    kind : str
+        "image", "tiff", "dicom", "folder", "video" or "camera".
+    details : tuple of (str, str)
+        Further facts for the human table (transfer syntax, SOP class, photometric, ...).
+    """
+
+    frames: int | None
+    width: int
+    height: int
+    dtype: str
+    mm_per_px: float | None
+    mm_per_px_source: str
+    frame_time_s: float | None
+    modality: str | None
+    source: str = ""
+    kind: str = ""
+    details: tuple[tuple[str, str], ...] = field(default_factory=tuple)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The interface keys of ``coast info --json``: frames, width, height, dtype, mm_per_px,
+        mm_per_px_source, frame_time_s, modality (exactly these)."""
+        return {
+            "frames": self.frames,
+            "width": self.width,
+            "height": self.height,
+            "dtype": self.dtype,
+            "mm_per_px": self.mm_per_px,
+            "mm_per_px_source": self.mm_per_px_source,
+            "frame_time_s": self.frame_time_s,
+            "modality": self.modality,
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# Public functions
+# --------------------------------------------------------------------------------------------
+
+
+def read_frames(
+    source: str | os.PathLike,
+    *,
+    frames: int | slice | Iterable[int] | None = None,
+    mm_per_px: float | None = None,
+    on_error: str = "warn",
+) -> Iterator[Frame]:
+    """Read frames from a file, folder, video or live device.
+
+    The source is opened, and the frame selection checked, when this function is called (so a
+    missing file or an out-of-range index raises here); the pixels are decoded lazily, one frame
+    per step of the returned iterator.
+
+    Parameters
+    ----------
+    source : str or path-like
+        An image file, a folder of images/DICOM files, a DICOM file, a video file, or
+        ``"camera:N"`` for live device N. See the module docstring.
+    frames : None, int, slice or iterable of int, optional
+        Which frames: None means all (for a live device: until it stops); an int one frame; a
+        slice a range; an iterable the given indices in the given order. Negative indices count
+        from the end when the source knows its length (not for a live device).
+    mm_per_px : float, optional
+        Pixel spacing given by the user; it wins over anything in the file
+        (``mm_per_px_source == "user"``).
+    on_error : {"warn", "raise"}, optional
+        For folders: a file that cannot be read is reported with a :class:`FrameReadWarning`
+        naming it and the reason and the other frames still come ("warn", the default), or it
+        raises :class:`FrameReadError` ("raise"). A single-file source always raises.
+
+    Yields
+    ------
+    Frame
+
+    Raises
+    ------
+    FrameReadError
+        Missing, empty, corrupt or truncated file (the message names the file and the reason),
+        a folder with no images, a DICOM without pixel data, a device that cannot be opened, or a
+        frame index out of range.
+    DecoderMissingError
+        Compressed DICOM pixel data with no working decoder; the message names the transfer
+        syntax and the package to install.
+    SettingsError
+        ``mm_per_px`` not a positive finite number.
+    """
+    if on_error not in ("warn", "raise"):
+        raise ValueError(f"on_error must be 'warn' or 'raise', not {on_error!r}")
+    user = _check_user_spacing(mm_per_px)
+    reader = _open(source, user_mm_per_px=user, on_error=on_error)
+    try:
+        selection = _resolve_selection(frames, reader)
+        reader.check(selection)
+    except BaseException:
+        reader.close()
+        raise
+    return reader.iterate(selection)
+
+
+def probe(source: str | os.PathLike, *, mm_per_px: float | None = None) -> SourceInfo:
+    """Describe a source without reading all of it.
+
+    A DICOM file is described from its header (NumberOfFrames, Rows, Columns, BitsAllocated,
+    spacing and timing tags) without decoding any frame; a TIFF stack from its page count and
+    first page; a folder from its listing and its first readable frame; a video from its
+    container; a live device from one grabbed frame.
+
+    Parameters
+    ----------
+    source : str or path-like
+        As for :func:`read_frames`.
+    mm_per_px : float, optional
+        A user pixel spacing, reported with source "user".
+
+    Returns
+    -------
+    SourceInfo
+
+    Raises
+    ------
+    FrameReadError, DecoderMissingError, SettingsError
+        As for :func:`read_frames`.
+    """
+    user = _check_user_spacing(mm_per_px)
+    reader = _open(source, user_mm_per_px=user, on_error="warn")
+    try:
+        return reader.info()
+    finally:
+        reader.close()
+
+
+def to_uint8(
+    image: np.ndarray,
+    *,
+    window: tuple[float, float] | None = None,
+    percentiles: tuple[float, float] = (0.5, 99.5),
+) -> np.ndarray:
+    """Window any frame to 8 bits, e.g. for Canny.
+
+    ``uint8`` input is returned unchanged (the same array, no copy, ``window`` ignored): it is
+    already 8-bit. Any other dtype is mapped linearly to 0..255 and clipped, with:
+
+    * ``window=(center, width)`` given (e.g. ``frame.window``, the DICOM WindowCenter /
+      WindowWidth): the DICOM linear VOI function (PS3.3 C.11.2.1.2),
+      ``y = ((x - (c - 0.5)) / (w - 1) + 0.5) * 255``;
+    * otherwise robust limits: the ``percentiles`` (default 0.5 and 99.5) of the finite pixel
+      values map to 0 and 255, so that a few hot or dead pixels do not flatten the contrast.
+
+    A constant image gives all zeros. NaN pixels give 0. Boolean input gives 0/255.
+
+    Parameters
+    ----------
+    image : ndarray, shape (rows, columns) or (rows, columns, 3|4)
+        A frame. Colour (BGR/BGRA) input is first converted to gray.
+    window : (float, float), optional
+        DICOM window (center, width) in the units of ``image``; width must be positive.
+    percentiles : (float, float), optional
+        Lower and upper percentiles (0-100) used when there is no window.
+
+    Returns
+    -------
+    ndarray of uint8, same rows and columns
+
+    Raises
+    ------
+    ValueError
+        Not a 2-D (or colour) image, or a window width <= 0.
+    """
+    img = np.asarray(image)
+    if img.ndim == 3:
+        img = _to_gray(img, order="bgr")
+    if img.ndim != 2:
+        raise ValueError(f"to_uint8 expects a 2-D image, got shape {img.shape}")
+    if img.dtype == np.uint8:
+        return img
+    if img.dtype == np.bool_:
+        return img.astype(np.uint8) * np.uint8(255)
+    data = img.astype(np.float64, copy=False)
+    finite = np.isfinite(data)
+    if window is not None:
+        center, width = (float(v) for v in window)
+        if not (math.isfinite(center) and math.isfinite(width)) or width <= 0:
+            raise ValueError(f"window width must be positive and finite, got {window!r}")
+        if width <= 1.0:
+            out = np.where(data > center - 0.5, 255.0, 0.0)
+        else:
+            out = ((data - (center - 0.5)) / (width - 1.0) + 0.5) * 255.0
+    else:
+        lo_p, hi_p = percentiles
+        if not 0.0 <= lo_p < hi_p <= 100.0:
+            raise ValueError(
+                f"percentiles must satisfy 0 <= low < high <= 100, got {percentiles!r}"
+            )
+        values = data[finite] if not finite.all() else data.ravel()
+        if values.size == 0:
+            return np.zeros(img.shape, np.uint8)
+        lo, hi = np.percentile(values, [lo_p, hi_p])
+        if hi <= lo:
+            # nearly constant: fall back to the full range, else everything is one value
+            lo, hi = float(values.min()), float(values.max())
+            if hi <= lo:
+                return np.zeros(img.shape, np.uint8)
+        out = (data - lo) * (255.0 / (hi - lo))
+    out = np.where(finite, out, 0.0)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def natural_key(name: str) -> tuple:
+    """Sort key for natural order: digit runs compare as numbers ("f2" < "f10"), case-blind."""
+    parts = re.split(r"(\d+)", name)
+    key = tuple((0, int(p), p) if p.isdigit() else (1, p.lower(), p) for p in parts if p != "")
+    return (key, name)
+
+
+# --------------------------------------------------------------------------------------------
+# Helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _check_user_spacing(mm_per_px: float | None) -> float | None:
+    if mm_per_px is None:
+        return None
+    try:
+        value = float(mm_per_px)
+    except (TypeError, ValueError):
+        raise SettingsError(f"mm_per_px must be a positive number, got {mm_per_px!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise SettingsError(f"mm_per_px must be a positive number, got {mm_per_px!r}")
+    return value
+
+
+@contextlib.contextmanager
+def _quiet_opencv() -> Iterator[None]:
+    """Silence OpenCV's own log lines during a decode (we raise our own, clearer errors)."""
+    try:
+        logging = cv2.utils.logging
+        old = logging.getLogLevel()
+        logging.setLogLevel(logging.LOG_LEVEL_SILENT)
+    except Exception:  # pragma: no cover - very old OpenCV
+        yield
+        return
+    try:
+        yield
+    finally:
+        logging.setLogLevel(old)
+
+
+def _to_gray(img: np.ndarray, *, order: str) -> np.ndarray:
+    """(rows, cols, channels) colour -> 2-D gray with BT.601 weights; depth kept."""
+    if img.ndim == 2:
+        return img
+    channels = img.shape[2]
+    if channels == 1:
+        return img[:, :, 0]
+    if channels == 2:  # gray + alpha
+        return np.ascontiguousarray(img[:, :, 0])
+    if channels not in (3, 4):
+        raise FrameReadError(f"unsupported number of colour channels: {channels}")
+    if img.dtype in (np.uint8, np.uint16, np.float32):
+        if channels == 3:
+            code = cv2.COLOR_BGR2GRAY if order == "bgr" else cv2.COLOR_RGB2GRAY
+        else:
+            code = cv2.COLOR_BGRA2GRAY if order == "bgr" else cv2.COLOR_RGBA2GRAY
+        return cv2.cvtColor(np.ascontiguousarray(img), code)
+    rgb = img[:, :, :3].astype(np.float64)
+    if order == "bgr":
+        rgb = rgb[:, :, ::-1]
+    gray = rgb @ np.array([0.299, 0.587, 0.114])
+    if np.issubdtype(img.dtype, np.integer):
+        info = np.iinfo(img.dtype)
+        return np.clip(np.rint(gray), info.min, info.max).astype(img.dtype)
+    return gray.astype(img.dtype)
+
+
+def _sniff(path: Path) -> str | None:
+    """Guess a file's kind from its first bytes: "dicom", "image" or None."""
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(132)
+    except OSError:
+        return None
+    if len(head) >= 132 and head[128:132] == b"DICM":
+        return "dicom"
+    if head.startswith((b"\x89PNG", b"\xff\xd8\xff", b"BM", b"II*\x00", b"MM\x00*")):
+        return "image"
+    if len(head) >= 2 and head[0:1] == b"P" and head[1:2] in b"123456":
+        return "image"
+    return None
+
+
+def _check_file(path: Path) -> None:
+    if not path.exists():
+        raise FrameReadError(f"{path}: no such file or folder")
+    if path.is_file() and path.stat().st_size == 0:
+        raise FrameReadError(f"{path}: the file is empty (0 bytes)")
+
+
+def _image_decode_reason(path: Path, data: bytes) -> str:
+    """Why OpenCV could not decode an image file: the most specific reason we can tell."""
+    suffix = path.suffix.lower()
+    if suffix == ".png":
+        if not data.startswith(b"\x89PNG\r\n\x1a\n"):
+            return "not a PNG file (no PNG signature at the start)"
+        if b"IEND" not in data[-16:]:
+            return f"truncated PNG ({len(data)} bytes, no IEND chunk at the end)"
+        return "corrupt PNG data"
+    if suffix in (".jpg", ".jpeg", ".jpe"):
+        if not data.startswith(b"\xff\xd8"):
+            return "not a JPEG file (no start-of-image marker)"
+        if b"\xff\xd9" not in data[-16:]:
+            return f"truncated JPEG ({len(data)} bytes, no end-of-image marker)"
+        return "corrupt JPEG data"
+    if suffix in _TIFF_SUFFIXES and not data.startswith((b"II*\x00", b"MM\x00*")):
+        return "not a TIFF file (no TIFF header)"
+    fmt = suffix.lstrip(".").upper() or "image"
+    return f"truncated or corrupt {fmt} data (OpenCV could not decode it)"
+
+
+# --------------------------------------------------------------------------------------------
+# Selection of frames
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Selection:
+    """Resolved frame selection: explicit indices, or "from start by step to the end"."""
+
+    indices: tuple[int, ...] | None  # None: open-ended
+    start: int = 0
+    step: int = 1
+    stop: int | None = None  # for open-ended ranges with a known stop
+
+
+def _as_index(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise TypeError(f"frame indices must be integers, got {value!r}")
+    return int(value)
+
+
+def _resolve_selection(frames: Any, reader: _Reader) -> _Selection:
+    count = reader.count if reader.count_exact else None
+    name = reader.name
+
+    def check(i: int) -> int:
+        if count is None:
+            if i < 0:
+                if reader.count is not None and reader.count > 0:
+                    return reader.count + i if reader.count + i >= 0 else _out(i)
+                raise FrameReadError(
+                    f"frame {i} requested from {name}: negative indices need a source of known "
+                    "length"
+                )
+            return i
+        j = i + count if i < 0 else i
+        if not 0 <= j < count:
+            _out(i)
+        return j
+
+    def _out(i: int) -> int:
+        top = f"0-{count - 1}" if count else "none"
+        raise FrameReadError(
+            f"frame {i} requested but {name} has {count} frame(s) (valid indices: {top})"
+        )
+
+    if frames is None:
+        if count is not None:
+            return _Selection(indices=tuple(range(count)))
+        return _Selection(indices=None)
+    if isinstance(frames, slice):
+        if count is not None:
+            return _Selection(indices=tuple(range(*frames.indices(count))))
+        start = 0 if frames.start is None else _as_index(frames.start)
+        step = 1 if frames.step is None else _as_index(frames.step)
+        stop = None if frames.stop is None else _as_index(frames.stop)
+        if start < 0 or step <= 0 or (stop is not None and stop < 0):
+            raise FrameReadError(
+                f"frames {frames!r} from {name}: this source's length is not known, so only "
+                "non-negative start/stop and a positive step can be used"
+            )
+        if stop is not None:
+            return _Selection(indices=tuple(range(start, stop, step)))
+        return _Selection(indices=None, start=start, step=step)
+    if isinstance(frames, int | np.integer) and not isinstance(frames, bool):
+        return _Selection(indices=(check(int(frames)),))
+    if isinstance(frames, str | bytes):
+        raise TypeError(f"frames must be None, an int, a slice or indices, not {frames!r}")
+    try:
+        items = list(frames)
+    except TypeError:
+        raise TypeError(
+            f"frames must be None, an int, a slice or an iterable of ints, not {frames!r}"
+        ) from None
+    return _Selection(indices=tuple(check(_as_index(v)) for v in items))
+
+
+# --------------------------------------------------------------------------------------------
+# Readers
+# --------------------------------------------------------------------------------------------
+
+
+class _Reader:
+    """A source. Random-access readers implement ``read(i)``; streams override ``iterate``."""
+
+    name: str = ""
+    kind: str = ""
+    count: int | None = None
+    count_exact: bool = True
+
+    def read(self, index: int) -> Frame:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def info(self) -> SourceInfo:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def check(self, selection: _Selection) -> None:
+        """Reject, before any frame is read, a selection this source cannot serve."""
+
+    def iterate(self, selection: _Selection) -> Iterator[Frame]:
+        try:
+            if selection.indices is not None:
+                indices: Iterable[int] = selection.indices
+            else:
+                indices = itertools.count(selection.start, selection.step)
+            for i in indices:
+                frame = self.read(i)
+                if frame is not None:
+                    yield frame
+        finally:
+            self.close()
+
+
+def _open(
+    source: str | os.PathLike,
+    *,
+    user_mm_per_px: float | None,
+    on_error: str,
+) -> _Reader:
+    text = os.fspath(source)
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    m = _CAMERA_RE.match(text)
+    if m and not Path(text).exists():
+        return _CameraReader(m.group(1), user_mm_per_px=user_mm_per_px)
+    path = Path(text)
+    _check_file(path)
+    if path.is_dir():
+        return _FolderReader(path, user_mm_per_px=user_mm_per_px, on_error=on_error)
+    kind = _file_kind(path)
+    if kind == "dicom":
+        return _DicomReader(path, user_mm_per_px=user_mm_per_px)
+    if kind == "image":
+        return _ImageReader(path, user_mm_per_px=user_mm_per_px)
+    if kind == "video":
+        return _VideoReader(path, user_mm_per_px=user_mm_per_px)
+    raise FrameReadError(
+        f"{path}: unknown file type {path.suffix or '(no suffix)'!r}; expected an image "
+        f"({', '.join(sorted(IMAGE_SUFFIXES))}), DICOM ({', '.join(sorted(DICOM_SUFFIXES))}), "
+        f"a video ({', '.join(sorted(VIDEO_SUFFIXES))}), a folder, or camera:N"
+    )
+
+
+def _file_kind(path: Path) -> str | None:
+    suffix = path.suffix.lower()
+    if suffix in DICOM_SUFFIXES:
+        return "dicom"
+    if suffix in IMAGE_SUFFIXES:
+        return "image"
+    if suffix in VIDEO_SUFFIXES:
+        return "video"
+    return _sniff(path)
+
+
+# ---- single images and TIFF stacks ---------------------------------------------------------
+
+
+class _ImageReader(_Reader):
+    def __init__(self, path: Path, *, user_mm_per_px: float | None) -> None:
+        self.path = path
+        self.name = str(path)
+        self.user = user_mm_per_px
+        self.is_tiff = path.suffix.lower() in _TIFF_SUFFIXES or _is_tiff_bytes(path)
+        self.kind = "tiff" if self.is_tiff else "image"
+        if self.is_tiff:
+            with _quiet_opencv():
+                n = int(cv2.imcount(str(path), cv2.IMREAD_UNCHANGED))
+            if n <= 0:
+                data = path.read_bytes()
+                raise FrameReadError(f"{path}: cannot read: {_image_decode_reason(path, data)}")
+            self.count = n
+        else:
+            self.count = 1
+
+    def _decode(self, index: int) -> np.ndarray:
+        if self.is_tiff:
+            with _quiet_opencv():
+                ok, mats = cv2.imreadmulti(str(self.path), index, 1, flags=cv2.IMREAD_UNCHANGED)
+            if not ok or not mats or mats[0] is None:
+                raise FrameReadError(
+                    f"{self.path}: page {index} of {self.count} cannot be decoded (truncated or "
+                    "corrupt TIFF)"
+                )
+            img = mats[0]
+        else:
+            try:
+                data = self.path.read_bytes()
+            except OSError as exc:
+                raise FrameReadError(f"{self.path}: cannot read: {exc.strerror or exc}") from exc
+            if not data:
+                raise FrameReadError(f"{self.path}: the file is empty (0 bytes)")
+            with _quiet_opencv():
+                img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+            if img is None:
+                raise FrameReadError(
+                    f"{self.path}: cannot read: {_image_decode_reason(self.path, data)}"
+                )
+        return _to_gray(img, order="bgr")
+
+    def read(self, index: int) -> Frame:
+        img = self._decode(index)
+        return Frame(
+            image=img,
+            index=index,
+            time_s=float(index),
+            mm_per_px=self.user,
+            mm_per_px_source="user" if self.user is not None else "none",
+            source=self.name,
+            time_source="index",
+        )
+
+    def info(self) -> SourceInfo:
+        img = self._decode(0)
+        return SourceInfo(
+            frames=self.count,
+            width=int(img.shape[1]),
+            height=int(img.shape[0]),
+            dtype=str(img.dtype),
+            mm_per_px=self.user,
+            mm_per_px_source="user" if self.user is not None else "none",
+            frame_time_s=None,
+            modality=None,
+            source=self.name,
+            kind=self.kind,
+            details=(("format", self.path.suffix.lstrip(".").upper() or "?"),),
+        )
+
+
+def _is_tiff_bytes(path: Path) -> bool:
+    try:
+        with path.open("rb") as fh:
+            return fh.read(4) in (b"II*\x00", b"MM\x00*")
+    except OSError:
+        return False
+
+
+# ---- DICOM -----------------------------------------------------------------------------------
+
+_PIXEL_TAGS = (0x7FE00010, 0x7FE00008, 0x7FE00009)  # PixelData, FloatPixelData, DoubleFloat...
+
+
+def _install_hint(uid: Any) -> str:
+    name = getattr(uid, "name", str(uid))
+    if "High-Throughput" in name:
+        return "pip install pylibjpeg pylibjpeg-openjpeg"
+    if "JPEG-LS" in name:
+        return "pip install python-gdcm  (or: pip install pyjpegls)"
+    if "JPEG 2000" in name:
+        return "pip install python-gdcm  (or: pip install pylibjpeg pylibjpeg-openjpeg)"
+    if "Deflate" in name:
+        return "a Python with zlib"
+    return (
+        "pip install python-gdcm  (or: pip install pylibjpeg pylibjpeg-libjpeg pylibjpeg-openjpeg)"
+    )
+
+
+def _floats(value: Any) -> list[float] | None:
+    """A DICOM numeric value (single or multi-valued) as a list of floats, None if unusable."""
+    if value is None or isinstance(value, str | bytes):
+        if isinstance(value, str) and value.strip():
+            try:
+                return [float(v) for v in value.split("\\")]
+            except ValueError:
+                return None
+        return None
+    seq = value if isinstance(value, Iterable) else [value]
+    try:
+        out = [float(v) for v in seq]
+    except (TypeError, ValueError):
+        return None
+    return out or None
+
+
+def _square_spacing(values: list[float] | None, tag: str, name: str, warn: bool) -> float | None:
+    if not values:
+        return None
+    vals = values[:2] if len(values) >= 2 else values * 2
+    if not all(math.isfinite(v) and v > 0 for v in vals):
+        if warn:
+            warnings.warn(
+                f"{name}: {tag} {values!r} is not a positive spacing; ignored",
+                PixelSpacingWarning,
+                stacklevel=4,
+            )
+        return None
+    row, col = vals
+    if abs(row - col) > 0.01 * max(row, col) and warn:
+        warnings.warn(
+            f"{name}: non-square pixels ({tag} row {row:g} mm, column {col:g} mm); using the "
+            f"mean {0.5 * (row + col):g} mm/px",
+            PixelSpacingWarning,
+            stacklevel=4,
+        )
+    return 0.5 * (row + col)
+
+
+def _dicom_spacing(
+    ds: Any, name: str, user: float | None, warn: bool = True
+) -> tuple[float | None, str]:
+    if user is not None:
+        return user, "user"
+    ps = _floats(ds.get("PixelSpacing"))
+    if ps is None:
+        with contextlib.suppress(Exception):
+            shared = ds.get("SharedFunctionalGroupsSequence")
+            if shared:
+                measures = shared[0].get("PixelMeasuresSequence")
+                if measures:
+                    ps = _floats(measures[0].get("PixelSpacing"))
+    value = _square_spacing(ps, "PixelSpacing", name, warn)
+    if value is not None:
+        return value, "PixelSpacing"
+    ips = _floats(ds.get("ImagerPixelSpacing"))
+    value = _square_spacing(ips, "ImagerPixelSpacing", name, warn)
+    if value is not None:
+        mag = _floats(ds.get("EstimatedRadiographicMagnificationFactor"))
+        if mag and math.isfinite(mag[0]) and mag[0] > 0:
+            return value / mag[0], "ImagerPixelSpacing/EstimatedRadiographicMagnificationFactor"
+        if warn:
+            warnings.warn(
+                f"{name}: only ImagerPixelSpacing ({value:g} mm) is known and no "
+                "EstimatedRadiographicMagnificationFactor: this is the spacing at the detector, "
+                "larger than in the patient by the geometric magnification; give --mm-per-px "
+                "for true millimetres",
+                PixelSpacingWarning,
+                stacklevel=4,
+            )
+        return value, "ImagerPixelSpacing"
+    return None, "none"
+
+
+def _dicom_times(ds: Any, count: int) -> tuple[np.ndarray | None, float | None, str]:
+    """(time of each frame in s or None, seconds per frame or None, source name)."""
+    pointer = ds.get("FrameIncrementPointer")
+    pointers: list[int] = []
+    if pointer is not None:
+        with contextlib.suppress(TypeError, ValueError):
+            seq = pointer if isinstance(pointer, Iterable) else [pointer]
+            pointers = [int(p) for p in seq]
+    ft = _floats(ds.get("FrameTime"))
+    ftv = _floats(ds.get("FrameTimeVector"))
+    use_vector = ftv is not None and (0x00181065 in pointers or not ft)
+    if use_vector and ftv is not None and len(ftv) >= count and all(math.isfinite(v) for v in ftv):
+        incr = np.asarray(ftv[:count], float) / 1000.0
+        incr[0] = 0.0
+        times = np.cumsum(incr)
+        mean = float(np.mean(incr[1:])) if count > 1 else None
+        return times, mean, "FrameTimeVector"
+    if ft and math.isfinite(ft[0]) and ft[0] > 0:
+        dt = ft[0] / 1000.0
+        return np.arange(count) * dt, dt, "FrameTime"
+    rate = _floats(ds.get("CineRate")) or _floats(ds.get("RecommendedDisplayFrameRate"))
+    if rate and math.isfinite(rate[0]) and rate[0] > 0:
+        dt = 1.0 / rate[0]
+        return np.arange(count) * dt, dt, "CineRate"
+    return None, None, "index"
+
+
+def _dcmread(path: Path, *, defer_size: str | None) -> Any:
+    """pydicom.dcmread, turning its end-of-file warnings into a FrameReadError (truncation)."""
+    import pydicom
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # pydicom reports truncation only as a warning
+        ds = pydicom.dcmread(str(path), defer_size=defer_size)
+    for w in caught:
+        text = str(w.message)
+        if re.search(r"end of file|EOF|unexpected end|truncat", text, re.IGNORECASE):
+            raise FrameReadError(
+                f"{path}: the DICOM file is truncated ({path.stat().st_size} bytes; pydicom: "
+                f"{text})"
+            )
+    if len(ds) == 0:
+        raise FrameReadError(f"{path}: no DICOM data elements could be read (truncated or corrupt)")
+    return ds
+
+
+class _DicomReader(_Reader):
+    kind = "dicom"
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        user_mm_per_px: float | None,
+        warn_spacing: bool = True,
+        time_from_index: bool = False,
+    ) -> None:
+        from pydicom.errors import InvalidDicomError
+
+        self.path = path
+        self.name = str(path)
+        self._loaded = False  # the header is parsed now, the pixel data on the first decode
+        try:
+            self.ds = _dcmread(path, defer_size="64 KB")
+        except FrameReadError:
+            raise
+        except InvalidDicomError:
+            raise FrameReadError(
+                f"{path}: not a DICOM file (no 'DICM' marker at byte 128 and no file meta "
+                "information); is it another format with a .dcm name?"
+            ) from None
+        except Exception as exc:  # pydicom raises many kinds on broken files
+            raise FrameReadError(
+                f"{path}: cannot parse the DICOM file ({type(exc).__name__}: {exc}); it may be "
+                "truncated or corrupt"
+            ) from exc
+        ds = self.ds
+        self.pixel_tag = next((t for t in _PIXEL_TAGS if t in ds), None)
+        size = path.stat().st_size
+        if self.pixel_tag is None:
+            sop = getattr(ds.get("SOPClassUID"), "name", None) or "unknown SOP class"
+            looks_image = "Rows" in ds or "Image" in sop
+            hint = (
+                f"; the file ({size} bytes) may be truncated before its pixel data"
+                if looks_image
+                else " (it may be a report, presentation state, DICOMDIR or other non-image object)"
+            )
+            raise FrameReadError(f"{path}: the DICOM file has no pixel data ({sop}){hint}")
+        meta = getattr(ds, "file_meta", None)
+        ts = meta.get("TransferSyntaxUID") if meta is not None else None
+        if ts is None:
+            raise FrameReadError(
+                f"{path}: the DICOM file has no Transfer Syntax UID in its file meta information"
+            )
+        self.ts = ts
+        self._check_decoder()
+        try:
+            self.rows = int(ds.Rows)
+            self.cols = int(ds.Columns)
+        except Exception:
+            raise FrameReadError(
+                f"{path}: the DICOM file has pixel data but no Rows/Columns"
+            ) from None
+        try:
+            self.count = int(ds.get("NumberOfFrames") or 1)
+        except (TypeError, ValueError):
+            self.count = 1
+        if self.count < 1:
+            raise FrameReadError(f"{path}: NumberOfFrames is {self.count}; no frames to read")
+        self.samples = int(ds.get("SamplesPerPixel") or 1)
+        self.bits_allocated = int(ds.get("BitsAllocated") or 8)
+        self.bits_stored = int(ds.get("BitsStored") or self.bits_allocated)
+        self.signed = int(ds.get("PixelRepresentation") or 0) == 1
+        self.photometric = str(ds.get("PhotometricInterpretation") or "MONOCHROME2").strip()
+        self.modality = str(ds.get("Modality")).strip() if ds.get("Modality") else None
+        self.mm_per_px, self.mm_per_px_source = _dicom_spacing(
+            ds, self.name, user_mm_per_px, warn=warn_spacing
+        )
+        if time_from_index:
+            self.times, self.frame_time_s, self.time_source = None, None, "index"
+        else:
+            self.times, self.frame_time_s, self.time_source = _dicom_times(ds, self.count)
+        self.window = self._window()
+        self.complete_frames = self._check_length(size)
+
+    # -- checks -------------------------------------------------------------------------------
+    def _check_decoder(self) -> None:
+        from pydicom.pixels import get_decoder
+
+        ts = self.ts
+        try:
+            self.decoder = get_decoder(ts)
+        except NotImplementedError:
+            raise DecoderMissingError(
+                f"{self.path}: pixel data use transfer syntax {ts.name} ({ts}), for which pydicom "
+                "has no decoder; convert the file first, e.g. `gdcmconv --raw in.dcm out.dcm`"
+            ) from None
+        if not self.decoder.is_available:
+            missing = "; ".join(self.decoder.missing_dependencies) or "no plugin"
+            raise DecoderMissingError(
+                f"{self.path}: pixel data are compressed as {ts.name} ({ts}) and no installed "
+                f"decoder can read them ({missing}); install one: {_install_hint(ts)}"
+            )
+
+    def _frame_bytes(self) -> int | None:
+        if self.bits_allocated == 1:
+            return None  # bit-packed: frames need not end on byte boundaries
+        return self.rows * self.cols * self.samples * self.bits_allocated // 8
+
+    def _check_length(self, file_size: int) -> int:
+        """Number of frames fully present for native data (== count if nothing is missing)."""
+        if self.ts.is_encapsulated:
+            return self.count
+        per = self._frame_bytes()
+        if per is None or per == 0:
+            return self.count
+        elem = self.ds.get_item(self.pixel_tag, keep_deferred=True)
+        value = getattr(elem, "value", None)
+        if isinstance(value, bytes | bytearray):
+            have = len(value)
+        else:
+            tell = getattr(elem, "value_tell", None)
+            length = getattr(elem, "length", None)
+            if tell is None or length is None or length == 0xFFFFFFFF:
+                return self.count
+            have = max(0, min(int(length), file_size - int(tell)))
+        need = per * self.count
+        if have >= need:
+            return self.count
+        self.truncation = (
+            f"the pixel data are truncated: the file holds {have} of the {need} bytes of "
+            f"{self.count} frame(s) ({have // per} complete)"
+        )
+        return have // per
+
+    def _window(self) -> tuple[float, float] | None:
+        ds = self.ds
+        c = _floats(ds.get("WindowCenter"))
+        w = _floats(ds.get("WindowWidth"))
+        if not c or not w or not math.isfinite(c[0]) or not math.isfinite(w[0]) or w[0] <= 0:
+            return None
+        center, width = c[0], w[0]
+        slope = _floats(ds.get("RescaleSlope"))
+        intercept = _floats(ds.get("RescaleIntercept"))
+        m = slope[0] if slope and math.isfinite(slope[0]) and slope[0] != 0 else 1.0
+        b = intercept[0] if intercept and math.isfinite(intercept[0]) else 0.0
+        center = (center - b) / m
+        width = width / abs(m)
+        if self.photometric == "MONOCHROME1":
+            center = self._invert_value(center)
+        return (float(center), float(width))
+
+    def _invert_value(self, v: float) -> float:
+        if self.pixel_tag != 0x7FE00010:
+            return -v
+        if self.signed:
+            return -1.0 - v
+        return float(2**self.bits_stored - 1) - v
+
+    # -- decoding -----------------------------------------------------------------------------
+    def _ensure_loaded(self) -> None:
+        if not self._loaded:
+            try:
+                self.ds = _dcmread(self.path, defer_size=None)
+            except FrameReadError:
+                raise
+            except Exception as exc:
+                raise FrameReadError(
+                    f"{self.path}: cannot parse the DICOM file ({type(exc).__name__}: {exc}); it "
+                    "may be truncated or corrupt"
+                ) from exc
+            self._loaded = True
+
+    def _decode(self, index: int) -> np.ndarray:
+        self._ensure_loaded()
+        if index >= self.complete_frames:
+            raise FrameReadError(f"{self.path}: frame {index}: {self.truncation}")
+        validate = self.complete_frames == self.count
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                arr, meta = self.decoder.as_array(
+                    self.ds, index=index, validate=validate, as_rgb=True
+                )
+        except Exception as exc:
+            reason = f"{type(exc).__name__}: {exc}"
+            if (
+                self.ts.is_compressed
+                and re.search(
+                    r"not (be )?supported|unsupported|missing|no (available|pixel data) decoder",
+                    str(exc),
+                    re.IGNORECASE,
+                )
+                and not re.search(r"truncat|insufficient|corrupt|invalid|premature", str(exc), re.I)
+            ):
+                raise DecoderMissingError(
+                    f"{self.path}: frame {index} (transfer syntax {self.ts.name}) could not be "
+                    f"decoded by the installed plugins ({reason}); install a decoder: "
+                    f"{_install_hint(self.ts)}"
+                ) from exc
+            hint = (
+                f"; if the file is intact, try another decoder: {_install_hint(self.ts)}"
+                if self.ts.is_compressed
+                else ""
+            )
+            raise FrameReadError(
+                f"{self.path}: frame {index} cannot be decoded ({reason}); the file may be "
+                f"truncated or corrupt{hint}"
+            ) from exc
+        arr = np.asarray(arr)
+        photometric = str(meta.get("photometric_interpretation", self.photometric))
+        if photometric == "PALETTE COLOR":
+            from pydicom.pixels import apply_color_lut
+
+            arr = apply_color_lut(arr, self.ds)
+            arr = _to_gray(arr, order="rgb")
+        elif arr.ndim == 3:
+            arr = _to_gray(arr, order="rgb")
+        elif photometric == "MONOCHROME1":
+            arr = self._invert(arr)
+        if arr.ndim != 2:
+            raise FrameReadError(
+                f"{self.path}: frame {index} decoded to shape {arr.shape}, not 2-D"
+            )
+        return np.ascontiguousarray(arr)
+
+    def _invert(self, arr: np.ndarray) -> np.ndarray:
+        if np.issubdtype(arr.dtype, np.floating):
+            return -arr
+        if self.signed:
+            return (-1 - arr.astype(np.int64)).astype(arr.dtype)
+        top = 2**self.bits_stored - 1
+        return (top - arr.astype(np.int64)).astype(arr.dtype)
+
+    def time_of(self, index: int) -> float:
+        if self.times is None:
+            return float(index)
+        return float(self.times[index])
+
+    def read(self, index: int) -> Frame:
+        return self.frame_from(self._decode(index), index)
+
+    def frame_from(self, img: np.ndarray, index: int, *, source_index: int | None = None) -> Frame:
+        return Frame(
+            image=img,
+            index=index if source_index is None else source_index,
+            time_s=self.time_of(index) if source_index is None else float(source_index),
+            mm_per_px=self.mm_per_px,
+            mm_per_px_source=self.mm_per_px_source,
+            source=self.name,
+            modality=self.modality,
+            window=self.window,
+            time_source=self.time_source if source_index is None else "index",
+        )
+
+    def dtype(self) -> str:
+        if self.pixel_tag == 0x7FE00008:
+            return "float32"
+        if self.pixel_tag == 0x7FE00009:
+            return "float64"
+        if self.photometric == "PALETTE COLOR":
+            return (
+                "uint16"
+                if self.ds.get("RedPaletteColorLookupTableDescriptor", [0, 0, 8])[2] > 8
+                else "uint8"
+            )
+        bits = (
+            8
+            if self.bits_allocated <= 8
+            else 16
+            if self.bits_allocated <= 16
+            else 32
+            if self.bits_allocated <= 32
+            else 64
+        )
+        return f"{'int' if self.signed else 'uint'}{bits}"
+
+    def info(self) -> SourceInfo:
+        if self.complete_frames < self.count:
+            raise FrameReadError(f"{self.path}: {self.truncation}")
+        sop = getattr(self.ds.get("SOPClassUID"), "name", None) or "?"
+        details = (
+            ("SOP class", str(sop)),
+            ("transfer syntax", f"{self.ts.name}"),
+            ("photometric", self.photometric),
+            ("bits stored", f"{self.bits_stored} of {self.bits_allocated}"),
+            ("frame times from", self.time_source),
+        )
+        if self.window is not None:
+            details += (
+                ("window (stored units)", f"center {self.window[0]:g}, width {self.window[1]:g}"),
+            )
+        return SourceInfo(
+            frames=self.count,
+            width=self.cols,
+            height=self.rows,
+            dtype=self.dtype(),
+            mm_per_px=self.mm_per_px,
+            mm_per_px_source=self.mm_per_px_source,
+            frame_time_s=self.frame_time_s,
+            modality=self.modality,
+            source=self.name,
+            kind="dicom",
+            details=details,
+        )
+
+
+# ---- folders ---------------------------------------------------------------------------------
+
+
+@dataclass
+class _Entry:
+    path: Path
+    kind: str  # "image" | "tiff" | "dicom"
+    count: int
+    offset: int
+
+
+class _FolderReader(_Reader):
+    kind = "folder"
+
+    def __init__(self, path: Path, *, user_mm_per_px: float | None, on_error: str) -> None:
+        self.path = path
+        self.name = str(path)
+        self.user = user_mm_per_px
+        self.on_error = on_error
+        self._current: tuple[Path, _Reader] | None = None
+        self._spacing_warned = False
+        names = sorted((p.name for p in path.iterdir()), key=natural_key)
+        entries: list[_Entry] = []
+        skipped: list[str] = []
+        failed: list[str] = []
+        offset = 0
+        for n in names:
+            p = path / n
+            if n.startswith("."):
+                continue
+            if p.is_dir():
+                skipped.append(n)
+                self._warn(p, "a sub-folder (sub-folders are not read)", "skipped")
+                continue
+            kind = _file_kind(p)
+            if kind not in ("image", "dicom"):
+                skipped.append(n)
+                what = "a video (read it on its own)" if kind == "video" else "not an image file"
+                self._warn(p, what, "skipped")
+                continue
+            try:
+                if p.stat().st_size == 0:
+                    raise FrameReadError(f"{p}: the file is empty (0 bytes)")
+                if kind == "dicom":
+                    reader: _Reader = self._dicom(p)
+                    count = reader.count or 0
+                    sub = "dicom"
+                else:
+                    reader = _ImageReader(p, user_mm_per_px=self.user)
+                    count = reader.count or 0
+                    sub = reader.kind
+            except FrameReadError as exc:
+                failed.append(n)
+                self._fail(p, exc)
+                continue
+            entries.append(_Entry(p, sub, count, offset))
+            offset += count
+        self.entries = entries
+        self.offsets = [e.offset for e in entries]
+        self.count = offset
+        if not entries:
+            if failed:
+                raise FrameReadError(
+                    f"{path}: no readable image in the folder: {len(failed)} file(s) could not be "
+                    f"read ({', '.join(failed[:5])}{', ...' if len(failed) > 5 else ''})"
+                )
+            if skipped:
+                raise FrameReadError(
+                    f"{path}: the folder has no image files (skipped {len(skipped)} other "
+                    f"entr{'y' if len(skipped) == 1 else 'ies'}: {', '.join(skipped[:5])}"
+                    f"{', ...' if len(skipped) > 5 else ''}); expected "
+                    f"{', '.join(sorted(IMAGE_SUFFIXES | DICOM_SUFFIXES))}"
+                )
+            raise FrameReadError(f"{path}: the folder is empty; no images to read")
+
+    def _dicom(self, p: Path) -> _DicomReader:
+        reader = _DicomReader(
+            p,
+            user_mm_per_px=self.user,
+            warn_spacing=not self._spacing_warned,
+            time_from_index=True,
+        )
+        if reader.mm_per_px_source == "ImagerPixelSpacing":
+            self._spacing_warned = True
+        return reader
+
+    def _warn(self, p: Path, reason: str, verb: str) -> None:
+        warnings.warn(
+            FrameReadWarning(f"{p}: {verb}: {reason}", path=str(p), reason=reason), stacklevel=4
+        )
+
+    def _fail(self, p: Path, exc: FrameReadError) -> None:
+        if self.on_error == "raise":
+            raise exc
+        msg = str(exc)
+        reason = msg[len(str(p)) + 2 :] if msg.startswith(f"{p}: ") else msg
+        warnings.warn(
+            FrameReadWarning(f"{p}: skipped, cannot be read: {reason}", path=str(p), reason=reason),
+            stacklevel=4,
+        )
+
+    def _reader_for(self, entry: _Entry) -> _Reader:
+        if self._current is not None and self._current[0] == entry.path:
+            return self._current[1]
+        if entry.kind == "dicom":
+            reader: _Reader = self._dicom(entry.path)
+        else:
+            reader = _ImageReader(entry.path, user_mm_per_px=self.user)
+        self._current = (entry.path, reader)
+        return reader
+
+    def read(self, index: int) -> Frame | None:
+        k = bisect.bisect_right(self.offsets, index) - 1
+        entry = self.entries[k]
+        local = index - entry.offset
+        try:
+            reader = self._reader_for(entry)
+            if isinstance(reader, _DicomReader):
+                return reader.frame_from(reader._decode(local), local, source_index=index)
+            frame = reader.read(local)
+        except FrameReadError as exc:
+            self._fail(entry.path, exc)
+            return None
+        return Frame(
+            image=frame.image,
+            index=index,
+            time_s=float(index),
+            mm_per_px=frame.mm_per_px,
+            mm_per_px_source=frame.mm_per_px_source,
+            source=frame.source,
+            modality=frame.modality,
+            window=frame.window,
+            time_source="index",
+        )
+
+    def close(self) -> None:
+        self._current = None
+
+    def info(self) -> SourceInfo:
+        first: Frame | None = None
+        for entry in self.entries:
+            first = self.read(entry.offset)
+            if first is not None:
+                break
+        if first is None:
+            raise FrameReadError(f"{self.path}: no file in the folder could be decoded")
+        kinds = sorted({e.kind for e in self.entries})
+        return SourceInfo(
+            frames=self.count,
+            width=first.width,
+            height=first.height,
+            dtype=str(first.image.dtype),
+            mm_per_px=first.mm_per_px,
+            mm_per_px_source=first.mm_per_px_source,
+            frame_time_s=None,
+            modality=first.modality,
+            source=self.name,
+            kind="folder",
+            details=(
+                ("files", f"{len(self.entries)} ({', '.join(kinds)})"),
+                ("first file", Path(first.source).name),
+                ("size from", "the first readable frame"),
+            ),
+        )
+
+
+# ---- video and live devices -----------------------------------------------------------------
+
+
+class _CaptureReader(_Reader):
+    """Shared logic of sequential OpenCV captures."""
+
+    cap: Any
+    fps: float | None
+    user: float | None
+
+    def _open_capture(self) -> Any:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _grab_image(self) -> np.ndarray | None:
+        ok, img = self.cap.read()
+        if not ok or img is None:
+            return None
+        return (
+            _to_gray(np.asarray(img), order="bgr") if np.asarray(img).ndim == 3 else np.asarray(img)
+        )
+
+    def close(self) -> None:
+        cap = getattr(self, "cap", None)
+        if cap is not None:
+            with contextlib.suppress(Exception):
+                cap.release()
+            self.cap = None
+
+    def _make(self, img: np.ndarray, index: int, t: float, source: str) -> Frame:
+        return Frame(
+            image=img,
+            index=index,
+            time_s=t,
+            mm_per_px=self.user,
+            mm_per_px_source="user" if self.user is not None else "none",
+            source=self.name,
+            time_source=source,
+        )
+
+
+class _VideoReader(_CaptureReader):
+    kind = "video"
+    count_exact = False
+
+    def __init__(self, path: Path, *, user_mm_per_px: float | None) -> None:
+        self.path = path
+        self.name = str(path)
+        self.user = user_mm_per_px
+        self.cap = self._open_capture()
+        fps = float(self.cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        self.fps = fps if math.isfinite(fps) and fps > 0 else None
+        n = int(self.cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        self.count = n if n > 0 else None
+        self.width = int(self.cap.get(cv2.CAP_PROP_FRAME_WIDTH) or 0)
+        self.height = int(self.cap.get(cv2.CAP_PROP_FRAME_HEIGHT) or 0)
+
+    def _open_capture(self) -> Any:
+        with _quiet_opencv():
+            cap = cv2.VideoCapture(str(self.path))
+        if cap is None or not cap.isOpened():
+            raise FrameReadError(
+                f"{self.path}: OpenCV cannot open this video (corrupt or truncated file, or a "
+                "codec/container this OpenCV build does not read)"
+            )
+        return cap
+
+    def _time(self, index: int) -> tuple[float, str]:
+        if self.fps:
+            return index / self.fps, "fps"
+        return float(index), "index"
+
+    def iterate(self, selection: _Selection) -> Iterator[Frame]:
+        try:
+            pos = 0  # index of the next frame cap.read() returns
+            open_ended = selection.indices is None
+            wanted: Iterable[int] = (
+                itertools.count(selection.start, selection.step)
+                if open_ended
+                else selection.indices
+            )
+            for i in wanted:
+                if i < pos:  # going back: reopen and read again from the start
+                    self.close()
+                    self.cap = self._open_capture()
+                    pos = 0
+                ended = False
+                with _quiet_opencv():
+                    while pos < i:
+                        if not self.cap.grab():
+                            ended = True
+                            break
+                        pos += 1
+                    img = None if ended else self._grab_image()
+                if img is None:
+                    if open_ended:
+                        return
+                    raise FrameReadError(
+                        f"{self.path}: frame {i} requested but the video ended after {pos} frame(s)"
+                    )
+                pos += 1
+                t, src = self._time(i)
+                yield self._make(img, i, t, src)
+        finally:
+            self.close()
+
+    def read(self, index: int) -> Frame:  # pragma: no cover - not used (sequential source)
+        raise NotImplementedError
+
+    def info(self) -> SourceInfo:
+        width, height, dtype = self.width, self.height, "uint8"
+        img = self._grab_image()
+        if img is None:
+            raise FrameReadError(f"{self.path}: the video opens but has no readable frame")
+        height, width = img.shape[:2]
+        dtype = str(img.dtype)
+        count = self.count
+        if count is None:  # the container does not say: count by grabbing
+            count = 1
+            with _quiet_opencv():
+                while self.cap.grab():
+                    count += 1
+        codec = int(self.cap.get(cv2.CAP_PROP_FOURCC) or 0)
+        fourcc = "".join(chr((codec >> (8 * k)) & 0xFF) for k in range(4)) if codec else "?"
+        return SourceInfo(
+            frames=count,
+            width=int(width),
+            height=int(height),
+            dtype=dtype,
+            mm_per_px=self.user,
+            mm_per_px_source="user" if self.user is not None else "none",
+            frame_time_s=(1.0 / self.fps) if self.fps else None,
+            modality=None,
+            source=self.name,
+            kind="video",
+            details=(
+                ("codec", fourcc.strip("\x00") or "?"),
+                ("frame rate", f"{self.fps:g} fps" if self.fps else "unknown"),
+            ),
+        )
+
+
+class _CameraReader(_CaptureReader):
+    kind = "camera"
+    count_exact = False
+
+    def __init__(self, spec: str, *, user_mm_per_px: float | None) -> None:
+        spec = spec.strip()
+        if not spec.isdigit():
+            raise FrameReadError(
+                f"camera:{spec}: expected camera:N with N a device number (0, 1, ...), "
+                f"e.g. camera:0"
+            )
+        self.device = int(spec)
+        self.name = f"camera:{self.device}"
+        self.user = user_mm_per_px
+        self.count = None
+        self.cap = self._open_capture()
+        fps = float(self.cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        self.fps = fps if math.isfinite(fps) and fps > 0 else None
+
+    def check(self, selection: _Selection) -> None:
+        if selection.indices is not None and any(
+            b <= a for a, b in itertools.pairwise(selection.indices)
+        ):
+            raise FrameReadError(
+                f"{self.name}: a live device is read forward only; give increasing frame "
+                f"indices, not {list(selection.indices)}"
+            )
+
+    def _open_capture(self) -> Any:
+        with _quiet_opencv():
+            cap = cv2.VideoCapture(self.device)
+        if cap is None or not cap.isOpened():
+            raise FrameReadError(
+                f"camera:{self.device}: cannot open video device {self.device} (no such device, "
+                "in use by another program, or no permission; list devices with "
+                "`v4l2-ctl --list-devices` on Linux)"
+            )
+        return cap
+
+    def iterate(self, selection: _Selection) -> Iterator[Frame]:
+        try:
+            if selection.indices is not None:
+                wanted: Iterable[int] = selection.indices
+            else:
+                wanted = itertools.count(selection.start, selection.step)
+            pos = 0
+            t0: float | None = None
+            for i in wanted:
+                img = None
+                while pos <= i:
+                    img = self._grab_image()
+                    now = time.monotonic()
+                    if t0 is None:
+                        t0 = now
+                    if img is None:
+                        raise FrameReadError(
+                            f"{self.name}: the device stopped delivering frames after {pos} "
+                            "frame(s)"
+                        )
+                    pos += 1
+                assert img is not None and t0 is not None
+                yield self._make(img, i, now - t0, "clock")
+        finally:
+            self.close()
+
+    def read(self, index: int) -> Frame:  # pragma: no cover - not used (sequential source)
+        raise NotImplementedError
+
+    def info(self) -> SourceInfo:
+        img = self._grab_image()
+        if img is None:
+            raise FrameReadError(f"{self.name}: the device opened but delivered no frame")
+        return SourceInfo(
+            frames=None,
+            width=int(img.shape[1]),
+            height=int(img.shape[0]),
+            dtype=str(img.dtype),
+            mm_per_px=self.user,
+            mm_per_px_source="user" if self.user is not None else "none",
+            frame_time_s=(1.0 / self.fps) if self.fps else None,
+            modality=None,
+            source=self.name,
+            kind="camera",
+            details=(("frames", "live (until stopped)"),),
+        )

@@ -1,0 +1,951 @@
+"""Tests of coast_vision.frames: every source kind, pixel spacing, timing, windowing, bad input.
+
+All data are synthetic and made here (pydicom-written DICOM, gdcm-compressed DICOM, cv2 TIFF
+stacks and MJPG videos), except the tests marked ``real`` that read the shared XA phantom files
+when they are present.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pydicom
+import pytest
+from pydicom.dataset import Dataset, FileMetaDataset
+from pydicom.sequence import Sequence
+from pydicom.uid import (
+    ExplicitVRLittleEndian,
+    HTJ2KLossless,
+    MultiFrameGrayscaleByteSecondaryCaptureImageStorage,
+    MultiFrameGrayscaleWordSecondaryCaptureImageStorage,
+    RLELossless,
+    SecondaryCaptureImageStorage,
+    XRayAngiographicImageStorage,
+    XRayRadiofluoroscopicImageStorage,
+    generate_uid,
+)
+
+from coast_vision.errors import CoastError, DecoderMissingError, FrameReadError, SettingsError
+from coast_vision.frames import (
+    Frame,
+    FrameReadWarning,
+    PixelSpacingWarning,
+    SourceInfo,
+    natural_key,
+    probe,
+    read_frames,
+    to_uint8,
+)
+
+ISO = "ImagerPixelSpacing/EstimatedRadiographicMagnificationFactor"
+
+
+# ---------------------------------------------------------------------------------------------
+# Builders
+# ---------------------------------------------------------------------------------------------
+
+
+def stack(n: int, h: int = 40, w: int = 56, *, bits: int = 8, seed: int = 0) -> np.ndarray:
+    """n distinct frames: a gradient plus noise plus a per-frame offset (so frames differ)."""
+    rng = np.random.default_rng(seed)
+    top = 2**bits - 1
+    yy, xx = np.mgrid[0:h, 0:w]
+    base = (xx / (w - 1) * 0.6 + yy / (h - 1) * 0.2) * top
+    out = np.empty((n, h, w), np.uint8 if bits <= 8 else np.uint16)
+    for i in range(n):
+        frame = base + rng.normal(0, 0.03 * top, (h, w)) + i * 0.02 * top
+        out[i] = np.clip(np.rint(frame), 0, top)
+    return out
+
+
+def make_dicom(
+    path: Path,
+    pixels: np.ndarray,
+    *,
+    sop=XRayAngiographicImageStorage,
+    modality: str = "XA",
+    bits_stored: int | None = None,
+    photometric: str = "MONOCHROME2",
+    signed: bool = False,
+    **tags,
+) -> Path:
+    """Write an uncompressed (Explicit VR Little Endian) DICOM; ``tags`` are set verbatim."""
+    pixels = np.asarray(pixels)
+    colour = pixels.ndim == 4 or (pixels.ndim == 3 and photometric == "RGB")
+    if pixels.ndim == 2 or (colour and pixels.ndim == 3):
+        pixels = pixels[None]
+    n, rows, cols = pixels.shape[:3]
+    bits = pixels.dtype.itemsize * 8
+    meta = FileMetaDataset()
+    meta.TransferSyntaxUID = ExplicitVRLittleEndian
+    meta.MediaStorageSOPClassUID = sop
+    meta.MediaStorageSOPInstanceUID = generate_uid()
+    ds = Dataset()
+    ds.file_meta = meta
+    ds.SOPClassUID = sop
+    ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
+    ds.StudyInstanceUID = generate_uid()
+    ds.SeriesInstanceUID = generate_uid()
+    ds.Modality = modality
+    ds.Rows, ds.Columns = rows, cols
+    if n > 1 or sop not in (SecondaryCaptureImageStorage,):
+        ds.NumberOfFrames = n
+    ds.SamplesPerPixel = 3 if colour else 1
+    if colour:
+        ds.PlanarConfiguration = 0
+    ds.PhotometricInterpretation = photometric
+    ds.BitsAllocated = bits
+    ds.BitsStored = bits_stored or bits
+    ds.HighBit = ds.BitsStored - 1
+    ds.PixelRepresentation = 1 if signed else 0
+    for key, value in tags.items():
+        setattr(ds, key, value)
+    ds.PixelData = np.ascontiguousarray(pixels).tobytes()
+    ds.save_as(path, enforce_file_format=True)
+    return path
+
+
+def gdcm_compress(src: Path, dst: Path, syntax: str) -> Path:
+    """Re-encode ``src`` with gdcm (``syntax`` a gdcm.TransferSyntax name); skip if impossible."""
+    gdcm = pytest.importorskip("gdcm")
+    reader = gdcm.ImageReader()
+    reader.SetFileName(str(src))
+    if not reader.Read():
+        pytest.skip("gdcm cannot read the source file")
+    change = gdcm.ImageChangeTransferSyntax()
+    change.SetTransferSyntax(gdcm.TransferSyntax(getattr(gdcm.TransferSyntax, syntax)))
+    change.SetInput(reader.GetImage())
+    if not change.Change():
+        pytest.skip(f"gdcm cannot encode {syntax} here")
+    writer = gdcm.ImageWriter()
+    writer.SetFileName(str(dst))
+    writer.SetFile(reader.GetFile())
+    writer.SetImage(change.GetOutput())
+    if not writer.Write():
+        pytest.skip(f"gdcm cannot write {syntax} here")
+    return dst
+
+
+def real_dir() -> Path | None:
+    env = os.environ.get("COAST_REAL_IMAGES")
+    root = Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "real_images"
+    folder = root / "xa_phantom_vukicevic2018"
+    if (folder / "IM6.dcm").is_file() and (folder / "IM8.dcm").is_file():
+        return folder
+    return None
+
+
+REAL = real_dir()
+needs_real = pytest.mark.skipif(REAL is None, reason="shared real XA files not present")
+
+
+def images(frames) -> np.ndarray:
+    return np.stack([f.image for f in frames])
+
+
+# ---------------------------------------------------------------------------------------------
+# DICOM: uncompressed, SOP classes, depths
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "sop, modality",
+    [
+        (XRayAngiographicImageStorage, "XA"),
+        (XRayRadiofluoroscopicImageStorage, "RF"),
+        (MultiFrameGrayscaleByteSecondaryCaptureImageStorage, "OT"),
+    ],
+)
+def test_dicom_multiframe_8bit_sop_classes(tmp_path, sop, modality):
+    px = stack(5)
+    path = make_dicom(tmp_path / "a.dcm", px, sop=sop, modality=modality, PixelSpacing=[0.25, 0.25])
+    frames = list(read_frames(path))
+    assert [f.index for f in frames] == [0, 1, 2, 3, 4]
+    np.testing.assert_array_equal(images(frames), px)
+    assert frames[0].image.dtype == np.uint8 and frames[0].image.ndim == 2
+    assert all(f.modality == modality for f in frames)
+    assert frames[0].mm_per_px == pytest.approx(0.25)
+    assert frames[0].mm_per_px_source == "PixelSpacing"
+    assert frames[0].source == str(path)
+
+
+@pytest.mark.parametrize("bits_stored", [16, 12])
+def test_dicom_16bit_keeps_depth(tmp_path, bits_stored):
+    px = stack(3, bits=bits_stored)
+    path = make_dicom(
+        tmp_path / "w.dcm",
+        px,
+        sop=MultiFrameGrayscaleWordSecondaryCaptureImageStorage,
+        modality="OT",
+        bits_stored=bits_stored,
+    )
+    frames = list(read_frames(path))
+    assert frames[0].image.dtype == np.uint16
+    np.testing.assert_array_equal(images(frames), px)
+    info = probe(path)
+    assert (info.frames, info.width, info.height, info.dtype) == (3, 56, 40, "uint16")
+
+
+def test_dicom_single_frame_secondary_capture_without_number_of_frames(tmp_path):
+    px = stack(1)[0]
+    path = make_dicom(tmp_path / "sc.dcm", px, sop=SecondaryCaptureImageStorage, modality="OT")
+    assert "NumberOfFrames" not in pydicom.dcmread(path)
+    (frame,) = read_frames(path)
+    np.testing.assert_array_equal(frame.image, px)
+    assert probe(path).frames == 1
+
+
+def test_dicom_signed_16bit(tmp_path):
+    px = (stack(2, bits=12).astype(np.int32) - 2048).astype(np.int16)
+    path = make_dicom(tmp_path / "s.dcm", px, signed=True, bits_stored=12)
+    frames = list(read_frames(path))
+    assert frames[0].image.dtype == np.int16
+    np.testing.assert_array_equal(images(frames), px)
+    assert probe(path).dtype == "int16"
+
+
+def test_dicom_rgb_is_converted_to_gray(tmp_path):
+    rng = np.random.default_rng(3)
+    rgb = rng.integers(0, 256, (2, 20, 30, 3), dtype=np.uint8)
+    path = make_dicom(
+        tmp_path / "rgb.dcm",
+        rgb,
+        sop=SecondaryCaptureImageStorage,
+        photometric="RGB",
+        modality="OT",
+    )
+    frames = list(read_frames(path))
+    assert frames[0].image.shape == (20, 30)
+    for f, src in zip(frames, rgb, strict=True):
+        np.testing.assert_array_equal(f.image, cv2.cvtColor(src, cv2.COLOR_RGB2GRAY))
+
+
+def test_monochrome1_is_inverted_and_window_follows(tmp_path):
+    px = stack(2, bits=12)
+    path = make_dicom(
+        tmp_path / "m1.dcm",
+        px,
+        bits_stored=12,
+        photometric="MONOCHROME1",
+        WindowCenter=1000,
+        WindowWidth=400,
+    )
+    frames = list(read_frames(path))
+    np.testing.assert_array_equal(images(frames), 4095 - px)
+    assert frames[0].window == pytest.approx((4095 - 1000, 400))
+    # the stored value 1000 (window centre, mid-grey) is still mid-grey after inversion
+    probe_img = np.array([[4095 - 1000, 4095 - 800, 4095 - 1200]], np.uint16)
+    out = to_uint8(probe_img, window=frames[0].window)
+    assert out[0, 0] == pytest.approx(128, abs=1)
+    assert out[0, 1] == 255 and out[0, 2] == 0  # stored 800 was bright in MONOCHROME1
+
+
+def test_window_is_converted_to_stored_units_with_rescale(tmp_path):
+    px = stack(1, bits=12)
+    path = make_dicom(
+        tmp_path / "ct.dcm",
+        px,
+        bits_stored=12,
+        RescaleSlope=2.0,
+        RescaleIntercept=-1024.0,
+        WindowCenter=40.0,
+        WindowWidth=400.0,
+    )
+    (frame,) = read_frames(path)
+    np.testing.assert_array_equal(frame.image, px[0])  # raw stored values, no rescale
+    assert frame.window == pytest.approx(((40.0 + 1024.0) / 2.0, 200.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# DICOM: compressed
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bits", [8, 16])
+def test_dicom_rle_lossless(tmp_path, bits):
+    px = stack(3, bits=bits)
+    src = make_dicom(tmp_path / "u.dcm", px, PixelSpacing=[0.3, 0.3])
+    ds = pydicom.dcmread(src)
+    ds.compress(RLELossless)
+    ds.save_as(tmp_path / "rle.dcm")
+    assert pydicom.dcmread(tmp_path / "rle.dcm").file_meta.TransferSyntaxUID == RLELossless
+    frames = list(read_frames(tmp_path / "rle.dcm"))
+    np.testing.assert_array_equal(images(frames), px)
+    assert frames[0].mm_per_px == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize(
+    "syntax, bits, tol",
+    [
+        ("JPEGLosslessProcess14_1", 8, 0),
+        ("JPEGLosslessProcess14_1", 16, 0),
+        ("JPEGBaselineProcess1", 8, 3),
+        ("JPEG2000Lossless", 8, 0),
+        ("JPEG2000Lossless", 16, 0),
+        ("JPEGLSLossless", 8, 0),
+    ],
+)
+def test_dicom_compressed_with_gdcm(tmp_path, syntax, bits, tol):
+    px = stack(3, bits=12 if bits == 16 else 8)
+    src = make_dicom(
+        tmp_path / "u.dcm",
+        px,
+        bits_stored=12 if bits == 16 else 8,
+        ImagerPixelSpacing=[0.4, 0.4],
+        EstimatedRadiographicMagnificationFactor=1.25,
+        FrameTime=40.0,
+    )
+    dst = gdcm_compress(src, tmp_path / f"{syntax}.dcm", syntax)
+    ds = pydicom.dcmread(dst, stop_before_pixels=True)
+    assert ds.file_meta.TransferSyntaxUID.is_compressed
+    frames = list(read_frames(dst))
+    got = images(frames).astype(int)
+    assert got.shape == px.shape
+    assert np.abs(got - px.astype(int)).max() <= tol
+    assert frames[1].mm_per_px == pytest.approx(0.4 / 1.25)
+    assert frames[1].mm_per_px_source == ISO
+    assert frames[2].time_s == pytest.approx(0.08)
+
+
+def test_decoder_missing_names_package_and_syntax(tmp_path):
+    """HTJ2K has no decoder here (neither gdcm nor pylibjpeg-openjpeg handles it)."""
+    from pydicom.encaps import encapsulate
+    from pydicom.pixels import get_decoder
+
+    if get_decoder(HTJ2KLossless).is_available:
+        pytest.skip("an HTJ2K decoder is installed here")
+    path = make_dicom(tmp_path / "u.dcm", stack(2))
+    ds = pydicom.dcmread(path)
+    ds.file_meta.TransferSyntaxUID = HTJ2KLossless
+    ds.PixelData = encapsulate([b"\xff\x4f\xff\x51" + bytes(60)] * 2)
+    ds["PixelData"].VR = "OB"
+    ds.save_as(tmp_path / "htj2k.dcm")
+    with pytest.raises(DecoderMissingError) as err:
+        read_frames(tmp_path / "htj2k.dcm")
+    msg = str(err.value)
+    assert "htj2k.dcm" in msg and "High-Throughput JPEG 2000" in msg
+    assert "pip install pylibjpeg pylibjpeg-openjpeg" in msg
+    with pytest.raises(DecoderMissingError):
+        probe(tmp_path / "htj2k.dcm")
+
+
+def test_decoder_missing_when_no_plugin_is_available(tmp_path, monkeypatch):
+    from pydicom.pixels import get_decoder
+
+    src = make_dicom(tmp_path / "u.dcm", stack(2))
+    dst = gdcm_compress(src, tmp_path / "jl.dcm", "JPEGLosslessProcess14_1")
+    decoder = get_decoder(pydicom.dcmread(dst, stop_before_pixels=True).file_meta.TransferSyntaxUID)
+    monkeypatch.setattr(decoder, "_available", {})
+    with pytest.raises(
+        DecoderMissingError, match=r"jl\.dcm.*JPEG Lossless.*pip install python-gdcm"
+    ):
+        list(read_frames(dst))
+
+
+# ---------------------------------------------------------------------------------------------
+# Pixel spacing
+# ---------------------------------------------------------------------------------------------
+
+
+def test_spacing_precedence(tmp_path):
+    px = stack(1)
+    both = make_dicom(
+        tmp_path / "both.dcm",
+        px,
+        PixelSpacing=[0.2, 0.2],
+        ImagerPixelSpacing=[0.4, 0.4],
+        EstimatedRadiographicMagnificationFactor=1.6,
+    )
+    iso = make_dicom(
+        tmp_path / "iso.dcm",
+        px,
+        ImagerPixelSpacing=[0.4, 0.4],
+        EstimatedRadiographicMagnificationFactor=1.6,
+    )
+    none = make_dicom(tmp_path / "none.dcm", px)
+    assert probe(both).mm_per_px == pytest.approx(0.2)
+    assert probe(both).mm_per_px_source == "PixelSpacing"
+    assert probe(iso).mm_per_px == pytest.approx(0.25)
+    assert probe(iso).mm_per_px_source == ISO
+    info = probe(none)
+    assert info.mm_per_px is None and info.mm_per_px_source == "none"
+    for p in (both, iso, none):  # a user value always wins
+        (f,) = read_frames(p, mm_per_px=0.123)
+        assert (f.mm_per_px, f.mm_per_px_source) == (0.123, "user")
+        assert probe(p, mm_per_px=0.123).mm_per_px_source == "user"
+
+
+def test_imager_spacing_without_magnification_warns(tmp_path):
+    path = make_dicom(tmp_path / "det.dcm", stack(1), ImagerPixelSpacing=[0.39, 0.39])
+    with pytest.warns(PixelSpacingWarning, match="detector"):
+        (f,) = read_frames(path)
+    assert f.mm_per_px == pytest.approx(0.39)
+    assert f.mm_per_px_source == "ImagerPixelSpacing"
+
+
+def test_non_square_pixels_warn_and_use_mean(tmp_path):
+    path = make_dicom(tmp_path / "ns.dcm", stack(1), PixelSpacing=[0.2, 0.3])
+    with pytest.warns(PixelSpacingWarning, match="non-square"):
+        info = probe(path)
+    assert info.mm_per_px == pytest.approx(0.25)
+
+
+def test_enhanced_shared_functional_group_spacing(tmp_path):
+    measures = Dataset()
+    measures.PixelSpacing = [0.15, 0.15]
+    group = Dataset()
+    group.PixelMeasuresSequence = Sequence([measures])
+    path = make_dicom(
+        tmp_path / "enh.dcm", stack(2), SharedFunctionalGroupsSequence=Sequence([group])
+    )
+    info = probe(path)
+    assert info.mm_per_px == pytest.approx(0.15) and info.mm_per_px_source == "PixelSpacing"
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), "abc"])
+def test_bad_user_spacing_is_a_settings_error(tmp_path, bad):
+    path = make_dicom(tmp_path / "a.dcm", stack(1))
+    with pytest.raises(SettingsError, match="mm_per_px"):
+        read_frames(path, mm_per_px=bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# Frame times
+# ---------------------------------------------------------------------------------------------
+
+
+def test_frame_time(tmp_path):
+    path = make_dicom(
+        tmp_path / "ft.dcm", stack(4), FrameTime=66.6667, FrameIncrementPointer=0x00181063
+    )
+    frames = list(read_frames(path))
+    np.testing.assert_allclose([f.time_s for f in frames], np.arange(4) * 0.0666667)
+    assert frames[0].time_source == "FrameTime"
+    assert probe(path).frame_time_s == pytest.approx(0.0666667)
+
+
+def test_frame_time_vector(tmp_path):
+    path = make_dicom(
+        tmp_path / "ftv.dcm",
+        stack(4),
+        FrameTimeVector=[0.0, 30.0, 50.0, 40.0],
+        FrameIncrementPointer=0x00181065,
+    )
+    frames = list(read_frames(path, frames=[3, 1]))
+    assert [f.time_s for f in frames] == pytest.approx([0.12, 0.03])
+    assert frames[0].time_source == "FrameTimeVector"
+    assert probe(path).frame_time_s == pytest.approx(0.04)
+
+
+def test_cine_rate_then_index(tmp_path):
+    cine = make_dicom(tmp_path / "cine.dcm", stack(3), CineRate=25)
+    assert [f.time_s for f in read_frames(cine)] == pytest.approx([0.0, 0.04, 0.08])
+    plain = make_dicom(tmp_path / "plain.dcm", stack(3))
+    frames = list(read_frames(plain))
+    assert [f.time_s for f in frames] == [0.0, 1.0, 2.0]
+    assert frames[0].time_source == "index"
+    assert probe(plain).frame_time_s is None
+
+
+# ---------------------------------------------------------------------------------------------
+# Frame selection
+# ---------------------------------------------------------------------------------------------
+
+
+def test_frame_selection_forms(tmp_path):
+    px = stack(6)
+    path = make_dicom(tmp_path / "sel.dcm", px)
+    assert [f.index for f in read_frames(path, frames=2)] == [2]
+    assert [f.index for f in read_frames(path, frames=-1)] == [5]
+    assert [f.index for f in read_frames(path, frames=slice(1, None, 2))] == [1, 3, 5]
+    assert [f.index for f in read_frames(path, frames=np.array([4, 0, 4]))] == [4, 0, 4]
+    assert [f.index for f in read_frames(path, frames=range(2))] == [0, 1]
+    (f4,) = read_frames(path, frames=4)
+    np.testing.assert_array_equal(f4.image, px[4])
+
+
+def test_frame_out_of_range_is_a_clear_error(tmp_path):
+    path = make_dicom(tmp_path / "six.dcm", stack(6))
+    with pytest.raises(FrameReadError, match=r"frame 6 requested but .*six\.dcm has 6 frame"):
+        read_frames(path, frames=6)
+    with pytest.raises(FrameReadError, match="frame -7"):
+        read_frames(path, frames=[0, -7])
+    with pytest.raises(TypeError):
+        read_frames(path, frames=True)
+    with pytest.raises(TypeError):
+        read_frames(path, frames="0:3")
+
+
+# ---------------------------------------------------------------------------------------------
+# Images and TIFF stacks
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("ext", [".png", ".bmp", ".pgm", ".tif"])
+def test_single_gray_images_lossless(tmp_path, ext):
+    px = stack(1)[0]
+    path = tmp_path / f"img{ext}"
+    assert cv2.imwrite(str(path), px)
+    (f,) = read_frames(path)
+    np.testing.assert_array_equal(f.image, px)
+    assert (f.index, f.time_s, f.mm_per_px, f.mm_per_px_source) == (0, 0.0, None, "none")
+
+
+def test_jpeg_and_colour_png_become_gray(tmp_path):
+    rng = np.random.default_rng(5)
+    bgr = rng.integers(0, 256, (30, 40, 3), dtype=np.uint8)
+    cv2.imwrite(str(tmp_path / "c.png"), bgr)
+    (f,) = read_frames(tmp_path / "c.png")
+    np.testing.assert_array_equal(f.image, cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+    smooth = cv2.GaussianBlur(bgr, (0, 0), 3)
+    cv2.imwrite(str(tmp_path / "c.jpg"), smooth, [cv2.IMWRITE_JPEG_QUALITY, 95])
+    (j,) = read_frames(tmp_path / "c.jpg")
+    assert j.image.shape == (30, 40) and j.image.dtype == np.uint8
+    ref = cv2.cvtColor(smooth, cv2.COLOR_BGR2GRAY).astype(int)
+    assert np.abs(j.image.astype(int) - ref).mean() < 3
+
+
+@pytest.mark.parametrize("ext", [".png", ".pgm", ".tif"])
+def test_16bit_images_stay_16bit(tmp_path, ext):
+    px = stack(1, bits=16)[0]
+    path = tmp_path / f"deep{ext}"
+    assert cv2.imwrite(str(path), px)
+    (f,) = read_frames(path)
+    assert f.image.dtype == np.uint16
+    np.testing.assert_array_equal(f.image, px)
+    assert probe(path).dtype == "uint16"
+
+
+@pytest.mark.parametrize("bits", [8, 16])
+def test_tiff_stack(tmp_path, bits):
+    px = stack(4, bits=bits)
+    path = tmp_path / "stack.tiff"
+    assert cv2.imwritemulti(str(path), list(px))
+    info = probe(path)
+    assert (info.frames, info.width, info.height, info.dtype) == (4, 56, 40, str(px.dtype))
+    assert info.kind == "tiff"
+    frames = list(read_frames(path))
+    np.testing.assert_array_equal(images(frames), px)
+    (f2,) = read_frames(path, frames=2)
+    np.testing.assert_array_equal(f2.image, px[2])
+
+
+def test_image_with_unknown_suffix_is_sniffed(tmp_path):
+    px = stack(1)[0]
+    ok, buf = cv2.imencode(".png", px)
+    (tmp_path / "frame.raw").write_bytes(buf.tobytes())
+    (f,) = read_frames(tmp_path / "frame.raw")
+    np.testing.assert_array_equal(f.image, px)
+
+
+# ---------------------------------------------------------------------------------------------
+# Folders
+# ---------------------------------------------------------------------------------------------
+
+
+def test_folder_natural_order_and_skips_with_warning(tmp_path):
+    px = stack(3)
+    for name, img in zip(["f10.png", "f2.png", "F1.png"], [px[2], px[1], px[0]], strict=True):
+        cv2.imwrite(str(tmp_path / name), img)
+    (tmp_path / "notes.txt").write_text("not an image")
+    (tmp_path / ".DS_Store").write_bytes(b"\0\0")
+    with pytest.warns(FrameReadWarning, match=r"notes\.txt.*not an image") as rec:
+        frames = list(read_frames(tmp_path))
+    assert [Path(f.source).name for f in frames] == ["F1.png", "f2.png", "f10.png"]
+    np.testing.assert_array_equal(images(frames), px)
+    assert [f.index for f in frames] == [0, 1, 2]
+    assert not any(".DS_Store" in str(w.message) for w in rec)
+    assert sorted(["f10", "f2", "f1"], key=natural_key) == ["f1", "f2", "f10"]
+
+
+def test_folder_bad_file_is_reported_and_others_come(tmp_path):
+    px = stack(4)
+    for i in range(4):
+        cv2.imwrite(str(tmp_path / f"im{i}.png"), px[i])
+    data = (tmp_path / "im2.png").read_bytes()
+    (tmp_path / "im2.png").write_bytes(data[: len(data) // 2])
+    with pytest.warns(FrameReadWarning) as rec:
+        frames = list(read_frames(tmp_path))
+    assert [f.index for f in frames] == [0, 1, 3]
+    np.testing.assert_array_equal(images(frames), px[[0, 1, 3]])
+    bad = [w.message for w in rec if isinstance(w.message, FrameReadWarning)]
+    assert len(bad) == 1
+    assert bad[0].path.endswith("im2.png") and "truncated" in bad[0].reason
+    with pytest.raises(FrameReadError, match=r"im2\.png.*truncated"):
+        list(read_frames(tmp_path, on_error="raise"))
+
+
+def test_folder_of_dicoms_and_multiframe_counts(tmp_path):
+    a = make_dicom(tmp_path / "s1.dcm", stack(2, seed=1), PixelSpacing=[0.5, 0.5])
+    b = make_dicom(tmp_path / "s2.dcm", stack(3, seed=2), PixelSpacing=[0.5, 0.5])
+    (tmp_path / "bad.dcm").write_bytes(np.random.default_rng(0).bytes(500))
+    with pytest.warns(FrameReadWarning, match=r"bad\.dcm.*not a DICOM"):
+        frames = list(read_frames(tmp_path, frames=[1, 2, 4]))
+    assert [(Path(f.source).name, f.index) for f in frames] == [
+        ("s1.dcm", 1),
+        ("s2.dcm", 2),
+        ("s2.dcm", 4),
+    ]
+    np.testing.assert_array_equal(frames[2].image, stack(3, seed=2)[2])
+    assert frames[0].mm_per_px == 0.5 and frames[0].modality == "XA"
+    with pytest.warns(FrameReadWarning):
+        info = probe(tmp_path)
+    assert info.frames == 5 and info.kind == "folder"
+    assert a.exists() and b.exists()
+
+
+def test_empty_folder_and_folder_without_images(tmp_path):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FrameReadError, match="empty"):
+        read_frames(tmp_path / "empty")
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "readme.md").write_text("x")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(FrameReadError, match=r"docs.*no image files.*readme\.md"):
+            read_frames(tmp_path / "docs")
+
+
+# ---------------------------------------------------------------------------------------------
+# Bad files
+# ---------------------------------------------------------------------------------------------
+
+
+def test_truncated_png(tmp_path):
+    cv2.imwrite(str(tmp_path / "t.png"), stack(1)[0])
+    data = (tmp_path / "t.png").read_bytes()
+    (tmp_path / "t.png").write_bytes(data[: len(data) - 40])
+    with pytest.raises(FrameReadError, match=r"t\.png.*truncated PNG"):
+        list(read_frames(tmp_path / "t.png"))
+    with pytest.raises(FrameReadError, match=r"t\.png.*truncated"):
+        probe(tmp_path / "t.png")
+
+
+def test_truncated_dicom_yields_complete_frames_then_fails(tmp_path):
+    px = stack(4)
+    path = make_dicom(tmp_path / "tr.dcm", px)
+    data = path.read_bytes()
+    frame_bytes = px[0].nbytes
+    path.write_bytes(data[: len(data) - frame_bytes - 100])  # frames 0 and 1 remain complete
+    it = read_frames(path)
+    got = []
+    with pytest.raises(FrameReadError, match=r"tr\.dcm: frame 2: the pixel data are truncated"):
+        for f in it:
+            got.append(f)
+    np.testing.assert_array_equal(images(got), px[:2])
+    with pytest.raises(FrameReadError, match=r"tr\.dcm.*truncated.*\(2 complete\)"):
+        probe(path)
+
+
+@pytest.mark.parametrize("syntax", ["RLE", "JPEGLosslessProcess14_1"])
+def test_truncated_compressed_dicom(tmp_path, syntax):
+    src = make_dicom(tmp_path / "u.dcm", stack(3))
+    dst = tmp_path / "comp.dcm"
+    if syntax == "RLE":
+        ds = pydicom.dcmread(src)
+        ds.compress(RLELossless)
+        ds.save_as(dst)
+    else:
+        gdcm_compress(src, dst, syntax)
+    data = dst.read_bytes()
+    dst.write_bytes(data[: len(data) - 400])
+    with pytest.raises(FrameReadError, match=r"comp\.dcm: the DICOM file is truncated"):
+        read_frames(dst)
+    with pytest.raises(FrameReadError, match="truncated"):
+        probe(dst)
+
+
+def test_truncated_in_header_dicom(tmp_path):
+    path = make_dicom(tmp_path / "h.dcm", stack(2))
+    path.write_bytes(path.read_bytes()[:400])
+    with pytest.raises(FrameReadError, match=r"h\.dcm.*(truncated|cannot parse)"):
+        list(read_frames(path))
+
+
+def test_random_bytes_named_dcm(tmp_path):
+    (tmp_path / "noise.dcm").write_bytes(np.random.default_rng(1).bytes(4000))
+    with pytest.raises(FrameReadError, match=r"noise\.dcm: not a DICOM file"):
+        read_frames(tmp_path / "noise.dcm")
+
+
+def test_dicom_without_pixel_data(tmp_path):
+    meta = FileMetaDataset()
+    meta.TransferSyntaxUID = ExplicitVRLittleEndian
+    meta.MediaStorageSOPClassUID = "1.2.840.10008.5.1.4.1.1.88.11"  # Basic Text SR
+    meta.MediaStorageSOPInstanceUID = generate_uid()
+    ds = Dataset()
+    ds.file_meta = meta
+    ds.SOPClassUID = meta.MediaStorageSOPClassUID
+    ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
+    ds.Modality = "SR"
+    ds.save_as(tmp_path / "report.dcm", enforce_file_format=True)
+    with pytest.raises(FrameReadError, match=r"report\.dcm: the DICOM file has no pixel data"):
+        read_frames(tmp_path / "report.dcm")
+    with pytest.raises(FrameReadError, match="no pixel data"):
+        probe(tmp_path / "report.dcm")
+
+
+def test_missing_empty_and_unknown_files(tmp_path):
+    with pytest.raises(FrameReadError, match="no such file"):
+        read_frames(tmp_path / "nope.png")
+    (tmp_path / "zero.png").write_bytes(b"")
+    with pytest.raises(FrameReadError, match=r"zero\.png.*empty"):
+        read_frames(tmp_path / "zero.png")
+    (tmp_path / "data.xyz").write_bytes(b"hello world")
+    with pytest.raises(FrameReadError, match=r"unknown file type '\.xyz'"):
+        read_frames(tmp_path / "data.xyz")
+    (tmp_path / "fake.png").write_bytes(b"GIF89a" + bytes(100))
+    with pytest.raises(FrameReadError, match=r"fake\.png.*not a PNG"):
+        list(read_frames(tmp_path / "fake.png"))
+    assert issubclass(FrameReadError, CoastError)
+
+
+def test_probe_does_not_decode_dicom_frames(tmp_path, monkeypatch):
+    from coast_vision import frames as frames_mod
+
+    path = make_dicom(tmp_path / "big.dcm", stack(30), FrameTime=33.3)
+
+    def boom(self, index):
+        raise AssertionError("probe decoded a frame")
+
+    monkeypatch.setattr(frames_mod._DicomReader, "_decode", boom)
+    info = probe(path)
+    assert (info.frames, info.width, info.height, info.dtype) == (30, 56, 40, "uint8")
+
+
+# ---------------------------------------------------------------------------------------------
+# Video and live devices
+# ---------------------------------------------------------------------------------------------
+
+
+def write_video(path: Path, n: int = 8, fps: float = 12.5) -> np.ndarray:
+    """A colour MJPG video whose frame i has a bright bar at x = 8 + 6 i (gray truth returned)."""
+    h, w = 48, 80
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
+    if not writer.isOpened():
+        pytest.skip("OpenCV cannot write MJPG video here")
+    truth = np.zeros((n, h, w), np.uint8)
+    for i in range(n):
+        img = np.full((h, w, 3), 40, np.uint8)
+        img[:, 8 + 6 * i : 14 + 6 * i] = (200, 220, 240)
+        truth[i] = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        writer.write(img)
+    writer.release()
+    return truth
+
+
+def bar_x(img: np.ndarray) -> float:
+    """Centre (x, pixels) of the bright vertical bar."""
+    col = img.astype(float).mean(axis=0)
+    return float(np.flatnonzero(col > 0.5 * (col.min() + col.max())).mean())
+
+
+def test_video_frames_times_and_selection(tmp_path):
+    path = tmp_path / "clip.avi"
+    truth = write_video(path)
+    info = probe(path)
+    assert (info.frames, info.width, info.height, info.dtype) == (8, 80, 48, "uint8")
+    assert info.frame_time_s == pytest.approx(1 / 12.5)
+    frames = list(read_frames(path))
+    assert len(frames) == 8 and frames[0].image.ndim == 2
+    assert [f.time_s for f in frames] == pytest.approx(np.arange(8) / 12.5)
+    assert frames[0].time_source == "fps"
+    for f, t in zip(frames, truth, strict=True):
+        assert abs(bar_x(f.image) - bar_x(t)) <= 1
+        assert np.abs(f.image.astype(int) - t.astype(int)).mean() < 4
+    picked = list(read_frames(path, frames=[5, 2, 6]))  # going back re-opens the video
+    assert [f.index for f in picked] == [5, 2, 6]
+    assert [bar_x(f.image) for f in picked] == pytest.approx(
+        [bar_x(truth[i]) for i in (5, 2, 6)], abs=1
+    )
+    with pytest.raises(FrameReadError, match=r"clip\.avi: frame 20 requested but the video ended"):
+        list(read_frames(path, frames=20))
+
+
+def test_unreadable_video(tmp_path):
+    (tmp_path / "broken.avi").write_bytes(np.random.default_rng(2).bytes(3000))
+    with pytest.raises(FrameReadError, match=r"broken\.avi.*cannot open this video"):
+        read_frames(tmp_path / "broken.avi")
+
+
+class FakeCapture:
+    """Stands in for cv2.VideoCapture(N): a device that yields ``limit`` synthetic BGR frames."""
+
+    opened_with: list = []
+    limit = 1000
+    available = True
+
+    def __init__(self, device):
+        FakeCapture.opened_with.append(device)
+        self.i = 0
+        self.released = False
+
+    def isOpened(self):  # noqa: N802 - OpenCV's name
+        return self.available and isinstance(self.opened_with[-1], int)
+
+    def get(self, prop):
+        return {cv2.CAP_PROP_FPS: 30.0, cv2.CAP_PROP_FRAME_WIDTH: 32}.get(prop, 0.0)
+
+    def read(self):
+        if self.i >= self.limit:
+            return False, None
+        img = np.full((24, 32, 3), self.i % 256, np.uint8)
+        self.i += 1
+        return True, img
+
+    def grab(self):
+        ok, _ = self.read()
+        return ok
+
+    def release(self):
+        self.released = True
+
+
+@pytest.fixture
+def fake_camera(monkeypatch):
+    FakeCapture.opened_with = []
+    FakeCapture.limit = 1000
+    FakeCapture.available = True
+    monkeypatch.setattr(cv2, "VideoCapture", FakeCapture)
+    return FakeCapture
+
+
+def test_camera_source(fake_camera):
+    frames = list(read_frames("camera:1", frames=slice(0, 5)))
+    assert fake_camera.opened_with == [1]
+    assert [f.index for f in frames] == [0, 1, 2, 3, 4]
+    assert [int(f.image[0, 0]) for f in frames] == [0, 1, 2, 3, 4]
+    assert frames[0].image.shape == (24, 32) and frames[0].source == "camera:1"
+    assert frames[0].time_source == "clock" and frames[0].time_s == 0.0
+    assert all(b.time_s >= a.time_s for a, b in zip(frames, frames[1:], strict=False))
+    picked = list(read_frames("camera:0", frames=[2, 7]))
+    assert [int(f.image[0, 0]) for f in picked] == [2, 7]
+    info = probe("camera:0")
+    assert info.frames is None and (info.width, info.height) == (32, 24)
+    assert info.frame_time_s == pytest.approx(1 / 30)
+    # frames=None streams until the device stops: take a few lazily
+    stream = read_frames("camera:0")
+    assert [next(stream).index for _ in range(3)] == [0, 1, 2]
+    stream.close()
+
+
+def test_camera_errors(fake_camera):
+    with pytest.raises(FrameReadError, match="camera:N with N a device number"):
+        read_frames("camera:front")
+    fake_camera.available = False
+    with pytest.raises(FrameReadError, match="camera:3: cannot open video device 3"):
+        read_frames("camera:3")
+    fake_camera.available = True
+    with pytest.raises(FrameReadError, match="forward only"):
+        read_frames("camera:0", frames=[3, 1])
+    with pytest.raises(FrameReadError, match="negative"):
+        read_frames("camera:0", frames=-1)
+    fake_camera.limit = 2
+    with pytest.raises(FrameReadError, match="stopped delivering frames after 2"):
+        list(read_frames("camera:0", frames=slice(0, 5)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Windowing
+# ---------------------------------------------------------------------------------------------
+
+
+def test_to_uint8_passes_uint8_through():
+    img = stack(1)[0]
+    assert to_uint8(img) is img
+    assert to_uint8(img, window=(10, 5)) is img
+
+
+def test_to_uint8_dicom_window_known_answer():
+    img = np.array([[0, 900, 1000, 1100, 4000]], np.uint16)
+    out = to_uint8(img, window=(1000.5, 201))
+    # DICOM linear VOI: y = ((x - (c - 0.5)) / (w - 1) + 0.5) * 255
+    expected = np.clip(np.rint(((img - 1000.0) / 200.0 + 0.5) * 255), 0, 255)
+    np.testing.assert_array_equal(out, expected)
+    assert out.dtype == np.uint8
+    with pytest.raises(ValueError, match="window width"):
+        to_uint8(img, window=(100, 0))
+
+
+def test_to_uint8_percentiles_ignore_hot_pixels():
+    rng = np.random.default_rng(7)
+    img = rng.integers(1000, 3000, (100, 100)).astype(np.uint16)
+    img[0, :5] = 65535  # hot pixels
+    img[1, :5] = 0  # dead pixels
+    out = to_uint8(img)
+    assert out[0, 0] == 255 and out[1, 0] == 0
+    body = out[2:]
+    assert body.min() <= 2 and body.max() >= 253  # contrast not flattened by the outliers
+    # monotone: order of values is kept
+    flat = img[2:].ravel()
+    order = np.argsort(flat, kind="stable")
+    assert np.all(np.diff(body.ravel()[order].astype(int)) >= 0)
+
+
+def test_to_uint8_edge_cases():
+    assert not to_uint8(np.full((4, 4), 7, np.uint16)).any()
+    f = np.array([[0.0, np.nan, 1.0, 0.5]], np.float32)
+    out = to_uint8(f)
+    assert out[0, 1] == 0 and out[0, 2] == 255 and out[0, 0] == 0
+    assert to_uint8(np.array([[True, False]])).tolist() == [[255, 0]]
+    with pytest.raises(ValueError):
+        to_uint8(np.zeros((2, 2, 2, 2)))
+
+
+def test_result_types_to_dict(tmp_path):
+    path = make_dicom(tmp_path / "d.dcm", stack(2), PixelSpacing=[0.3, 0.3], FrameTime=50)
+    (f,) = read_frames(path, frames=1)
+    assert isinstance(f, Frame)
+    d = f.to_dict()
+    assert "image" not in d
+    assert d["index"] == 1 and d["time_s"] == pytest.approx(0.05) and d["mm_per_px"] == 0.3
+    assert (d["width"], d["height"], d["dtype"]) == (56, 40, "uint8")
+    info = probe(path)
+    assert isinstance(info, SourceInfo)
+    assert list(info.to_dict()) == [
+        "frames",
+        "width",
+        "height",
+        "dtype",
+        "mm_per_px",
+        "mm_per_px_source",
+        "frame_time_s",
+        "modality",
+    ]
+
+
+# ---------------------------------------------------------------------------------------------
+# The real XA phantom files
+# ---------------------------------------------------------------------------------------------
+
+
+@needs_real
+@pytest.mark.parametrize("name, n, spacing", [("IM6.dcm", 9, 0.2995), ("IM8.dcm", 8, 0.2882)])
+def test_real_xa_files(name, n, spacing):
+    path = REAL / name
+    info = probe(path)
+    assert (info.frames, info.width, info.height, info.dtype) == (n, 512, 512, "uint8")
+    assert info.mm_per_px == pytest.approx(spacing, abs=5e-5)
+    assert info.mm_per_px_source == ISO
+    assert info.frame_time_s == pytest.approx(0.0667, abs=1e-4)
+    assert info.modality == "XA"
+    frames = list(read_frames(path))
+    assert len(frames) == n
+    assert all(f.image.shape == (512, 512) and f.image.dtype == np.uint8 for f in frames)
+    assert frames[-1].time_s == pytest.approx((n - 1) * 0.0666667)
+    ref = pydicom.dcmread(path).pixel_array
+    np.testing.assert_array_equal(images(frames), ref)
+
+
+@needs_real
+def test_real_file_decoder_missing_message(monkeypatch):
+    from pydicom.pixels import get_decoder
+
+    ts = pydicom.dcmread(REAL / "IM6.dcm", stop_before_pixels=True).file_meta.TransferSyntaxUID
+    monkeypatch.setattr(get_decoder(ts), "_available", {})
+    with pytest.raises(DecoderMissingError, match=r"IM6\.dcm.*JPEG Lossless.*python-gdcm"):
+        probe(REAL / "IM6.dcm")
