@@ -1,0 +1,126 @@
+"""Tests of ``coast model`` (stroke, curvature, table, plot, fit) through click's CliRunner."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from coast_vision.cli.main import cli
+from coast_vision.measurements import Measurements, write_measurements
+from coast_vision.model import ModelParams, curvature, load_params, sweep_design, tendon_stroke
+
+P = ModelParams()
+
+
+def run(*args):
+    return CliRunner().invoke(cli, ["model", *map(str, args)])
+
+
+def test_stroke_and_curvature_worked_example():
+    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330)
+    assert r.exit_code == 0, r.output
+    assert float(r.output) == pytest.approx(0.491, abs=5e-4)
+    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--json")
+    d = json.loads(r.output)
+    assert d["friction_factor"] == pytest.approx(4.965, abs=1e-3)
+    assert d["geometric_mm"] == pytest.approx(0.1334, abs=5e-5)
+    assert d["x_t_mm"] == pytest.approx(d["geometric_mm"] + d["elastic_mm"])
+    r = run("curvature", "--xt", d["x_t_mm"], "--xb", 40, "--xd", 330, "--json")
+    c = json.loads(r.output)
+    assert c["kappa_per_m"] == pytest.approx(10.0, abs=1e-6) and c["slack"] is False
+    assert c["friction_factor"] == pytest.approx(d["friction_factor"])
+    r = run("curvature", "--xt", -0.1, "--xb", 40, "--xd", 330, "--json")
+    assert json.loads(r.output)["slack"] is True
+
+
+def test_set_and_params_file(tmp_path):
+    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--set", "eta=1", "--set",
+            "mu_inn=0", "--set", "mu_poly=0")
+    assert float(r.output) == pytest.approx(0.205, abs=5e-4)
+    f = tmp_path / "p.toml"
+    f.write_text("eta = 1.0\nmu_inn = 0.0\nmu_poly = 0.0\n")
+    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--params", f)
+    assert float(r.output) == pytest.approx(0.205, abs=5e-4)
+
+
+def test_errors_exit_one_with_a_message_and_bad_options_exit_two():
+    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--set", "etaa=1")
+    assert r.exit_code == 1 and "unknown model parameter(s) in --set: etaa" in r.output
+    assert "Traceback" not in r.output
+    r = run("stroke", "--kappa", 10, "--xb", 90, "--xd", 330)
+    assert r.exit_code == 1 and "x_b_mm = 90" in r.output
+    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--set", "eta=0.5")
+    assert r.exit_code == 1 and "eta = 0.5" in r.output
+    r = run("stroke", "--kappa", "ten", "--xb", 40, "--xd", 330)
+    assert r.exit_code == 2
+    r = run("curvature", "--xb", 40, "--xd", 330)
+    assert r.exit_code == 2
+
+
+def test_table_completes_each_row(tmp_path):
+    grid = tmp_path / "grid.csv"
+    grid.write_text("x_t_mm,x_b_mm,x_d_mm,kappa_per_m,note\n0.5,40,200,,a\n,30,250,12,b\n")
+    out = tmp_path / "out.csv"
+    r = run("table", "--in", grid, "--out", out)
+    assert r.exit_code == 0, r.output
+    rows = list(csv.DictReader(out.open()))
+    assert [row["note"] for row in rows] == ["a", "b"]
+    assert float(rows[0]["kappa_per_m"]) == pytest.approx(curvature(0.5, 40, 200, P), rel=1e-8)
+    assert float(rows[1]["x_t_mm"]) == pytest.approx(tendon_stroke(12, 30, 250, P), rel=1e-8)
+    assert float(rows[1]["friction_factor"]) > 1
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x_t_mm,x_b_mm,x_d_mm,kappa_per_m\n0.5,40,200,3\nabc,40,200,\n")
+    r = run("table", "--in", bad, "--out", tmp_path / "o2.csv")
+    assert r.exit_code == 1
+    assert "row 1: give exactly one of x_t_mm and kappa_per_m" in r.output
+    assert "row 2: x_t_mm 'abc' is not a number" in r.output
+    assert not (tmp_path / "o2.csv").exists()
+
+
+def _data(tmp_path, truth, seed=0):
+    xt, xb, xd, k = sweep_design(truth)
+    rng = np.random.default_rng(seed)
+    f = tmp_path / "meas.csv"
+    write_measurements(f, Measurements.from_arrays(xt, xb, xd, k + rng.normal(0, 0.2, k.size)))
+    return f
+
+
+def test_plot_writes_a_figure(tmp_path):
+    out = tmp_path / "fig5.png"
+    r = run("plot", "--xb", "30,40,50,60", "--xd", "200,250", "--out", out, "--data",
+            _data(tmp_path, P))
+    assert r.exit_code == 0, r.output
+    assert out.stat().st_size > 20000
+    r = run("plot", "--xb", "30,x", "--out", out)
+    assert r.exit_code == 2
+
+
+def test_fit_writes_params_and_report(tmp_path):
+    truth = P.replace(eta=1.008, mu_inn=0.30, mu_poly=0.62)
+    data = _data(tmp_path, truth, seed=3)
+    out = tmp_path / "fitted.toml"
+    rep = tmp_path / "report"
+    r = run("fit", data, "--out", out, "--report", rep, "--json")
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    for k in ("eta", "mu_inn", "mu_poly"):
+        assert abs(d["estimates"][k] - getattr(truth, k)) < 4 * d["std_errors"][k]
+    assert len(d["groups"]) == 8
+    fitted = load_params(out)
+    assert fitted.mu_inn == pytest.approx(d["estimates"]["mu_inn"], rel=1e-6)
+    assert {p.name for p in rep.iterdir()} == {"fit.png", "group_rmse.csv", "fit.json"}
+    r = run("fit", data, "--free", "mu_inn", "--out", tmp_path / "f2.toml")
+    assert r.exit_code == 0 and "RMSE [1/m]" in r.output and "mu_inn" in r.output
+    r = run("fit", data, "--free", "eta,foo", "--out", tmp_path / "f3.toml")
+    assert r.exit_code == 1 and "foo" in r.output
+
+
+def test_fit_rejects_bad_data(tmp_path):
+    f = tmp_path / "bad.csv"
+    f.write_text("x_t_mm,x_b_mm,x_d,kappa_per_m\n0.1,30,200,1\n")
+    r = run("fit", f, "--out", tmp_path / "o.toml")
+    assert r.exit_code == 1 and "did you mean x_d_mm" in r.output
