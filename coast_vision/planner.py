@@ -28,9 +28,9 @@ Follow-the-leader kinematics
 
       straight a                       arc, radius delta (kappa = 1/delta)
     o=====================o- - - - -.
-    start             arc start      ` .   <- bending segment, length X_b = s_arc,
-     X_b = 0, X_t = 0 (slack)              `.   curvature 1/delta; X_t = tendon_stroke(1/delta, X_b, X_d)
-                                             \\
+    start             arc start      ` .   <- bending segment: length X_b = s_arc,
+     X_b = 0, X_t = 0 (slack)              `.   curvature 1/delta,
+                                             \\  X_t = tendon_stroke(1/delta, X_b, X_d)
                                               o tip (s = a + s_arc)
     ======= non-bending segment (internal tube inside): rigid, straight in free space
 
@@ -86,10 +86,10 @@ import io
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
-from typing import Any, Callable, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -250,7 +250,7 @@ class Path:
 
     @classmethod
     def from_estimate(cls, estimate: Any, *, source: str = "walls") -> Path:
-        """From a :class:`coast_vision.walls.PathEstimate` (uses a_mm, delta_mm, theta_deg, turn)."""
+        """From a :class:`coast_vision.walls.PathEstimate` (its a_mm, delta_mm, theta_deg, turn)."""
         return cls.from_params(
             estimate.a_mm, estimate.delta_mm, estimate.theta_deg, estimate.turn, source=source
         )
@@ -281,8 +281,11 @@ class Path:
                     "[[segment]] tables or a_mm, delta_mm, theta_deg and turn"
                 )
             return cls.from_params(
-                float(data["a_mm"]), float(data["delta_mm"]), float(data["theta_deg"]),
-                str(data["turn"]), source=where,
+                float(data["a_mm"]),
+                float(data["delta_mm"]),
+                float(data["theta_deg"]),
+                str(data["turn"]),
+                source=where,
             )
         if not isinstance(seg_list, list | tuple) or not seg_list:
             raise SettingsError(f"{where}: 'segments' must be a non-empty list")
@@ -409,7 +412,8 @@ def _check_keys(keys: set, allowed: set, where: str) -> None:
     unknown = sorted(keys - allowed)
     if unknown:
         raise SettingsError(
-            f"{where}: unknown key(s) {', '.join(unknown)}; valid keys are {', '.join(sorted(allowed))}"
+            f"{where}: unknown key(s) {', '.join(unknown)}; "
+            f"valid keys are {', '.join(sorted(allowed))}"
         )
 
 
@@ -480,7 +484,9 @@ class PlanSettings:
         if not (math.isfinite(self.rate_hz) and 0 < self.rate_hz <= 10000):
             raise SettingsError(f"rate_hz must be in (0, 10000], got {self.rate_hz!r}")
         if self.strategy not in STRATEGIES:
-            raise SettingsError(f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
+            raise SettingsError(
+                f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}"
+            )
         if not math.isfinite(self.x_d_start_mm):
             raise SettingsError("x_d_start_mm must be finite")
         if not (0 < self.max_step_mm <= 10):
@@ -585,7 +591,9 @@ class Plan:
 
     def limit_usage(self) -> dict[str, dict[str, float]]:
         """Range, peak speed and peak acceleration of every axis (finite differences of rows)."""
-        return _limit_usage(self.t_s, [self.axis(a) for a in AXES], self.mechanism, self.settings.rate_hz)
+        return _limit_usage(
+            self.t_s, [self.axis(a) for a in AXES], self.mechanism, self.settings.rate_hz
+        )
 
     def counts(self) -> dict[str, np.ndarray]:
         """Motor counts of every axis (rounded), from the mechanism's transmissions."""
@@ -616,11 +624,16 @@ class Plan:
         return buf.getvalue()
 
     def to_csv(self, dest: str | os.PathLike, *, counts: bool = False) -> None:
-        """Write the rows as CSV (header :data:`CSV_COLUMNS` [+ :data:`COUNT_COLUMNS`]), atomically."""
+        """Write the rows as CSV atomically (header :data:`CSV_COLUMNS` [+ COUNT_COLUMNS])."""
         write_text_atomic(dest, self.csv_text(counts=counts))
 
-    def sidecar(self, *, inputs: Mapping[str, Any] | None = None, csv_file: str | None = None,
-                csv_sha256: str | None = None) -> dict[str, Any]:
+    def sidecar(
+        self,
+        *,
+        inputs: Mapping[str, Any] | None = None,
+        csv_file: str | None = None,
+        csv_sha256: str | None = None,
+    ) -> dict[str, Any]:
         """The JSON sidecar: path, model params, limits, strategy, predictions, version, inputs."""
         from . import __version__
 
@@ -643,12 +656,19 @@ class Plan:
         out.update({k: v for k, v in self.meta.items() if k not in out})
         return out
 
-    def to_json(self, dest: str | os.PathLike, *, inputs: Mapping[str, Any] | None = None,
-                csv_file: str | os.PathLike | None = None) -> None:
+    def to_json(
+        self,
+        dest: str | os.PathLike,
+        *,
+        inputs: Mapping[str, Any] | None = None,
+        csv_file: str | os.PathLike | None = None,
+    ) -> None:
         """Write the JSON sidecar atomically (``csv_file``: the CSV it describes, hashed)."""
         sha = file_sha256(csv_file) if csv_file is not None and FsPath(csv_file).exists() else None
         name = FsPath(csv_file).name if csv_file is not None else None
-        write_json_atomic(dest, _jsonable(self.sidecar(inputs=inputs, csv_file=name, csv_sha256=sha)))
+        write_json_atomic(
+            dest, _jsonable(self.sidecar(inputs=inputs, csv_file=name, csv_sha256=sha))
+        )
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -661,11 +681,13 @@ class Plan:
 
     def to_dict(self) -> dict[str, Any]:
         """Summary for ``--json`` (no rows): path, strategy, predictions, limit usage."""
-        return _jsonable({
-            "path": self.path.to_dict(),
-            "summary": self.summary(),
-            **{k: v for k, v in self.meta.items() if k != "moves"},
-        })
+        return _jsonable(
+            {
+                "path": self.path.to_dict(),
+                "summary": self.summary(),
+                **{k: v for k, v in self.meta.items() if k != "moves"},
+            }
+        )
 
 
 def _params_dict(params: Any) -> dict[str, Any]:
@@ -757,8 +779,9 @@ def _notch_sign(mech: Any, rolled: bool) -> tuple[str, float]:
     return side, (1.0 if side == "left" else -1.0)
 
 
-def plan_ftl(path: Path, mechanism: Any = None, *, settings: PlanSettings | None = None,
-             **overrides: Any) -> Plan:
+def plan_ftl(
+    path: Path, mechanism: Any = None, *, settings: PlanSettings | None = None, **overrides: Any
+) -> Plan:
     """Plan follow-the-leader motion along ``path`` (see the module docs for the kinematics).
 
     Parameters
@@ -808,7 +831,9 @@ def plan_ftl(path: Path, mechanism: Any = None, *, settings: PlanSettings | None
         )
     for i, seg in enumerate(path.segments, 1):
         if isinstance(seg, Arc) and seg.turn != side:
-            how = "plan without --rolled" if settings.rolled else "plan with --rolled (rolled = true)"
+            how = (
+                "plan without --rolled" if settings.rolled else "plan with --rolled (rolled = true)"
+            )
             raise PlanError(
                 f"segment {i} turns {seg.turn} but the wire bends only toward its notch side, "
                 f"{side} (mechanism file [orientation] notch_side = {mech.notch_side!r}"
@@ -835,13 +860,16 @@ def plan_ftl(path: Path, mechanism: Any = None, *, settings: PlanSettings | None
                     xb = 0.0
                     xt = float(stroke(cur_kappa, 0.0, xd))
                 if xt != 0.0:
-                    moves.append(_Move("release", 1.0, _linear((xt, 0, xd), (0.0, 0, xd)), 0.0, idx))
+                    moves.append(
+                        _Move("release", 1.0, _linear((xt, 0, xd), (0.0, 0, xd)), 0.0, idx)
+                    )
                     xt = 0.0
                 cur_kappa = 0.0
             if seg.length_mm > 0:
                 moves.append(
-                    _Move("straight", 1.0, _linear((0, 0, xd), (0, 0, xd + seg.length_mm)),
-                          0.0, idx)
+                    _Move(
+                        "straight", 1.0, _linear((0, 0, xd), (0, 0, xd + seg.length_mm)), 0.0, idx
+                    )
                 )
                 xd += seg.length_mm
             continue
@@ -901,31 +929,51 @@ def plan_ftl(path: Path, mechanism: Any = None, *, settings: PlanSettings | None
     _check_ranges(t, (xt_r, xb_r, xd_r), ph_r, mech, settings)
 
     plan = Plan(
-        t_s=t, x_t_mm=xt_r, x_b_mm=xb_r, x_d_mm=xd_r, kappa_target_per_m=kap_r, phase=ph_r,
-        path=path, mechanism=mech, settings=settings, meta={},
+        t_s=t,
+        x_t_mm=xt_r,
+        x_b_mm=xb_r,
+        x_d_mm=xd_r,
+        kappa_target_per_m=kap_r,
+        phase=ph_r,
+        path=path,
+        mechanism=mech,
+        settings=settings,
+        meta={},
     )
     sims = {b: simulate_plan(plan, body=b) for b in ("free", "conforming")}
     k_moves = []
     step = 1.0 / settings.rate_hz
     t0 = 0
     for m in moves:
-        k_moves.append({
-            "phase": m.phase, "segment": m.segment, "t_start_s": t0 * step,
-            "duration_s": m.n_steps * step, "kappa_target_per_m": m.kappa_target_per_m,
-        })
+        k_moves.append(
+            {
+                "phase": m.phase,
+                "segment": m.segment,
+                "t_start_s": t0 * step,
+                "duration_s": m.n_steps * step,
+                "kappa_target_per_m": m.kappa_target_per_m,
+            }
+        )
         t0 += m.n_steps
     arcs_long = [
         {"segment": i + 1, "arc_length_mm": s.length_mm, "beyond_mm": s.length_mm - xb_max}
-        for i, s in enumerate(segs) if isinstance(s, Arc) and s.length_mm > xb_max
+        for i, s in enumerate(segs)
+        if isinstance(s, Arc) and s.length_mm > xb_max
     ]
-    plan.meta.update({
-        "strategy": {"name": settings.strategy, "description": STRATEGY_TEXT[settings.strategy],
-                     "max_bending_length_mm": xb_max, "arcs_beyond_limit": arcs_long},
-        "bend_side": side,
-        "x_t_on_straights": "0 (slack)",
-        "predicted": {b: s.to_dict() for b, s in sims.items()},
-        "moves": k_moves,
-    })
+    plan.meta.update(
+        {
+            "strategy": {
+                "name": settings.strategy,
+                "description": STRATEGY_TEXT[settings.strategy],
+                "max_bending_length_mm": xb_max,
+                "arcs_beyond_limit": arcs_long,
+            },
+            "bend_side": side,
+            "x_t_on_straights": "0 (slack)",
+            "predicted": {b: s.to_dict() for b, s in sims.items()},
+            "moves": k_moves,
+        }
+    )
     return plan
 
 
@@ -957,7 +1005,8 @@ def _trapezoid(D: float, v: float, a: float, n_min_steps: int, rate: float):
 def _trap_pos(t: np.ndarray, D: float, T: float, vc: float, a: float) -> np.ndarray:
     ta = vc / a
     u = np.where(
-        t < ta, 0.5 * a * t * t,
+        t < ta,
+        0.5 * a * t * t,
         np.where(t <= T - ta, 0.5 * a * ta * ta + vc * (t - ta), D - 0.5 * a * (T - t) ** 2),
     )
     return np.clip(u, 0.0, D)
@@ -972,7 +1021,11 @@ def _time_moves(moves: list[_Move], mech: Any, settings: PlanSettings):
         X = np.stack(m.func(u))
         du = u[1] - u[0]
         d1 = np.max(np.abs(np.gradient(X, du, axis=1)), axis=1)
-        d2 = np.max(np.abs(np.gradient(np.gradient(X, du, axis=1), du, axis=1)), axis=1) if n > 3 else np.zeros(3)
+        d2 = (
+            np.max(np.abs(np.gradient(np.gradient(X, du, axis=1), du, axis=1)), axis=1)
+            if n > 3
+            else np.zeros(3)
+        )
         v_u = math.inf
         for i, lim in enumerate(lims):
             if d1[i] > 1e-12:
@@ -1026,7 +1079,8 @@ def _limit_usage(t, axes_vals, mech, rate):
         v = np.diff(xp) * rate
         acc = np.diff(xp, 2) * rate * rate
         out[name] = {
-            "min_mm": float(x.min()), "max_mm": float(x.max()),
+            "min_mm": float(x.min()),
+            "max_mm": float(x.max()),
             "peak_speed_mm_per_s": float(np.abs(v).max()),
             "peak_accel_mm_per_s2": float(np.abs(acc).max()),
             "range_mm": [float(lim.min_mm), float(lim.max_mm)],
@@ -1131,8 +1185,15 @@ def simulate_plan(plan: Plan, params: Any = None, *, body: str = "free") -> TipS
     d, _, hp = plan.path.nearest(tx, ty)
     herr = np.degrees(np.angle(np.exp(1j * (th - hp))))
     return TipSimulation(
-        body=body, t_s=plan.t_s, tip_x_mm=tx, tip_y_mm=ty, tip_heading_deg=np.degrees(th),
-        kappa_per_m=kap, deviation_mm=d, heading_error_deg=herr, phase=plan.phase,
+        body=body,
+        t_s=plan.t_s,
+        tip_x_mm=tx,
+        tip_y_mm=ty,
+        tip_heading_deg=np.degrees(th),
+        kappa_per_m=kap,
+        deviation_mm=d,
+        heading_error_deg=herr,
+        phase=plan.phase,
     )
 
 
@@ -1145,7 +1206,10 @@ def iter_rows(plan: Plan) -> Iterable[dict[str, Any]]:
     """Rows of a plan as dicts keyed by :data:`CSV_COLUMNS`."""
     for i in range(plan.n):
         yield {
-            "t_s": float(plan.t_s[i]), "x_t_mm": float(plan.x_t_mm[i]),
-            "x_b_mm": float(plan.x_b_mm[i]), "x_d_mm": float(plan.x_d_mm[i]),
-            "kappa_target_per_m": float(plan.kappa_target_per_m[i]), "phase": str(plan.phase[i]),
+            "t_s": float(plan.t_s[i]),
+            "x_t_mm": float(plan.x_t_mm[i]),
+            "x_b_mm": float(plan.x_b_mm[i]),
+            "x_d_mm": float(plan.x_d_mm[i]),
+            "kappa_target_per_m": float(plan.kappa_target_per_m[i]),
+            "phase": str(plan.phase[i]),
         }

@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 from coast_vision import __version__, model
 from coast_vision.errors import PlanError, SettingsError
 from coast_vision.planner import (
-    CSV_COLUMNS,
     COUNT_COLUMNS,
+    CSV_COLUMNS,
     Arc,
     Path,
     PlanSettings,
@@ -115,8 +115,11 @@ def test_path_files_toml_json_and_walls_json(tmp_path):
     q = load_path(js)
     assert q.segments == p.segments
     w = tmp_path / "path.json"  # what coast walls --json writes
-    w.write_text(json.dumps({"a_mm": 40, "delta_mm": 159.6, "theta_deg": 40.45, "turn": "left",
-                             "a_std_mm": 0.1}))
+    w.write_text(
+        json.dumps(
+            {"a_mm": 40, "delta_mm": 159.6, "theta_deg": 40.45, "turn": "left", "a_std_mm": 0.1}
+        )
+    )
     with pytest.raises(SettingsError, match="no such path file"):
         load_path(tmp_path / "missing.json")
     r = load_path(w)
@@ -125,7 +128,9 @@ def test_path_files_toml_json_and_walls_json(tmp_path):
 
 def test_path_file_errors(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text('[[segment]]\ntype = "arc"\nradius_mm = 80\nangle_deg = 30\nturn = "left"\nradus = 3\n')
+    bad.write_text(
+        '[[segment]]\ntype = "arc"\nradius_mm = 80\nangle_deg = 30\nturn = "left"\nradus = 3\n'
+    )
     with pytest.raises(SettingsError, match="radus"):
         load_path(bad)
     bad.write_text('[[segment]]\ntype = "spiral"\nlength_mm = 3\n')
@@ -211,8 +216,16 @@ def test_free_space_follows_straight_plus_short_arc(mech, a, delta, theta):
 
 
 def test_conforming_follows_several_bends(mech):
-    path = Path((Straight(20), Arc(100, 30, "left"), Straight(30), Arc(60, 60, "left"),
-                 Straight(10), Arc(200, 20, "left")))
+    path = Path(
+        (
+            Straight(20),
+            Arc(100, 30, "left"),
+            Straight(30),
+            Arc(60, 60, "left"),
+            Straight(10),
+            Arc(200, 20, "left"),
+        )
+    )
     plan = plan_ftl(path, mech, rate_hz=25)
     conf = simulate_plan(plan, body="conforming")
     assert conf.max_deviation_mm < 0.1
@@ -248,7 +261,9 @@ def test_wrong_turn_asks_to_roll_and_rolled_plans(mech):
 
 
 def test_strategy_error_rejects_long_arc(mech):
-    with pytest.raises(PlanError, match=r"x_b would go above its max 75 mm.*reach 112\.7 mm.*37\.7 mm beyond"):
+    with pytest.raises(
+        PlanError, match=r"x_b would go above its max 75 mm.*reach 112\.7 mm.*37\.7 mm beyond"
+    ):
         plan_ftl(Path.from_params(**SEED), mech, strategy="error")
 
 
@@ -261,7 +276,9 @@ def test_x_t_range_error_names_axis_place_and_amount(mech):
         plan_ftl(path, tight)
     msg = str(err.value)
     assert msg.startswith("x_t would go above its max 0.6 mm")
-    m = re.search(r"first at path arc length ([\d.]+) mm \(t = ([\d.]+) s.*by up to ([\d.]+) mm", msg)
+    m = re.search(
+        r"first at path arc length ([\d.]+) mm \(t = ([\d.]+) s.*by up to ([\d.]+) mm", msg
+    )
     assert m, msg
     assert float(m.group(1)) == pytest.approx(10.0, abs=0.05)  # the tension at the arc's start
     # by how much: the largest stroke the model needs over this arc, minus the limit
@@ -305,8 +322,9 @@ def test_csv_and_sidecar(tmp_path, seed_plan):
     src = tmp_path / "input.png"
     src.write_bytes(b"frame bytes")
     side = tmp_path / "plan.json"
-    seed_plan.to_json(side, inputs={"frame": {"file": str(src), "sha256": file_sha256(src)}},
-                      csv_file=out)
+    seed_plan.to_json(
+        side, inputs={"frame": {"file": str(src), "sha256": file_sha256(src)}}, csv_file=out
+    )
     meta = json.loads(side.read_text())
     assert meta["software"]["version"] == __version__
     assert meta["inputs"]["frame"]["sha256"] == file_sha256(src)
@@ -326,12 +344,15 @@ segment_st = st.one_of(
 )
 
 
-@settings(max_examples=30, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(segs=st.lists(segment_st, min_size=1, max_size=4),
-       rate=st.sampled_from([10.0, 20.0, 50.0]),
-       xd0=st.floats(0.0, 400.0),
-       xt_max=st.sampled_from([1.0, 5.0]))
+@settings(
+    max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(
+    segs=st.lists(segment_st, min_size=1, max_size=4),
+    rate=st.sampled_from([10.0, 20.0, 50.0]),
+    xd0=st.floats(0.0, 400.0),
+    xt_max=st.sampled_from([1.0, 5.0]),
+)
 def test_property_every_plan_respects_every_limit_or_raises(segs, rate, xd0, xt_max):
     mech = model.load_mechanism()
     lim = dict(mech.limits)
@@ -353,8 +374,10 @@ def test_property_every_plan_respects_every_limit_or_raises(segs, rate, xd0, xt_
             for s in segs:
                 if isinstance(s, Arc):
                     xb = np.linspace(0, min(s.length_mm, 75.0), 400)
-                    need = max(need, float(np.max(model.tendon_stroke(
-                        s.kappa_per_m, xb, xd + xb, mech.params))))
+                    need = max(
+                        need,
+                        float(np.max(model.tendon_stroke(s.kappa_per_m, xb, xd + xb, mech.params))),
+                    )
                 xd += s.length_mm
             assert need > xt_max - 1e-6
         return
@@ -363,7 +386,8 @@ def test_property_every_plan_respects_every_limit_or_raises(segs, rate, xd0, xt_
     # never clipped: every arc row is exactly the model's stroke for its target curvature
     m = np.isin(plan.phase, ["arc", "arc_hold"])
     if m.any():
-        expect = model.tendon_stroke(plan.kappa_target_per_m[m], plan.x_b_mm[m], plan.x_d_mm[m],
-                                     mech.params)
+        expect = model.tendon_stroke(
+            plan.kappa_target_per_m[m], plan.x_b_mm[m], plan.x_d_mm[m], mech.params
+        )
         assert np.max(np.abs(plan.x_t_mm[m] - expect)) <= 1e-6
     assert plan.x_d_mm[-1] == pytest.approx(xd0 + path.length_mm, abs=1e-9)

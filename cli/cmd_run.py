@@ -1,0 +1,71 @@
+"""``coast run RECIPE SOURCE --out DIR``: run a pipeline recipe (the main job) on one source."""
+
+from __future__ import annotations
+
+import click
+
+from coast_vision.cli._common import echo_json, parse_xy, progress
+
+
+@click.command("run")
+@click.argument("recipe")
+@click.argument("source")
+@click.option(
+    "--out",
+    "out_dir",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="Folder for path.json, overlay.png, plan.csv, plan.json, plan.png.",
+)
+@click.option("--start", default=None, help="Path start X,Y [px] (wins over the recipe).")
+@click.option(
+    "--mm-per-px",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=None,
+    help="Pixel spacing (wins over the recipe and the file).",
+)
+@click.option(
+    "--mechanism",
+    type=click.Path(exists=True, dir_okay=False),
+    default=None,
+    help="Mechanism file (wins over the recipe's).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print what was done as JSON.")
+def command(recipe, source, out_dir, start, mm_per_px, mechanism, as_json) -> None:
+    """Run RECIPE (an installed name, see `coast pipelines`, or a .toml file) on SOURCE.
+
+    For aorta_to_plan: C-arm frame -> walls -> path {a, delta, theta} -> FTL plan. Progress on
+    stderr; the files written on stdout.
+    """
+    from coast_vision.pipeline import run_recipe
+
+    res = run_recipe(
+        recipe,
+        source,
+        out_dir,
+        start_px=parse_xy(start),
+        mm_per_px=mm_per_px,
+        mechanism=mechanism,
+        progress=progress,
+    )
+    if as_json:
+        echo_json(res.to_dict())
+        return
+    _report(res)
+
+
+def _report(res) -> None:
+    est, plan = res.estimate, res.plan
+    pred = plan.meta["predicted"]
+    click.echo(
+        f"path: a = {est.a_mm:.2f} mm, delta = {est.delta_mm:.2f} mm, "
+        f"theta = {est.theta_deg:.2f} deg, turn {est.turn}"
+    )
+    click.echo(
+        f"plan: {plan.n} rows, {plan.duration_s:.2f} s, strategy "
+        f"{plan.meta['strategy']['name']}; predicted max tip deviation "
+        f"{pred['conforming']['max_deviation_mm']:.3f} mm conforming, "
+        f"{pred['free']['max_deviation_mm']:.2f} mm free space"
+    )
+    for name, path in res.files.items():
+        click.echo(f"wrote {name:<12} {path}")

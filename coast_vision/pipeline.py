@@ -1,0 +1,662 @@
+"""Recipes: the main job, C-arm frame -> path {a, delta, theta} -> follow-the-leader plan.
+
+A recipe is a TOML file (installed ones live in :mod:`coast_vision.pipelines`, e.g.
+``aorta_to_plan.toml``) with one table per stage; each table maps key for key onto that stage's
+frozen settings dataclass, and an unknown key or table is an error (:class:`SettingsError`)::
+
+    [recipe]   name, description, mechanism ("" = the packaged mechanism file; a relative path
+               is relative to the recipe file)
+    [ingest]   IngestSettings: which frame of the source, pixel spacing, start point, ROI
+    [walls]    coast_vision.walls.WallSettings (Canny, masks, chains, RANSAC, ...)
+    [path]     PathSettings: how the wall stage's {a, delta, theta} becomes a planner Path
+    [plan]     coast_vision.planner.PlanSettings (rate, start displacement, strategy, roll)
+    [export]   ExportSettings: motor-count columns, figures
+
+:func:`run_recipe` runs the stages in that order and writes, into ``out_dir``: ``path.json``
+(the wall stage's estimate and the planner path), ``overlay.png`` (the frame with the walls and
+the planned centreline), ``plan.csv``, ``plan.json`` (the sidecar: inputs' SHA-256, recipe,
+model, limits, strategy, predicted deviations, software version) and ``plan.png``. Every file is
+written atomically. Stages never print: pass ``progress`` (a callable taking a string) to hear
+about them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from importlib.resources import files
+from pathlib import Path as FsPath
+from typing import Any
+
+import numpy as np
+
+from .errors import FrameReadError, PlanError, SettingsError
+from .io import write_json_atomic
+from .settings import load_toml, settings_from_mapping
+
+__all__ = [
+    "IngestSettings",
+    "PathSettings",
+    "ExportSettings",
+    "Recipe",
+    "RecipeInfo",
+    "RunResult",
+    "OUTPUT_FILES",
+    "list_recipes",
+    "load_recipe",
+    "run_recipe",
+    "run_demo",
+    "demo_inputs",
+    "estimate_path",
+]
+
+OUTPUT_FILES = ("path.json", "overlay.png", "plan.csv", "plan.json", "plan.png")
+TABLES = ("recipe", "ingest", "walls", "path", "plan", "export")
+
+
+@dataclass(frozen=True)
+class IngestSettings:
+    """``[ingest]``: which frame to plan from and how to place it.
+
+    Attributes
+    ----------
+    frame : int
+        Index of the frame in the source (negative counts from the end).
+    mm_per_px : float
+        Pixel spacing; 0 means "from the source" (DICOM PixelSpacing) or the ``mm_per_px``
+        argument / ``--mm-per-px``, which always wins.
+    start_px : tuple of float
+        ``(x, y)`` path start in pixels (y down, origin at the top-left pixel centre); empty
+        means "the wall stage finds it" unless ``start_px`` / ``--start`` is given.
+    roi : tuple of float
+        ``(x0, y0, x1, y1)`` region of interest for the wall stage in pixels; empty = whole frame.
+    """
+
+    frame: int = 0
+    mm_per_px: float = 0.0
+    start_px: tuple = ()
+    roi: tuple = ()
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.mm_per_px) and self.mm_per_px >= 0):
+            raise SettingsError(
+                f"[ingest] mm_per_px must be >= 0 (0 = from the source), got {self.mm_per_px}"
+            )
+        if len(self.start_px) not in (0, 2):
+            raise SettingsError(
+                f"[ingest] start_px must be [] or [x, y], got {list(self.start_px)}"
+            )
+        if len(self.roi) not in (0, 4):
+            raise SettingsError(
+                f"[ingest] roi must be [] or [x0, y0, x1, y1], got {list(self.roi)}"
+            )
+
+
+@dataclass(frozen=True)
+class PathSettings:
+    """``[path]``: from the wall stage's estimate to a planner path.
+
+    Attributes
+    ----------
+    exit_straight_mm : float
+        Length of a straight appended after the arc (0: the path ends where the arc ends, as the
+        seed's {a, delta, theta} does).
+    min_radius_mm : float
+        Refuse (PlanError) an estimated radius below this; a guard against a bad wall fit.
+    """
+
+    exit_straight_mm: float = 0.0
+    min_radius_mm: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.exit_straight_mm) and self.exit_straight_mm >= 0):
+            raise SettingsError(
+                f"[path] exit_straight_mm must be >= 0, got {self.exit_straight_mm}"
+            )
+        if not (self.min_radius_mm > 0):
+            raise SettingsError(f"[path] min_radius_mm must be > 0, got {self.min_radius_mm}")
+
+
+@dataclass(frozen=True)
+class ExportSettings:
+    """``[export]``: what to write besides the plan rows.
+
+    Attributes
+    ----------
+    counts : bool
+        Add motor-count columns (x_t_counts, x_b_counts, x_d_counts) to plan.csv.
+    """
+
+    counts: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class Recipe:
+    """A loaded recipe: its name, file and every stage's settings."""
+
+    name: str
+    file: str
+    description: str
+    mechanism: str
+    ingest: IngestSettings
+    walls: Any
+    path: PathSettings
+    plan: Any
+    export: ExportSettings
+    stages: tuple[str, ...] = ("ingest", "walls", "path", "plan")
+
+    def to_dict(self) -> dict[str, Any]:
+        def asdict(obj):
+            return dataclasses.asdict(obj) if dataclasses.is_dataclass(obj) else dict(obj)
+
+        return {
+            "name": self.name,
+            "file": self.file,
+            "description": self.description,
+            "mechanism": self.mechanism or "(packaged)",
+            "stages": list(self.stages),
+            "ingest": asdict(self.ingest),
+            "walls": asdict(self.walls),
+            "path": asdict(self.path),
+            "plan": asdict(self.plan),
+            "export": asdict(self.export),
+        }
+
+
+@dataclass(frozen=True)
+class RecipeInfo:
+    """An installed recipe (for ``coast pipelines``)."""
+
+    name: str
+    description: str
+    file: str
+
+    def to_dict(self) -> dict[str, str]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """What :func:`run_recipe` did.
+
+    Attributes
+    ----------
+    out_dir : str
+    files : dict[str, str]
+        Output name (:data:`OUTPUT_FILES`) to the path written.
+    estimate : PathEstimate
+        The wall stage's result.
+    plan : Plan
+    mm_per_px : float
+    timings_s : dict[str, float]
+        Wall-clock time of every stage.
+    """
+
+    out_dir: str
+    files: dict[str, str]
+    estimate: Any
+    plan: Any
+    mm_per_px: float
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        pred = self.plan.meta.get("predicted", {})
+        return {
+            "out_dir": self.out_dir,
+            "files": dict(self.files),
+            "path": {
+                k: getattr(self.estimate, k) for k in ("a_mm", "delta_mm", "theta_deg", "turn")
+            },
+            "mm_per_px": self.mm_per_px,
+            "plan": {
+                "n_rows": self.plan.n,
+                "duration_s": self.plan.duration_s,
+                "strategy": self.plan.meta.get("strategy", {}).get("name"),
+                "predicted_max_deviation_mm": {
+                    b: v.get("max_deviation_mm") for b, v in pred.items()
+                },
+            },
+            "timings_s": dict(self.timings_s),
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# Recipes
+# --------------------------------------------------------------------------------------------
+
+
+def _installed_dir():
+    return files("coast_vision.pipelines")
+
+
+def list_recipes() -> list[RecipeInfo]:
+    """The recipes installed with the package (``coast_vision.pipelines/*.toml``), by name."""
+    out = []
+    for entry in sorted(_installed_dir().iterdir(), key=lambda e: e.name):
+        if not entry.name.endswith(".toml"):
+            continue
+        try:
+            data = load_toml(str(entry))
+            desc = str(data.get("recipe", {}).get("description", ""))
+        except SettingsError as exc:
+            desc = f"(unreadable: {exc})"
+        out.append(RecipeInfo(entry.name[: -len(".toml")], desc, str(entry)))
+    return out
+
+
+def _resolve_recipe_file(recipe: str | os.PathLike) -> FsPath:
+    p = FsPath(recipe)
+    if p.suffix == ".toml" or os.sep in str(recipe) or "/" in str(recipe):
+        if not p.is_file():
+            raise SettingsError(f"recipe file {p} does not exist")
+        return p
+    for info in list_recipes():
+        if info.name == str(recipe):
+            return FsPath(info.file)
+    if p.is_file():
+        return p
+    names = ", ".join(i.name for i in list_recipes()) or "(none)"
+    raise SettingsError(
+        f"no recipe named {str(recipe)!r}; installed recipes: {names} "
+        "(or give the path of a recipe .toml file)"
+    )
+
+
+def load_recipe(recipe: str | os.PathLike) -> Recipe:
+    """Load a recipe by installed name (``"aorta_to_plan"``) or file path.
+
+    Raises
+    ------
+    SettingsError
+        No such recipe, bad TOML, an unknown table or key, or a value of the wrong type.
+    """
+    from .planner import PlanSettings
+    from .walls import WallSettings
+
+    file = _resolve_recipe_file(recipe)
+    data = load_toml(file)
+    unknown = sorted(set(data) - set(TABLES))
+    if unknown:
+        raise SettingsError(
+            f"{file}: unknown table(s) {', '.join(unknown)}; valid tables are {', '.join(TABLES)}"
+        )
+    for t in TABLES:
+        if t in data and not isinstance(data[t], Mapping):
+            raise SettingsError(f"{file}: [{t}] must be a table")
+    head = dict(data.get("recipe", {}))
+    allowed = {"name", "description", "mechanism", "stages"}
+    bad = sorted(set(head) - allowed)
+    if bad:
+        raise SettingsError(
+            f"{file} [recipe]: unknown key(s) {', '.join(bad)}; valid keys are "
+            f"{', '.join(sorted(allowed))}"
+        )
+    stages = tuple(head.get("stages", ("ingest", "walls", "path", "plan")))
+    if stages != ("ingest", "walls", "path", "plan"):
+        raise SettingsError(
+            f"{file} [recipe]: stages must be ['ingest', 'walls', 'path', 'plan'] "
+            f"(the only job this runner knows), got {list(stages)}"
+        )
+    mech = str(head.get("mechanism", ""))
+    if mech and not FsPath(mech).is_absolute():
+        mech = str((file.parent / mech).resolve())
+
+    def build(cls, table):
+        return settings_from_mapping(cls, data.get(table), where=f"{file.name} [{table}]")
+
+    return Recipe(
+        name=str(head.get("name", file.stem)),
+        file=str(file),
+        description=str(head.get("description", "")),
+        mechanism=mech,
+        ingest=build(IngestSettings, "ingest"),
+        walls=build(WallSettings, "walls"),
+        path=build(PathSettings, "path"),
+        plan=build(PlanSettings, "plan"),
+        export=build(ExportSettings, "export"),
+        stages=stages,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Running
+# --------------------------------------------------------------------------------------------
+
+
+def _sha256_or_none(p: str | os.PathLike | None) -> str | None:
+    from .planner import file_sha256
+
+    if p is None:
+        return None
+    q = FsPath(p)
+    return file_sha256(q) if q.is_file() else None
+
+
+def _start_direction(estimate: Any) -> np.ndarray:
+    """Direction of travel at the path's start, in pixel axes (y down), from the estimate."""
+    h = getattr(estimate, "heading_deg", None)
+    if h is not None and math.isfinite(h):  # walls: direction of travel, from +x toward +y
+        return np.array([math.cos(math.radians(h)), math.sin(math.radians(h))])
+    start = np.asarray(estimate.start_px, float)
+    tps = getattr(estimate, "tangent_px", None)
+    if tps is not None and len(tps):
+        d = np.asarray(tps[0], float) - start
+        if np.hypot(*d) > 1.0:
+            return d / np.hypot(*d)
+    # a == 0: the start is the tangent point; travel is perpendicular to the radius
+    c = np.asarray(estimate.center_px, float)
+    r = start - c
+    # screen left of travel d is n = (d_y, -d_x); the centre lies on the turn side
+    d = np.array([-r[1], r[0]]) if estimate.turn == "left" else np.array([r[1], -r[0]])
+    return d / np.hypot(*d)
+
+
+def estimate_path(
+    source: str | os.PathLike,
+    *,
+    frame: int = 0,
+    start_px: tuple[float, float] | None = None,
+    mm_per_px: float | None = None,
+    roi: tuple[float, float, float, float] | None = None,
+    settings: Any = None,
+    progress: Callable[[str], None] | None = None,
+    timings: dict[str, float] | None = None,
+) -> tuple[Any, Any]:
+    """Ingest and walls stages: read frame ``frame`` of ``source`` and extract its path.
+
+    Parameters
+    ----------
+    source : path-like
+        Anything :func:`coast_vision.frames.read_frames` reads.
+    frame : int
+        Frame index.
+    start_px : (x, y), optional
+        Path start in pixels (y down, origin at the top-left pixel centre).
+    mm_per_px : float, optional
+        Pixel spacing; wins over the source's.
+    roi : (x0, y0, x1, y1), optional
+    settings : WallSettings, optional
+    progress : callable, optional
+    timings : dict, optional
+        Receives "ingest" and "walls" wall-clock seconds.
+
+    Returns
+    -------
+    (Frame, PathEstimate)
+
+    Raises
+    ------
+    FrameReadError, SettingsError (no pixel spacing), NoVesselFound
+    """
+    from .frames import read_frames
+    from .walls import extract_path
+
+    say = progress or (lambda _m: None)
+    t0 = time.perf_counter()
+    frames = read_frames(source, frames=frame, mm_per_px=mm_per_px)
+    try:
+        fr = next(iter(frames))
+    except StopIteration:
+        raise FrameReadError(f"{source}: no frame {frame}") from None
+    finally:
+        close = getattr(frames, "close", None)
+        if close is not None:
+            close()
+    mm = fr.mm_per_px
+    if mm is None:
+        raise SettingsError(
+            f"{source}: the frame carries no pixel spacing; pass --mm-per-px (or set [ingest] "
+            "mm_per_px in the recipe)"
+        )
+    t1 = time.perf_counter()
+    say(
+        f"ingest: frame {fr.index} of {source} ({fr.width}x{fr.height}, "
+        f"{mm:g} mm/px from {fr.mm_per_px_source})"
+    )
+    est = extract_path(fr.image, mm_per_px=mm, start_px=start_px, roi=roi, settings=settings)
+    t2 = time.perf_counter()
+    say(
+        f"walls: a = {est.a_mm:.2f} mm, delta = {est.delta_mm:.2f} mm, "
+        f"theta = {est.theta_deg:.2f} deg, turn {est.turn}"
+    )
+    if timings is not None:
+        timings["ingest"] = t1 - t0
+        timings["walls"] = t2 - t1
+    return fr, est
+
+
+def run_recipe(
+    recipe: Recipe | str | os.PathLike,
+    source: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    *,
+    start_px: tuple[float, float] | None = None,
+    mm_per_px: float | None = None,
+    mechanism: str | os.PathLike | Any | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> RunResult:
+    """Run the main job on one frame of ``source`` and write :data:`OUTPUT_FILES` to ``out_dir``.
+
+    Parameters
+    ----------
+    recipe : Recipe, installed recipe name, or path of a recipe .toml
+    source : path-like
+        Anything :func:`coast_vision.frames.read_frames` reads (image, folder, DICOM, video).
+    out_dir : path-like
+        Created if missing; the five files in it are replaced atomically.
+    start_px : (x, y), optional
+        Path start in pixels (y down); wins over the recipe's ``[ingest] start_px``.
+    mm_per_px : float, optional
+        Pixel spacing; wins over the recipe and the source.
+    mechanism : path-like or Mechanism, optional
+        Mechanism file (model parameters, limits, transmissions, notch side); wins over the
+        recipe's ``[recipe] mechanism``; default the packaged file.
+    progress : callable, optional
+        Called with one line per stage.
+
+    Returns
+    -------
+    RunResult
+
+    Raises
+    ------
+    CoastError
+        From any stage: FrameReadError (source), SettingsError (recipe, no pixel spacing),
+        NoVesselFound (walls), PlanError (planner).
+    """
+    from . import model
+    from .planner import Path, Straight, plan_ftl, simulate_plan
+    from .plots.planner import draw_plan_on_frame, plot_plan
+
+    say = progress or (lambda _m: None)
+    rec = recipe if isinstance(recipe, Recipe) else load_recipe(recipe)
+    out = FsPath(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    timings: dict[str, float] = {}
+
+    # ---- ingest + walls ---------------------------------------------------------------------
+    frame, est = estimate_path(
+        source,
+        frame=rec.ingest.frame,
+        start_px=start_px if start_px is not None else (tuple(rec.ingest.start_px) or None),
+        mm_per_px=mm_per_px if mm_per_px is not None else (rec.ingest.mm_per_px or None),
+        roi=tuple(rec.ingest.roi) or None,
+        settings=rec.walls,
+        progress=say,
+        timings=timings,
+    )
+    mm = float(est.mm_per_px)
+
+    # ---- path --------------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    if est.delta_mm < rec.path.min_radius_mm:
+        raise PlanError(
+            f"the wall stage measured a radius of {est.delta_mm:.2f} mm, below [path] "
+            f"min_radius_mm = {rec.path.min_radius_mm:g} mm; check overlay.png / the ROI"
+        )
+    path = Path.from_estimate(est, source=f"walls on {frame.source} frame {frame.index}")
+    if rec.path.exit_straight_mm > 0:
+        path = Path(path.segments + (Straight(rec.path.exit_straight_mm),), source=path.source)
+    timings["path"] = time.perf_counter() - t0
+
+    # ---- plan --------------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    mech_file = None
+    if mechanism is None and rec.mechanism:
+        mechanism = rec.mechanism
+    if mechanism is None or isinstance(mechanism, str | os.PathLike):
+        mech_file = str(mechanism) if mechanism is not None else str(model.default_mechanism_path())
+        mech = model.load_mechanism(mechanism)
+    else:
+        mech = mechanism
+    plan = plan_ftl(path, mech, settings=rec.plan)
+    timings["plan"] = time.perf_counter() - t0
+    say(
+        f"plan: {plan.n} rows at {plan.settings.rate_hz:g} Hz, {plan.duration_s:.1f} s, "
+        f"strategy {plan.meta['strategy']['name']}"
+    )
+
+    # ---- write -------------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    files_out = {name: str(out / name) for name in OUTPUT_FILES}
+    est_d = est.to_dict()
+    write_json_atomic(
+        files_out["path.json"],
+        _jsonable(
+            {
+                **est_d,
+                "mm_per_px": mm,
+                "mm_per_px_source": frame.mm_per_px_source,
+                "source": str(frame.source),
+                "frame": frame.index,
+                "planner_path": path.to_dict(),
+            }
+        ),
+    )
+    sims = {b: simulate_plan(plan, body=b) for b in ("conforming", "free")}
+    direction = _start_direction(est)
+    _write_overlay(
+        frame, est, plan, sims, direction, mm, files_out["overlay.png"], draw_plan_on_frame
+    )
+    plan.to_csv(files_out["plan.csv"], counts=rec.export.counts)
+    inputs = {
+        "source": {
+            "file": str(frame.source),
+            "frame": frame.index,
+            "sha256": _sha256_or_none(frame.source),
+        },
+        "recipe": {
+            "name": rec.name,
+            "file": rec.file,
+            "sha256": _sha256_or_none(rec.file),
+            "settings": rec.to_dict(),
+        },
+        "mechanism": {"file": mech_file, "sha256": _sha256_or_none(mech_file)},
+        "start_px": list(est.start_px) if est.start_px is not None else None,
+        "mm_per_px": mm,
+        "path_estimate": {
+            k: est_d.get(k)
+            for k in (
+                "a_mm",
+                "delta_mm",
+                "theta_deg",
+                "turn",
+                "a_std_mm",
+                "delta_std_mm",
+                "theta_std_deg",
+            )
+        },
+    }
+    plan.to_json(files_out["plan.json"], inputs=inputs, csv_file=files_out["plan.csv"])
+    plot_plan(
+        plan,
+        files_out["plan.png"],
+        sims=sims,
+        title=f"{rec.name}: {FsPath(str(frame.source)).name} frame {frame.index} -> "
+        f"{plan.n} rows, {plan.duration_s:.1f} s",
+    )
+    timings["write"] = time.perf_counter() - t0
+    say(f"wrote {', '.join(OUTPUT_FILES)} to {out}")
+    return RunResult(
+        out_dir=str(out), files=files_out, estimate=est, plan=plan, mm_per_px=mm, timings_s=timings
+    )
+
+
+def _write_overlay(frame, est, plan, sims, direction, mm, dest, draw_plan_on_frame) -> None:
+    """The walls' overlay (if the walls plotting module offers one) with the plan drawn on it."""
+    from .frames import to_uint8
+
+    base = None
+    try:
+        from .plots import walls as walls_plots  # owned by the walls stage
+    except ImportError:
+        walls_plots = None
+    if walls_plots is not None:
+        for name in ("draw_overlay", "overlay", "render_overlay"):
+            fn = getattr(walls_plots, name, None)
+            if callable(fn):
+                try:
+                    base = fn(frame.image, est)
+                except TypeError:
+                    base = None
+                if isinstance(base, np.ndarray):
+                    break
+                base = None
+    if base is None:
+        base = to_uint8(frame.image, window=frame.window)
+    draw_plan_on_frame(
+        base, plan, start_px=est.start_px, direction=direction, mm_per_px=mm, sims=sims, dest=dest
+    )
+
+
+def _jsonable(obj: Any) -> Any:
+    from .planner import _jsonable as j
+
+    return j(obj)
+
+
+# --------------------------------------------------------------------------------------------
+# Demo
+# --------------------------------------------------------------------------------------------
+
+
+def demo_inputs() -> tuple[FsPath, tuple[float, float], float]:
+    """The bundled sample of the seed's path: (frame, start_px, mm_per_px) from its truth JSON.
+
+    Raises
+    ------
+    FrameReadError
+        The sample is missing from the installation.
+    """
+    from .sample_images import sample_path
+
+    png = sample_path("carm", "seed_path.png")
+    js = sample_path("carm", "seed_path.json")
+    if not png.is_file() or not js.is_file():
+        raise FrameReadError(
+            f"the bundled sample {png} (and its .json) is missing; reinstall coast-vision "
+            "(pip install .) from a complete source tree"
+        )
+    truth = json.loads(js.read_text(encoding="utf-8"))
+    try:
+        start = tuple(float(v) for v in truth["start_px"])
+        mm = float(truth["mm_per_px"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FrameReadError(f"{js}: needs start_px [x, y] and mm_per_px ({exc})") from exc
+    return png, (start[0], start[1]), mm
+
+
+def run_demo(
+    out_dir: str | os.PathLike = "demo_out", *, progress: Callable[[str], None] | None = None
+) -> RunResult:
+    """Run ``aorta_to_plan`` on the bundled sample of the seed's path (start and mm/px from its
+    truth JSON) and write the five output files to ``out_dir``."""
+    png, start, mm = demo_inputs()
+    return run_recipe(
+        "aorta_to_plan", png, out_dir, start_px=start, mm_per_px=mm, progress=progress
+    )

@@ -1,0 +1,292 @@
+"""Figures of a follow-the-leader plan: the axes against time, and the path with the tip
+trajectories predicted under both body models (free space, conforming to the vessel).
+
+They draw results, they never compute them: pass a :class:`~coast_vision.planner.Plan` and, if
+you have them, the :class:`~coast_vision.planner.TipSimulation` s.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..io import save_figure_atomic, write_image_atomic
+
+__all__ = ["plot_plan", "draw_plan_on_frame"]
+
+PHASE_COLORS = {
+    "straight": "#e8e8e8",
+    "tension": "#fde2b8",
+    "arc": "#cfe3f7",
+    "arc_hold": "#f7cfd4",
+    "straighten": "#d9f0d3",
+    "release": "#efe0f5",
+}
+BODY_STYLE = {
+    "conforming": dict(color="#1f5fbf", lw=2.0, ls="-", label="tip, conforming (in a vessel)"),
+    "free": dict(color="#d62728", lw=2.0, ls="--", label="tip, free space"),
+}
+
+
+def _phase_spans(t: np.ndarray, phase: np.ndarray):
+    spans = []
+    start = 0
+    for i in range(1, len(phase) + 1):
+        if i == len(phase) or phase[i] != phase[start]:
+            spans.append((str(phase[start]), float(t[start]), float(t[min(i, len(t) - 1)])))
+            start = i
+    return spans
+
+
+def plot_plan(
+    plan: Any,
+    dest: str | os.PathLike | None = None,
+    *,
+    sims: Mapping[str, Any] | None = None,
+    title: str | None = None,
+):
+    """Plot X_t, X_b, X_d against time and the path with the predicted tip trajectories.
+
+    Parameters
+    ----------
+    plan : Plan
+    dest : path-like, optional
+        Write the figure there (PNG/SVG/PDF by suffix), atomically.
+    sims : mapping of body name to TipSimulation, optional
+        Default: :func:`~coast_vision.planner.simulate_plan` under both bodies.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    from ..planner import simulate_plan
+
+    if sims is None:
+        sims = {b: simulate_plan(plan, body=b) for b in ("conforming", "free")}
+    fig = plt.figure(figsize=(14, 7.5), dpi=100, layout="constrained")
+    gs = fig.add_gridspec(3, 2, width_ratios=[1.0, 1.05])
+    t = plan.t_s
+    spans = _phase_spans(t, plan.phase)
+    axes = []
+    rows = [
+        ("x_t", plan.x_t_mm, "X_t tendon stroke [mm]"),
+        ("x_b", plan.x_b_mm, "X_b bending length [mm]"),
+        ("x_d", plan.x_d_mm, "X_d displacement [mm]"),
+    ]
+    for r, (name, y, label) in enumerate(rows):
+        ax = fig.add_subplot(gs[r, 0], sharex=axes[0] if axes else None)
+        for ph, t0, t1 in spans:
+            ax.axvspan(t0, t1, color=PHASE_COLORS.get(ph, "#ffffff"), lw=0)
+        ax.plot(t, y, color="k", lw=1.6)
+        lim = plan.mechanism.limits[name]
+        lo, hi = float(np.min(y)), float(np.max(y))
+        pad = 0.08 * max(hi - lo, 1e-3)
+        for bound in (lim.min_mm, lim.max_mm):
+            if lo - 3 * pad <= bound <= hi + 3 * pad:
+                ax.axhline(bound, color="#b00020", lw=1.0, ls=":")
+                ax.text(
+                    t[-1],
+                    bound,
+                    f" limit {bound:g}",
+                    color="#b00020",
+                    va="bottom",
+                    ha="right",
+                    fontsize=8,
+                )
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        usage = plan.limit_usage()[name]
+        ax.text(
+            0.01,
+            0.95,
+            f"peak {usage['peak_speed_mm_per_s']:.2f}/{lim.v_max_mm_per_s:g} mm/s, "
+            f"{usage['peak_accel_mm_per_s2']:.2f}/{lim.a_max_mm_per_s2:g} mm/s²",
+            transform=ax.transAxes,
+            fontsize=8,
+            va="top",
+            bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.85),
+        )
+        if r < 2:
+            plt.setp(ax.get_xticklabels(), visible=False)
+        axes.append(ax)
+    axes[-1].set_xlabel("t [s]")
+    present = list(dict.fromkeys(str(p) for p in plan.phase))
+    axes[0].legend(
+        handles=[Patch(color=PHASE_COLORS[p], label=p) for p in present],
+        loc="lower left",
+        bbox_to_anchor=(0.0, 1.01),
+        fontsize=8,
+        ncol=len(present),
+        framealpha=0.9,
+        title="phase",
+        title_fontsize=8,
+        borderaxespad=0.0,
+    )
+
+    ax = fig.add_subplot(gs[:, 1])
+    s = np.linspace(0.0, plan.path.length_mm, 400)
+    px, py, _ = plan.path.sample(s)
+    ax.plot(px, py, color="0.55", lw=9, solid_capstyle="round", alpha=0.45, label="path centreline")
+    ax.plot(px, py, color="0.25", lw=1.0)
+    for body in ("conforming", "free"):
+        if body in sims:
+            sim = sims[body]
+            st = BODY_STYLE[body]
+            ax.plot(
+                sim.tip_x_mm,
+                sim.tip_y_mm,
+                **{
+                    **st,
+                    "label": (
+                        f"{st['label']}: max {sim.max_deviation_mm:.2f} mm, "
+                        f"RMS {sim.rms_deviation_mm:.2f} mm, "
+                        f"heading {sim.max_heading_error_deg:.1f}°"
+                    ),
+                },
+            )
+            ax.plot(sim.tip_x_mm[-1], sim.tip_y_mm[-1], "o", color=st["color"], ms=7)
+    ax.plot(0, 0, "ks", ms=7)
+    ax.annotate("start", (0, 0), textcoords="offset points", xytext=(6, -14), fontsize=9)
+    # arc boundaries
+    s0 = 0.0
+    for seg in plan.path.segments:
+        s0 += seg.length_mm
+        bx, by, _ = plan.path.sample(np.array([s0]))
+        ax.plot(bx, by, "k|", ms=10)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.set_xlabel("x [mm] (start heading)")
+    ax.set_ylabel("y [mm] (left of travel)")
+    strat = plan.meta.get("strategy", {})
+    segtxt = ", ".join(
+        f"straight {sg.length_mm:.1f}"
+        if sg.kind == "straight"
+        else f"arc R{sg.radius_mm:.1f} {sg.angle_deg:.2f}° {sg.turn}"
+        for sg in plan.path.segments
+    )
+    ax.set_title(f"path: {segtxt}", fontsize=10)
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    note = f"strategy: {strat.get('name', '?')}"
+    beyond = strat.get("arcs_beyond_limit") or []
+    if beyond:
+        note += "; " + "; ".join(
+            f"segment {b['segment']}: arc {b['arc_length_mm']:.1f} mm, "
+            f"{b['beyond_mm']:.1f} mm beyond X_b max"
+            for b in beyond
+        )
+    ax.text(
+        0.99,
+        0.01,
+        note,
+        transform=ax.transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=8,
+        bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9),
+    )
+    fig.suptitle(
+        title
+        or f"follow-the-leader plan: {plan.n} rows at {plan.settings.rate_hz:g} Hz, "
+        f"{plan.duration_s:.1f} s",
+        fontsize=12,
+    )
+    if dest is not None:
+        save_figure_atomic(fig, dest)
+        plt.close(fig)
+    return fig
+
+
+def draw_plan_on_frame(
+    image: np.ndarray,
+    plan: Any,
+    *,
+    start_px: Sequence[float],
+    direction: Sequence[float],
+    mm_per_px: float,
+    sims: Mapping[str, Any] | None = None,
+    dest: str | os.PathLike | None = None,
+) -> np.ndarray:
+    """Draw the planned centreline and predicted tip trajectories on a frame (OpenCV).
+
+    Parameters
+    ----------
+    image : ndarray
+        Gray or BGR frame; any dtype (windowed to 8-bit by min/max).
+    plan : Plan
+    start_px : (x, y)
+        Path start in pixels (y down, origin at the top-left pixel centre).
+    direction : (dx, dy)
+        Direction of travel at the start, in pixel axes.
+    mm_per_px : float
+    sims : mapping, optional
+        TipSimulations to draw (default: none).
+    dest : path-like, optional
+        Write the PNG there atomically.
+
+    Returns
+    -------
+    ndarray
+        The BGR overlay.
+    """
+    import cv2
+
+    from ..planner import path_to_pixels
+
+    img = np.asarray(image)
+    if img.dtype != np.uint8:
+        f = img.astype(float)
+        lo, hi = float(np.nanmin(f)), float(np.nanmax(f))
+        img = np.clip((f - lo) / max(hi - lo, 1e-12) * 255, 0, 255).astype(np.uint8)
+    out = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img.copy()
+    scale = max(1, round(max(out.shape[:2]) / 700))
+    s = np.linspace(0, plan.path.length_mm, 300)
+    x, y, _ = plan.path.sample(s)
+    pts = path_to_pixels(x, y, start_px=start_px, direction=direction, mm_per_px=mm_per_px)
+    legend = [("planned centreline", (0, 220, 255))]
+    cv2.polylines(
+        out, [np.round(pts).astype(np.int32)], False, (0, 220, 255), 4 * scale, cv2.LINE_AA
+    )
+    styles = {
+        "conforming": ((255, 140, 40), 2 * scale, "tip, conforming"),
+        "free": ((60, 60, 235), 1 * scale, "tip, free space"),
+    }
+    for body in ("conforming", "free"):
+        if sims is None or body not in sims:
+            continue
+        sim = sims[body]
+        color, width, label = styles[body]
+        p = path_to_pixels(
+            sim.tip_x_mm, sim.tip_y_mm, start_px=start_px, direction=direction, mm_per_px=mm_per_px
+        )
+        cv2.polylines(out, [np.round(p).astype(np.int32)], False, color, width, cv2.LINE_AA)
+        end = tuple(int(v) for v in np.round(p[-1]))
+        cv2.circle(out, end, 4 * scale, color, -1, cv2.LINE_AA)
+        legend.append((f"{label} (max {sim.max_deviation_mm:.2f} mm)", color))
+    sx, sy = (int(round(v)) for v in start_px)
+    cv2.circle(out, (sx, sy), 5 * scale, (0, 255, 0), -1, cv2.LINE_AA)
+    legend.append(("start", (0, 255, 0)))
+    legend.append((f"plan: {plan.n} rows, {plan.duration_s:.1f} s", (255, 255, 255)))
+    font, fs, th = cv2.FONT_HERSHEY_SIMPLEX, 0.42 * scale, max(1, scale)
+    line_h = int(16 * scale)
+    tw = max(cv2.getTextSize(t, font, fs, th)[0][0] for t, _ in legend) + 30 * scale
+    h_img, w_img = out.shape[:2]
+    x0, y0 = w_img - tw - 8 * scale, h_img - line_h * len(legend) - 36 * scale
+    box = out[y0 - 4 * scale : h_img - 30 * scale, x0 - 4 * scale : w_img - 4 * scale]
+    box[:] = (0.35 * box).astype(np.uint8)
+    for i, (text, color) in enumerate(legend):
+        yy = y0 + i * line_h + 10 * scale
+        cv2.line(out, (x0, yy - 4 * scale), (x0 + 18 * scale, yy - 4 * scale), color, 3 * scale)
+        cv2.putText(out, text, (x0 + 24 * scale, yy), font, fs, (255, 255, 255), th, cv2.LINE_AA)
+    if dest is not None:
+        write_image_atomic(dest, out)
+    return out

@@ -1,0 +1,169 @@
+"""Tests of coast_vision.pipeline: recipes, the main job, the demo."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import tomllib
+
+import cv2
+import numpy as np
+import pytest
+
+from coast_vision import __version__, model
+from coast_vision.errors import PlanError, SettingsError
+from coast_vision.pipeline import (
+    OUTPUT_FILES,
+    ExportSettings,
+    IngestSettings,
+    PathSettings,
+    _start_direction,
+    demo_inputs,
+    list_recipes,
+    load_recipe,
+    run_demo,
+    run_recipe,
+)
+from coast_vision.planner import CSV_COLUMNS, PlanSettings, file_sha256
+from coast_vision.sample_images import sample_path
+from coast_vision.walls import WallSettings
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    lines: list[str] = []
+    res = run_demo(out, progress=lines.append)
+    return res, out, lines
+
+
+def _recipe_toml() -> dict:
+    info = {r.name: r for r in list_recipes()}["aorta_to_plan"]
+    with open(info.file, "rb") as fh:
+        return tomllib.load(fh)
+
+
+def test_installed_recipe_is_listed_and_loads():
+    names = [r.name for r in list_recipes()]
+    assert "aorta_to_plan" in names
+    rec = load_recipe("aorta_to_plan")
+    assert rec.stages == ("ingest", "walls", "path", "plan")
+    assert isinstance(rec.walls, WallSettings) and isinstance(rec.plan, PlanSettings)
+    assert rec.plan.strategy == "hold"
+
+
+@pytest.mark.parametrize(
+    "table, cls",
+    [
+        ("ingest", IngestSettings),
+        ("walls", WallSettings),
+        ("path", PathSettings),
+        ("plan", PlanSettings),
+        ("export", ExportSettings),
+    ],
+)
+def test_recipe_writes_out_every_stage_setting(table, cls):
+    data = _recipe_toml()
+    assert set(data[table]) == {f.name for f in dataclasses.fields(cls)}
+    # and with the dataclass defaults, so the recipe documents what runs
+    assert load_recipe("aorta_to_plan").__getattribute__(table) == cls()
+
+
+def test_recipe_unknown_key_and_table(tmp_path):
+    src = {r.name: r for r in list_recipes()}["aorta_to_plan"].file
+    body = open(src).read()
+    bad = tmp_path / "r.toml"
+    bad.write_text(body.replace("canny_low = 20.0", "cany_low = 20.0"))
+    with pytest.raises(SettingsError, match="cany_low"):
+        load_recipe(bad)
+    bad.write_text(body + "\n[tip]\nx = 1\n")
+    with pytest.raises(SettingsError, match="unknown table.*tip"):
+        load_recipe(bad)
+    with pytest.raises(SettingsError, match="no recipe named 'nope'.*aorta_to_plan"):
+        load_recipe("nope")
+
+
+def test_demo_writes_the_five_files(demo):
+    res, out, lines = demo
+    assert set(res.files) == set(OUTPUT_FILES)
+    for name in OUTPUT_FILES:
+        assert (out / name).stat().st_size > 0
+    for png in ("overlay.png", "plan.png"):
+        img = cv2.imread(str(out / png))
+        assert img is not None and img.shape[0] > 300
+    assert any(line.startswith("walls:") for line in lines)
+
+
+def test_demo_path_matches_the_sample_truth(demo):
+    res, out, _ = demo
+    truth = json.loads(sample_path("carm", "seed_path.json").read_text())
+    pj = json.loads((out / "path.json").read_text())
+    assert pj["delta_mm"] == pytest.approx(truth["delta_mm"], rel=0.01)
+    assert pj["theta_deg"] == pytest.approx(truth["theta_deg"], abs=0.5)
+    assert pj["a_mm"] == pytest.approx(truth["a_mm"], abs=1.0)
+    assert pj["planner_path"]["segments"][1]["radius_mm"] == pytest.approx(pj["delta_mm"])
+
+
+def test_demo_plan_files_trace_back(demo):
+    res, out, _ = demo
+    side = json.loads((out / "plan.json").read_text())
+    png, start, mm = demo_inputs()
+    assert side["inputs"]["source"]["sha256"] == file_sha256(png)
+    assert side["inputs"]["recipe"]["name"] == "aorta_to_plan"
+    assert side["inputs"]["mechanism"]["sha256"] == file_sha256(model.default_mechanism_path())
+    assert side["csv"]["sha256"] == file_sha256(out / "plan.csv")
+    assert side["software"]["version"] == __version__
+    assert side["inputs"]["start_px"] == pytest.approx(list(start), abs=1.0)
+    assert side["strategy"]["name"] == "hold"
+    assert side["predicted"]["conforming"]["max_deviation_mm"] < 0.1
+    assert side["predicted"]["free"]["max_deviation_mm"] > 5.0
+    with (out / "plan.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == list(CSV_COLUMNS)
+    arc = [r for r in rows if r["phase"] == "arc"]
+    k = 1000.0 / side["path"]["segments"][1]["radius_mm"]
+    xt = model.tendon_stroke(
+        k,
+        np.array([float(r["x_b_mm"]) for r in arc]),
+        np.array([float(r["x_d_mm"]) for r in arc]),
+        model.load_params(),
+    )
+    np.testing.assert_allclose([float(r["x_t_mm"]) for r in arc], xt, atol=2e-6)
+
+
+def test_no_pixel_spacing_is_an_error(tmp_path):
+    png = sample_path("carm", "seed_path.png")
+    with pytest.raises(SettingsError, match="--mm-per-px"):
+        run_recipe("aorta_to_plan", png, tmp_path)
+
+
+def test_recipe_mechanism_is_relative_to_the_recipe(tmp_path):
+    src = {r.name: r for r in list_recipes()}["aorta_to_plan"].file
+    body = open(src).read().replace('mechanism = ""', 'mechanism = "rig.toml"')
+    (tmp_path / "my.toml").write_text(body)
+    mech = (
+        model.default_mechanism_path()
+        .read_text()
+        .replace('notch_side = "left"', 'notch_side = "right"')
+    )
+    (tmp_path / "rig.toml").write_text(mech)
+    rec = load_recipe(tmp_path / "my.toml")
+    assert rec.mechanism == str((tmp_path / "rig.toml").resolve())
+    png, start, mm = demo_inputs()
+    with pytest.raises(PlanError, match="roll the wire 180 deg"):
+        run_recipe(rec, png, tmp_path / "out", start_px=start, mm_per_px=mm)
+
+
+def test_start_direction_from_heading():
+    class E:
+        heading_deg = -90.0  # straight up the screen
+        start_px = (10.0, 50.0)
+        tangent_px = ((10.0, 20.0), (0.0, 0.0))
+        center_px = (-100.0, 20.0)
+        turn = "left"
+
+    np.testing.assert_allclose(_start_direction(E()), [0.0, -1.0], atol=1e-12)
+    E.heading_deg = math.nan
+    np.testing.assert_allclose(_start_direction(E()), [0.0, -1.0], atol=1e-12)
