@@ -1,0 +1,902 @@
+"""Bending-tip curvature from a top-view camera frame.
+
+The seed measures the tip's curvature by fitting a circle, minimising geometric distance, to the
+bending segment seen by a CMOS camera above the wire. :func:`measure_tip` does that in five steps:
+
+1. **Segmentation** on a downsampled copy (wire about 2 px wide): a morphological black-hat
+   (top-hat for a bright wire) keeps thin dark structures and drops the clamp, the ruler strip,
+   shadows and uneven lighting; the longest thin connected component is the wire, and the longest
+   path through its skeleton is its coarse centreline.
+2. **Base and tip ends**: the end that runs into the clamp (dark beyond it), or off the image
+   while the other end is free, or the straighter end, is the base.
+3. **Sub-pixel centreline**: intensity profiles across the wire every ``station_step_px`` pixels
+   at full resolution; the centre is the midpoint of the two wire edges (gradient extrema,
+   Gaussian three-point interpolation), which a specular line inside the wire does not bias.
+   Done twice, the second time along the normals of the first centreline. Stations whose width
+   disagrees with the median (clutter crossing, the clamp face, the tip's end) are dropped.
+4. **Split**: the heading along the centreline is fitted by a hinge, constant up to the junction
+   and then rising linearly (a change point in curvature); or, when ``bending_length_mm`` is
+   given and the tip is in view, the junction is that arc length back from the tip's end.
+5. **Fit**: :func:`coast_vision.fitting.fit_circle` (geometric) on the bending part only.
+
+Sign of the curvature
+---------------------
+Pixel coordinates are (x, y) with y down, origin at the centre of the top-left pixel. Walking
+along the wire from the base to the tip with travel direction ``(tx, ty)`` (image axes), the
+screen-left normal is ``(ty, -tx)`` (for travel to the right, +x, it points up the image). The
+bend turns *left on screen* when the fitted circle's centre lies on that side. ``kappa_per_m`` is
+positive toward the notch side: with ``TipSettings.notch_side = "left"`` (the packaged
+mechanism's orientation) a screen-left turn is positive; with ``"right"`` a screen-right turn is.
+Headings (``tip_heading_deg``) are degrees counter-clockwise on screen from +x,
+``atan2(-ty, tx)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+from scipy.ndimage import gaussian_filter1d, uniform_filter1d
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .errors import CoastError, NoWireFound, SettingsError
+from .fitting import fit_circle
+
+__all__ = [
+    "TipSettings",
+    "TipMeasurement",
+    "TipRow",
+    "measure_tip",
+    "measure_tip_sequence",
+    "Centreline",
+    "wire_centreline",
+]
+
+
+@dataclass(frozen=True)
+class TipSettings:
+    """Settings of :func:`measure_tip` (a recipe's ``[tip]`` table maps onto these keys).
+
+    Attributes
+    ----------
+    notch_side : {"left", "right"}
+        Screen side (seen along the travel direction) toward which a positive curvature bends.
+    polarity : {"dark", "bright"}
+        Dark wire on a bright background (the default) or the reverse.
+    wire_diameter_mm : float
+        Outer diameter of the bending segment (the external tube, 0.48 mm).
+    coarse_width_px : float
+        Wire width aimed at in the downsampled detection image.
+    min_length_mm : float
+        Shortest visible wire accepted.
+    min_bending_points : int
+        Fewest centreline stations on the bending part for a circle fit.
+    station_step_px : float
+        Spacing of the cross-wire profiles along the wire (pixels).
+    end_trim_diameters : float
+        Stations within this many wire diameters of either end are not fitted.
+    width_tolerance : float
+        Stations whose edge-to-edge width differs from the median by more than this fraction
+        (plus one pixel) are dropped.
+    junction_margin_mm : float
+        Arc length after the detected junction left out of the circle fit.
+    std_floor_per_m : float
+        Absolute floor added (in quadrature) to kappa_std_per_m.
+    std_rel_floor : float
+        Relative floor (fraction of |kappa|) added in quadrature to kappa_std_per_m.
+    base_px : tuple
+        Optional (x, y) near the base (clamp) end of the wire; empty = decide automatically.
+    """
+
+    notch_side: str = "left"
+    polarity: str = "dark"
+    wire_diameter_mm: float = 0.48
+    coarse_width_px: float = 2.0
+    min_length_mm: float = 5.0
+    min_bending_points: int = 12
+    station_step_px: float = 1.0
+    end_trim_diameters: float = 1.5
+    width_tolerance: float = 0.25
+    junction_margin_mm: float = 0.0
+    std_floor_per_m: float = 0.02
+    std_rel_floor: float = 0.003
+    base_px: tuple = ()
+
+    def __post_init__(self) -> None:
+        if self.notch_side not in ("left", "right"):
+            raise SettingsError(f"TipSettings.notch_side must be 'left' or 'right', got {self.notch_side!r}")
+        if self.polarity not in ("dark", "bright"):
+            raise SettingsError(f"TipSettings.polarity must be 'dark' or 'bright', got {self.polarity!r}")
+        if not self.wire_diameter_mm > 0:
+            raise SettingsError(f"TipSettings.wire_diameter_mm must be > 0, got {self.wire_diameter_mm}")
+        if not self.station_step_px > 0:
+            raise SettingsError(f"TipSettings.station_step_px must be > 0, got {self.station_step_px}")
+        if len(self.base_px) not in (0, 2):
+            raise SettingsError(f"TipSettings.base_px must be () or (x, y), got {self.base_px!r}")
+
+
+@dataclass(frozen=True)
+class TipMeasurement:
+    """The bending tip measured in one frame.
+
+    Attributes
+    ----------
+    kappa_per_m : float
+        Curvature of the bending part, 1/m, positive toward the notch side (module docstring).
+    radius_mm : float
+        Fitted radius (inf for a straight wire).
+    kappa_std_per_m : float
+        Standard uncertainty of kappa: the fit's standard error inflated for correlated
+        centreline noise, the junction's uncertainty and a small floor.
+    bend_angle_deg : float
+        kappa times ``bending_length_mm`` (junction to the tip, or to the last visible point),
+        signed like kappa.
+    junction_px : (x, y)
+        Where bending starts (pixels, y down).
+    tip_px : (x, y)
+        The wire's free end (the last visible centreline point if the tip left the view).
+    tip_heading_deg : float
+        Travel direction at the tip, degrees counter-clockwise on screen from +x.
+    rms_px : float
+        RMS distance of the fitted stations from the circle.
+    n_points : int
+        Centreline stations fitted.
+    tip_in_view : bool
+        False when the wire runs off the image (or the roi) before its end.
+    bending_length_mm : float
+        Arc length from the junction to the tip (to the last visible point if out of view).
+    straight_length_mm : float
+        Visible arc length from the base end to the junction.
+    junction_source : str
+        "change-point" or "bending-length".
+    turn : str
+        Screen turn along the travel direction: "left", "right" or "straight" (|kappa| below
+        its uncertainty).
+    """
+
+    kappa_per_m: float
+    radius_mm: float
+    kappa_std_per_m: float
+    bend_angle_deg: float
+    junction_px: tuple[float, float]
+    tip_px: tuple[float, float]
+    tip_heading_deg: float
+    rms_px: float
+    n_points: int
+    tip_in_view: bool
+    bending_length_mm: float = math.nan
+    straight_length_mm: float = math.nan
+    junction_source: str = "change-point"
+    turn: str = "straight"
+    centreline_px: np.ndarray | None = field(default=None, repr=False, compare=False)
+    bending_mask: np.ndarray | None = field(default=None, repr=False, compare=False)
+    circle_px: tuple[float, float, float] | None = field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The result as plain values (the CLI's ``--json``); the centreline is left out."""
+        return {
+            "kappa_per_m": self.kappa_per_m,
+            "radius_mm": self.radius_mm,
+            "kappa_std_per_m": self.kappa_std_per_m,
+            "bend_angle_deg": self.bend_angle_deg,
+            "junction_px": list(self.junction_px),
+            "tip_px": list(self.tip_px),
+            "tip_heading_deg": self.tip_heading_deg,
+            "rms_px": self.rms_px,
+            "n_points": self.n_points,
+            "tip_in_view": self.tip_in_view,
+            "bending_length_mm": self.bending_length_mm,
+            "straight_length_mm": self.straight_length_mm,
+            "junction_source": self.junction_source,
+            "turn": self.turn,
+        }
+
+
+@dataclass(frozen=True)
+class Centreline:
+    """Sub-pixel centreline of the wire, ordered from the base end to the tip end.
+
+    Attributes
+    ----------
+    points_px : (N, 2) array
+        Station centres (x, y), pixels, y down (only valid stations).
+    s_px : (N,) array
+        Arc length from the first station along the smoothed centreline (pixels).
+    width_px : float
+        Median edge-to-edge width.
+    tip_px : (x, y)
+        The wire's end (apex of the tip) or the last visible point.
+    tip_s_px : float
+        Arc length of ``tip_px``.
+    tip_in_view : bool
+    base_px : (x, y)
+        First visible centre point at the base end.
+    """
+
+    points_px: np.ndarray
+    s_px: np.ndarray
+    width_px: float
+    tip_px: tuple[float, float]
+    tip_s_px: float
+    tip_in_view: bool
+    base_px: tuple[float, float]
+
+
+# --------------------------------------------------------------------------------------------
+# step 1: segmentation
+# --------------------------------------------------------------------------------------------
+def _as_gray(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(uint8 detection image, float32 measurement image) from any grey or colour frame."""
+    img = np.asarray(image)
+    if img.ndim == 3:
+        if img.shape[2] == 1:
+            img = img[:, :, 0]
+        elif img.shape[2] in (3, 4):
+            if img.dtype != np.uint8 and img.dtype != np.uint16:
+                img = img.astype(np.float32)
+            img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+        else:
+            raise NoWireFound(f"expected a grey or colour image, got shape {img.shape}")
+    if img.ndim != 2 or min(img.shape) < 16:
+        raise NoWireFound(f"expected a 2-D image at least 16 x 16 pixels, got shape {img.shape}")
+    if img.dtype == np.uint8:
+        return img, img.astype(np.float32)
+    f = img.astype(np.float32)
+    if not np.all(np.isfinite(f)):
+        f = np.nan_to_num(f, nan=float(np.nanmedian(f)))
+    lo, hi = np.percentile(f[:: 4, :: 4], [0.1, 99.9])
+    scale = 255.0 / max(float(hi - lo), 1e-12)
+    f = (f - lo) * scale
+    return np.clip(f, 0, 255).astype(np.uint8), f
+
+
+def _hist_percentiles(img_u8: np.ndarray, qs: tuple[float, ...]) -> list[float]:
+    hist = cv2.calcHist([img_u8], [0], None, [256], [0, 256]).ravel()
+    cdf = np.cumsum(hist) / max(hist.sum(), 1)
+    return [float(np.searchsorted(cdf, q)) for q in qs]
+
+
+def _longest_path(ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
+    """Indices of the longest shortest path through an 8-connected pixel set (the skeleton)."""
+    n = len(xs)
+    if n < 2:
+        return np.arange(n)
+    h, w = ys.max() + 3, xs.max() + 3
+    lut = np.full((h, w), -1, np.int64)
+    lut[ys + 1, xs + 1] = np.arange(n)
+    rows, cols, wts = [], [], []
+    for dy, dx, wt in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
+        nb = lut[ys + 1 + dy, xs + 1 + dx]
+        ok = nb >= 0
+        rows.append(np.arange(n)[ok])
+        cols.append(nb[ok])
+        wts.append(np.full(ok.sum(), wt))
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    g = coo_matrix((np.concatenate(wts), (r, c)), shape=(n, n)).tocsr()
+    d0 = dijkstra(g, directed=False, indices=0)
+    d0[~np.isfinite(d0)] = -1
+    a = int(np.argmax(d0))
+    da, pred = dijkstra(g, directed=False, indices=a, return_predecessors=True)
+    da[~np.isfinite(da)] = -1
+    b = int(np.argmax(da))
+    path = [b]
+    while path[-1] != a:
+        p = pred[path[-1]]
+        if p < 0:
+            break
+        path.append(int(p))
+    return np.array(path[::-1])
+
+
+def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> np.ndarray:
+    """Coarse centreline (N, 2) in full-resolution pixels, in path order (end to end)."""
+    from skimage.morphology import skeletonize
+
+    h, w = u8.shape
+    f = max(1, int(round(w_px / s.coarse_width_px)))
+    small = cv2.resize(u8, (max(8, w // f), max(8, h // f)), interpolation=cv2.INTER_AREA) if f > 1 else u8
+    fx = w / small.shape[1]
+    fy = h / small.shape[0]
+    wc = w_px / f
+    k = int(2 * math.ceil(1.5 * wc + 1) + 1)
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    op = cv2.MORPH_BLACKHAT if s.polarity == "dark" else cv2.MORPH_TOPHAT
+    resp = cv2.morphologyEx(small, op, kernel)
+    p50, p75, p25, ptop = _hist_percentiles(resp, (0.5, 0.75, 0.25, 0.9995))
+    sigma = max((p75 - p25) / 1.35, 1.0)
+    # above the noise, and above a third of the strongest thin structure (drops soft shadows)
+    thr = max(p50 + 6.0 * sigma, p50 + 8.0, p50 + 0.3 * (ptop - p50))
+    binary = (resp > thr).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
+    if n <= 1:
+        raise NoWireFound(
+            "no wire found: nothing darker than the background along a thin line "
+            f"(black-hat threshold {thr:.0f} grey levels); check the polarity setting, the roi "
+            "and mm_per_px (the wire should be about "
+            f"{w_px:.1f} px wide)"
+        )
+    min_len_c = s.min_length_mm / mm_per_px / f
+    order = np.argsort(-stats[1:, cv2.CC_STAT_AREA])[:8] + 1
+    best = None
+    best_len = 0.0
+    best_score = 0.0
+    for lab in order:
+        x0, y0, bw, bh, area = stats[lab]
+        if area < 0.5 * min_len_c * wc or max(bw, bh) < 0.3 * min_len_c:
+            continue
+        crop = labels[y0:y0 + bh, x0:x0 + bw] == lab
+        sk = skeletonize(crop)
+        ys, xs = np.nonzero(sk)
+        if len(xs) < 2:
+            continue
+        width = area / len(xs)
+        if width > 3.0 * wc + 2.0:  # a blob, not a wire
+            continue
+        path = _longest_path(ys, xs)
+        pts = np.stack([xs[path] + x0, ys[path] + y0], axis=1).astype(np.float64)
+        length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T))) if len(pts) > 1 else 0.0
+        # score: length times contrast, so that a wire beats its own (longer, fainter) shadow
+        score = length * float(np.median(resp[ys[path] + y0, xs[path] + x0]))
+        if length >= 0.3 * min_len_c and score > best_score:
+            best, best_len, best_score = pts, length, score
+    if best is None or best_len < min_len_c:
+        seen = best_len * f * mm_per_px
+        raise NoWireFound(
+            f"no wire long enough: the longest thin dark line is {seen:.1f} mm, at least "
+            f"{s.min_length_mm:g} mm is needed; check mm_per_px (wire expected {w_px:.1f} px wide), "
+            "the roi, and that the wire is in focus"
+        )
+    best[:, 0] = (best[:, 0] + 0.5) * fx - 0.5
+    best[:, 1] = (best[:, 1] + 0.5) * fy - 0.5
+    return best
+
+
+# --------------------------------------------------------------------------------------------
+# step 3: sub-pixel centreline
+# --------------------------------------------------------------------------------------------
+def _resample(pts: np.ndarray, step: float, smooth_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points smoothed along the curve and resampled at a uniform arc-length step; tangents."""
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    keep = np.concatenate([[True], seg > 1e-9])
+    pts = pts[keep]
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    if s[-1] < 2 * step:
+        raise NoWireFound(f"the wire is only {s[-1]:.1f} px long, too short to measure")
+    n = int(s[-1] / step) + 1
+    su = np.linspace(0.0, s[-1], n)
+    x = np.interp(su, s, pts[:, 0])
+    y = np.interp(su, s, pts[:, 1])
+    sig = smooth_px / (s[-1] / max(n - 1, 1))
+    if sig > 0.3:
+        x = gaussian_filter1d(x, sig, mode="nearest")
+        y = gaussian_filter1d(y, sig, mode="nearest")
+    tx = np.gradient(x)
+    ty = np.gradient(y)
+    norm = np.hypot(tx, ty)
+    norm[norm == 0] = 1.0
+    return np.stack([x, y], axis=1), np.stack([tx / norm, ty / norm], axis=1)
+
+
+def _subpixel_peak(v: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """Sub-sample offset of positive peaks ``v[r, i[r]]`` (Gaussian 3-point, parabola fallback)."""
+    r = np.arange(len(i))
+    i = np.clip(i, 1, v.shape[1] - 2)
+    a, b, c = v[r, i - 1], v[r, i], v[r, i + 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pos = (a > 0) & (b > 0) & (c > 0)
+        la, lb, lc = (np.log(np.where(pos, t, 1.0)) for t in (a, b, c))
+        den_g = la - 2 * lb + lc
+        off_g = 0.5 * (la - lc) / den_g
+        den_p = a - 2 * b + c
+        off_p = 0.5 * (a - c) / den_p
+    off = np.where(pos & (den_g < 0), off_g, np.where(den_p < 0, off_p, 0.0))
+    return i + np.clip(np.nan_to_num(off), -1.0, 1.0)
+
+
+def _profiles(img: np.ndarray, c: np.ndarray, nrm: np.ndarray, half: int) -> np.ndarray:
+    t = np.arange(-half, half + 1, dtype=np.float32)
+    mx = (c[:, 0:1] + nrm[:, 0:1] * t[None, :]).astype(np.float32)
+    my = (c[:, 1:2] + nrm[:, 1:2] * t[None, :]).astype(np.float32)
+    return cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+
+
+def _edges(prof: np.ndarray, half: int, w_px: float, dark: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Left/right edge positions (offsets from the station, px) and the wire's contrast."""
+    p = prof if dark else -prof
+    d = np.diff(p, axis=1)  # d[k] between samples k and k+1, at offset k - half + 0.5
+    n, m = p.shape
+    # the darkest point of the profile smoothed over about the wire's radius
+    kw = max(1, int(round(0.5 * w_px)))
+    big = float(np.nanmax(np.abs(p))) * 4.0 + 1.0 if np.isfinite(p).any() else 1.0
+    filled = np.where(np.isfinite(p), p, big)
+    sm = uniform_filter1d(filled, kw, axis=1, mode="nearest") if kw > 1 else filled
+    lim = int(math.ceil(0.9 * w_px)) + 1
+    lo, hi = max(0, half - lim), min(m, half + lim + 1)
+    cmin = np.argmin(sm[:, lo:hi], axis=1) + lo
+    cols = np.arange(m - 1)[None, :]
+    dd = np.nan_to_num(d, nan=0.0)
+    left = np.where(cols < cmin[:, None], -dd, -np.inf)
+    right = np.where(cols >= cmin[:, None], dd, -np.inf)
+    il = np.argmax(left, axis=1)
+    ir = np.argmax(right, axis=1)
+    gl = np.where(np.isfinite(left), left, 0.0)
+    gr = np.where(np.isfinite(right), right, 0.0)
+    el = _subpixel_peak(gl, il) - half + 0.5
+    er = _subpixel_peak(gr, ir) - half + 0.5
+    r = np.arange(n)
+    contrast = np.minimum(np.nan_to_num(p[:, 0], nan=-np.inf), np.nan_to_num(p[:, -1], nan=-np.inf)) - p[r, cmin]
+    bad = (il == 0) | (ir == 0) | ~np.isfinite(el) | ~np.isfinite(er)
+    el = np.where(bad, np.nan, el)
+    return el, er, contrast
+
+
+def _tip_end(img: np.ndarray, c: np.ndarray, t: np.ndarray, w_px: float, dark: bool,
+             shape: tuple[int, int]) -> tuple[float | None, float]:
+    """Arc-length offset beyond the last station where the wire ends; None if it leaves the view.
+
+    Returns (offset_px or None, darkness beyond the end as a fraction of the wire's contrast).
+    """
+    h, w = shape
+    reach = 4.0 * w_px + 4.0
+    ts = np.arange(-2.0 * w_px, reach, 0.5, dtype=np.float32)
+    across = np.linspace(-0.3 * w_px, 0.3 * w_px, 3, dtype=np.float32)
+    nrm = np.array([-t[1], t[0]])
+    px = c[0] + t[0] * ts[None, :] + nrm[0] * across[:, None]
+    py = c[1] + t[1] * ts[None, :] + nrm[1] * across[:, None]
+    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
+    if not inside.all(axis=0)[ts <= 3.0 * w_px].all():
+        return None, math.nan  # the wire runs off the image here
+    prof = cv2.remap(img, px.astype(np.float32), py.astype(np.float32), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE).mean(axis=0)
+    if not dark:
+        prof = -prof
+    # local background beside the end
+    side = np.array([c + nrm * 2.5 * w_px, c - nrm * 2.5 * w_px], np.float32)
+    bgv = cv2.remap(img, side[:, 0:1].copy(), side[:, 1:2].copy(), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_REPLICATE).ravel()
+    bg = float(np.max(bgv if dark else -bgv))
+    core = float(np.median(prof[ts <= 0]))
+    contrast = bg - core
+    if contrast <= 0:
+        return None, 0.0
+    beyond = float(np.median(prof[ts >= 2.5 * w_px]))
+    darkness = (bg - beyond) / contrast
+    if darkness > 0.5:
+        return None, darkness  # runs into something dark (the clamp, clutter): not a free end
+    g = np.diff(prof)
+    g[ts[:-1] < -0.5 * w_px] = 0
+    i = int(np.argmax(g))
+    if g[i] <= 0.15 * contrast / max(w_px, 1.0):
+        return None, darkness
+    off = float(_subpixel_peak(g[None, :], np.array([i]))[0])
+    return float(ts[0] + 0.5 * off + 0.25), darkness
+
+
+def wire_centreline(
+    image: np.ndarray,
+    *,
+    mm_per_px: float,
+    roi: tuple[int, int, int, int] | None = None,
+    settings: TipSettings | None = None,
+) -> Centreline:
+    """Segment the wire and return its sub-pixel centreline, base end first.
+
+    Parameters
+    ----------
+    image : ndarray
+        Grey (H, W) or colour (H, W, 3) frame, any dtype.
+    mm_per_px : float
+        Pixel spacing in the wire's plane.
+    roi : (x, y, width, height), optional
+        Only this rectangle is searched; results are in full-frame pixels.
+    settings : TipSettings, optional
+
+    Returns
+    -------
+    Centreline
+
+    Raises
+    ------
+    NoWireFound
+        No wire, or one shorter than ``settings.min_length_mm``.
+    """
+    s = settings or TipSettings()
+    if not (mm_per_px and mm_per_px > 0 and math.isfinite(mm_per_px)):
+        raise NoWireFound(f"mm_per_px must be a positive number, got {mm_per_px!r}")
+    u8, img = _as_gray(image)
+    ox = oy = 0
+    if roi is not None:
+        x, y, rw, rh = (int(round(v)) for v in roi)
+        H, W = u8.shape
+        x0, y0, x1, y1 = max(0, x), max(0, y), min(W, x + rw), min(H, y + rh)
+        if x1 - x0 < 16 or y1 - y0 < 16:
+            raise NoWireFound(f"roi {roi} leaves less than 16 x 16 pixels of the {W} x {H} frame")
+        u8, img = u8[y0:y1, x0:x1], img[y0:y1, x0:x1]
+        ox, oy = x0, y0
+    dark = s.polarity == "dark"
+    w_px = s.wire_diameter_mm / mm_per_px
+    coarse = _detect(u8, w_px, s, mm_per_px)
+    shape = u8.shape
+    half = int(math.ceil(1.0 * w_px + 4))
+    step = s.station_step_px
+
+    def pass_(pts: np.ndarray, smooth: float):
+        c, t = _resample(pts, step, smooth)
+        nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
+        prof = _profiles(img, c, nrm, half)
+        el, er, con = _edges(prof, half, w_px, dark)
+        width = er - el
+        mid = 0.5 * (el + er)
+        ok = np.isfinite(width)
+        if ok.sum() < 3:
+            raise NoWireFound("the wire's edges could not be found across it; check polarity and focus")
+        wmed = float(np.median(width[ok]))
+        cmed = float(np.median(con[ok]))
+        ok &= np.abs(width - wmed) <= s.width_tolerance * wmed + 1.0
+        ok &= con > 0.4 * cmed
+        return c, t, nrm, mid, ok, wmed
+
+    c, t, nrm, mid, ok, wmed = pass_(coarse, max(2.0, 1.0 * w_px))
+    if ok.sum() < 3:
+        raise NoWireFound("too few clean cross-sections of the wire")
+    refined = c[ok] + nrm[ok] * mid[ok, None]
+
+    # --- which end is the base? ---------------------------------------------------------------
+    ends = [(refined[0], -t[ok][0]), (refined[-1], t[ok][-1])]
+    H, W = shape
+    info = []
+    for p, tang in ends:
+        off, darkness = _tip_end(img, p, tang, w_px, dark, shape)
+        info.append({"blocked": darkness > 0.5, "free": off is not None})
+    flip = None
+    if len(s.base_px) == 2:
+        bp = np.array(s.base_px, float) - (ox, oy)
+        flip = np.hypot(*(refined[-1] - bp)) < np.hypot(*(refined[0] - bp))
+    else:
+        a, b = info
+        if a["blocked"] != b["blocked"]:
+            flip = b["blocked"]
+        elif a["free"] != b["free"]:
+            flip = a["free"]
+        else:  # the straighter end is the base
+            ang = np.unwrap(np.arctan2(t[ok][:, 1], t[ok][:, 0]))
+            q = max(2, len(ang) // 4)
+            flip = abs(ang[-1] - ang[-q]) < abs(ang[q - 1] - ang[0])
+    if flip:
+        refined = refined[::-1]
+
+    # --- second pass along the refined centreline's normals --------------------------------------
+    c, t, nrm, mid, ok, wmed = pass_(refined, max(1.5, 0.5 * w_px))
+    pts = c + nrm * mid[:, None]
+    sfull = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(c, axis=0).T))])
+    trim = s.end_trim_diameters * w_px
+    ok &= (sfull >= trim) & (sfull <= sfull[-1] - trim)
+    if ok.sum() < 3:
+        raise NoWireFound("too few clean cross-sections of the wire after trimming its ends")
+    last = np.nonzero(ok)[0][-1]
+    off, _ = _tip_end(img, pts[last], t[last], w_px, dark, shape)
+    if off is not None:
+        tip = pts[last] + t[last] * off
+        tip_s = sfull[last] + off
+        tip_in_view = True
+    else:
+        tip = pts[last]
+        tip_s = sfull[last]
+        tip_in_view = False
+    first = np.nonzero(ok)[0][0]
+    return Centreline(
+        points_px=pts[ok] + (ox, oy),
+        s_px=sfull[ok],
+        width_px=wmed,
+        tip_px=(float(tip[0] + ox), float(tip[1] + oy)),
+        tip_s_px=float(tip_s),
+        tip_in_view=bool(tip_in_view),
+        base_px=(float(pts[first, 0] + ox), float(pts[first, 1] + oy)),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# step 4: split, step 5: fit
+# --------------------------------------------------------------------------------------------
+def _hinge(s: np.ndarray, psi: np.ndarray, smin: float, smax: float, step: float):
+    """Least-squares hinge psi = a + c * max(0, s - s0) over a grid of s0; (s0, c, rss curve)."""
+    if smax <= smin:
+        return smin, 0.0, np.array([smin]), np.array([0.0])
+    grid = np.arange(smin, smax + 0.5 * step, step)
+    n = len(s)
+    h = np.maximum(0.0, s[None, :] - grid[:, None])  # (M, N)
+    sh = h.sum(axis=1)
+    shh = (h * h).sum(axis=1)
+    sp = psi.sum()
+    shp = h @ psi
+    spp = psi @ psi
+    # normal equations for [a, c]
+    det = n * shh - sh * sh
+    det = np.where(det <= 1e-12, np.nan, det)
+    a = (shh * sp - sh * shp) / det
+    c = (n * shp - sh * sp) / det
+    rss = spp - a * sp - c * shp
+    rss = np.where(np.isfinite(rss), rss, np.inf)
+    j = int(np.argmin(rss))
+    s0 = grid[j]
+    if 0 < j < len(grid) - 1 and np.isfinite(rss[j - 1]) and np.isfinite(rss[j + 1]):
+        den = rss[j - 1] - 2 * rss[j] + rss[j + 1]
+        if den > 0:
+            s0 = grid[j] + 0.5 * step * (rss[j - 1] - rss[j + 1]) / den
+    return float(s0), float(c[j]), grid, rss
+
+
+def _eff_factor(r: np.ndarray, max_lag: int) -> float:
+    """Variance inflation (1 + 2 sum rho_k) of a mean from autocorrelated residuals."""
+    r = r - r.mean()
+    v = float(r @ r)
+    if v <= 0 or len(r) < 8:
+        return 1.0
+    tot = 1.0
+    for k in range(1, min(max_lag, len(r) // 4) + 1):
+        rho = float(r[:-k] @ r[k:]) / v
+        if rho <= 0.05:
+            break
+        tot += 2.0 * rho * (1 - k / len(r))
+    return tot
+
+
+def measure_tip(
+    image: np.ndarray,
+    *,
+    mm_per_px: float,
+    bending_length_mm: float | None = None,
+    roi: tuple[int, int, int, int] | None = None,
+    settings: TipSettings | None = None,
+) -> TipMeasurement:
+    """Measure the curvature of the bending tip in one top-view frame.
+
+    Parameters
+    ----------
+    image : ndarray
+        Grey (H, W) or colour (H, W, 3) frame of any dtype, undistorted (see
+        :func:`coast_vision.calibration.undistort`). Pixel coordinates (x, y), y down.
+    mm_per_px : float
+        Pixel spacing in the wire's plane.
+    bending_length_mm : float, optional
+        Known bending length X_b: the junction is put this arc length back from the tip's end
+        (only when the tip is in view; otherwise the change point is used). Default: the junction
+        is found from the data as a change point in curvature.
+    roi : (x, y, width, height), optional
+        Search only this rectangle (pixels); results stay in full-frame pixels.
+    settings : TipSettings, optional
+        Defaults: a dark 0.48 mm wire, notch on the screen-left.
+
+    Returns
+    -------
+    TipMeasurement
+        kappa_per_m is positive toward the notch side (module docstring); a straight wire gives
+        kappa near 0 with its uncertainty.
+
+    Raises
+    ------
+    NoWireFound
+        No wire in the frame (or roi), the wire is shorter than ``settings.min_length_mm``, or
+        the bending part has fewer than ``settings.min_bending_points`` clean stations.
+    """
+    s = settings or TipSettings()
+    if bending_length_mm is not None and not bending_length_mm > 0:
+        raise NoWireFound(f"bending_length_mm must be > 0, got {bending_length_mm}")
+    cl = wire_centreline(image, mm_per_px=mm_per_px, roi=roi, settings=s)
+    pts, sv = cl.points_px, cl.s_px
+    w_px = s.wire_diameter_mm / mm_per_px
+    n = len(pts)
+
+    # heading along the centreline (screen angle, counter-clockwise positive), smoothed
+    sig = max(3.0, 1.5 * w_px) / s.station_step_px
+    xs = gaussian_filter1d(pts[:, 0], sig, mode="nearest")
+    ys = gaussian_filter1d(pts[:, 1], sig, mode="nearest")
+    psi = np.unwrap(np.arctan2(-np.gradient(ys, sv, edge_order=1), np.gradient(xs, sv, edge_order=1)))
+
+    min_bend = s.min_bending_points * s.station_step_px
+    source = "change-point"
+    if bending_length_mm is not None and cl.tip_in_view:
+        s0 = cl.tip_s_px - bending_length_mm / mm_per_px
+        source = "bending-length"
+        s0_std = 0.0
+    else:
+        # the hinge on the inner part (smoothing bends the heading near both ends)
+        inner = (sv > sv[0] + 2 * sig) & (sv < sv[-1] - 2 * sig)
+        if inner.sum() < 10:
+            inner = np.ones(n, bool)
+        lo_s, hi_s = sv[0], sv[-1] - min_bend
+        step = max(s.station_step_px, 0.2 / mm_per_px, (hi_s - lo_s) / 80.0)
+        s0, _, grid, rss = _hinge(sv[inner], psi[inner], lo_s, hi_s, step)
+        fine = max(s.station_step_px, 0.2 / mm_per_px)
+        if step > fine:  # refine around the coarse minimum, keep the coarse curve for the std
+            s0, _, g2, r2 = _hinge(sv[inner], psi[inner], max(lo_s, s0 - 2 * step),
+                                   min(hi_s, s0 + 2 * step), fine)
+            grid = np.concatenate([grid, g2])
+            rss = np.concatenate([rss, r2])
+            order = np.argsort(grid)
+            grid, rss = grid[order], rss[order]
+        # junction uncertainty from the rss curve (effective noise with correlated headings)
+        k = max(int(inner.sum()) - 3, 1)
+        s2 = float(np.min(rss)) / k * (2.0 * math.sqrt(math.pi) * sig)
+        within = grid[rss <= np.min(rss) + s2]
+        s0_std = float(0.5 * (within.max() - within.min())) if len(within) else 0.0
+        pin = psi[inner]
+        rss_const = float(((pin - pin.mean()) ** 2).sum())
+        if rss_const - float(np.min(rss)) < 16.0 * s2:
+            # no significant change of curvature along the wire (a straight wire, or one bent
+            # from its base): the whole visible wire is the bending part
+            s0, s0_std = float(sv[0]), 0.0
+        s0 = s0 + s.junction_margin_mm / mm_per_px
+    bend = sv >= s0
+    if bend.sum() < s.min_bending_points:
+        raise NoWireFound(
+            f"the bending part has only {int(bend.sum())} clean centreline points (at least "
+            f"{s.min_bending_points} needed): the wire is too short in view, or bending_length_mm "
+            f"({bending_length_mm}) is longer than the visible wire"
+        )
+    bp = pts[bend]
+    fit = fit_circle(bp, method="geometric")
+    kappa_px = fit.curvature  # unsigned, 1/px
+    # sign: side of the centre relative to the travel direction, at the middle of the arc
+    mid_i = len(bp) // 2
+    j0, j1 = max(0, mid_i - 3), min(len(bp) - 1, mid_i + 3)
+    tvec = bp[j1] - bp[j0]
+    tvec = tvec / max(np.hypot(*tvec), 1e-12)
+    left = np.array([tvec[1], -tvec[0]])
+    if math.isfinite(fit.center_x) and math.isfinite(fit.center_y):
+        side = float((np.array([fit.center_x, fit.center_y]) - bp[mid_i]) @ left)
+        screen_sign = 1.0 if side > 0 else -1.0
+    else:
+        screen_sign = 1.0 if psi[-1] >= psi[bend][0] else -1.0
+    notch = 1.0 if s.notch_side == "left" else -1.0
+    kappa = screen_sign * notch * kappa_px / mm_per_px * 1e3
+
+    # uncertainty: fit standard error, inflated for correlated residuals
+    if math.isfinite(fit.center_x):
+        resid = np.hypot(bp[:, 0] - fit.center_x, bp[:, 1] - fit.center_y) - fit.radius
+    else:
+        resid = np.zeros(len(bp))
+    infl = _eff_factor(resid, max_lag=int(4 * w_px / s.station_step_px) + 4)
+    k_std = fit.curvature_std * math.sqrt(infl) / mm_per_px * 1e3
+    if source == "change-point" and s0_std > 0:
+        # junction: refit with the junction moved by its uncertainty either way
+        ks = []
+        for d in (-s0_std, s0_std):
+            m = sv >= s0 + d
+            if m.sum() >= s.min_bending_points:
+                ks.append(fit_circle(pts[m], method="geometric").curvature / mm_per_px * 1e3)
+        if ks:
+            k_std = math.hypot(k_std, max(abs(kk - abs(kappa)) for kk in ks))
+    k_std = math.sqrt(k_std**2 + s.std_floor_per_m**2 + (s.std_rel_floor * kappa) ** 2)
+
+    i_j = int(np.nonzero(bend)[0][0])
+    junction = (float(np.interp(s0, sv, pts[:, 0])), float(np.interp(s0, sv, pts[:, 1])))
+    if s0 < sv[0]:
+        junction = (float(pts[0, 0]), float(pts[0, 1]))
+    # heading at the tip: tangent of the fitted circle at the last station, along travel
+    end = np.array(cl.tip_px) if cl.tip_in_view else bp[-1]
+    if math.isfinite(fit.center_x) and fit.radius > 0:
+        rvec = end - np.array([fit.center_x, fit.center_y])
+        tan = np.array([-rvec[1], rvec[0]]) / max(np.hypot(*rvec), 1e-12)
+        if tan @ (bp[-1] - bp[max(0, len(bp) - 6)]) < 0:
+            tan = -tan
+    else:
+        tan = bp[-1] - bp[0]
+        tan = tan / max(np.hypot(*tan), 1e-12)
+    tip_heading = math.degrees(math.atan2(-tan[1], tan[0]))
+    bend_len = ((cl.tip_s_px if cl.tip_in_view else sv[-1]) - max(s0, sv[0])) * mm_per_px
+    turn = "straight" if abs(kappa) < 2 * k_std else ("left" if screen_sign > 0 else "right")
+    _ = i_j
+    return TipMeasurement(
+        kappa_per_m=float(kappa),
+        radius_mm=float(fit.radius * mm_per_px) if math.isfinite(fit.radius) else math.inf,
+        kappa_std_per_m=float(k_std),
+        bend_angle_deg=float(math.degrees(kappa * 1e-3 * bend_len)),
+        junction_px=junction,
+        tip_px=cl.tip_px,
+        tip_heading_deg=float(tip_heading),
+        rms_px=float(fit.rms),
+        n_points=int(fit.n_points),
+        tip_in_view=cl.tip_in_view,
+        bending_length_mm=float(bend_len),
+        straight_length_mm=float(max(0.0, s0 - sv[0]) * mm_per_px),
+        junction_source=source,
+        turn=turn,
+        centreline_px=pts,
+        bending_mask=bend,
+        circle_px=(fit.center_x, fit.center_y, fit.radius),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# sequences
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TipRow:
+    """One frame of :func:`measure_tip_sequence`: the measurement, or the error it raised."""
+
+    frame: int
+    t_s: float
+    status: str
+    message: str
+    measurement: TipMeasurement | None
+
+    @property
+    def kappa_per_m(self) -> float:
+        return self.measurement.kappa_per_m if self.measurement else math.nan
+
+    @property
+    def kappa_std_per_m(self) -> float:
+        return self.measurement.kappa_std_per_m if self.measurement else math.nan
+
+    def to_dict(self) -> dict[str, Any]:
+        """frame, t_s, kappa_per_m, kappa_std_per_m, status, message, then the other fields."""
+        d: dict[str, Any] = {"frame": self.frame, "t_s": self.t_s,
+                             "kappa_per_m": self.kappa_per_m,
+                             "kappa_std_per_m": self.kappa_std_per_m,
+                             "status": self.status, "message": self.message}
+        if self.measurement is not None:
+            for k, v in self.measurement.to_dict().items():
+                d.setdefault(k, v)
+        return d
+
+
+def measure_tip_sequence(
+    frames: Iterable[Any],
+    *,
+    mm_per_px: float | None = None,
+    bending_length_mm: float | None = None,
+    roi: tuple[int, int, int, int] | None = None,
+    settings: TipSettings | None = None,
+    on_frame: Callable[[TipRow], None] | None = None,
+) -> list[TipRow]:
+    """Measure every frame of a sequence; a frame that fails is kept as a row with its error.
+
+    Parameters
+    ----------
+    frames : iterable
+        :class:`coast_vision.frames.Frame` objects (``image``, ``index``, ``time_s``,
+        ``mm_per_px``) or plain arrays (index = position, t_s = NaN).
+    mm_per_px : float, optional
+        Overrides each frame's own ``mm_per_px``; one of the two is needed.
+    bending_length_mm, roi, settings
+        As in :func:`measure_tip`.
+    on_frame : callable, optional
+        Called with each :class:`TipRow` as it is done (the CLI prints progress with it).
+
+    Returns
+    -------
+    list of TipRow
+        One row per frame, status "ok" or "error" (with the message).
+    """
+    rows = []
+    for pos, fr in enumerate(frames):
+        if isinstance(fr, np.ndarray):
+            image, index, t_s, own = fr, pos, math.nan, None
+        else:
+            image = fr.image
+            index = int(getattr(fr, "index", pos))
+            t_s = float(getattr(fr, "time_s", math.nan))
+            own = getattr(fr, "mm_per_px", None)
+        scale = mm_per_px if mm_per_px is not None else own
+        try:
+            if scale is None:
+                raise NoWireFound(
+                    "no pixel spacing for this frame: pass mm_per_px (--mm-per-px) or a camera "
+                    "calibration (--calibration)"
+                )
+            m = measure_tip(image, mm_per_px=float(scale), bending_length_mm=bending_length_mm,
+                            roi=roi, settings=settings)
+            row = TipRow(index, t_s, "ok", "", m)
+        except CoastError as exc:
+            row = TipRow(index, t_s, "error", str(exc), None)
+        rows.append(row)
+        if on_frame is not None:
+            on_frame(row)
+    return rows

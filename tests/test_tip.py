@@ -1,0 +1,180 @@
+"""Tests of the bending-tip stage (coast_vision.tip) against the camera renderer's ground truth."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from coast_vision.errors import NoWireFound, SettingsError
+from coast_vision.settings import settings_from_mapping
+from coast_vision.sim import camera
+from coast_vision.tip import TipSettings, measure_tip, measure_tip_sequence
+
+# a seeded subset of the accuracy benchmark's space: kappa 2-40 1/m, X_b 20-75 mm,
+# mm/px 0.03-0.1, noise, blur, both directions, headings within +-20 deg, ruler, clutter
+CASES = [
+    dict(kappa_per_m=2.0, x_b_mm=20.0, mm_per_px=0.1, seed=11, noise=3.0, blur=1.5, heading_deg=-20.0),
+    dict(kappa_per_m=4.5, x_b_mm=65.0, mm_per_px=0.05, seed=12, direction=-1, heading_deg=8.0, ruler=True),
+    dict(kappa_per_m=9.0, x_b_mm=35.0, mm_per_px=0.08, seed=13, noise=5.0, blur=2.0, clutter=8),
+    dict(kappa_per_m=16.0, x_b_mm=50.0, mm_per_px=0.04, seed=14, direction=-1, heading_deg=-12.0),
+    dict(kappa_per_m=27.0, x_b_mm=75.0, mm_per_px=0.06, seed=15, noise=1.0, blur=0.7, heading_deg=20.0),
+    dict(kappa_per_m=40.0, x_b_mm=25.0, mm_per_px=0.03, seed=16, direction=-1, noise=4.0),
+]
+
+
+def _measure(case, **kw):
+    img, truth = camera.render(**case)
+    m = measure_tip(img, mm_per_px=case["mm_per_px"],
+                    settings=TipSettings(notch_side=truth["notch_side"]), **kw)
+    return m, truth
+
+
+@pytest.fixture(scope="module")
+def results():
+    out = []
+    for case in CASES:
+        img, truth = camera.render(**case)
+        st = TipSettings(notch_side=truth["notch_side"])
+        cp = measure_tip(img, mm_per_px=case["mm_per_px"], settings=st)
+        xb = measure_tip(img, mm_per_px=case["mm_per_px"], settings=st,
+                         bending_length_mm=case["x_b_mm"])
+        out.append((case, truth, cp, xb))
+    return out
+
+
+def test_curvature_within_the_issue_tolerances(results):
+    for key in (2, 3):  # change point, then known bending length
+        err = np.array([r[key].kappa_per_m - r[0]["kappa_per_m"] for r in results])
+        k = np.array([r[0]["kappa_per_m"] for r in results])
+        assert np.all(np.abs(err) <= np.maximum(0.3, 0.03 * k)), err
+        assert np.median(np.abs(err) / np.maximum(0.1, 0.01 * k)) <= 1.0, err
+
+
+def test_uncertainty_covers_the_error(results):
+    cover = [abs(r[k].kappa_per_m - r[0]["kappa_per_m"]) <= 1.96 * r[k].kappa_std_per_m
+             for r in results for k in (2, 3)]
+    assert sum(cover) >= len(cover) - 1
+    stds = [r[2].kappa_std_per_m for r in results]
+    assert all(0 < s < 0.1 * r[0]["kappa_per_m"] + 0.1 for s, r in zip(stds, results))
+
+
+def test_junction_tip_and_heading_agree_with_truth(results):
+    for case, truth, cp, xb in results:
+        scale = 1.0 / case["mm_per_px"]
+        assert np.hypot(*(np.array(cp.junction_px) - truth["junction_px"])) < 1.5 * scale  # 1.5 mm
+        assert cp.tip_in_view == truth["tip_in_view"]
+        if truth["tip_in_view"]:
+            assert np.hypot(*(np.array(cp.tip_px) - truth["tip_px"])) < 2.0
+            d = (cp.tip_heading_deg - truth["tip_heading_deg"] + 180) % 360 - 180
+            assert abs(d) < 1.0
+            assert cp.bending_length_mm == pytest.approx(case["x_b_mm"], abs=1.0)
+            assert xb.junction_source == "bending-length"
+        assert cp.turn == truth["turn"]
+        assert cp.radius_mm == pytest.approx(1e3 / case["kappa_per_m"], rel=0.03)
+        assert cp.bend_angle_deg == pytest.approx(truth["bend_angle_deg"], rel=0.05, abs=1.0) \
+            or not truth["tip_in_view"]
+
+
+def test_sign_follows_the_notch_side():
+    case = dict(kappa_per_m=12.0, x_b_mm=40.0, mm_per_px=0.06, seed=21, direction=-1)
+    img, truth = camera.render(**case)
+    right = measure_tip(img, mm_per_px=0.06, settings=TipSettings(notch_side="right"))
+    left = measure_tip(img, mm_per_px=0.06)  # default notch side "left"
+    assert right.kappa_per_m == pytest.approx(12.0, rel=0.02)
+    assert left.kappa_per_m == pytest.approx(-12.0, rel=0.02)
+    assert right.turn == left.turn == "right"
+
+
+def test_a_straight_wire_gives_zero_within_its_uncertainty():
+    m, truth = _measure(dict(kappa_per_m=0.0, x_b_mm=50.0, mm_per_px=0.07, seed=22, heading_deg=5.0))
+    assert abs(m.kappa_per_m) <= 2 * m.kappa_std_per_m
+    assert abs(m.kappa_per_m) < 0.2
+    assert m.turn == "straight"
+
+
+def test_precurved_straight_segment_and_bright_polarity():
+    m, _ = _measure(dict(kappa_per_m=15.0, x_b_mm=45.0, mm_per_px=0.05, seed=23,
+                         precurvature_per_m=1.0), bending_length_mm=45.0)
+    assert m.kappa_per_m == pytest.approx(15.0, abs=0.45)
+    img, truth = camera.render(kappa_per_m=10.0, x_b_mm=40.0, mm_per_px=0.06, seed=24,
+                               polarity="bright")
+    mb = measure_tip(img, mm_per_px=0.06, settings=TipSettings(polarity="bright"))
+    assert mb.kappa_per_m == pytest.approx(10.0, abs=0.3)
+
+
+def test_tip_leaving_the_frame():
+    m, truth = _measure(dict(kappa_per_m=8.0, x_b_mm=75.0, mm_per_px=0.03, seed=25,
+                             start_px=(100.0, 700.0)))
+    assert not truth["tip_in_view"] and not m.tip_in_view
+    assert m.kappa_per_m == pytest.approx(8.0, abs=0.24)
+    x, y = m.tip_px
+    # the last fitted point: within the end trim (1.5 diameters) plus a diameter of the border
+    assert min(x, y, 1439 - x, 1079 - y) < 3 * 0.48 / 0.03
+
+
+def test_roi_keeps_full_frame_coordinates():
+    case = dict(kappa_per_m=20.0, x_b_mm=30.0, mm_per_px=0.06, seed=26, clutter=10)
+    img, truth = camera.render(**case)
+    full = measure_tip(img, mm_per_px=0.06)
+    xs = [truth["start_px"][0], truth["tip_px"][0], truth["junction_px"][0]]
+    ys = [truth["start_px"][1], truth["tip_px"][1], truth["junction_px"][1]]
+    roi = (int(min(xs)) - 120, int(min(ys)) - 120, int(max(xs) - min(xs)) + 240,
+           int(max(ys) - min(ys)) + 240)
+    part = measure_tip(img, mm_per_px=0.06, roi=roi)
+    assert part.kappa_per_m == pytest.approx(full.kappa_per_m, abs=0.05)
+    assert np.allclose(part.tip_px, full.tip_px, atol=0.5)
+
+
+def test_no_wire_and_too_short_wire_raise_with_a_message():
+    blank = np.full((480, 640), 180, np.uint8)
+    with pytest.raises(NoWireFound, match="no wire"):
+        measure_tip(blank, mm_per_px=0.05)
+    img, _ = camera.render(kappa_per_m=10.0, x_b_mm=1.5, mm_per_px=0.05, seed=27,
+                           straight_length_mm=1.0, width=640, height=480)
+    with pytest.raises(NoWireFound, match="long enough|too short"):
+        measure_tip(img, mm_per_px=0.05)
+    with pytest.raises(NoWireFound, match="mm_per_px"):
+        measure_tip(img, mm_per_px=0.0)
+
+
+def test_bending_length_longer_than_the_wire_is_an_error():
+    img, _ = camera.render(kappa_per_m=10.0, x_b_mm=20.0, mm_per_px=0.06, seed=28)
+    m = measure_tip(img, mm_per_px=0.06, bending_length_mm=500.0)
+    # the junction is before the visible base: the whole visible wire is fitted
+    assert m.junction_source == "bending-length"
+    with pytest.raises(NoWireFound, match="bending_length_mm must be > 0"):
+        measure_tip(img, mm_per_px=0.06, bending_length_mm=-1.0)
+
+
+def test_sequence_keeps_failed_frames_as_rows():
+    frames = []
+    for i, k in enumerate((5.0, 10.0)):
+        img, _ = camera.render(kappa_per_m=k, x_b_mm=40.0, mm_per_px=0.08, seed=30 + i,
+                               width=800, height=600)
+        frames.append(img)
+    frames.insert(1, np.full((600, 800), 170, np.uint8))
+    seen = []
+    rows = measure_tip_sequence(frames, mm_per_px=0.08, on_frame=seen.append)
+    assert [r.status for r in rows] == ["ok", "error", "ok"]
+    assert [r.frame for r in rows] == [0, 1, 2] and len(seen) == 3
+    assert "no wire" in rows[1].message and math.isnan(rows[1].kappa_per_m)
+    assert rows[2].kappa_per_m == pytest.approx(10.0, abs=0.3)
+    d = rows[0].to_dict()
+    assert list(d)[:6] == ["frame", "t_s", "kappa_per_m", "kappa_std_per_m", "status", "message"]
+    no_scale = measure_tip_sequence(frames[:1])
+    assert no_scale[0].status == "error" and "mm_per_px" in no_scale[0].message
+
+
+def test_settings_from_a_recipe_table_and_result_keys():
+    st = settings_from_mapping(TipSettings, {"notch_side": "right", "base_px": [10, 20]})
+    assert st.notch_side == "right" and st.base_px == (10, 20)
+    with pytest.raises(SettingsError, match="unknown TipSettings key"):
+        settings_from_mapping(TipSettings, {"notch": "left"})
+    with pytest.raises(SettingsError, match="notch_side"):
+        TipSettings(notch_side="up")
+    m, _ = _measure(CASES[3])
+    keys = {"kappa_per_m", "radius_mm", "kappa_std_per_m", "bend_angle_deg", "junction_px",
+            "tip_px", "tip_heading_deg", "rms_px", "n_points", "tip_in_view"}
+    assert keys <= set(m.to_dict())
