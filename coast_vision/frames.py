@@ -42,7 +42,8 @@ DICOM FrameTime (``"FrameTime"``, ms per frame) or FrameTimeVector (``"FrameTime
 increments in ms, the first being 0) as pointed to by FrameIncrementPointer, else CineRate
 (``"CineRate"``, frames per second); a video's frame rate (``"fps"``); a live device's monotonic
 clock from its first frame (``"clock"``); otherwise the frame index itself (``"index"``, so
-``time_s`` is then a frame number, not seconds).
+``time_s`` is then a frame number, not seconds). Frames of a folder are always timed by their
+index in the folder (the files carry no common clock).
 """
 
 from __future__ import annotations
@@ -406,34 +407,73 @@ def to_uint8(
         return img
     if img.dtype == np.bool_:
         return img.astype(np.uint8) * np.uint8(255)
-    data = img.astype(np.float64, copy=False)
-    finite = np.isfinite(data)
+    small_int = img.dtype in (np.uint16, np.int16, np.int8)
     if window is not None:
         center, width = (float(v) for v in window)
         if not (math.isfinite(center) and math.isfinite(width)) or width <= 0:
             raise ValueError(f"window width must be positive and finite, got {window!r}")
-        if width <= 1.0:
-            out = np.where(data > center - 0.5, 255.0, 0.0)
-        else:
-            out = ((data - (center - 0.5)) / (width - 1.0) + 0.5) * 255.0
+
+        def mapping(x: np.ndarray) -> np.ndarray:
+            if width <= 1.0:
+                return np.where(x > center - 0.5, 255.0, 0.0)
+            return ((x - (center - 0.5)) / (width - 1.0) + 0.5) * 255.0
+
     else:
         lo_p, hi_p = percentiles
         if not 0.0 <= lo_p < hi_p <= 100.0:
             raise ValueError(
                 f"percentiles must satisfy 0 <= low < high <= 100, got {percentiles!r}"
             )
-        values = data[finite] if not finite.all() else data.ravel()
-        if values.size == 0:
-            return np.zeros(img.shape, np.uint8)
-        lo, hi = np.percentile(values, [lo_p, hi_p])
-        if hi <= lo:
-            # nearly constant: fall back to the full range, else everything is one value
-            lo, hi = float(values.min()), float(values.max())
+        if small_int:
+            lo, hi = _hist_percentiles(img, (lo_p, hi_p))
             if hi <= lo:
+                lo, hi = float(img.min()), float(img.max())
+        else:
+            data = img.astype(np.float64, copy=False)
+            values = data[np.isfinite(data)]
+            if values.size == 0:
                 return np.zeros(img.shape, np.uint8)
-        out = (data - lo) * (255.0 / (hi - lo))
-    out = np.where(finite, out, 0.0)
+            lo, hi = (float(v) for v in np.percentile(values, [lo_p, hi_p]))
+            if hi <= lo:  # nearly constant: fall back to the full range
+                lo, hi = float(values.min()), float(values.max())
+        if hi <= lo:
+            return np.zeros(img.shape, np.uint8)
+        scale = 255.0 / (hi - lo)
+
+        def mapping(x: np.ndarray) -> np.ndarray:
+            return (x - lo) * scale
+
+    if small_int:
+        # a look-up table over every possible value: same numbers, several times faster
+        info = np.iinfo(img.dtype)
+        levels = np.arange(info.min, info.max + 1, dtype=np.float64)
+        lut = np.clip(np.rint(mapping(levels)), 0, 255).astype(np.uint8)
+        if info.min == 0:
+            return lut[img]
+        return lut[img.astype(np.int32) - info.min]
+    data = img.astype(np.float64, copy=False)
+    finite = np.isfinite(data)
+    out = mapping(data)
+    if not finite.all():
+        out = np.where(finite, out, 0.0)
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def _hist_percentiles(img: np.ndarray, ps: tuple[float, float]) -> tuple[float, float]:
+    """np.percentile (linear interpolation) of a 8/16-bit integer image, from its histogram."""
+    info = np.iinfo(img.dtype)
+    flat = img.ravel()
+    idx = flat if info.min == 0 else flat.astype(np.int32) - info.min
+    cum = np.cumsum(np.bincount(idx, minlength=info.max - info.min + 1))
+    n = int(cum[-1])
+    out = []
+    for p in ps:
+        r = p / 100.0 * (n - 1)
+        k = int(math.floor(r))
+        v0 = int(np.searchsorted(cum, k, side="right"))
+        v1 = int(np.searchsorted(cum, min(k + 1, n - 1), side="right"))
+        out.append(v0 + (r - k) * (v1 - v0) + info.min)
+    return out[0], out[1]
 
 
 def natural_key(name: str) -> tuple:
@@ -556,10 +596,9 @@ def _image_decode_reason(path: Path, data: bytes) -> str:
 class _Selection:
     """Resolved frame selection: explicit indices, or "from start by step to the end"."""
 
-    indices: tuple[int, ...] | None  # None: open-ended
+    indices: tuple[int, ...] | None  # None: open-ended, from start by step until the source ends
     start: int = 0
     step: int = 1
-    stop: int | None = None  # for open-ended ranges with a known stop
 
 
 def _as_index(value: Any) -> int:
@@ -573,24 +612,21 @@ def _resolve_selection(frames: Any, reader: _Reader) -> _Selection:
     name = reader.name
 
     def check(i: int) -> int:
-        if count is None:
-            if i < 0:
-                if reader.count is not None and reader.count > 0:
-                    return reader.count + i if reader.count + i >= 0 else _out(i)
+        if count is not None:
+            j = i + count if i < 0 else i
+            if not 0 <= j < count:
+                valid = f"0-{count - 1}" if count else "none"
                 raise FrameReadError(
-                    f"frame {i} requested from {name}: negative indices need a source of known "
-                    "length"
+                    f"frame {i} requested but {name} has {count} frame(s) (valid indices: {valid})"
                 )
+            return j
+        if i >= 0:
             return i
-        j = i + count if i < 0 else i
-        if not 0 <= j < count:
-            _out(i)
-        return j
-
-    def _out(i: int) -> int:
-        top = f"0-{count - 1}" if count else "none"
+        hint = reader.count  # a video container's frame count: approximate, but usable here
+        if hint and hint + i >= 0:
+            return hint + i
         raise FrameReadError(
-            f"frame {i} requested but {name} has {count} frame(s) (valid indices: {top})"
+            f"frame {i} requested from {name}: negative indices need a source of known length"
         )
 
     if frames is None:
@@ -723,17 +759,44 @@ class _ImageReader(_Reader):
             self.count = n
         else:
             self.count = 1
+        self._chunk_start = 0
+        self._chunk: list[np.ndarray] = []
+        self._page_bytes = 0
 
-    def _decode(self, index: int) -> np.ndarray:
+    def _tiff_pages(self, start: int, count: int) -> list[np.ndarray] | None:
+        with _quiet_opencv():
+            ok, mats = cv2.imreadmulti(str(self.path), start, count, flags=cv2.IMREAD_UNCHANGED)
+        if not ok or not mats or len(mats) != count or any(m is None for m in mats):
+            return None
+        return list(mats)
+
+    def _tiff_page(self, index: int, *, ahead: bool) -> np.ndarray:
+        """Page ``index``; with ``ahead`` a chunk of following pages is decoded in the same call
+        (libtiff walks the page directory from the start on every open, so one page per call
+        would make reading a stack quadratic). The chunk holds at most ~128 MB."""
+        k = index - self._chunk_start
+        if 0 <= k < len(self._chunk):
+            return self._chunk[k]
+        n = 1
+        if ahead and self.count is not None:
+            per = self._page_bytes or 0
+            n = max(1, min(64, self.count - index, (128 << 20) // per if per else 8))
+        pages = self._tiff_pages(index, n) if n > 1 else None
+        if pages is None:  # one page only, or a bad page in the chunk: read just this one
+            pages = self._tiff_pages(index, 1)
+        if pages is None:
+            self._chunk = []
+            raise FrameReadError(
+                f"{self.path}: page {index} of {self.count} cannot be decoded (truncated or "
+                "corrupt TIFF)"
+            )
+        self._page_bytes = max(self._page_bytes, pages[0].nbytes)
+        self._chunk_start, self._chunk = index, pages
+        return pages[0]
+
+    def _decode(self, index: int, *, ahead: bool = True) -> np.ndarray:
         if self.is_tiff:
-            with _quiet_opencv():
-                ok, mats = cv2.imreadmulti(str(self.path), index, 1, flags=cv2.IMREAD_UNCHANGED)
-            if not ok or not mats or mats[0] is None:
-                raise FrameReadError(
-                    f"{self.path}: page {index} of {self.count} cannot be decoded (truncated or "
-                    "corrupt TIFF)"
-                )
-            img = mats[0]
+            img = self._tiff_page(index, ahead=ahead)
         else:
             try:
                 data = self.path.read_bytes()
@@ -761,8 +824,11 @@ class _ImageReader(_Reader):
             time_source="index",
         )
 
+    def close(self) -> None:
+        self._chunk = []
+
     def info(self) -> SourceInfo:
-        img = self._decode(0)
+        img = self._decode(0, ahead=False)
         return SourceInfo(
             frames=self.count,
             width=int(img.shape[1]),

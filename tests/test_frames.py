@@ -949,3 +949,20 @@ def test_real_file_decoder_missing_message(monkeypatch):
     monkeypatch.setattr(get_decoder(ts), "_available", {})
     with pytest.raises(DecoderMissingError, match=r"IM6\.dcm.*JPEG Lossless.*python-gdcm"):
         probe(REAL / "IM6.dcm")
+
+
+@pytest.mark.parametrize("dtype", [np.uint16, np.int16])
+def test_to_uint8_lookup_table_path_equals_float_formula(dtype):
+    """The 16-bit fast path (histogram percentiles + LUT) gives the float path's exact bytes."""
+    rng = np.random.default_rng(11)
+    info = np.iinfo(dtype)
+    for n, lo, hi in [(5000, info.min, info.max), (3000, 200, 260), (7, 0, 3)]:
+        img = rng.integers(lo, hi, (1, n), endpoint=True).astype(dtype)
+        as_float = img.astype(np.float64)
+        np.testing.assert_array_equal(to_uint8(img), to_uint8(as_float))
+        p_lo, p_hi = np.percentile(as_float, [0.5, 99.5])
+        if p_hi > p_lo:
+            expected = np.clip(np.rint((as_float - p_lo) * (255.0 / (p_hi - p_lo))), 0, 255)
+            np.testing.assert_array_equal(to_uint8(img), expected.astype(np.uint8))
+        win = (float(img.mean()), 40.0)
+        np.testing.assert_array_equal(to_uint8(img, window=win), to_uint8(as_float, window=win))
