@@ -54,6 +54,7 @@ import itertools
 import math
 import os
 import re
+import struct
 import time
 import warnings
 from collections.abc import Iterable, Iterator
@@ -743,6 +744,86 @@ def _file_kind(path: Path) -> str | None:
 # ---- single images and TIFF stacks ---------------------------------------------------------
 
 
+_TIFF_TYPES = {3: "H", 4: "I", 16: "Q"}  # SHORT, LONG, LONG8: the types of strip/tile tags
+_TIFF_DATA_TAGS = {273: "offsets", 324: "offsets", 279: "counts", 325: "counts"}
+
+
+def _tiff_layout(path: Path) -> tuple[int, str | None] | None:
+    """Walk a TIFF's page directories without decoding: (complete pages, why the next is broken).
+
+    A page is complete when its directory and all its strips/tiles lie inside the file. Returns
+    None when the file is not a TIFF this walker understands (OpenCV is then trusted alone).
+    """
+    size = path.stat().st_size
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(16)
+            if head[:2] not in (b"II", b"MM"):
+                return None
+            bo = "<" if head[:2] == b"II" else ">"
+            version = struct.unpack(bo + "H", head[2:4])[0]
+            if version == 42:
+                big, off = False, struct.unpack(bo + "I", head[4:8])[0]
+            elif version == 43 and len(head) >= 16:
+                big, off = True, struct.unpack(bo + "Q", head[8:16])[0]
+            else:
+                return None
+            count_fmt, entry_len, ptr_fmt = ("Q", 20, "Q") if big else ("H", 12, "I")
+            ptr_len = struct.calcsize(ptr_fmt)
+            pages = 0
+            seen: set[int] = set()
+            while off:
+                where = f"page {pages}"
+                if off in seen:
+                    return pages, f"{where}: the page directories loop"
+                seen.add(off)
+                fh.seek(off)
+                raw = fh.read(struct.calcsize(count_fmt))
+                if len(raw) < struct.calcsize(count_fmt):
+                    return pages, (
+                        f"{where}: its directory at byte {off} lies beyond the end of the file "
+                        f"({size} bytes); the file is truncated"
+                    )
+                n = struct.unpack(bo + count_fmt, raw)[0]
+                body = fh.read(n * entry_len + ptr_len)
+                if len(body) < n * entry_len + ptr_len:
+                    return pages, f"{where}: its directory is cut off; the file is truncated"
+                found: dict[str, np.ndarray] = {}
+                for e in range(n):
+                    ent = body[e * entry_len : (e + 1) * entry_len]
+                    tag, typ = struct.unpack(bo + "HH", ent[:4])
+                    if tag not in _TIFF_DATA_TAGS or typ not in _TIFF_TYPES:
+                        continue
+                    cnt = struct.unpack(bo + ("Q" if big else "I"), ent[4 : 12 if big else 8])[0]
+                    field_bytes = ent[12:20] if big else ent[8:12]
+                    item = struct.calcsize(_TIFF_TYPES[typ])
+                    if cnt * item <= len(field_bytes):
+                        data = field_bytes[: cnt * item]
+                    else:
+                        at = struct.unpack(bo + ptr_fmt, field_bytes)[0]
+                        here = fh.tell()
+                        fh.seek(at)
+                        data = fh.read(cnt * item)
+                        fh.seek(here)
+                        if len(data) < cnt * item:
+                            return pages, f"{where}: its strip table is cut off; truncated file"
+                    dtype = np.dtype(_TIFF_TYPES[typ]).newbyteorder(bo)
+                    found[_TIFF_DATA_TAGS[tag]] = np.frombuffer(data, dtype).astype(np.int64)
+                if "offsets" in found and "counts" in found and found["offsets"].size:
+                    m = min(found["offsets"].size, found["counts"].size)
+                    end = int((found["offsets"][:m] + found["counts"][:m]).max())
+                    if end > size:
+                        return pages, (
+                            f"{where}: its image data end at byte {end} but the file has only "
+                            f"{size} bytes; the file is truncated"
+                        )
+                pages += 1
+                off = struct.unpack(bo + ptr_fmt, body[n * entry_len :])[0]
+            return pages, None
+    except (OSError, struct.error, ValueError):
+        return None
+
+
 class _ImageReader(_Reader):
     def __init__(self, path: Path, *, user_mm_per_px: float | None) -> None:
         self.path = path
@@ -750,13 +831,25 @@ class _ImageReader(_Reader):
         self.user = user_mm_per_px
         self.is_tiff = path.suffix.lower() in _TIFF_SUFFIXES or _is_tiff_bytes(path)
         self.kind = "tiff" if self.is_tiff else "image"
+        self.truncation: str | None = None
+        self.complete = 1
         if self.is_tiff:
-            with _quiet_opencv():
-                n = int(cv2.imcount(str(path), cv2.IMREAD_UNCHANGED))
-            if n <= 0:
-                data = path.read_bytes()
-                raise FrameReadError(f"{path}: cannot read: {_image_decode_reason(path, data)}")
-            self.count = n
+            layout = _tiff_layout(path)
+            if layout is not None and layout[1] is not None:
+                complete, reason = layout
+                if complete == 0:
+                    raise FrameReadError(f"{path}: cannot read the TIFF: {reason}")
+                # the broken page counts, so that asking for it (or for all) raises its reason
+                self.complete, self.truncation, self.count = complete, reason, complete + 1
+            else:
+                with _quiet_opencv():
+                    n = int(cv2.imcount(str(path), cv2.IMREAD_UNCHANGED))
+                if layout is not None and layout[0] > 0:
+                    n = layout[0]
+                if n <= 0:
+                    data = path.read_bytes()
+                    raise FrameReadError(f"{path}: cannot read: {_image_decode_reason(path, data)}")
+                self.count = self.complete = n
         else:
             self.count = 1
         self._chunk_start = 0
@@ -774,13 +867,15 @@ class _ImageReader(_Reader):
         """Page ``index``; with ``ahead`` a chunk of following pages is decoded in the same call
         (libtiff walks the page directory from the start on every open, so one page per call
         would make reading a stack quadratic). The chunk holds at most ~128 MB."""
+        if index >= self.complete and self.truncation:
+            raise FrameReadError(f"{self.path}: {self.truncation}")
         k = index - self._chunk_start
         if 0 <= k < len(self._chunk):
             return self._chunk[k]
         n = 1
-        if ahead and self.count is not None:
+        if ahead:
             per = self._page_bytes or 0
-            n = max(1, min(64, self.count - index, (128 << 20) // per if per else 8))
+            n = max(1, min(64, self.complete - index, (128 << 20) // per if per else 8))
         pages = self._tiff_pages(index, n) if n > 1 else None
         if pages is None:  # one page only, or a bad page in the chunk: read just this one
             pages = self._tiff_pages(index, 1)
@@ -828,6 +923,10 @@ class _ImageReader(_Reader):
         self._chunk = []
 
     def info(self) -> SourceInfo:
+        if self.truncation:
+            raise FrameReadError(
+                f"{self.path}: {self.truncation} (pages 0-{self.complete - 1} are readable)"
+            )
         img = self._decode(0, ahead=False)
         return SourceInfo(
             frames=self.count,

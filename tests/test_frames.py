@@ -534,6 +534,32 @@ def test_tiff_stack(tmp_path, bits):
     np.testing.assert_array_equal(f2.image, px[2])
 
 
+def test_tiff_stack_random_order_and_long_stack(tmp_path):
+    px = stack(70, 12, 16, bits=16)  # more pages than one decoding chunk
+    path = tmp_path / "long.tif"
+    assert cv2.imwritemulti(str(path), list(px))
+    order = [69, 3, 4, 0, 40, 41, 3]
+    np.testing.assert_array_equal(images(read_frames(path, frames=order)), px[order])
+    np.testing.assert_array_equal(images(read_frames(path)), px)
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.999])
+def test_truncated_tiff_stack_gives_complete_pages_then_fails(tmp_path, keep):
+    px = stack(5, bits=16)
+    path = tmp_path / "cut.tif"
+    assert cv2.imwritemulti(str(path), list(px))
+    data = path.read_bytes()
+    path.write_bytes(data[: int(len(data) * keep)])
+    got = []
+    with pytest.raises(FrameReadError, match=r"cut\.tif: page \d: .*truncated"):
+        for f in read_frames(path):
+            got.append(f)
+    assert 1 <= len(got) < 5
+    np.testing.assert_array_equal(images(got), px[: len(got)])
+    with pytest.raises(FrameReadError, match=r"cut\.tif: .*truncated.*readable"):
+        probe(path)
+
+
 def test_image_with_unknown_suffix_is_sniffed(tmp_path):
     px = stack(1)[0]
     ok, buf = cv2.imencode(".png", px)
