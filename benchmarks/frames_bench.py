@@ -172,8 +172,10 @@ def main() -> int:
         base = median_time(naive, repeats=7)
         rows.append(("to_uint8", "1024x1024 uint16", ours, base, 1.5))
 
-    print(f"OpenCV threads: {cv2.getNumThreads()}  (cv2 {cv2.__version__}, pydicom "
-          f"{pydicom.__version__}, numpy {np.__version__}, {os.cpu_count()} CPUs)")
+    print(
+        f"OpenCV threads: {cv2.getNumThreads()}  (cv2 {cv2.__version__}, pydicom "
+        f"{pydicom.__version__}, numpy {np.__version__}, {os.cpu_count()} CPUs)"
+    )
     print(f"{'case':<13} {'data':<28} {'ours ms':>9} {'base ms':>9} {'ratio':>7} {'target':>7}  ok")
     all_ok = True
     for name, data, ours, base, target in rows:
