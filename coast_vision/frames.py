@@ -988,32 +988,43 @@ def _floats(value: Any) -> list[float] | None:
     return out or None
 
 
-def _square_spacing(values: list[float] | None, tag: str, name: str, warn: bool) -> float | None:
+def _spacing_warning(text: str, kind: str, warned: set[str] | None, stacklevel: int) -> None:
+    """Warn once per ``kind`` when ``warned`` is a set (a folder), else every time."""
+    if warned is not None:
+        if kind in warned:
+            return
+        warned.add(kind)
+        text += " (said once for the folder)"
+    warnings.warn(text, PixelSpacingWarning, stacklevel=stacklevel + 1)
+
+
+def _square_spacing(
+    values: list[float] | None, tag: str, name: str, warned: set[str] | None
+) -> float | None:
     if not values:
         return None
     vals = values[:2] if len(values) >= 2 else values * 2
     if not all(math.isfinite(v) and v > 0 for v in vals):
-        if warn:
-            warnings.warn(
-                f"{name}: {tag} {values!r} is not a positive spacing; ignored",
-                PixelSpacingWarning,
-                stacklevel=4,
-            )
+        _spacing_warning(
+            f"{name}: {tag} {values!r} is not a positive spacing; ignored", "bad", warned, 6
+        )
         return None
     row, col = vals
-    if abs(row - col) > 0.01 * max(row, col) and warn:
-        warnings.warn(
+    if abs(row - col) > 0.01 * max(row, col):
+        _spacing_warning(
             f"{name}: non-square pixels ({tag} row {row:g} mm, column {col:g} mm); using the "
             f"mean {0.5 * (row + col):g} mm/px",
-            PixelSpacingWarning,
-            stacklevel=4,
+            "non-square",
+            warned,
+            6,
         )
     return 0.5 * (row + col)
 
 
 def _dicom_spacing(
-    ds: Any, name: str, user: float | None, warn: bool = True
+    ds: Any, name: str, user: float | None, warned: set[str] | None = None
 ) -> tuple[float | None, str]:
+    """(mm_per_px, source) by the precedence of the module docstring."""
     if user is not None:
         return user, "user"
     ps = _floats(ds.get("PixelSpacing"))
@@ -1024,24 +1035,24 @@ def _dicom_spacing(
                 measures = shared[0].get("PixelMeasuresSequence")
                 if measures:
                     ps = _floats(measures[0].get("PixelSpacing"))
-    value = _square_spacing(ps, "PixelSpacing", name, warn)
+    value = _square_spacing(ps, "PixelSpacing", name, warned)
     if value is not None:
         return value, "PixelSpacing"
     ips = _floats(ds.get("ImagerPixelSpacing"))
-    value = _square_spacing(ips, "ImagerPixelSpacing", name, warn)
+    value = _square_spacing(ips, "ImagerPixelSpacing", name, warned)
     if value is not None:
         mag = _floats(ds.get("EstimatedRadiographicMagnificationFactor"))
         if mag and math.isfinite(mag[0]) and mag[0] > 0:
             return value / mag[0], "ImagerPixelSpacing/EstimatedRadiographicMagnificationFactor"
-        if warn:
-            warnings.warn(
-                f"{name}: only ImagerPixelSpacing ({value:g} mm) is known and no "
-                "EstimatedRadiographicMagnificationFactor: this is the spacing at the detector, "
-                "larger than in the patient by the geometric magnification; give --mm-per-px "
-                "for true millimetres",
-                PixelSpacingWarning,
-                stacklevel=4,
-            )
+        _spacing_warning(
+            f"{name}: only ImagerPixelSpacing ({value:g} mm) is known and no "
+            "EstimatedRadiographicMagnificationFactor: this is the spacing at the detector, "
+            "larger than in the patient by the geometric magnification; give --mm-per-px "
+            "for true millimetres",
+            "detector",
+            warned,
+            5,
+        )
         return value, "ImagerPixelSpacing"
     return None, "none"
 
@@ -1100,7 +1111,7 @@ class _DicomReader(_Reader):
         path: Path,
         *,
         user_mm_per_px: float | None,
-        warn_spacing: bool = True,
+        spacing_warned: set[str] | None = None,
         time_from_index: bool = False,
     ) -> None:
         from pydicom.errors import InvalidDicomError
@@ -1162,7 +1173,7 @@ class _DicomReader(_Reader):
         self.photometric = str(ds.get("PhotometricInterpretation") or "MONOCHROME2").strip()
         self.modality = str(ds.get("Modality")).strip() if ds.get("Modality") else None
         self.mm_per_px, self.mm_per_px_source = _dicom_spacing(
-            ds, self.name, user_mm_per_px, warn=warn_spacing
+            ds, self.name, user_mm_per_px, warned=spacing_warned
         )
         if time_from_index:
             self.times, self.frame_time_s, self.time_source = None, None, "index"
@@ -1413,7 +1424,7 @@ class _FolderReader(_Reader):
         self.user = user_mm_per_px
         self.on_error = on_error
         self._current: tuple[Path, _Reader] | None = None
-        self._spacing_warned = False
+        self._spacing_warned: set[str] = set()  # spacing warnings are given once per folder
         names = sorted((p.name for p in path.iterdir()), key=natural_key)
         entries: list[_Entry] = []
         skipped: list[str] = []
@@ -1472,16 +1483,14 @@ class _FolderReader(_Reader):
         reader = _DicomReader(
             p,
             user_mm_per_px=self.user,
-            warn_spacing=not self._spacing_warned,
+            spacing_warned=self._spacing_warned,
             time_from_index=True,
         )
-        if reader.mm_per_px_source == "ImagerPixelSpacing":
-            self._spacing_warned = True
         return reader
 
     def _warn(self, p: Path, reason: str, verb: str) -> None:
         warnings.warn(
-            FrameReadWarning(f"{p}: {verb}: {reason}", path=str(p), reason=reason), stacklevel=4
+            FrameReadWarning(f"{p}: {verb}: {reason}", path=str(p), reason=reason), stacklevel=5
         )
 
     def _fail(self, p: Path, exc: FrameReadError) -> None:

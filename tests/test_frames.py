@@ -624,6 +624,17 @@ def test_folder_of_dicoms_and_multiframe_counts(tmp_path):
     assert a.exists() and b.exists()
 
 
+def test_folder_spacing_warning_is_given_once(tmp_path):
+    for i in range(3):
+        make_dicom(tmp_path / f"d{i}.dcm", stack(1, seed=i), ImagerPixelSpacing=[0.39, 0.39])
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        frames = list(read_frames(tmp_path))
+    assert len(frames) == 3 and all(f.mm_per_px_source == "ImagerPixelSpacing" for f in frames)
+    spacing = [w for w in rec if issubclass(w.category, PixelSpacingWarning)]
+    assert len(spacing) == 1 and "detector" in str(spacing[0].message)
+
+
 def test_empty_folder_and_folder_without_images(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(FrameReadError, match="empty"):
