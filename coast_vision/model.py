@@ -283,6 +283,12 @@ def _validate(p: ModelParams) -> None:
         ok_lo = v >= lo if lo_in else v > lo
         ok_hi = v <= hi if hi_in else v < hi
         if not (ok_lo and ok_hi):
+            if key == "kappa_pc_per_m" and v < 0:
+                raise _range_error(
+                    key, v,
+                    "must be >= 0; a pre-curvature toward the backbone mirrors the tendon "
+                    "geometry (arm delta_w - ybar), which this model does not cover",
+                )
             raise _range_error(key, v)
     if p.id_out_mm >= p.od_out_mm:
         raise _range_error("id_out_mm", p.id_out_mm, f"must be below od_out_mm = {p.od_out_mm:g}")

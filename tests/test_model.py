@@ -362,7 +362,7 @@ def test_params_validation_names_key_and_range():
         ModelParams(id_out_mm=0.5)
     with pytest.raises(ParamsError, match="notch_depth_mm = 0.5"):
         ModelParams(notch_depth_mm=0.5)
-    with pytest.raises(ParamsError, match="kappa_pc_per_m = -1"):
+    with pytest.raises(ParamsError, match="kappa_pc_per_m = -1 .*mirrors the tendon geometry"):
         ModelParams(kappa_pc_per_m=-1.0)
     with pytest.raises(ParamsError, match="alpha_o_rad"):
         ModelParams(alpha_o_rad=-0.1)
@@ -520,3 +520,23 @@ def test_fit_report_and_params_file(tmp_path):
     assert js["estimates"]["eta"] == pytest.approx(fit.estimates["eta"])
     write_params_toml(tmp_path / "fitted.toml", fit.params)
     assert load_params(tmp_path / "fitted.toml") == fit.params
+
+
+def test_weighted_fit_discounts_uncertain_points():
+    from coast_vision.measurements import Measurements
+
+    xt, xb, xd, k = sweep_design(TRUTH)
+    rng = np.random.default_rng(8)
+    kap = k + rng.normal(0.0, 0.1, k.size)
+    std = np.full(k.size, 0.1)
+    bad = (xd == 250.0) & (xb == 60.0)
+    kap[bad] += 3.0  # one group is off by 3 1/m ...
+    std[bad] = 100.0  # ... and says it is unreliable
+    data = Measurements.from_arrays(xt, xb, xd, kap, kappa_std_per_m=std)
+    weighted = fit_params(data, params=P)  # weights used by default when the column is there
+    plain = fit_params(data, params=P, weighted=False)
+    err_w = abs(weighted.estimates["mu_inn"] - TRUTH.mu_inn)
+    err_p = abs(plain.estimates["mu_inn"] - TRUTH.mu_inn)
+    assert err_w < 0.01 < err_p
+    with pytest.raises(DataError, match="no kappa_std_per_m"):
+        fit_params(Measurements.from_arrays(xt, xb, xd, kap), params=P, weighted=True)

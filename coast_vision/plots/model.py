@@ -94,18 +94,19 @@ def plot_curves(
                     if np.any(sel):
                         xmax = max(xmax, float(data.x_t_mm[sel].max()) * 1.03)
             xt, k = _curve(params, xb, xd, xmax)
-            ax.plot(xt, k, color=cols[xb], lw=2, label=f"model, $X_b$ = {xb:g} mm")
+            ax.plot(xt, k, color=cols[xb], lw=2, label=f"$X_b$ = {xb:g} mm")
             if data is not None:
                 sel = np.isclose(data.x_d_mm, xd) & np.isclose(data.x_b_mm, xb)
                 if np.any(sel):
+                    first = not any(h.get_label() == "measured" for h in ax.lines)
                     ax.plot(data.x_t_mm[sel], data.kappa_per_m[sel], "o", ms=4, mfc="none",
-                            color=cols[xb], label=f"data, $X_b$ = {xb:g} mm")
+                            color=cols[xb], label="measured" if first else "_nolegend_")
         ax.set_title(f"$X_d$ = {xd:g} mm")
         ax.set_xlabel("tendon stroke $X_t$ [mm]")
         ax.grid(alpha=0.3)
         ax.set_xlim(left=0)
     axes[0][0].set_ylabel(r"curvature $\kappa$ [1/m]")
-    axes[0][-1].legend(fontsize=8, loc="lower right")
+    axes[0][0].legend(fontsize=8, loc="lower right", title="model (lines)", title_fontsize=8)
     fig.suptitle(title or (
         f"bending-joint model: $\\eta$ = {params.eta:.5g}, $\\mu_{{inn}}$ = {params.mu_inn:.3g}, "
         f"$\\mu_{{poly}}$ = {params.mu_poly:.3g}"
