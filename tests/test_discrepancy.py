@@ -1,0 +1,225 @@
+"""The discrepancy workflow on plants whose effects are hidden from it."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from coast_vision import discrepancy as D
+from coast_vision.errors import DataError, ParamsError
+from coast_vision.measurements import Measurements
+from coast_vision.sim.plant import PlantDesign, plant_params, simulate
+
+# one clear case per candidate (sizes well inside the plant's randomized ranges)
+SINGLE = {
+    "notch_friction": {"eta": 1.005},
+    "spool_friction": {"mu_spool": 0.25},
+    "proximal_friction": {"mu_proximal": 0.3},
+    "path_friction": {"mu_path_inn": 0.1, "mu_path_poly": 0.5},
+    "precurvature": {"dkappa_pc_per_m": 3.0},
+    "tendon_slack": {"slack_mm": 0.06},
+    "hysteresis": {"hysteresis_mm": 0.06},
+    "low_stroke_compliance": {"compliance_mm": 0.08, "kappa_0_per_m": 3.0},
+}
+
+
+@pytest.mark.parametrize("name", sorted(SINGLE))
+def test_each_candidate_alone_is_found_and_named(name):
+    pd = simulate({name: SINGLE[name]}, noise_per_m=0.3, seed=11)
+    rep = D.diagnose(pd.measurements)
+    assert rep.effects_added[:1] == (name,)
+    assert len(rep.effects_added) == 1
+    assert rep.rmse_after_per_m <= 1.2 * 0.3
+    assert rep.rmse_before_per_m > 2 * rep.rmse_after_per_m
+    est = {p.name: p for p in rep.final_params if p.effect == name}
+    for key, true in SINGLE[name].items():
+        # fitted within 5 standard errors (or 5 % when the error is tiny)
+        assert abs(est[key].value - true) <= max(5 * est[key].std, 0.05 * abs(true)), key
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_no_extra_effect_gets_none_added(seed):
+    pd = simulate(None, noise_per_m=0.2 + 0.2 * seed / 2, seed=seed)
+    rep = D.diagnose(pd.measurements)
+    assert rep.effects_added == ()
+    assert rep.rmse_after_per_m == pytest.approx(rep.rmse_before_per_m)
+    assert any("No structure" in w for w in rep.where)
+
+
+def test_notch_and_path_friction_are_reported_confounded():
+    pd = simulate({"notch_friction": {"eta": 1.005}}, noise_per_m=0.3, seed=5)
+    rep = D.diagnose(pd.measurements)
+    assert rep.effects_added == ("notch_friction",)
+    pairs = [set(c.effects) for c in rep.confounded]
+    assert {"notch_friction", "path_friction"} in pairs
+    c = next(c for c in rep.confounded if set(c.effects) == {"notch_friction", "path_friction"})
+    assert "alpha_path" in c.separate_by or "tension" in c.separate_by
+
+
+def test_a_pair_is_found():
+    eff = {"spool_friction": {"mu_spool": 0.2}, "tendon_slack": {"slack_mm": 0.05}}
+    pd = simulate(eff, noise_per_m=0.25, seed=3)
+    rep = D.diagnose(pd.measurements)
+    assert set(rep.effects_added) == set(eff)
+    assert len(rep.steps) == 2
+    assert rep.steps[0].rmse_per_m > rep.steps[1].rmse_per_m
+    assert rep.rmse_after_per_m <= 1.2 * 0.25
+
+
+def test_where_sentences_name_the_spool():
+    pd = simulate({"spool_friction": {"mu_spool": 0.3}}, noise_per_m=0.3, seed=2)
+    rep = D.diagnose(pd.measurements)
+    text = " ".join(rep.where)
+    assert "under-predicts the stroke" in text
+    assert "X_d = 200 mm" in text and "X_d = 250 mm" in text
+    assert "grows with the wire left on the spool" in text
+    assert "95 % CI" in text
+    # after the fix the residual is at the noise level
+    assert "at the noise level" in rep.where_after[0]
+
+
+def test_where_sentence_for_direction():
+    pd = simulate({"hysteresis": {"hysteresis_mm": 0.08}}, noise_per_m=0.3, seed=2)
+    rep = D.diagnose(pd.measurements, settings=D.DiscrepancySettings(candidates=("hysteresis",)))
+    assert any(w.startswith("Direction matters") for w in rep.where)
+
+
+def test_noise_sources_in_priority():
+    des = PlantDesign(n_trials=2, n_steps=7, report_std=True)
+    pd = simulate(None, design=des, noise_per_m=0.3, seed=4)
+    m = pd.measurements
+    sigma, src = D.estimate_noise(m, noise_per_m=0.9)
+    assert src == "replicate trials" and sigma == pytest.approx(0.3, rel=0.2)
+    no_trial = Measurements.from_arrays(
+        m.x_t_mm,
+        m.x_b_mm,
+        m.x_d_mm,
+        m.kappa_per_m,
+        direction=m.direction,
+        kappa_std_per_m=np.full(m.n, 0.45),
+    )
+    assert D.estimate_noise(no_trial, noise_per_m=0.9) == (
+        pytest.approx(0.45),
+        "kappa_std_per_m column",
+    )
+    bare = Measurements.from_arrays(
+        m.x_t_mm, m.x_b_mm, m.x_d_mm, m.kappa_per_m, direction=m.direction
+    )
+    assert D.estimate_noise(bare, noise_per_m=0.9) == (0.9, "--noise-per-m")
+    sigma, src = D.estimate_noise(bare)
+    assert src == "scatter within sweeps" and sigma == pytest.approx(0.3, rel=0.25)
+
+
+def test_fast_inverse_matches_exact_bisection():
+    eff = {
+        "spool_friction": {"mu_spool": 0.2},
+        "precurvature": {"dkappa_pc_per_m": 2.0},
+        "low_stroke_compliance": {"compliance_mm": 0.05, "kappa_0_per_m": 2.0},
+    }
+    pd = simulate(eff, noise_per_m=0.0, seed=0)
+    d = D._as_data(pd.measurements)
+    params = plant_params("seed-eq1")
+    ev = D._Evaluator(d, params, (), 160)
+    from coast_vision.effects import get_effect
+
+    struct = tuple(get_effect(n) for n in eff)
+    theta = np.concatenate([get_effect(n).values(v) for n, v in eff.items()])
+    fast = ev.kappa(struct, theta)
+    assert np.max(np.abs(fast - pd.kappa_true_per_m)) < 0.02
+
+
+def test_seed_eq4_base_refits_its_friction_and_finds_slack():
+    pd = simulate({"tendon_slack": {"slack_mm": 0.08}}, base="seed-eq4", noise_per_m=0.3, seed=7)
+    rep = D.diagnose(pd.measurements, base="seed-eq4")
+    assert set(rep.free_base_params) == {"eta", "mu_inn", "mu_poly"}
+    assert "spool_friction" in rep.base_contains
+    assert rep.effects_added == ("tendon_slack",)
+    assert rep.rmse_after_per_m <= 1.2 * 0.3
+
+
+def test_report_dict_and_folder(tmp_path):
+    pd = simulate({"tendon_slack": {"slack_mm": 0.05}}, noise_per_m=0.3, seed=1)
+    rep = D.diagnose(
+        pd.measurements, settings=D.DiscrepancySettings(candidates=("tendon_slack", "hysteresis"))
+    )
+    d = rep.to_dict()
+    for key in (
+        "effects_added",
+        "rmse_before_per_m",
+        "rmse_after_per_m",
+        "noise_per_m",
+        "noise_source",
+        "steps",
+        "where",
+        "confounded",
+    ):
+        assert key in d
+    step = d["steps"][0]
+    assert step["effect"] == "tendon_slack"
+    assert set(step) >= {"effect", "rmse_per_m", "score", "params"}
+    assert "tendon_slack.slack_mm" in step["params"]
+    json.dumps(d)
+    rows = d["groups"]["rows"]
+    assert len(rows) == 8 and len(rows[0]["rmse_per_m"]) == 2
+    files = D.write_report(rep, tmp_path / "rep")
+    names = {f.name for f in files}
+    assert {
+        "report.json",
+        "report.md",
+        "groups.csv",
+        "residuals.csv",
+        "residuals.png",
+        "model_vs_data.png",
+    } <= names
+    for f in files:
+        assert f.stat().st_size > 0
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "tendon_slack" in md and "| X_d [mm] |" in md
+
+
+def test_bad_inputs():
+    m = Measurements.from_arrays([0.1, 0.2], [40, 40], [200, 200], [1.0, 2.0])
+    with pytest.raises(DataError, match="at least 8"):
+        D.diagnose(m)
+    pd = simulate(None, noise_per_m=0.3, seed=0)
+    with pytest.raises(ParamsError, match="seed-eq1"):
+        D.diagnose(pd.measurements, base="seed-eq7")
+    with pytest.raises(ParamsError, match="known effects"):
+        D.DiscrepancySettings(candidates=("nonsense",))
+
+
+def test_without_direction_hysteresis_is_not_tested():
+    pd = simulate(None, design=PlantDesign(directions=("up",)), noise_per_m=0.3, seed=0)
+    rep = D.diagnose(pd.measurements)
+    assert any(t.startswith("hysteresis") for t in rep.not_tested)
+
+
+def test_end_to_end_camera_frames_with_hidden_effect():
+    """A plant with hidden spool friction, imaged by the camera renderer, measured by measure_tip."""
+    from coast_vision.sim.camera import render
+
+    des = PlantDesign(x_b_mm=(30.0, 50.0), x_d_mm=(200.0, 250.0), n_steps=7, kappa_max_per_m=25.0)
+    pd = simulate({"spool_friction": {"mu_spool": 0.3}}, design=des, noise_per_m=0.0, seed=0)
+    m = pd.measurements
+    images = (
+        render(
+            kappa_per_m=float(k), x_b_mm=float(xb), mm_per_px=0.05, seed=i, width=720, height=540
+        )[0]
+        for i, (k, xb) in enumerate(zip(pd.kappa_true_per_m, m.x_b_mm, strict=True))
+    )
+    log = {
+        "frame": np.arange(m.n),
+        "x_t_mm": m.x_t_mm,
+        "x_b_mm": m.x_b_mm,
+        "x_d_mm": m.x_d_mm,
+        "direction": np.where(m.direction > 0, "up", "down"),
+    }
+    meas = D.measurements_from_frames(images, log, mm_per_px=0.05)
+    assert meas.n >= 0.9 * m.n
+    rep = D.diagnose(meas)
+    assert rep.effects_added[:1] == ("spool_friction",)
+    est = next(p for p in rep.final_params if p.name == "mu_spool")
+    assert est.value == pytest.approx(0.3, abs=0.03)
+    assert rep.rmse_after_per_m < 0.2 * rep.rmse_before_per_m

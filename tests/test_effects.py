@@ -1,0 +1,166 @@
+"""Candidate effects: registry, documentation, composition with the model, inverse."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coast_vision import effects as E
+from coast_vision import model as M
+from coast_vision.errors import DataError, ParamsError
+
+REQUIRED = (
+    "notch_friction",
+    "spool_friction",
+    "path_friction",
+    "precurvature",
+    "tendon_slack",
+    "hysteresis",
+    "low_stroke_compliance",
+)
+
+
+@pytest.fixture(scope="module")
+def eq1():
+    return M.load_params().replace(eta=1.0, mu_inn=0.0, mu_poly=0.0, kappa_pc_per_m=0.0)
+
+
+@pytest.fixture(scope="module")
+def pts(eq1):
+    xb = np.array([30.0, 40.0, 50.0, 60.0, 30.0, 60.0])
+    xd = np.array([200.0, 200.0, 250.0, 250.0, 100.0, 0.0])
+    d = np.array([1, -1, 1, -1, 1, -1])
+    return E.OperatingPoints.build(xb, xd, d, eq1)
+
+
+def test_registry_has_required_documented_candidates():
+    names = E.effect_names()
+    for n in REQUIRED:
+        assert n in names
+    for n in names:
+        eff = E.get_effect(n)
+        doc = (eff.__doc__ or "").strip()
+        assert len(doc) > 200, n  # a real paragraph of physics
+        assert "Enters" in doc or "Modelled" in doc or "enters" in doc, n
+        assert eff.parameters, n
+        for p in eff.parameters:
+            assert p.unit and p.lower < p.start < p.upper and p.lower <= p.neutral <= p.upper
+        assert eff.separate_by
+        d = eff.describe()
+        assert d["name"] == n and len(d["parameters"]) == len(eff.parameters)
+
+
+def test_unknown_effect_and_bad_values_raise():
+    with pytest.raises(ParamsError, match="known effects"):
+        E.get_effect("magic_friction")
+    with pytest.raises(ParamsError, match="outside its bounds"):
+        E.get_effect("tendon_slack").values({"slack_mm": -1.0})
+    with pytest.raises(ParamsError, match="unknown parameter"):
+        E.get_effect("tendon_slack").values({"slak_mm": 0.1})
+
+
+def test_direction_sign():
+    assert E.direction_sign(["up", "down", "pull", "release"]).tolist() == [1, -1, 1, -1]
+    assert E.direction_sign(np.array([1, -1, 0])).tolist() == [1, -1, 0]
+    with pytest.raises(DataError, match="row 2"):
+        E.direction_sign(["up", "sideways"])
+
+
+def test_no_effect_and_neutral_effects_equal_the_model(eq1, pts):
+    k = np.array([0.0, 3.0, 10.0, 25.0, 40.0, 5.0])
+    ref = M.tendon_stroke(k, pts.x_b_mm, pts.x_d_mm, eq1)
+    assert np.allclose(E.EffectModel.create(eq1).stroke(k, pts), ref, atol=1e-12)
+    neutral = {n: E.get_effect(n).neutral() for n in E.effect_names()}
+    em = E.EffectModel.create(eq1, neutral)
+    assert np.allclose(em.stroke(k, pts), ref, atol=1e-12)
+
+
+def test_friction_effects_map_onto_eq4_keys(eq1, pts):
+    k = np.array([2.0, 5.0, 10.0, 20.0, 30.0, 8.0])
+    unit = M.elastic_stroke_unit(k, eq1)
+    geo = M.geometric_stroke(k, pts.x_b_mm, eq1)
+    # notch friction == Eq. (4) with eta
+    em = E.EffectModel.create(eq1, {"notch_friction": {"eta": 1.006}})
+    ref = M.tendon_stroke(k, pts.x_b_mm, pts.x_d_mm, eq1.replace(eta=1.006))
+    assert np.allclose(em.stroke(k, pts), ref, rtol=1e-12)
+    # spool friction == Eq. (4)'s spool factor with mu_inn
+    em = E.EffectModel.create(eq1, {"spool_friction": {"mu_spool": 0.3}})
+    f = M.spool_friction_factor(pts.x_d_mm, eq1.replace(mu_inn=0.3))
+    assert np.allclose(em.stroke(k, pts), geo + f * unit, rtol=1e-12)
+    # path friction == Eq. (4)'s path factor with mu_inn, mu_poly
+    em = E.EffectModel.create(eq1, {"path_friction": {"mu_path_inn": 0.2, "mu_path_poly": 0.6}})
+    f = M.path_friction_factor(pts.x_b_mm, eq1.replace(mu_inn=0.2, mu_poly=0.6))
+    assert np.allclose(em.stroke(k, pts), geo + f * unit, rtol=1e-12)
+    # all of Eq. (4) at once: spool, proximal, path with one mu_inn, notch with eta
+    eq4 = M.load_params()
+    em = E.EffectModel.create(
+        eq1,
+        {
+            "notch_friction": {"eta": eq4.eta},
+            "spool_friction": {"mu_spool": eq4.mu_inn},
+            "proximal_friction": {"mu_proximal": eq4.mu_inn},
+            "path_friction": {"mu_path_inn": eq4.mu_inn, "mu_path_poly": eq4.mu_poly},
+        },
+    )
+    ref = M.tendon_stroke(k, pts.x_b_mm, pts.x_d_mm, eq4)
+    assert np.allclose(em.stroke(k, pts), ref, rtol=1e-12)
+
+
+def test_precurvature_is_the_model_key(eq1, pts):
+    k = np.array([3.0, 5.0, 10.0, 20.0, 30.0, 8.0])
+    em = E.EffectModel.create(eq1, {"precurvature": {"dkappa_pc_per_m": 2.5}})
+    ref = M.tendon_stroke(k, pts.x_b_mm, pts.x_d_mm, eq1.replace(kappa_pc_per_m=2.5))
+    assert np.allclose(em.stroke(k, pts), ref, rtol=1e-12)
+    # rest shape: zero stroke shows the pre-curvature
+    assert np.allclose(em.curvature(np.zeros(6), pts), 2.5)
+
+
+def test_additive_effects(eq1, pts):
+    k = np.array([0.0, 5.0, 10.0, 20.0, 30.0, 60.0])
+    ref = E.EffectModel.create(eq1).stroke(k, pts)
+    slack = E.EffectModel.create(eq1, {"tendon_slack": {"slack_mm": 0.07}}).stroke(k, pts)
+    assert np.allclose(slack - ref, 0.07)
+    hyst = E.EffectModel.create(eq1, {"hysteresis": {"hysteresis_mm": 0.08}}).stroke(k, pts)
+    assert np.allclose(hyst - ref, 0.04 * pts.direction)
+    comp = E.EffectModel.create(
+        eq1, {"low_stroke_compliance": {"compliance_mm": 0.05, "kappa_0_per_m": 3.0}}
+    ).stroke(k, pts)
+    extra = comp - ref
+    assert extra[0] == pytest.approx(0.0, abs=1e-15)
+    assert np.all(np.diff(extra) > 0)  # saturating, increasing
+    assert extra[-1] == pytest.approx(0.05, rel=1e-6)
+    assert extra[1] == pytest.approx(0.05 * (1 - np.exp(-5 / 3)), rel=1e-9)
+
+
+def test_inverse_round_trip_with_effects(eq1, pts):
+    em = E.EffectModel.create(
+        eq1,
+        {
+            "spool_friction": {"mu_spool": 0.2},
+            "precurvature": {"dkappa_pc_per_m": 1.5},
+            "tendon_slack": {"slack_mm": 0.03},
+            "hysteresis": {"hysteresis_mm": 0.02},
+            "low_stroke_compliance": {"compliance_mm": 0.04, "kappa_0_per_m": 4.0},
+        },
+    )
+    k = np.array([2.0, 5.0, 12.0, 20.0, 35.0, 8.0])
+    xt = em.stroke(k, pts)
+    assert np.allclose(em.curvature(xt, pts), k, atol=1e-8)
+    # below the rest stroke: the rest curvature (slack tendon)
+    assert np.allclose(em.curvature(np.full(6, -0.5), pts), 1.5)
+    # the composition without effects inverts like the model's own inverse
+    base = E.EffectModel.create(eq1)
+    xt = np.linspace(0.05, 1.0, 6)
+    ref = M.curvature(xt, pts.x_b_mm, pts.x_d_mm, eq1)
+    assert np.allclose(base.curvature(xt, pts), ref, atol=1e-7)
+
+
+def test_contained_effects():
+    eq4 = M.load_params()
+    got = E.contained_effects(eq4)
+    for n in ("notch_friction", "spool_friction", "path_friction", "proximal_friction"):
+        assert n in got
+    assert "precurvature" not in got and "tendon_slack" not in got
+    eq1 = eq4.replace(eta=1.0, mu_inn=0.0, mu_poly=0.0)
+    assert E.contained_effects(eq1) == ()
+    assert "precurvature" in E.contained_effects(eq1.replace(kappa_pc_per_m=2.0))
