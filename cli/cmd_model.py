@@ -242,6 +242,9 @@ def _fit_text(fit) -> str:
     for g in fit.groups:
         lines.append(f"{g.x_d_mm:9g} {g.x_b_mm:9g} {g.n:4d} {g.rmse_initial_per_m:9.4g} "
                      f"{g.rmse_fitted_per_m:9.4g}")
+    if fit.rmse_by_direction:
+        lines.append("RMSE by direction [1/m]: " + ", ".join(
+            f"{k} {v:.4g}" for k, v in fit.rmse_by_direction.items()))
     for w in fit.warnings:
         lines.append(f"warning: {w}")
     return "\n".join(lines)

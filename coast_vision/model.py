@@ -1344,6 +1344,9 @@ class ModelFit:
         Residual evaluations.
     warnings : tuple of str
         Non-identifiable pairs (``|corr| > 0.95``), estimates at a bound, no convergence.
+    rmse_by_direction : dict
+        Fitted RMSE of the ``"pulling"`` (+1) and ``"releasing"`` (-1) rows when the data have a
+        direction column (a large difference points at hysteresis the model does not hold).
     """
 
     params: ModelParams
@@ -1364,6 +1367,7 @@ class ModelFit:
     message: str
     nfev: int
     warnings: tuple[str, ...] = ()
+    rmse_by_direction: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Estimates, errors, correlation, RMSEs and warnings (no per-point arrays)."""
@@ -1382,6 +1386,7 @@ class ModelFit:
             "message": self.message,
             "nfev": self.nfev,
             "warnings": list(self.warnings),
+            "rmse_by_direction": dict(self.rmse_by_direction),
             "params": self.params.to_dict(),
         }
 
@@ -1567,6 +1572,13 @@ def fit_params(
                 rmse_fitted_per_m=float(np.sqrt(np.mean(r[idx] ** 2))),
             )
         )
+    by_dir: dict[str, float] = {}
+    direction = getattr(data, "direction", None)
+    if direction is not None:
+        for name, sign in (("pulling", 1), ("releasing", -1)):
+            sel = np.asarray(direction) == sign
+            if np.any(sel):
+                by_dir[name] = float(np.sqrt(np.mean(r[sel] ** 2)))
     return ModelFit(
         params=fitted,
         initial_params=base,
@@ -1586,6 +1598,7 @@ def fit_params(
         message=str(res.message),
         nfev=int(res.nfev),
         warnings=tuple(warns),
+        rmse_by_direction=by_dir,
     )
 
 

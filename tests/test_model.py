@@ -480,6 +480,16 @@ def test_fit_single_key_and_string_free():
     assert fit.free == ("mu_inn",)
     assert fit.estimates["mu_inn"] == pytest.approx(0.33, abs=4 * fit.std_errors["mu_inn"])
     assert fit.warnings == ()
+    assert fit.rmse_by_direction == {}
+    # with a direction column: hysteresis shows as different RMSE while pulling and releasing
+    from coast_vision.measurements import Measurements
+
+    sign = np.where(np.arange(data.n) % 2 == 0, 1, -1)
+    hyst = Measurements.from_arrays(data.x_t_mm, data.x_b_mm, data.x_d_mm,
+                                    data.kappa_per_m - 0.5 * sign, direction=sign)
+    fit_h = fit_params(hyst, free="mu_inn", params=P)
+    assert set(fit_h.rmse_by_direction) == {"pulling", "releasing"}
+    assert fit_h.rmse_by_direction["pulling"] == pytest.approx(0.5, abs=0.1)
     # a derived option can be fitted too: I_out (the elastic term scales with it)
     i0 = section_properties(P).i_out_mm4
     truth = P.replace(i_out_mm4=1.4 * i0)
