@@ -588,29 +588,30 @@ def run_recipe(
 
 
 def _write_overlay(frame, est, plan, sims, direction, mm, dest, draw_plan_on_frame) -> None:
-    """The walls' overlay (if the walls plotting module offers one) with the plan drawn on it."""
+    """The walls stage's overlay (frame, edges, walls, fits, a/delta/theta) with the planned
+    centreline and the predicted tip trajectories drawn on it."""
     from .frames import to_uint8
 
-    base = None
     try:
-        from .plots import walls as walls_plots  # owned by the walls stage
-    except ImportError:
-        walls_plots = None
-    if walls_plots is not None:
-        for name in ("draw_overlay", "overlay", "render_overlay"):
-            fn = getattr(walls_plots, name, None)
-            if callable(fn):
-                try:
-                    base = fn(frame.image, est)
-                except TypeError:
-                    base = None
-                if isinstance(base, np.ndarray):
-                    break
-                base = None
-    if base is None:
+        from .plots.walls import render_overlay  # owned by the walls stage
+    except ImportError:  # pragma: no cover - the walls figure module is part of the package
+        render_overlay = None
+    scale = 1
+    if render_overlay is not None:
+        title = f"{FsPath(str(frame.source)).name} frame {frame.index}"
+        base = render_overlay(frame.image, est, title=title)
+        scale = max(1, int(round(base.shape[1] / frame.width)))
+    else:
         base = to_uint8(frame.image, window=frame.window)
     draw_plan_on_frame(
-        base, plan, start_px=est.start_px, direction=direction, mm_per_px=mm, sims=sims, dest=dest
+        base,
+        plan,
+        start_px=est.start_px,
+        direction=direction,
+        mm_per_px=mm,
+        sims=sims,
+        dest=dest,
+        px_scale=scale,
     )
 
 

@@ -345,7 +345,11 @@ segment_st = st.one_of(
 
 
 @settings(
-    max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+    max_examples=30,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow],
 )
 @given(
     segs=st.lists(segment_st, min_size=1, max_size=4),

@@ -215,6 +215,7 @@ def draw_plan_on_frame(
     mm_per_px: float,
     sims: Mapping[str, Any] | None = None,
     dest: str | os.PathLike | None = None,
+    px_scale: int = 1,
 ) -> np.ndarray:
     """Draw the planned centreline and predicted tip trajectories on a frame (OpenCV).
 
@@ -232,6 +233,9 @@ def draw_plan_on_frame(
         TipSimulations to draw (default: none).
     dest : path-like, optional
         Write the PNG there atomically.
+    px_scale : int, optional
+        ``image`` is the frame scaled up by this integer factor (e.g. the walls overlay); frame
+        pixel ``p`` is drawn at ``(p + 0.5) * px_scale - 0.5``.
 
     Returns
     -------
@@ -248,13 +252,18 @@ def draw_plan_on_frame(
         lo, hi = float(np.nanmin(f)), float(np.nanmax(f))
         img = np.clip((f - lo) / max(hi - lo, 1e-12) * 255, 0, 255).astype(np.uint8)
     out = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img.copy()
-    scale = max(1, round(max(out.shape[:2]) / 700))
+    scale = max(1, round(max(out.shape[:2]) / 640))
+
+    def to_px(xm, ym):
+        q = path_to_pixels(xm, ym, start_px=start_px, direction=direction, mm_per_px=mm_per_px)
+        return (q + 0.5) * px_scale - 0.5
+
     s = np.linspace(0, plan.path.length_mm, 300)
     x, y, _ = plan.path.sample(s)
-    pts = path_to_pixels(x, y, start_px=start_px, direction=direction, mm_per_px=mm_per_px)
+    pts = to_px(x, y)
     legend = [("planned centreline", (0, 220, 255))]
     cv2.polylines(
-        out, [np.round(pts).astype(np.int32)], False, (0, 220, 255), 4 * scale, cv2.LINE_AA
+        out, [np.round(pts).astype(np.int32)], False, (0, 220, 255), 2 * scale, cv2.LINE_AA
     )
     styles = {
         "conforming": ((255, 140, 40), 2 * scale, "tip, conforming"),
@@ -265,26 +274,28 @@ def draw_plan_on_frame(
             continue
         sim = sims[body]
         color, width, label = styles[body]
-        p = path_to_pixels(
-            sim.tip_x_mm, sim.tip_y_mm, start_px=start_px, direction=direction, mm_per_px=mm_per_px
-        )
+        p = to_px(sim.tip_x_mm, sim.tip_y_mm)
         cv2.polylines(out, [np.round(p).astype(np.int32)], False, color, width, cv2.LINE_AA)
         end = tuple(int(v) for v in np.round(p[-1]))
         cv2.circle(out, end, 4 * scale, color, -1, cv2.LINE_AA)
         legend.append((f"{label} (max {sim.max_deviation_mm:.2f} mm)", color))
-    sx, sy = (int(round(v)) for v in start_px)
+    sx, sy = (int(round((v + 0.5) * px_scale - 0.5)) for v in start_px)
     cv2.circle(out, (sx, sy), 5 * scale, (0, 255, 0), -1, cv2.LINE_AA)
     legend.append(("start", (0, 255, 0)))
     legend.append((f"plan: {plan.n} rows, {plan.duration_s:.1f} s", (255, 255, 255)))
-    font, fs, th = cv2.FONT_HERSHEY_SIMPLEX, 0.42 * scale, max(1, scale)
+    # legend in the lower-left corner (the walls overlay keeps its legend lower right and its
+    # numbers upper left), above a burned-in text line
+    font, fs, th = cv2.FONT_HERSHEY_SIMPLEX, 0.4 * scale, max(1, scale)
     line_h = int(16 * scale)
     tw = max(cv2.getTextSize(t, font, fs, th)[0][0] for t, _ in legend) + 30 * scale
     h_img, w_img = out.shape[:2]
-    x0, y0 = w_img - tw - 8 * scale, h_img - line_h * len(legend) - 36 * scale
-    box = out[y0 - 4 * scale : h_img - 30 * scale, x0 - 4 * scale : w_img - 4 * scale]
-    box[:] = (0.35 * box).astype(np.uint8)
+    x0 = 8 * scale
+    y1 = h_img - 34 * scale
+    y0 = y1 - line_h * len(legend)
+    box = out[max(0, y0 - 6 * scale) : y1, max(0, x0 - 4 * scale) : min(w_img, x0 + tw)]
+    box[:] = (0.3 * box).astype(np.uint8)
     for i, (text, color) in enumerate(legend):
-        yy = y0 + i * line_h + 10 * scale
+        yy = y0 + i * line_h + 12 * scale
         cv2.line(out, (x0, yy - 4 * scale), (x0 + 18 * scale, yy - 4 * scale), color, 3 * scale)
         cv2.putText(out, text, (x0 + 24 * scale, yy), font, fs, (255, 255, 255), th, cv2.LINE_AA)
     if dest is not None:
