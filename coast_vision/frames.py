@@ -1663,6 +1663,17 @@ class _VideoReader(_CaptureReader):
                     img = None if ended else self._grab_image()
                 if img is None:
                     if open_ended:
+                        if self.count is not None and pos < self.count - 1:
+                            reason = (
+                                f"the video ended after {pos} of the {self.count} frames its "
+                                "container announces (truncated or damaged file?)"
+                            )
+                            warnings.warn(
+                                FrameReadWarning(
+                                    f"{self.path}: {reason}", path=str(self.path), reason=reason
+                                ),
+                                stacklevel=2,
+                            )
                         return
                     raise FrameReadError(
                         f"{self.path}: frame {i} requested but the video ended after {pos} frame(s)"

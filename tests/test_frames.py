@@ -803,6 +803,16 @@ def test_video_frames_times_and_selection(tmp_path):
         list(read_frames(path, frames=20))
 
 
+def test_truncated_video_warns_about_missing_frames(tmp_path):
+    path = tmp_path / "cut.avi"
+    write_video(path, n=30)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.warns(FrameReadWarning, match=r"cut\.avi: the video ended after \d+ of the 30"):
+        frames = list(read_frames(path))
+    assert 1 <= len(frames) < 30
+
+
 def test_unreadable_video(tmp_path):
     (tmp_path / "broken.avi").write_bytes(np.random.default_rng(2).bytes(3000))
     with pytest.raises(FrameReadError, match=r"broken\.avi.*cannot open this video"):
