@@ -1,0 +1,221 @@
+"""Overlay of a path extraction: the frame, Canny edges, the chosen outer walls, the fitted arcs
+and lines, the centreline, the start and tangent points, and a, delta, theta written on it.
+
+Drawn with OpenCV (fast enough for a batch of hundreds of frames). Pixel coordinates are (x, y)
+with y down; the overlay is the frame scaled by an integer factor so that it is at least
+``min_size_px`` wide, and every coordinate is scaled with it.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..io import write_image_atomic
+
+__all__ = ["render_overlay", "render_failure", "save_overlay"]
+
+_EDGE = (160, 110, 40)       # dim blue: all Canny edges
+_ARC_PTS = (60, 220, 60)     # green: wall points used for the arcs
+_LINE_PTS = (0, 215, 255)    # yellow: wall points used for the straight lines
+_EXIT_PTS = (0, 140, 255)    # orange: exit straight
+_FIT = (40, 40, 255)         # red: fitted arcs and lines
+_CENTRE = (255, 0, 255)      # magenta: centreline
+_TEXT_BG = (0, 0, 0)
+
+
+def _base(image: np.ndarray, min_size_px: int) -> tuple[np.ndarray, int]:
+    import cv2
+
+    img = np.asarray(image)
+    if img.ndim == 3:
+        img = cv2.cvtColor(np.ascontiguousarray(img[:, :, :3]), cv2.COLOR_BGR2GRAY)
+    if img.dtype != np.uint8:
+        f = img.astype(np.float32)
+        lo, hi = np.percentile(f, [0.5, 99.5])
+        img = np.clip((f - lo) * 255.0 / max(hi - lo, 1e-6), 0, 255).astype(np.uint8)
+    k = max(1, int(math.ceil(min_size_px / max(img.shape[1], 1))))
+    if k > 1:
+        img = cv2.resize(img, (img.shape[1] * k, img.shape[0] * k),
+                         interpolation=cv2.INTER_NEAREST)
+    bgr = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    # dim the frame so the drawing stands out
+    return (bgr * 0.75).astype(np.uint8), k
+
+
+def _pts(p: np.ndarray, k: int) -> np.ndarray:
+    """Sub-pixel polyline points for cv2 (shift = 4), pixel centres mapped through the scale."""
+    q = (np.asarray(p, float) + 0.5) * k - 0.5
+    return np.rint(q * 16).astype(np.int32).reshape(-1, 1, 2)
+
+
+def _dots(img: np.ndarray, p: np.ndarray, k: int, color) -> None:
+    if p is None or len(p) == 0:
+        return
+    q = np.rint((np.asarray(p, float) + 0.5) * k - 0.5).astype(np.intp)
+    h, w = img.shape[:2]
+    ok = (q[:, 0] >= 0) & (q[:, 0] < w) & (q[:, 1] >= 0) & (q[:, 1] < h)
+    q = q[ok]
+    for dy in range(-(k // 2), k - k // 2):
+        for dx in range(-(k // 2), k - k // 2):
+            img[np.clip(q[:, 1] + dy, 0, h - 1), np.clip(q[:, 0] + dx, 0, w - 1)] = color
+
+
+def _text_block(img: np.ndarray, lines: list[str], org: tuple[int, int], scale: float,
+                color=(255, 255, 255)) -> None:
+    import cv2
+
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    th = max(1, int(round(scale * 2)))
+    sizes = [cv2.getTextSize(t, font, scale, th)[0] for t in lines]
+    lh = int(max(s[1] for s in sizes) * 1.7)
+    wmax = max(s[0] for s in sizes)
+    x, y = org
+    x0, y0 = max(0, x - 6), max(0, y - lh + 2)
+    x1, y1 = min(img.shape[1], x + wmax + 8), min(img.shape[0], y + lh * (len(lines) - 1) + 10)
+    roi = img[y0:y1, x0:x1]
+    roi[:] = (roi * 0.35).astype(np.uint8)  # translucent backing, the frame stays visible
+    for i, t in enumerate(lines):
+        cv2.putText(img, t, (x, y + i * lh), font, scale, color, th, cv2.LINE_AA)
+
+
+def _arc_points(c, r, a0, a1, n=200) -> np.ndarray:
+    t = np.linspace(a0, a1, n)
+    return np.column_stack([c[0] + r * np.cos(t), c[1] + r * np.sin(t)])
+
+
+def _angle(c, p) -> float:
+    return math.atan2(p[1] - c[1], p[0] - c[0])
+
+
+def _sweep(c, p0, p1, turn: str) -> tuple[float, float]:
+    """Start and end angles (image sense) of the arc from p0 to p1 about c for a turn."""
+    a0, a1 = _angle(c, p0), _angle(c, p1)
+    if turn == "right":  # image-sense positive rotation
+        while a1 < a0:
+            a1 += 2 * math.pi
+    else:
+        while a1 > a0:
+            a1 -= 2 * math.pi
+    return a0, a1
+
+
+def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
+                   min_size_px: int = 900) -> np.ndarray:
+    """Draw a :class:`~coast_vision.walls.PathEstimate` on its frame.
+
+    Parameters
+    ----------
+    image : ndarray
+        The frame the estimate came from.
+    estimate : PathEstimate
+    title : str, optional
+        A first line of text (e.g. the source and frame index).
+    min_size_px : int
+        The frame is scaled up by an integer factor to at least this width.
+
+    Returns
+    -------
+    overlay : (H', W', 3) uint8 BGR
+    """
+    import cv2
+
+    img, k = _base(image, min_size_px)
+    e = estimate
+    _dots(img, e.edges_px, k, _EDGE)
+    for w in e.walls:
+        _dots(img, w.line_points_px, k, _LINE_PTS)
+        _dots(img, w.arc_points_px, k, _ARC_PTS)
+        _dots(img, w.exit_points_px, k, _EXIT_PTS)
+    lw = 1
+    s = e.mm_per_px
+    t1, t2 = np.array(e.tangent_px[0]), np.array(e.tangent_px[1])
+    c = np.array(e.center_px)
+    u1 = np.array([math.cos(math.radians(e.heading_deg)), math.sin(math.radians(e.heading_deg))])
+    for w in e.walls:
+        cw = np.array(w.center_px)
+        r = w.radius_px
+        # wall arc over the same sweep as the centreline, a little extended
+        a0, a1 = _sweep(cw, cw + (t1 - c), cw + (t2 - c), e.turn)
+        ext = 0.05 * (a1 - a0)
+        cv2.polylines(img, [_pts(_arc_points(cw, r, a0 - ext, a1 + ext), k)], False, _FIT, lw,
+                      cv2.LINE_AA, shift=4)
+        # wall straight line through its points
+        lp = w.line_points_px
+        if len(lp):
+            d = np.array(w.line_direction)
+            p0 = np.array(w.line_point_px)
+            tt = (lp - p0) @ d
+            seg = np.array([p0 + tt.min() * d, p0 + tt.max() * d])
+            cv2.polylines(img, [_pts(seg, k)], False, _FIT, lw, cv2.LINE_AA, shift=4)
+        ep = w.exit_points_px
+        if len(ep) >= 2 and w.exit_direction is not None:
+            d = np.array(w.exit_direction)
+            p0 = ep.mean(axis=0)
+            tt = (ep - p0) @ d
+            seg = np.array([p0 + tt.min() * d, p0 + tt.max() * d])
+            cv2.polylines(img, [_pts(seg, k)], False, _FIT, lw, cv2.LINE_AA, shift=4)
+    # centreline: start -> T1, arc T1 -> T2, a short exit
+    sp = np.array(e.start_px)
+    cv2.polylines(img, [_pts(np.array([sp, t1]), k)], False, _CENTRE, lw + 1, cv2.LINE_AA,
+                  shift=4)
+    a0, a1 = _sweep(c, t1, t2, e.turn)
+    r = e.delta_mm / s
+    cv2.polylines(img, [_pts(_arc_points(c, r, a0, a1), k)], False, _CENTRE, lw + 1,
+                  cv2.LINE_AA, shift=4)
+    sgn = 1.0 if e.turn == "right" else -1.0
+    th = math.radians(e.theta_deg) * sgn
+    u2 = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]]) @ u1
+    cv2.arrowedLine(img, tuple(_pts(t2, k)[0, 0]), tuple(_pts(t2 + u2 * 12.0 / s, k)[0, 0]),
+                    _CENTRE, lw + 1, cv2.LINE_AA, shift=4, tipLength=0.25)
+    for p, col, lab in ((sp, (255, 255, 255), "S"), (t1, (0, 255, 255), "T1"),
+                        (t2, (0, 255, 255), "T2")):
+        q = tuple(int(v) for v in np.rint((p + 0.5) * k - 0.5))
+        cv2.circle(img, q, 4 + 2 * k, col, 2, cv2.LINE_AA)
+        cv2.putText(img, lab, (q[0] + 8 + 2 * k, q[1] - 6), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.6, col, 2, cv2.LINE_AA)
+    sc = img.shape[1] / 2200.0 + 0.1
+    lines = [] if title is None else [title]
+    lines += [
+        f"a     = {e.a_mm:7.2f} +- {e.a_std_mm:.2f} mm  (start: {e.start_source})",
+        f"delta = {e.delta_mm:7.2f} +- {e.delta_std_mm:.2f} mm",
+        f"theta = {e.theta_deg:7.2f} +- {e.theta_std_deg:.2f} deg, turn {e.turn}",
+        f"walls R = {', '.join(f'{w.radius_mm:.1f}' for w in e.walls)} mm, "
+        f"width {e.width_mm:.1f} mm, {e.mm_per_px:.4g} mm/px",
+    ]
+    _text_block(img, lines, (12, int(30 * sc / 0.8)), sc)
+    leg = ["edges", "arc pts", "line pts", "fits", "centreline"]
+    cols = [_EDGE, _ARC_PTS, _LINE_PTS, _FIT, _CENTRE]
+    y = img.shape[0] - int(22 * sc / 0.6) * len(leg)
+    x = img.shape[1] - int(150 * sc / 0.6)
+    for i, (t, col) in enumerate(zip(leg, cols)):
+        yy = y + i * int(22 * sc / 0.6)
+        cv2.line(img, (x, yy - 5), (x + 28, yy - 5), col, 3)
+        cv2.putText(img, t, (x + 34, yy), cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, (255, 255, 255),
+                    1, cv2.LINE_AA)
+    return img
+
+
+def render_failure(image: np.ndarray, message: str, *, title: str | None = None,
+                   min_size_px: int = 900) -> np.ndarray:
+    """The frame with the reason the stage gave up written on it (for batch overlays)."""
+    img, _ = _base(image, min_size_px)
+    sc = img.shape[1] / 2200.0 + 0.1
+    words, lines, cur = message.split(), [], ""
+    for wd in words:
+        if len(cur) + len(wd) > 60:
+            lines.append(cur)
+            cur = wd
+        else:
+            cur = f"{cur} {wd}".strip()
+    lines.append(cur)
+    _text_block(img, ([title] if title else []) + ["NO PATH:"] + lines,
+                (12, int(30 * sc / 0.8)), sc, color=(80, 80, 255))
+    return img
+
+
+def save_overlay(path: str | Path, image: np.ndarray, estimate, *, title: str | None = None) -> None:
+    """Render the overlay and write it atomically as PNG (or any OpenCV format by suffix)."""
+    write_image_atomic(path, render_overlay(image, estimate, title=title))

@@ -1,0 +1,1132 @@
+"""C-arm path extraction: the two outer walls of a vessel -> path {a, delta, theta}.
+
+The seed images the aorta on a C-arm, finds its walls with Canny, fits circular arcs to the two
+OUTER walls, averages their radii for the centreline radius and reads off the path parameters.
+:func:`extract_path` does that on any frame, automatically, and says when it cannot.
+
+Path geometry (the one definition shared with :mod:`coast_vision.sim.carm`)
+--------------------------------------------------------------------------
+Pixel coordinates are (x, y) with y pointing DOWN and the origin at the centre of the top-left
+pixel; millimetres are pixels times ``mm_per_px``. Along the direction of travel the vessel
+centreline is a straight part from the **start point** S to the first tangent point T1
+(its length is **a**), a circular arc of radius **delta** about a centre C that turns the
+heading by **theta** (> 0) to the ``turn`` side and ends at the second tangent point T2, then a
+straight exit. ``turn`` is "left"/"right" as seen on screen moving along the direction of
+travel: the screen-left normal of a heading u is n_left = (u_y, -u_x); "left" means C lies on
+the n_left side of the straight part. T1 is the foot of the perpendicular from C onto the
+straight centreline; a is measured along the straight part from S (projected onto it) to T1.
+The two outer walls are parallel to the centreline at +-r (r the vessel's outer radius): arcs
+of radius delta - r and delta + r about C, so delta is the mean of the two wall radii.
+
+The start point is ``start_px`` when given; otherwise the point where the centreline enters the
+field of view (the image intensifier's circle, the ROI and the image border) on the straight
+side. The straight side (the entry) is the straight part nearest ``start_px`` when it is given,
+else the straight part with the most wall pixels (the longer visible straight).
+
+Steps (one function each, in this order)
+----------------------------------------
+1. :func:`field_of_view_mask` - the image intensifier's circle (black outside), minus a margin,
+   and burned-in text (saturated pixels, dilated).
+2. :func:`normalise_contrast` - vessel opacity: the deviation from a morphological background
+   (closing for dark vessels, opening for bright/inverted ones; polarity found automatically),
+   scaled so the vessel's core is about 200; zero outside the field of view.
+3. Gaussian blur + ``cv2.Canny`` on the opacity, masked by step 1.
+4. :func:`_edge_chains` - edge chains (8-connected components, ``cv2.connectedComponentsWithStats``);
+   chains shorter than ``min_chain_px`` are dropped.
+5. :func:`_outer_points` - an edge point is on an OUTER wall when, a few pixels outward (toward
+   lower opacity), the opacity is background and there is no other edge within the maximum wall
+   thickness, and inward it is vessel. This rejects the inner walls (wall outside them), the
+   guidewire (lumen outside it), table edges and noise (no vessel inside).
+6. :func:`_pair_walls` - rays cast inward from outer points find the facing outer wall across
+   the vessel; the pair of chains with the most votes is the vessel (chains of one side split by
+   a gap or a branch are merged); a second, disjoint pair nearly as good is an ambiguity.
+7. :func:`_split_wall` - each wall is split into its straight part(s) and its curved part
+   (initialised from the histogram of edge headings, refined from the geometry), a line
+   (:func:`coast_vision.fitting.fit_line`) and an arc (:func:`coast_vision.fitting.fit_circle`)
+   are fitted to each, rejecting outliers beyond ``ransac_threshold_px`` (a side branch).
+8. :func:`_combine` - delta = mean of the two outer-wall radii; C = mean of their centres;
+   theta = angle between the straight part and the exit straight (or the arc's last point when
+   there is no exit straight); a from S to T1; standard errors propagated from the fits
+   (radius_std of both arcs, line direction errors) and the disagreement between the walls.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import NoVesselFound, SettingsError
+from .fitting import CircleFit, LineFit, fit_circle, fit_circle_ransac, fit_line
+
+__all__ = ["WallSettings", "WallFit", "PathEstimate", "extract_path", "field_of_view_mask",
+           "normalise_contrast"]
+
+
+# --------------------------------------------------------------------------------------------
+# settings and results
+
+
+@dataclass(frozen=True)
+class WallSettings:
+    """Every threshold of :func:`extract_path` (the keys of a recipe's ``[walls]`` table).
+
+    Attributes
+    ----------
+    blur_sigma_px : float
+        Gaussian sigma applied before Canny.
+    canny_low, canny_high : float
+        Canny hysteresis thresholds (OpenCV Sobel units) on the opacity image, whose vessel core
+        is scaled to about 200.
+    polarity : {"auto", "dark", "bright"}
+        Vessels darker than the background (normal display) or brighter (inverted display).
+    fov_threshold : float
+        8-bit gray level at or below which a pixel is outside the field of view (black).
+    fov_margin_px : int
+        Edges closer than this to the field-of-view (or ROI) border are ignored.
+    text_level : float
+        8-bit gray level at or above which a pixel is burned-in text.
+    text_dilate_px : int
+        Text pixels are grown by this much before masking.
+    min_contrast : float
+        Smallest vessel contrast (8-bit gray levels between background and vessel core) that
+        counts as a vessel.
+    min_chain_px : int
+        Edge chains with fewer pixels are dropped.
+    probe_px : float
+        How far outward/inward of an edge pixel the opacity is sampled.
+    background_fraction : float
+        Outward of an outer wall the opacity must be below this fraction of the vessel's core.
+    vessel_fraction : float
+        Inward of an outer wall (and midway across the vessel) the opacity must exceed this
+        fraction of the vessel's core.
+    max_wall_mm : float
+        Thickest vessel wall: an edge with another edge this close outward is an inner wall.
+    min_width_mm, max_width_mm : float
+        Range of outer vessel diameters searched across.
+    min_votes : int
+        Fewest inward rays that must agree on a pair of walls.
+    ambiguity_ratio : float
+        A second vessel with at least this fraction of the best one's votes is an ambiguity.
+    ransac_threshold_px : float
+        Inlier distance of the line and arc fits (points farther are outliers, e.g. a branch).
+    heading_tolerance_deg : float
+        Half-width of a straight part's peak in the histogram of edge headings.
+    split_margin_px : float
+        Points this close (along the wall) to a tangent point are left out of both fits.
+    min_line_points, min_arc_points : int
+        Fewest points for a straight part's line and for the arc.
+    max_points_per_wall : int
+        Walls with more outer points are subsampled evenly (speed).
+    refine_iterations : int
+        Passes of geometric re-assignment of wall points to line / arc / exit line.
+    """
+
+    blur_sigma_px: float = 1.5
+    canny_low: float = 20.0
+    canny_high: float = 50.0
+    polarity: str = "auto"
+    fov_threshold: float = 8.0
+    fov_margin_px: int = 6
+    text_level: float = 250.0
+    text_dilate_px: int = 3
+    min_contrast: float = 25.0
+    min_chain_px: int = 40
+    probe_px: float = 3.0
+    background_fraction: float = 0.3
+    vessel_fraction: float = 0.3
+    max_wall_mm: float = 4.0
+    min_width_mm: float = 2.0
+    max_width_mm: float = 40.0
+    min_votes: int = 15
+    ambiguity_ratio: float = 0.8
+    ransac_threshold_px: float = 2.0
+    heading_tolerance_deg: float = 4.0
+    split_margin_px: float = 4.0
+    min_line_points: int = 20
+    min_arc_points: int = 30
+    max_points_per_wall: int = 1500
+    refine_iterations: int = 3
+
+    def __post_init__(self) -> None:
+        if self.polarity not in ("auto", "dark", "bright"):
+            raise SettingsError(f"WallSettings.polarity must be auto, dark or bright, "
+                                f"got {self.polarity!r}")
+        if not 0 < self.canny_low <= self.canny_high:
+            raise SettingsError("WallSettings needs 0 < canny_low <= canny_high, got "
+                                f"{self.canny_low}, {self.canny_high}")
+        if self.blur_sigma_px < 0 or self.ransac_threshold_px <= 0:
+            raise SettingsError("WallSettings.blur_sigma_px must be >= 0 and "
+                                "ransac_threshold_px > 0")
+        if not 0 < self.min_width_mm < self.max_width_mm:
+            raise SettingsError("WallSettings needs 0 < min_width_mm < max_width_mm")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class WallFit:
+    """One outer wall: its arc, its straight part(s), and the points used.
+
+    ``side`` is the wall's side of the vessel seen along the direction of travel ("left" or
+    "right" on screen). Radii and centres are about the wall's own arc; pixel coordinates are
+    (x, y), y down.
+    """
+
+    side: str
+    radius_px: float
+    radius_mm: float
+    radius_std_mm: float
+    center_px: tuple[float, float]
+    rms_px: float
+    n_points: int
+    arc_span_deg: float
+    line_point_px: tuple[float, float]
+    line_direction: tuple[float, float]
+    line_rms_px: float
+    n_line_points: int
+    exit_direction: tuple[float, float] | None
+    n_exit_points: int
+    arc_points_px: np.ndarray = field(repr=False, compare=False)
+    line_points_px: np.ndarray = field(repr=False, compare=False)
+    exit_points_px: np.ndarray = field(repr=False, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"side": self.side, "radius_mm": self.radius_mm,
+                "radius_std_mm": self.radius_std_mm, "center_px": list(self.center_px),
+                "rms_px": self.rms_px, "n_points": self.n_points,
+                "arc_span_deg": self.arc_span_deg, "line_rms_px": self.line_rms_px,
+                "n_line_points": self.n_line_points, "n_exit_points": self.n_exit_points}
+
+
+@dataclass(frozen=True)
+class PathEstimate:
+    """The path read off one frame (see the module docstring for the geometry).
+
+    Attributes
+    ----------
+    a_mm, delta_mm, theta_deg : float
+        Straight length from the start point to T1, centreline radius (mean of the two outer
+        wall radii), and the turned angle (> 0).
+    turn : {"left", "right"}
+        Screen turn seen along the direction of travel (y down).
+    start_px : (x, y)
+        The start point S projected onto the straight centreline.
+    start_source : {"given", "fov_entry"}
+        Whether S came from ``start_px`` or from where the centreline enters the field of view.
+    tangent_px : ((x, y), (x, y))
+        T1 (where the curve begins) and T2 (where it ends).
+    center_px : (x, y)
+        Arc centre C (mean of the two walls' centres).
+    heading_deg : float
+        Direction of travel on the straight part, from +x toward +y (y down).
+    walls : tuple of WallFit
+        The two outer walls (left, right).
+    a_std_mm, delta_std_mm, theta_std_deg : float
+        Standard errors.
+    width_mm : float
+        Distance between the two outer walls (the vessel's outer diameter as detected).
+    mm_per_px : float
+    exit_seen : bool
+        True when theta came from an exit straight, False when from the arc's last point.
+    edges_px : ndarray, shape (N, 2), int
+        All Canny edge pixels after masking (for overlays), (x, y).
+    """
+
+    a_mm: float
+    delta_mm: float
+    theta_deg: float
+    turn: str
+    start_px: tuple[float, float]
+    start_source: str
+    tangent_px: tuple[tuple[float, float], tuple[float, float]]
+    center_px: tuple[float, float]
+    heading_deg: float
+    walls: tuple[WallFit, ...]
+    a_std_mm: float
+    delta_std_mm: float
+    theta_std_deg: float
+    width_mm: float
+    mm_per_px: float
+    exit_seen: bool
+    edges_px: np.ndarray = field(repr=False, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The CLI's ``--json``: a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, the stds,
+        walls (list of {radius_mm, center_px, rms_px, n_points, ...}) and the geometry."""
+        return {
+            "a_mm": self.a_mm, "delta_mm": self.delta_mm, "theta_deg": self.theta_deg,
+            "turn": self.turn, "start_px": list(self.start_px), "mm_per_px": self.mm_per_px,
+            "a_std_mm": self.a_std_mm, "delta_std_mm": self.delta_std_mm,
+            "theta_std_deg": self.theta_std_deg,
+            "walls": [w.to_dict() for w in self.walls],
+            "start_source": self.start_source,
+            "tangent_px": [list(t) for t in self.tangent_px],
+            "center_px": list(self.center_px), "heading_deg": self.heading_deg,
+            "width_mm": self.width_mm, "exit_seen": self.exit_seen,
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# step 1-2: masks and contrast
+
+
+def _to_gray8(image: np.ndarray) -> np.ndarray:
+    import cv2
+
+    img = np.asarray(image)
+    if img.ndim == 3:
+        if img.shape[2] == 1:
+            img = img[:, :, 0]
+        else:
+            img = cv2.cvtColor(np.ascontiguousarray(img[:, :, :3]), cv2.COLOR_BGR2GRAY)
+    if img.ndim != 2:
+        raise NoVesselFound(f"expected a 2-D gray frame, got an array of shape {img.shape}")
+    if img.dtype == np.uint8:
+        return img
+    # a linear map of the full range: black stays black, saturated text stays at 255
+    f = img.astype(np.float32)
+    if not np.isfinite(f).all():
+        f = np.nan_to_num(f)
+    lo, hi = float(f.min()), float(f.max())
+    if hi <= lo:
+        hi = lo + 1.0
+    return np.clip((f - lo) * (255.0 / (hi - lo)), 0, 255).astype(np.uint8)
+
+
+def field_of_view_mask(gray8: np.ndarray, settings: WallSettings) -> tuple[np.ndarray, np.ndarray]:
+    """The field of view and the burned-in text.
+
+    Parameters
+    ----------
+    gray8 : (H, W) uint8
+    settings : WallSettings
+
+    Returns
+    -------
+    fov : (H, W) bool
+        Inside the image intensifier's circle (black pixels outside are excluded; dark
+        structures inside are filled).
+    text : (H, W) bool
+        Saturated text pixels, dilated by ``text_dilate_px``.
+    """
+    import cv2
+
+    h, w = gray8.shape
+    f = 4 if min(h, w) >= 256 else 1
+    small = cv2.resize(gray8, (max(1, w // f), max(1, h // f)), interpolation=cv2.INTER_AREA)
+    m = (small > settings.fov_threshold).astype(np.uint8)
+    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    if n > 1:
+        k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        m = (lab == k).astype(np.uint8)
+    # fill holes (dark structures inside the field): background parts not touching the border
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(1 - m, connectivity=4)
+    for i in range(1, n):
+        x0, y0, ww, hh = stats[i, :4]
+        if x0 > 0 and y0 > 0 and x0 + ww < m.shape[1] and y0 + hh < m.shape[0]:
+            m[lab == i] = 1
+    fov = cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
+    text = gray8 >= settings.text_level
+    if text.any() and settings.text_dilate_px > 0:
+        k = 2 * settings.text_dilate_px + 1
+        text = cv2.dilate(text.astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
+    return fov, text
+
+
+def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
+                       mm_per_px: float, settings: WallSettings) -> tuple[np.ndarray, float, str]:
+    """Vessel opacity: deviation from a morphological background, vessel core scaled to ~200.
+
+    Parameters
+    ----------
+    gray8 : (H, W) uint8
+    fov, text : (H, W) bool
+        From :func:`field_of_view_mask`.
+    mm_per_px : float
+    settings : WallSettings
+
+    Returns
+    -------
+    opacity : (H, W) float32
+        About 0 on the background, about 200 in the vessel core, 0 outside the field of view.
+    contrast : float
+        The vessel core's contrast in 8-bit gray levels (99th percentile of the raw deviation).
+    polarity : {"dark", "bright"}
+
+    Raises
+    ------
+    NoVesselFound
+        The field of view is empty, or nothing in it has ``min_contrast``.
+    """
+    import cv2
+
+    h, w = gray8.shape
+    valid = fov & ~text
+    f = 4 if min(h, w) >= 256 else 1
+    vs = valid[::f, ::f]
+    if vs.sum() < 100 / (f * f):
+        raise NoVesselFound("no field of view: the frame is (nearly) all black or text; check "
+                            "the frame and --roi")
+    small = cv2.resize(gray8, (max(1, w // f), max(1, h // f)), interpolation=cv2.INTER_AREA)
+    small = small.astype(np.float32)
+    vsm = cv2.resize(valid.astype(np.uint8), (small.shape[1], small.shape[0]),
+                     interpolation=cv2.INTER_NEAREST).astype(bool)
+    if not vsm.any():
+        vsm[:] = True
+    vals = small[vsm]
+    p_lo, med, p_hi = np.percentile(vals, [1, 50, 99])
+    small[~vsm] = med
+    k = int(round(1.5 * settings.max_width_mm / mm_per_px / f)) | 1
+    k = max(3, min(k, 2 * (min(small.shape) // 2) - 1))
+    kern = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    polarity = settings.polarity
+    if polarity == "auto":
+        polarity = "dark" if (med - p_lo) >= (p_hi - med) else "bright"
+    if polarity == "dark":
+        bg = cv2.morphologyEx(small, cv2.MORPH_CLOSE, kern)
+    else:
+        bg = cv2.morphologyEx(small, cv2.MORPH_OPEN, kern)
+    bg = cv2.blur(bg, (k, k))
+    bg = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR)
+    g = gray8.astype(np.float32)
+    dev = cv2.subtract(bg, g) if polarity == "dark" else cv2.subtract(g, bg)
+    dev[~valid] = 0.0
+    sig = settings.blur_sigma_px
+    devb = cv2.GaussianBlur(dev, (0, 0), sig) if sig > 0 else dev
+    # inside the field, away from its border (the vignetting ramp is not a vessel)
+    m = max(2, settings.fov_margin_px)
+    core = cv2.erode(valid[::f, ::f].astype(np.uint8),
+                     np.ones((2 * (m // f) + 3,) * 2, np.uint8)).astype(bool)
+    sample = devb[::f, ::f][core] if core.any() else devb[::f, ::f].ravel()
+    base, contrast = np.percentile(sample, [50, 99.5])
+    base, contrast = float(base), float(contrast)
+    if contrast - base < settings.min_contrast:
+        raise NoVesselFound(
+            f"no vessel: the strongest {polarity} structure in the field of view has "
+            f"{contrast - base:.1f} gray levels of contrast (< min_contrast "
+            f"{settings.min_contrast:g}); check the frame, the ROI or the polarity")
+    opac = (devb - base) * (200.0 / (contrast - base))
+    opac[~fov] = 0.0
+    return opac.astype(np.float32), contrast - base, polarity
+
+
+# --------------------------------------------------------------------------------------------
+# step 3-6: edges, chains, outer walls, pairing
+
+
+def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    h, w = img.shape
+    xi = np.clip(np.rint(x).astype(np.intp), 0, w - 1)
+    yi = np.clip(np.rint(y).astype(np.intp), 0, h - 1)
+    return img[yi, xi]
+
+
+def _edge_chains(edges: np.ndarray, settings: WallSettings):
+    """Edge pixels of chains with >= min_chain_px pixels: (xs, ys, labels, n_chains)."""
+    import cv2
+
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(edges, connectivity=8)
+    ys, xs = np.nonzero(edges)
+    lbl = lab[ys, xs]
+    big = np.zeros(n, bool)
+    big[1:] = stats[1:, cv2.CC_STAT_AREA] >= settings.min_chain_px
+    keep = big[lbl]
+    return xs[keep], ys[keep], lbl[keep], int(big.sum()), lab
+
+
+def _outer_points(xs, ys, lbl, opac, chain_img, *, mm_per_px, settings):
+    """Boolean mask of edge points on an outer wall, and their outward unit normals."""
+    x = xs.astype(np.float64)
+    y = ys.astype(np.float64)
+    gx = (_sample(opac, x + 1, y) - _sample(opac, x - 1, y)).astype(np.float64)
+    gy = (_sample(opac, x, y + 1) - _sample(opac, x, y - 1)).astype(np.float64)
+    gn = np.hypot(gx, gy)
+    gn[gn == 0] = 1.0
+    nx, ny = -gx / gn, -gy / gn  # outward: toward lower opacity
+    k = settings.probe_px
+    out_v = _sample(opac, x + k * nx, y + k * ny)
+    in_v = _sample(opac, x - k * nx, y - k * ny)
+    ok = (out_v < settings.background_fraction * 200.0) & (in_v > settings.vessel_fraction * 200.0)
+    # no other edge just outside (an inner wall has its outer wall there)
+    jmax = max(3, int(math.ceil(settings.max_wall_mm / mm_per_px)))
+    js = np.arange(2, jmax + 1, dtype=np.float64)
+    idx = np.nonzero(ok)[0]
+    if idx.size:
+        px = x[idx, None] + js[None, :] * nx[idx, None]
+        py = y[idx, None] + js[None, :] * ny[idx, None]
+        hit = _sample(chain_img, px, py) > 0
+        ok[idx[hit.any(axis=1)]] = False
+    return ok, nx, ny
+
+
+def _facing_distance(x, y, nx, ny, hit_img, jmin: int, jmax: int) -> np.ndarray:
+    """Distance along the inward normal (-n) to the first pixel of ``hit_img``; nan if none."""
+    h, w = hit_img.shape
+    js = np.arange(jmin, jmax + 1, dtype=np.float64)
+    px = x[:, None] - js[None, :] * nx[:, None]
+    py = y[:, None] - js[None, :] * ny[:, None]
+    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
+    hit = np.where(inside, _sample(hit_img, px, py), 0) > 0
+    has = hit.any(axis=1)
+    d = js[np.argmax(hit, axis=1)]
+    d[~has] = np.nan
+    return d
+
+
+def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
+    """Cast rays inward from outer points to the facing outer wall across the vessel.
+
+    Returns
+    -------
+    None, or (members, width_px, votes, second)
+        ``members``: bool mask of the outer points on the chosen vessel's chains; ``width_px``:
+        median distance between facing walls; ``votes``: rays that found the facing wall;
+        ``second``: votes of the best vessel candidate on chains disjoint from the chosen one.
+    """
+    import cv2
+
+    h, w = shape
+    lab_img = np.zeros((h, w), np.float32)
+    lab_img[ys, xs] = lbl
+    lab_img = cv2.dilate(lab_img, np.ones((3, 3), np.uint8)).astype(np.int32)
+    n = xs.size
+    step = max(1, n // 800)
+    sel = np.arange(0, n, step)
+    jmin = max(3, int(settings.min_width_mm / mm_per_px))
+    jmax = max(jmin + 2, int(math.ceil(settings.max_width_mm / mm_per_px)))
+    js = np.arange(jmin, jmax + 1, dtype=np.float64)
+    px = xs[sel, None] - js[None, :] * nx[sel, None]
+    py = ys[sel, None] - js[None, :] * ny[sel, None]
+    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
+    hl = np.where(inside, _sample(lab_img, px, py), 0)
+    hit = hl > 0
+    has = hit.any(axis=1)
+    first = np.argmax(hit, axis=1)
+    rows = np.nonzero(has)[0]
+    if rows.size == 0:
+        return None
+    jhit = js[first[rows]]
+    partner = hl[rows, first[rows]]
+    src = lbl[sel[rows]]
+    # the middle of a pair must be vessel
+    mx = xs[sel[rows]] - 0.5 * jhit * nx[sel[rows]]
+    my = ys[sel[rows]] - 0.5 * jhit * ny[sel[rows]]
+    good = _sample(opac, mx, my) > settings.vessel_fraction * 200.0
+    src, partner, jhit = src[good], partner[good], jhit[good]
+    if src.size == 0:
+        return None
+    a = np.minimum(src, partner).astype(np.int64)
+    b = np.maximum(src, partner).astype(np.int64)
+    big = 1 << 31
+    keys, counts = np.unique(a * big + b, return_counts=True)
+    order = np.argsort(counts)[::-1]
+    best = int(order[0])
+    if counts[best] < settings.min_votes:
+        return None
+    pairs = [(int(k // big), int(k % big), int(c)) for k, c in zip(keys[order], counts[order])]
+    members = {pairs[0][0], pairs[0][1]}
+    for _ in range(3):  # chains that face the vessel's chains belong to it (gaps, branches)
+        grown = False
+        for p, q, c in pairs:
+            if c >= settings.min_votes and ((p in members) != (q in members)):
+                members |= {p, q}
+                grown = True
+        if not grown:
+            break
+    votes = sum(c for p, q, c in pairs if p in members and q in members)
+    second = 0
+    for p, q, c in pairs:
+        if p not in members and q not in members:
+            second = c
+            break
+    in_m = np.isin(src, list(members)) & np.isin(partner, list(members))
+    width = float(np.median(jhit[in_m]))
+    return np.isin(lbl, list(members)), width, int(votes), int(second)
+
+
+def _split_sides(nx: np.ndarray, ny: np.ndarray) -> np.ndarray:
+    """Assign outer-wall points to the two sides of the vessel from their outward normals.
+
+    Along a vessel that turns by less than 180 deg, the normals of one wall fill an arc of
+    directions and those of the other wall the opposite arc; the dividing diameter is the one
+    through the emptiest pair of opposite directions.
+
+    Returns
+    -------
+    side : (N,) bool ndarray
+        True for one wall, False for the other.
+    """
+    om = np.degrees(np.arctan2(ny, nx))
+    hist = np.bincount(np.floor(np.mod(om, 360.0)).astype(np.intp) % 360, minlength=360)
+    k = 5
+    hs = np.convolve(np.concatenate([hist[-k:], hist, hist[:k]]), np.ones(2 * k + 1),
+                     mode="valid")
+    fold = hs[:180] + hs[180:]
+    mn = fold.min()
+    zero = np.nonzero(fold <= mn)[0]
+    # middle of the longest run of minimal bins (circular over 180)
+    runs, start = [], zero[0]
+    for i0, i1 in zip(zero[:-1], zero[1:]):
+        if i1 != i0 + 1:
+            runs.append((start, i0))
+            start = i1
+    runs.append((start, zero[-1]))
+    r0, r1 = max(runs, key=lambda r: r[1] - r[0])
+    gamma = 0.5 * (r0 + r1) + 0.5
+    return np.mod(om - gamma, 360.0) < 180.0
+
+
+# --------------------------------------------------------------------------------------------
+# step 7: split each wall into straight part(s) and arc, fit
+
+
+def _robust_line(p: np.ndarray, thr: float, min_pts: int) -> tuple[LineFit, np.ndarray] | None:
+    if p.shape[0] < min_pts:
+        return None
+    mask = np.ones(p.shape[0], bool)
+    lf = None
+    for _ in range(4):
+        if mask.sum() < min_pts:
+            return None
+        lf = fit_line(p[mask])
+        d = np.abs(lf.distances(p))
+        new = d < max(thr, 2.5 * lf.rms)
+        if np.array_equal(new, mask):
+            break
+        mask = new
+    if mask.sum() < min_pts:
+        return None
+    return fit_line(p[mask]), mask
+
+
+def _robust_circle(p: np.ndarray, thr: float, min_pts: int) -> tuple[CircleFit, np.ndarray] | None:
+    if p.shape[0] < min_pts:
+        return None
+    mask = np.ones(p.shape[0], bool)
+    cf = None
+    for _ in range(4):
+        if mask.sum() < min_pts:
+            return None
+        try:
+            cf = fit_circle(p[mask], method="hyper")
+        except ValueError:
+            return None
+        if not math.isfinite(cf.radius):
+            return None
+        d = np.abs(np.hypot(p[:, 0] - cf.center_x, p[:, 1] - cf.center_y) - cf.radius)
+        new = d < max(thr, 2.5 * cf.rms)
+        if np.array_equal(new, mask):
+            break
+        mask = new
+    if mask.sum() < min_pts:
+        return None
+    try:
+        cf = fit_circle(p[mask], method="geometric")
+    except ValueError:
+        return None
+    return cf, mask
+
+
+def _dir_std(p: np.ndarray, lf: LineFit) -> float:
+    """Standard error of a TLS line's direction (radians)."""
+    t = (p[:, 0] - lf.point_x) * lf.direction_x + (p[:, 1] - lf.point_y) * lf.direction_y
+    s = float(np.sqrt(np.sum((t - t.mean()) ** 2)))
+    return float(lf.rms / s) if s > 0 else math.inf
+
+
+@dataclass
+class _Wall:
+    line: LineFit
+    line_pts: np.ndarray
+    circle: CircleFit
+    arc_pts: np.ndarray
+    exit: LineFit | None
+    exit_pts: np.ndarray
+    arc_end_angle: float  # signed angle (travel sense) of the last arc point from T1, rad
+
+
+def _heading_peaks(psi: np.ndarray, tol_deg: float) -> list[float]:
+    """Up to two peaks (deg) of the circular histogram of headings, >= 3 tol apart."""
+    bins = np.bincount(np.floor(np.mod(psi, 360.0)).astype(np.intp) % 360, minlength=360)
+    k = int(max(1, round(tol_deg)))
+    ker = np.ones(2 * k + 1)
+    sm = np.convolve(np.concatenate([bins[-k:], bins, bins[:k]]), ker, mode="valid")
+    peaks = []
+    sm = sm.astype(float)
+    for _ in range(2):
+        i = int(np.argmax(sm))
+        if sm[i] <= 0:
+            break
+        peaks.append(float(i) + 0.5)
+        lo = i - int(3 * tol_deg)
+        idx = np.arange(lo, i + int(3 * tol_deg) + 1) % 360
+        sm[idx] = 0
+    return peaks
+
+
+def _angdiff(a, b):
+    """a - b wrapped to (-180, 180] degrees."""
+    return (np.asarray(a) - b + 180.0) % 360.0 - 180.0
+
+
+def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
+                    thr: float) -> float:
+    """Angle (travel sense, from T1) where a wall's arc ends and its exit straight begins.
+
+    For each candidate end angle phi the wall is the arc up to phi and the tangent line at phi
+    beyond it; the truncated squared residual is minimised over phi (coarse grid, then fine).
+    With no exit straight the minimum is at the arc's last point.
+    """
+    sel = (ang_t > mr) & (ang_t < math.pi) & (np.abs(rho - R) < 10.0 * thr + 0.5 * R)
+    if sel.sum() < 3:
+        return float(np.max(ang_t)) if ang_t.size else 0.0
+    r, a = rho[sel], ang_t[sel]
+    if r.size > 500:
+        keep = np.linspace(0, r.size - 1, 500).astype(np.intp)
+        r, a = r[keep], a[keep]
+    amax = float(a.max())
+    t2 = thr * thr
+
+    def cost(phis: np.ndarray) -> np.ndarray:
+        da = a[:, None] - phis[None, :]
+        on_arc = da <= 0
+        res_arc = (r - R)[:, None] ** 2
+        res_line = (r[:, None] * np.cos(np.minimum(da, 0.5 * math.pi)) - R) ** 2
+        res = np.where(on_arc, res_arc, res_line)
+        return np.minimum(res, t2).sum(axis=0)
+
+    lo = float(np.percentile(a, 5))
+    coarse = np.linspace(lo, amax, 96)
+    cc = cost(coarse)
+    j = int(np.flatnonzero(cc <= cc.min() + 1e-9)[0])
+    step = coarse[1] - coarse[0] if coarse.size > 1 else 0.01
+    fine = np.linspace(coarse[j] - step, coarse[j] + step, 41)
+    cf = cost(fine)
+    return float(fine[int(np.flatnonzero(cf <= cf.min() + 1e-9)[0])])
+
+
+def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: int,
+                settings: WallSettings) -> _Wall:
+    """Split one wall's points into entry straight, arc and exit straight; fit each."""
+    thr = settings.ransac_threshold_px
+    tol = settings.heading_tolerance_deg
+    pk_in = peaks[entry_peak]
+    pk_out = peaks[1 - entry_peak] if len(peaks) > 1 else None
+    d_in = _angdiff(psi, pk_in)
+    near_in = np.abs(d_in) <= tol
+    r = _robust_line(p[near_in], thr, settings.min_line_points)
+    if r is None:
+        raise NoVesselFound(f"a wall has no straight part ({int(near_in.sum())} points near "
+                            f"its entry heading); the vessel may be all curve in this view")
+    line, _ = r
+    # the arc lies on the side of headings that the wall turns toward
+    if pk_out is not None:
+        span = _angdiff(pk_out, pk_in)
+    else:
+        far = d_in[np.abs(d_in) > 2 * tol]
+        if far.size < settings.min_arc_points:
+            raise NoVesselFound("a wall has no curved part: its edge headings do not turn")
+        span = float(np.sign(np.median(far))) * float(np.percentile(np.abs(far), 95))
+    sgn = 1.0 if span > 0 else -1.0
+    dd = d_in * sgn
+    arc_sel = (dd > 1.5 * tol) & (dd < abs(span) - (1.5 * tol if pk_out is not None else 0))
+    rc = None
+    if arc_sel.sum() >= settings.min_arc_points:
+        try:
+            cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=200, rng=0,
+                                         method="hyper")
+            if inl.sum() >= settings.min_arc_points and math.isfinite(cf0.radius):
+                sel_idx = np.nonzero(arc_sel)[0]
+                arc_sel = np.zeros_like(arc_sel)
+                arc_sel[sel_idx[inl]] = True
+                rc = (cf0, inl)
+        except ValueError:
+            rc = None
+    if rc is None:
+        raise NoVesselFound(f"a wall has no arc: {int(arc_sel.sum())} points on its curved part "
+                            "do not fit a circle")
+    circ, _ = rc
+    # geometric refinement: assign points to the pieces in travel order
+    m = settings.split_margin_px
+    line_pts = arc_pts = exit_pts = np.zeros((0, 2))
+    exit_line = None
+    arc_end = 0.0
+    for _ in range(max(1, settings.refine_iterations)):
+        c = np.array([circ.center_x, circ.center_y])
+        u = np.array([line.direction_x, line.direction_y])
+        l0 = np.array([line.point_x, line.point_y])
+        f1 = l0 + np.dot(c - l0, u) * u  # tangent point: foot of the centre on the line
+        if np.dot(f1 - l0, u) < 0:  # orient u toward the arc
+            u = -u
+        t_in = (p - f1) @ u
+        d_line = np.abs((p - f1) @ np.array([-u[1], u[0]]))
+        r0 = f1 - c
+        rn = float(np.linalg.norm(r0))
+        if rn == 0:
+            break
+        r0 = r0 / rn
+        v = p - c
+        rho = np.hypot(v[:, 0], v[:, 1])
+        ang = np.arctan2(r0[0] * v[:, 1] - r0[1] * v[:, 0], v @ r0)  # image sense, from T1
+        s_ang = 1.0 if np.median(ang[arc_sel]) >= 0 else -1.0  # travel sense
+        ang_t = s_ang * ang
+        R = circ.radius
+        d_arc = np.abs(rho - R)
+        mr = m / max(R, 1.0)
+        phi2 = _arc_end_search(rho, ang_t, R, mr, settings.ransac_threshold_px)
+        in_line = (t_in < -m) & (d_line < thr)
+        in_arc = (ang_t > mr) & (ang_t < phi2 - mr) & (d_arc < thr)
+        # exit straight: on the tangent line at phi2, beyond it
+        d_exit = np.abs(rho * np.cos(ang_t - phi2) - R)
+        in_exit = (ang_t > phi2 + mr) & (ang_t - phi2 < 0.5 * math.pi) & (d_exit < thr)
+        if in_line.sum() < settings.min_line_points or in_arc.sum() < settings.min_arc_points:
+            break
+        line = fit_line(p[in_line])
+        try:
+            circ = fit_circle(p[in_arc], method="geometric")
+        except ValueError:
+            break
+        arc_sel = in_arc
+        line_pts, arc_pts = p[in_line], p[in_arc]
+        arc_end = s_ang * phi2
+        if in_exit.sum() >= settings.min_line_points:
+            exit_line = fit_line(p[in_exit])
+            exit_pts = p[in_exit]
+        else:
+            exit_line, exit_pts = None, np.zeros((0, 2))
+    if line_pts.shape[0] == 0 or arc_pts.shape[0] == 0:
+        raise NoVesselFound("a wall could not be split into a straight part and an arc "
+                            f"(straight {int(line_pts.shape[0])}, arc {int(arc_pts.shape[0])} "
+                            "points after refinement)")
+    return _Wall(line, line_pts, circ, arc_pts, exit_line, exit_pts, arc_end)
+
+
+# --------------------------------------------------------------------------------------------
+# step 8: combine the two walls
+
+
+def _foot(c: np.ndarray, p0: np.ndarray, u: np.ndarray) -> np.ndarray:
+    return p0 + np.dot(c - p0, u) * u
+
+
+def _fov_entry(t1: np.ndarray, u: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    h, w = valid.shape
+    L = float(h + w)
+    ts = np.arange(0.0, L, 1.0)
+    px = t1[0] - ts * u[0]
+    py = t1[1] - ts * u[1]
+    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
+    ok = inside.copy()
+    ok[inside] = _sample(valid.astype(np.uint8), px[inside], py[inside]) > 0
+    bad = np.nonzero(~ok)[0]
+    j = int(bad[0]) if bad.size else ts.size
+    j = max(j - 1, 0)
+    return np.array([px[j], py[j]])
+
+
+def extract_path(image: np.ndarray, *, mm_per_px: float, start_px: tuple[float, float] | None = None,
+                 roi: tuple[int, int, int, int] | None = None,
+                 settings: WallSettings | None = None) -> PathEstimate:
+    """Read the path {a, delta, theta} of the vessel in one C-arm frame from its two outer walls.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) ndarray
+        The frame (uint8, uint16 or float; colour is converted to gray).
+    mm_per_px : float
+        Pixel spacing in the image plane (mm per pixel).
+    start_px : (x, y), optional
+        The start point S in pixels (y down). Default: where the centreline enters the field of
+        view on the straight side.
+    roi : (x0, y0, x1, y1), optional
+        Only this rectangle (pixels, inclusive-exclusive) is analysed; coordinates in the result
+        stay in the full frame.
+    settings : WallSettings, optional
+
+    Returns
+    -------
+    PathEstimate
+
+    Raises
+    ------
+    NoVesselFound
+        No field of view or no contrast, no vessel (no pair of outer walls), only one wall, two
+        equally good candidates, or a wall without a straight part or an arc. The message says
+        what was seen.
+    ValueError
+        ``mm_per_px`` not positive, or a bad ``roi``.
+    """
+    import cv2
+
+    s = settings or WallSettings()
+    if not (mm_per_px and mm_per_px > 0 and math.isfinite(mm_per_px)):
+        raise ValueError(f"mm_per_px must be a positive number, got {mm_per_px!r}")
+    gray = _to_gray8(image)
+    H, W = gray.shape
+    ox = oy = 0
+    if roi is not None:
+        x0, y0, x1, y1 = (int(round(v)) for v in roi)
+        x0, y0 = max(0, x0), max(0, y0)
+        x1, y1 = min(W, x1), min(H, y1)
+        if x1 - x0 < 16 or y1 - y0 < 16:
+            raise ValueError(f"roi {roi} leaves less than 16x16 pixels of a {W}x{H} frame")
+        gray = np.ascontiguousarray(gray[y0:y1, x0:x1])
+        ox, oy = x0, y0
+    h, w = gray.shape
+
+    # 1. field of view and text
+    fov, text = field_of_view_mask(gray, s)
+    fov[:1, :] = fov[-1:, :] = False
+    fov[:, :1] = fov[:, -1:] = False
+    mg = 2 * s.fov_margin_px + 1
+    inner = cv2.erode(fov.astype(np.uint8), np.ones((mg, mg), np.uint8)).astype(bool)
+    valid = inner & ~text
+
+    # 2. contrast
+    opac, contrast, polarity = normalise_contrast(gray, fov, text, mm_per_px=mm_per_px,
+                                                  settings=s)
+
+    # 3. Canny
+    op8 = np.clip(opac + 20.0, 0, 255).astype(np.uint8)
+    edges = cv2.Canny(op8, s.canny_low, s.canny_high, L2gradient=True)
+    edges = cv2.bitwise_and(edges, edges, mask=valid.view(np.uint8))
+
+    # 4. chains
+    xs, ys, lbl, n_chains, lab = _edge_chains(edges, s)
+    all_edges = np.column_stack([xs + ox, ys + oy]).astype(np.int32)
+    if xs.size == 0:
+        raise NoVesselFound(f"no vessel: no edge chain of >= {s.min_chain_px} px in the field "
+                            f"of view (contrast {contrast:.0f} gray levels, {polarity})")
+    chain_img = np.zeros((h, w), np.uint8)
+    chain_img[ys, xs] = 1
+
+    # 5. outer walls
+    outer, nx, ny = _outer_points(xs, ys, lbl, opac, chain_img, mm_per_px=mm_per_px, settings=s)
+    if outer.sum() < 2 * s.min_arc_points:
+        raise NoVesselFound(f"no vessel: {n_chains} edge chains but only {int(outer.sum())} "
+                            "edge pixels look like an outer wall (background outside, vessel "
+                            "inside)")
+    xo, yo, lo, nxo, nyo = xs[outer], ys[outer], lbl[outer], nx[outer], ny[outer]
+
+    # 6. pair the walls
+    pr = _pair_walls(xo, yo, lo, nxo, nyo, opac, (h, w), mm_per_px=mm_per_px, settings=s)
+    if pr is None:
+        n_outer_chains = np.unique(lo).size
+        raise NoVesselFound(
+            f"only one wall: {n_outer_chains} outer-wall chain(s) but none faces another across "
+            f"a vessel {s.min_width_mm:g}-{s.max_width_mm:g} mm wide (at least {s.min_votes} "
+            "rays); widen the ROI or check mm/px")
+    members, width_px, votes, second = pr
+    if second >= s.ambiguity_ratio * votes:
+        raise NoVesselFound(
+            f"two equally good vessel candidates ({votes} and {second} wall-pair votes); "
+            "give --roi around the vessel to follow")
+    xo, yo, lo, nxo, nyo = xo[members], yo[members], lo[members], nxo[members], nyo[members]
+    # keep wall points that face the other wall at the vessel's width: a side branch is
+    # narrower, and the vessel's rounded end faces nothing
+    step = max(1, int(math.ceil(xo.size / (2 * s.max_points_per_wall))))
+    xo, yo, lo, nxo, nyo = xo[::step], yo[::step], lo[::step], nxo[::step], nyo[::step]
+    hit_img = np.zeros((h, w), np.uint8)
+    hit_img[yo, xo] = 1
+    hit_img = cv2.dilate(hit_img, np.ones((3, 3), np.uint8))
+    jmin = max(3, int(0.6 * width_px))
+    dist = _facing_distance(xo.astype(float), yo.astype(float), nxo, nyo, hit_img, jmin,
+                            int(math.ceil(1.4 * width_px)) + 2)
+    consistent = np.abs(dist - width_px) <= 0.25 * width_px + 1.5
+    xo, yo, lo, nxo, nyo = (v[consistent] for v in (xo, yo, lo, nxo, nyo))
+    side = _split_sides(nxo, nyo)
+    if min(side.sum(), (~side).sum()) < s.min_arc_points:
+        raise NoVesselFound(f"only one wall: {int(side.sum())} and {int((~side).sum())} outer "
+                            "wall pixels on the two sides of the vessel")
+
+    # 7. split and fit each wall
+    walls_pts, walls_psi = [], []
+    for msk in (side, ~side):
+        step = max(1, int(math.ceil(msk.sum() / s.max_points_per_wall)))
+        idx = np.nonzero(msk)[0][::step]
+        walls_pts.append(np.column_stack([xo[idx], yo[idx]]).astype(np.float64))
+        # heading: outward normal rotated by +90 deg (image sense); consistent along a wall
+        walls_psi.append(np.degrees(np.arctan2(nxo[idx], -nyo[idx])))
+    # headings of both walls in one histogram (wall b's tangent runs the other way)
+    psi_all = np.concatenate([walls_psi[0], walls_psi[1] + 180.0])
+    peaks = _heading_peaks(psi_all, s.heading_tolerance_deg)
+    if not peaks:
+        raise NoVesselFound("no straight part: wall headings have no peak")
+    # keep the second peak only when it is a real straight (enough points near it)
+    if len(peaks) > 1:
+        n2 = int((np.abs(_angdiff(psi_all, peaks[1])) <= s.heading_tolerance_deg).sum())
+        if n2 < 2 * s.min_line_points:
+            peaks = peaks[:1]
+    # entry: nearest the start point when given, else the straight with more points
+    entry = 0
+    if len(peaks) > 1:
+        if start_px is not None:
+            sp = np.array([start_px[0] - ox, start_px[1] - oy], float)
+            dist = []
+            for pk in peaks:
+                near = np.abs(_angdiff(walls_psi[0], pk)) <= s.heading_tolerance_deg
+                q = walls_pts[0][near]
+                dist.append(float(np.min(np.hypot(q[:, 0] - sp[0], q[:, 1] - sp[1])))
+                            if q.size else math.inf)
+            entry = int(np.argmin(dist))
+        else:
+            # the longer visible straight: extent of the wall points along each peak heading
+            ext = []
+            for pk in peaks:
+                u = np.array([math.cos(math.radians(pk)), math.sin(math.radians(pk))])
+                e_pk = 0.0
+                for q, ps in zip(walls_pts, walls_psi):
+                    near = np.abs(_angdiff(ps, pk)) <= s.heading_tolerance_deg
+                    near |= np.abs(_angdiff(ps, pk + 180.0)) <= s.heading_tolerance_deg
+                    if near.sum() >= 2:
+                        t = q[near] @ u
+                        e_pk = max(e_pk, float(np.percentile(t, 98) - np.percentile(t, 2)))
+                ext.append(e_pk)
+            entry = int(np.argmax(ext))
+    fits = [
+        _split_wall(walls_pts[0], walls_psi[0], peaks, entry, s),
+        _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks], entry,
+                    s),
+    ]
+    return _combine(fits, opac_shape=(h, w), valid=fov, offset=(ox, oy),
+                    mm_per_px=mm_per_px, start_px=start_px, width_px=width_px,
+                    edges_px=all_edges, settings=s)
+
+
+def _combine(fits: list[_Wall], *, opac_shape, valid, offset, mm_per_px, start_px, width_px,
+             edges_px, settings) -> PathEstimate:
+    ox, oy = offset
+    off = np.array([ox, oy], float)
+    # common direction of travel, oriented from the straight toward the arc
+    cs = [np.array([f.circle.center_x, f.circle.center_y]) for f in fits]
+    us, ps = [], []
+    for f, c in zip(fits, cs):
+        u = np.array([f.line.direction_x, f.line.direction_y])
+        p0 = np.array([f.line.point_x, f.line.point_y])
+        if np.dot(_foot(c, p0, u) - p0, u) < 0:
+            u = -u
+        us.append(u)
+        ps.append(p0)
+    u1 = us[0] + us[1]
+    u1 = u1 / np.linalg.norm(u1)
+    p_mid = 0.5 * (ps[0] + ps[1])
+    c = 0.5 * (cs[0] + cs[1])
+    radii = [f.circle.radius for f in fits]
+    delta_px = 0.5 * (radii[0] + radii[1])
+    t1 = _foot(c, p_mid, u1)
+    n_left = np.array([u1[1], -u1[0]])
+    turn = "left" if np.dot(c - t1, n_left) > 0 else "right"
+    sgn = -1.0 if turn == "left" else 1.0  # image-sense rotation of a left/right turn
+
+    # theta per wall and combined
+    def theta_of(f: _Wall, u: np.ndarray) -> tuple[float, float, bool]:
+        if f.exit is not None:
+            ue = np.array([f.exit.direction_x, f.exit.direction_y])
+            # orient the exit direction along travel: rotated from u toward the turn
+            if np.dot(ue, u) < 0 and abs(np.dot(ue, u)) > 0.2:
+                ue = -ue
+            cr = u[0] * ue[1] - u[1] * ue[0]
+            th = math.atan2(sgn * cr, float(np.dot(u, ue)))
+            if th < 0:
+                ue = -ue
+                cr = u[0] * ue[1] - u[1] * ue[0]
+                th = math.atan2(sgn * cr, float(np.dot(u, ue)))
+            sd = _dir_std(f.exit_pts, f.exit)
+            return th, sd, True
+        th = abs(f.arc_end_angle)
+        return th, settings.split_margin_px / max(f.circle.radius, 1.0), False
+
+    th_w, th_sd, seen = [], [], []
+    for f, u in zip(fits, us):
+        th, sd, ex = theta_of(f, u)
+        th_w.append(th)
+        th_sd.append(sd)
+        seen.append(ex)
+    exit_seen = all(seen)
+    if not exit_seen:
+        th_w = [abs(f.arc_end_angle) for f in fits]
+        th_sd = [settings.split_margin_px / max(f.circle.radius, 1.0) for f in fits]
+    theta = 0.5 * (th_w[0] + th_w[1])
+    in_sd = [_dir_std(f.line_pts, f.line) for f in fits]
+    theta_var = (in_sd[0] ** 2 + in_sd[1] ** 2) / 4 + (th_sd[0] ** 2 + th_sd[1] ** 2) / 4 \
+        + ((th_w[0] - th_w[1]) / 2) ** 2
+    rot = np.array([[math.cos(sgn * theta), -math.sin(sgn * theta)],
+                    [math.sin(sgn * theta), math.cos(sgn * theta)]])
+    t2 = c + rot @ (t1 - c)
+
+    # sanity: both walls bend the same way about (nearly) the same centre, a vessel apart
+    for f, cc, u, p0 in zip(fits, cs, us, ps):
+        ft = _foot(cc, p0, u)
+        if (np.dot(cc - ft, n_left) > 0) != (turn == "left"):
+            raise NoVesselFound("the two outer walls bend opposite ways; the straight part or "
+                                "the arc is not fully in view (try --roi or another frame)")
+    sep = float(np.linalg.norm(cs[0] - cs[1]))
+    wr = abs(radii[0] - radii[1])
+    tol_c = 0.5 * wr + 3.0 * math.hypot(fits[0].circle.radius_std, fits[1].circle.radius_std) + 3
+    if sep > tol_c or not (0.5 * width_px <= wr <= 1.6 * width_px + 4):
+        raise NoVesselFound(
+            f"the two outer-wall arcs disagree (centres {sep:.0f} px apart, radii differ by "
+            f"{wr:.0f} px for a vessel {width_px:.0f} px wide); the walls are not one vessel's")
+    if not (math.radians(2.0) < theta < math.radians(175.0)):
+        raise NoVesselFound(f"the vessel turns {math.degrees(theta):.1f} deg: not a bend "
+                            "this stage can read")
+
+    # start point and a
+    if start_px is not None:
+        sp = np.array(start_px, float) - off
+        source = "given"
+    else:
+        sp = _fov_entry(t1, u1, valid)
+        source = "fov_entry"
+    s_proj = _foot(sp, p_mid, u1)
+    a_px = float(np.dot(t1 - s_proj, u1))
+    if a_px < -2.0 / mm_per_px:
+        raise NoVesselFound(f"the start point lies {-a_px * mm_per_px:.1f} mm past the tangent "
+                            "point where the curve begins; give a start point on the straight "
+                            "part before the bend")
+    # per-wall tangent points, for the disagreement between walls
+    a_w = [float(np.dot(_foot(cc, p0, u1) - s_proj, u1)) for cc, p0 in zip(cs, ps)]
+    rstd = [f.circle.radius_std if math.isfinite(f.circle.radius_std) else math.inf
+            for f in fits]
+    delta_var = (rstd[0] ** 2 + rstd[1] ** 2) / 4 + (np.linalg.norm(cs[0] - cs[1]) / 2) ** 2
+    a_var = (rstd[0] ** 2 + rstd[1] ** 2) / 4 + ((a_w[0] - a_w[1]) / 2) ** 2
+
+    # sides of the walls relative to travel
+    walls = []
+    for f, cc, u in zip(fits, cs, us):
+        p0 = np.array([f.line.point_x, f.line.point_y])
+        side = "left" if np.dot(p0 - p_mid, n_left) > 0 else "right"
+        ex = None if f.exit is None else (f.exit.direction_x, f.exit.direction_y)
+        walls.append(WallFit(
+            side=side, radius_px=float(f.circle.radius),
+            radius_mm=float(f.circle.radius * mm_per_px),
+            radius_std_mm=float(f.circle.radius_std * mm_per_px),
+            center_px=(float(cc[0] + ox), float(cc[1] + oy)), rms_px=float(f.circle.rms),
+            n_points=int(f.circle.n_points), arc_span_deg=float(f.circle.arc_span_deg),
+            line_point_px=(float(p0[0] + ox), float(p0[1] + oy)),
+            line_direction=(float(u[0]), float(u[1])), line_rms_px=float(f.line.rms),
+            n_line_points=int(f.line.n_points), exit_direction=ex,
+            n_exit_points=int(f.exit.n_points) if f.exit is not None else 0,
+            arc_points_px=f.arc_pts + off, line_points_px=f.line_pts + off,
+            exit_points_px=f.exit_pts + off))
+    walls.sort(key=lambda w_: 0 if w_.side == "left" else 1)
+    width = abs(radii[0] - radii[1])
+    return PathEstimate(
+        a_mm=a_px * mm_per_px, delta_mm=float(delta_px * mm_per_px),
+        theta_deg=float(math.degrees(theta)), turn=turn,
+        start_px=(float(s_proj[0] + ox), float(s_proj[1] + oy)), start_source=source,
+        tangent_px=((float(t1[0] + ox), float(t1[1] + oy)), (float(t2[0] + ox),
+                                                             float(t2[1] + oy))),
+        center_px=(float(c[0] + ox), float(c[1] + oy)),
+        heading_deg=float(math.degrees(math.atan2(u1[1], u1[0]))),
+        walls=tuple(walls),
+        a_std_mm=float(math.sqrt(a_var) * mm_per_px),
+        delta_std_mm=float(math.sqrt(delta_var) * mm_per_px),
+        theta_std_deg=float(math.degrees(math.sqrt(theta_var))),
+        width_mm=float(width * mm_per_px), mm_per_px=float(mm_per_px), exit_seen=exit_seen,
+        edges_px=edges_px)

@@ -1,0 +1,168 @@
+"""The wall stage: known answers on rendered frames, symmetry, ROI, errors, settings."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pydicom
+import pytest
+
+from coast_vision.errors import NoVesselFound, SettingsError
+from coast_vision.sample_images import sample_path
+from coast_vision.settings import settings_from_mapping
+from coast_vision.sim import carm
+from coast_vision.walls import PathEstimate, WallSettings, extract_path
+
+PNG_SAMPLES = ["seed_path", "right_wire", "branch", "inverted", "noisy_table"]
+
+
+def _load(name):
+    truth = json.loads(sample_path("carm", f"{name}.json").read_text())
+    p = sample_path("carm", truth["file"])
+    img = pydicom.dcmread(p).pixel_array if p.suffix == ".dcm" else cv2.imread(str(p), 0)
+    return img, truth
+
+
+def _check(e: PathEstimate, t, *, a_key="a_mm", a_tol=1.0):
+    assert e.turn == t["turn"]
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.015)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
+    assert e.a_mm == pytest.approx(t[a_key], abs=a_tol)
+
+
+@pytest.mark.parametrize("name", PNG_SAMPLES + ["dicom_path"])
+def test_bundled_samples_give_their_truth(name):
+    img, t = _load(name)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    _check(e, t)
+    # the two outer walls straddle the centreline: radii delta -+ outer radius
+    radii = sorted(w.radius_mm for w in e.walls)
+    r_o = t["vessel_diameter_mm"] / 2
+    assert radii[0] < t["delta_mm"] < radii[1]
+    assert radii[1] - radii[0] == pytest.approx(2 * r_o, abs=2.0)
+    # the uncertainties are finite and not absurd
+    assert 0 < e.delta_std_mm < 0.05 * e.delta_mm
+    assert 0 < e.theta_std_deg < 5 and 0 < e.a_std_mm < 5
+    assert np.linalg.norm(np.array(e.start_px) - t["start_px"]) < 3.0
+    assert np.linalg.norm(np.array(e.tangent_px[0]) - t["tangent_px"][0]) < 1.5 / t["mm_per_px"]
+
+
+def test_seed_path_is_the_seeds_path():
+    img, t = _load("seed_path")
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.delta_mm == pytest.approx(159.6, rel=0.01)
+    assert e.theta_deg == pytest.approx(40.45, abs=0.5)
+    assert e.a_mm == pytest.approx(40.0, abs=1.0)
+    d = e.to_dict()
+    for key in ("a_mm", "delta_mm", "theta_deg", "turn", "start_px", "mm_per_px", "a_std_mm",
+                "delta_std_mm", "theta_std_deg", "walls"):
+        assert key in d
+    assert len(d["walls"]) == 2
+    assert set(d["walls"][0]) >= {"radius_mm", "center_px", "rms_px", "n_points"}
+    json.dumps(d)  # plain types only
+
+
+@pytest.mark.parametrize("name", ["seed_path", "branch", "inverted"])
+def test_default_start_is_where_the_centreline_enters_the_fov(name):
+    img, t = _load(name)
+    e = extract_path(img, mm_per_px=t["mm_per_px"])
+    assert e.start_source == "fov_entry"
+    assert np.linalg.norm(np.array(e.start_px) - t["fov_entry_px"]) < 5.0
+    _check(e, t, a_key="a_from_fov_entry_mm", a_tol=2.0)
+
+
+@pytest.mark.parametrize("name", ["seed_path", "right_wire"])
+def test_mirrored_frame_turns_the_other_way(name):
+    img, t = _load(name)
+    w = img.shape[1]
+    sx, sy = t["start_px"]
+    e = extract_path(img[:, ::-1], mm_per_px=t["mm_per_px"], start_px=(w - 1 - sx, sy))
+    assert e.turn == ("right" if t["turn"] == "left" else "left")
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.015)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
+    assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
+
+
+def test_roi_keeps_full_frame_coordinates_and_16_bit_input():
+    img, t = _load("seed_path")
+    full = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    roi = (200, 60, 560, 630)
+    e = extract_path(img.astype(np.uint16) * 257, mm_per_px=t["mm_per_px"],
+                     start_px=t["start_px"], roi=roi)
+    assert e.delta_mm == pytest.approx(full.delta_mm, rel=0.01)
+    assert np.allclose(e.tangent_px[0], full.tangent_px[0], atol=3.0)
+    assert np.allclose(e.center_px, full.center_px, rtol=0.02, atol=3.0)
+
+
+def random_frame(seed: int, size_px: int = 640):
+    """A seeded random path that fits the frame (re-drawn until it does)."""
+    rng = np.random.default_rng(100 + seed)
+    while True:
+        mm = float(rng.uniform(0.2, 0.4))
+        kw = dict(a_mm=float(rng.uniform(20, 50)), delta_mm=float(rng.uniform(60, 250)),
+                  theta_deg=float(rng.uniform(25, 80)), turn=["left", "right"][seed % 2],
+                  mm_per_px=mm, seed=seed, size_px=size_px,
+                  heading_deg=float(rng.uniform(-180, 180)), exit_mm=25.0,
+                  photons=float(rng.uniform(800, 4000)), guidewire=bool(seed % 3 == 0),
+                  branch=bool(seed % 3 == 1), require_in_view_mm=20.0)
+        try:
+            img, t = carm.render(**kw)
+        except ValueError:
+            continue
+        return img, t
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_seeded_random_paths(seed):
+    img, t = random_frame(seed)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    _check(e, t, a_tol=2.5)
+
+
+def test_no_vessel_is_an_error_that_says_so():
+    img, t = _load("empty_fov")
+    with pytest.raises(NoVesselFound, match="no vessel"):
+        extract_path(img, mm_per_px=t["mm_per_px"])
+    with pytest.raises(NoVesselFound, match="field of view"):
+        extract_path(np.zeros((300, 300), np.uint8), mm_per_px=0.3)
+
+
+def test_only_one_wall_in_view_is_an_error():
+    img, t = _load("seed_path")
+    # a thin ROI along the right outer wall of the straight part only
+    x = int(round(t["start_px"][0])) + 3
+    with pytest.raises(NoVesselFound, match="one wall"):
+        extract_path(img, mm_per_px=t["mm_per_px"], roi=(x, 420, x + 60, 600))
+
+
+def test_two_equally_good_vessels_is_an_error():
+    kw = dict(a_mm=30, delta_mm=100, theta_deg=40, turn="left", mm_per_px=0.3, size_px=640,
+              heading_deg=-90.0, exit_mm=20.0, text=False)
+    a, _ = carm.render(**kw, seed=1, start_px=(230, 560))
+    b, _ = carm.render(**kw, seed=2, start_px=(470, 560))
+    img = np.minimum(a, b)
+    with pytest.raises(NoVesselFound, match="two equally good"):
+        extract_path(img, mm_per_px=0.3)
+    # an ROI around one of them resolves it
+    e = extract_path(img, mm_per_px=0.3, roi=(330, 0, 640, 640), start_px=(470, 560))
+    assert e.delta_mm == pytest.approx(100, rel=0.02)
+
+
+def test_settings_from_a_recipe_table():
+    s = settings_from_mapping(WallSettings, {"canny_low": 15, "ransac_threshold_px": 2.5,
+                                             "polarity": "dark"}, where="[walls]")
+    assert s.canny_low == 15.0 and s.polarity == "dark"
+    with pytest.raises(SettingsError, match="canny_lo"):
+        settings_from_mapping(WallSettings, {"canny_lo": 15})
+    with pytest.raises(SettingsError, match="polarity"):
+        WallSettings(polarity="grey")
+    img, t = _load("seed_path")
+    with pytest.raises(NoVesselFound):
+        extract_path(img, mm_per_px=t["mm_per_px"], settings=WallSettings(min_contrast=250.0))
+
+
+def test_bad_mm_per_px():
+    with pytest.raises(ValueError, match="mm_per_px"):
+        extract_path(np.zeros((50, 50), np.uint8), mm_per_px=0.0)
