@@ -79,6 +79,7 @@ __all__ = [
     "IMAGE_SUFFIXES",
     "DICOM_SUFFIXES",
     "VIDEO_SUFFIXES",
+    "SPACING_SOURCES",
 ]
 
 IMAGE_SUFFIXES = frozenset(
@@ -103,6 +104,7 @@ VIDEO_SUFFIXES = frozenset(
 )
 _TIFF_SUFFIXES = frozenset({".tif", ".tiff"})
 
+#: The values of ``Frame.mm_per_px_source``, in order of precedence.
 SPACING_SOURCES = (
     "user",
     "PixelSpacing",
@@ -1596,7 +1598,7 @@ class _CaptureReader(_Reader):
                 cap.release()
             self.cap = None
 
-    def _make(self, img: np.ndarray, index: int, t: float, source: str) -> Frame:
+    def _make(self, img: np.ndarray, index: int, t: float, time_source: str) -> Frame:
         return Frame(
             image=img,
             index=index,
@@ -1604,7 +1606,7 @@ class _CaptureReader(_Reader):
             mm_per_px=self.user,
             mm_per_px_source="user" if self.user is not None else "none",
             source=self.name,
-            time_source=source,
+            time_source=time_source,
         )
 
 
