@@ -1,0 +1,143 @@
+"""``coast discrepancy``: JSON keys, report folder, frames + command log, exit codes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from coast_vision.cli.main import cli
+from coast_vision.io import write_image_atomic
+from coast_vision.measurements import write_measurements
+from coast_vision.sim.plant import PlantDesign, simulate
+
+
+@pytest.fixture(scope="module")
+def slack_csv(tmp_path_factory):
+    pd = simulate({"tendon_slack": {"slack_mm": 0.06}}, noise_per_m=0.3, seed=2)
+    path = tmp_path_factory.mktemp("disc") / "data.csv"
+    write_measurements(path, pd.measurements)
+    return path
+
+
+def test_json_output(slack_csv):
+    res = CliRunner().invoke(
+        cli,
+        [
+            "discrepancy",
+            str(slack_csv),
+            "--json",
+            "--candidates",
+            "tendon_slack,hysteresis,precurvature",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    for key in (
+        "effects_added",
+        "rmse_before_per_m",
+        "rmse_after_per_m",
+        "noise_per_m",
+        "noise_source",
+        "steps",
+        "where",
+        "confounded",
+    ):
+        assert key in out
+    assert out["effects_added"] == ["tendon_slack"]
+    assert out["noise_source"] == "scatter within sweeps"
+    assert out["steps"][0]["effect"] == "tendon_slack"
+    assert {"rmse_per_m", "score", "params"} <= set(out["steps"][0])
+    assert out["rmse_after_per_m"] < out["rmse_before_per_m"]
+
+
+def test_text_and_report_folder(slack_csv, tmp_path):
+    rep = tmp_path / "rep"
+    res = CliRunner().invoke(
+        cli,
+        [
+            "discrepancy",
+            str(slack_csv),
+            "--noise-per-m",
+            "0.3",
+            "--report",
+            str(rep),
+            "--candidates",
+            "tendon_slack,low_stroke_compliance",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert "tendon_slack" in res.stdout and "RMSE per (X_d, X_b) group" in res.stdout
+    for name in ("report.json", "report.md", "groups.csv", "residuals.png", "model_vs_data.png"):
+        assert (rep / name).stat().st_size > 0
+
+
+def test_usage_and_user_errors(slack_csv, tmp_path):
+    r = CliRunner()
+    res = r.invoke(cli, ["discrepancy"])
+    assert res.exit_code == 2 and "DATA.csv" in res.output
+    res = r.invoke(cli, ["discrepancy", "--frames", str(tmp_path)])
+    assert res.exit_code == 2 and "--log" in res.output
+    res = r.invoke(cli, ["discrepancy", str(slack_csv), "--noise-per-m", "-1"])
+    assert res.exit_code == 2
+    res = r.invoke(cli, ["discrepancy", str(slack_csv), "--base", "seed-eq9"])
+    assert res.exit_code == 1 and "error:" in res.output and "seed-eq1" in res.output
+    assert "Traceback" not in res.output
+    res = r.invoke(cli, ["discrepancy", str(tmp_path / "missing.csv")])
+    assert res.exit_code == 1 and "no such" in res.output
+    res = r.invoke(cli, ["discrepancy", str(slack_csv), "--candidates", "magic"])
+    assert res.exit_code == 1 and "known effects" in res.output
+
+
+def test_frames_and_command_log(tmp_path):
+    """Camera frames of a plant with hidden spool friction, through the CLI."""
+    from coast_vision.sim.camera import render
+
+    des = PlantDesign(
+        x_b_mm=(30.0, 50.0),
+        x_d_mm=(200.0, 250.0),
+        n_steps=5,
+        directions=("up",),
+        kappa_max_per_m=25.0,
+    )
+    pd = simulate({"spool_friction": {"mu_spool": 0.35}}, design=des, noise_per_m=0.0, seed=0)
+    m = pd.measurements
+    folder = tmp_path / "frames"
+    for i, (k, xb) in enumerate(zip(pd.kappa_true_per_m, m.x_b_mm, strict=True)):
+        img, _ = render(
+            kappa_per_m=float(k), x_b_mm=float(xb), mm_per_px=0.05, seed=i, width=640, height=480
+        )
+        write_image_atomic(folder / f"frame_{i:03d}.png", img)
+    lines = ["frame,x_t_mm,x_b_mm,x_d_mm"]
+    lines += [
+        f"{i},{a!r},{b!r},{c!r}"
+        for i, (a, b, c) in enumerate(
+            zip(m.x_t_mm.tolist(), m.x_b_mm.tolist(), m.x_d_mm.tolist(), strict=True)
+        )
+    ]
+    log = tmp_path / "commands.csv"
+    log.write_text("\n".join(lines) + "\n")
+    res = CliRunner().invoke(
+        cli,
+        [
+            "discrepancy",
+            "--frames",
+            str(folder),
+            "--log",
+            str(log),
+            "--mm-per-px",
+            "0.05",
+            "--json",
+            "--candidates",
+            "spool_friction,tendon_slack,notch_friction",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["effects_added"][:1] == ["spool_friction"]
+    assert out["noise_source"] == "kappa_std_per_m column"
+    mu = out["steps"][0]["params"]["spool_friction.mu_spool"]["value"]
+    assert mu == pytest.approx(0.35, abs=0.04)
+    assert np.isfinite(out["rmse_after_per_m"])
