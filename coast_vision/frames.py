@@ -104,13 +104,14 @@ VIDEO_SUFFIXES = frozenset(
 )
 _TIFF_SUFFIXES = frozenset({".tif", ".tiff"})
 
-#: The values of ``Frame.mm_per_px_source``, in order of precedence.
+#: The values of ``Frame.mm_per_px_source`` (those set here in order of precedence).
 SPACING_SOURCES = (
     "user",
     "PixelSpacing",
     "ImagerPixelSpacing/EstimatedRadiographicMagnificationFactor",
     "ImagerPixelSpacing",
     "none",
+    "calibration",  # not set here: a camera calibration applied downstream (cli/cmd_tip.py)
 )
 
 _CAMERA_RE = re.compile(r"^camera:(.*)$")
