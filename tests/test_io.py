@@ -41,3 +41,13 @@ def test_json_and_image_round_trip(tmp_path):
     img = (np.arange(64 * 48) % 251).astype(np.uint8).reshape(48, 64)
     write_image_atomic(tmp_path / "a.png", img)
     assert np.array_equal(cv2.imread(str(tmp_path / "a.png"), cv2.IMREAD_UNCHANGED), img)
+
+
+def test_atomic_write_gives_ordinary_permissions(tmp_path):
+    import os
+
+    p = tmp_path / "plan.csv"
+    write_text_atomic(p, "t_s\n")
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert (p.stat().st_mode & 0o777) == (0o666 & ~mask)
