@@ -1,0 +1,189 @@
+"""Benchmark of the discrepancy workflow on randomized plants with hidden effects.
+
+Run: ``python benchmarks/discrepancy_bench.py [--cases-per-effect 3] [--seed 0]``
+
+Cases (the seed's design: X_b 30/40/50/60 mm, X_d 200/250 mm, stroke sweeps up and down,
+208 points; noise drawn uniformly in 0.1-0.5 1/m; effect sizes from
+``coast_vision.sim.plant.RANDOM_RANGES``):
+
+* every single effect, ``--cases-per-effect`` draws each;
+* pairs that are not confounded on this design (notch/path/proximal friction share X_b-only or
+  constant signatures, so pairs among them are left out);
+* plants with no extra effect.
+
+Targets (issue 7): hidden effect named first in >= 95 % of single-effect cases, both named in
+>= 90 % of pairs, nothing added in >= 95 % of no-effect cases, final RMSE <= 1.2 x noise, and a
+200-point data set diagnosed in < 30 s on one core (BLAS and OpenCV threads are pinned to 1).
+The timing is also given as a ratio to a baseline measured in the same run: one exact
+(bisection) inverse of the base model at all points of the data set.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from coast_vision.discrepancy import diagnose  # noqa: E402
+from coast_vision.effects import EffectModel, OperatingPoints  # noqa: E402
+from coast_vision.sim.plant import RANDOM_RANGES, plant_params, random_effect, simulate  # noqa: E402
+
+PAIRS = [
+    ("spool_friction", "notch_friction"),
+    ("spool_friction", "path_friction"),
+    ("spool_friction", "tendon_slack"),
+    ("spool_friction", "hysteresis"),
+    ("spool_friction", "precurvature"),
+    ("spool_friction", "low_stroke_compliance"),
+    ("notch_friction", "hysteresis"),
+    ("notch_friction", "tendon_slack"),
+    ("path_friction", "hysteresis"),
+    ("precurvature", "hysteresis"),
+    ("tendon_slack", "hysteresis"),
+    ("precurvature", "notch_friction"),
+]
+
+
+def _fmt_params(eff: dict) -> str:
+    return (
+        "; ".join(
+            f"{n}(" + ", ".join(f"{k}={v:.4g}" for k, v in p.items()) + ")" for n, p in eff.items()
+        )
+        or "-"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cases-per-effect", type=int, default=3)
+    ap.add_argument("--no-effect-cases", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    cv2.setNumThreads(1)
+    rng = np.random.default_rng(args.seed)
+
+    cases = []
+    for name in RANDOM_RANGES:
+        for _ in range(args.cases_per_effect):
+            cases.append(("single", {name: random_effect(name, rng)}))
+    for a, b in PAIRS:
+        cases.append(("pair", {a: random_effect(a, rng), b: random_effect(b, rng)}))
+    for _ in range(args.no_effect_cases):
+        cases.append(("none", {}))
+
+    # baseline: one exact inverse of the base model over a data set of the same size
+    params = plant_params("seed-eq1")
+    probe = simulate(None, noise_per_m=0.3, seed=0).measurements
+    pts = OperatingPoints.build(probe.x_b_mm, probe.x_d_mm, probe.direction, params)
+    em = EffectModel.create(params)
+    t0 = time.perf_counter()
+    for _ in range(20):
+        em.curvature(probe.x_t_mm, pts)
+    t_base = (time.perf_counter() - t0) / 20
+
+    print(
+        f"cv2.getNumThreads() = {cv2.getNumThreads()}; OMP_NUM_THREADS = {os.environ['OMP_NUM_THREADS']}"
+    )
+    print(f"baseline: exact inverse of {probe.n} points = {t_base * 1e3:.2f} ms")
+    print()
+    head = f"{'#':>3} {'kind':6} {'noise':>5} {'n':>4} {'before':>7} {'after':>6} {'after/noise':>11} {'t [s]':>6} {'ok':3}  hidden -> added"
+    print(head)
+    print("-" * len(head))
+    rows = []
+    for i, (kind, eff) in enumerate(cases):
+        noise = float(rng.uniform(0.1, 0.5))
+        pd = simulate(eff, noise_per_m=noise, seed=1000 + i)
+        t0 = time.perf_counter()
+        rep = diagnose(pd.measurements)
+        dt = time.perf_counter() - t0
+        added = rep.effects_added
+        hidden = tuple(eff)
+        if kind == "single":
+            ok = added[:1] == hidden
+        elif kind == "pair":
+            ok = set(hidden) <= set(added)
+        else:
+            ok = added == ()
+        ratio = rep.rmse_after_per_m / noise
+        rows.append((i, kind, eff, noise, rep, dt, ok, ratio))
+        print(
+            f"{i:>3} {kind:6} {noise:5.2f} {rep.n_points:>4} {rep.rmse_before_per_m:7.2f} "
+            f"{rep.rmse_after_per_m:6.3f} {ratio:11.2f} {dt:6.2f} {'yes' if ok else 'NO':3}  "
+            f"{'+'.join(hidden) or '-'} -> {'+'.join(added) or '-'}"
+        )
+
+    def frac(kind):
+        sel = [r for r in rows if r[1] == kind]
+        return sum(r[6] for r in sel), len(sel)
+
+    print()
+    print("summary")
+    targets = {"single": 0.95, "pair": 0.90, "none": 0.95}
+    labels = {
+        "single": "hidden effect named first (single)",
+        "pair": "both effects named (pairs)",
+        "none": "nothing added (no effect)",
+    }
+    for kind in ("single", "pair", "none"):
+        k, n = frac(kind)
+        status = "met" if k / n >= targets[kind] else "NOT met"
+        print(
+            f"  {labels[kind]:40s} {k}/{n} = {100 * k / n:5.1f} %  (target {100 * targets[kind]:.0f} %: {status})"
+        )
+    ratios = [r[7] for r in rows]
+    n_ok = sum(x <= 1.2 for x in ratios)
+    print(
+        f"  {'final RMSE <= 1.2 x noise':40s} {n_ok}/{len(rows)} cases; median ratio "
+        f"{statistics.median(ratios):.2f}, max {max(ratios):.2f}"
+    )
+    times = [r[5] for r in rows]
+    print(
+        f"  {'time per 208-point diagnosis':40s} median {statistics.median(times):.2f} s, max "
+        f"{max(times):.2f} s (target < 30 s: {'met' if max(times) < 30 else 'NOT met'}); "
+        f"median = {statistics.median(times) / t_base:.0f} x the baseline inverse"
+    )
+    noise_err = [abs(r[4].noise_per_m / r[3] - 1) for r in rows]
+    print(
+        f"  {'noise estimate (scatter within sweeps)':40s} median |error| "
+        f"{100 * statistics.median(noise_err):.1f} %, max {100 * max(noise_err):.1f} %"
+    )
+
+    misses = [r for r in rows if not r[6] or r[7] > 1.2]
+    print()
+    print(f"cases it got wrong ({len(misses)}), and why")
+    for i, kind, eff, noise, rep, _dt, ok, ratio in misses:
+        print(f"  #{i} {kind}: hidden {_fmt_params(eff)}; noise {noise:.2f} 1/m")
+        print(
+            f"     added {list(rep.effects_added)}; RMSE {rep.rmse_after_per_m:.3f} ({ratio:.2f} x noise)"
+        )
+        for st in rep.steps:
+            top = ", ".join(f"{c.effect} {c.cv_rmse_per_m:.3f}" for c in st.candidates[:3])
+            print(
+                f"     step {st.effect}: CV {st.cv_rmse_per_m:.3f}, dBIC {st.delta_bic:.1f}; top CV: {top}"
+            )
+        if not rep.steps:
+            print(
+                "     no step passed the threshold "
+                f"({rep.threshold_cv_per_m:.3f} 1/m on the CV RMSE, BIC drop > 10)"
+            )
+        for c in rep.confounded:
+            print(f"     confounded {c.effects[0]} / {c.effects[1]}: {c.reason}")
+        for note in rep.notes:
+            print(f"     note: {note}")
+        print(
+            f"     noise estimated {rep.noise_per_m:.3f} ({rep.noise_source}) vs true {noise:.3f}"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
