@@ -86,7 +86,8 @@ from coast_vision.planner import STRATEGIES
     "--strategy",
     type=click.Choice(STRATEGIES),
     default=None,
-    help="Arcs longer than the bending segment: hold X_b at its limit, or error.",
+    help="Arcs longer than the bending segment: hold X_b at its limit and kappa at 1/delta "
+    "(on path in a vessel), track_free (free-space tip kept on the centreline), or error.",
 )
 @click.option(
     "--rolled",

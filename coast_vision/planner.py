@@ -48,7 +48,15 @@ Follow-the-leader kinematics
   keeps X_b at that limit and the curvature at 1/delta while X_d advances. In a vessel (the
   "conforming" body) the tip stays on the centreline; in free space the rigid part pushes along
   the insertion axis and the tip leaves the path. The plan's meta reports both predictions.
-  Strategy ``"error"`` raises PlanError instead.
+  Strategy ``"track_free"`` instead keeps the *free-space* tip on the centreline as far as
+  free-space kinematics allow (phase ``arc_track``): X_b stays at its limit ``L_b`` and, for each
+  arc length past it, the curvature ``k`` and X_d solve ``(1 - cos(k L_b)) / k = y_P`` and
+  ``X_d - X_d0 - L_b + sin(k L_b) / k = x_P`` for the centreline point ``P`` (arc frame); the tip
+  heading then lags the path's (reported), the curvature target exceeds 1/delta, and in a
+  vessel the tip would be pushed off (reported). It needs the long arc to be the path's first
+  arc and last segment (the seed's {a, delta, theta}) and a centreline within the segment's
+  lateral reach ``(1 - cos 2.331) L_b / 2.331`` (54 mm for 75 mm). Strategy ``"error"`` raises
+  PlanError instead.
 * ``straighten`` / ``release``: on leaving an arc for a straight (or another arc) X_d holds while
   X_b shortens to 0 at the same curvature (the tip stays put in a vessel), then X_t returns to
   slack (or to the next arc's tension). A path built from {a, delta, theta} ends where the arc
@@ -116,8 +124,8 @@ __all__ = [
 ]
 
 AXES = ("x_t", "x_b", "x_d")
-STRATEGIES = ("hold", "error")
-PHASES = ("straight", "tension", "arc", "arc_hold", "straighten", "release")
+STRATEGIES = ("hold", "track_free", "error")
+PHASES = ("straight", "tension", "arc", "arc_hold", "arc_track", "straighten", "release")
 CSV_COLUMNS = ("t_s", "x_t_mm", "x_b_mm", "x_d_mm", "kappa_target_per_m", "phase")
 COUNT_COLUMNS = ("x_t_counts", "x_b_counts", "x_d_counts")
 
@@ -127,8 +135,18 @@ STRATEGY_TEXT = {
         "1/delta while X_d advances (the tip stays on the centreline when the wire conforms to "
         "the vessel; in free space it leaves the path, see predicted.free)"
     ),
+    "track_free": (
+        "arc longer than the longest bending segment: X_b held at its limit while the curvature "
+        "(above 1/delta) and X_d are chosen so that the free-space tip stays on the centreline "
+        "(its heading lags, see predicted.free.max_heading_error_deg; in a vessel the tip is "
+        "pushed off, see predicted.conforming); only for a path whose last segment is its first "
+        "arc, as the seed's {a, delta, theta}"
+    ),
     "error": "an arc longer than the longest bending segment raises PlanError",
 }
+
+#: u = k L_b at which the lateral reach (1 - cos u) / k of a bending segment of length L_b peaks
+_U_REACH_MAX = 2.3311223704144226
 
 
 # --------------------------------------------------------------------------------------------
@@ -465,7 +483,7 @@ class PlanSettings:
         Rows per second of the emitted plan.
     x_d_start_mm : float
         Guidewire displacement X_d at which the tip sits at the path's start.
-    strategy : {"hold", "error"}
+    strategy : {"hold", "track_free", "error"}
         What to do with an arc longer than the longest bending segment (see module docs).
     rolled : bool
         The wire has been rolled 180 deg: it bends toward the side opposite the mechanism file's
@@ -572,6 +590,7 @@ class Plan:
     mechanism: Any
     settings: PlanSettings
     meta: dict = field(default_factory=dict)
+    s_mm: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -583,7 +602,10 @@ class Plan:
 
     @property
     def s_target_mm(self) -> np.ndarray:
-        """Arc length of the target tip position for each row (``X_d - x_d_start_mm``)."""
+        """Arc length of the target tip position for each row (``X_d - x_d_start_mm`` except
+        in an ``arc_track`` phase)."""
+        if self.s_mm is not None:
+            return self.s_mm
         return self.x_d_mm - self.settings.x_d_start_mm
 
     def axis(self, name: str) -> np.ndarray:
@@ -742,6 +764,8 @@ class _Move:
     func: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
     kappa_target_per_m: float
     segment: int  # index of the path segment (1-based in messages)
+    kappa_func: Callable[[np.ndarray], np.ndarray] | None = None  # per-row target, if it varies
+    s_func: Callable[[np.ndarray], np.ndarray] | None = None  # target arc length, if not X_d-X_d0
     scale: float = 1.0  # slow-down factor from the limit check
     # filled by timing
     n_steps: int = 0
@@ -904,6 +928,18 @@ def plan_ftl(
         moves.append(_Move("arc", grow, f_arc, k, idx))
         xb = grow
         xd = xd0 + grow
+        if L > grow and settings.strategy == "track_free":
+            if i != len(segs) - 1 or any(isinstance(sg, Arc) for sg in segs[:i]):
+                raise PlanError(
+                    f"strategy 'track_free' needs the long arc (segment {idx}, {L:.1f} mm) to be "
+                    "the path's first arc and its last segment (free space cannot follow a bend "
+                    "after it); use strategy 'hold'"
+                )
+            move, k_end, xd = _track_free_move(seg, grow, xd0, settings, stroke, idx)
+            moves.append(move)
+            cur_kappa = k_end
+            xt = float(stroke(k_end, xb, xd))
+            continue
         if L > grow:
 
             def f_hold(u, k=k, xd0=xd, xbm=grow):
@@ -925,8 +961,8 @@ def plan_ftl(
     else:  # pragma: no cover - would be a bug in the timing
         raise RuntimeError("plan timing did not converge within the axis limits")
 
-    t, xt_r, xb_r, xd_r, kap_r, ph_r, move_idx = rows
-    _check_ranges(t, (xt_r, xb_r, xd_r), ph_r, mech, settings)
+    t, xt_r, xb_r, xd_r, kap_r, ph_r, move_idx, s_r = rows
+    _check_ranges(t, (xt_r, xb_r, xd_r), ph_r, s_r, mech)
 
     plan = Plan(
         t_s=t,
@@ -939,6 +975,7 @@ def plan_ftl(
         mechanism=mech,
         settings=settings,
         meta={},
+        s_mm=s_r,
     )
     sims = {b: simulate_plan(plan, body=b) for b in ("free", "conforming")}
     k_moves = []
@@ -984,6 +1021,64 @@ def _straighten(kappa: float, xb: float, xd: float, stroke, idx: int) -> _Move:
         return stroke(k, b, np.full_like(u, xd0)), b, np.full_like(u, xd0)
 
     return _Move("straighten", xb, f, kappa, idx)
+
+
+def _track_free_move(seg: Arc, lb: float, xd_arc0: float, settings: PlanSettings, stroke, idx: int):
+    """Strategy 'track_free' beyond the longest bending segment ``lb``: X_b = lb, and for each
+    arc length ``s`` past ``lb`` the curvature k and the rigid length L_r along the insertion axis
+    put the free-space tip on the centreline point P(s):
+    ``(1 - cos(k lb)) / k = y_P(s)`` and ``L_r + sin(k lb) / k = x_P(s)`` (arc frame)."""
+    R = seg.radius_mm
+    L = seg.length_mm
+    a_ax = xd_arc0 - settings.x_d_start_mm  # the arc starts this far along the insertion axis
+    k_hi = _U_REACH_MAX / lb
+    reach = (1 - math.cos(_U_REACH_MAX)) / k_hi
+    y_end = R * (1 - math.cos(L / R))
+    if y_end > reach:
+        s_fail = R * math.acos(1 - reach / R)
+        raise PlanError(
+            f"strategy 'track_free': in free space a {lb:g} mm bending segment reaches at most "
+            f"{reach:.1f} mm sideways, but segment {idx}'s centreline is {y_end:.1f} mm off the "
+            f"insertion axis at its end (beyond path arc length {a_ax + s_fail:.1f} mm); use "
+            "strategy 'hold'"
+        )
+
+    def solve_k(s_arc):
+        y = R * (1 - np.cos(np.asarray(s_arc, float) / R))
+        lo = np.full(y.shape, 1.0 / R)
+        hi = np.full(y.shape, k_hi)
+        for _ in range(64):  # bisection on the increasing reach (1 - cos(k lb)) / k
+            mid = 0.5 * (lo + hi)
+            low = (1 - np.cos(mid * lb)) / mid < y
+            lo = np.where(low, mid, lo)
+            hi = np.where(low, hi, mid)
+        return 0.5 * (lo + hi)
+
+    def geometry(u):
+        s_arc = lb + np.asarray(u, float)
+        k = solve_k(s_arc)
+        x_p = a_ax + R * np.sin(s_arc / R)
+        xd = settings.x_d_start_mm + x_p - np.sin(k * lb) / k + lb
+        return k, xd
+
+    def f(u):
+        k, xd = geometry(u)
+        return stroke(k * 1000.0, np.full_like(xd, lb), xd), np.full_like(xd, lb), xd
+
+    def kf(u):
+        return geometry(u)[0] * 1000.0
+
+    k_end, xd_end = geometry(np.array([L - lb]))
+    move = _Move(
+        "arc_track",
+        L - lb,
+        f,
+        seg.kappa_per_m,
+        idx,
+        kappa_func=kf,
+        s_func=lambda u: a_ax + lb + np.asarray(u, float),
+    )
+    return move, float(k_end[0] * 1000.0), float(xd_end[0])
 
 
 def _trapezoid(D: float, v: float, a: float, n_min_steps: int, rate: float):
@@ -1049,6 +1144,7 @@ def _time_moves(moves: list[_Move], mech: Any, settings: PlanSettings):
     kap = np.zeros(total + 1)
     phase = np.empty(total + 1, dtype=object)
     move_idx = np.zeros(total + 1, dtype=int)
+    s_rows = np.zeros(total + 1)
     k0 = 0
     for j, m in enumerate(moves):
         last = j == len(moves) - 1
@@ -1062,13 +1158,14 @@ def _time_moves(moves: list[_Move], mech: Any, settings: PlanSettings):
         vals = m.func(u)
         for i in range(3):
             X[i, k0 + ks] = vals[i]
-        kap[k0 + ks] = m.kappa_target_per_m
+        kap[k0 + ks] = m.kappa_target_per_m if m.kappa_func is None else m.kappa_func(u)
+        s_rows[k0 + ks] = vals[2] - settings.x_d_start_mm if m.s_func is None else m.s_func(u)
         phase[k0 + ks] = m.phase
         move_idx[k0 + ks] = j
         k0 += n
     if not moves:
         raise PlanError("the path gives nothing to do (zero length)")
-    return t, X[0], X[1], X[2], kap, phase.astype(str), move_idx
+    return t, X[0], X[1], X[2], kap, phase.astype(str), move_idx, s_rows
 
 
 def _limit_usage(t, axes_vals, mech, rate):
@@ -1091,7 +1188,7 @@ def _limit_usage(t, axes_vals, mech, rate):
 
 
 def _limit_violations(rows, mech, rate) -> set[int]:
-    t, xt, xb, xd, _, _, move_idx = rows
+    t, xt, xb, xd, _, _, move_idx, _ = rows
     bad: set[int] = set()
     for name, x in zip(AXES, (xt, xb, xd), strict=True):
         lim = mech.limits[name]
@@ -1108,7 +1205,7 @@ def _limit_violations(rows, mech, rate) -> set[int]:
     return bad
 
 
-def _check_ranges(t, vals, phase, mech, settings) -> None:
+def _check_ranges(t, vals, phase, s_rows, mech) -> None:
     for name, x in zip(AXES, vals, strict=True):
         lim = mech.limits[name]
         tol = 1e-9
@@ -1120,8 +1217,8 @@ def _check_ranges(t, vals, phase, mech, settings) -> None:
                 k = int(np.nonzero(mask)[0][0])
                 kw = int(np.argmax(np.where(mask, excess, -np.inf)))
                 bound = lim.max_mm if side == "max" else lim.min_mm
-                s = float(vals[2][k] - settings.x_d_start_mm)
-                sw = float(vals[2][kw] - settings.x_d_start_mm)
+                s = float(s_rows[k])
+                sw = float(s_rows[kw])
                 hint = {
                     "x_t": "the curvature needs more tendon stroke than the mechanism has; use a "
                     "path with a larger radius, a different x_d_start_mm (spool friction), or "

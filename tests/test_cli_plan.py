@@ -48,6 +48,15 @@ def test_plan_json_counts_and_rate(tmp_path):
     assert data["predicted"]["conforming"]["max_deviation_mm"] < 0.1
 
 
+def test_plan_strategy_track_free(tmp_path):
+    r = run("plan", *SEED_ARGS, "--strategy", "track_free", "--out", tmp_path / "p.csv", "--json")
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    assert data["strategy"]["name"] == "track_free"
+    assert data["predicted"]["free"]["max_deviation_mm"] < 0.1
+    assert "arc_track" in (tmp_path / "p.csv").read_text()
+
+
 def test_plan_from_path_file(tmp_path):
     pf = tmp_path / "two_bends.toml"
     pf.write_text(

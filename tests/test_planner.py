@@ -246,6 +246,34 @@ def test_model_and_plan_checked_against_each_other(mech):
     assert simulate_plan(plan, body="free").max_deviation_mm < 0.1
 
 
+def test_track_free_keeps_the_free_space_tip_on_the_centreline(mech):
+    plan = plan_ftl(Path.from_params(**SEED), mech, strategy="track_free")
+    free = simulate_plan(plan, body="free")
+    assert free.max_deviation_mm < 0.1
+    tr = plan.phase == "arc_track"
+    assert tr.any() and np.all(plan.x_b_mm[tr] == 75.0)
+    # rows still follow the model, at each row's own curvature target (above 1/delta)
+    expect = model.tendon_stroke(plan.kappa_target_per_m[tr], 75.0, plan.x_d_mm[tr], mech.params)
+    assert np.max(np.abs(plan.x_t_mm[tr] - expect)) <= 1e-6
+    assert np.all(plan.kappa_target_per_m[tr] >= 1000 / 159.6 - 1e-9)
+    # known answer at the end: (1 - cos(75 k)) / k = R (1 - cos theta) for the tip's lateral offset
+    k = plan.kappa_target_per_m[-1] / 1000
+    R, th = 159.6, math.radians(40.45)
+    assert (1 - math.cos(75 * k)) / k == pytest.approx(R * (1 - math.cos(th)), abs=1e-6)
+    assert free.heading_error_deg[-1] == pytest.approx(math.degrees(75 * k - th), abs=1e-6)
+    assert plan.meta["predicted"]["conforming"]["max_deviation_mm"] > 5.0
+    assert _fd_limits(plan) <= 1 + 1e-9
+
+
+def test_track_free_limits(mech):
+    reach = 75 * (1 - math.cos(2.3311223704144226)) / 2.3311223704144226  # 54.3 mm
+    with pytest.raises(PlanError, match=f"reaches at most {reach:.1f} mm sideways"):
+        plan_ftl(Path.from_params(10, 100, 100, "left"), mech, strategy="track_free")
+    two = Path((Straight(10), Arc(100, 20, "left"), Arc(100, 60, "left")))
+    with pytest.raises(PlanError, match="first arc and its last segment"):
+        plan_ftl(two, mech, strategy="track_free")
+
+
 # ---- errors ----------------------------------------------------------------------------------
 
 
@@ -356,8 +384,9 @@ segment_st = st.one_of(
     rate=st.sampled_from([10.0, 20.0, 50.0]),
     xd0=st.floats(0.0, 400.0),
     xt_max=st.sampled_from([1.0, 5.0]),
+    strategy=st.sampled_from(["hold", "hold", "track_free"]),
 )
-def test_property_every_plan_respects_every_limit_or_raises(segs, rate, xd0, xt_max):
+def test_property_every_plan_respects_every_limit_or_raises(segs, rate, xd0, xt_max, strategy):
     mech = model.load_mechanism()
     lim = dict(mech.limits)
     lim["x_t"] = dataclasses.replace(lim["x_t"], max_mm=xt_max)
@@ -367,11 +396,14 @@ def test_property_every_plan_respects_every_limit_or_raises(segs, rate, xd0, xt_
     except PlanError:
         return  # zero-length path
     try:
-        plan = plan_ftl(path, mech, rate_hz=rate, x_d_start_mm=xd0)
+        plan = plan_ftl(path, mech, rate_hz=rate, x_d_start_mm=xd0, strategy=strategy)
     except PlanError as exc:
         msg = str(exc)
-        assert re.match(r"(x_t|x_b|x_d) would go|curvature .* past the notch hard stop", msg), msg
-        if msg.startswith("x_t would go above"):
+        assert re.match(
+            r"(x_t|x_b|x_d) would go|curvature .* past the notch hard stop|strategy 'track_free'",
+            msg,
+        ), msg
+        if msg.startswith("x_t would go above") and strategy == "hold":
             # justified: some arc needs more stroke than the limit allows
             need = 0.0
             xd = xd0
@@ -388,10 +420,13 @@ def test_property_every_plan_respects_every_limit_or_raises(segs, rate, xd0, xt_
     assert _fd_limits(plan) <= 1 + 1e-9
     assert np.all(np.diff(plan.t_s) > 0)
     # never clipped: every arc row is exactly the model's stroke for its target curvature
-    m = np.isin(plan.phase, ["arc", "arc_hold"])
+    m = np.isin(plan.phase, ["arc", "arc_hold", "arc_track"])
     if m.any():
         expect = model.tendon_stroke(
             plan.kappa_target_per_m[m], plan.x_b_mm[m], plan.x_d_mm[m], mech.params
         )
         assert np.max(np.abs(plan.x_t_mm[m] - expect)) <= 1e-6
-    assert plan.x_d_mm[-1] == pytest.approx(xd0 + path.length_mm, abs=1e-9)
+    if strategy == "hold":
+        assert plan.x_d_mm[-1] == pytest.approx(xd0 + path.length_mm, abs=1e-9)
+    elif len(path.arcs) == 1 and isinstance(segs[-1], Arc):  # the seed's form: free tip on path
+        assert simulate_plan(plan, body="free").max_deviation_mm < 0.1

@@ -22,6 +22,7 @@ PHASE_COLORS = {
     "tension": "#fde2b8",
     "arc": "#cfe3f7",
     "arc_hold": "#f7cfd4",
+    "arc_track": "#f9e79f",
     "straighten": "#d9f0d3",
     "release": "#efe0f5",
 }
