@@ -69,16 +69,10 @@ def summarise(name: str, k: np.ndarray, err: np.ndarray, std: np.ndarray) -> dic
 
 
 def ramp_rmse() -> tuple[float, int]:
-    rows = camera.ramp_truth()
-    r = camera.RAMP
     errs = []
-    for row in rows:
-        img, truth = camera.render(kappa_per_m=row["kappa_per_m"], x_b_mm=r["x_b_mm"],
-                                   mm_per_px=r["mm_per_px"], seed=100 + row["frame"],
-                                   width=r["width"], height=r["height"],
-                                   heading_deg=r["heading_deg"], start_px=(60.0, 560.0),
-                                   straight_length_mm=8.0)
-        m = measure_tip(img, mm_per_px=r["mm_per_px"])
+    for row in camera.ramp_truth():
+        img, _ = camera.ramp_render(row["frame"], row["kappa_per_m"])
+        m = measure_tip(img, mm_per_px=camera.RAMP["mm_per_px"])
         errs.append(m.kappa_per_m - row["kappa_per_m"])
     return float(np.sqrt(np.mean(np.square(errs)))), len(errs)
 

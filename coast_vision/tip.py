@@ -294,8 +294,9 @@ def _longest_path(ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
     return np.array(path[::-1])
 
 
-def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> np.ndarray:
-    """Coarse centreline (N, 2) in full-resolution pixels, in path order (end to end)."""
+def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> list[np.ndarray]:
+    """Coarse centrelines (N, 2) of up to 3 wire candidates, best first, in full-resolution
+    pixels, each in path order (end to end)."""
     from skimage.morphology import skeletonize
 
     h, w = u8.shape
@@ -323,9 +324,8 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> np
         )
     min_len_c = s.min_length_mm / mm_per_px / f
     order = np.argsort(-stats[1:, cv2.CC_STAT_AREA])[:8] + 1
-    best = None
+    found: list[tuple[float, np.ndarray]] = []
     best_len = 0.0
-    best_score = 0.0
     for lab in order:
         x0, y0, bw, bh, area = stats[lab]
         if area < 0.5 * min_len_c * wc or max(bw, bh) < 0.3 * min_len_c:
@@ -341,20 +341,32 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> np
         path = _longest_path(ys, xs)
         pts = np.stack([xs[path] + x0, ys[path] + y0], axis=1).astype(np.float64)
         length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T))) if len(pts) > 1 else 0.0
+        # a line running along the image border is the dark rim of an undistorted frame
+        hs, ws = small.shape
+        rim = ((pts[:, 0] < 2 + wc) | (pts[:, 1] < 2 + wc) | (pts[:, 0] > ws - 3 - wc)
+               | (pts[:, 1] > hs - 3 - wc))
+        if rim.mean() > 0.2:
+            continue
         # score: length times contrast, so that a wire beats its own (longer, fainter) shadow
         score = length * float(np.median(resp[ys[path] + y0, xs[path] + x0]))
-        if length >= 0.3 * min_len_c and score > best_score:
-            best, best_len, best_score = pts, length, score
-    if best is None or best_len < min_len_c:
+        best_len = max(best_len, length)
+        if length >= min_len_c:
+            found.append((score, pts))
+    if not found:
         seen = best_len * f * mm_per_px
         raise NoWireFound(
             f"no wire long enough: the longest thin dark line is {seen:.1f} mm, at least "
             f"{s.min_length_mm:g} mm is needed; check mm_per_px (wire expected {w_px:.1f} px wide), "
             "the roi, and that the wire is in focus"
         )
-    best[:, 0] = (best[:, 0] + 0.5) * fx - 0.5
-    best[:, 1] = (best[:, 1] + 0.5) * fy - 0.5
-    return best
+    found.sort(key=lambda c: -c[0])
+    out = []
+    for _, pts in found[:3]:
+        pts = pts.copy()
+        pts[:, 0] = (pts[:, 0] + 0.5) * fx - 0.5
+        pts[:, 1] = (pts[:, 1] + 0.5) * fy - 0.5
+        out.append(pts)
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -521,7 +533,7 @@ def wire_centreline(
         ox, oy = x0, y0
     dark = s.polarity == "dark"
     w_px = s.wire_diameter_mm / mm_per_px
-    coarse = _detect(u8, w_px, s, mm_per_px)
+    candidates = _detect(u8, w_px, s, mm_per_px)
     shape = u8.shape
     half = int(math.ceil(1.0 * w_px + 4))
     step = s.station_step_px
@@ -542,9 +554,17 @@ def wire_centreline(
         ok &= con > 0.4 * cmed
         return c, t, nrm, mid, ok, wmed
 
-    c, t, nrm, mid, ok, wmed = pass_(coarse, max(2.0, 1.0 * w_px))
-    if ok.sum() < 3:
-        raise NoWireFound("too few clean cross-sections of the wire")
+    first_error = None
+    for coarse in candidates:
+        try:
+            c, t, nrm, mid, ok, wmed = pass_(coarse, max(2.0, 1.0 * w_px))
+            if ok.sum() < max(3, 0.3 * len(ok)):
+                raise NoWireFound("too few clean cross-sections of the wire (is it in focus?)")
+            break
+        except NoWireFound as exc:
+            first_error = first_error or exc
+    else:
+        raise first_error
     refined = c[ok] + nrm[ok] * mid[ok, None]
 
     # --- which end is the base? ---------------------------------------------------------------

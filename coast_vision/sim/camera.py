@@ -25,6 +25,7 @@ from __future__ import annotations
 import csv
 import io as _io
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -528,14 +529,18 @@ def render_checkerboard(
     u = bx / square_mm + 1.0  # squares counted from the board's outer corner
     v = by / square_mm + 1.0
 
-    def smooth_sign(t: np.ndarray) -> np.ndarray:
-        # +1/-1 alternating per unit interval, with a linear ramp one footprint wide at the edges
-        frac = t - np.floor(t)
+    def smooth_sign(t: np.ndarray, n_sq: int) -> np.ndarray:
+        # +1/-1 alternating per unit interval, with a linear ramp one footprint wide at the
+        # inner edges (the board's outer edge is left hard: the blur smooths it)
+        fl = np.floor(t)
+        frac = t - fl
         dist = np.minimum(frac, 1 - frac) * square_mm / foot
-        parity = np.where(np.floor(t) % 2 == 0, 1.0, -1.0)
+        outer = ((fl <= 0) & (frac < 0.5)) | ((fl >= n_sq - 1) & (frac > 0.5))
+        dist = np.where(outer, 1.0, dist)
+        parity = np.where(fl % 2 == 0, 1.0, -1.0)
         return parity * np.clip(dist * 2.0, 0.0, 1.0)
 
-    check = smooth_sign(u) * smooth_sign(v)
+    check = smooth_sign(u, cols + 1) * smooth_sign(v, rows + 1)
     inside = (u >= 0) & (u <= cols + 1) & (v >= 0) & (v <= rows + 1)
     margin = (u >= -1) & (u <= cols + 2) & (v >= -1) & (v <= rows + 2)
     val = np.where(inside, 0.5 - 0.5 * check, 1.0)  # (0,0) square dark
@@ -606,24 +611,36 @@ def checkerboard_views(
 # bundled samples
 # --------------------------------------------------------------------------------------------
 SAMPLE_FRAMES: list[dict[str, Any]] = [
-    # name, render kwargs
-    {"name": "tip_k10_xb50", "kappa_per_m": 10.0, "x_b_mm": 50.0, "mm_per_px": 0.06, "seed": 1},
+    # name, render kwargs (sensor noise 1 grey level keeps the PNGs small enough to ship)
+    {"name": "tip_k10_xb50", "kappa_per_m": 10.0, "x_b_mm": 50.0, "mm_per_px": 0.06, "seed": 1,
+     "noise": 1.0},
     {"name": "tip_k25_xb40_right", "kappa_per_m": 25.0, "x_b_mm": 40.0, "mm_per_px": 0.05,
-     "seed": 2, "direction": -1, "heading_deg": 12.0},
+     "seed": 2, "direction": -1, "heading_deg": 12.0, "noise": 1.0},
     {"name": "tip_k3_xb60_ruler", "kappa_per_m": 3.0, "x_b_mm": 60.0, "mm_per_px": 0.08,
-     "seed": 3, "ruler": True, "heading_deg": -8.0},
+     "seed": 3, "ruler": True, "heading_deg": -8.0, "noise": 1.0},
     {"name": "tip_k40_xb30_clutter", "kappa_per_m": 40.0, "x_b_mm": 30.0, "mm_per_px": 0.04,
-     "seed": 4, "clutter": 12, "heading_deg": 90.0},
+     "seed": 4, "clutter": 12, "heading_deg": 90.0, "noise": 1.0},
     {"name": "tip_straight_xb50", "kappa_per_m": 0.0, "x_b_mm": 50.0, "mm_per_px": 0.07,
-     "seed": 5, "heading_deg": 5.0},
+     "seed": 5, "heading_deg": 5.0, "noise": 1.0},
     {"name": "tip_k15_xb75_tip_out", "kappa_per_m": 15.0, "x_b_mm": 75.0, "mm_per_px": 0.03,
-     "seed": 6, "heading_deg": -15.0, "start_px": (60.0, 700.0)},
+     "seed": 6, "heading_deg": -15.0, "start_px": (60.0, 700.0), "noise": 1.0},
     {"name": "tip_k20_xb45_noisy", "kappa_per_m": 20.0, "x_b_mm": 45.0, "mm_per_px": 0.09,
-     "seed": 7, "noise": 5.0, "blur": 1.8, "lighting": 0.9, "heading_deg": 170.0},
+     "seed": 7, "noise": 5.0, "blur": 1.8, "lighting": 0.9, "heading_deg": 170.0,
+     "width": 960, "height": 720},
 ]
 
-RAMP = {"x_b_mm": 50.0, "mm_per_px": 0.08, "n_frames": 15, "fps": 5.0, "kappa_max_per_m": 30.0,
-        "width": 800, "height": 640, "heading_deg": 0.0}
+RAMP = {"x_b_mm": 30.0, "mm_per_px": 0.1, "n_frames": 12, "fps": 5.0, "kappa_max_per_m": 30.0,
+        "width": 640, "height": 480, "heading_deg": 0.0, "start_px": (40.0, 400.0),
+        "straight_length_mm": 8.0, "noise": 1.0}
+
+
+def ramp_render(frame: int, kappa_per_m: float) -> tuple[np.ndarray, dict[str, Any]]:
+    """Render frame ``frame`` of the stroke-ramp sequence at curvature ``kappa_per_m``."""
+    r = RAMP
+    return render(kappa_per_m=kappa_per_m, x_b_mm=r["x_b_mm"], mm_per_px=r["mm_per_px"],
+                  seed=100 + frame, width=r["width"], height=r["height"],
+                  heading_deg=r["heading_deg"], start_px=r["start_px"],
+                  straight_length_mm=r["straight_length_mm"], noise=r["noise"])
 
 
 def ramp_truth() -> list[dict[str, float]]:
@@ -680,11 +697,7 @@ def write_samples(out_dir: str | Path) -> list[Path]:
     rows = ramp_truth()
     frames_truth = []
     for row in rows:
-        image, truth = render(kappa_per_m=row["kappa_per_m"], x_b_mm=RAMP["x_b_mm"],
-                              mm_per_px=RAMP["mm_per_px"], seed=100 + row["frame"],
-                              width=RAMP["width"], height=RAMP["height"],
-                              heading_deg=RAMP["heading_deg"], start_px=(60.0, 560.0),
-                              straight_length_mm=8.0)
+        image, truth = ramp_render(row["frame"], row["kappa_per_m"])
         p = ramp_dir / f"frame_{row['frame']:03d}.png"
         write_image_atomic(p, image)
         written.append(p)
@@ -701,12 +714,15 @@ def write_samples(out_dir: str | Path) -> list[Path]:
                                                "mm_per_px": RAMP["mm_per_px"]})
     written += [ramp_dir / "truth.csv", ramp_dir / "truth.json"]
     board_dir = out / "checkerboard"
-    for i, (image, truth) in enumerate(checkerboard_views(6, seed=11)):
+    for i, (image, truth) in enumerate(checkerboard_views(5, seed=11, image_size=(640, 480),
+                                                          noise=1.0)):
         write_image_atomic(board_dir / f"board_{i:02d}.png", image)
         written.append(board_dir / f"board_{i:02d}.png")
         if i == 0:
             write_json_atomic(board_dir / "truth.json", truth)
             written.append(board_dir / "truth.json")
+    for p in written:  # package data: readable by everyone
+        os.chmod(p, 0o644)
     return written
 
 

@@ -1,0 +1,353 @@
+"""Camera calibration from checkerboard views: lens distortion and mm per pixel in the board's plane.
+
+:func:`calibrate_checkerboard` finds the inner corners of a checkerboard in several views
+(``cv2.findChessboardCorners`` + ``cv2.cornerSubPix``), calibrates the camera
+(``cv2.calibrateCamera``: intrinsics K and the distortion k1, k2, p1, p2, k3), and measures the
+pixel spacing in the plane of the *reference* view (the first image by default): lay the board
+where the wire bends, in the wire's plane, for that view. The spacing is that of the undistorted
+image (:func:`undistort` keeps K), taken at the image point of the board's centre.
+
+A :class:`CameraCalibration` is saved to and loaded from TOML (:func:`save_calibration`,
+:func:`load_calibration`). Pixel coordinates are (x, y) with y down, origin at the centre of the
+top-left pixel.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from .errors import CalibrationError, SettingsError
+from .io import write_text_atomic
+from .settings import load_toml
+
+__all__ = [
+    "CameraCalibration",
+    "find_corners",
+    "calibrate_checkerboard",
+    "save_calibration",
+    "load_calibration",
+    "undistort",
+    "undistort_points",
+]
+
+
+@dataclass(frozen=True)
+class CameraCalibration:
+    """A calibrated camera.
+
+    Attributes
+    ----------
+    camera_matrix : 3 x 3 tuple
+        Intrinsics K (pixels).
+    dist_coeffs : tuple
+        OpenCV distortion (k1, k2, p1, p2, k3).
+    image_size : (width, height)
+        Frame size the calibration applies to.
+    mm_per_px : float
+        Pixel spacing in the reference view's board plane, in the undistorted image.
+    mm_per_px_anisotropy : float
+        Relative difference of the spacing along x and y there (0 for a fronto-parallel board);
+        above a few percent the reference board was tilted.
+    rms_px : float
+        RMS reprojection error of the calibration.
+    n_views : int
+        Views with the board found and used.
+    square_mm : float
+        Side of one square.
+    pattern : (cols, rows)
+        Inner corners per row and per column.
+    skipped : tuple of int
+        Indices of the views where the board was not found.
+    """
+
+    camera_matrix: tuple
+    dist_coeffs: tuple
+    image_size: tuple
+    mm_per_px: float
+    mm_per_px_anisotropy: float
+    rms_px: float
+    n_views: int
+    square_mm: float
+    pattern: tuple
+    skipped: tuple = ()
+
+    @property
+    def K(self) -> np.ndarray:  # noqa: N802 - the usual name
+        return np.array(self.camera_matrix, dtype=np.float64)
+
+    @property
+    def dist(self) -> np.ndarray:
+        return np.array(self.dist_coeffs, dtype=np.float64)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "camera_matrix": [list(r) for r in self.camera_matrix],
+            "dist_coeffs": list(self.dist_coeffs),
+            "image_size": list(self.image_size),
+            "mm_per_px": self.mm_per_px,
+            "mm_per_px_anisotropy": self.mm_per_px_anisotropy,
+            "rms_px": self.rms_px,
+            "n_views": self.n_views,
+            "square_mm": self.square_mm,
+            "pattern": list(self.pattern),
+            "skipped": list(self.skipped),
+        }
+
+
+def _gray_u8(image: np.ndarray) -> np.ndarray:
+    img = np.asarray(image)
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    if img.dtype != np.uint8:
+        f = img.astype(np.float64)
+        lo, hi = np.percentile(f, [0.5, 99.5])
+        img = np.clip((f - lo) * 255.0 / max(hi - lo, 1e-12), 0, 255).astype(np.uint8)
+    return img
+
+
+def find_corners(image: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | None:
+    """Inner corners of a checkerboard, sub-pixel, in OpenCV's order; None if not found.
+
+    Parameters
+    ----------
+    image : ndarray
+        Grey or colour view.
+    pattern : (cols, rows)
+        Inner corners per row and per column.
+
+    Returns
+    -------
+    (cols * rows, 2) float array of (x, y) pixels, or None.
+    """
+    g = _gray_u8(image)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    ok, corners = cv2.findChessboardCorners(g, tuple(pattern), flags=flags)
+    if not ok:
+        return None
+    win = max(3, int(0.2 * _corner_spacing(corners.reshape(-1, 2), pattern)))
+    win = min(win, 11)
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 60, 1e-4)
+    corners = cv2.cornerSubPix(g, corners, (win, win), (-1, -1), crit)
+    return corners.reshape(-1, 2).astype(np.float64)
+
+
+def _corner_spacing(c: np.ndarray, pattern: tuple[int, int]) -> float:
+    cols = pattern[0]
+    d = np.hypot(*(c[1:cols] - c[: cols - 1]).T)
+    return float(np.median(d)) if len(d) else 10.0
+
+
+def _board_points(pattern: tuple[int, int], square_mm: float) -> np.ndarray:
+    cols, rows = pattern
+    obj = np.zeros((rows * cols, 3), np.float32)
+    obj[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * square_mm
+    return obj
+
+
+def calibrate_checkerboard(
+    images: Sequence[np.ndarray],
+    *,
+    square_mm: float,
+    pattern: tuple[int, int] = (9, 6),
+    reference: int = 0,
+) -> CameraCalibration:
+    """Calibrate a camera from checkerboard views.
+
+    Parameters
+    ----------
+    images : sequence of ndarray
+        Views of one board by one camera, all the same size. Use views tilted in different
+        directions and covering the frame, so that focal length and distortion separate.
+    square_mm : float
+        Side of one square.
+    pattern : (cols, rows)
+        Inner corners per row and per column (a board of 10 x 7 squares has 9 x 6).
+    reference : int
+        The view whose board lies in the working (wire) plane; mm_per_px is measured there.
+
+    Returns
+    -------
+    CameraCalibration
+
+    Raises
+    ------
+    CalibrationError
+        Fewer than 3 views with the board found, the reference view without a board, images of
+        different sizes, or a failed calibration.
+    """
+    if not square_mm > 0:
+        raise CalibrationError(f"square size must be > 0 mm, got {square_mm}")
+    pattern = (int(pattern[0]), int(pattern[1]))
+    if min(pattern) < 2:
+        raise CalibrationError(f"pattern must be at least 2x2 inner corners, got {pattern}")
+    if not images:
+        raise CalibrationError("no images given")
+    sizes = {(im.shape[1], im.shape[0]) for im in images}
+    if len(sizes) != 1:
+        raise CalibrationError(f"the views have different sizes: {sorted(sizes)}; use one camera mode")
+    size = sizes.pop()
+    found, skipped = [], []
+    for i, im in enumerate(images):
+        c = find_corners(im, pattern)
+        if c is None:
+            skipped.append(i)
+        else:
+            found.append((i, c))
+    if len(found) < 3:
+        raise CalibrationError(
+            f"the {pattern[0]}x{pattern[1]} checkerboard was found in {len(found)} of "
+            f"{len(images)} views; at least 3 are needed (check --pattern: it counts inner "
+            "corners, i.e. squares minus one, per row and per column)"
+        )
+    if reference in skipped or not 0 <= reference < len(images):
+        raise CalibrationError(
+            f"the reference view {reference} has no detected board; the first view (or "
+            "--reference) must show the board lying in the wire's plane"
+        )
+    obj = _board_points(pattern, square_mm)
+    obj_pts = [obj for _ in found]
+    img_pts = [c.astype(np.float32).reshape(-1, 1, 2) for _, c in found]
+    try:
+        rms, k, d, _, _ = cv2.calibrateCamera(obj_pts, img_pts, size, None, None)
+    except cv2.error as exc:  # pragma: no cover - OpenCV's own failure
+        raise CalibrationError(f"OpenCV calibration failed: {exc}") from exc
+    d = np.asarray(d, np.float64).ravel()[:5]
+    ref = dict(found)[reference]
+    mmpp, aniso = _plane_scale(ref, obj[:, :2].astype(np.float64), k, d)
+    return CameraCalibration(
+        camera_matrix=tuple(tuple(float(v) for v in row) for row in k),
+        dist_coeffs=tuple(float(v) for v in d),
+        image_size=(int(size[0]), int(size[1])),
+        mm_per_px=float(mmpp),
+        mm_per_px_anisotropy=float(aniso),
+        rms_px=float(rms),
+        n_views=len(found),
+        square_mm=float(square_mm),
+        pattern=pattern,
+        skipped=tuple(skipped),
+    )
+
+
+def _plane_scale(corners: np.ndarray, board_mm: np.ndarray, k: np.ndarray,
+                 d: np.ndarray) -> tuple[float, float]:
+    """mm per undistorted pixel at the image of the board's centre, and its anisotropy."""
+    und = cv2.undistortPoints(corners.reshape(-1, 1, 2), k, d, None, k).reshape(-1, 2)
+    h, _ = cv2.findHomography(und, board_mm, 0)
+    c = und.mean(axis=0)
+
+    def apply(p):
+        q = h @ np.array([p[0], p[1], 1.0])
+        return q[:2] / q[2]
+
+    e = 1.0
+    jx = (apply(c + [e, 0]) - apply(c - [e, 0])) / (2 * e)
+    jy = (apply(c + [0, e]) - apply(c - [0, e])) / (2 * e)
+    sx, sy = float(np.hypot(*jx)), float(np.hypot(*jy))
+    return math.sqrt(abs(jx[0] * jy[1] - jx[1] * jy[0])), abs(sx - sy) / (0.5 * (sx + sy))
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v))
+
+
+def save_calibration(path: str | Path, calib: CameraCalibration) -> None:
+    """Write ``calib`` as TOML (atomically)."""
+    k = calib.camera_matrix
+    lines = [
+        "# coast-vision camera calibration (coast calibrate checkerboard)",
+        "# Pixel coordinates (x, y), y down. mm_per_px holds in the undistorted image, in the",
+        "# plane of the reference view's board.",
+        "[camera]",
+        f"image_size = [{calib.image_size[0]}, {calib.image_size[1]}]",
+        "camera_matrix = [" + ", ".join("[" + ", ".join(_fmt(v) for v in row) + "]" for row in k) + "]",
+        "dist_coeffs = [" + ", ".join(_fmt(v) for v in calib.dist_coeffs) + "]",
+        f"mm_per_px = {_fmt(calib.mm_per_px)}",
+        f"mm_per_px_anisotropy = {_fmt(calib.mm_per_px_anisotropy)}",
+        f"rms_px = {_fmt(calib.rms_px)}",
+        "",
+        "[board]",
+        f"square_mm = {_fmt(calib.square_mm)}",
+        f"pattern = [{calib.pattern[0]}, {calib.pattern[1]}]",
+        f"n_views = {calib.n_views}",
+        "skipped = [" + ", ".join(str(i) for i in calib.skipped) + "]",
+        "",
+    ]
+    write_text_atomic(path, "\n".join(lines))
+
+
+def load_calibration(path: str | Path) -> CameraCalibration:
+    """Read a calibration written by :func:`save_calibration`.
+
+    Raises
+    ------
+    CalibrationError
+        Missing file, invalid TOML, or missing / malformed keys (named in the message).
+    """
+    try:
+        data = load_toml(path)
+    except SettingsError as exc:
+        raise CalibrationError(f"camera calibration {exc}") from exc
+    cam = data.get("camera")
+    board = data.get("board", {})
+    if not isinstance(cam, dict):
+        raise CalibrationError(f"{path}: no [camera] table; write one with 'coast calibrate checkerboard'")
+    try:
+        k = np.array(cam["camera_matrix"], dtype=np.float64)
+        d = np.array(cam["dist_coeffs"], dtype=np.float64).ravel()
+        size = tuple(int(v) for v in cam["image_size"])
+        mmpp = float(cam["mm_per_px"])
+    except KeyError as exc:
+        raise CalibrationError(f"{path}: [camera] lacks the key {exc.args[0]!r}") from exc
+    except (TypeError, ValueError) as exc:
+        raise CalibrationError(f"{path}: malformed [camera] value ({exc})") from exc
+    if k.shape != (3, 3) or d.size not in (4, 5, 8, 12, 14) or len(size) != 2 or not mmpp > 0:
+        raise CalibrationError(
+            f"{path}: camera_matrix must be 3x3, dist_coeffs 4/5/8/12/14 numbers, image_size "
+            f"[width, height] and mm_per_px > 0 (got shapes {k.shape}, {d.size}, {size}, {mmpp})"
+        )
+    return CameraCalibration(
+        camera_matrix=tuple(tuple(float(v) for v in row) for row in k),
+        dist_coeffs=tuple(float(v) for v in d),
+        image_size=size,
+        mm_per_px=mmpp,
+        mm_per_px_anisotropy=float(cam.get("mm_per_px_anisotropy", 0.0)),
+        rms_px=float(cam.get("rms_px", math.nan)),
+        n_views=int(board.get("n_views", 0)),
+        square_mm=float(board.get("square_mm", math.nan)),
+        pattern=tuple(int(v) for v in board.get("pattern", (0, 0))),
+        skipped=tuple(int(v) for v in board.get("skipped", ())),
+    )
+
+
+def _check_size(shape: tuple[int, ...], calib: CameraCalibration) -> None:
+    w, h = calib.image_size
+    if (shape[1], shape[0]) != (w, h):
+        raise CalibrationError(
+            f"frame is {shape[1]} x {shape[0]} px but the calibration is for {w} x {h}; "
+            "calibrate this camera mode"
+        )
+
+
+def undistort(image: np.ndarray, calib: CameraCalibration) -> np.ndarray:
+    """Remove the lens distortion; the result keeps K, so ``calib.mm_per_px`` applies to it.
+
+    Raises
+    ------
+    CalibrationError
+        The frame size differs from the calibration's.
+    """
+    _check_size(image.shape, calib)
+    return cv2.undistort(image, calib.K, calib.dist)
+
+
+def undistort_points(points: np.ndarray, calib: CameraCalibration) -> np.ndarray:
+    """Pixel points (N, 2) of the distorted frame to the undistorted frame (same K)."""
+    p = np.asarray(points, np.float64).reshape(-1, 1, 2)
+    return cv2.undistortPoints(p, calib.K, calib.dist, None, calib.K).reshape(-1, 2)

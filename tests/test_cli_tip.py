@@ -1,0 +1,134 @@
+"""Tests of ``coast tip`` and ``coast calibrate checkerboard`` on rendered frames and the samples."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from coast_vision.cli.main import cli
+from coast_vision.sample_images import sample_path
+from coast_vision.sim import camera
+
+KEYS = ["kappa_per_m", "radius_mm", "kappa_std_per_m", "bend_angle_deg", "junction_px", "tip_px",
+        "tip_heading_deg", "rms_px", "n_points", "tip_in_view"]
+
+
+def run(args):
+    return CliRunner().invoke(cli, args, catch_exceptions=False)
+
+
+def test_json_on_a_bundled_sample_matches_its_truth():
+    png = sample_path("camera", "tip_k25_xb40_right.png")
+    truth = json.loads(png.with_suffix(".json").read_text())
+    res = run(["tip", str(png), "--mm-per-px", str(truth["mm_per_px"]), "--notch-side", "right",
+               "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert all(k in d for k in KEYS)
+    assert d["kappa_per_m"] == pytest.approx(truth["kappa_per_m"], abs=0.3)
+    assert np.hypot(*(np.array(d["tip_px"]) - truth["tip_px"])) < 2.0
+
+
+def test_bending_length_and_text_output_and_overlay(tmp_path):
+    png = sample_path("camera", "tip_k10_xb50.png")
+    out = tmp_path / "overlay.png"
+    res = run(["tip", str(png), "--mm-per-px", "0.06", "--bending-length", "50", "--overlay", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "kappa" in res.stdout and "bending-length" in res.stdout
+    img = cv2.imread(str(out))
+    assert img is not None and img.shape[0] > 500 and img.shape[1] > 500
+
+
+def test_csv_on_the_ramp_folder_has_one_row_per_frame_and_low_rmse(tmp_path):
+    ramp = sample_path("camera", "ramp")
+    out = tmp_path / "ramp.csv"
+    res = run(["tip", str(ramp), "--mm-per-px", str(camera.RAMP["mm_per_px"]), "--csv", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open()))
+    truth = list(csv.DictReader((ramp / "truth.csv").open()))
+    assert len(rows) == len(truth) == camera.RAMP["n_frames"]
+    assert list(rows[0])[:6] == ["frame", "t_s", "kappa_per_m", "kappa_std_per_m", "status", "message"]
+    err = np.array([float(r["kappa_per_m"]) - float(t["kappa_per_m"]) for r, t in zip(rows, truth)])
+    assert np.sqrt(np.mean(err**2)) <= 0.2
+    assert "frame 3: kappa" in res.stderr  # progress on stderr
+
+
+def test_csv_keeps_failed_frames_as_error_rows(tmp_path):
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    for i, k in enumerate((5.0, None, 12.0)):
+        if k is None:
+            img = np.full((480, 640), 175, np.uint8)
+        else:
+            img, _ = camera.render(kappa_per_m=k, x_b_mm=30.0, mm_per_px=0.1, seed=i,
+                                   width=640, height=480)
+        cv2.imwrite(str(folder / f"f{i}.png"), img)
+    out = tmp_path / "seq.csv"
+    res = run(["tip", str(folder), "--mm-per-px", "0.1", "--csv", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open()))
+    assert [r["status"] for r in rows] == ["ok", "error", "ok"]
+    assert "no wire" in rows[1]["message"] and rows[1]["kappa_per_m"] == ""
+    assert "frame 1: error" in res.stderr
+
+
+def test_errors_exit_1_with_a_message_and_bad_options_exit_2(tmp_path):
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((480, 640), 175, np.uint8))
+    res = run(["tip", str(blank), "--mm-per-px", "0.1"])
+    assert res.exit_code == 1 and "error:" in res.stderr and "no wire" in res.stderr
+    png = sample_path("camera", "tip_k10_xb50.png")
+    res = run(["tip", str(png)])  # a PNG has no pixel spacing
+    assert res.exit_code == 1 and "--mm-per-px" in res.stderr
+    res = run(["tip", str(png), "--mm-per-px", "0.06", "--calibration", "x.toml"])
+    assert res.exit_code == 2
+    res = run(["tip", str(png), "--mm-per-px", "-1"])
+    assert res.exit_code == 2
+    res = run(["tip", str(png), "--mm-per-px", "0.06", "--roi", "1,2,3"])
+    assert res.exit_code == 2
+
+
+def test_calibrate_then_measure_through_the_calibration(tmp_path):
+    k = np.array([[900.0, 0, 322.0], [0, 900.0, 236.0], [0, 0, 1]])
+    d = np.array([-0.25, 0.08, 0.0, 0.0, 0.0])
+    views = camera.checkerboard_views(6, seed=8, image_size=(640, 480), camera_matrix=k,
+                                      dist_coeffs=d, noise=1.0)
+    names = []
+    for i, (img, _) in enumerate(views):
+        p = tmp_path / f"board_{i}.png"
+        cv2.imwrite(str(p), img)
+        names.append(str(p))
+    toml = tmp_path / "camera.toml"
+    res = run(["calibrate", "checkerboard", *names, "--square-mm", "5", "--pattern", "9x6",
+               "--out", str(toml), "--json"])
+    assert res.exit_code == 0, res.output
+    info = json.loads(res.stdout)
+    assert info["mm_per_px"] == pytest.approx(views[0][1]["mm_per_px_center"], rel=0.01)
+    # a tip frame through the same lens: distort an ideal render with the true camera
+    mmpp = info["mm_per_px"]
+    ideal, truth = camera.render(kappa_per_m=15.0, x_b_mm=25.0, mm_per_px=mmpp, seed=3,
+                                 width=640, height=480, start_px=(60.0, 400.0),
+                                 straight_length_mm=5.0, noise=0.5)
+    xs, ys = np.meshgrid(np.arange(640, dtype=np.float64), np.arange(480, dtype=np.float64))
+    und = cv2.undistortPoints(np.stack([xs.ravel(), ys.ravel()], 1).reshape(-1, 1, 2), k, d,
+                              None, k).reshape(480, 640, 2).astype(np.float32)
+    distorted = cv2.remap(ideal, und[..., 0], und[..., 1], cv2.INTER_LINEAR)
+    frame = tmp_path / "tip.png"
+    cv2.imwrite(str(frame), distorted)
+    res = run(["tip", str(frame), "--calibration", str(toml), "--json"])
+    assert res.exit_code == 0, res.output
+    through = json.loads(res.stdout)["kappa_per_m"]
+    res = run(["tip", str(frame), "--mm-per-px", str(mmpp), "--json"])
+    raw = json.loads(res.stdout)["kappa_per_m"]
+    assert abs(through - 15.0) < 0.45  # 3 %
+    assert abs(through - 15.0) < abs(raw - 15.0)
+    bad = run(["calibrate", "checkerboard", names[0], "--square-mm", "5", "--out", str(toml)])
+    assert bad.exit_code == 1 and "at least 3" in bad.stderr
+    bad = run(["calibrate", "checkerboard", names[0], "--square-mm", "5", "--pattern", "9by6",
+               "--out", str(toml)])
+    assert bad.exit_code == 2
