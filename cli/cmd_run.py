@@ -30,8 +30,14 @@ from coast_vision.cli._common import echo_json, parse_xy, progress
     default=None,
     help="Mechanism file (wins over the recipe's).",
 )
+@click.option(
+    "--rolled",
+    is_flag=True,
+    default=None,
+    help="The wire was rolled 180 deg: it bends away from notch_side (wins over the recipe).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print what was done as JSON.")
-def command(recipe, source, out_dir, start, mm_per_px, mechanism, as_json) -> None:
+def command(recipe, source, out_dir, start, mm_per_px, mechanism, rolled, as_json) -> None:
     """Run RECIPE (an installed name, see `coast pipelines`, or a .toml file) on SOURCE.
 
     For aorta_to_plan: C-arm frame -> walls -> path {a, delta, theta} -> FTL plan. Progress on
@@ -46,6 +52,7 @@ def command(recipe, source, out_dir, start, mm_per_px, mechanism, as_json) -> No
         start_px=parse_xy(start),
         mm_per_px=mm_per_px,
         mechanism=mechanism,
+        rolled=rolled,
         progress=progress,
     )
     if as_json:

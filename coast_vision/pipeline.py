@@ -438,6 +438,7 @@ def run_recipe(
     start_px: tuple[float, float] | None = None,
     mm_per_px: float | None = None,
     mechanism: str | os.PathLike | Any | None = None,
+    rolled: bool | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> RunResult:
     """Run the main job on one frame of ``source`` and write :data:`OUTPUT_FILES` to ``out_dir``.
@@ -456,6 +457,8 @@ def run_recipe(
     mechanism : path-like or Mechanism, optional
         Mechanism file (model parameters, limits, transmissions, notch side); wins over the
         recipe's ``[recipe] mechanism``; default the packaged file.
+    rolled : bool, optional
+        The wire was rolled 180 deg (wins over the recipe's ``[plan] rolled``).
     progress : callable, optional
         Called with one line per stage.
 
@@ -514,7 +517,8 @@ def run_recipe(
         mech = model.load_mechanism(mechanism)
     else:
         mech = mechanism
-    plan = plan_ftl(path, mech, settings=rec.plan)
+    plan_settings = rec.plan if rolled is None else dataclasses.replace(rec.plan, rolled=rolled)
+    plan = plan_ftl(path, mech, settings=plan_settings)
     timings["plan"] = time.perf_counter() - t0
     say(
         f"plan: {plan.n} rows at {plan.settings.rate_hz:g} Hz, {plan.duration_s:.1f} s, "

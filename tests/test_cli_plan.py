@@ -165,6 +165,30 @@ def test_run_recipe_by_name(tmp_path):
     assert r.exit_code == 1 and "installed recipes: aorta_to_plan" in r.output
 
 
+def test_run_right_turn_needs_rolled(tmp_path):
+    from coast_vision.sample_images import sample_path
+
+    png = sample_path("carm", "right_wire.png")
+    mm = json.loads(sample_path("carm", "right_wire.json").read_text())["mm_per_px"]
+    r = run("run", "aorta_to_plan", png, "--out", tmp_path / "a", "--mm-per-px", mm)
+    assert r.exit_code == 1 and "roll the wire 180 deg" in r.output
+    r = run(
+        "run",
+        "aorta_to_plan",
+        png,
+        "--out",
+        tmp_path / "b",
+        "--mm-per-px",
+        mm,
+        "--rolled",
+        "--json",
+    )
+    assert r.exit_code == 0, r.output
+    side = json.loads((tmp_path / "b" / "plan.json").read_text())
+    assert side["settings"]["rolled"] is True and side["bend_side"] == "right"
+    assert side["predicted"]["conforming"]["max_deviation_mm"] < 0.1
+
+
 def test_demo_says_what_it_wrote_where(tmp_path):
     r = run("demo", "--out", tmp_path / "d")
     assert r.exit_code == 0, r.output
