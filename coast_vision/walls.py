@@ -825,8 +825,9 @@ def _fov_entry(t1: np.ndarray, u: np.ndarray, valid: np.ndarray) -> np.ndarray:
     ok[inside] = _sample(valid.astype(np.uint8), px[inside], py[inside]) > 0
     bad = np.nonzero(~ok)[0]
     j = int(bad[0]) if bad.size else ts.size
-    j = max(j - 1, 0)
-    return np.array([px[j], py[j]])
+    # halfway between the last sample inside and the first outside
+    t = max(j - 0.5, 0.0) if bad.size else float(ts[-1])
+    return np.array([t1[0] - t * u[0], t1[1] - t * u[1]])
 
 
 def extract_path(image: np.ndarray, *, mm_per_px: float, start_px: tuple[float, float] | None = None,

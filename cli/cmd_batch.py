@@ -1,0 +1,74 @@
+"""``coast batch SOURCE... --out DIR``: the wall stage over every frame of every source."""
+
+from __future__ import annotations
+
+import click
+
+from coast_vision.cli._common import echo_json, parse_floats, parse_xy, progress
+
+
+@click.command("batch")
+@click.argument("sources", nargs=-1, required=True)
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              metavar="DIR", help="Output folder: results.csv, overlays/, summary.json "
+                                  "(replaced as a whole when it holds a previous batch).")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Local worker processes.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run on a Dask distributed cluster (e.g. tcp://host:8786); needs the "
+                   "optional extra coast-vision[dask].")
+@click.option("--mm-per-px", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              help="Pixel spacing for every frame; default: each frame's own (DICOM).")
+@click.option("--start", "start", default=None, metavar="X,Y",
+              help="Start point (pixels) for every frame.")
+@click.option("--roi", "roi", default=None, metavar="X0,Y0,X1,Y1",
+              help="Only analyse this rectangle of every frame.")
+@click.option("--settings", "settings_file", type=click.Path(exists=True, dir_okay=False),
+              default=None, metavar="TOML", help="WallSettings from a TOML file ([walls]).")
+@click.option("--no-overlays", is_flag=True, help="Do not write overlays/.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
+@click.option("--quiet", is_flag=True, help="No per-frame progress on stderr.")
+def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str | None,
+            mm_per_px: float | None, start: str | None, roi: str | None,
+            settings_file: str | None, no_overlays: bool, as_json: bool, quiet: bool) -> None:
+    """Run the wall stage on every frame of every SOURCE (files or folders).
+
+    Writes DIR/results.csv (one row per frame: source, frame, a_mm, delta_mm, theta_deg, their
+    std, turn, mm_per_px, status, message, overlay), DIR/overlays/ and DIR/summary.json (per
+    source: count, failures, mean and std of each parameter). A frame that fails is a row with
+    status=error; the batch goes on. Progress goes to stderr.
+    """
+    from coast_vision.batch import run_batch
+    from coast_vision.settings import load_toml
+
+    start_xy = parse_xy(start, "--start")
+    roi_v = parse_floats(roi, 4, "--roi")
+    settings = None
+    if settings_file:
+        table = load_toml(settings_file)
+        settings = table.get("walls", table)
+
+    def report(done: int, total: int, row) -> None:
+        if quiet:
+            return
+        what = (f"delta {row.delta_mm:.2f} mm theta {row.theta_deg:.2f} deg a {row.a_mm:.2f} mm"
+                if row.status == "ok" else f"error: {row.message}")
+        progress(f"[{done}/{total}] {row.source} #{row.frame}: {what}")
+
+    res = run_batch(list(sources), out_dir, workers=workers, scheduler=scheduler,
+                    mm_per_px=mm_per_px, settings=settings, start_px=start_xy,
+                    roi=tuple(int(round(v)) for v in roi_v) if roi_v else None,
+                    overlays=not no_overlays, progress=report)
+    if as_json:
+        echo_json(res.to_dict())
+        return
+    click.echo(f"{len(res.rows)} frames, {res.n_ok} ok, {res.n_error} errors in "
+               f"{res.elapsed_s:.1f} s -> {res.out_dir}")
+    for src, d in res.summary["sources"].items():
+        if d["delta_mm_mean"] is None:
+            click.echo(f"  {src}: {d['count']} frames, all failed")
+            continue
+        click.echo(f"  {src}: {d['count']} frames, {d['failures']} failed; a "
+                   f"{d['a_mm_mean']:.2f}+-{d['a_mm_std']:.2f} mm, delta "
+                   f"{d['delta_mm_mean']:.2f}+-{d['delta_mm_std']:.2f} mm, theta "
+                   f"{d['theta_deg_mean']:.2f}+-{d['theta_deg_std']:.2f} deg")

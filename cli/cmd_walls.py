@@ -1,0 +1,99 @@
+"""``coast walls SOURCE``: the path {a, delta, theta} of the vessel in one C-arm frame."""
+
+from __future__ import annotations
+
+import warnings
+
+import click
+
+from coast_vision.cli._common import echo_json, parse_floats, parse_xy
+
+
+def _fmt(v: float, nd: int = 2) -> str:
+    return f"{v:.{nd}f}"
+
+
+@click.command("walls")
+@click.argument("source")
+@click.option("--frame", "frame", type=click.IntRange(min=None), default=0, show_default=True,
+              help="Frame index in SOURCE (negative counts from the end).")
+@click.option("--mm-per-px", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              help="Pixel spacing (mm per pixel); default: from the file (DICOM PixelSpacing).")
+@click.option("--start", "start", default=None, metavar="X,Y",
+              help="Start point in pixels (y down); default: where the vessel enters the field "
+                   "of view on its straight side.")
+@click.option("--roi", "roi", default=None, metavar="X0,Y0,X1,Y1",
+              help="Only analyse this rectangle (pixels).")
+@click.option("--overlay", "overlay", type=click.Path(dir_okay=False), default=None,
+              metavar="PNG", help="Write the overlay (edges, walls, fits, centreline, a/delta/"
+                                  "theta) to this file.")
+@click.option("--settings", "settings_file", type=click.Path(exists=True, dir_okay=False),
+              default=None, metavar="TOML",
+              help="WallSettings from a TOML file (its [walls] table, or top-level keys).")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")
+def command(source: str, frame: int, mm_per_px: float | None, start: str | None, roi: str | None,
+            overlay: str | None, settings_file: str | None, as_json: bool) -> None:
+    """Extract the path {a, delta, theta} from the two outer walls of the vessel in SOURCE.
+
+    SOURCE is an image, a folder, a DICOM file or a video (one frame of it, --frame). The JSON
+    has a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, a_std_mm, delta_std_mm,
+    theta_std_deg and walls (a list of {radius_mm, center_px, rms_px, n_points, ...}).
+    """
+    from coast_vision.errors import CoastError
+    from coast_vision.frames import read_frames
+    from coast_vision.settings import load_toml, settings_from_mapping
+    from coast_vision.walls import WallSettings, extract_path
+
+    start_xy = parse_xy(start, "--start")
+    roi_v = parse_floats(roi, 4, "--roi")
+    if roi_v is not None and not (roi_v[0] < roi_v[2] and roi_v[1] < roi_v[3]):
+        raise click.BadParameter("expected X0<X1 and Y0<Y1", param_hint="--roi")
+    settings = None
+    if settings_file:
+        table = load_toml(settings_file)
+        table = table.get("walls", table)
+        settings = settings_from_mapping(WallSettings, table, where=f"{settings_file} [walls]")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fr = next(iter(read_frames(source, frames=frame, mm_per_px=mm_per_px)))
+    for w in caught:
+        click.echo(f"warning: {w.message}", err=True)
+    if not fr.mm_per_px:
+        raise click.UsageError(f"{source} carries no pixel spacing; give --mm-per-px")
+    try:
+        est = extract_path(fr.image, mm_per_px=fr.mm_per_px, start_px=start_xy,
+                           roi=tuple(int(round(v)) for v in roi_v) if roi_v else None,
+                           settings=settings)
+    except ValueError as exc:  # bad ROI for this frame
+        raise click.BadParameter(str(exc), param_hint="--roi") from exc
+    if overlay:
+        from coast_vision.plots.walls import save_overlay
+
+        try:
+            save_overlay(overlay, fr.image, est, title=f"{fr.source} #{fr.index}")
+        except (OSError, ValueError) as exc:
+            raise CoastError(f"cannot write the overlay {overlay}: {exc}") from exc
+    if as_json:
+        d = est.to_dict()
+        d.update(source=fr.source, frame=fr.index, mm_per_px_source=fr.mm_per_px_source)
+        echo_json(d)
+        return
+    rows = [
+        ("source", f"{fr.source}  frame {fr.index}"),
+        ("mm/px", f"{fr.mm_per_px:.4f} (from {fr.mm_per_px_source})"),
+        ("a", f"{_fmt(est.a_mm)} +- {_fmt(est.a_std_mm)} mm  (start {est.start_source} at "
+              f"{est.start_px[0]:.1f},{est.start_px[1]:.1f} px)"),
+        ("delta", f"{_fmt(est.delta_mm)} +- {_fmt(est.delta_std_mm)} mm"),
+        ("theta", f"{_fmt(est.theta_deg)} +- {_fmt(est.theta_std_deg)} deg"),
+        ("turn", est.turn),
+        ("tangents", "  ".join(f"{x:.1f},{y:.1f}" for x, y in est.tangent_px) + " px"),
+    ]
+    for w in est.walls:
+        rows.append((f"{w.side} wall", f"R {w.radius_mm:.2f} +- {w.radius_std_mm:.2f} mm, rms "
+                                       f"{w.rms_px:.2f} px, {w.n_points} arc + "
+                                       f"{w.n_line_points} line points"))
+    if overlay:
+        rows.append(("overlay", overlay))
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        click.echo(f"{k:<{width}}  {v}")

@@ -1,0 +1,467 @@
+"""Batch path extraction: every frame of every source, on a local process pool or a Dask cluster.
+
+:func:`run_batch` expands the sources into tasks (a folder into its files in natural order, a
+multi-frame file into chunks of frames), runs :func:`process_task` on each (read the frame with
+:func:`coast_vision.frames.read_frames`, :func:`coast_vision.walls.extract_path`, write the
+overlay), and writes into the output folder
+
+* ``results.csv`` - one row per frame: source, frame, a_mm, delta_mm, theta_deg, their standard
+  errors, turn, mm_per_px, status ("ok" or "error"), message, overlay;
+* ``overlays/`` - one PNG per frame (the path drawn on it, or the reason it failed);
+* ``summary.json`` - per source: count, failures, mean and std of a, delta and theta (and the
+  coefficient of variation of delta), plus the settings used.
+
+A frame that fails is a row with status "error" and the message of the error; the batch goes
+on. Everything is written into a temporary folder beside the output folder, which then replaces
+it, so a re-run into the same folder never leaves a mix of old and new results (an existing
+folder is replaced only if it is empty or holds a previous batch's results).
+
+``workers`` > 1 uses a local :class:`concurrent.futures.ProcessPoolExecutor`; ``scheduler``
+(an address such as ``tcp://host:8786``, or a :class:`distributed.Client`) runs the same tasks on
+a Dask distributed cluster (the optional extra ``pip install "coast-vision[dask]"``).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import CoastError, FrameReadError
+from .io import write_json_atomic, write_text_atomic
+
+__all__ = ["BatchRow", "BatchResult", "Task", "expand_sources", "process_task", "run_batch",
+           "COLUMNS"]
+
+#: Columns of ``results.csv``, in order.
+COLUMNS = ("source", "frame", "a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
+           "theta_std_deg", "turn", "mm_per_px", "status", "message", "overlay")
+
+_SINGLE_FRAME_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".pnm", ".pbm"}
+_IMAGE_SUFFIXES = _SINGLE_FRAME_SUFFIXES | {".tif", ".tiff", ".dcm", ".dicom", ""}
+
+
+@dataclass(frozen=True)
+class BatchRow:
+    """One frame's outcome (a row of ``results.csv``); NaN parameters when status is "error"."""
+
+    source: str
+    frame: int
+    a_mm: float
+    delta_mm: float
+    theta_deg: float
+    a_std_mm: float
+    delta_std_mm: float
+    theta_std_deg: float
+    turn: str
+    mm_per_px: float
+    status: str
+    message: str
+    overlay: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Task:
+    """Frames ``frames`` of one file ``source`` (``None`` = all), with their overlay names."""
+
+    source: str
+    frames: tuple[int, ...] | None
+    overlay_names: tuple[str, ...] | None
+    label: str
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What :func:`run_batch` wrote: the rows, the per-source summary, the folder, the time."""
+
+    rows: tuple[BatchRow, ...]
+    summary: dict[str, Any]
+    out_dir: Path
+    elapsed_s: float
+
+    @property
+    def n_ok(self) -> int:
+        return sum(r.status == "ok" for r in self.rows)
+
+    @property
+    def n_error(self) -> int:
+        return sum(r.status != "ok" for r in self.rows)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"out_dir": str(self.out_dir), "frames": len(self.rows), "ok": self.n_ok,
+                "errors": self.n_error, "elapsed_s": self.elapsed_s, "summary": self.summary}
+
+
+# --------------------------------------------------------------------------------------------
+# tasks
+
+
+def _natural_key(name: str):
+    from .frames import natural_key
+
+    return natural_key(name)
+
+
+def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 4
+                   ) -> tuple[list[Task], list[str]]:
+    """Tasks for every frame of every source.
+
+    Parameters
+    ----------
+    sources : sequence of path-like
+        Files (image, DICOM, video) and folders of them.
+    chunk_frames : int
+        A multi-frame file is split into tasks of at most this many frames.
+
+    Returns
+    -------
+    tasks : list of Task
+    skipped : list of str
+        Files in folders that are not frames (with the reason), as the frames module skips them.
+
+    Raises
+    ------
+    FrameReadError
+        A source that does not exist, or a file given by name that cannot be read.
+    """
+    from .frames import probe
+
+    files: list[tuple[Path, str, bool]] = []  # (path, label, given by name)
+    skipped: list[str] = []
+    for src in sources:
+        p = Path(src)
+        if p.is_dir():
+            entries = sorted((e for e in p.iterdir() if e.is_file() and not e.name.startswith(".")),
+                             key=lambda e: _natural_key(e.name))
+            for e in entries:
+                if e.suffix.lower() in _IMAGE_SUFFIXES:
+                    files.append((e, str(e), False))
+                else:
+                    skipped.append(f"{e}: not an image or DICOM file")
+        elif p.exists():
+            files.append((p, str(p), True))
+        else:
+            raise FrameReadError(f"{p}: no such file or folder")
+    tasks: list[Task] = []
+    stems: dict[str, int] = {}
+    for path, label, named in files:
+        if path.suffix.lower() in _SINGLE_FRAME_SUFFIXES:
+            n = 1
+        else:
+            try:
+                n = probe(path).frames
+            except CoastError as exc:
+                if named:
+                    raise
+                skipped.append(f"{path}: {exc}")
+                continue
+        stem = path.stem or path.name
+        k = stems.get(stem, 0)
+        stems[stem] = k + 1
+        base = stem if k == 0 else f"{stem}-{k}"
+        if n is None:  # a video that does not say how long it is: one task, every frame
+            tasks.append(Task(str(path), None, None, label))
+            continue
+        if n == 1:
+            tasks.append(Task(str(path), (0,), (f"{base}_f0000.png",), label))
+            continue
+        for i0 in range(0, n, max(1, chunk_frames)):
+            idx = tuple(range(i0, min(n, i0 + chunk_frames)))
+            tasks.append(Task(str(path), idx, tuple(f"{base}_f{i:04d}.png" for i in idx),
+                              label))
+    return tasks, skipped
+
+
+# --------------------------------------------------------------------------------------------
+# the work
+
+
+def _nan_row(source: str, frame: int, mm: float | None, message: str, overlay: str) -> BatchRow:
+    nan = math.nan
+    return BatchRow(source, frame, nan, nan, nan, nan, nan, nan, "", mm if mm else nan, "error",
+                    message, overlay)
+
+
+def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
+    """Run the wall stage on the frames of one task (this runs inside a worker).
+
+    Parameters
+    ----------
+    task : Task
+    config : dict
+        ``mm_per_px`` (float or None), ``settings`` (a WallSettings mapping), ``start_px``,
+        ``roi``, ``overlay_dir`` (str or None: no overlays).
+
+    Returns
+    -------
+    list of BatchRow
+        One per frame; failures are rows with status "error".
+    """
+    import cv2
+
+    from .frames import read_frames
+    from .plots.walls import render_failure, render_overlay
+    from .io import write_image_atomic
+    from .settings import settings_from_mapping
+    from .walls import WallSettings, extract_path
+
+    cv2.setNumThreads(int(config.get("cv2_threads", 1)))
+    settings = settings_from_mapping(WallSettings, config.get("settings") or {})
+    out_dir = config.get("overlay_dir")
+    rows: list[BatchRow] = []
+    names = dict(zip(task.frames or (), task.overlay_names or ()))
+    done: set[int] = set()
+    try:
+        frames_iter = read_frames(task.source, frames=list(task.frames) if task.frames else None,
+                                  mm_per_px=config.get("mm_per_px"))
+        for fr in frames_iter:
+            done.add(fr.index)
+            name = names.get(fr.index, f"{Path(task.source).stem}_f{fr.index:04d}.png")
+            ov = f"overlays/{name}" if out_dir else ""
+            title = f"{Path(fr.source).name} #{fr.index}"
+            mm = fr.mm_per_px
+            try:
+                if not mm:
+                    raise CoastError(f"{fr.source}: no pixel spacing in the file; give "
+                                     "--mm-per-px")
+                est = extract_path(fr.image, mm_per_px=mm, start_px=config.get("start_px"),
+                                   roi=config.get("roi"), settings=settings)
+            except (CoastError, ValueError) as exc:
+                rows.append(_nan_row(task.label, fr.index, mm, str(exc), ov))
+                if out_dir:
+                    write_image_atomic(Path(out_dir) / name,
+                                       render_failure(fr.image, str(exc), title=title,
+                                                      min_size_px=0))
+                continue
+            rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
+                                 est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
+                                 mm, "ok", "", ov))
+            if out_dir:
+                img = render_overlay(fr.image, est, title=title,
+                                     min_size_px=int(config.get("overlay_min_px", 0)))
+                write_image_atomic(Path(out_dir) / name, img)
+    except CoastError as exc:  # the file itself could not be read
+        for i in task.frames or (0,):
+            if i not in done:
+                rows.append(_nan_row(task.label, i, config.get("mm_per_px"), str(exc), ""))
+    return rows
+
+
+# --------------------------------------------------------------------------------------------
+# summary and output
+
+
+def _summary(rows: Iterable[BatchRow]) -> dict[str, Any]:
+    by: dict[str, list[BatchRow]] = {}
+    for r in rows:
+        by.setdefault(r.source, []).append(r)
+    out = {}
+    for src, rs in by.items():
+        ok = [r for r in rs if r.status == "ok"]
+        d: dict[str, Any] = {"count": len(rs), "failures": len(rs) - len(ok)}
+        for key in ("a_mm", "delta_mm", "theta_deg"):
+            v = np.array([getattr(r, key) for r in ok], float)
+            d[f"{key}_mean"] = float(v.mean()) if v.size else None
+            d[f"{key}_std"] = float(v.std(ddof=1)) if v.size > 1 else (0.0 if v.size else None)
+        if ok and d["delta_mm_mean"]:
+            d["delta_cv_percent"] = 100.0 * d["delta_mm_std"] / d["delta_mm_mean"]
+        turns = sorted({r.turn for r in ok})
+        d["turns"] = turns
+        d["messages"] = sorted({r.message for r in rs if r.status != "ok"})[:5]
+        out[src] = d
+    return out
+
+
+def _csv_text(rows: Sequence[BatchRow]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    for r in rows:
+        vals = []
+        for c in COLUMNS:
+            v = getattr(r, c)
+            if isinstance(v, float):
+                v = "" if not math.isfinite(v) else f"{v:.6g}"
+            vals.append(v)
+        w.writerow(vals)
+    return buf.getvalue()
+
+
+def _prepare_out(out_dir: Path) -> Path:
+    out_dir = out_dir.resolve()
+    if out_dir.exists():
+        if not out_dir.is_dir():
+            raise CoastError(f"--out {out_dir} is a file; give a folder")
+        names = {p.name for p in out_dir.iterdir()}
+        if names and not names & {"results.csv", "summary.json"}:
+            raise CoastError(f"--out {out_dir} exists and does not hold batch results; refusing "
+                             "to replace it, choose another folder")
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
+
+
+def _swap(tmp: Path, out_dir: Path) -> None:
+    out_dir = out_dir.resolve()
+    old = None
+    if out_dir.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".old",
+                                    dir=out_dir.parent))
+        os.rmdir(old)
+        os.replace(out_dir, old)
+    os.replace(tmp, out_dir)
+    os.chmod(out_dir, 0o755)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _dask_client(scheduler: Any):
+    try:
+        import distributed  # noqa: F401
+    except ImportError as exc:
+        raise CoastError('--scheduler needs Dask distributed: pip install "coast-vision[dask]"'
+                         ) from exc
+    from distributed import Client
+
+    if isinstance(scheduler, Client):
+        return scheduler, False
+    try:
+        return Client(scheduler, timeout="10s"), True
+    except (OSError, TimeoutError) as exc:
+        raise CoastError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from exc
+
+
+def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, *,
+              workers: int = 1, scheduler: Any = None, mm_per_px: float | None = None,
+              settings: Any = None, start_px: tuple[float, float] | None = None,
+              roi: tuple[int, int, int, int] | None = None, overlays: bool = True,
+              overlay_min_px: int = 0, chunk_frames: int = 4,
+              progress: Callable[[int, int, BatchRow], None] | None = None) -> BatchResult:
+    """Extract the path from every frame of every source; write results, overlays, summary.
+
+    Parameters
+    ----------
+    sources : sequence of path-like
+        Files and folders (see :func:`expand_sources`).
+    out_dir : path-like
+        Output folder; replaced as a whole at the end (see the module docstring).
+    workers : int
+        Local worker processes (1 = in this process).
+    scheduler : str or distributed.Client, optional
+        A Dask scheduler address (or client); overrides ``workers``.
+    mm_per_px : float, optional
+        Pixel spacing for every frame (else each frame's own, e.g. DICOM PixelSpacing).
+    settings : WallSettings or mapping, optional
+    start_px, roi : optional
+        Passed to :func:`~coast_vision.walls.extract_path` for every frame.
+    overlays : bool
+        Write ``overlays/`` (default True).
+    overlay_min_px : int
+        Overlays are scaled up to at least this width (0 = the frame's own size).
+    chunk_frames : int
+        Frames of a multi-frame file per task.
+    progress : callable(done, total, row), optional
+        Called in this process after each frame.
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    CoastError
+        No frames in the sources, a missing source, an output folder that is not a batch
+        folder, or Dask not installed / not reachable with ``scheduler``.
+    """
+    from .walls import WallSettings
+
+    t0 = time.perf_counter()
+    if settings is None:
+        smap: dict[str, Any] = {}
+    elif isinstance(settings, WallSettings):
+        smap = settings.to_dict()
+    else:
+        smap = dict(settings)
+    tasks, skipped = expand_sources(sources, chunk_frames=chunk_frames)
+    if not tasks:
+        raise CoastError(f"no frames in {', '.join(map(str, sources))}"
+                         + (f" ({len(skipped)} files skipped)" if skipped else ""))
+    total = sum(len(t.frames) if t.frames else 1 for t in tasks)
+    out = Path(out_dir)
+    tmp = _prepare_out(out)
+    try:
+        (tmp / "overlays").mkdir()
+        config = {"mm_per_px": mm_per_px, "settings": smap,
+                  "start_px": tuple(start_px) if start_px else None,
+                  "roi": tuple(roi) if roi else None,
+                  "overlay_dir": str(tmp / "overlays") if overlays else None,
+                  "overlay_min_px": overlay_min_px}
+        results: dict[int, list[BatchRow]] = {}
+        done = 0
+
+        def collect(i: int, rows: list[BatchRow]) -> None:
+            nonlocal done
+            results[i] = rows
+            for r in rows:
+                done += 1
+                if progress is not None:
+                    progress(done, total, r)
+
+        if scheduler is not None:
+            client, own = _dask_client(scheduler)
+            try:
+                from distributed import as_completed
+
+                futs = client.map(process_task, tasks, config=config, pure=False)
+                index = {f.key: i for i, f in enumerate(futs)}
+                for fut in as_completed(futs):
+                    collect(index[fut.key], fut.result())
+            finally:
+                if own:
+                    client.close()
+        elif workers > 1:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
+
+            ctx = mp.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+                futs = {ex.submit(process_task, t, config): i for i, t in enumerate(tasks)}
+                for fut in cf_completed(futs):
+                    collect(futs[fut], fut.result())
+        else:
+            import cv2
+
+            n_threads = cv2.getNumThreads()
+            try:
+                for i, t in enumerate(tasks):
+                    collect(i, process_task(t, {**config, "cv2_threads": n_threads}))
+            finally:
+                cv2.setNumThreads(n_threads)
+
+        rows = tuple(r for i in range(len(tasks)) for r in results[i])
+        summary = {"sources": _summary(rows), "frames": len(rows),
+                   "ok": sum(r.status == "ok" for r in rows),
+                   "errors": sum(r.status != "ok" for r in rows),
+                   "skipped_files": skipped, "mm_per_px": mm_per_px,
+                   "settings": {**WallSettings().to_dict(), **smap},
+                   "start_px": list(start_px) if start_px else None,
+                   "roi": list(roi) if roi else None}
+        write_text_atomic(tmp / "results.csv", _csv_text(rows))
+        write_json_atomic(tmp / "summary.json", summary)
+        _swap(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return BatchResult(rows, summary, out.resolve(), time.perf_counter() - t0)

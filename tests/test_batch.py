@@ -1,0 +1,149 @@
+"""Batch runner: rows and summary, failures as rows, atomic re-runs, process pool, Dask."""
+
+from __future__ import annotations
+
+import builtins
+import csv
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pydicom
+import pytest
+
+from coast_vision.batch import COLUMNS, expand_sources, run_batch
+from coast_vision.errors import CoastError, FrameReadError
+from coast_vision.sample_images import sample_path
+from coast_vision.sim.carm import write_dicom
+
+TRUTH = json.loads(sample_path("carm", "seed_path.json").read_text())
+
+
+@pytest.fixture()
+def folder(tmp_path):
+    """Three frames of the seed path (one copied twice), a vessel-less frame and a text file."""
+    d = tmp_path / "frames"
+    d.mkdir()
+    for name in ("f1.png", "f2.png", "f10.png"):
+        shutil.copy(sample_path("carm", "seed_path.png"), d / name)
+    shutil.copy(sample_path("carm", "empty_fov.png"), d / "f3.png")
+    (d / "notes.txt").write_text("not a frame")
+    return d
+
+
+def _rows(out):
+    return list(csv.DictReader((out / "results.csv").open()))
+
+
+def test_rows_summary_and_failures(folder, tmp_path):
+    out = tmp_path / "out"
+    seen = []
+    res = run_batch([folder], out, mm_per_px=TRUTH["mm_per_px"], start_px=TRUTH["start_px"],
+                    progress=lambda done, total, row: seen.append((done, total, row.status)))
+    rows = _rows(out)
+    assert list(rows[0]) == list(COLUMNS)
+    # natural order: f1, f2, f3, f10; the vessel-less frame is an error row, the batch goes on
+    assert [r["source"].rsplit("/", 1)[1] for r in rows] == ["f1.png", "f2.png", "f3.png",
+                                                             "f10.png"]
+    assert [r["status"] for r in rows] == ["ok", "ok", "error", "ok"]
+    assert "no vessel" in rows[2]["message"] and rows[2]["delta_mm"] == ""
+    for r in (rows[0], rows[1], rows[3]):
+        assert float(r["delta_mm"]) == pytest.approx(159.6, rel=0.01)
+        assert float(r["a_mm"]) == pytest.approx(40.0, abs=1.0)
+    assert seen[-1] == (4, 4, "ok") and len(seen) == 4
+    s = json.loads((out / "summary.json").read_text())
+    assert s["frames"] == 4 and s["errors"] == 1
+    assert any("notes.txt" in x for x in s["skipped_files"])
+    per = next(iter(s["sources"].values()))
+    assert per["count"] == 1 and per["failures"] == 0
+    assert len(list((out / "overlays").iterdir())) == 4
+    assert res.n_ok == 3 and res.n_error == 1
+
+
+def test_multiframe_dicom_and_its_spacing(tmp_path):
+    img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
+    # two frames of a static phantom: the same frame with fresh noise
+    rng = np.random.default_rng(0)
+    frames = [np.clip(img + rng.normal(0, 2, img.shape), 0, 254).astype(np.uint8)
+              for _ in range(2)]
+    p = tmp_path / "cine.dcm"
+    write_dicom(p, frames[0], mm_per_px=TRUTH["mm_per_px"])
+    ds = pydicom.dcmread(p)
+    ds.NumberOfFrames = 2
+    ds.PixelData = np.stack(frames).tobytes()
+    ds.save_as(p)
+    tasks, _ = expand_sources([p], chunk_frames=1)
+    assert [t.frames for t in tasks] == [(0,), (1,)]
+    res = run_batch([p], tmp_path / "out", start_px=TRUTH["start_px"], overlays=False)
+    assert [r.frame for r in res.rows] == [0, 1]
+    assert all(r.status == "ok" and r.mm_per_px == TRUTH["mm_per_px"] for r in res.rows)
+    d = res.summary["sources"][str(p)]
+    assert d["count"] == 2 and d["delta_cv_percent"] < 1.0
+
+
+def test_missing_spacing_is_an_error_row(tmp_path):
+    res = run_batch([sample_path("carm", "seed_path.png")], tmp_path / "out", overlays=False)
+    assert res.rows[0].status == "error" and "--mm-per-px" in res.rows[0].message
+
+
+def test_rerun_replaces_the_folder(folder, tmp_path):
+    out = tmp_path / "out"
+    run_batch([folder], out, mm_per_px=0.35)
+    assert len(list((out / "overlays").iterdir())) == 4
+    run_batch([folder / "f1.png"], out, mm_per_px=0.35)
+    assert [p.name for p in (out / "overlays").iterdir()] == ["f1_f0000.png"]
+    assert len(_rows(out)) == 1
+    # no temporary folders left beside it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["frames", "out"]
+
+
+def test_refuses_to_replace_a_foreign_folder(folder, tmp_path):
+    other = tmp_path / "precious"
+    other.mkdir()
+    (other / "thesis.tex").write_text("keep me")
+    with pytest.raises(CoastError, match="does not hold batch results"):
+        run_batch([folder], other, mm_per_px=0.35)
+    assert (other / "thesis.tex").read_text() == "keep me"
+    with pytest.raises(FrameReadError, match="no such file"):
+        run_batch([tmp_path / "nope"], tmp_path / "o2")
+    with pytest.raises(CoastError, match="no frames"):
+        empty = tmp_path / "empty"
+        empty.mkdir()
+        run_batch([empty], tmp_path / "o3")
+
+
+def test_process_pool_gives_the_same_rows(folder, tmp_path):
+    a = run_batch([folder], tmp_path / "a", mm_per_px=0.35, overlays=False)
+    b = run_batch([folder], tmp_path / "b", mm_per_px=0.35, workers=2, overlays=False)
+    assert [(r.source, r.frame, r.status) for r in a.rows] == [
+        (r.source, r.frame, r.status) for r in b.rows]
+    for ra, rb in zip(a.rows, b.rows):
+        if ra.status == "ok":
+            assert ra.delta_mm == pytest.approx(rb.delta_mm, rel=1e-9)
+            assert ra.theta_deg == pytest.approx(rb.theta_deg, rel=1e-9)
+
+
+def test_dask_local_cluster(folder, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        res = run_batch([folder], tmp_path / "d", mm_per_px=0.35, scheduler=cluster.scheduler_address,
+                        start_px=TRUTH["start_px"])
+    assert [r.status for r in res.rows] == ["ok", "ok", "error", "ok"]
+    assert res.rows[0].delta_mm == pytest.approx(159.6, rel=0.01)
+    assert len(list((tmp_path / "d" / "overlays").iterdir())) == 4
+
+
+def test_dask_missing_names_the_extra(folder, tmp_path, monkeypatch):
+    real_import = builtins.__import__
+
+    def fake_import(name, *args, **kwargs):
+        if name == "distributed" or name.startswith("distributed."):
+            raise ImportError("No module named 'distributed'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", fake_import)
+    with pytest.raises(CoastError, match=r'pip install "coast-vision\[dask\]"'):
+        run_batch([folder], tmp_path / "d", mm_per_px=0.35, scheduler="tcp://127.0.0.1:1")
+    assert not (tmp_path / "d").exists()

@@ -1,0 +1,103 @@
+"""``coast walls`` and ``coast batch`` from the command line: output, JSON keys, exit codes."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from coast_vision.cli.main import cli
+from coast_vision.sample_images import sample_path
+
+SEED = sample_path("carm", "seed_path.png")
+TRUTH = json.loads(sample_path("carm", "seed_path.json").read_text())
+START = f"{TRUTH['start_px'][0]},{TRUTH['start_px'][1]}"
+
+
+def run(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+def test_walls_json_has_the_documented_keys(tmp_path):
+    ov = tmp_path / "ov.png"
+    r = run("walls", SEED, "--mm-per-px", TRUTH["mm_per_px"], "--start", START, "--json",
+            "--overlay", ov)
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    for key in ("a_mm", "delta_mm", "theta_deg", "turn", "start_px", "mm_per_px", "a_std_mm",
+                "delta_std_mm", "theta_std_deg", "walls"):
+        assert key in d
+    assert d["delta_mm"] == pytest.approx(159.6, rel=0.01)
+    assert d["theta_deg"] == pytest.approx(40.45, abs=0.5)
+    assert d["a_mm"] == pytest.approx(40.0, abs=1.0)
+    assert d["turn"] == "left" and d["mm_per_px"] == TRUTH["mm_per_px"]
+    assert [set(w) >= {"radius_mm", "center_px", "rms_px", "n_points"} for w in d["walls"]] == [
+        True, True]
+    assert ov.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_walls_table_and_dicom_spacing():
+    r = run("walls", sample_path("carm", "dicom_path.dcm"))
+    assert r.exit_code == 0, r.output
+    assert "PixelSpacing" in r.stdout
+    for word in ("delta", "theta", "turn", "left wall", "right wall"):
+        assert word in r.stdout
+
+
+def test_walls_roi_option():
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--roi", "200,60,560,630", "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["delta_mm"] == pytest.approx(159.6, rel=0.01)
+
+
+def test_walls_errors():
+    r = run("walls", sample_path("carm", "empty_fov.png"), "--mm-per-px", "0.3")
+    assert r.exit_code == 1
+    assert "error: no vessel" in r.stderr and "Traceback" not in r.output
+    r = run("walls", SEED)  # a PNG has no pixel spacing
+    assert r.exit_code == 2 and "--mm-per-px" in r.output
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--start", "12")
+    assert r.exit_code == 2
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--roi", "1,2,3")
+    assert r.exit_code == 2
+    r = run("walls", "/nonexistent/frame.png", "--mm-per-px", "0.35")
+    assert r.exit_code == 1 and "error:" in r.stderr
+
+
+def test_walls_settings_file(tmp_path):
+    toml = tmp_path / "recipe.toml"
+    toml.write_text("[walls]\ncanny_low = 15.0\nransac_threshold_px = 2.5\n")
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--settings", toml, "--json")
+    assert r.exit_code == 0, r.output
+    toml.write_text("[walls]\ncanny_lo = 15.0\n")
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--settings", toml)
+    assert r.exit_code == 1 and "canny_lo" in r.stderr
+
+
+def test_batch_cli(tmp_path):
+    out = tmp_path / "out"
+    r = run("batch", sample_path("carm", "seed_path.png"), sample_path("carm", "empty_fov.png"),
+            "--out", out, "--mm-per-px", "0.35")
+    assert r.exit_code == 0, r.output
+    assert "[2/2]" in r.stderr and "error: no vessel" in r.stderr
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert [row["status"] for row in rows] == ["ok", "error"]
+    assert float(rows[0]["delta_mm"]) == pytest.approx(159.6, rel=0.01)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["ok"] == 1 and summary["errors"] == 1
+    assert sorted(p.name for p in (out / "overlays").iterdir()) == [
+        "empty_fov_f0000.png", "seed_path_f0000.png"]
+    r = run("batch", sample_path("carm", "seed_path.png"), "--out", out, "--mm-per-px", "0.35",
+            "--no-overlays", "--json", "--quiet")
+    assert r.exit_code == 0 and r.stderr == ""
+    assert json.loads(r.stdout)["frames"] == 1
+    assert not (out / "overlays" / "empty_fov_f0000.png").exists()
+
+
+def test_batch_cli_errors(tmp_path):
+    r = run("batch", "--out", tmp_path / "o")
+    assert r.exit_code == 2
+    r = run("batch", tmp_path / "missing", "--out", tmp_path / "o")
+    assert r.exit_code == 1 and "no such file" in r.stderr
