@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 
 import click
@@ -34,7 +35,11 @@ def command(out_dir: str, as_json: bool) -> None:
     if as_json:
         echo_json({**res.to_dict(), "elapsed_s": elapsed})
         return
-    click.echo("seed's path (truth): a = 40 mm, delta = 159.6 mm, theta = 40.45 deg, left")
+    t = json.loads(png.with_suffix(".json").read_text(encoding="utf-8"))
+    click.echo(
+        f"sample truth: a = {t['a_mm']:g} mm, delta = {t['delta_mm']:g} mm, "
+        f"theta = {t['theta_deg']:g} deg, turn {t['turn']}"
+    )
     _report(res)
     click.echo(
         f"done in {elapsed:.1f} s; open {res.files['plan.png']} and {res.files['overlay.png']}"
