@@ -62,13 +62,62 @@ def _fmt_params(eff: dict) -> str:
     )
 
 
+def seed_story(out_dir: str, *, noise_per_m: float = 0.3, seed: int = 7) -> None:
+    """Write docs/seed_story_*.png and print the tables of docs/seed_story.md.
+
+    Act 1: base Eq. (1) against data from the full Eq. (4) plant (the packaged friction values).
+    Act 2: base Eq. (4) against an Eq. (4) plant with the seed's low-stroke non-linearity.
+    """
+    from pathlib import Path
+
+    from coast_vision.discrepancy import report_markdown
+    from coast_vision.plots.discrepancy import plot_model_vs_data, plot_residuals, plot_rmse_steps
+
+    out = Path(out_dir)
+    acts = [
+        (
+            "eq1_vs_eq4",
+            "seed-eq1",
+            None,
+            "Act 1: base Eq. (1) against data from the full Eq. (4) plant",
+        ),
+        (
+            "eq4_vs_compliance",
+            "seed-eq4",
+            {"low_stroke_compliance": {"compliance_mm": 0.15, "kappa_0_per_m": 3.0}},
+            "Act 2: base Eq. (4) against Eq. (4) data with a low-stroke compliance",
+        ),
+    ]
+    for tag, base, eff, title in acts:
+        pd = simulate(eff, base="seed-eq4", noise_per_m=noise_per_m, seed=seed)
+        t0 = time.perf_counter()
+        rep = diagnose(pd.measurements, base=base)
+        dt = time.perf_counter() - t0
+        plot_residuals(rep, out / f"seed_story_{tag}_residuals.png", title=f"{title}: residuals")
+        plot_model_vs_data(
+            rep, out / f"seed_story_{tag}_model_vs_data.png", title=f"{title}: model against data"
+        )
+        plot_rmse_steps(rep, out / f"seed_story_{tag}_rmse.png", title=f"{title}: RMSE per group")
+        print(f"<!-- {tag}: plant truth {pd.truth}; diagnosis {dt:.2f} s -->")
+        print(report_markdown(rep))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument(
+        "--seed-story",
+        metavar="DIR",
+        default=None,
+        help="write the seed-story figures to DIR, print its tables, and exit",
+    )
     ap.add_argument("--cases-per-effect", type=int, default=3)
     ap.add_argument("--no-effect-cases", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
+    if args.seed_story:
+        seed_story(args.seed_story)
+        return 0
     rng = np.random.default_rng(args.seed)
 
     cases = []
@@ -160,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     misses = [r for r in rows if not r[6] or r[7] > 1.2]
     print()
     print(f"cases it got wrong ({len(misses)}), and why")
-    for i, kind, eff, noise, rep, _dt, ok, ratio in misses:
+    for i, kind, eff, noise, rep, _dt, _ok, ratio in misses:
         print(f"  #{i} {kind}: hidden {_fmt_params(eff)}; noise {noise:.2f} 1/m")
         print(
             f"     added {list(rep.effects_added)}; RMSE {rep.rmse_after_per_m:.3f} ({ratio:.2f} x noise)"

@@ -223,3 +223,18 @@ def test_end_to_end_camera_frames_with_hidden_effect():
     est = next(p for p in rep.final_params if p.name == "mu_spool")
     assert est.value == pytest.approx(0.3, abs=0.03)
     assert rep.rmse_after_per_m < 0.2 * rep.rmse_before_per_m
+
+
+def test_seed_story_eq1_base_against_eq4_data():
+    """docs/seed_story.md, act 1: the friction effects are named and the RMSE reaches the noise."""
+    pd = simulate(None, base="seed-eq4", noise_per_m=0.3, seed=7)
+    rep = D.diagnose(pd.measurements, base="seed-eq1")
+    assert rep.rmse_before_per_m > 30
+    assert rep.rmse_after_per_m <= 1.2 * 0.3
+    assert "spool_friction" in rep.effects_added
+    assert all(e.endswith("_friction") for e in rep.effects_added)
+    mu = next(p for p in rep.final_params if p.name == "mu_spool")
+    assert mu.value == pytest.approx(0.26, abs=3 * mu.std + 0.005)
+    assert any("path_friction" in c.effects for c in rep.confounded)
+    # every (X_d, X_b) group ends at the noise level (the seed's Table II, after)
+    assert max(g.rmse_per_m[-1] for g in rep.groups) < 1.5 * 0.3
