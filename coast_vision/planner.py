@@ -321,9 +321,15 @@ class Path:
                 elif kind == "arc":
                     allowed = {"radius_mm", "angle_deg", "turn", "length_mm"}
                     _check_keys(keys, allowed, f"{where}: segment {i} (arc)")
-                    segs.append(
-                        Arc(float(item["radius_mm"]), float(item["angle_deg"]), str(item["turn"]))
-                    )
+                    arc = Arc(float(item["radius_mm"]), float(item["angle_deg"]), str(item["turn"]))
+                    if "length_mm" in item and not math.isclose(
+                        float(item["length_mm"]), arc.length_mm, rel_tol=1e-6, abs_tol=1e-6
+                    ):
+                        raise SettingsError(
+                            f"{where}: segment {i} (arc) has length_mm = {item['length_mm']} but "
+                            f"radius_mm * angle = {arc.length_mm:.6g} mm; drop length_mm or fix it"
+                        )
+                    segs.append(arc)
                 else:
                     raise SettingsError(
                         f"{where}: segment {i} has type {kind!r}; use 'straight' or 'arc'"

@@ -139,6 +139,11 @@ def test_path_file_errors(tmp_path):
     bad.write_text('[[segment]]\ntype = "arc"\nradius_mm = -5\nangle_deg = 30\nturn = "left"\n')
     with pytest.raises(PlanError, match="radius_mm > 0"):
         load_path(bad)
+    bad.write_text(
+        '[[segment]]\ntype = "arc"\nradius_mm = 80\nangle_deg = 30\nturn = "left"\nlength_mm = 50\n'
+    )
+    with pytest.raises(SettingsError, match="radius_mm \\* angle = 41.8879"):
+        load_path(bad)
 
 
 def test_path_to_pixels_y_down():
