@@ -34,8 +34,11 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from coast_vision.discrepancy import diagnose  # noqa: E402
-from coast_vision.effects import EffectModel, OperatingPoints  # noqa: E402
+from coast_vision.effects import EffectModel, OperatingPoints, get_effect  # noqa: E402
 from coast_vision.sim.plant import RANDOM_RANGES, plant_params, random_effect, simulate  # noqa: E402
+
+#: Weak cases (--extended): effect sizes at these fractions of the lower end of RANDOM_RANGES.
+WEAK = (0.1, 0.25, 0.5)
 
 PAIRS = [
     ("spool_friction", "notch_friction"),
@@ -113,6 +116,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cases-per-effect", type=int, default=3)
     ap.add_argument("--no-effect-cases", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--extended",
+        action="store_true",
+        help="also run Eq. (4)-base cases and weak effects (at the detection limit; no target)",
+    )
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     if args.seed_story:
@@ -128,6 +136,24 @@ def main(argv: list[str] | None = None) -> int:
         cases.append(("pair", {a: random_effect(a, rng), b: random_effect(b, rng)}))
     for _ in range(args.no_effect_cases):
         cases.append(("none", {}))
+    if args.extended:
+        # beyond the targets: the base Eq. (4) with its friction refitted, and weak effects
+        for name in ("precurvature", "tendon_slack", "hysteresis", "low_stroke_compliance"):
+            for _ in range(2):
+                cases.append(("eq4", {name: random_effect(name, rng)}))
+        for frac_size in WEAK:
+            for name in RANDOM_RANGES:
+                eff = random_effect(name, rng)
+                weak = {}
+                for key, val in eff.items():
+                    par = next(p for p in get_effect(name).parameters if p.name == key)
+                    lo = RANDOM_RANGES[name][key][0]
+                    weak[key] = (
+                        val
+                        if key == "kappa_0_per_m"
+                        else par.neutral + frac_size * (lo - par.neutral)
+                    )
+                cases.append((f"weak{frac_size:g}", {name: weak}))
 
     # baseline: one exact inverse of the base model over a data set of the same size
     params = plant_params("seed-eq1")
@@ -144,19 +170,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"baseline: exact inverse of {probe.n} points = {t_base * 1e3:.2f} ms")
     print()
-    head = f"{'#':>3} {'kind':6} {'noise':>5} {'n':>4} {'before':>7} {'after':>6} {'after/noise':>11} {'t [s]':>6} {'ok':3}  hidden -> added"
+    head = f"{'#':>3} {'kind':8} {'noise':>5} {'n':>4} {'before':>7} {'after':>6} {'after/noise':>11} {'t [s]':>6} {'ok':3}  hidden -> added"
     print(head)
     print("-" * len(head))
     rows = []
     for i, (kind, eff) in enumerate(cases):
         noise = float(rng.uniform(0.1, 0.5))
-        pd = simulate(eff, noise_per_m=noise, seed=1000 + i)
+        base = "seed-eq4" if kind == "eq4" else "seed-eq1"
+        pd = simulate(eff, base=base, noise_per_m=noise, seed=1000 + i)
         t0 = time.perf_counter()
-        rep = diagnose(pd.measurements)
+        rep = diagnose(pd.measurements, base=base)
         dt = time.perf_counter() - t0
         added = rep.effects_added
         hidden = tuple(eff)
-        if kind == "single":
+        if kind in ("single", "eq4") or kind.startswith("weak"):
             ok = added[:1] == hidden
         elif kind == "pair":
             ok = set(hidden) <= set(added)
@@ -165,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         ratio = rep.rmse_after_per_m / noise
         rows.append((i, kind, eff, noise, rep, dt, ok, ratio))
         print(
-            f"{i:>3} {kind:6} {noise:5.2f} {rep.n_points:>4} {rep.rmse_before_per_m:7.2f} "
+            f"{i:>3} {kind:8} {noise:5.2f} {rep.n_points:>4} {rep.rmse_before_per_m:7.2f} "
             f"{rep.rmse_after_per_m:6.3f} {ratio:11.2f} {dt:6.2f} {'yes' if ok else 'NO':3}  "
             f"{'+'.join(hidden) or '-'} -> {'+'.join(added) or '-'}"
         )
@@ -188,10 +215,22 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"  {labels[kind]:40s} {k}/{n} = {100 * k / n:5.1f} %  (target {100 * targets[kind]:.0f} %: {status})"
         )
-    ratios = [r[7] for r in rows]
+    extra = [("eq4", "named first, base Eq. (4) refitted")]
+    extra += [(f"weak{w:g}", f"named first, size {w:g} x range low end") for w in WEAK]
+    for kind, label in extra:
+        k, n = frac(kind)
+        if n:
+            sel = [r for r in rows if r[1] == kind]
+            snr = statistics.median(r[4].rmse_before_per_m / r[3] for r in sel)
+            print(
+                f"  {label:40s} {k}/{n} = {100 * k / n:5.1f} %  (no target; --extended; median "
+                f"RMSE before / noise {snr:.2f})"
+            )
+    main_rows = [r for r in rows if r[1] in ("single", "pair", "none")]
+    ratios = [r[7] for r in main_rows]
     n_ok = sum(x <= 1.2 for x in ratios)
     print(
-        f"  {'final RMSE <= 1.2 x noise':40s} {n_ok}/{len(rows)} cases; median ratio "
+        f"  {'final RMSE <= 1.2 x noise':40s} {n_ok}/{len(main_rows)} cases; median ratio "
         f"{statistics.median(ratios):.2f}, max {max(ratios):.2f}"
     )
     times = [r[5] for r in rows]

@@ -219,7 +219,8 @@ def test_end_to_end_camera_frames_with_hidden_effect():
     meas = D.measurements_from_frames(images, log, mm_per_px=0.05)
     assert meas.n >= 0.9 * m.n
     rep = D.diagnose(meas)
-    assert rep.effects_added[:1] == ("spool_friction",)
+    assert rep.noise_source == "kappa_std_per_m column"
+    assert rep.effects_added == ("spool_friction",)
     est = next(p for p in rep.final_params if p.name == "mu_spool")
     assert est.value == pytest.approx(0.3, abs=0.03)
     assert rep.rmse_after_per_m < 0.2 * rep.rmse_before_per_m
