@@ -122,6 +122,9 @@ class WallSettings:
         Walls with more outer points are subsampled evenly (speed).
     refine_iterations : int
         Passes of geometric re-assignment of wall points to line / arc / exit line.
+    subpixel : bool
+        Move each wall point along its normal to the sub-pixel maximum of the gradient before
+        fitting.
     """
 
     blur_sigma_px: float = 1.5
@@ -149,6 +152,7 @@ class WallSettings:
     min_arc_points: int = 30
     max_points_per_wall: int = 1500
     refine_iterations: int = 3
+    subpixel: bool = True
 
     def __post_init__(self) -> None:
         if self.polarity not in ("auto", "dark", "bright"):
@@ -439,6 +443,36 @@ def _edge_chains(edges: np.ndarray, settings: WallSettings):
     return xs[keep], ys[keep], lbl[keep], int(big.sum()), lab
 
 
+def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    h, w = img.shape
+    x = np.clip(x, 0, w - 1.001)
+    y = np.clip(y, 0, h - 1.001)
+    x0 = np.floor(x).astype(np.intp)
+    y0 = np.floor(y).astype(np.intp)
+    fx, fy = x - x0, y - y0
+    a = img[y0, x0] * (1 - fx) + img[y0, x0 + 1] * fx
+    b = img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x0 + 1] * fx
+    return a * (1 - fy) + b * fy
+
+
+def _subpixel(x: np.ndarray, y: np.ndarray, nx: np.ndarray, ny: np.ndarray,
+              opac: np.ndarray) -> np.ndarray:
+    """Move Canny's pixel-centre edge points along their normal to the gradient maximum.
+
+    The opacity is sampled (bilinear) at -1.5, -0.5, 0.5, 1.5 px along the normal; the three
+    differences are the gradient at -1, 0, 1 and a parabola through them gives the peak's
+    offset (clipped to half a pixel).
+    """
+    xf, yf = x.astype(np.float64), y.astype(np.float64)
+    f = [_bilinear(opac, xf + t * nx, yf + t * ny) for t in (-1.5, -0.5, 0.5, 1.5)]
+    g_m, g_0, g_p = f[1] - f[0], f[2] - f[1], f[3] - f[2]
+    den = g_m - 2 * g_0 + g_p
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(np.abs(den) > 1e-9, 0.5 * (g_m - g_p) / den, 0.0)
+    off = np.clip(np.nan_to_num(off), -0.5, 0.5)
+    return np.column_stack([xf + off * nx, yf + off * ny])
+
+
 def _outer_points(xs, ys, lbl, opac, chain_img, *, mm_per_px, settings):
     """Boolean mask of edge points on an outer wall, and their outward unit normals."""
     x = xs.astype(np.float64)
@@ -669,6 +703,37 @@ def _heading_peaks(psi: np.ndarray, tol_deg: float) -> list[float]:
     return peaks
 
 
+def _end_headings(psi: np.ndarray, tol_deg: float, min_points: int) -> list[float]:
+    """Headings (deg) of the straight parts: the two ends of the range of wall headings.
+
+    Along a line-arc-line wall the heading is constant on each straight and turns monotonically
+    on the arc, so the straights sit at the two ends of the (circular) heading range. An end is
+    kept when at least ``min_points`` headings lie within ``tol_deg`` of it; the end with more
+    such points comes first.
+    """
+    if psi.size == 0:
+        return []
+    z = np.exp(1j * np.radians(psi)).mean()
+    ref = float(np.degrees(np.angle(z)))
+    d = _angdiff(psi, ref)
+    lo, hi = np.percentile(d, [1.5, 98.5])
+    ends = []
+    for edge, sel in ((lo, d <= lo + 2 * tol_deg), (hi, d >= hi - 2 * tol_deg)):
+        if sel.sum() == 0:
+            continue
+        pk = float(np.median(d[sel]))
+        near = np.abs(d - pk) <= tol_deg
+        # refine once on the points near the end
+        pk = float(np.median(d[near])) if near.any() else pk
+        near = np.abs(d - pk) <= tol_deg
+        if near.sum() >= min_points:
+            ends.append((int(near.sum()), (pk + ref) % 360.0))
+    if len(ends) == 2 and abs(_angdiff(ends[0][1], ends[1][1])) < 3 * tol_deg:
+        ends = [max(ends)]
+    ends.sort(key=lambda t: -t[0])
+    return [h for _, h in ends]
+
+
 def _angdiff(a, b):
     """a - b wrapped to (-180, 180] degrees."""
     return (np.asarray(a) - b + 180.0) % 360.0 - 180.0
@@ -724,6 +789,15 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         raise NoVesselFound(f"a wall has no straight part ({int(near_in.sum())} points near "
                             f"its entry heading); the vessel may be all curve in this view")
     line, _ = r
+    # a second heading peak is an exit straight only at the end of the turn: few headings
+    # beyond it (else it is a dense stretch of the arc itself)
+    if pk_out is not None:
+        sp = _angdiff(pk_out, pk_in)
+        dd0 = d_in * (1.0 if sp > 0 else -1.0)
+        between = int(((dd0 > 1.5 * tol) & (dd0 < abs(sp) - 1.5 * tol)).sum())
+        beyond = int((dd0 > abs(sp) + 2 * tol).sum())
+        if beyond > 0.25 * max(between, 1):
+            pk_out = None
     # the arc lies on the side of headings that the wall turns toward
     if pk_out is not None:
         span = _angdiff(pk_out, pk_in)
@@ -950,19 +1024,17 @@ def extract_path(image: np.ndarray, *, mm_per_px: float, start_px: tuple[float, 
     for msk in (side, ~side):
         step = max(1, int(math.ceil(msk.sum() / s.max_points_per_wall)))
         idx = np.nonzero(msk)[0][::step]
-        walls_pts.append(np.column_stack([xo[idx], yo[idx]]).astype(np.float64))
+        walls_pts.append(_subpixel(xo[idx], yo[idx], nxo[idx], nyo[idx], opac)
+                         if s.subpixel else
+                         np.column_stack([xo[idx], yo[idx]]).astype(np.float64))
         # heading: outward normal rotated by +90 deg (image sense); consistent along a wall
         walls_psi.append(np.degrees(np.arctan2(nxo[idx], -nyo[idx])))
     # headings of both walls in one histogram (wall b's tangent runs the other way)
     psi_all = np.concatenate([walls_psi[0], walls_psi[1] + 180.0])
-    peaks = _heading_peaks(psi_all, s.heading_tolerance_deg)
+    peaks = _end_headings(psi_all, s.heading_tolerance_deg, 2 * s.min_line_points)
     if not peaks:
-        raise NoVesselFound("no straight part: wall headings have no peak")
-    # keep the second peak only when it is a real straight (enough points near it)
-    if len(peaks) > 1:
-        n2 = int((np.abs(_angdiff(psi_all, peaks[1])) <= s.heading_tolerance_deg).sum())
-        if n2 < 2 * s.min_line_points:
-            peaks = peaks[:1]
+        raise NoVesselFound("no straight part: the wall headings have no end with a straight "
+                            "stretch (the vessel may be all curve in this view)")
     # entry: nearest the start point when given, else the straight with more points
     entry = 0
     if len(peaks) > 1:

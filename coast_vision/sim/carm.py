@@ -275,7 +275,7 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
         c0 = (size_px - 1) / 2.0
         off = rng.uniform(0.25, 0.4) * size_px
         side = (xx - c0) * nx + (yy - c0) * ny - off
-        att = att + 0.25 / (1.0 + np.exp(-side / 1.0))
+        att = att + 0.25 / (1.0 + np.exp(np.clip(-side, -60.0, 60.0)))
 
     # low-frequency background: a tilt plus a few broad bumps
     bg = np.ones_like(xx)
