@@ -264,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"({rep.threshold_cv_per_m:.3f} 1/m on the CV RMSE, BIC drop > 10)"
             )
         for c in rep.confounded:
-            print(f"     confounded {c.effects[0]} / {c.effects[1]}: {c.reason}")
+            print(f"     confounded {' / '.join(c.effects)}: {c.reason}")
         for note in rep.notes:
             print(f"     note: {note}")
         print(

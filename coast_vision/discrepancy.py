@@ -252,9 +252,13 @@ class Step:
 
 @dataclass(frozen=True)
 class Confound:
-    """Two candidates these data cannot tell apart."""
+    """Candidates these data cannot tell apart.
 
-    effects: tuple[str, str]
+    ``effects`` holds two names, or, for a candidate absorbed by several added effects together,
+    those effects' names followed by the candidate's.
+    """
+
+    effects: tuple[str, ...]
     reason: str
     separate_by: str
 
@@ -581,7 +585,7 @@ class _Evaluator:
             k_rest + (max(self.kmax, k_rest + 10.0) - k_rest) * self.u,
             (self.cond.shape[0], self.u.size),
         )
-        geo = self._geo(p, K) if self.free or upd else self._geo(p, K)
+        geo = self._geo(p, K)
         logf = np.zeros((self.cond.shape[0], 1))
         for eff, v in vals:
             logf = logf + eff.log_friction(v, self.pts)
@@ -1150,12 +1154,25 @@ def diagnose(
             r2 = min(_r2_in_span(cols[:, j], basis_all) for j in range(cols.shape[1]))
             if r2 < s.confound_r2:
                 continue
-            best_name, best_r2 = None, -1.0
-            for nm, b in spans.items():
-                r2b = min(_r2_in_span(cols[:, j], b) for j in range(cols.shape[1]))
-                if r2b > best_r2:
-                    best_name, best_r2 = nm, r2b
-            partner = best_name if best_r2 >= s.confound_r2 else " + ".join(spans)
+
+            # the smallest set of added effects (greedy forward) that absorbs it
+            def r2_with(names: Sequence[str], cols: np.ndarray = cols) -> float:
+                basis = np.concatenate(
+                    [spans[nm] for nm in names] + [basis_all[:, : len(free)]], axis=1
+                )
+                return min(_r2_in_span(cols[:, j], basis) for j in range(cols.shape[1]))
+
+            partners: tuple[str, ...] = ()
+            while len(partners) < len(spans):
+                nxt = max(
+                    (nm for nm in spans if nm not in partners),
+                    key=lambda nm: r2_with(partners + (nm,)),
+                )
+                partners = partners + (nxt,)
+                if r2_with(partners) >= s.confound_r2:
+                    break
+            best_name = partners[0]
+            partner = " + ".join(partners)
             key = frozenset({partner, e.name})
             if key in confounded_names:
                 continue
@@ -1163,9 +1180,9 @@ def diagnose(
             pn = best_name or partner
             confounds.append(
                 Confound(
-                    (partner, e.name),
+                    (*partners, e.name),
                     f"{e.name} was not added, but on these data its effect on the curvature lies "
-                    f"within what {partner} already fit{'s' if partner == best_name else ''} "
+                    f"within what {partner} already fit{'s' if len(partners) == 1 else ''} "
                     f"(R^2 = {r2:.4f}); the fitted parameters of {partner} may carry {e.name}",
                     _separate(pn, e.name),
                 )
@@ -1446,9 +1463,7 @@ def report_markdown(rep: DiscrepancyReport) -> str:
     if rep.confounded:
         lines += ["", "## Confounded", ""]
         for c in rep.confounded:
-            lines.append(
-                f"- {c.effects[0]} / {c.effects[1]}: {c.reason}. To separate: {c.separate_by}."
-            )
+            lines.append(f"- {' / '.join(c.effects)}: {c.reason}. To separate: {c.separate_by}.")
     if rep.not_tested:
         lines += ["", "## Not tested", ""] + [f"- {t}" for t in rep.not_tested]
     if rep.notes:

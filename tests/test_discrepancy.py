@@ -239,3 +239,19 @@ def test_seed_story_eq1_base_against_eq4_data():
     assert any("path_friction" in c.effects for c in rep.confounded)
     # every (X_d, X_b) group ends at the noise level (the seed's Table II, after)
     assert max(g.rmse_per_m[-1] for g in rep.groups) < 1.5 * 0.3
+
+
+def test_params_file_base_with_contained_effects(tmp_path):
+    from coast_vision.model import write_params_toml
+
+    params = plant_params("seed-eq1").replace(eta=1.004, kappa_pc_per_m=2.0)
+    path = tmp_path / "rig.toml"
+    write_params_toml(path, params)
+    pd = simulate({"tendon_slack": {"slack_mm": 0.06}}, base=params, noise_per_m=0.3, seed=9)
+    rep = D.diagnose(pd.measurements, base=path)
+    assert set(rep.base_contains) == {"notch_friction", "precurvature"}
+    assert set(rep.free_base_params) == {"eta", "kappa_pc_per_m"}
+    assert rep.effects_added == ("tendon_slack",)
+    est = {p.name: p.value for p in rep.final_params}
+    assert est["eta"] == pytest.approx(1.004, abs=5e-4)
+    assert est["kappa_pc_per_m"] == pytest.approx(2.0, abs=0.3)
