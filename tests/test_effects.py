@@ -164,3 +164,50 @@ def test_contained_effects():
     eq1 = eq4.replace(eta=1.0, mu_inn=0.0, mu_poly=0.0)
     assert E.contained_effects(eq1) == ()
     assert "precurvature" in E.contained_effects(eq1.replace(kappa_pc_per_m=2.0))
+
+
+def test_adding_a_candidate_is_one_class_and_a_registry_entry():
+    from coast_vision.discrepancy import DiscrepancySettings, diagnose
+    from coast_vision.sim.plant import simulate
+
+    @E.register
+    class StrokeGain(E.Effect):
+        """Test-only: a transmission error, the tendon drive delivering a fixed fraction more or
+        less stroke than commanded (a wrong shaft diameter in the counts-per-mm), so the whole
+        kappa-X_t curve is stretched along X_t by the same factor at every X_b and X_d.
+        Parameter: ``gain_error`` (dimensionless). Enters as an additive stroke
+        ``gain_error * 0.02 mm * kappa`` (0.02 mm per 1/m is about Eq. (1)'s slope)."""
+
+        name = "test_stroke_gain"
+        summary = "test-only transmission gain error"
+        parameters = (E.EffectParameter("gain_error", "-", -0.5, 0.5, 0.01, 0.0, 0.05, "gain"),)
+        depends_on = ("x_t",)
+        separate_by = "measure the tendon drive's stroke with a dial gauge"
+
+        @classmethod
+        def stroke_offset(cls, v, kappa, kappa_rest, pts):
+            return v[0] * 0.02 * np.asarray(kappa, float)  # ~ X_t of Eq. (1) per 1/m
+
+    try:
+        assert "test_stroke_gain" in E.effect_names()
+        pd = simulate({"test_stroke_gain": {"gain_error": 0.2}}, noise_per_m=0.3, seed=1)
+        rep = diagnose(
+            pd.measurements,
+            settings=DiscrepancySettings(candidates=("test_stroke_gain", "tendon_slack")),
+        )
+        assert rep.effects_added == ("test_stroke_gain",)
+    finally:
+        del E.EFFECTS["test_stroke_gain"]
+
+
+def test_settings_from_a_recipe_table():
+    from coast_vision.discrepancy import DiscrepancySettings
+    from coast_vision.errors import SettingsError
+    from coast_vision.settings import settings_from_mapping
+
+    s = settings_from_mapping(
+        DiscrepancySettings, {"k_noise": 2, "candidates": ["tendon_slack", "hysteresis"]}
+    )
+    assert s.k_noise == 2.0 and s.candidates == ("tendon_slack", "hysteresis")
+    with pytest.raises(SettingsError, match="k_nois"):
+        settings_from_mapping(DiscrepancySettings, {"k_nois": 2})
