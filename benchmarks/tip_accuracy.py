@@ -77,16 +77,58 @@ def ramp_rmse() -> tuple[float, int]:
     return float(np.sqrt(np.mean(np.square(errs)))), len(errs)
 
 
+ROBUSTNESS = {
+    "shadow touching": dict(shadow=0.3, shadow_offset_mm=0.4),
+    "strong specular": dict(specular=0.8),
+    "25 clutter items": dict(clutter=25),
+    "ruler": dict(ruler=True),
+    "blur 3 px": dict(blur=3.0),
+    "noise 8": dict(noise=8.0),
+    "any heading": dict(),
+    "bright wire": dict(polarity="bright"),
+    "precurved base": dict(precurvature_per_m=1.5),
+    "2 mm straight": dict(straight_length_mm=2.0),
+}
+
+
+def robustness(seed: int, n: int = 10) -> None:
+    """Harder conditions than the main table (change-point junction), 10 frames each."""
+    rng = np.random.default_rng(seed + 7)
+    print("harder conditions (change point; share of frames within max(0.3, 3 %)):")
+    print(f"  {'condition':<18}{'n':>4}{'fail':>5}{'within':>8}{'med|err|/tol':>14}{'max':>7}")
+    for name, opt in ROBUSTNESS.items():
+        ratios, fails = [], 0
+        for i in range(n):
+            k = float(np.exp(rng.uniform(np.log(2), np.log(40))))
+            c = dict(kappa_per_m=k, x_b_mm=float(rng.uniform(20, 75)),
+                     mm_per_px=float(rng.uniform(0.03, 0.1)), seed=int(seed * 1000 + 500 + i),
+                     heading_deg=float(rng.uniform(-180, 180) if name == "any heading"
+                                       else rng.uniform(-20, 20)),
+                     direction=int(rng.choice([-1, 1])), **opt)
+            img, truth = camera.render(**c)
+            st = TipSettings(notch_side=truth["notch_side"], polarity=opt.get("polarity", "dark"))
+            try:
+                m = measure_tip(img, mm_per_px=c["mm_per_px"], settings=st)
+                ratios.append(abs(m.kappa_per_m - k) / max(0.3, 0.03 * k))
+            except CoastError:
+                fails += 1
+        r = np.array(ratios) if ratios else np.array([np.inf])
+        print(f"  {name:<18}{n:>4}{fails:>5}{np.mean(r <= 1):>8.2f}{np.median(r):>14.3f}{r.max():>7.2f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-robustness", dest="robustness", action="store_false",
+                    help="skip the harder-condition table")
     args = ap.parse_args(argv)
     print(f"cv2.getNumThreads() = {cv2.getNumThreads()}")
     cs = cases(args.n, args.seed)
     res = {None: [], "X_b": []}
     t0 = time.perf_counter()
     worst = []
+    in_view = truth_in_view = 0
     for c in cs:
         img, truth = camera.render(**c)
         st = TipSettings(notch_side=truth["notch_side"])
@@ -95,13 +137,18 @@ def main(argv: list[str] | None = None) -> int:
                 m = measure_tip(img, mm_per_px=c["mm_per_px"], settings=st,
                                 bending_length_mm=c["x_b_mm"] if key else None)
                 res[key].append((c["kappa_per_m"], m.kappa_per_m - c["kappa_per_m"], m.kappa_std_per_m))
+                if key is None:
+                    in_view += int(m.tip_in_view)
+                    truth_in_view += int(truth["tip_in_view"])
                 worst.append((abs(m.kappa_per_m - c["kappa_per_m"]) / max(0.3, 0.03 * c["kappa_per_m"]), key, c,
                               m.kappa_per_m, m.kappa_std_per_m))
             except CoastError as exc:
                 res[key].append((c["kappa_per_m"], math.nan, math.nan))
                 print(f"  failed ({key}): {c}: {exc}", file=sys.stderr)
     dt = time.perf_counter() - t0
-    print(f"{len(cs)} frames rendered and measured twice in {dt:.1f} s")
+    print(f"{len(cs)} frames rendered and measured twice in {dt:.1f} s; tip in view in "
+          f"{truth_in_view} (measured: {in_view}); with the tip out of view, bending_length_mm "
+          "cannot place the junction and the change point is used")
     hdr = (f"{'junction':<16}{'n':>4}{'fail':>5}{'med|err|':>10}{'p95|err|':>10}{'med/tol':>9}"
            f"{'p95/tol':>9}{'med rel%':>9}{'cov1.96':>9}{'cov1':>7}  pass")
     print(hdr)
@@ -118,6 +165,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {w:6.2f}  junction={'X_b' if key else 'cp '} kappa={c['kappa_per_m']:.2f} "
               f"meas={k:.3f}+-{s:.3f} X_b={c['x_b_mm']:.1f} mm/px={c['mm_per_px']:.3f} "
               f"noise={c['noise']:.1f} blur={c['blur']:.1f} seed={c['seed']}")
+    if args.robustness:
+        robustness(args.seed)
     rmse, n = ramp_rmse()
     print(f"stroke ramp: {n} frames, kappa RMSE = {rmse:.4f} 1/m (target <= 0.2): "
           f"{'yes' if rmse <= 0.2 else 'NO'}")

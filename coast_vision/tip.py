@@ -245,7 +245,7 @@ def _as_gray(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if img.ndim != 2 or min(img.shape) < 16:
         raise NoWireFound(f"expected a 2-D image at least 16 x 16 pixels, got shape {img.shape}")
     if img.dtype == np.uint8:
-        return img, img.astype(np.float32)
+        return img, None  # the float copy is made later, of the wire's neighbourhood only
     f = img.astype(np.float32)
     if not np.all(np.isfinite(f)):
         f = np.nan_to_num(f, nan=float(np.nanmedian(f)))
@@ -411,10 +411,11 @@ def _subpixel_peak(v: np.ndarray, i: np.ndarray) -> np.ndarray:
     return i + np.clip(np.nan_to_num(off), -1.0, 1.0)
 
 
-def _profiles(img: np.ndarray, c: np.ndarray, nrm: np.ndarray, half: int) -> np.ndarray:
+def _profiles(img: np.ndarray, c: np.ndarray, nrm: np.ndarray, half: int,
+              origin: tuple[int, int] = (0, 0)) -> np.ndarray:
     t = np.arange(-half, half + 1, dtype=np.float32)
-    mx = (c[:, 0:1] + nrm[:, 0:1] * t[None, :]).astype(np.float32)
-    my = (c[:, 1:2] + nrm[:, 1:2] * t[None, :]).astype(np.float32)
+    mx = (c[:, 0:1] - origin[0] + nrm[:, 0:1] * t[None, :]).astype(np.float32)
+    my = (c[:, 1:2] - origin[1] + nrm[:, 1:2] * t[None, :]).astype(np.float32)
     return cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
 
 
@@ -449,38 +450,51 @@ def _edges(prof: np.ndarray, half: int, w_px: float, dark: bool) -> tuple[np.nda
 
 
 def _tip_end(img: np.ndarray, c: np.ndarray, t: np.ndarray, w_px: float, dark: bool,
-             shape: tuple[int, int]) -> tuple[float | None, float]:
+             shape: tuple[int, int], origin: tuple[int, int] = (0, 0)) -> tuple[float | None, float]:
     """Arc-length offset beyond the last station where the wire ends; None if it leaves the view.
 
-    Returns (offset_px or None, darkness beyond the end as a fraction of the wire's contrast).
+    Returns (offset_px or None, how unlike the background it is beyond the end: (background -
+    beyond) / (background - wire), 0 for a free end, near 1 for a clamp as dark as the wire).
     """
     h, w = shape
     reach = 4.0 * w_px + 4.0
     ts = np.arange(-2.0 * w_px, reach, 0.5, dtype=np.float32)
-    across = np.linspace(-0.3 * w_px, 0.3 * w_px, 3, dtype=np.float32)
+    across = np.array([-1.5, -0.25, 0.0, 0.25, 1.5], np.float32) * w_px
     nrm = np.array([-t[1], t[0]])
     px = c[0] + t[0] * ts[None, :] + nrm[0] * across[:, None]
     py = c[1] + t[1] * ts[None, :] + nrm[1] * across[:, None]
     inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
-    if not inside.all(axis=0)[ts <= 3.0 * w_px].all():
-        return None, math.nan  # the wire runs off the image here
-    prof = cv2.remap(img, px.astype(np.float32), py.astype(np.float32), cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_REPLICATE).mean(axis=0)
+    if not inside.all():
+        return None, math.nan  # the wire runs off the image (or comes within 4 diameters of it)
+    c = np.asarray(c, np.float64) - origin  # sample the cropped float image
+    px, py = px - origin[0], py - origin[1]
+    prof = cv2.remap(img, px[1:4].astype(np.float32), py[1:4].astype(np.float32),
+                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).mean(axis=0)
     if not dark:
         prof = -prof
-    # local background beside the end
-    side = np.array([c + nrm * 2.5 * w_px, c - nrm * 2.5 * w_px], np.float32)
-    bgv = cv2.remap(img, side[:, 0:1].copy(), side[:, 1:2].copy(), cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_REPLICATE).ravel()
-    bg = float(np.max(bgv if dark else -bgv))
+    # local background: two patches beside the wire's last stretch; beyond: a patch past the end
+    sgn = 1.0 if dark else -1.0
+    tb = np.linspace(-2.0 * w_px, 0.0, 5, dtype=np.float32)
+    lat = np.array([2.5, 3.0, -2.5, -3.0], np.float32) * w_px
+    bx = c[0] + t[0] * tb[None, :] + nrm[0] * lat[:, None]
+    by = c[1] + t[1] * tb[None, :] + nrm[1] * lat[:, None]
+    bgs = sgn * cv2.remap(img, bx.astype(np.float32), by.astype(np.float32), cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_REPLICATE)
+    bg = float(max(np.median(bgs[:2]), np.median(bgs[2:])))
     core = float(np.median(prof[ts <= 0]))
     contrast = bg - core
     if contrast <= 0:
         return None, 0.0
-    beyond = float(np.median(prof[ts >= 2.5 * w_px]))
+    tf = np.linspace(2.5 * w_px, reach, 5, dtype=np.float32)
+    lat2 = np.linspace(-1.5 * w_px, 1.5 * w_px, 5, dtype=np.float32)
+    fx = c[0] + t[0] * tf[None, :] + nrm[0] * lat2[:, None]
+    fy = c[1] + t[1] * tf[None, :] + nrm[1] * lat2[:, None]
+    far = sgn * cv2.remap(img, fx.astype(np.float32), fy.astype(np.float32), cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_REPLICATE)
+    beyond = float(np.median(far))
     darkness = (bg - beyond) / contrast
-    if darkness > 0.5:
-        return None, darkness  # runs into something dark (the clamp, clutter): not a free end
+    if abs(darkness) > 0.3:
+        return None, darkness  # runs into something unlike the background (the clamp): not free
     g = np.diff(prof)
     g[ts[:-1] < -0.5 * w_px] = 0
     i = int(np.argmax(g))
@@ -529,19 +543,30 @@ def wire_centreline(
         x0, y0, x1, y1 = max(0, x), max(0, y), min(W, x + rw), min(H, y + rh)
         if x1 - x0 < 16 or y1 - y0 < 16:
             raise NoWireFound(f"roi {roi} leaves less than 16 x 16 pixels of the {W} x {H} frame")
-        u8, img = u8[y0:y1, x0:x1], img[y0:y1, x0:x1]
+        u8 = u8[y0:y1, x0:x1]
+        img = None if img is None else img[y0:y1, x0:x1]
         ox, oy = x0, y0
     dark = s.polarity == "dark"
     w_px = s.wire_diameter_mm / mm_per_px
     candidates = _detect(u8, w_px, s, mm_per_px)
     shape = u8.shape
+    origin = (0, 0)
+    if img is None:  # float copy of the candidates' neighbourhood only (speed)
+        allp = np.concatenate(candidates)
+        m = 6.0 * w_px + 24
+        cx0 = int(max(0, math.floor(allp[:, 0].min() - m)))
+        cy0 = int(max(0, math.floor(allp[:, 1].min() - m)))
+        cx1 = int(min(shape[1], math.ceil(allp[:, 0].max() + m) + 1))
+        cy1 = int(min(shape[0], math.ceil(allp[:, 1].max() + m) + 1))
+        img = u8[cy0:cy1, cx0:cx1].astype(np.float32)
+        origin = (cx0, cy0)
     half = int(math.ceil(1.0 * w_px + 4))
     step = s.station_step_px
 
     def pass_(pts: np.ndarray, smooth: float):
         c, t = _resample(pts, step, smooth)
         nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
-        prof = _profiles(img, c, nrm, half)
+        prof = _profiles(img, c, nrm, half, origin)
         el, er, con = _edges(prof, half, w_px, dark)
         width = er - el
         mid = 0.5 * (el + er)
@@ -572,8 +597,8 @@ def wire_centreline(
     H, W = shape
     info = []
     for p, tang in ends:
-        off, darkness = _tip_end(img, p, tang, w_px, dark, shape)
-        info.append({"blocked": darkness > 0.5, "free": off is not None})
+        off, darkness = _tip_end(img, p, tang, w_px, dark, shape, origin)
+        info.append({"blocked": bool(abs(darkness) > 0.3), "free": off is not None})
     flip = None
     if len(s.base_px) == 2:
         bp = np.array(s.base_px, float) - (ox, oy)
@@ -600,7 +625,7 @@ def wire_centreline(
     if ok.sum() < 3:
         raise NoWireFound("too few clean cross-sections of the wire after trimming its ends")
     last = np.nonzero(ok)[0][-1]
-    off, _ = _tip_end(img, pts[last], t[last], w_px, dark, shape)
+    off, _ = _tip_end(img, pts[last], t[last], w_px, dark, shape, origin)
     if off is not None:
         tip = pts[last] + t[last] * off
         tip_s = sfull[last] + off

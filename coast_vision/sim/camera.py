@@ -397,7 +397,7 @@ def render(
         far = (width + height) * 2.0
         quad = np.array([p + hw * n0, p - hw * n0, p - hw * n0 - far * t0, p + hw * n0 - far * t0])
         cov = _coverage_polys((height, width), [quad])
-        clamp_level = 0.5 * bg_level if polarity == "dark" else 1.6 * bg_level
+        clamp_level = 0.5 * bg_level if polarity == "dark" else 2.4 * bg_level
         img[:] = img * (1 - cov) + cov * clamp_level
         # a bright chamfer along the clamp face
         face = np.array([p + hw * n0, p - hw * n0, p - hw * n0 - 0.25 / mm_per_px * t0,
