@@ -716,16 +716,23 @@ def _end_headings(psi: np.ndarray, tol_deg: float, min_points: int) -> list[floa
     z = np.exp(1j * np.radians(psi)).mean()
     ref = float(np.degrees(np.angle(z)))
     d = _angdiff(psi, ref)
-    lo, hi = np.percentile(d, [1.5, 98.5])
+    # counts within +-tol of each 1-degree heading; the ends are the outermost headings with
+    # at least min_points (sparse outliers beyond them do not count)
+    k = max(1, int(round(tol_deg)))
+    hist = np.bincount(np.clip(np.floor(d + 180.0).astype(np.intp), 0, 359), minlength=360)
+    win = np.convolve(hist, np.ones(2 * k + 1), mode="same")
+    sig = np.nonzero(win >= min_points)[0]
+    if sig.size == 0:
+        return []
     ends = []
-    for edge, sel in ((lo, d <= lo + 2 * tol_deg), (hi, d >= hi - 2 * tol_deg)):
-        if sel.sum() == 0:
-            continue
-        pk = float(np.median(d[sel]))
+    w3 = int(3 * tol_deg)
+    for i0, i1 in ((sig[0], min(359, sig[0] + w3)), (max(0, sig[-1] - w3), sig[-1])):
+        j = i0 + int(np.argmax(win[i0:i1 + 1]))
+        pk = j - 180.0 + 0.5
         near = np.abs(d - pk) <= tol_deg
-        # refine once on the points near the end
-        pk = float(np.median(d[near])) if near.any() else pk
-        near = np.abs(d - pk) <= tol_deg
+        if near.sum() >= min_points:
+            pk = float(np.median(d[near]))
+            near = np.abs(d - pk) <= tol_deg
         if near.sum() >= min_points:
             ends.append((int(near.sum()), (pk + ref) % 360.0))
     if len(ends) == 2 and abs(_angdiff(ends[0][1], ends[1][1])) < 3 * tol_deg:
@@ -796,7 +803,8 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         dd0 = d_in * (1.0 if sp > 0 else -1.0)
         between = int(((dd0 > 1.5 * tol) & (dd0 < abs(sp) - 1.5 * tol)).sum())
         beyond = int((dd0 > abs(sp) + 2 * tol).sum())
-        if beyond > 0.25 * max(between, 1):
+        at_peak = int((np.abs(_angdiff(psi, pk_out)) <= tol).sum())
+        if beyond > max(0.25 * between, 0.5 * at_peak):
             pk_out = None
     # the arc lies on the side of headings that the wall turns toward
     if pk_out is not None:
