@@ -321,8 +321,10 @@ class DiscrepancyReport:
 
     @property
     def stage_names(self) -> tuple[str, ...]:
-        """Column names of the group table: ``before`` then ``+effect`` per step."""
-        return ("before",) + tuple(f"+{s.effect}" for s in self.steps)
+        """Column names of the group table: ``before``, ``base refitted`` (when the base has free
+        keys), then ``+effect`` per step."""
+        head = ("before", "base refitted") if self.free_base_params else ("before",)
+        return head + tuple(f"+{s.effect}" for s in self.steps)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -1038,7 +1040,7 @@ def diagnose(
 
     def forward(pool: list[type[Effect]]):
         steps: list[Step] = []
-        stages = [pred_before]
+        stages = [pred_before, base_fit.pred] if free else [pred_before]
         confounds: list[Confound] = []
         cur = base_fit
         remaining = list(pool)
@@ -1489,7 +1491,8 @@ def write_report(rep: DiscrepancyReport, folder: str | Path) -> list[Path]:
     files.append(out / "report.json")
     write_text_atomic(out / "report.md", report_markdown(rep))
     files.append(out / "report.md")
-    lines = ["x_d_mm,x_b_mm,n," + ",".join(f"rmse_{s}_per_m" for s in rep.stage_names)]
+    cols = [s.replace(" ", "_").replace("+", "plus_") for s in rep.stage_names]
+    lines = ["x_d_mm,x_b_mm,n," + ",".join(f"rmse_{c}_per_m" for c in cols)]
     for g in rep.groups:
         lines.append(
             f"{g.x_d_mm:g},{g.x_b_mm:g},{g.n}," + ",".join(f"{v:.6g}" for v in g.rmse_per_m)
