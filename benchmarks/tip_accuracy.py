@@ -129,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     worst = []
     in_view = truth_in_view = 0
+    jerr: list[float] = []
     for c in cs:
         img, truth = camera.render(**c)
         st = TipSettings(notch_side=truth["notch_side"])
@@ -138,6 +139,8 @@ def main(argv: list[str] | None = None) -> int:
                                 bending_length_mm=c["x_b_mm"] if key else None)
                 res[key].append((c["kappa_per_m"], m.kappa_per_m - c["kappa_per_m"], m.kappa_std_per_m))
                 if key is None:
+                    jerr.append(float(np.hypot(*(np.array(m.junction_px) - truth["junction_px"])))
+                                * c["mm_per_px"])
                     in_view += int(m.tip_in_view)
                     truth_in_view += int(truth["tip_in_view"])
                 worst.append((abs(m.kappa_per_m - c["kappa_per_m"]) / max(0.3, 0.03 * c["kappa_per_m"]), key, c,
@@ -159,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['name']:<16}{r['n']:>4}{r['failed']:>5}{r['median_abs']:>10.4f}{r['p95_abs']:>10.4f}"
               f"{r['median_ratio']:>9.3f}{r['p95_ratio']:>9.3f}{r['median_rel_pct']:>9.3f}"
               f"{r['cover_196']:>9.2f}{r['cover_1']:>7.2f}  {'yes' if r['pass'] else 'NO'}")
+    print(f"change-point junction position error: median {np.median(jerr):.3f} mm, "
+          f"95th percentile {np.percentile(jerr, 95):.3f} mm, max {np.max(jerr):.3f} mm")
     worst.sort(key=lambda w: -w[0])
     print("worst frames (|err| / max(0.3, 3 %)):")
     for w, key, c, k, s in worst[:5]:

@@ -721,6 +721,38 @@ def write_samples(out_dir: str | Path) -> list[Path]:
         if i == 0:
             write_json_atomic(board_dir / "truth.json", truth)
             written.append(board_dir / "truth.json")
+    lines = [
+        "# Camera samples (rendered by coast_vision.sim.camera; regenerate with",
+        "# `python -m coast_vision.sim.camera sample_images/camera`)",
+        "",
+        "Top views of the bending tip, 8-bit PNG, each with its ground truth in NAME.json",
+        "(kappa_per_m positive toward the notch side; `notch_side` says which screen side that is,",
+        "pass it as `--notch-side`; pixel coordinates (x, y), y down).",
+        "",
+        "| frame | kappa (1/m) | X_b (mm) | mm/px | notch side | notes |",
+        "|---|---|---|---|---|---|",
+    ]
+    for spec in SAMPLE_FRAMES:
+        notes = ", ".join(f"{k}={v}" for k, v in spec.items()
+                          if k not in ("name", "kappa_per_m", "x_b_mm", "mm_per_px", "seed", "direction"))
+        side = "left" if spec.get("direction", 1) == 1 else "right"
+        lines.append(f"| {spec['name']}.png | {spec['kappa_per_m']:g} | {spec['x_b_mm']:g} | "
+                     f"{spec['mm_per_px']:g} | {side} | {notes} |")
+    lines += [
+        "",
+        f"`ramp/`: a tendon-stroke ramp, {RAMP['n_frames']} frames of {RAMP['width']} x "
+        f"{RAMP['height']} px at {RAMP['mm_per_px']} mm/px, X_b = {RAMP['x_b_mm']:g} mm, kappa "
+        f"0 to {RAMP['kappa_max_per_m']:g} 1/m; truth in `ramp/truth.csv` (frame, t_s, x_t_mm,",
+        "x_b_mm, x_d_mm, kappa_per_m; x_t from the packaged bending model) and `ramp/truth.json`.",
+        "Try: `coast tip ramp --mm-per-px 0.1 --csv ramp.csv`.",
+        "",
+        "`checkerboard/`: 9 x 6 inner corners, 5 mm squares, seen through a lens with known",
+        "distortion (`checkerboard/truth.json`, the first, fronto-parallel, view). Try:",
+        "`coast calibrate checkerboard checkerboard --square-mm 5 --pattern 9x6 --out camera.toml`.",
+        "",
+    ]
+    write_text_atomic(out / "README.md", "\n".join(lines))
+    written.append(out / "README.md")
     for p in written:  # package data: readable by everyone
         os.chmod(p, 0o644)
     return written
