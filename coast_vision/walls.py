@@ -329,11 +329,13 @@ def field_of_view_mask(gray8: np.ndarray, settings: WallSettings) -> tuple[np.nd
         k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         m = (lab == k).astype(np.uint8)
     # fill holes (dark structures inside the field): background parts not touching the border
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(1 - m, connectivity=4)
-    for i in range(1, n):
-        x0, y0, ww, hh = stats[i, :4]
-        if x0 > 0 and y0 > 0 and x0 + ww < m.shape[1] and y0 + hh < m.shape[0]:
-            m[lab == i] = 1
+    n, lab = cv2.connectedComponents(1 - m, connectivity=4)
+    if n > 2:
+        border = np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))
+        outside = np.zeros(n, bool)
+        outside[border] = True
+        outside[0] = False  # label 0 is the field itself
+        m = (~outside[lab]).astype(np.uint8)
     fov = cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
     text = gray8 >= settings.text_level
     if text.any() and settings.text_dilate_px > 0:
@@ -342,9 +344,15 @@ def field_of_view_mask(gray8: np.ndarray, settings: WallSettings) -> tuple[np.nd
     return fov, text
 
 
+#: Levels of the 8-bit opacity image: the background maps to about OP_BASE, a vessel's core to
+#: about OP_BASE + OP_CORE.
+OP_BASE = 20.0
+OP_CORE = 200.0
+
+
 def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
                        mm_per_px: float, settings: WallSettings) -> tuple[np.ndarray, float, str]:
-    """Vessel opacity: deviation from a morphological background, vessel core scaled to ~200.
+    """Vessel opacity: deviation from a morphological background, blurred, on a fixed scale.
 
     Parameters
     ----------
@@ -356,10 +364,14 @@ def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
 
     Returns
     -------
-    opacity : (H, W) float32
-        About 0 on the background, about 200 in the vessel core, 0 outside the field of view.
+    opacity : (H, W) uint8
+        Gaussian-blurred (``blur_sigma_px``) deviation of each pixel from the background
+        (toward the vessels' polarity), mapped so that the background is about ``OP_BASE`` (20)
+        and a vessel's core about ``OP_BASE + OP_CORE`` (220); ``OP_BASE`` outside the field of
+        view. This is the image Canny sees.
     contrast : float
-        The vessel core's contrast in 8-bit gray levels (99th percentile of the raw deviation).
+        The vessel core's contrast in 8-bit gray levels (99.5th percentile of the blurred
+        deviation minus its median).
     polarity : {"dark", "bright"}
 
     Raises
@@ -376,15 +388,14 @@ def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
     if vs.sum() < 100 / (f * f):
         raise NoVesselFound("no field of view: the frame is (nearly) all black or text; check "
                             "the frame and --roi")
-    small = cv2.resize(gray8, (max(1, w // f), max(1, h // f)), interpolation=cv2.INTER_AREA)
-    small = small.astype(np.float32)
-    vsm = cv2.resize(valid.astype(np.uint8), (small.shape[1], small.shape[0]),
-                     interpolation=cv2.INTER_NEAREST).astype(bool)
+    sw, sh = max(1, w // f), max(1, h // f)
+    small = cv2.resize(gray8, (sw, sh), interpolation=cv2.INTER_AREA)
+    vsm = cv2.resize(valid.view(np.uint8), (sw, sh), interpolation=cv2.INTER_NEAREST) > 0
     if not vsm.any():
         vsm[:] = True
-    vals = small[vsm]
-    p_lo, med, p_hi = np.percentile(vals, [1, 50, 99])
-    small[~vsm] = med
+    p_lo, med, p_hi = np.percentile(small[vsm], [1, 50, 99])
+    small = small.copy()
+    small[~vsm] = np.uint8(med)
     k = int(round(1.5 * settings.max_width_mm / mm_per_px / f)) | 1
     k = max(3, min(k, 2 * (min(small.shape) // 2) - 1))
     kern = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
@@ -397,26 +408,25 @@ def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
         bg = cv2.morphologyEx(small, cv2.MORPH_OPEN, kern)
     bg = cv2.blur(bg, (k, k))
     bg = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR)
-    g = gray8.astype(np.float32)
-    dev = cv2.subtract(bg, g) if polarity == "dark" else cv2.subtract(g, bg)
-    dev[~valid] = 0.0
+    dev = cv2.subtract(bg, gray8) if polarity == "dark" else cv2.subtract(gray8, bg)
+    dev = cv2.bitwise_and(dev, dev, mask=valid.view(np.uint8))
     sig = settings.blur_sigma_px
     devb = cv2.GaussianBlur(dev, (0, 0), sig) if sig > 0 else dev
     # inside the field, away from its border (the vignetting ramp is not a vessel)
     m = max(2, settings.fov_margin_px)
-    core = cv2.erode(valid[::f, ::f].astype(np.uint8),
-                     np.ones((2 * (m // f) + 3,) * 2, np.uint8)).astype(bool)
+    core = cv2.erode(vs.view(np.uint8), np.ones((2 * (m // f) + 3,) * 2, np.uint8)) > 0
     sample = devb[::f, ::f][core] if core.any() else devb[::f, ::f].ravel()
-    base, contrast = np.percentile(sample, [50, 99.5])
-    base, contrast = float(base), float(contrast)
-    if contrast - base < settings.min_contrast:
+    base, top = np.percentile(sample, [50, 99.5])
+    contrast = float(top - base)
+    if contrast < settings.min_contrast:
         raise NoVesselFound(
             f"no vessel: the strongest {polarity} structure in the field of view has "
-            f"{contrast - base:.1f} gray levels of contrast (< min_contrast "
+            f"{contrast:.1f} gray levels of contrast (< min_contrast "
             f"{settings.min_contrast:g}); check the frame, the ROI or the polarity")
-    opac = (devb - base) * (200.0 / (contrast - base))
-    opac[~fov] = 0.0
-    return opac.astype(np.float32), contrast - base, polarity
+    alpha = OP_CORE / contrast
+    op8 = cv2.convertScaleAbs(devb, alpha=alpha, beta=OP_BASE - float(base) * alpha)
+    op8[~fov] = np.uint8(OP_BASE)
+    return op8, contrast, polarity
 
 
 # --------------------------------------------------------------------------------------------
@@ -434,9 +444,16 @@ def _edge_chains(edges: np.ndarray, settings: WallSettings):
     """Edge pixels of chains with >= min_chain_px pixels: (xs, ys, labels, n_chains)."""
     import cv2
 
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(edges, connectivity=8)
-    ys, xs = np.nonzero(edges)
-    lbl = lab[ys, xs]
+    n, lab, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+        edges, 8, cv2.CV_32S if edges.size > 1 << 26 else cv2.CV_16U, cv2.CCL_DEFAULT)
+    nz = cv2.findNonZero(edges)
+    if nz is None:
+        e = np.zeros(0, np.intp)
+        return e, e, e, 0, lab
+    nz = nz.reshape(-1, 2)
+    xs = nz[:, 0].astype(np.intp)
+    ys = nz[:, 1].astype(np.intp)
+    lbl = lab[ys, xs].astype(np.intp)
     big = np.zeros(n, bool)
     big[1:] = stats[1:, cv2.CC_STAT_AREA] >= settings.min_chain_px
     keep = big[lbl]
@@ -477,15 +494,16 @@ def _outer_points(xs, ys, lbl, opac, chain_img, *, mm_per_px, settings):
     """Boolean mask of edge points on an outer wall, and their outward unit normals."""
     x = xs.astype(np.float64)
     y = ys.astype(np.float64)
-    gx = (_sample(opac, x + 1, y) - _sample(opac, x - 1, y)).astype(np.float64)
-    gy = (_sample(opac, x, y + 1) - _sample(opac, x, y - 1)).astype(np.float64)
+    gx = _sample(opac, x + 1, y).astype(np.float64) - _sample(opac, x - 1, y)
+    gy = _sample(opac, x, y + 1).astype(np.float64) - _sample(opac, x, y - 1)
     gn = np.hypot(gx, gy)
     gn[gn == 0] = 1.0
     nx, ny = -gx / gn, -gy / gn  # outward: toward lower opacity
     k = settings.probe_px
     out_v = _sample(opac, x + k * nx, y + k * ny)
     in_v = _sample(opac, x - k * nx, y - k * ny)
-    ok = (out_v < settings.background_fraction * 200.0) & (in_v > settings.vessel_fraction * 200.0)
+    ok = ((out_v < OP_BASE + settings.background_fraction * OP_CORE)
+          & (in_v > OP_BASE + settings.vessel_fraction * OP_CORE))
     # no other edge just outside (an inner wall has its outer wall there)
     jmax = max(3, int(math.ceil(settings.max_wall_mm / mm_per_px)))
     js = np.arange(2, jmax + 1, dtype=np.float64)
@@ -525,11 +543,11 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     import cv2
 
     h, w = shape
-    lab_img = np.zeros((h, w), np.float32)
+    lab_img = np.zeros((h, w), np.uint16 if lbl.max(initial=0) < 65535 else np.float32)
     lab_img[ys, xs] = lbl
-    lab_img = cv2.dilate(lab_img, np.ones((3, 3), np.uint8)).astype(np.int32)
+    lab_img = cv2.dilate(lab_img, np.ones((3, 3), np.uint8))
     n = xs.size
-    step = max(1, n // 800)
+    step = max(1, n // 400)
     sel = np.arange(0, n, step)
     jmin = max(3, int(settings.min_width_mm / mm_per_px))
     jmax = max(jmin + 2, int(math.ceil(settings.max_width_mm / mm_per_px)))
@@ -550,7 +568,7 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     # the middle of a pair must be vessel
     mx = xs[sel[rows]] - 0.5 * jhit * nx[sel[rows]]
     my = ys[sel[rows]] - 0.5 * jhit * ny[sel[rows]]
-    good = _sample(opac, mx, my) > settings.vessel_fraction * 200.0
+    good = _sample(opac, mx, my) > OP_BASE + settings.vessel_fraction * OP_CORE
     src, partner, jhit = src[good], partner[good], jhit[good]
     if src.size == 0:
         return None
@@ -758,8 +776,8 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
     if sel.sum() < 3:
         return float(np.max(ang_t)) if ang_t.size else 0.0
     r, a = rho[sel], ang_t[sel]
-    if r.size > 500:
-        keep = np.linspace(0, r.size - 1, 500).astype(np.intp)
+    if r.size > 300:
+        keep = np.linspace(0, r.size - 1, 300).astype(np.intp)
         r, a = r[keep], a[keep]
     amax = float(a.max())
     t2 = thr * thr
@@ -773,11 +791,11 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
         return np.minimum(res, t2).sum(axis=0)
 
     lo = float(np.percentile(a, 5))
-    coarse = np.linspace(lo, amax, 96)
+    coarse = np.linspace(lo, amax, 48)
     cc = cost(coarse)
     j = int(np.flatnonzero(cc <= cc.min() + 1e-9)[0])
     step = coarse[1] - coarse[0] if coarse.size > 1 else 0.01
-    fine = np.linspace(coarse[j] - step, coarse[j] + step, 41)
+    fine = np.linspace(coarse[j] - step, coarse[j] + step, 25)
     cf = cost(fine)
     return float(fine[int(np.flatnonzero(cf <= cf.min() + 1e-9)[0])])
 
@@ -820,7 +838,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     rc = None
     if arc_sel.sum() >= settings.min_arc_points:
         try:
-            cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=200, rng=0,
+            cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=128, rng=0,
                                          method="hyper")
             if inl.sum() >= settings.min_arc_points and math.isfinite(cf0.radius):
                 sel_idx = np.nonzero(arc_sel)[0]
@@ -838,7 +856,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     line_pts = arc_pts = exit_pts = np.zeros((0, 2))
     exit_line = None
     arc_end = 0.0
-    for _ in range(max(1, settings.refine_iterations)):
+    for it in range(max(1, settings.refine_iterations)):
         c = np.array([circ.center_x, circ.center_y])
         u = np.array([line.direction_x, line.direction_y])
         l0 = np.array([line.point_x, line.point_y])
@@ -869,8 +887,9 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         if in_line.sum() < settings.min_line_points or in_arc.sum() < settings.min_arc_points:
             break
         line = fit_line(p[in_line])
+        last = it == max(1, settings.refine_iterations) - 1
         try:
-            circ = fit_circle(p[in_arc], method="geometric")
+            circ = fit_circle(p[in_arc], method="geometric" if last else "hyper")
         except ValueError:
             break
         arc_sel = in_arc
@@ -975,8 +994,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float, start_px: tuple[float, 
                                                   settings=s)
 
     # 3. Canny
-    op8 = np.clip(opac + 20.0, 0, 255).astype(np.uint8)
-    edges = cv2.Canny(op8, s.canny_low, s.canny_high, L2gradient=True)
+    edges = cv2.Canny(opac, s.canny_low, s.canny_high, L2gradient=True)
     edges = cv2.bitwise_and(edges, edges, mask=valid.view(np.uint8))
 
     # 4. chains
