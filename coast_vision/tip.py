@@ -153,7 +153,9 @@ class TipMeasurement:
     straight_length_mm : float
         Visible arc length from the base end to the junction.
     junction_source : str
-        "change-point" or "bending-length".
+        "change-point", "bending-length", or "whole-wire" when the curvature does not change
+        significantly along the visible wire (a straight wire, or one bent from its base): then
+        the whole visible wire is fitted and junction_px is its base end.
     turn : str
         Screen turn along the travel direction: "left", "right" or "straight" (|kappa| below
         its uncertainty).
@@ -777,6 +779,7 @@ def measure_tip(
             # no significant change of curvature along the wire (a straight wire, or one bent
             # from its base): the whole visible wire is the bending part
             s0, s0_std = float(sv[0]), 0.0
+            source = "whole-wire"
         s0 = s0 + s.junction_margin_mm / mm_per_px
     bend = sv >= s0
     if bend.sum() < s.min_bending_points:
@@ -809,7 +812,7 @@ def measure_tip(
         resid = np.zeros(len(bp))
     infl = _eff_factor(resid, max_lag=int(4 * w_px / s.station_step_px) + 4)
     k_std = fit.curvature_std * math.sqrt(infl) / mm_per_px * 1e3
-    if source == "change-point" and s0_std > 0:
+    if source == "change-point" and s0_std > 0:  # (whole-wire and bending-length: no term)
         # junction: refit with the junction moved by its uncertainty either way
         ks = []
         for d in (-s0_std, s0_std):

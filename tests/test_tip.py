@@ -92,6 +92,7 @@ def test_a_straight_wire_gives_zero_within_its_uncertainty():
     assert abs(m.kappa_per_m) <= 2 * m.kappa_std_per_m
     assert abs(m.kappa_per_m) < 0.2
     assert m.turn == "straight"
+    assert m.junction_source == "whole-wire"  # nothing to split: the whole wire is fitted
 
 
 def test_precurved_straight_segment_and_bright_polarity():
@@ -109,6 +110,10 @@ def test_tip_leaving_the_frame():
                              start_px=(100.0, 700.0)))
     assert not truth["tip_in_view"] and not m.tip_in_view
     assert m.kappa_per_m == pytest.approx(8.0, abs=0.24)
+    # a known bending length cannot be measured back from a tip out of view: change point
+    img, truth = camera.render(kappa_per_m=8.0, x_b_mm=75.0, mm_per_px=0.03, seed=25,
+                               start_px=(100.0, 700.0))
+    assert measure_tip(img, mm_per_px=0.03, bending_length_mm=75.0).junction_source == "change-point"
     x, y = m.tip_px
     # the last fitted point: within the end trim (1.5 diameters) plus a diameter of the border
     assert min(x, y, 1439 - x, 1079 - y) < 3 * 0.48 / 0.03

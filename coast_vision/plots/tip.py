@@ -47,8 +47,8 @@ def plot_tip_overlay(
 
     img = np.asarray(image)
     h, w = img.shape[:2]
-    fig = plt.figure(figsize=(11, 9.6), dpi=110)
-    gs = fig.add_gridspec(2, 1, height_ratios=[4.2, 1.0], hspace=0.28)
+    fig = plt.figure(figsize=(11, 11.4), dpi=110)
+    gs = fig.add_gridspec(3, 1, height_ratios=[4.2, 0.95, 1.0], hspace=0.22)
     ax = fig.add_subplot(gs[0])
     if img.ndim == 3:
         ax.imshow(img[:, :, ::-1])
@@ -78,20 +78,28 @@ def plot_tip_overlay(
     ax.set_ylabel("y (px, down)")
     sign = "+" if m.kappa_per_m >= 0 else "-"
     text = (f"kappa = {sign}{abs(m.kappa_per_m):.3f} +/- {m.kappa_std_per_m:.3f} 1/m   "
-            f"(R = {m.radius_mm:.1f} mm, turn {m.turn})\n"
-            f"bend angle {m.bend_angle_deg:.1f} deg over {m.bending_length_mm:.1f} mm, "
+            + (f"(R = {m.radius_mm:.1f} mm, turn {m.turn})\n" if m.turn != "straight"
+               else f"(straight within 2 sigma; R = {m.radius_mm:.3g} mm)\n")
+            + f"bend angle {m.bend_angle_deg:.1f} deg over {m.bending_length_mm:.1f} mm, "
             f"junction by {m.junction_source}\n"
             f"{m.n_points} points, rms {m.rms_px:.3f} px, tip heading {m.tip_heading_deg:.1f} deg")
     if mm_per_px:
         text += f", {mm_per_px:.4g} mm/px"
     if truth is not None and "kappa_per_m" in truth:
         text += f"\ntruth: kappa = {truth['kappa_per_m']:.3f} 1/m"
-    ax.text(0.01, 0.99, text, transform=ax.transAxes, va="top", ha="left", fontsize=10,
-            family="monospace", bbox=dict(boxstyle="round", fc="white", ec="0.5", alpha=0.88))
-    ax.legend(loc="lower right", fontsize=9, framealpha=0.88)
     ax.set_title(title or "bending tip: segmented wire, junction and fitted circle")
+    # the value and the legend below the image, so that they never hide the wire
+    sub = gs[1].subgridspec(1, 2, width_ratios=[1.55, 1.0], wspace=0.02)
+    axt = fig.add_subplot(sub[0])
+    axt.axis("off")
+    axt.text(0.0, 0.5, text, transform=axt.transAxes, va="center", ha="left", fontsize=9.5,
+             family="monospace", bbox=dict(boxstyle="round", fc="white", ec="0.5"))
+    axl = fig.add_subplot(sub[1])
+    axl.axis("off")
+    handles, labels = ax.get_legend_handles_labels()
+    axl.legend(handles, labels, loc="center right", fontsize=9, ncol=1, frameon=True)
 
-    ax2 = fig.add_subplot(gs[1])
+    ax2 = fig.add_subplot(gs[2])
     if pts is not None and bend is not None and m.circle_px is not None and math.isfinite(m.circle_px[0]):
         bp = pts[bend]
         cx, cy, r = m.circle_px
