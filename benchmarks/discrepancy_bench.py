@@ -59,7 +59,7 @@ PAIRS = [
 def _fmt_params(eff: dict) -> str:
     return (
         "; ".join(
-            f"{n}(" + ", ".join(f"{k}={v:.4g}" for k, v in p.items()) + ")" for n, p in eff.items()
+            f"{n}(" + ", ".join(f"{k}={v:.6g}" for k, v in p.items()) + ")" for n, p in eff.items()
         )
         or "-"
     )
@@ -251,7 +251,9 @@ def main(argv: list[str] | None = None) -> int:
     for i, kind, eff, noise, rep, _dt, _ok, ratio in misses:
         print(f"  #{i} {kind}: hidden {_fmt_params(eff)}; noise {noise:.2f} 1/m")
         print(
-            f"     added {list(rep.effects_added)}; RMSE {rep.rmse_after_per_m:.3f} ({ratio:.2f} x noise)"
+            f"     RMSE before {rep.rmse_before_per_m:.3f} ({rep.rmse_before_per_m / noise:.2f} x noise);"
+            f" added {list(rep.effects_added)}; RMSE after {rep.rmse_after_per_m:.3f}"
+            f" ({ratio:.2f} x noise)"
         )
         for st in rep.steps:
             top = ", ".join(f"{c.effect} {c.cv_rmse_per_m:.3f}" for c in st.candidates[:3])
