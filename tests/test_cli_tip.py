@@ -132,3 +132,24 @@ def test_calibrate_then_measure_through_the_calibration(tmp_path):
     bad = run(["calibrate", "checkerboard", names[0], "--square-mm", "5", "--pattern", "9by6",
                "--out", str(toml)])
     assert bad.exit_code == 2
+
+
+def test_csv_on_a_video_uses_its_frame_times(tmp_path):
+    path = tmp_path / "ramp.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), camera.RAMP["fps"],
+                             (camera.RAMP["width"], camera.RAMP["height"]), False)
+    if not writer.isOpened():
+        pytest.skip("this OpenCV build cannot write MJPG video")
+    truth = camera.ramp_truth()[::3]
+    for row in truth:
+        img, _ = camera.ramp_render(row["frame"], row["kappa_per_m"])
+        writer.write(img)
+    writer.release()
+    out = tmp_path / "video.csv"
+    res = run(["tip", str(path), "--mm-per-px", str(camera.RAMP["mm_per_px"]), "--csv", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == len(truth)
+    assert [float(r["t_s"]) for r in rows] == pytest.approx([i / camera.RAMP["fps"] for i in range(len(truth))])
+    err = [float(r["kappa_per_m"]) - t["kappa_per_m"] for r, t in zip(rows, truth)]
+    assert np.sqrt(np.mean(np.square(err))) <= 0.2  # through JPEG compression
