@@ -255,3 +255,14 @@ def test_params_file_base_with_contained_effects(tmp_path):
     est = {p.name: p.value for p in rep.final_params}
     assert est["eta"] == pytest.approx(1.004, abs=5e-4)
     assert est["kappa_pc_per_m"] == pytest.approx(2.0, abs=0.3)
+
+
+def test_effect_outside_the_candidates_is_not_misnamed_but_described():
+    """Hysteresis hidden, but not among the candidates: nothing is added, the sentences say why."""
+    pd = simulate({"hysteresis": {"hysteresis_mm": 0.08}}, noise_per_m=0.3, seed=3)
+    cands = ("notch_friction", "spool_friction", "tendon_slack", "precurvature")
+    rep = D.diagnose(pd.measurements, settings=D.DiscrepancySettings(candidates=cands))
+    assert rep.effects_added == ()
+    assert rep.rmse_after_per_m > 3 * rep.noise_per_m
+    assert "times the noise level" in rep.where_after[0]
+    assert any(w.startswith("Direction matters") for w in rep.where_after)
