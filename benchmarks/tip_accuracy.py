@@ -32,18 +32,20 @@ def cases(n: int, seed: int) -> list[dict]:
     rng = np.random.default_rng(seed)
     out = []
     for i in range(n):
-        out.append(dict(
-            kappa_per_m=float(np.exp(rng.uniform(np.log(2.0), np.log(40.0)))),
-            x_b_mm=float(rng.uniform(20, 75)),
-            mm_per_px=float(rng.uniform(0.03, 0.1)),
-            seed=int(seed * 1000 + i),
-            noise=float(rng.uniform(0.5, 5.0)),
-            blur=float(rng.uniform(0.6, 2.0)),
-            direction=int(rng.choice([-1, 1])),
-            heading_deg=float(rng.uniform(-20, 20)),
-            ruler=bool(i % 4 == 0),
-            clutter=int(8 if i % 5 == 0 else 0),
-        ))
+        out.append(
+            dict(
+                kappa_per_m=float(np.exp(rng.uniform(np.log(2.0), np.log(40.0)))),
+                x_b_mm=float(rng.uniform(20, 75)),
+                mm_per_px=float(rng.uniform(0.03, 0.1)),
+                seed=int(seed * 1000 + i),
+                noise=float(rng.uniform(0.5, 5.0)),
+                blur=float(rng.uniform(0.6, 2.0)),
+                direction=int(rng.choice([-1, 1])),
+                heading_deg=float(rng.uniform(-20, 20)),
+                ruler=bool(i % 4 == 0),
+                clutter=int(8 if i % 5 == 0 else 0),
+            )
+        )
     return out
 
 
@@ -100,11 +102,17 @@ def robustness(seed: int, n: int = 10) -> None:
         ratios, fails = [], 0
         for i in range(n):
             k = float(np.exp(rng.uniform(np.log(2), np.log(40))))
-            c = dict(kappa_per_m=k, x_b_mm=float(rng.uniform(20, 75)),
-                     mm_per_px=float(rng.uniform(0.03, 0.1)), seed=int(seed * 1000 + 500 + i),
-                     heading_deg=float(rng.uniform(-180, 180) if name == "any heading"
-                                       else rng.uniform(-20, 20)),
-                     direction=int(rng.choice([-1, 1])), **opt)
+            c = dict(
+                kappa_per_m=k,
+                x_b_mm=float(rng.uniform(20, 75)),
+                mm_per_px=float(rng.uniform(0.03, 0.1)),
+                seed=int(seed * 1000 + 500 + i),
+                heading_deg=float(
+                    rng.uniform(-180, 180) if name == "any heading" else rng.uniform(-20, 20)
+                ),
+                direction=int(rng.choice([-1, 1])),
+                **opt,
+            )
             img, truth = camera.render(**c)
             st = TipSettings(notch_side=truth["notch_side"], polarity=opt.get("polarity", "dark"))
             try:
@@ -113,15 +121,22 @@ def robustness(seed: int, n: int = 10) -> None:
             except CoastError:
                 fails += 1
         r = np.array(ratios) if ratios else np.array([np.inf])
-        print(f"  {name:<18}{n:>4}{fails:>5}{np.mean(r <= 1):>8.2f}{np.median(r):>14.3f}{r.max():>7.2f}")
+        print(
+            f"  {name:<18}{n:>4}{fails:>5}{np.mean(r <= 1):>8.2f}{np.median(r):>14.3f}"
+            f"{r.max():>7.2f}"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--no-robustness", dest="robustness", action="store_false",
-                    help="skip the harder-condition table")
+    ap.add_argument(
+        "--no-robustness",
+        dest="robustness",
+        action="store_false",
+        help="skip the harder-condition table",
+    )
     args = ap.parse_args(argv)
     print(f"cv2.getNumThreads() = {cv2.getNumThreads()}")
     cs = cases(args.n, args.seed)
@@ -135,46 +150,73 @@ def main(argv: list[str] | None = None) -> int:
         st = TipSettings(notch_side=truth["notch_side"])
         for key in res:
             try:
-                m = measure_tip(img, mm_per_px=c["mm_per_px"], settings=st,
-                                bending_length_mm=c["x_b_mm"] if key else None)
-                res[key].append((c["kappa_per_m"], m.kappa_per_m - c["kappa_per_m"], m.kappa_std_per_m))
+                m = measure_tip(
+                    img,
+                    mm_per_px=c["mm_per_px"],
+                    settings=st,
+                    bending_length_mm=c["x_b_mm"] if key else None,
+                )
+                res[key].append(
+                    (c["kappa_per_m"], m.kappa_per_m - c["kappa_per_m"], m.kappa_std_per_m)
+                )
                 if key is None:
-                    jerr.append(float(np.hypot(*(np.array(m.junction_px) - truth["junction_px"])))
-                                * c["mm_per_px"])
+                    jerr.append(
+                        float(np.hypot(*(np.array(m.junction_px) - truth["junction_px"])))
+                        * c["mm_per_px"]
+                    )
                     in_view += int(m.tip_in_view)
                     truth_in_view += int(truth["tip_in_view"])
-                worst.append((abs(m.kappa_per_m - c["kappa_per_m"]) / max(0.3, 0.03 * c["kappa_per_m"]), key, c,
-                              m.kappa_per_m, m.kappa_std_per_m))
+                worst.append(
+                    (
+                        abs(m.kappa_per_m - c["kappa_per_m"]) / max(0.3, 0.03 * c["kappa_per_m"]),
+                        key,
+                        c,
+                        m.kappa_per_m,
+                        m.kappa_std_per_m,
+                    )
+                )
             except CoastError as exc:
                 res[key].append((c["kappa_per_m"], math.nan, math.nan))
                 print(f"  failed ({key}): {c}: {exc}", file=sys.stderr)
     dt = time.perf_counter() - t0
-    print(f"{len(cs)} frames rendered and measured twice in {dt:.1f} s; tip in view in "
-          f"{truth_in_view} (measured: {in_view}); with the tip out of view, bending_length_mm "
-          "cannot place the junction and the change point is used")
-    hdr = (f"{'junction':<16}{'n':>4}{'fail':>5}{'med|err|':>10}{'p95|err|':>10}{'med/tol':>9}"
-           f"{'p95/tol':>9}{'med rel%':>9}{'cov1.96':>9}{'cov1':>7}  pass")
+    print(
+        f"{len(cs)} frames rendered and measured twice in {dt:.1f} s; tip in view in "
+        f"{truth_in_view} (measured: {in_view}); with the tip out of view, bending_length_mm "
+        "cannot place the junction and the change point is used"
+    )
+    hdr = (
+        f"{'junction':<16}{'n':>4}{'fail':>5}{'med|err|':>10}{'p95|err|':>10}{'med/tol':>9}"
+        f"{'p95/tol':>9}{'med rel%':>9}{'cov1.96':>9}{'cov1':>7}  pass"
+    )
     print(hdr)
     print("-" * len(hdr))
     for key, name in ((None, "change-point"), ("X_b", "bending_length")):
         arr = np.array(res[key], float)
         r = summarise(name, arr[:, 0], arr[:, 1], arr[:, 2])
-        print(f"{r['name']:<16}{r['n']:>4}{r['failed']:>5}{r['median_abs']:>10.4f}{r['p95_abs']:>10.4f}"
-              f"{r['median_ratio']:>9.3f}{r['p95_ratio']:>9.3f}{r['median_rel_pct']:>9.3f}"
-              f"{r['cover_196']:>9.2f}{r['cover_1']:>7.2f}  {'yes' if r['pass'] else 'NO'}")
-    print(f"change-point junction position error: median {np.median(jerr):.3f} mm, "
-          f"95th percentile {np.percentile(jerr, 95):.3f} mm, max {np.max(jerr):.3f} mm")
+        print(
+            f"{r['name']:<16}{r['n']:>4}{r['failed']:>5}{r['median_abs']:>10.4f}{r['p95_abs']:>10.4f}"
+            f"{r['median_ratio']:>9.3f}{r['p95_ratio']:>9.3f}{r['median_rel_pct']:>9.3f}"
+            f"{r['cover_196']:>9.2f}{r['cover_1']:>7.2f}  {'yes' if r['pass'] else 'NO'}"
+        )
+    print(
+        f"change-point junction position error: median {np.median(jerr):.3f} mm, "
+        f"95th percentile {np.percentile(jerr, 95):.3f} mm, max {np.max(jerr):.3f} mm"
+    )
     worst.sort(key=lambda w: -w[0])
     print("worst frames (|err| / max(0.3, 3 %)):")
     for w, key, c, k, s in worst[:5]:
-        print(f"  {w:6.2f}  junction={'X_b' if key else 'cp '} kappa={c['kappa_per_m']:.2f} "
-              f"meas={k:.3f}+-{s:.3f} X_b={c['x_b_mm']:.1f} mm/px={c['mm_per_px']:.3f} "
-              f"noise={c['noise']:.1f} blur={c['blur']:.1f} seed={c['seed']}")
+        print(
+            f"  {w:6.2f}  junction={'X_b' if key else 'cp '} kappa={c['kappa_per_m']:.2f} "
+            f"meas={k:.3f}+-{s:.3f} X_b={c['x_b_mm']:.1f} mm/px={c['mm_per_px']:.3f} "
+            f"noise={c['noise']:.1f} blur={c['blur']:.1f} seed={c['seed']}"
+        )
     if args.robustness:
         robustness(args.seed)
     rmse, n = ramp_rmse()
-    print(f"stroke ramp: {n} frames, kappa RMSE = {rmse:.4f} 1/m (target <= 0.2): "
-          f"{'yes' if rmse <= 0.2 else 'NO'}")
+    print(
+        f"stroke ramp: {n} frames, kappa RMSE = {rmse:.4f} 1/m (target <= 0.2): "
+        f"{'yes' if rmse <= 0.2 else 'NO'}"
+    )
     return 0
 
 

@@ -54,8 +54,10 @@ def main(argv: list[str] | None = None) -> int:
         ratios.append(a / b)
         name = f"k={spec['kappa_per_m']:g} X_b={spec['x_b_mm']:g} mm/px={spec['mm_per_px']:g}"
         print(f"{name:<46}{a:>9.2f}{b:>15.2f}{a / b:>8.2f}  {'yes' if a / b <= 6 else 'NO'}")
-    print(f"median ratio {np.median(ratios):.2f}, worst {max(ratios):.2f} (target <= 6): "
-          f"{'yes' if max(ratios) <= 6 else 'NO'}")
+    print(
+        f"median ratio {np.median(ratios):.2f}, worst {max(ratios):.2f} (target <= 6): "
+        f"{'yes' if max(ratios) <= 6 else 'NO'}"
+    )
     return 0
 
 

@@ -1,4 +1,4 @@
-"""``coast calibrate checkerboard IMAGES... --square-mm S --out camera.toml``: camera calibration."""
+"""``coast calibrate checkerboard IMAGES... --square-mm S --out camera.toml``: calibration."""
 
 from __future__ import annotations
 
@@ -13,10 +13,13 @@ def _parse_pattern(value: str) -> tuple[int, int]:
     try:
         cols, rows = (int(v) for v in value.lower().split("x"))
     except ValueError:
-        raise click.BadParameter(f"expected COLSxROWS inner corners, e.g. 9x6, got {value!r}",
-                                 param_hint="--pattern")
+        raise click.BadParameter(  # noqa: B904 - a usage error, not a chained failure
+            f"expected COLSxROWS inner corners, e.g. 9x6, got {value!r}", param_hint="--pattern"
+        )
     if cols < 2 or rows < 2:
-        raise click.BadParameter(f"at least 2x2 inner corners, got {value!r}", param_hint="--pattern")
+        raise click.BadParameter(
+            f"at least 2x2 inner corners, got {value!r}", param_hint="--pattern"
+        )
     return cols, rows
 
 
@@ -27,14 +30,32 @@ def command() -> None:
 
 @command.command("checkerboard")
 @click.argument("images", nargs=-1, required=True)
-@click.option("--square-mm", type=click.FloatRange(min=0.0, min_open=True), required=True,
-              help="Side of one checkerboard square (mm).")
-@click.option("--pattern", default="9x6", show_default=True,
-              help="Inner corners COLSxROWS (squares minus one per row and per column).")
-@click.option("--reference", type=int, default=0, show_default=True,
-              help="Index of the view whose board lies in the wire's plane (sets mm/px).")
-@click.option("--out", "out", type=click.Path(dir_okay=False), required=True,
-              help="Calibration TOML to write (use it with --calibration).")
+@click.option(
+    "--square-mm",
+    type=click.FloatRange(min=0.0, min_open=True),
+    required=True,
+    help="Side of one checkerboard square (mm).",
+)
+@click.option(
+    "--pattern",
+    default="9x6",
+    show_default=True,
+    help="Inner corners COLSxROWS (squares minus one per row and per column).",
+)
+@click.option(
+    "--reference",
+    type=int,
+    default=0,
+    show_default=True,
+    help="Index of the view whose board lies in the wire's plane (sets mm/px).",
+)
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(dir_okay=False),
+    required=True,
+    help="Calibration TOML to write (use it with --calibration).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the calibration as JSON on stdout.")
 def checkerboard(images, square_mm, pattern, reference, out, as_json) -> None:
     """Calibrate from checkerboard views IMAGES (files or folders, in order).
@@ -63,15 +84,27 @@ def checkerboard(images, square_mm, pattern, reference, out, as_json) -> None:
     save_calibration(out, calib)
     progress(f"calibration written to {out}")
     if calib.mm_per_px_anisotropy > 0.02:
-        progress(f"warning: the reference board looks tilted ({calib.mm_per_px_anisotropy:.1%} "
-                 "difference of scale along x and y); mm/px is their geometric mean")
+        progress(
+            f"warning: the reference board looks tilted ({calib.mm_per_px_anisotropy:.1%} "
+            "difference of scale along x and y); mm/px is their geometric mean"
+        )
     if as_json:
         echo_json(calib.to_dict())
         return
     k = calib.camera_matrix
     click.echo(f"views used     {calib.n_views} of {len(views)}")
     click.echo(f"rms            {calib.rms_px:.4f} px (reprojection)")
-    click.echo(f"focal          fx {k[0][0]:.2f}, fy {k[1][1]:.2f} px; centre ({k[0][2]:.2f}, {k[1][2]:.2f})")
-    click.echo("distortion     " + ", ".join(f"{n} {v:+.5f}" for n, v in
-                                             zip(("k1", "k2", "p1", "p2", "k3"), calib.dist_coeffs)))
-    click.echo(f"mm/px          {calib.mm_per_px:.6f} (board plane of view {reference}, undistorted)")
+    click.echo(
+        f"focal          fx {k[0][0]:.2f}, fy {k[1][1]:.2f} px; "
+        f"centre ({k[0][2]:.2f}, {k[1][2]:.2f})"
+    )
+    click.echo(
+        "distortion     "
+        + ", ".join(
+            f"{n} {v:+.5f}"
+            for n, v in zip(("k1", "k2", "p1", "p2", "k3"), calib.dist_coeffs, strict=False)
+        )
+    )
+    click.echo(
+        f"mm/px          {calib.mm_per_px:.6f} (board plane of view {reference}, undistorted)"
+    )

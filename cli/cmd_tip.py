@@ -15,9 +15,23 @@ from coast_vision.errors import CoastError, NoWireFound
 from coast_vision.io import atomic_write
 
 CSV_COLUMNS = [
-    "frame", "t_s", "kappa_per_m", "kappa_std_per_m", "status", "message",
-    "radius_mm", "bend_angle_deg", "junction_x_px", "junction_y_px", "tip_x_px", "tip_y_px",
-    "tip_heading_deg", "tip_in_view", "n_points", "rms_px", "junction_source",
+    "frame",
+    "t_s",
+    "kappa_per_m",
+    "kappa_std_per_m",
+    "status",
+    "message",
+    "radius_mm",
+    "bend_angle_deg",
+    "junction_x_px",
+    "junction_y_px",
+    "tip_x_px",
+    "tip_y_px",
+    "tip_heading_deg",
+    "tip_in_view",
+    "n_points",
+    "rms_px",
+    "junction_source",
 ]
 
 
@@ -27,7 +41,9 @@ def _parse_roi(value: str | None):
     try:
         x, y, w, h = (int(float(v)) for v in value.split(","))
     except ValueError:
-        raise click.BadParameter(f"expected X,Y,WIDTH,HEIGHT in pixels, got {value!r}", param_hint="--roi")
+        raise click.BadParameter(  # noqa: B904 - a usage error, not a chained failure
+            f"expected X,Y,WIDTH,HEIGHT in pixels, got {value!r}", param_hint="--roi"
+        )
     if w <= 0 or h <= 0:
         raise click.BadParameter(f"width and height must be > 0, got {value!r}", param_hint="--roi")
     return (x, y, w, h)
@@ -51,21 +67,39 @@ def _frames(source: str, selection, mm_per_px, calib) -> Iterator:
         if fr is None:
             return
         if calib is not None:
-            fr = dataclasses.replace(fr, image=undistort(fr.image, calib),
-                                     mm_per_px=calib.mm_per_px, mm_per_px_source="calibration")
+            fr = dataclasses.replace(
+                fr,
+                image=undistort(fr.image, calib),
+                mm_per_px=calib.mm_per_px,
+                mm_per_px_source="calibration",
+            )
         yield fr
 
 
 def _csv_row(row) -> dict:
-    d = {"frame": row.frame, "t_s": row.t_s, "kappa_per_m": row.kappa_per_m,
-         "kappa_std_per_m": row.kappa_std_per_m, "status": row.status, "message": row.message}
+    d = {
+        "frame": row.frame,
+        "t_s": row.t_s,
+        "kappa_per_m": row.kappa_per_m,
+        "kappa_std_per_m": row.kappa_std_per_m,
+        "status": row.status,
+        "message": row.message,
+    }
     m = row.measurement
     if m is not None:
-        d.update(radius_mm=m.radius_mm, bend_angle_deg=m.bend_angle_deg,
-                 junction_x_px=m.junction_px[0], junction_y_px=m.junction_px[1],
-                 tip_x_px=m.tip_px[0], tip_y_px=m.tip_px[1], tip_heading_deg=m.tip_heading_deg,
-                 tip_in_view=m.tip_in_view, n_points=m.n_points, rms_px=m.rms_px,
-                 junction_source=m.junction_source)
+        d.update(
+            radius_mm=m.radius_mm,
+            bend_angle_deg=m.bend_angle_deg,
+            junction_x_px=m.junction_px[0],
+            junction_y_px=m.junction_px[1],
+            tip_x_px=m.tip_px[0],
+            tip_y_px=m.tip_px[1],
+            tip_heading_deg=m.tip_heading_deg,
+            tip_in_view=m.tip_in_view,
+            n_points=m.n_points,
+            rms_px=m.rms_px,
+            junction_source=m.junction_source,
+        )
     out = {}
     for k in CSV_COLUMNS:
         v = d.get(k, "")
@@ -77,26 +111,74 @@ def _csv_row(row) -> dict:
 
 @click.command("tip")
 @click.argument("source")
-@click.option("--frame", "frame", type=int, default=None,
-              help="Frame index to measure (default: the first; with --csv: all frames).")
-@click.option("--mm-per-px", type=click.FloatRange(min=0.0, min_open=True), default=None,
-              help="Pixel spacing in the wire's plane (mm per pixel).")
-@click.option("--calibration", type=click.Path(dir_okay=False), default=None,
-              help="camera.toml from 'coast calibrate checkerboard': undistorts and sets mm/px.")
-@click.option("--bending-length", "bending_length", type=click.FloatRange(min=0.0, min_open=True),
-              default=None, help="Known bending length X_b (mm); default: found from the data.")
-@click.option("--notch-side", type=click.Choice(["left", "right"]), default="left", show_default=True,
-              help="Screen side (along the travel direction) toward which kappa is positive.")
-@click.option("--polarity", type=click.Choice(["dark", "bright"]), default="dark", show_default=True,
-              help="Dark wire on a bright background, or the reverse.")
+@click.option(
+    "--frame",
+    "frame",
+    type=int,
+    default=None,
+    help="Frame index to measure (default: the first; with --csv: all frames).",
+)
+@click.option(
+    "--mm-per-px",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=None,
+    help="Pixel spacing in the wire's plane (mm per pixel).",
+)
+@click.option(
+    "--calibration",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="camera.toml from 'coast calibrate checkerboard': undistorts and sets mm/px.",
+)
+@click.option(
+    "--bending-length",
+    "bending_length",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=None,
+    help="Known bending length X_b (mm); default: found from the data.",
+)
+@click.option(
+    "--notch-side",
+    type=click.Choice(["left", "right"]),
+    default="left",
+    show_default=True,
+    help="Screen side (along the travel direction) toward which kappa is positive.",
+)
+@click.option(
+    "--polarity",
+    type=click.Choice(["dark", "bright"]),
+    default="dark",
+    show_default=True,
+    help="Dark wire on a bright background, or the reverse.",
+)
 @click.option("--roi", default=None, help="Search only X,Y,WIDTH,HEIGHT (pixels).")
-@click.option("--overlay", type=click.Path(dir_okay=False), default=None,
-              help="Write an overlay PNG (with --csv: of the last frame measured).")
-@click.option("--csv", "csv_path", type=click.Path(dir_okay=False), default=None,
-              help="Measure every frame; one CSV row per frame, failed frames kept with status=error.")
+@click.option(
+    "--overlay",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Write an overlay PNG (with --csv: of the last frame measured).",
+)
+@click.option(
+    "--csv",
+    "csv_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Measure every frame; one CSV row per frame, failed frames kept with status=error.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")
-def command(source, frame, mm_per_px, calibration, bending_length, notch_side, polarity, roi,
-            overlay, csv_path, as_json) -> None:
+def command(
+    source,
+    frame,
+    mm_per_px,
+    calibration,
+    bending_length,
+    notch_side,
+    polarity,
+    roi,
+    overlay,
+    csv_path,
+    as_json,
+) -> None:
     """Measure the bending tip's curvature in SOURCE (image, folder, video, camera:N).
 
     The wire is segmented, its sub-pixel centreline split into the straight and the bending part
@@ -126,8 +208,10 @@ def command(source, frame, mm_per_px, calibration, bending_length, notch_side, p
     def on_frame(row) -> None:
         if csv_path is not None:
             if row.status == "ok":
-                progress(f"frame {row.frame}: kappa = {row.kappa_per_m:.3f} +/- "
-                         f"{row.kappa_std_per_m:.3f} 1/m")
+                progress(
+                    f"frame {row.frame}: kappa = {row.kappa_per_m:.3f} +/- "
+                    f"{row.kappa_std_per_m:.3f} 1/m"
+                )
             else:
                 progress(f"frame {row.frame}: error: {row.message}")
 
@@ -136,8 +220,13 @@ def command(source, frame, mm_per_px, calibration, bending_length, notch_side, p
             last["frame"] = fr
             yield fr
 
-    rows = measure_tip_sequence(frames_kept(), bending_length_mm=bending_length, roi=roi_t,
-                                settings=settings, on_frame=on_frame)
+    rows = measure_tip_sequence(
+        frames_kept(),
+        bending_length_mm=bending_length,
+        roi=roi_t,
+        settings=settings,
+        on_frame=on_frame,
+    )
     if not rows:
         raise NoWireFound(f"{source}: no frames to measure")
 
@@ -145,8 +234,13 @@ def command(source, frame, mm_per_px, calibration, bending_length, notch_side, p
         from coast_vision.plots.tip import plot_tip_overlay
 
         fr = last["frame"]
-        plot_tip_overlay(fr.image, rows[-1].measurement, overlay, mm_per_px=fr.mm_per_px,
-                         title=f"{source} frame {fr.index}")
+        plot_tip_overlay(
+            fr.image,
+            rows[-1].measurement,
+            overlay,
+            mm_per_px=fr.mm_per_px,
+            title=f"{source} frame {fr.index}",
+        )
         progress(f"overlay written to {overlay}")
 
     if csv_path is not None:
@@ -160,7 +254,9 @@ def command(source, frame, mm_per_px, calibration, bending_length, notch_side, p
         if as_json:
             echo_json([r.to_dict() for r in rows])
         if n_ok == 0:
-            raise CoastError(f"no frame of {source} could be measured (first error: {rows[0].message})")
+            raise CoastError(
+                f"no frame of {source} could be measured (first error: {rows[0].message})"
+            )
         return
 
     row = rows[0]
@@ -170,13 +266,19 @@ def command(source, frame, mm_per_px, calibration, bending_length, notch_side, p
     if as_json:
         echo_json(m.to_dict())
         return
-    click.echo(f"kappa          {m.kappa_per_m:.4f} +/- {m.kappa_std_per_m:.4f} 1/m  "
-               f"(positive toward the notch side, {notch_side})")
+    click.echo(
+        f"kappa          {m.kappa_per_m:.4f} +/- {m.kappa_std_per_m:.4f} 1/m  "
+        f"(positive toward the notch side, {notch_side})"
+    )
     click.echo(f"radius         {m.radius_mm:.2f} mm")
-    click.echo(f"bend angle     {m.bend_angle_deg:.2f} deg over {m.bending_length_mm:.2f} mm "
-               f"(junction by {m.junction_source})")
+    click.echo(
+        f"bend angle     {m.bend_angle_deg:.2f} deg over {m.bending_length_mm:.2f} mm "
+        f"(junction by {m.junction_source})"
+    )
     click.echo(f"junction       ({m.junction_px[0]:.1f}, {m.junction_px[1]:.1f}) px")
-    click.echo(f"tip            ({m.tip_px[0]:.1f}, {m.tip_px[1]:.1f}) px"
-               + ("" if m.tip_in_view else "  (out of view: last visible point)"))
+    click.echo(
+        f"tip            ({m.tip_px[0]:.1f}, {m.tip_px[1]:.1f}) px"
+        + ("" if m.tip_in_view else "  (out of view: last visible point)")
+    )
     click.echo(f"tip heading    {m.tip_heading_deg:.2f} deg (counter-clockwise on screen from +x)")
     click.echo(f"fit            {m.n_points} points, rms {m.rms_px:.3f} px")

@@ -1,4 +1,4 @@
-"""Camera calibration from checkerboard views: lens distortion and mm per pixel in the board's plane.
+"""Camera calibration from checkerboard views: lens distortion, and mm/px in the board's plane.
 
 :func:`calibrate_checkerboard` finds the inner corners of a checkerboard in several views
 (``cv2.findChessboardCorners`` + ``cv2.cornerSubPix``), calibrates the camera
@@ -191,7 +191,9 @@ def calibrate_checkerboard(
         raise CalibrationError("no images given")
     sizes = {(im.shape[1], im.shape[0]) for im in images}
     if len(sizes) != 1:
-        raise CalibrationError(f"the views have different sizes: {sorted(sizes)}; use one camera mode")
+        raise CalibrationError(
+            f"the views have different sizes: {sorted(sizes)}; use one camera mode"
+        )
     size = sizes.pop()
     found, skipped = [], []
     for i, im in enumerate(images):
@@ -235,8 +237,9 @@ def calibrate_checkerboard(
     )
 
 
-def _plane_scale(corners: np.ndarray, board_mm: np.ndarray, k: np.ndarray,
-                 d: np.ndarray) -> tuple[float, float]:
+def _plane_scale(
+    corners: np.ndarray, board_mm: np.ndarray, k: np.ndarray, d: np.ndarray
+) -> tuple[float, float]:
     """mm per undistorted pixel at the image of the board's centre, and its anisotropy."""
     und = cv2.undistortPoints(corners.reshape(-1, 1, 2), k, d, None, k).reshape(-1, 2)
     h, _ = cv2.findHomography(und, board_mm, 0)
@@ -266,7 +269,9 @@ def save_calibration(path: str | Path, calib: CameraCalibration) -> None:
         "# plane of the reference view's board.",
         "[camera]",
         f"image_size = [{calib.image_size[0]}, {calib.image_size[1]}]",
-        "camera_matrix = [" + ", ".join("[" + ", ".join(_fmt(v) for v in row) + "]" for row in k) + "]",
+        "camera_matrix = ["
+        + ", ".join("[" + ", ".join(_fmt(v) for v in row) + "]" for row in k)
+        + "]",
         "dist_coeffs = [" + ", ".join(_fmt(v) for v in calib.dist_coeffs) + "]",
         f"mm_per_px = {_fmt(calib.mm_per_px)}",
         f"mm_per_px_anisotropy = {_fmt(calib.mm_per_px_anisotropy)}",
@@ -297,7 +302,9 @@ def load_calibration(path: str | Path) -> CameraCalibration:
     cam = data.get("camera")
     board = data.get("board", {})
     if not isinstance(cam, dict):
-        raise CalibrationError(f"{path}: no [camera] table; write one with 'coast calibrate checkerboard'")
+        raise CalibrationError(
+            f"{path}: no [camera] table; write one with 'coast calibrate checkerboard'"
+        )
     try:
         k = np.array(cam["camera_matrix"], dtype=np.float64)
         d = np.array(cam["dist_coeffs"], dtype=np.float64).ravel()

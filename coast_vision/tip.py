@@ -109,13 +109,21 @@ class TipSettings:
 
     def __post_init__(self) -> None:
         if self.notch_side not in ("left", "right"):
-            raise SettingsError(f"TipSettings.notch_side must be 'left' or 'right', got {self.notch_side!r}")
+            raise SettingsError(
+                f"TipSettings.notch_side must be 'left' or 'right', got {self.notch_side!r}"
+            )
         if self.polarity not in ("dark", "bright"):
-            raise SettingsError(f"TipSettings.polarity must be 'dark' or 'bright', got {self.polarity!r}")
+            raise SettingsError(
+                f"TipSettings.polarity must be 'dark' or 'bright', got {self.polarity!r}"
+            )
         if not self.wire_diameter_mm > 0:
-            raise SettingsError(f"TipSettings.wire_diameter_mm must be > 0, got {self.wire_diameter_mm}")
+            raise SettingsError(
+                f"TipSettings.wire_diameter_mm must be > 0, got {self.wire_diameter_mm}"
+            )
         if not self.station_step_px > 0:
-            raise SettingsError(f"TipSettings.station_step_px must be > 0, got {self.station_step_px}")
+            raise SettingsError(
+                f"TipSettings.station_step_px must be > 0, got {self.station_step_px}"
+            )
         if len(self.base_px) not in (0, 2):
             raise SettingsError(f"TipSettings.base_px must be () or (x, y), got {self.base_px!r}")
 
@@ -241,7 +249,9 @@ def _as_gray(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         elif img.shape[2] in (3, 4):
             if img.dtype != np.uint8 and img.dtype != np.uint16:
                 img = img.astype(np.float32)
-            img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+            img = cv2.cvtColor(
+                img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+            )
         else:
             raise NoWireFound(f"expected a grey or colour image, got shape {img.shape}")
     if img.ndim != 2 or min(img.shape) < 16:
@@ -251,7 +261,7 @@ def _as_gray(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     f = img.astype(np.float32)
     if not np.all(np.isfinite(f)):
         f = np.nan_to_num(f, nan=float(np.nanmedian(f)))
-    lo, hi = np.percentile(f[:: 4, :: 4], [0.1, 99.9])
+    lo, hi = np.percentile(f[::4, ::4], [0.1, 99.9])
     scale = 255.0 / max(float(hi - lo), 1e-12)
     f = (f - lo) * scale
     return np.clip(f, 0, 255).astype(np.uint8), f
@@ -303,7 +313,11 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> li
 
     h, w = u8.shape
     f = max(1, int(round(w_px / s.coarse_width_px)))
-    small = cv2.resize(u8, (max(8, w // f), max(8, h // f)), interpolation=cv2.INTER_AREA) if f > 1 else u8
+    small = (
+        cv2.resize(u8, (max(8, w // f), max(8, h // f)), interpolation=cv2.INTER_AREA)
+        if f > 1
+        else u8
+    )
     fx = w / small.shape[1]
     fy = h / small.shape[0]
     wc = w_px / f
@@ -332,7 +346,7 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> li
         x0, y0, bw, bh, area = stats[lab]
         if area < 0.5 * min_len_c * wc or max(bw, bh) < 0.3 * min_len_c:
             continue
-        crop = labels[y0:y0 + bh, x0:x0 + bw] == lab
+        crop = labels[y0 : y0 + bh, x0 : x0 + bw] == lab
         sk = skeletonize(crop)
         ys, xs = np.nonzero(sk)
         if len(xs) < 2:
@@ -345,8 +359,12 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> li
         length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T))) if len(pts) > 1 else 0.0
         # a line running along the image border is the dark rim of an undistorted frame
         hs, ws = small.shape
-        rim = ((pts[:, 0] < 2 + wc) | (pts[:, 1] < 2 + wc) | (pts[:, 0] > ws - 3 - wc)
-               | (pts[:, 1] > hs - 3 - wc))
+        rim = (
+            (pts[:, 0] < 2 + wc)
+            | (pts[:, 1] < 2 + wc)
+            | (pts[:, 0] > ws - 3 - wc)
+            | (pts[:, 1] > hs - 3 - wc)
+        )
         if rim.mean() > 0.2:
             continue
         # score: length times contrast, so that a wire beats its own (longer, fainter) shadow
@@ -358,7 +376,8 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> li
         seen = best_len * f * mm_per_px
         raise NoWireFound(
             f"no wire long enough: the longest thin dark line is {seen:.1f} mm, at least "
-            f"{s.min_length_mm:g} mm is needed; check mm_per_px (wire expected {w_px:.1f} px wide), "
+            f"{s.min_length_mm:g} mm is needed; check mm_per_px (wire expected {w_px:.1f} px "
+            "wide), "
             "the roi, and that the wire is in focus"
         )
     found.sort(key=lambda c: -c[0])
@@ -413,15 +432,20 @@ def _subpixel_peak(v: np.ndarray, i: np.ndarray) -> np.ndarray:
     return i + np.clip(np.nan_to_num(off), -1.0, 1.0)
 
 
-def _profiles(img: np.ndarray, c: np.ndarray, nrm: np.ndarray, half: int,
-              origin: tuple[int, int] = (0, 0)) -> np.ndarray:
+def _profiles(
+    img: np.ndarray, c: np.ndarray, nrm: np.ndarray, half: int, origin: tuple[int, int] = (0, 0)
+) -> np.ndarray:
     t = np.arange(-half, half + 1, dtype=np.float32)
     mx = (c[:, 0:1] - origin[0] + nrm[:, 0:1] * t[None, :]).astype(np.float32)
     my = (c[:, 1:2] - origin[1] + nrm[:, 1:2] * t[None, :]).astype(np.float32)
-    return cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+    return cv2.remap(
+        img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan
+    )
 
 
-def _edges(prof: np.ndarray, half: int, w_px: float, dark: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _edges(
+    prof: np.ndarray, half: int, w_px: float, dark: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Left/right edge positions (offsets from the station, px) and the wire's contrast."""
     p = prof if dark else -prof
     d = np.diff(p, axis=1)  # d[k] between samples k and k+1, at offset k - half + 0.5
@@ -445,14 +469,24 @@ def _edges(prof: np.ndarray, half: int, w_px: float, dark: bool) -> tuple[np.nda
     el = _subpixel_peak(gl, il) - half + 0.5
     er = _subpixel_peak(gr, ir) - half + 0.5
     r = np.arange(n)
-    contrast = np.minimum(np.nan_to_num(p[:, 0], nan=-np.inf), np.nan_to_num(p[:, -1], nan=-np.inf)) - p[r, cmin]
+    contrast = (
+        np.minimum(np.nan_to_num(p[:, 0], nan=-np.inf), np.nan_to_num(p[:, -1], nan=-np.inf))
+        - p[r, cmin]
+    )
     bad = (il == 0) | (ir == 0) | ~np.isfinite(el) | ~np.isfinite(er)
     el = np.where(bad, np.nan, el)
     return el, er, contrast
 
 
-def _tip_end(img: np.ndarray, c: np.ndarray, t: np.ndarray, w_px: float, dark: bool,
-             shape: tuple[int, int], origin: tuple[int, int] = (0, 0)) -> tuple[float | None, float]:
+def _tip_end(
+    img: np.ndarray,
+    c: np.ndarray,
+    t: np.ndarray,
+    w_px: float,
+    dark: bool,
+    shape: tuple[int, int],
+    origin: tuple[int, int] = (0, 0),
+) -> tuple[float | None, float]:
     """Arc-length offset beyond the last station where the wire ends; None if it leaves the view.
 
     Returns (offset_px or None, how unlike the background it is beyond the end: (background -
@@ -470,8 +504,13 @@ def _tip_end(img: np.ndarray, c: np.ndarray, t: np.ndarray, w_px: float, dark: b
         return None, math.nan  # the wire runs off the image (or comes within 4 diameters of it)
     c = np.asarray(c, np.float64) - origin  # sample the cropped float image
     px, py = px - origin[0], py - origin[1]
-    prof = cv2.remap(img, px[1:4].astype(np.float32), py[1:4].astype(np.float32),
-                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).mean(axis=0)
+    prof = cv2.remap(
+        img,
+        px[1:4].astype(np.float32),
+        py[1:4].astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    ).mean(axis=0)
     if not dark:
         prof = -prof
     # local background: two patches beside the wire's last stretch; beyond: a patch past the end
@@ -480,8 +519,13 @@ def _tip_end(img: np.ndarray, c: np.ndarray, t: np.ndarray, w_px: float, dark: b
     lat = np.array([2.5, 3.0, -2.5, -3.0], np.float32) * w_px
     bx = c[0] + t[0] * tb[None, :] + nrm[0] * lat[:, None]
     by = c[1] + t[1] * tb[None, :] + nrm[1] * lat[:, None]
-    bgs = sgn * cv2.remap(img, bx.astype(np.float32), by.astype(np.float32), cv2.INTER_LINEAR,
-                          borderMode=cv2.BORDER_REPLICATE)
+    bgs = sgn * cv2.remap(
+        img,
+        bx.astype(np.float32),
+        by.astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
     bg = float(max(np.median(bgs[:2]), np.median(bgs[2:])))
     core = float(np.median(prof[ts <= 0]))
     contrast = bg - core
@@ -491,8 +535,13 @@ def _tip_end(img: np.ndarray, c: np.ndarray, t: np.ndarray, w_px: float, dark: b
     lat2 = np.linspace(-1.5 * w_px, 1.5 * w_px, 5, dtype=np.float32)
     fx = c[0] + t[0] * tf[None, :] + nrm[0] * lat2[:, None]
     fy = c[1] + t[1] * tf[None, :] + nrm[1] * lat2[:, None]
-    far = sgn * cv2.remap(img, fx.astype(np.float32), fy.astype(np.float32), cv2.INTER_LINEAR,
-                          borderMode=cv2.BORDER_REPLICATE)
+    far = sgn * cv2.remap(
+        img,
+        fx.astype(np.float32),
+        fy.astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
     beyond = float(np.median(far))
     darkness = (bg - beyond) / contrast
     if abs(darkness) > 0.3:
@@ -574,7 +623,9 @@ def wire_centreline(
         mid = 0.5 * (el + er)
         ok = np.isfinite(width)
         if ok.sum() < 3:
-            raise NoWireFound("the wire's edges could not be found across it; check polarity and focus")
+            raise NoWireFound(
+                "the wire's edges could not be found across it; check polarity and focus"
+            )
         wmed = float(np.median(width[ok]))
         cmed = float(np.median(con[ok]))
         ok &= np.abs(width - wmed) <= s.width_tolerance * wmed + 1.0
@@ -744,7 +795,9 @@ def measure_tip(
     sig = max(3.0, 1.5 * w_px) / s.station_step_px
     xs = gaussian_filter1d(pts[:, 0], sig, mode="nearest")
     ys = gaussian_filter1d(pts[:, 1], sig, mode="nearest")
-    psi = np.unwrap(np.arctan2(-np.gradient(ys, sv, edge_order=1), np.gradient(xs, sv, edge_order=1)))
+    psi = np.unwrap(
+        np.arctan2(-np.gradient(ys, sv, edge_order=1), np.gradient(xs, sv, edge_order=1))
+    )
 
     min_bend = s.min_bending_points * s.station_step_px
     source = "change-point"
@@ -762,8 +815,9 @@ def measure_tip(
         s0, _, grid, rss = _hinge(sv[inner], psi[inner], lo_s, hi_s, step)
         fine = max(s.station_step_px, 0.2 / mm_per_px)
         if step > fine:  # refine around the coarse minimum, keep the coarse curve for the std
-            s0, _, g2, r2 = _hinge(sv[inner], psi[inner], max(lo_s, s0 - 2 * step),
-                                   min(hi_s, s0 + 2 * step), fine)
+            s0, _, g2, r2 = _hinge(
+                sv[inner], psi[inner], max(lo_s, s0 - 2 * step), min(hi_s, s0 + 2 * step), fine
+            )
             grid = np.concatenate([grid, g2])
             rss = np.concatenate([rss, r2])
             order = np.argsort(grid)
@@ -885,10 +939,14 @@ class TipRow:
 
     def to_dict(self) -> dict[str, Any]:
         """frame, t_s, kappa_per_m, kappa_std_per_m, status, message, then the other fields."""
-        d: dict[str, Any] = {"frame": self.frame, "t_s": self.t_s,
-                             "kappa_per_m": self.kappa_per_m,
-                             "kappa_std_per_m": self.kappa_std_per_m,
-                             "status": self.status, "message": self.message}
+        d: dict[str, Any] = {
+            "frame": self.frame,
+            "t_s": self.t_s,
+            "kappa_per_m": self.kappa_per_m,
+            "kappa_std_per_m": self.kappa_std_per_m,
+            "status": self.status,
+            "message": self.message,
+        }
         if self.measurement is not None:
             for k, v in self.measurement.to_dict().items():
                 d.setdefault(k, v)
@@ -939,8 +997,13 @@ def measure_tip_sequence(
                     "no pixel spacing for this frame: pass mm_per_px (--mm-per-px) or a camera "
                     "calibration (--calibration)"
                 )
-            m = measure_tip(image, mm_per_px=float(scale), bending_length_mm=bending_length_mm,
-                            roi=roi, settings=settings)
+            m = measure_tip(
+                image,
+                mm_per_px=float(scale),
+                bending_length_mm=bending_length_mm,
+                roi=roi,
+                settings=settings,
+            )
             row = TipRow(index, t_s, "ok", "", m)
         except CoastError as exc:
             row = TipRow(index, t_s, "error", str(exc), None)

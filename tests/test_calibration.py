@@ -34,7 +34,9 @@ def test_recovers_intrinsics_distortion_and_mm_per_px(views, calib):
     img_t = views[2][1]
     obj = np.zeros((54, 3))
     obj[:, :2] = np.mgrid[0:9, 0:6].T.reshape(-1, 2) * 5.0
-    ideal, _ = cv2.projectPoints(obj, np.array(img_t["rvec"]), np.array(img_t["tvec"]), k_true, None)
+    ideal, _ = cv2.projectPoints(
+        obj, np.array(img_t["rvec"]), np.array(img_t["tvec"]), k_true, None
+    )
     und = cal.undistort_points(np.array(img_t["corners_px"]), calib)
     assert np.max(np.hypot(*(und - ideal.reshape(-1, 2)).T)) < 0.5
     # mm/px in the reference (fronto-parallel) board plane
@@ -54,6 +56,7 @@ def test_undistort_straightens_a_distorted_view(views, calib):
     und = cal.undistort(img, calib)
     c = cal.find_corners(und, (9, 6))
     assert c is not None
+
     # after undistortion, each row of corners lies on a straight line
     def row_deviation(corners):
         out = []

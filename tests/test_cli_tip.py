@@ -1,4 +1,4 @@
-"""Tests of ``coast tip`` and ``coast calibrate checkerboard`` on rendered frames and the samples."""
+"""Tests of ``coast tip`` and ``coast calibrate checkerboard`` on rendered frames and samples."""
 
 from __future__ import annotations
 
@@ -14,8 +14,18 @@ from coast_vision.cli.main import cli
 from coast_vision.sample_images import sample_path
 from coast_vision.sim import camera
 
-KEYS = ["kappa_per_m", "radius_mm", "kappa_std_per_m", "bend_angle_deg", "junction_px", "tip_px",
-        "tip_heading_deg", "rms_px", "n_points", "tip_in_view"]
+KEYS = [
+    "kappa_per_m",
+    "radius_mm",
+    "kappa_std_per_m",
+    "bend_angle_deg",
+    "junction_px",
+    "tip_px",
+    "tip_heading_deg",
+    "rms_px",
+    "n_points",
+    "tip_in_view",
+]
 
 
 def run(args):
@@ -25,8 +35,9 @@ def run(args):
 def test_json_on_a_bundled_sample_matches_its_truth():
     png = sample_path("camera", "tip_k25_xb40_right.png")
     truth = json.loads(png.with_suffix(".json").read_text())
-    res = run(["tip", str(png), "--mm-per-px", str(truth["mm_per_px"]), "--notch-side", "right",
-               "--json"])
+    res = run(
+        ["tip", str(png), "--mm-per-px", str(truth["mm_per_px"]), "--notch-side", "right", "--json"]
+    )
     assert res.exit_code == 0, res.output
     d = json.loads(res.stdout)
     assert all(k in d for k in KEYS)
@@ -37,7 +48,9 @@ def test_json_on_a_bundled_sample_matches_its_truth():
 def test_bending_length_and_text_output_and_overlay(tmp_path):
     png = sample_path("camera", "tip_k10_xb50.png")
     out = tmp_path / "overlay.png"
-    res = run(["tip", str(png), "--mm-per-px", "0.06", "--bending-length", "50", "--overlay", str(out)])
+    res = run(
+        ["tip", str(png), "--mm-per-px", "0.06", "--bending-length", "50", "--overlay", str(out)]
+    )
     assert res.exit_code == 0, res.output
     assert "kappa" in res.stdout and "bending-length" in res.stdout
     img = cv2.imread(str(out))
@@ -52,8 +65,20 @@ def test_csv_on_the_ramp_folder_has_one_row_per_frame_and_low_rmse(tmp_path):
     rows = list(csv.DictReader(out.open()))
     truth = list(csv.DictReader((ramp / "truth.csv").open()))
     assert len(rows) == len(truth) == camera.RAMP["n_frames"]
-    assert list(rows[0])[:6] == ["frame", "t_s", "kappa_per_m", "kappa_std_per_m", "status", "message"]
-    err = np.array([float(r["kappa_per_m"]) - float(t["kappa_per_m"]) for r, t in zip(rows, truth)])
+    assert list(rows[0])[:6] == [
+        "frame",
+        "t_s",
+        "kappa_per_m",
+        "kappa_std_per_m",
+        "status",
+        "message",
+    ]
+    err = np.array(
+        [
+            float(r["kappa_per_m"]) - float(t["kappa_per_m"])
+            for r, t in zip(rows, truth, strict=True)
+        ]
+    )
     assert np.sqrt(np.mean(err**2)) <= 0.2
     assert "frame 3: kappa" in res.stderr  # progress on stderr
 
@@ -65,8 +90,9 @@ def test_csv_keeps_failed_frames_as_error_rows(tmp_path):
         if k is None:
             img = np.full((480, 640), 175, np.uint8)
         else:
-            img, _ = camera.render(kappa_per_m=k, x_b_mm=30.0, mm_per_px=0.1, seed=i,
-                                   width=640, height=480)
+            img, _ = camera.render(
+                kappa_per_m=k, x_b_mm=30.0, mm_per_px=0.1, seed=i, width=640, height=480
+            )
         cv2.imwrite(str(folder / f"f{i}.png"), img)
     out = tmp_path / "seq.csv"
     res = run(["tip", str(folder), "--mm-per-px", "0.1", "--csv", str(out)])
@@ -96,27 +122,51 @@ def test_errors_exit_1_with_a_message_and_bad_options_exit_2(tmp_path):
 def test_calibrate_then_measure_through_the_calibration(tmp_path):
     k = np.array([[900.0, 0, 322.0], [0, 900.0, 236.0], [0, 0, 1]])
     d = np.array([-0.25, 0.08, 0.0, 0.0, 0.0])
-    views = camera.checkerboard_views(6, seed=8, image_size=(640, 480), camera_matrix=k,
-                                      dist_coeffs=d, noise=1.0)
+    views = camera.checkerboard_views(
+        6, seed=8, image_size=(640, 480), camera_matrix=k, dist_coeffs=d, noise=1.0
+    )
     names = []
     for i, (img, _) in enumerate(views):
         p = tmp_path / f"board_{i}.png"
         cv2.imwrite(str(p), img)
         names.append(str(p))
     toml = tmp_path / "camera.toml"
-    res = run(["calibrate", "checkerboard", *names, "--square-mm", "5", "--pattern", "9x6",
-               "--out", str(toml), "--json"])
+    res = run(
+        [
+            "calibrate",
+            "checkerboard",
+            *names,
+            "--square-mm",
+            "5",
+            "--pattern",
+            "9x6",
+            "--out",
+            str(toml),
+            "--json",
+        ]
+    )
     assert res.exit_code == 0, res.output
     info = json.loads(res.stdout)
     assert info["mm_per_px"] == pytest.approx(views[0][1]["mm_per_px_center"], rel=0.01)
     # a tip frame through the same lens: distort an ideal render with the true camera
     mmpp = info["mm_per_px"]
-    ideal, truth = camera.render(kappa_per_m=15.0, x_b_mm=25.0, mm_per_px=mmpp, seed=3,
-                                 width=640, height=480, start_px=(60.0, 400.0),
-                                 straight_length_mm=5.0, noise=0.5)
+    ideal, truth = camera.render(
+        kappa_per_m=15.0,
+        x_b_mm=25.0,
+        mm_per_px=mmpp,
+        seed=3,
+        width=640,
+        height=480,
+        start_px=(60.0, 400.0),
+        straight_length_mm=5.0,
+        noise=0.5,
+    )
     xs, ys = np.meshgrid(np.arange(640, dtype=np.float64), np.arange(480, dtype=np.float64))
-    und = cv2.undistortPoints(np.stack([xs.ravel(), ys.ravel()], 1).reshape(-1, 1, 2), k, d,
-                              None, k).reshape(480, 640, 2).astype(np.float32)
+    und = (
+        cv2.undistortPoints(np.stack([xs.ravel(), ys.ravel()], 1).reshape(-1, 1, 2), k, d, None, k)
+        .reshape(480, 640, 2)
+        .astype(np.float32)
+    )
     distorted = cv2.remap(ideal, und[..., 0], und[..., 1], cv2.INTER_LINEAR)
     frame = tmp_path / "tip.png"
     cv2.imwrite(str(frame), distorted)
@@ -129,15 +179,31 @@ def test_calibrate_then_measure_through_the_calibration(tmp_path):
     assert abs(through - 15.0) < abs(raw - 15.0)
     bad = run(["calibrate", "checkerboard", names[0], "--square-mm", "5", "--out", str(toml)])
     assert bad.exit_code == 1 and "at least 3" in bad.stderr
-    bad = run(["calibrate", "checkerboard", names[0], "--square-mm", "5", "--pattern", "9by6",
-               "--out", str(toml)])
+    bad = run(
+        [
+            "calibrate",
+            "checkerboard",
+            names[0],
+            "--square-mm",
+            "5",
+            "--pattern",
+            "9by6",
+            "--out",
+            str(toml),
+        ]
+    )
     assert bad.exit_code == 2
 
 
 def test_csv_on_a_video_uses_its_frame_times(tmp_path):
     path = tmp_path / "ramp.avi"
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), camera.RAMP["fps"],
-                             (camera.RAMP["width"], camera.RAMP["height"]), False)
+    writer = cv2.VideoWriter(
+        str(path),
+        cv2.VideoWriter_fourcc(*"MJPG"),
+        camera.RAMP["fps"],
+        (camera.RAMP["width"], camera.RAMP["height"]),
+        False,
+    )
     if not writer.isOpened():
         pytest.skip("this OpenCV build cannot write MJPG video")
     truth = camera.ramp_truth()[::3]
@@ -150,6 +216,8 @@ def test_csv_on_a_video_uses_its_frame_times(tmp_path):
     assert res.exit_code == 0, res.output
     rows = list(csv.DictReader(out.open()))
     assert len(rows) == len(truth)
-    assert [float(r["t_s"]) for r in rows] == pytest.approx([i / camera.RAMP["fps"] for i in range(len(truth))])
-    err = [float(r["kappa_per_m"]) - t["kappa_per_m"] for r, t in zip(rows, truth)]
+    assert [float(r["t_s"]) for r in rows] == pytest.approx(
+        [i / camera.RAMP["fps"] for i in range(len(truth))]
+    )
+    err = [float(r["kappa_per_m"]) - t["kappa_per_m"] for r, t in zip(rows, truth, strict=True)]
     assert np.sqrt(np.mean(np.square(err))) <= 0.2  # through JPEG compression

@@ -15,19 +15,38 @@ from coast_vision.tip import TipSettings, measure_tip, measure_tip_sequence
 # a seeded subset of the accuracy benchmark's space: kappa 2-40 1/m, X_b 20-75 mm,
 # mm/px 0.03-0.1, noise, blur, both directions, headings within +-20 deg, ruler, clutter
 CASES = [
-    dict(kappa_per_m=2.0, x_b_mm=20.0, mm_per_px=0.1, seed=11, noise=3.0, blur=1.5, heading_deg=-20.0),
-    dict(kappa_per_m=4.5, x_b_mm=65.0, mm_per_px=0.05, seed=12, direction=-1, heading_deg=8.0, ruler=True),
+    dict(
+        kappa_per_m=2.0, x_b_mm=20.0, mm_per_px=0.1, seed=11, noise=3.0, blur=1.5, heading_deg=-20.0
+    ),
+    dict(
+        kappa_per_m=4.5,
+        x_b_mm=65.0,
+        mm_per_px=0.05,
+        seed=12,
+        direction=-1,
+        heading_deg=8.0,
+        ruler=True,
+    ),
     dict(kappa_per_m=9.0, x_b_mm=35.0, mm_per_px=0.08, seed=13, noise=5.0, blur=2.0, clutter=8),
     dict(kappa_per_m=16.0, x_b_mm=50.0, mm_per_px=0.04, seed=14, direction=-1, heading_deg=-12.0),
-    dict(kappa_per_m=27.0, x_b_mm=75.0, mm_per_px=0.06, seed=15, noise=1.0, blur=0.7, heading_deg=20.0),
+    dict(
+        kappa_per_m=27.0,
+        x_b_mm=75.0,
+        mm_per_px=0.06,
+        seed=15,
+        noise=1.0,
+        blur=0.7,
+        heading_deg=20.0,
+    ),
     dict(kappa_per_m=40.0, x_b_mm=25.0, mm_per_px=0.03, seed=16, direction=-1, noise=4.0),
 ]
 
 
 def _measure(case, **kw):
     img, truth = camera.render(**case)
-    m = measure_tip(img, mm_per_px=case["mm_per_px"],
-                    settings=TipSettings(notch_side=truth["notch_side"]), **kw)
+    m = measure_tip(
+        img, mm_per_px=case["mm_per_px"], settings=TipSettings(notch_side=truth["notch_side"]), **kw
+    )
     return m, truth
 
 
@@ -38,8 +57,9 @@ def results():
         img, truth = camera.render(**case)
         st = TipSettings(notch_side=truth["notch_side"])
         cp = measure_tip(img, mm_per_px=case["mm_per_px"], settings=st)
-        xb = measure_tip(img, mm_per_px=case["mm_per_px"], settings=st,
-                         bending_length_mm=case["x_b_mm"])
+        xb = measure_tip(
+            img, mm_per_px=case["mm_per_px"], settings=st, bending_length_mm=case["x_b_mm"]
+        )
         out.append((case, truth, cp, xb))
     return out
 
@@ -53,11 +73,14 @@ def test_curvature_within_the_issue_tolerances(results):
 
 
 def test_uncertainty_covers_the_error(results):
-    cover = [abs(r[k].kappa_per_m - r[0]["kappa_per_m"]) <= 1.96 * r[k].kappa_std_per_m
-             for r in results for k in (2, 3)]
+    cover = [
+        abs(r[k].kappa_per_m - r[0]["kappa_per_m"]) <= 1.96 * r[k].kappa_std_per_m
+        for r in results
+        for k in (2, 3)
+    ]
     assert sum(cover) >= len(cover) - 1
     stds = [r[2].kappa_std_per_m for r in results]
-    assert all(0 < s < 0.1 * r[0]["kappa_per_m"] + 0.1 for s, r in zip(stds, results))
+    assert all(0 < s < 0.1 * r[0]["kappa_per_m"] + 0.1 for s, r in zip(stds, results, strict=True))
 
 
 def test_junction_tip_and_heading_agree_with_truth(results):
@@ -73,8 +96,10 @@ def test_junction_tip_and_heading_agree_with_truth(results):
             assert xb.junction_source == "bending-length"
         assert cp.turn == truth["turn"]
         assert cp.radius_mm == pytest.approx(1e3 / case["kappa_per_m"], rel=0.03)
-        assert cp.bend_angle_deg == pytest.approx(truth["bend_angle_deg"], rel=0.05, abs=1.0) \
+        assert (
+            cp.bend_angle_deg == pytest.approx(truth["bend_angle_deg"], rel=0.05, abs=1.0)
             or not truth["tip_in_view"]
+        )
 
 
 def test_sign_follows_the_notch_side():
@@ -88,7 +113,9 @@ def test_sign_follows_the_notch_side():
 
 
 def test_a_straight_wire_gives_zero_within_its_uncertainty():
-    m, truth = _measure(dict(kappa_per_m=0.0, x_b_mm=50.0, mm_per_px=0.07, seed=22, heading_deg=5.0))
+    m, truth = _measure(
+        dict(kappa_per_m=0.0, x_b_mm=50.0, mm_per_px=0.07, seed=22, heading_deg=5.0)
+    )
     assert abs(m.kappa_per_m) <= 2 * m.kappa_std_per_m
     assert abs(m.kappa_per_m) < 0.2
     assert m.turn == "straight"
@@ -96,24 +123,31 @@ def test_a_straight_wire_gives_zero_within_its_uncertainty():
 
 
 def test_precurved_straight_segment_and_bright_polarity():
-    m, _ = _measure(dict(kappa_per_m=15.0, x_b_mm=45.0, mm_per_px=0.05, seed=23,
-                         precurvature_per_m=1.0), bending_length_mm=45.0)
+    m, _ = _measure(
+        dict(kappa_per_m=15.0, x_b_mm=45.0, mm_per_px=0.05, seed=23, precurvature_per_m=1.0),
+        bending_length_mm=45.0,
+    )
     assert m.kappa_per_m == pytest.approx(15.0, abs=0.45)
-    img, truth = camera.render(kappa_per_m=10.0, x_b_mm=40.0, mm_per_px=0.06, seed=24,
-                               polarity="bright")
+    img, truth = camera.render(
+        kappa_per_m=10.0, x_b_mm=40.0, mm_per_px=0.06, seed=24, polarity="bright"
+    )
     mb = measure_tip(img, mm_per_px=0.06, settings=TipSettings(polarity="bright"))
     assert mb.kappa_per_m == pytest.approx(10.0, abs=0.3)
 
 
 def test_tip_leaving_the_frame():
-    m, truth = _measure(dict(kappa_per_m=8.0, x_b_mm=75.0, mm_per_px=0.03, seed=25,
-                             start_px=(100.0, 700.0)))
+    m, truth = _measure(
+        dict(kappa_per_m=8.0, x_b_mm=75.0, mm_per_px=0.03, seed=25, start_px=(100.0, 700.0))
+    )
     assert not truth["tip_in_view"] and not m.tip_in_view
     assert m.kappa_per_m == pytest.approx(8.0, abs=0.24)
     # a known bending length cannot be measured back from a tip out of view: change point
-    img, truth = camera.render(kappa_per_m=8.0, x_b_mm=75.0, mm_per_px=0.03, seed=25,
-                               start_px=(100.0, 700.0))
-    assert measure_tip(img, mm_per_px=0.03, bending_length_mm=75.0).junction_source == "change-point"
+    img, truth = camera.render(
+        kappa_per_m=8.0, x_b_mm=75.0, mm_per_px=0.03, seed=25, start_px=(100.0, 700.0)
+    )
+    assert (
+        measure_tip(img, mm_per_px=0.03, bending_length_mm=75.0).junction_source == "change-point"
+    )
     x, y = m.tip_px
     # the last fitted point: within the end trim (1.5 diameters) plus a diameter of the border
     assert min(x, y, 1439 - x, 1079 - y) < 3 * 0.48 / 0.03
@@ -125,8 +159,12 @@ def test_roi_keeps_full_frame_coordinates():
     full = measure_tip(img, mm_per_px=0.06)
     xs = [truth["start_px"][0], truth["tip_px"][0], truth["junction_px"][0]]
     ys = [truth["start_px"][1], truth["tip_px"][1], truth["junction_px"][1]]
-    roi = (int(min(xs)) - 120, int(min(ys)) - 120, int(max(xs) - min(xs)) + 240,
-           int(max(ys) - min(ys)) + 240)
+    roi = (
+        int(min(xs)) - 120,
+        int(min(ys)) - 120,
+        int(max(xs) - min(xs)) + 240,
+        int(max(ys) - min(ys)) + 240,
+    )
     part = measure_tip(img, mm_per_px=0.06, roi=roi)
     assert part.kappa_per_m == pytest.approx(full.kappa_per_m, abs=0.05)
     assert np.allclose(part.tip_px, full.tip_px, atol=0.5)
@@ -136,8 +174,15 @@ def test_no_wire_and_too_short_wire_raise_with_a_message():
     blank = np.full((480, 640), 180, np.uint8)
     with pytest.raises(NoWireFound, match="no wire"):
         measure_tip(blank, mm_per_px=0.05)
-    img, _ = camera.render(kappa_per_m=10.0, x_b_mm=1.5, mm_per_px=0.05, seed=27,
-                           straight_length_mm=1.0, width=640, height=480)
+    img, _ = camera.render(
+        kappa_per_m=10.0,
+        x_b_mm=1.5,
+        mm_per_px=0.05,
+        seed=27,
+        straight_length_mm=1.0,
+        width=640,
+        height=480,
+    )
     with pytest.raises(NoWireFound, match="long enough|too short"):
         measure_tip(img, mm_per_px=0.05)
     with pytest.raises(NoWireFound, match="mm_per_px"):
@@ -156,8 +201,9 @@ def test_bending_length_longer_than_the_wire_is_an_error():
 def test_sequence_keeps_failed_frames_as_rows():
     frames = []
     for i, k in enumerate((5.0, 10.0)):
-        img, _ = camera.render(kappa_per_m=k, x_b_mm=40.0, mm_per_px=0.08, seed=30 + i,
-                               width=800, height=600)
+        img, _ = camera.render(
+            kappa_per_m=k, x_b_mm=40.0, mm_per_px=0.08, seed=30 + i, width=800, height=600
+        )
         frames.append(img)
     frames.insert(1, np.full((600, 800), 170, np.uint8))
     seen = []
@@ -180,6 +226,16 @@ def test_settings_from_a_recipe_table_and_result_keys():
     with pytest.raises(SettingsError, match="notch_side"):
         TipSettings(notch_side="up")
     m, _ = _measure(CASES[3])
-    keys = {"kappa_per_m", "radius_mm", "kappa_std_per_m", "bend_angle_deg", "junction_px",
-            "tip_px", "tip_heading_deg", "rms_px", "n_points", "tip_in_view"}
+    keys = {
+        "kappa_per_m",
+        "radius_mm",
+        "kappa_std_per_m",
+        "bend_angle_deg",
+        "junction_px",
+        "tip_px",
+        "tip_heading_deg",
+        "rms_px",
+        "n_points",
+        "tip_in_view",
+    }
     assert keys <= set(m.to_dict())

@@ -52,7 +52,9 @@ __all__ = [
 # --------------------------------------------------------------------------------------------
 # geometry
 # --------------------------------------------------------------------------------------------
-def _integrate(psi0: float, curv: np.ndarray, ds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _integrate(
+    psi0: float, curv: np.ndarray, ds: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact positions (mm, image axes, y down) of a curve with piecewise-constant curvature.
 
     ``curv[i]`` is the screen curvature (1/mm, counter-clockwise positive) on step i of length
@@ -145,7 +147,10 @@ def centreline_px(
 
 
 def _point_at(line: dict[str, np.ndarray], s_mm: float) -> tuple[float, float]:
-    return (float(np.interp(s_mm, line["s_mm"], line["x"])), float(np.interp(s_mm, line["s_mm"], line["y"])))
+    return (
+        float(np.interp(s_mm, line["s_mm"], line["x"])),
+        float(np.interp(s_mm, line["s_mm"], line["y"])),
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -186,22 +191,39 @@ def _draw_ruler(img: np.ndarray, mm_per_px: float, level: float, rng: np.random.
     for i in range(n_mm):
         x = x_off + i / mm_per_px
         length = (4.0 if i % 10 == 0 else 2.8 if i % 5 == 0 else 1.8) / mm_per_px
-        ticks.append(np.array([[x - tick_w / 2, y0], [x + tick_w / 2, y0],
-                               [x + tick_w / 2, y0 + length], [x - tick_w / 2, y0 + length]]))
+        ticks.append(
+            np.array(
+                [
+                    [x - tick_w / 2, y0],
+                    [x + tick_w / 2, y0],
+                    [x + tick_w / 2, y0 + length],
+                    [x - tick_w / 2, y0 + length],
+                ]
+            )
+        )
     cov = _coverage_polys(img.shape, ticks)
     img[:] = img * (1 - cov) + cov * (0.25 * level)
     canvas = np.zeros(img.shape, np.uint8)
     scale = max(0.4, 2.2 / mm_per_px / 30.0)
     for i in range(0, n_mm, 10):
         x = x_off + i / mm_per_px
-        cv2.putText(canvas, str(i // 10), (int(x + 2), int(y0 + 7.0 / mm_per_px)),
-                    cv2.FONT_HERSHEY_SIMPLEX, scale, 255, max(1, int(scale * 2)), cv2.LINE_AA)
+        cv2.putText(
+            canvas,
+            str(i // 10),
+            (int(x + 2), int(y0 + 7.0 / mm_per_px)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            scale,
+            255,
+            max(1, int(scale * 2)),
+            cv2.LINE_AA,
+        )
     cov = canvas.astype(np.float32) / 255.0
     img[:] = img * (1 - cov) + cov * (0.25 * level)
 
 
-def _draw_clutter(img: np.ndarray, n: int, mm_per_px: float, level: float,
-                  rng: np.random.Generator) -> None:
+def _draw_clutter(
+    img: np.ndarray, n: int, mm_per_px: float, level: float, rng: np.random.Generator
+) -> None:
     h, w = img.shape
     for _ in range(n):
         kind = rng.choice(["blob", "scratch", "speck"], p=[0.4, 0.4, 0.2])
@@ -209,8 +231,9 @@ def _draw_clutter(img: np.ndarray, n: int, mm_per_px: float, level: float,
         canvas = np.zeros(img.shape, np.uint8)
         if kind == "blob":
             ax = (int(rng.uniform(0.8, 4.0) / mm_per_px), int(rng.uniform(0.8, 4.0) / mm_per_px))
-            cv2.ellipse(canvas, (int(cx), int(cy)), ax, rng.uniform(0, 180), 0, 360, 255, -1,
-                        cv2.LINE_AA)
+            cv2.ellipse(
+                canvas, (int(cx), int(cy)), ax, rng.uniform(0, 180), 0, 360, 255, -1, cv2.LINE_AA
+            )
             canvas = cv2.GaussianBlur(canvas, (0, 0), max(1.0, 0.3 / mm_per_px))
             target = level * rng.uniform(0.45, 0.8)
         elif kind == "scratch":
@@ -219,8 +242,9 @@ def _draw_clutter(img: np.ndarray, n: int, mm_per_px: float, level: float,
             p0 = (cx - 0.5 * length * np.cos(ang), cy - 0.5 * length * np.sin(ang))
             p1 = (cx + 0.5 * length * np.cos(ang), cy + 0.5 * length * np.sin(ang))
             th = max(1, int(round(rng.uniform(0.08, 0.2) / mm_per_px)))
-            cv2.line(canvas, (int(p0[0]), int(p0[1])), (int(p1[0]), int(p1[1])), 255, th,
-                     cv2.LINE_AA)
+            cv2.line(
+                canvas, (int(p0[0]), int(p0[1])), (int(p1[0]), int(p1[1])), 255, th, cv2.LINE_AA
+            )
             target = level * rng.uniform(0.55, 0.8)
         else:
             r = max(1, int(rng.uniform(0.1, 0.5) / mm_per_px))
@@ -284,12 +308,31 @@ def render(
         ``tip_in_view``, ``precurvature_per_m``, ``straight_length_mm``, ``wire_diameter_mm``,
         ``seed`` and the options used. Pixel coordinates are (x, y), y down.
     """
-    known = {"width", "height", "heading_deg", "direction", "precurvature_per_m",
-             "straight_length_mm", "start_px", "wire_diameter_mm", "noise", "blur", "lighting",
-             "specular", "shadow", "shadow_offset_mm", "ruler", "clutter", "clamp", "polarity"}
+    known = {
+        "width",
+        "height",
+        "heading_deg",
+        "direction",
+        "precurvature_per_m",
+        "straight_length_mm",
+        "start_px",
+        "wire_diameter_mm",
+        "noise",
+        "blur",
+        "lighting",
+        "specular",
+        "shadow",
+        "shadow_offset_mm",
+        "ruler",
+        "clutter",
+        "clamp",
+        "polarity",
+    }
     unknown = sorted(set(options) - known)
     if unknown:
-        raise TypeError(f"unknown render option(s): {', '.join(unknown)}; valid: {', '.join(sorted(known))}")
+        raise TypeError(
+            f"unknown render option(s): {', '.join(unknown)}; valid: {', '.join(sorted(known))}"
+        )
     if mm_per_px <= 0:
         raise ValueError(f"mm_per_px must be > 0, got {mm_per_px}")
     if x_b_mm <= 0:
@@ -316,9 +359,16 @@ def render(
     rng = np.random.default_rng(seed)
 
     hidden_mm = 12.0
-    geom = dict(kappa_per_m=kappa_per_m, x_b_mm=x_b_mm, mm_per_px=mm_per_px,
-                heading_deg=heading_deg, direction=direction, precurvature_per_m=pre,
-                straight_length_mm=straight_mm, hidden_length_mm=hidden_mm)
+    geom = dict(
+        kappa_per_m=kappa_per_m,
+        x_b_mm=x_b_mm,
+        mm_per_px=mm_per_px,
+        heading_deg=heading_deg,
+        direction=direction,
+        precurvature_per_m=pre,
+        straight_length_mm=straight_mm,
+        hidden_length_mm=hidden_mm,
+    )
     start_px = options.get("start_px")
     if start_px is None:
         probe = centreline_px(**geom, start_px=(0.0, 0.0), step_px=2.0)
@@ -361,7 +411,9 @@ def render(
     tx, ty = np.cos(psi), -np.sin(psi)
     dx, dy = q[:, 0] - pts[idx, 0], q[:, 1] - pts[idx, 1]
     along = dx * tx + dy * ty
-    perp = -dx * ty + dy * tx  # screen-left of travel is negative here; sign only matters for shading
+    perp = (
+        -dx * ty + dy * tx
+    )  # screen-left of travel is negative here; sign only matters for shading
     cover = np.clip(r_px + 0.5 - np.abs(perp), 0.0, 1.0)
     last = idx == len(pts) - 1
     cover = np.where(last, cover * np.clip(0.5 - along, 0.0, 1.0), cover)
@@ -400,8 +452,14 @@ def render(
         clamp_level = 0.5 * bg_level if polarity == "dark" else 2.4 * bg_level
         img[:] = img * (1 - cov) + cov * clamp_level
         # a bright chamfer along the clamp face
-        face = np.array([p + hw * n0, p - hw * n0, p - hw * n0 - 0.25 / mm_per_px * t0,
-                         p + hw * n0 - 0.25 / mm_per_px * t0])
+        face = np.array(
+            [
+                p + hw * n0,
+                p - hw * n0,
+                p - hw * n0 - 0.25 / mm_per_px * t0,
+                p + hw * n0 - 0.25 / mm_per_px * t0,
+            ]
+        )
         cov = _coverage_polys((height, width), [face])
         img[:] = img * (1 - cov) + cov * (0.8 * bg_level)
 
@@ -440,9 +498,18 @@ def render(
         "width": width,
         "height": height,
         "seed": int(seed),
-        "options": {"noise": noise, "blur": blur, "lighting": lighting, "specular": specular,
-                    "shadow": shadow, "shadow_offset_mm": shadow_off, "ruler": ruler,
-                    "clutter": clutter, "clamp": clamp, "polarity": polarity},
+        "options": {
+            "noise": noise,
+            "blur": blur,
+            "lighting": lighting,
+            "specular": specular,
+            "shadow": shadow,
+            "shadow_offset_mm": shadow_off,
+            "ruler": ruler,
+            "clutter": clutter,
+            "clamp": clamp,
+            "polarity": polarity,
+        },
     }
     return image, truth
 
@@ -498,10 +565,13 @@ def render_checkerboard(
     cols, rows = pattern
     if camera_matrix is None:
         f = 1.1 * w
-        camera_matrix = np.array([[f, 0, 0.5 * (w - 1) + 3.0], [0, f, 0.5 * (h - 1) - 2.0], [0, 0, 1]])
+        camera_matrix = np.array(
+            [[f, 0, 0.5 * (w - 1) + 3.0], [0, f, 0.5 * (h - 1) - 2.0], [0, 0, 1]]
+        )
     k = np.asarray(camera_matrix, np.float64)
-    d = np.asarray(dist_coeffs if dist_coeffs is not None else (-0.18, 0.05, 0.0008, -0.0005, 0.0),
-                   np.float64).ravel()
+    d = np.asarray(
+        dist_coeffs if dist_coeffs is not None else (-0.18, 0.05, 0.0008, -0.0005, 0.0), np.float64
+    ).ravel()
     if tvec is None:
         board_w = (cols + 1) * square_mm
         z = k[0, 0] * board_w / (0.6 * w)
@@ -600,10 +670,19 @@ def checkerboard_views(
             cx = -(cols - 1) * square_mm / 2 + rng.uniform(-0.12, 0.12) * z * w / f
             cy = -(rows - 1) * square_mm / 2 + rng.uniform(-0.12, 0.12) * z * h / f
             tv = (cx, cy, z)
-        out.append(render_checkerboard(pattern=pattern, square_mm=square_mm,
-                                       camera_matrix=camera_matrix, dist_coeffs=dist_coeffs,
-                                       rvec=rv, tvec=tv, image_size=image_size, noise=noise,
-                                       seed=seed * 100 + i))
+        out.append(
+            render_checkerboard(
+                pattern=pattern,
+                square_mm=square_mm,
+                camera_matrix=camera_matrix,
+                dist_coeffs=dist_coeffs,
+                rvec=rv,
+                tvec=tv,
+                image_size=image_size,
+                noise=noise,
+                seed=seed * 100 + i,
+            )
+        )
     return out
 
 
@@ -612,35 +691,108 @@ def checkerboard_views(
 # --------------------------------------------------------------------------------------------
 SAMPLE_FRAMES: list[dict[str, Any]] = [
     # name, render kwargs (sensor noise 1 grey level keeps the PNGs small enough to ship)
-    {"name": "tip_k10_xb50", "kappa_per_m": 10.0, "x_b_mm": 50.0, "mm_per_px": 0.06, "seed": 1,
-     "noise": 1.0},
-    {"name": "tip_k25_xb40_right", "kappa_per_m": 25.0, "x_b_mm": 40.0, "mm_per_px": 0.05,
-     "seed": 2, "direction": -1, "heading_deg": 12.0, "noise": 1.0},
-    {"name": "tip_k3_xb60_ruler", "kappa_per_m": 3.0, "x_b_mm": 60.0, "mm_per_px": 0.08,
-     "seed": 3, "ruler": True, "heading_deg": -8.0, "noise": 1.0},
-    {"name": "tip_k40_xb30_clutter", "kappa_per_m": 40.0, "x_b_mm": 30.0, "mm_per_px": 0.04,
-     "seed": 4, "clutter": 12, "heading_deg": 90.0, "noise": 1.0},
-    {"name": "tip_straight_xb50", "kappa_per_m": 0.0, "x_b_mm": 50.0, "mm_per_px": 0.07,
-     "seed": 5, "heading_deg": 5.0, "noise": 1.0},
-    {"name": "tip_k15_xb75_tip_out", "kappa_per_m": 15.0, "x_b_mm": 75.0, "mm_per_px": 0.03,
-     "seed": 6, "heading_deg": -15.0, "start_px": (60.0, 700.0), "noise": 1.0},
-    {"name": "tip_k20_xb45_noisy", "kappa_per_m": 20.0, "x_b_mm": 45.0, "mm_per_px": 0.09,
-     "seed": 7, "noise": 5.0, "blur": 1.8, "lighting": 0.9, "heading_deg": 170.0,
-     "width": 960, "height": 720},
+    {
+        "name": "tip_k10_xb50",
+        "kappa_per_m": 10.0,
+        "x_b_mm": 50.0,
+        "mm_per_px": 0.06,
+        "seed": 1,
+        "noise": 1.0,
+    },
+    {
+        "name": "tip_k25_xb40_right",
+        "kappa_per_m": 25.0,
+        "x_b_mm": 40.0,
+        "mm_per_px": 0.05,
+        "seed": 2,
+        "direction": -1,
+        "heading_deg": 12.0,
+        "noise": 1.0,
+    },
+    {
+        "name": "tip_k3_xb60_ruler",
+        "kappa_per_m": 3.0,
+        "x_b_mm": 60.0,
+        "mm_per_px": 0.08,
+        "seed": 3,
+        "ruler": True,
+        "heading_deg": -8.0,
+        "noise": 1.0,
+    },
+    {
+        "name": "tip_k40_xb30_clutter",
+        "kappa_per_m": 40.0,
+        "x_b_mm": 30.0,
+        "mm_per_px": 0.04,
+        "seed": 4,
+        "clutter": 12,
+        "heading_deg": 90.0,
+        "noise": 1.0,
+    },
+    {
+        "name": "tip_straight_xb50",
+        "kappa_per_m": 0.0,
+        "x_b_mm": 50.0,
+        "mm_per_px": 0.07,
+        "seed": 5,
+        "heading_deg": 5.0,
+        "noise": 1.0,
+    },
+    {
+        "name": "tip_k15_xb75_tip_out",
+        "kappa_per_m": 15.0,
+        "x_b_mm": 75.0,
+        "mm_per_px": 0.03,
+        "seed": 6,
+        "heading_deg": -15.0,
+        "start_px": (60.0, 700.0),
+        "noise": 1.0,
+    },
+    {
+        "name": "tip_k20_xb45_noisy",
+        "kappa_per_m": 20.0,
+        "x_b_mm": 45.0,
+        "mm_per_px": 0.09,
+        "seed": 7,
+        "noise": 5.0,
+        "blur": 1.8,
+        "lighting": 0.9,
+        "heading_deg": 170.0,
+        "width": 960,
+        "height": 720,
+    },
 ]
 
-RAMP = {"x_b_mm": 30.0, "mm_per_px": 0.1, "n_frames": 12, "fps": 5.0, "kappa_max_per_m": 30.0,
-        "width": 640, "height": 480, "heading_deg": 0.0, "start_px": (40.0, 400.0),
-        "straight_length_mm": 8.0, "noise": 1.0}
+RAMP = {
+    "x_b_mm": 30.0,
+    "mm_per_px": 0.1,
+    "n_frames": 12,
+    "fps": 5.0,
+    "kappa_max_per_m": 30.0,
+    "width": 640,
+    "height": 480,
+    "heading_deg": 0.0,
+    "start_px": (40.0, 400.0),
+    "straight_length_mm": 8.0,
+    "noise": 1.0,
+}
 
 
 def ramp_render(frame: int, kappa_per_m: float) -> tuple[np.ndarray, dict[str, Any]]:
     """Render frame ``frame`` of the stroke-ramp sequence at curvature ``kappa_per_m``."""
     r = RAMP
-    return render(kappa_per_m=kappa_per_m, x_b_mm=r["x_b_mm"], mm_per_px=r["mm_per_px"],
-                  seed=100 + frame, width=r["width"], height=r["height"],
-                  heading_deg=r["heading_deg"], start_px=r["start_px"],
-                  straight_length_mm=r["straight_length_mm"], noise=r["noise"])
+    return render(
+        kappa_per_m=kappa_per_m,
+        x_b_mm=r["x_b_mm"],
+        mm_per_px=r["mm_per_px"],
+        seed=100 + frame,
+        width=r["width"],
+        height=r["height"],
+        heading_deg=r["heading_deg"],
+        start_px=r["start_px"],
+        straight_length_mm=r["straight_length_mm"],
+        noise=r["noise"],
+    )
 
 
 def ramp_truth() -> list[dict[str, float]]:
@@ -664,8 +816,15 @@ def ramp_truth() -> list[dict[str, float]]:
     except Exception:  # noqa: BLE001 - the ramp works without the model
         pass
     return [
-        {"frame": i, "t_s": float(t[i]), "x_t_mm": float(x_t[i]), "x_b_mm": RAMP["x_b_mm"],
-         "x_d_mm": 0.0, "kappa_per_m": float(kappa[i]), "kappa_source": source}
+        {
+            "frame": i,
+            "t_s": float(t[i]),
+            "x_t_mm": float(x_t[i]),
+            "x_b_mm": RAMP["x_b_mm"],
+            "x_d_mm": 0.0,
+            "kappa_per_m": float(kappa[i]),
+            "kappa_source": source,
+        }
         for i in range(n)
     ]
 
@@ -701,8 +860,14 @@ def write_samples(out_dir: str | Path) -> list[Path]:
         p = ramp_dir / f"frame_{row['frame']:03d}.png"
         write_image_atomic(p, image)
         written.append(p)
-        frames_truth.append({**row, "junction_px": truth["junction_px"], "tip_px": truth["tip_px"],
-                             "tip_in_view": truth["tip_in_view"]})
+        frames_truth.append(
+            {
+                **row,
+                "junction_px": truth["junction_px"],
+                "tip_px": truth["tip_px"],
+                "tip_in_view": truth["tip_in_view"],
+            }
+        )
     buf = _io.StringIO()
     cols = ["frame", "t_s", "x_t_mm", "x_b_mm", "x_d_mm", "kappa_per_m"]
     wr = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore", lineterminator="\n")
@@ -710,12 +875,15 @@ def write_samples(out_dir: str | Path) -> list[Path]:
     for row in rows:
         wr.writerow({c: (f"{row[c]:.6g}" if isinstance(row[c], float) else row[c]) for c in cols})
     write_text_atomic(ramp_dir / "truth.csv", buf.getvalue())
-    write_json_atomic(ramp_dir / "truth.json", {"ramp": RAMP, "frames": frames_truth,
-                                               "mm_per_px": RAMP["mm_per_px"]})
+    write_json_atomic(
+        ramp_dir / "truth.json",
+        {"ramp": RAMP, "frames": frames_truth, "mm_per_px": RAMP["mm_per_px"]},
+    )
     written += [ramp_dir / "truth.csv", ramp_dir / "truth.json"]
     board_dir = out / "checkerboard"
-    for i, (image, truth) in enumerate(checkerboard_views(5, seed=11, image_size=(640, 480),
-                                                          noise=1.0)):
+    for i, (image, truth) in enumerate(
+        checkerboard_views(5, seed=11, image_size=(640, 480), noise=1.0)
+    ):
         write_image_atomic(board_dir / f"board_{i:02d}.png", image)
         written.append(board_dir / f"board_{i:02d}.png")
         if i == 0:
@@ -733,11 +901,16 @@ def write_samples(out_dir: str | Path) -> list[Path]:
         "|---|---|---|---|---|---|",
     ]
     for spec in SAMPLE_FRAMES:
-        notes = ", ".join(f"{k}={v}" for k, v in spec.items()
-                          if k not in ("name", "kappa_per_m", "x_b_mm", "mm_per_px", "seed", "direction"))
+        notes = ", ".join(
+            f"{k}={v}"
+            for k, v in spec.items()
+            if k not in ("name", "kappa_per_m", "x_b_mm", "mm_per_px", "seed", "direction")
+        )
         side = "left" if spec.get("direction", 1) == 1 else "right"
-        lines.append(f"| {spec['name']}.png | {spec['kappa_per_m']:g} | {spec['x_b_mm']:g} | "
-                     f"{spec['mm_per_px']:g} | {side} | {notes} |")
+        lines.append(
+            f"| {spec['name']}.png | {spec['kappa_per_m']:g} | {spec['x_b_mm']:g} | "
+            f"{spec['mm_per_px']:g} | {side} | {notes} |"
+        )
     lines += [
         "",
         f"`ramp/`: a tendon-stroke ramp, {RAMP['n_frames']} frames of {RAMP['width']} x "
@@ -748,7 +921,8 @@ def write_samples(out_dir: str | Path) -> list[Path]:
         "",
         "`checkerboard/`: 9 x 6 inner corners, 5 mm squares, seen through a lens with known",
         "distortion (`checkerboard/truth.json`, the first, fronto-parallel, view). Try:",
-        "`coast calibrate checkerboard checkerboard --square-mm 5 --pattern 9x6 --out camera.toml`.",
+        "`coast calibrate checkerboard checkerboard --square-mm 5 --pattern 9x6 "
+        "--out camera.toml`.",
         "",
     ]
     write_text_atomic(out / "README.md", "\n".join(lines))
