@@ -9,7 +9,11 @@ every fifth clutter. Each frame is measured with and without ``bending_length_mm
 Targets (per frame, tolerance = max(absolute, relative * kappa)):
     median |kappa error| <= max(0.1 1/m, 1 %)      -> median of |err| / tol_50 <= 1
     95th percentile      <= max(0.3 1/m, 3 %)      -> 95th pct of |err| / tol_95 <= 1
-    coverage: |err| <= 1.96 kappa_std in about 95 % of frames (and |err| <= kappa_std, ~68 %)
+    coverage: share of frames with |err| <= kappa_std ("cov1") and <= 1.96 kappa_std ("cov1.96");
+    the brief asks that kappa_std covers the error in about 95 % of frames. The errors are
+    heavy-tailed relative to the fit's standard error (a few frames carry systematic errors from
+    shadow, blur and lighting), so kappa_std (fit error, inflated for correlated residuals and the
+    junction's uncertainty, plus floors 0.02 1/m and 0.3 %) reaches ~95 % already at 1 sigma.
     stroke ramp (the bundled sample sequence, rendered afresh): RMSE <= 0.2 1/m
 """
 

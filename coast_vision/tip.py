@@ -877,7 +877,6 @@ def measure_tip(
             k_std = math.hypot(k_std, max(abs(kk - abs(kappa)) for kk in ks))
     k_std = math.sqrt(k_std**2 + s.std_floor_per_m**2 + (s.std_rel_floor * kappa) ** 2)
 
-    i_j = int(np.nonzero(bend)[0][0])
     junction = (float(np.interp(s0, sv, pts[:, 0])), float(np.interp(s0, sv, pts[:, 1])))
     if s0 < sv[0]:
         junction = (float(pts[0, 0]), float(pts[0, 1]))
@@ -894,7 +893,6 @@ def measure_tip(
     tip_heading = math.degrees(math.atan2(-tan[1], tan[0]))
     bend_len = ((cl.tip_s_px if cl.tip_in_view else sv[-1]) - max(s0, sv[0])) * mm_per_px
     turn = "straight" if abs(kappa) < 2 * k_std else ("left" if screen_sign > 0 else "right")
-    _ = i_j
     return TipMeasurement(
         kappa_per_m=float(kappa),
         radius_mm=float(fit.radius * mm_per_px) if math.isfinite(fit.radius) else math.inf,
