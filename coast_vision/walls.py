@@ -151,7 +151,7 @@ class WallSettings:
     min_line_points: int = 20
     min_arc_points: int = 30
     max_points_per_wall: int = 1500
-    refine_iterations: int = 3
+    refine_iterations: int = 2
     subpixel: bool = True
 
     def __post_init__(self) -> None:

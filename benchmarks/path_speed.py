@@ -1,0 +1,102 @@
+"""Speed of the wall stage and of ``coast batch`` (issue 3, section 4).
+
+    python benchmarks/path_speed.py [--reps 30] [--frames 200] [--workers 2]
+
+1. ``extract_path`` on an in-memory 1024x1024 rendered frame against ``cv2.GaussianBlur`` +
+   ``cv2.Canny`` (sigma 1.5, thresholds 20/50, as the stage uses) on the same frame, interleaved
+   in the same run with the same OpenCV thread setting; target: ratio <= 5.
+2. ``run_batch`` over ``--frames`` PNG files (640x640, written to a temporary folder) with
+   ``--workers`` processes, against a loop that only decodes the same files with cv2.imread;
+   target: batch throughput >= 60 % of the decode-only loop. Measured with overlays (the
+   default of ``coast batch``) and without (``--no-overlays``).
+Medians are reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from coast_vision.batch import run_batch
+from coast_vision.io import write_image_atomic
+from coast_vision.sim.carm import render
+from coast_vision.walls import extract_path
+
+
+def stage_speed(reps: int) -> float:
+    img, t = render(a_mm=40, delta_mm=150, theta_deg=45, turn="left", mm_per_px=0.25,
+                    size_px=1024, seed=3, heading_deg=-80.0, guidewire=True)
+    e = extract_path(img, mm_per_px=0.25, start_px=t["start_px"])
+    base, stage = [], []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        cv2.Canny(cv2.GaussianBlur(img, (0, 0), 1.5), 20, 50)
+        base.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        extract_path(img, mm_per_px=0.25, start_px=t["start_px"])
+        stage.append(time.perf_counter() - t0)
+    mb, ms = statistics.median(base) * 1e3, statistics.median(stage) * 1e3
+    print(f"1024x1024 frame (delta {e.delta_mm:.2f} mm of 150), {reps} interleaved reps")
+    print(f"  {'GaussianBlur + Canny':28s} {mb:8.2f} ms (median)")
+    print(f"  {'extract_path':28s} {ms:8.2f} ms (median)")
+    print(f"  ratio {ms / mb:.1f}x  (target <= 5x: {'met' if ms / mb <= 5 else 'NOT met'})")
+    return ms / mb
+
+
+def batch_speed(n: int, workers: int) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp) / "frames"
+        d.mkdir()
+        distinct = []
+        for k in range(10):
+            img, _ = render(a_mm=30 + k, delta_mm=80 + 10 * k, theta_deg=30 + 3 * k,
+                            turn=["left", "right"][k % 2], mm_per_px=0.35, size_px=640,
+                            seed=k, heading_deg=-90.0 + 17 * k, guidewire=bool(k % 2))
+            distinct.append(img)
+        for i in range(n):
+            write_image_atomic(d / f"f{i:04d}.png", distinct[i % 10])
+        files = sorted(d.iterdir())
+        dec = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for p in files:
+                cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+            dec.append(time.perf_counter() - t0)
+        t_dec = statistics.median(dec)
+        print(f"\n{n} PNG frames 640x640, {workers} workers")
+        print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
+        for overlays in (True, False):
+            ts = []
+            for _ in range(2):
+                res = run_batch([d], Path(tmp) / "out", workers=workers, mm_per_px=0.35,
+                                overlays=overlays)
+                ts.append(res.elapsed_s)
+            tb = statistics.median(ts)
+            ok = res.n_ok
+            label = f"coast batch ({'overlays' if overlays else 'no overlays'})"
+            print(f"  {label:28s} {tb:8.2f} s  {n / tb:8.1f} frames/s  = {100 * t_dec / tb:5.1f} % "
+                  f"of decode-only (target >= 60 %: {'met' if t_dec / tb >= 0.6 else 'NOT met'})"
+                  f"  [{ok}/{n} ok]")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--reps", type=int, default=30)
+    ap.add_argument("--frames", type=int, default=200)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    print(f"OpenCV threads: {cv2.getNumThreads()}  (batch workers run with 1 each)")
+    stage_speed(args.reps)
+    batch_speed(args.frames, args.workers)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
