@@ -30,8 +30,8 @@ def _names(value: str | None, what: str) -> tuple[str, ...] | None:
     "--noise-per-m",
     type=click.FloatRange(min=0.0, min_open=True),
     default=None,
-    help="Curvature noise level [1/m], used when the data have no replicate trials and no "
-    "kappa_std_per_m column.",
+    help="Curvature noise level [1/m]; wins over the data's own (replicate trials, a "
+    "kappa_std_per_m column, the scatter within sweeps).",
 )
 @click.option(
     "--report",

@@ -28,9 +28,10 @@ and tuned; a low-stroke non-linearity stayed unexplained) as a tool:
    group before and after each step (the seed's Table II), and the curves for the figures of
    :mod:`coast_vision.plots.discrepancy`.
 
-Noise level, in priority: replicate trials (pooled within-replicate SD at equal commanded
-points), a ``kappa_std_per_m`` column (RMS), the caller's ``noise_per_m``, the scatter within
-sweeps (a robust local-linear residual: each point against the line through its neighbours).
+Noise level, in priority: the caller's ``noise_per_m`` (a value the user gives always wins, as
+``--mm-per-px`` does for pixel spacing), replicate trials (pooled within-replicate SD at equal
+commanded points), a ``kappa_std_per_m`` column (RMS), the scatter within sweeps (a robust
+local-linear residual: each point against the line through its neighbours).
 
 The model curvature is computed with a fast grid inverse: for each distinct operating condition
 the stroke is evaluated on a curvature grid (denser at low curvature) and inverted by linear
@@ -473,16 +474,27 @@ def _significant(values: np.ndarray, min_size: float) -> bool:
 def estimate_noise(data: Any, *, noise_per_m: float | None = None) -> tuple[float, str]:
     """Noise level of the curvature measurements [1/m] and where it came from.
 
-    Priority: replicate trials, a ``kappa_std_per_m`` column, ``noise_per_m``, the scatter
-    within sweeps.
+    Priority: ``noise_per_m`` when given (the user's value wins), replicate trials, a
+    ``kappa_std_per_m`` column, the scatter within sweeps.
 
     Returns
     -------
     noise_per_m : float
     source : str
-        ``"replicate trials"``, ``"kappa_std_per_m column"``, ``"--noise-per-m"`` or
+        ``"--noise-per-m"``, ``"replicate trials"``, ``"kappa_std_per_m column"`` or
         ``"scatter within sweeps"``.
+
+    Raises
+    ------
+    ParamsError
+        ``noise_per_m`` is not positive.
+    DataError
+        No source of a noise level exists in the data and none was given.
     """
+    if noise_per_m is not None:
+        if not (noise_per_m > 0):
+            raise ParamsError(f"--noise-per-m must be > 0, got {noise_per_m}")
+        return float(noise_per_m), "--noise-per-m"
     d = data if isinstance(data, _Data) else _as_data(data)
     # replicate trials: equal commanded point, different trials
     if np.unique(d.trial).size >= 2:
@@ -500,10 +512,6 @@ def estimate_noise(data: Any, *, noise_per_m: float | None = None) -> tuple[floa
     if d.kappa_std is not None and np.isfinite(d.kappa_std).sum() >= 3:
         s = d.kappa_std[np.isfinite(d.kappa_std)]
         return float(math.sqrt(np.mean(s**2))), "kappa_std_per_m column"
-    if noise_per_m is not None:
-        if not (noise_per_m > 0):
-            raise ParamsError(f"--noise-per-m must be > 0, got {noise_per_m}")
-        return float(noise_per_m), "--noise-per-m"
     est = []
     for s in range(d.n_sweeps):
         idx = np.flatnonzero(d.sweep == s)

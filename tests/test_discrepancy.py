@@ -90,7 +90,9 @@ def test_noise_sources_in_priority():
     des = PlantDesign(n_trials=2, n_steps=7, report_std=True)
     pd = simulate(None, design=des, noise_per_m=0.3, seed=4)
     m = pd.measurements
-    sigma, src = D.estimate_noise(m, noise_per_m=0.9)
+    # a value the user gives wins over anything in the data
+    assert D.estimate_noise(m, noise_per_m=0.9) == (0.9, "--noise-per-m")
+    sigma, src = D.estimate_noise(m)
     assert src == "replicate trials" and sigma == pytest.approx(0.3, rel=0.2)
     no_trial = Measurements.from_arrays(
         m.x_t_mm,
@@ -100,10 +102,7 @@ def test_noise_sources_in_priority():
         direction=m.direction,
         kappa_std_per_m=np.full(m.n, 0.45),
     )
-    assert D.estimate_noise(no_trial, noise_per_m=0.9) == (
-        pytest.approx(0.45),
-        "kappa_std_per_m column",
-    )
+    assert D.estimate_noise(no_trial) == (pytest.approx(0.45), "kappa_std_per_m column")
     bare = Measurements.from_arrays(
         m.x_t_mm, m.x_b_mm, m.x_d_mm, m.kappa_per_m, direction=m.direction
     )
