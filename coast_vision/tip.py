@@ -139,8 +139,11 @@ class TipMeasurement:
     radius_mm : float
         Fitted radius (inf for a straight wire).
     kappa_std_per_m : float
-        Standard uncertainty of kappa: the fit's standard error inflated for correlated
-        centreline noise, the junction's uncertainty and a small floor.
+        Uncertainty of kappa: the circle fit's standard error, inflated for correlated
+        centreline noise (residual autocorrelation) and for the junction's uncertainty, with
+        floors of ``std_floor_per_m`` and ``std_rel_floor * |kappa|`` (the relative floor stands
+        for the pixel-spacing uncertainty, which scales kappa one to one) added in quadrature.
+        On the rendered benchmark |error| <= kappa_std in about 95 % of frames.
     bend_angle_deg : float
         kappa times ``bending_length_mm`` (junction to the tip, or to the last visible point),
         signed like kappa.

@@ -239,3 +239,13 @@ def test_settings_from_a_recipe_table_and_result_keys():
         "tip_in_view",
     }
     assert keys <= set(m.to_dict())
+
+
+def test_colour_and_16_bit_frames_give_the_same_answer():
+    img, truth = camera.render(kappa_per_m=12.0, x_b_mm=40.0, mm_per_px=0.06, seed=40)
+    gray = measure_tip(img, mm_per_px=0.06).kappa_per_m
+    bgr = measure_tip(np.dstack([img] * 3), mm_per_px=0.06).kappa_per_m
+    u16 = measure_tip(img.astype(np.uint16) * 257 + 100, mm_per_px=0.06).kappa_per_m
+    assert bgr == pytest.approx(gray, abs=1e-9)
+    assert u16 == pytest.approx(gray, abs=0.05)
+    assert gray == pytest.approx(12.0, abs=0.36)
