@@ -345,6 +345,9 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> li
     order = np.argsort(-stats[1:, cv2.CC_STAT_AREA])[:8] + 1
     found: list[tuple[float, np.ndarray]] = []
     best_len = 0.0
+    # skeletons first; the (costlier) longest path only for candidates that could still rank in
+    # the best three: skeleton length * sqrt(2) * peak response bounds a candidate's score
+    skels = []
     for lab in order:
         x0, y0, bw, bh, area = stats[lab]
         if area < 0.5 * min_len_c * wc or max(bw, bh) < 0.3 * min_len_c:
@@ -354,14 +357,21 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> li
         ys, xs = np.nonzero(sk)
         if len(xs) < 2:
             continue
-        width = area / len(xs)
-        if width > 3.0 * wc + 2.0:  # a blob, not a wire
+        if area / len(xs) > 3.0 * wc + 2.0:  # a blob, not a wire
             continue
+        bound = len(xs) * math.sqrt(2) * float(resp[ys + y0, xs + x0].max())
+        best_len = max(best_len, len(xs) * math.sqrt(2))
+        if len(xs) * math.sqrt(2) >= min_len_c:
+            skels.append((bound, x0, y0, ys, xs))
+    skels.sort(key=lambda c: -c[0])
+    hs, ws = small.shape
+    for bound, x0, y0, ys, xs in skels:
+        if len(found) >= 3 and bound <= sorted(c[0] for c in found)[-3]:
+            break
         path = _longest_path(ys, xs)
         pts = np.stack([xs[path] + x0, ys[path] + y0], axis=1).astype(np.float64)
         length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T))) if len(pts) > 1 else 0.0
         # a line running along the image border is the dark rim of an undistorted frame
-        hs, ws = small.shape
         rim = (
             (pts[:, 0] < 2 + wc)
             | (pts[:, 1] < 2 + wc)
@@ -372,7 +382,6 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> li
             continue
         # score: length times contrast, so that a wire beats its own (longer, fainter) shadow
         score = length * float(np.median(resp[ys[path] + y0, xs[path] + x0]))
-        best_len = max(best_len, length)
         if length >= min_len_c:
             found.append((score, pts))
     if not found:
