@@ -301,27 +301,25 @@ def _to_gray8(image: np.ndarray) -> np.ndarray:
     return np.clip((f - lo) * (255.0 / (hi - lo)), 0, 255).astype(np.uint8)
 
 
-def field_of_view_mask(gray8: np.ndarray, settings: WallSettings) -> tuple[np.ndarray, np.ndarray]:
-    """The field of view and the burned-in text.
-
-    Parameters
-    ----------
-    gray8 : (H, W) uint8
-    settings : WallSettings
-
-    Returns
-    -------
-    fov : (H, W) bool
-        Inside the image intensifier's circle (black pixels outside are excluded; dark
-        structures inside are filled).
-    text : (H, W) bool
-        Saturated text pixels, dilated by ``text_dilate_px``.
-    """
+def _downsample(gray8: np.ndarray) -> tuple[np.ndarray, int]:
     import cv2
 
     h, w = gray8.shape
     f = 4 if min(h, w) >= 256 else 1
-    small = cv2.resize(gray8, (max(1, w // f), max(1, h // f)), interpolation=cv2.INTER_AREA)
+    if f == 1:
+        return gray8, 1
+    return cv2.resize(gray8, (w // f, h // f), interpolation=cv2.INTER_AREA), f
+
+
+def _masks(gray8: np.ndarray, small: np.ndarray, f: int, settings: WallSettings):
+    """Field-of-view masks, computed on the downsampled frame and upsampled (uint8 0/1).
+
+    Returns fov_s, inner_s (small), fov, valid (fov minus text), inner (fov eroded by the
+    margin, minus text and the image border), text (full size; all uint8 0/1).
+    """
+    import cv2
+
+    h, w = gray8.shape
     m = (small > settings.fov_threshold).astype(np.uint8)
     m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
@@ -336,12 +334,51 @@ def field_of_view_mask(gray8: np.ndarray, settings: WallSettings) -> tuple[np.nd
         outside[border] = True
         outside[0] = False  # label 0 is the field itself
         m = (~outside[lab]).astype(np.uint8)
-    fov = cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
-    text = gray8 >= settings.text_level
-    if text.any() and settings.text_dilate_px > 0:
-        k = 2 * settings.text_dilate_px + 1
-        text = cv2.dilate(text.astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
-    return fov, text
+    mg = int(math.ceil(max(settings.fov_margin_px, 1) / f))
+    inner_s = cv2.erode(m, np.ones((2 * mg + 1, 2 * mg + 1), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                        borderValue=0)
+    if f == 1:
+        fov, inner = m, inner_s.copy()
+    else:
+        fov = cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST)
+        inner = cv2.resize(inner_s, (w, h), interpolation=cv2.INTER_NEAREST)
+    b = max(settings.fov_margin_px, 1)
+    inner[:b, :] = 0
+    inner[-b:, :] = 0
+    inner[:, :b] = 0
+    inner[:, -b:] = 0
+    _, text = cv2.threshold(gray8, settings.text_level - 1, 1, cv2.THRESH_BINARY)
+    if cv2.countNonZero(text):
+        if settings.text_dilate_px > 0:
+            k = 2 * settings.text_dilate_px + 1
+            text = cv2.dilate(text, np.ones((k, k), np.uint8))
+        valid = cv2.subtract(fov, text)
+        inner = cv2.subtract(inner, text)
+    else:
+        valid = fov
+    return m, inner_s, fov, valid, inner, text
+
+
+def field_of_view_mask(gray8: np.ndarray, settings: WallSettings) -> tuple[np.ndarray, np.ndarray]:
+    """The field of view and the burned-in text.
+
+    Parameters
+    ----------
+    gray8 : (H, W) uint8
+    settings : WallSettings
+
+    Returns
+    -------
+    fov : (H, W) bool
+        Inside the image intensifier's circle (the largest bright region; black pixels outside
+        are excluded, dark structures inside are filled). Computed at a quarter of the
+        resolution for frames of 256 px and more.
+    text : (H, W) bool
+        Saturated text pixels (>= ``text_level``), dilated by ``text_dilate_px``.
+    """
+    small, f = _downsample(gray8)
+    _, _, fov, _, _, text = _masks(gray8, small, f, settings)
+    return fov.astype(bool), text.astype(bool)
 
 
 #: Levels of the 8-bit opacity image: the background maps to about OP_BASE, a vessel's core to
@@ -367,11 +404,10 @@ def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
     opacity : (H, W) uint8
         Gaussian-blurred (``blur_sigma_px``) deviation of each pixel from the background
         (toward the vessels' polarity), mapped so that the background is about ``OP_BASE`` (20)
-        and a vessel's core about ``OP_BASE + OP_CORE`` (220); ``OP_BASE`` outside the field of
-        view. This is the image Canny sees.
+        and a vessel's core about ``OP_BASE + OP_CORE`` (220). This is the image Canny sees.
     contrast : float
         The vessel core's contrast in 8-bit gray levels (99.5th percentile of the blurred
-        deviation minus its median).
+        deviation minus its median, inside the field away from its border).
     polarity : {"dark", "bright"}
 
     Raises
@@ -381,19 +417,30 @@ def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
     """
     import cv2
 
+    small, f = _downsample(gray8)
+    valid = (np.asarray(fov, bool) & ~np.asarray(text, bool)).astype(np.uint8)
+    sh, sw = small.shape
+    fov_s = cv2.resize(valid, (sw, sh), interpolation=cv2.INTER_NEAREST) if f > 1 else valid
+    mg = int(math.ceil(max(settings.fov_margin_px, 1) / f))
+    inner_s = cv2.erode(fov_s, np.ones((2 * mg + 1,) * 2, np.uint8),
+                        borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return _normalise(gray8, small, f, fov_s, inner_s, valid, mm_per_px=mm_per_px,
+                      settings=settings)
+
+
+def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
+    import cv2
+
     h, w = gray8.shape
-    valid = fov & ~text
-    f = 4 if min(h, w) >= 256 else 1
-    vs = valid[::f, ::f]
-    if vs.sum() < 100 / (f * f):
+    sh, sw = small.shape
+    vsm = fov_s > 0
+    if vsm.sum() * f * f < 100:
         raise NoVesselFound("no field of view: the frame is (nearly) all black or text; check "
                             "the frame and --roi")
-    sw, sh = max(1, w // f), max(1, h // f)
-    small = cv2.resize(gray8, (sw, sh), interpolation=cv2.INTER_AREA)
-    vsm = cv2.resize(valid.view(np.uint8), (sw, sh), interpolation=cv2.INTER_NEAREST) > 0
-    if not vsm.any():
-        vsm[:] = True
-    p_lo, med, p_hi = np.percentile(small[vsm], [1, 50, 99])
+    vals = small[vsm & (small < settings.text_level)]
+    if vals.size == 0:
+        vals = small[vsm]
+    p_lo, med, p_hi = np.percentile(vals, [1, 50, 99])
     small = small.copy()
     small[~vsm] = np.uint8(med)
     k = int(round(1.5 * settings.max_width_mm / mm_per_px / f)) | 1
@@ -407,15 +454,15 @@ def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
     else:
         bg = cv2.morphologyEx(small, cv2.MORPH_OPEN, kern)
     bg = cv2.blur(bg, (k, k))
-    bg = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR)
+    if f > 1:
+        bg = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR)
     dev = cv2.subtract(bg, gray8) if polarity == "dark" else cv2.subtract(gray8, bg)
-    dev = cv2.bitwise_and(dev, dev, mask=valid.view(np.uint8))
+    dev = cv2.bitwise_and(dev, dev, mask=valid)
     sig = settings.blur_sigma_px
     devb = cv2.GaussianBlur(dev, (0, 0), sig) if sig > 0 else dev
-    # inside the field, away from its border (the vignetting ramp is not a vessel)
-    m = max(2, settings.fov_margin_px)
-    core = cv2.erode(vs.view(np.uint8), np.ones((2 * (m // f) + 3,) * 2, np.uint8)) > 0
-    sample = devb[::f, ::f][core] if core.any() else devb[::f, ::f].ravel()
+    grid = devb[:sh * f:f, :sw * f:f]
+    core = inner_s > 0
+    sample = grid[core] if core.any() else grid.ravel()
     base, top = np.percentile(sample, [50, 99.5])
     contrast = float(top - base)
     if contrast < settings.min_contrast:
@@ -425,7 +472,6 @@ def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
             f"{settings.min_contrast:g}); check the frame, the ROI or the polarity")
     alpha = OP_CORE / contrast
     op8 = cv2.convertScaleAbs(devb, alpha=alpha, beta=OP_BASE - float(base) * alpha)
-    op8[~fov] = np.uint8(OP_BASE)
     return op8, contrast, polarity
 
 
@@ -656,7 +702,8 @@ def _robust_line(p: np.ndarray, thr: float, min_pts: int) -> tuple[LineFit, np.n
     return fit_line(p[mask]), mask
 
 
-def _robust_circle(p: np.ndarray, thr: float, min_pts: int) -> tuple[CircleFit, np.ndarray] | None:
+def _robust_circle(p: np.ndarray, thr: float, min_pts: int, final: str = "geometric"
+                   ) -> tuple[CircleFit, np.ndarray] | None:
     if p.shape[0] < min_pts:
         return None
     mask = np.ones(p.shape[0], bool)
@@ -677,10 +724,11 @@ def _robust_circle(p: np.ndarray, thr: float, min_pts: int) -> tuple[CircleFit, 
         mask = new
     if mask.sum() < min_pts:
         return None
-    try:
-        cf = fit_circle(p[mask], method="geometric")
-    except ValueError:
-        return None
+    if final != "hyper":
+        try:
+            cf = fit_circle(p[mask], method=final)
+        except ValueError:
+            return None
     return cf, mask
 
 
@@ -981,21 +1029,17 @@ def extract_path(image: np.ndarray, *, mm_per_px: float, start_px: tuple[float, 
         ox, oy = x0, y0
     h, w = gray.shape
 
-    # 1. field of view and text
-    fov, text = field_of_view_mask(gray, s)
-    fov[:1, :] = fov[-1:, :] = False
-    fov[:, :1] = fov[:, -1:] = False
-    mg = 2 * s.fov_margin_px + 1
-    inner = cv2.erode(fov.astype(np.uint8), np.ones((mg, mg), np.uint8)).astype(bool)
-    valid = inner & ~text
+    # 1. field of view and text (on a quarter-resolution copy, upsampled)
+    small, f = _downsample(gray)
+    fov_s, inner_s, fov, valid, inner, _ = _masks(gray, small, f, s)
 
     # 2. contrast
-    opac, contrast, polarity = normalise_contrast(gray, fov, text, mm_per_px=mm_per_px,
-                                                  settings=s)
+    opac, contrast, polarity = _normalise(gray, small, f, fov_s, inner_s, valid,
+                                          mm_per_px=mm_per_px, settings=s)
 
     # 3. Canny
     edges = cv2.Canny(opac, s.canny_low, s.canny_high, L2gradient=True)
-    edges = cv2.bitwise_and(edges, edges, mask=valid.view(np.uint8))
+    edges = cv2.bitwise_and(edges, edges, mask=inner)
 
     # 4. chains
     xs, ys, lbl, n_chains, lab = _edge_chains(edges, s)
