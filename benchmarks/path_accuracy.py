@@ -74,7 +74,10 @@ def main(argv=None) -> int:
             dd = 100.0 * (e.delta_mm - t["delta_mm"]) / t["delta_mm"]
             dth = e.theta_deg - t["theta_deg"]
             note = "" if e.turn == t["turn"] else "WRONG TURN"
-            recs.append(dict(ok=True, da=da, dd=dd, dth=dth, turn_ok=e.turn == t["turn"], t=t))
+            recs.append(dict(ok=True, da=da, dd=dd, dth=dth, turn_ok=e.turn == t["turn"], t=t,
+                             za=da / max(e.a_std_mm, 1e-9),
+                             zd=(e.delta_mm - t["delta_mm"]) / max(e.delta_std_mm, 1e-9),
+                             zt=dth / max(e.theta_std_deg, 1e-9)))
         except NoVesselFound as exc:
             dt = (time.perf_counter() - t0) * 1e3
             da = dd = dth = math.nan
@@ -105,6 +108,11 @@ def main(argv=None) -> int:
         p = med <= tm and p95 <= tp
         all_ok &= p
         print(f"{key:14} {med:8.3f} {p95:8.3f} {tm:11.2f} {tp:11.2f}  {'yes' if p else 'NO'}")
+    print("stated standard errors vs actual errors (|error| / std; about 0.67 median and 2 p95 "
+          "if the stds are right):")
+    for key, name in (("zd", "delta"), ("zt", "theta"), ("za", "a")):
+        z = np.abs([r[key] for r in ok])
+        print(f"  {name:6} median {np.median(z):6.2f}  p95 {np.percentile(z, 95):6.2f}")
     silent = [i for i, r in enumerate(recs) if r["ok"] and (
         abs(r["dd"]) > 3 * TARGETS["delta_pct"][1] or abs(r["dth"]) > 3 * TARGETS["theta_deg"][1]
         or abs(r["da"]) > 3 * TARGETS["a_mm"][1] or not r["turn_ok"])]

@@ -22,7 +22,6 @@ import time
 from pathlib import Path
 
 import cv2
-import numpy as np
 
 from coast_vision.batch import run_batch
 from coast_vision.io import write_image_atomic

@@ -213,8 +213,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     import cv2
 
     from .frames import read_frames
-    from .plots.walls import render_failure, render_overlay
     from .io import write_image_atomic
+    from .plots.walls import render_failure, render_overlay
     from .settings import settings_from_mapping
     from .walls import WallSettings, extract_path
 
@@ -222,7 +222,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     settings = settings_from_mapping(WallSettings, config.get("settings") or {})
     out_dir = config.get("overlay_dir")
     rows: list[BatchRow] = []
-    names = dict(zip(task.frames or (), task.overlay_names or ()))
+    names = dict(zip(task.frames or (), task.overlay_names or (), strict=False))
     done: set[int] = set()
     try:
         frames_iter = read_frames(task.source, frames=list(task.frames) if task.frames else None,
@@ -433,7 +433,8 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
                     client.close()
         elif workers > 1:
             import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
+            from concurrent.futures import ProcessPoolExecutor
+            from concurrent.futures import as_completed as cf_completed
 
             ctx = mp.get_context("spawn")
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:

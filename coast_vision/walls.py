@@ -31,7 +31,8 @@ Steps (one function each, in this order)
    (closing for dark vessels, opening for bright/inverted ones; polarity found automatically),
    scaled so the vessel's core is about 200; zero outside the field of view.
 3. Gaussian blur + ``cv2.Canny`` on the opacity, masked by step 1.
-4. :func:`_edge_chains` - edge chains (8-connected components, ``cv2.connectedComponentsWithStats``);
+4. :func:`_edge_chains` - edge chains (8-connected components,
+   ``cv2.connectedComponentsWithStats``);
    chains shorter than ``min_chain_px`` are dropped.
 5. :func:`_outer_points` - an edge point is on an OUTER wall when, a few pixels outward (toward
    lower opacity), the opacity is background and there is no other edge within the maximum wall
@@ -335,7 +336,8 @@ def _masks(gray8: np.ndarray, small: np.ndarray, f: int, settings: WallSettings)
         outside[0] = False  # label 0 is the field itself
         m = (~outside[lab]).astype(np.uint8)
     mg = int(math.ceil(max(settings.fov_margin_px, 1) / f))
-    inner_s = cv2.erode(m, np.ones((2 * mg + 1, 2 * mg + 1), np.uint8), borderType=cv2.BORDER_CONSTANT,
+    inner_s = cv2.erode(m, np.ones((2 * mg + 1, 2 * mg + 1), np.uint8),
+                        borderType=cv2.BORDER_CONSTANT,
                         borderValue=0)
     if f == 1:
         fov, inner = m, inner_s.copy()
@@ -626,7 +628,8 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     best = int(order[0])
     if counts[best] < settings.min_votes:
         return None
-    pairs = [(int(k // big), int(k % big), int(c)) for k, c in zip(keys[order], counts[order])]
+    pairs = [(int(k // big), int(k % big), int(c))
+             for k, c in zip(keys[order], counts[order], strict=True)]
     members = {pairs[0][0], pairs[0][1]}
     for _ in range(3):  # chains that face the vessel's chains belong to it (gaps, branches)
         grown = False
@@ -669,7 +672,7 @@ def _split_sides(nx: np.ndarray, ny: np.ndarray) -> np.ndarray:
     zero = np.nonzero(fold <= mn)[0]
     # middle of the longest run of minimal bins (circular over 180)
     runs, start = [], zero[0]
-    for i0, i1 in zip(zero[:-1], zero[1:]):
+    for i0, i1 in zip(zero[:-1], zero[1:], strict=False):
         if i1 != i0 + 1:
             runs.append((start, i0))
             start = i1
@@ -979,7 +982,8 @@ def _fov_entry(t1: np.ndarray, u: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return np.array([t1[0] - t * u[0], t1[1] - t * u[1]])
 
 
-def extract_path(image: np.ndarray, *, mm_per_px: float, start_px: tuple[float, float] | None = None,
+def extract_path(image: np.ndarray, *, mm_per_px: float,
+                 start_px: tuple[float, float] | None = None,
                  roi: tuple[int, int, int, int] | None = None,
                  settings: WallSettings | None = None) -> PathEstimate:
     """Read the path {a, delta, theta} of the vessel in one C-arm frame from its two outer walls.
@@ -1123,7 +1127,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float, start_px: tuple[float, 
             for pk in peaks:
                 u = np.array([math.cos(math.radians(pk)), math.sin(math.radians(pk))])
                 e_pk = 0.0
-                for q, ps in zip(walls_pts, walls_psi):
+                for q, ps in zip(walls_pts, walls_psi, strict=False):
                     near = np.abs(_angdiff(ps, pk)) <= s.heading_tolerance_deg
                     near |= np.abs(_angdiff(ps, pk + 180.0)) <= s.heading_tolerance_deg
                     if near.sum() >= 2:
@@ -1148,7 +1152,7 @@ def _combine(fits: list[_Wall], *, opac_shape, valid, offset, mm_per_px, start_p
     # common direction of travel, oriented from the straight toward the arc
     cs = [np.array([f.circle.center_x, f.circle.center_y]) for f in fits]
     us, ps = [], []
-    for f, c in zip(fits, cs):
+    for f, c in zip(fits, cs, strict=False):
         u = np.array([f.line.direction_x, f.line.direction_y])
         p0 = np.array([f.line.point_x, f.line.point_y])
         if np.dot(_foot(c, p0, u) - p0, u) < 0:
@@ -1185,7 +1189,7 @@ def _combine(fits: list[_Wall], *, opac_shape, valid, offset, mm_per_px, start_p
         return th, settings.split_margin_px / max(f.circle.radius, 1.0), False
 
     th_w, th_sd, seen = [], [], []
-    for f, u in zip(fits, us):
+    for f, u in zip(fits, us, strict=False):
         th, sd, ex = theta_of(f, u)
         th_w.append(th)
         th_sd.append(sd)
@@ -1203,7 +1207,7 @@ def _combine(fits: list[_Wall], *, opac_shape, valid, offset, mm_per_px, start_p
     t2 = c + rot @ (t1 - c)
 
     # sanity: both walls bend the same way about (nearly) the same centre, a vessel apart
-    for f, cc, u, p0 in zip(fits, cs, us, ps):
+    for cc, u, p0 in zip(cs, us, ps, strict=False):
         ft = _foot(cc, p0, u)
         if (np.dot(cc - ft, n_left) > 0) != (turn == "left"):
             raise NoVesselFound("the two outer walls bend opposite ways; the straight part or "
@@ -1233,7 +1237,7 @@ def _combine(fits: list[_Wall], *, opac_shape, valid, offset, mm_per_px, start_p
                             "point where the curve begins; give a start point on the straight "
                             "part before the bend")
     # per-wall tangent points, for the disagreement between walls
-    a_w = [float(np.dot(_foot(cc, p0, u1) - s_proj, u1)) for cc, p0 in zip(cs, ps)]
+    a_w = [float(np.dot(_foot(cc, p0, u1) - s_proj, u1)) for cc, p0 in zip(cs, ps, strict=False)]
     rstd = [f.circle.radius_std if math.isfinite(f.circle.radius_std) else math.inf
             for f in fits]
     delta_var = (rstd[0] ** 2 + rstd[1] ** 2) / 4 + (np.linalg.norm(cs[0] - cs[1]) / 2) ** 2
@@ -1241,7 +1245,7 @@ def _combine(fits: list[_Wall], *, opac_shape, valid, offset, mm_per_px, start_p
 
     # sides of the walls relative to travel
     walls = []
-    for f, cc, u in zip(fits, cs, us):
+    for f, cc, u in zip(fits, cs, us, strict=False):
         p0 = np.array([f.line.point_x, f.line.point_y])
         side = "left" if np.dot(p0 - p_mid, n_left) > 0 else "right"
         ex = None if f.exit is None else (f.exit.direction_x, f.exit.direction_y)

@@ -118,7 +118,7 @@ def test_process_pool_gives_the_same_rows(folder, tmp_path):
     b = run_batch([folder], tmp_path / "b", mm_per_px=0.35, workers=2, overlays=False)
     assert [(r.source, r.frame, r.status) for r in a.rows] == [
         (r.source, r.frame, r.status) for r in b.rows]
-    for ra, rb in zip(a.rows, b.rows):
+    for ra, rb in zip(a.rows, b.rows, strict=False):
         if ra.status == "ok":
             assert ra.delta_mm == pytest.approx(rb.delta_mm, rel=1e-9)
             assert ra.theta_deg == pytest.approx(rb.theta_deg, rel=1e-9)
@@ -128,7 +128,8 @@ def test_dask_local_cluster(folder, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster:
-        res = run_batch([folder], tmp_path / "d", mm_per_px=0.35, scheduler=cluster.scheduler_address,
+        res = run_batch([folder], tmp_path / "d", mm_per_px=0.35,
+                        scheduler=cluster.scheduler_address,
                         start_px=TRUTH["start_px"])
     assert [r.status for r in res.rows] == ["ok", "ok", "error", "ok"]
     assert res.rows[0].delta_mm == pytest.approx(159.6, rel=0.01)

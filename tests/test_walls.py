@@ -166,3 +166,23 @@ def test_settings_from_a_recipe_table():
 def test_bad_mm_per_px():
     with pytest.raises(ValueError, match="mm_per_px"):
         extract_path(np.zeros((50, 50), np.uint8), mm_per_px=0.0)
+
+
+@pytest.mark.parametrize("name, polarity", [("seed_path", "dark"), ("inverted", "bright")])
+def test_masks_and_contrast_normalisation(name, polarity):
+    from coast_vision.walls import field_of_view_mask, normalise_contrast
+
+    img, t = _load(name)
+    s = WallSettings()
+    fov, text = field_of_view_mask(img, s)
+    c = np.rint(t["fov_center_px"]).astype(int)
+    assert fov[c[1], c[0]] and not fov[0, 0] and not fov[-1, -1]
+    assert text.any() and (img[text] >= 250).any()
+    opac, contrast, pol = normalise_contrast(img, fov, text, mm_per_px=t["mm_per_px"], settings=s)
+    assert pol == polarity and contrast > s.min_contrast
+    x, y = np.rint(t["tangent_px"][0]).astype(int)  # on the centreline
+    assert opac[y, x] > 150
+    off = np.rint(np.array(t["tangent_px"][0]) + 60 * (np.array(t["tangent_px"][0])
+                                                      - t["center_px"]) / np.linalg.norm(
+        np.array(t["tangent_px"][0]) - t["center_px"])).astype(int)
+    assert opac[off[1], off[0]] < 60  # background beside the vessel

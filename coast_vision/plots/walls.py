@@ -190,7 +190,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     cols = [_EDGE, _ARC_PTS, _LINE_PTS, _FIT, _CENTRE]
     y = img.shape[0] - int(22 * sc / 0.6) * len(leg)
     x = img.shape[1] - int(150 * sc / 0.6)
-    for i, (t, col) in enumerate(zip(leg, cols)):
+    for i, (t, col) in enumerate(zip(leg, cols, strict=False)):
         yy = y + i * int(22 * sc / 0.6)
         cv2.line(img, (x, yy - 5), (x + 28, yy - 5), col, 3)
         cv2.putText(img, t, (x + 34, yy), cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, (255, 255, 255),
@@ -216,6 +216,7 @@ def render_failure(image: np.ndarray, message: str, *, title: str | None = None,
     return img
 
 
-def save_overlay(path: str | Path, image: np.ndarray, estimate, *, title: str | None = None) -> None:
+def save_overlay(path: str | Path, image: np.ndarray, estimate, *,
+                 title: str | None = None) -> None:
     """Render the overlay and write it atomically as PNG (or any OpenCV format by suffix)."""
     write_image_atomic(path, render_overlay(image, estimate, title=title))

@@ -80,7 +80,8 @@ def _geometry(a_px: float, delta_px: float, theta_rad: float, turn: str, heading
 def path_points(g: dict[str, Any], delta_px: float, theta_rad: float, offset_px: float = 0.0,
                 lead_px: float = 0.0, exit_px: float = 0.0, step_px: float = 1.0) -> np.ndarray:
     """Points (x, y) of the centreline, or of its parallel curve at ``offset_px`` toward n_turn's
-    opposite side (positive = outside of the bend), from ``lead_px`` before S to ``exit_px`` past T2."""
+    opposite side (positive = outside of the bend), from ``lead_px`` before S to ``exit_px``
+    past T2."""
     u1, u2, c, r0, sgn = g["u1"], g["u2"], g["c"], g["r0"], g["sgn"]
     rr = delta_px + offset_px
     r0n = r0 / np.linalg.norm(r0)
@@ -379,6 +380,7 @@ def write_dicom(path: str | Path, image: np.ndarray, *, mm_per_px: float,
     magnification factor of 1), so either reading gives the same spacing.
     """
     import io
+
     import pydicom
     from pydicom.dataset import FileDataset, FileMetaDataset
     from pydicom.uid import ExplicitVRLittleEndian, generate_uid
@@ -449,7 +451,8 @@ def write_samples(out_dir: str | Path) -> list[Path]:
     write_image_atomic(p, img)
     write_json_atomic(out / "empty_fov.json", {"name": "empty_fov", "file": p.name,
                                               "mm_per_px": 0.3, "vessel": False,
-                                              "note": "no vessel: extract_path raises NoVesselFound"})
+                                              "note": "no vessel: extract_path raises "
+                                                      "NoVesselFound"})
     written.append(p)
     return written
 
