@@ -166,11 +166,15 @@ def main(argv: list[str] | None = None) -> int:
     t_base = (time.perf_counter() - t0) / 20
 
     print(
-        f"cv2.getNumThreads() = {cv2.getNumThreads()}; OMP_NUM_THREADS = {os.environ['OMP_NUM_THREADS']}"
+        f"cv2.getNumThreads() = {cv2.getNumThreads()}; "
+        f"OMP_NUM_THREADS = {os.environ['OMP_NUM_THREADS']}"
     )
     print(f"baseline: exact inverse of {probe.n} points = {t_base * 1e3:.2f} ms")
     print()
-    head = f"{'#':>3} {'kind':8} {'noise':>5} {'n':>4} {'before':>7} {'after':>6} {'after/noise':>11} {'t [s]':>6} {'ok':3}  hidden -> added"
+    head = (
+        f"{'#':>3} {'kind':8} {'noise':>5} {'n':>4} {'before':>7} {'after':>6} "
+        f"{'after/noise':>11} {'t [s]':>6} {'ok':3}  hidden -> added"
+    )
     print(head)
     print("-" * len(head))
     rows = []
@@ -213,7 +217,8 @@ def main(argv: list[str] | None = None) -> int:
         k, n = frac(kind)
         status = "met" if k / n >= targets[kind] else "NOT met"
         print(
-            f"  {labels[kind]:40s} {k}/{n} = {100 * k / n:5.1f} %  (target {100 * targets[kind]:.0f} %: {status})"
+            f"  {labels[kind]:40s} {k}/{n} = {100 * k / n:5.1f} %  "
+            f"(target {100 * targets[kind]:.0f} %: {status})"
         )
     extra = [("eq4", "named first, base Eq. (4) refitted")]
     extra += [(f"weak{w:g}", f"named first, size {w:g} x range low end") for w in WEAK]
@@ -251,14 +256,16 @@ def main(argv: list[str] | None = None) -> int:
     for i, kind, eff, noise, rep, _dt, _ok, ratio in misses:
         print(f"  #{i} {kind}: hidden {_fmt_params(eff)}; noise {noise:.2f} 1/m")
         print(
-            f"     RMSE before {rep.rmse_before_per_m:.3f} ({rep.rmse_before_per_m / noise:.2f} x noise);"
+            f"     RMSE before {rep.rmse_before_per_m:.3f} "
+            f"({rep.rmse_before_per_m / noise:.2f} x noise);"
             f" added {list(rep.effects_added)}; RMSE after {rep.rmse_after_per_m:.3f}"
             f" ({ratio:.2f} x noise)"
         )
         for st in rep.steps:
             top = ", ".join(f"{c.effect} {c.cv_rmse_per_m:.3f}" for c in st.candidates[:3])
             print(
-                f"     step {st.effect}: CV {st.cv_rmse_per_m:.3f}, dBIC {st.delta_bic:.1f}; top CV: {top}"
+                f"     step {st.effect}: CV {st.cv_rmse_per_m:.3f}, "
+                f"dBIC {st.delta_bic:.1f}; top CV: {top}"
             )
         if not rep.steps:
             print(

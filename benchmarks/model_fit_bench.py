@@ -59,16 +59,22 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--sigma", type=float, default=0.2)
     args = ap.parse_args()
-    print(f"cv2.getNumThreads() = {cv2.getNumThreads()} (OpenCV is not used by the model); "
-          f"OMP/OPENBLAS threads = {os.environ.get('OMP_NUM_THREADS')}/"
-          f"{os.environ.get('OPENBLAS_NUM_THREADS')}")
+    print(
+        f"cv2.getNumThreads() = {cv2.getNumThreads()} (OpenCV is not used by the model); "
+        f"OMP/OPENBLAS threads = {os.environ.get('OMP_NUM_THREADS')}/"
+        f"{os.environ.get('OPENBLAS_NUM_THREADS')}"
+    )
     seed_params = ModelParams()
     recs = []
-    print(f"\nseed's design, sigma = {args.sigma} 1/m, {args.seeds} seeds; relative error "
-          "(eta: of eta - 1), standard error in brackets")
-    print(f"{'seed':>4s} | {'eta true':>9s} {'err':>7s} ({'SE':>6s}) | {'mu_inn':>6s} {'err':>7s} "
-          f"({'SE':>6s}) | {'mu_poly':>7s} {'err':>7s} ({'SE':>6s}) | {'RMSE':>6s} "
-          f"{'RMSE seed':>9s} | {'t [s]':>5s} warn")
+    print(
+        f"\nseed's design, sigma = {args.sigma} 1/m, {args.seeds} seeds; relative error "
+        "(eta: of eta - 1), standard error in brackets"
+    )
+    print(
+        f"{'seed':>4s} | {'eta true':>9s} {'err':>7s} ({'SE':>6s}) | {'mu_inn':>6s} {'err':>7s} "
+        f"({'SE':>6s}) | {'mu_poly':>7s} {'err':>7s} ({'SE':>6s}) | {'RMSE':>6s} "
+        f"{'RMSE seed':>9s} | {'t [s]':>5s} warn"
+    )
     for seed in range(args.seeds):
         rng = np.random.default_rng(seed)
         truth = _draw_truth(seed_params, rng)
@@ -78,10 +84,12 @@ def main() -> None:
         fit = fit_params(data, free=FREE, params=seed_params)
         dt = time.perf_counter() - t0
         # the same data from a start far from the truth (no friction at all)
-        far = fit_params(data, free=FREE, params=seed_params.replace(eta=1.0, mu_inn=0.0,
-                                                                     mu_poly=0.0))
-        far_ok = all(abs(_rel_err(k_, far.estimates[k_], getattr(truth, k_))) <= tol[k_]
-                     for k_ in FREE)
+        far = fit_params(
+            data, free=FREE, params=seed_params.replace(eta=1.0, mu_inn=0.0, mu_poly=0.0)
+        )
+        far_ok = all(
+            abs(_rel_err(k_, far.estimates[k_], getattr(truth, k_))) <= tol[k_] for k_ in FREE
+        )
         rec = {"seed": seed, "fit": fit, "truth": truth, "t": dt, "far_ok": far_ok}
         for key in FREE:
             tv, ev, se = getattr(truth, key), fit.estimates[key], fit.std_errors[key]
@@ -93,13 +101,17 @@ def main() -> None:
             se_rel = se / (getattr(truth, key) - (1.0 if key == "eta" else 0.0))
             width = {"eta": 9, "mu_inn": 6, "mu_poly": 7}[key]
             cells.append(f"{getattr(truth, key):{width}.5g} {rel:+7.2%} ({se_rel:6.2%})")
-        print(f"{seed:4d} | " + " | ".join(cells) + f" | {fit.rmse_per_m:6.3f} "
-              f"{fit.rmse_initial_per_m:9.3f} | {dt:5.2f} {len(fit.warnings)}")
+        print(
+            f"{seed:4d} | " + " | ".join(cells) + f" | {fit.rmse_per_m:6.3f} "
+            f"{fit.rmse_initial_per_m:9.3f} | {dt:5.2f} {len(fit.warnings)}"
+        )
 
     n = len(recs)
     need = int(np.ceil(0.9 * n))
-    print("\nper parameter                  within tol   cover 1 SE  cover 1.96 SE  spread/SE  "
-          "median |rel err|")
+    print(
+        "\nper parameter                  within tol   cover 1 SE  cover 1.96 SE  spread/SE  "
+        "median |rel err|"
+    )
     cover1 = cover2 = total = 0
     results = []
     ratios = {}
@@ -116,26 +128,49 @@ def main() -> None:
         ratio = float(np.sqrt(np.mean(err**2)) / np.mean(se))
         ratios[key] = ratio
         label = "eta - 1" if key == "eta" else key
-        print(f"{label + f' (tol {tol[key]:.0%})':<30s} {within:4d}/{n:<4d}   {c1:4d}/{n:<4d}  "
-              f"  {c2:4d}/{n:<4d}    {ratio:8.2f}   {np.median(np.abs(rel)):8.2%}")
-        results.append((f"{label} within {tol[key]:.0%} in >= {need}/{n}", f"{within}/{n}",
-                        within >= need))
+        print(
+            f"{label + f' (tol {tol[key]:.0%})':<30s} {within:4d}/{n:<4d}   {c1:4d}/{n:<4d}  "
+            f"  {c2:4d}/{n:<4d}    {ratio:8.2f}   {np.median(np.abs(rel)):8.2%}"
+        )
+        results.append(
+            (f"{label} within {tol[key]:.0%} in >= {need}/{n}", f"{within}/{n}", within >= need)
+        )
     rmse = np.array([r["fit"].rmse_per_m for r in recs])
     rmse_ok = int(np.sum(np.abs(rmse / args.sigma - 1.0) <= 0.10))
     share1, share2 = cover1 / total, cover2 / total
-    results.append(("1-SE coverage ~ 68.3 % (accept 55-80 %)", f"{share1:.1%}",
-                    0.55 <= share1 <= 0.80))
+    results.append(
+        ("1-SE coverage ~ 68.3 % (accept 55-80 %)", f"{share1:.1%}", 0.55 <= share1 <= 0.80)
+    )
     results.append(("1.96-SE coverage ~ 95 % (accept >= 88 %)", f"{share2:.1%}", share2 >= 0.88))
-    results.append(("spread of errors / mean SE in [0.7, 1.4], each",
-                    ", ".join(f"{k} {v:.2f}" for k, v in ratios.items()),
-                    all(0.7 <= v <= 1.4 for v in ratios.values())))
-    results.append((f"fitted RMSE within 10 % of sigma in >= {need}/{n}",
-                    f"{rmse_ok}/{n} (median {np.median(rmse):.3f})", rmse_ok >= need))
-    results.append(("median fitted RMSE within 10 % of sigma", f"{np.median(rmse):.3f} 1/m",
-                    abs(np.median(rmse) / args.sigma - 1.0) <= 0.10))
+    results.append(
+        (
+            "spread of errors / mean SE in [0.7, 1.4], each",
+            ", ".join(f"{k} {v:.2f}" for k, v in ratios.items()),
+            all(0.7 <= v <= 1.4 for v in ratios.values()),
+        )
+    )
+    results.append(
+        (
+            f"fitted RMSE within 10 % of sigma in >= {need}/{n}",
+            f"{rmse_ok}/{n} (median {np.median(rmse):.3f})",
+            rmse_ok >= need,
+        )
+    )
+    results.append(
+        (
+            "median fitted RMSE within 10 % of sigma",
+            f"{np.median(rmse):.3f} 1/m",
+            abs(np.median(rmse) / args.sigma - 1.0) <= 0.10,
+        )
+    )
     far_n = sum(r["far_ok"] for r in recs)
-    results.append((f"(extra) all three recovered from a no-friction start, >= {need}/{n}",
-                    f"{far_n}/{n}", far_n >= need))
+    results.append(
+        (
+            f"(extra) all three recovered from a no-friction start, >= {need}/{n}",
+            f"{far_n}/{n}",
+            far_n >= need,
+        )
+    )
 
     corr = np.array([r["fit"].correlation for r in recs])
     print("\nmedian correlation of the estimates over seeds:")
@@ -145,9 +180,11 @@ def main() -> None:
     print(f"fits with an identifiability warning (|corr| > 0.95): {n_warn}/{n}")
     if n_warn:
         print(f"  e.g. {recs[0]['fit'].warnings[0] if recs[0]['fit'].warnings else ''}")
-    print(f"median fit time {statistics.median(r['t'] for r in recs):.3f} s; baseline: RMSE of "
-          f"the seed's hand-tuned values on the same data, median "
-          f"{np.median([r['fit'].rmse_initial_per_m for r in recs]):.3f} 1/m")
+    print(
+        f"median fit time {statistics.median(r['t'] for r in recs):.3f} s; baseline: RMSE of "
+        f"the seed's hand-tuned values on the same data, median "
+        f"{np.median([r['fit'].rmse_initial_per_m for r in recs]):.3f} 1/m"
+    )
 
     print(f"\n{'criterion':<52s} {'measured':<34s} result")
     for name, val, ok in results:

@@ -52,9 +52,11 @@ def main() -> None:
     args = ap.parse_args()
     n_cv = cv2.getNumThreads()
     cv2.setNumThreads(1)
-    print(f"cv2.getNumThreads() = {n_cv} (default), {cv2.getNumThreads()} (set; OpenCV is not "
-          "used by the model); OMP/OPENBLAS threads = "
-          f"{os.environ.get('OMP_NUM_THREADS')}/{os.environ.get('OPENBLAS_NUM_THREADS')}")
+    print(
+        f"cv2.getNumThreads() = {n_cv} (default), {cv2.getNumThreads()} (set; OpenCV is not "
+        "used by the model); OMP/OPENBLAS threads = "
+        f"{os.environ.get('OMP_NUM_THREADS')}/{os.environ.get('OPENBLAS_NUM_THREADS')}"
+    )
     rng = np.random.default_rng(0)
     rows = []
     cases = [
@@ -68,10 +70,12 @@ def main() -> None:
         xb = rng.uniform(0.0, 75.0, n)
         xd = rng.uniform(0.0, 500.0, n)
         xt = tendon_stroke(k, xb, xd, p)
-        t_fwd = _median_time(lambda p=p, k=k, xb=xb, xd=xd: tendon_stroke(k, xb, xd, p),
-                             args.repeats)
-        t_inv = _median_time(lambda p=p, xt=xt, xb=xb, xd=xd: curvature(xt, xb, xd, p),
-                             args.repeats)
+        t_fwd = _median_time(
+            lambda p=p, k=k, xb=xb, xd=xd: tendon_stroke(k, xb, xd, p), args.repeats
+        )
+        t_inv = _median_time(
+            lambda p=p, xt=xt, xb=xb, xd=xd: curvature(xt, xb, xd, p), args.repeats
+        )
         err = float(np.max(np.abs(curvature(xt, xb, xd, p) - k)))
         rows.append((name, t_fwd, t_inv, err))
     # baseline: a Python loop of brentq root finds
@@ -84,26 +88,39 @@ def main() -> None:
     xt = tendon_stroke(k, xb, xd, p)
 
     def loop():
-        return [brentq(lambda kk, i=i: tendon_stroke(kk, xb[i], xd[i], p) - xt[i], 0.0, kmax,
-                       xtol=1e-9) for i in range(m)]
+        return [
+            brentq(lambda kk, i=i: tendon_stroke(kk, xb[i], xd[i], p) - xt[i], 0.0, kmax, xtol=1e-9)
+            for i in range(m)
+        ]
 
     t_loop = _median_time(loop, max(1, args.repeats // 2)) * n / m
 
-    print(f"\ncurvature() inverse on {n:,} random points (kappa 0-60 1/m, X_b 0-75 mm, "
-          "X_d 0-500 mm); median of", args.repeats)
-    print(f"{'case':<24s} {'forward [s]':>12s} {'inverse [s]':>12s} {'inv/fwd':>8s} "
-          f"{'max |err| [1/m]':>16s}")
+    print(
+        f"\ncurvature() inverse on {n:,} random points (kappa 0-60 1/m, X_b 0-75 mm, "
+        "X_d 0-500 mm); median of",
+        args.repeats,
+    )
+    print(
+        f"{'case':<24s} {'forward [s]':>12s} {'inverse [s]':>12s} {'inv/fwd':>8s} "
+        f"{'max |err| [1/m]':>16s}"
+    )
     for name, t_fwd, t_inv, err in rows:
         print(f"{name:<24s} {t_fwd:12.4f} {t_inv:12.4f} {t_inv / t_fwd:8.1f} {err:16.2e}")
     print(f"{'brentq loop (scaled)':<24s} {'':>12s} {t_loop:12.2f}")
     t_main = rows[0][2]
     print("\ncriterion                                     measured      target   result")
-    print(f"{'inverse on 100k points, one core':<45s} {t_main:8.3f} s   < 1 s     "
-          f"{'PASS' if t_main < 1.0 and n >= 100_000 else 'FAIL'}")
-    print(f"{'speed-up over a brentq loop (same run)':<45s} {t_loop / t_main:8.0f} x   > 10 x    "
-          f"{'PASS' if t_loop / t_main > 10 else 'FAIL'}")
-    print(f"{'round-trip error':<45s} {max(r[3] for r in rows):8.1e}     < 1e-6    "
-          f"{'PASS' if max(r[3] for r in rows) < 1e-6 else 'FAIL'}")
+    print(
+        f"{'inverse on 100k points, one core':<45s} {t_main:8.3f} s   < 1 s     "
+        f"{'PASS' if t_main < 1.0 and n >= 100_000 else 'FAIL'}"
+    )
+    print(
+        f"{'speed-up over a brentq loop (same run)':<45s} {t_loop / t_main:8.0f} x   > 10 x    "
+        f"{'PASS' if t_loop / t_main > 10 else 'FAIL'}"
+    )
+    print(
+        f"{'round-trip error':<45s} {max(r[3] for r in rows):8.1e}     < 1e-6    "
+        f"{'PASS' if max(r[3] for r in rows) < 1e-6 else 'FAIL'}"
+    )
 
 
 if __name__ == "__main__":

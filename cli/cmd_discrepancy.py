@@ -1,4 +1,4 @@
-"""``coast discrepancy``: where the model and the measurements disagree, and which effect is missing."""
+"""``coast discrepancy``: where model and measurements disagree, and which effect is missing."""
 
 from __future__ import annotations
 

@@ -19,11 +19,15 @@ _PARAMS_HELP = (
 
 def _model_options(f):
     f = click.option(
-        "--set", "sets", multiple=True, metavar="KEY=VALUE",
+        "--set",
+        "sets",
+        multiple=True,
+        metavar="KEY=VALUE",
         help="Override one parameter (repeatable), e.g. --set eta=1.004.",
     )(f)
-    f = click.option("--params", "params_file", type=click.Path(dir_okay=False), default=None,
-                     help=_PARAMS_HELP)(f)
+    f = click.option(
+        "--params", "params_file", type=click.Path(dir_okay=False), default=None, help=_PARAMS_HELP
+    )(f)
     return f
 
 
@@ -62,8 +66,12 @@ def command() -> None:
 @click.option("--xb", "x_b", type=float, required=True, help="Bending length X_b [mm].")
 @click.option("--xd", "x_d", type=float, required=True, help="Advancement X_d [mm].")
 @_model_options
-@click.option("--json", "as_json", is_flag=True,
-              help="Print JSON with the friction factor and the geometric and elastic parts.")
+@click.option(
+    "--json",
+    "as_json",
+    is_flag=True,
+    help="Print JSON with the friction factor and the geometric and elastic parts.",
+)
 def stroke_cmd(kappa, x_b, x_d, params_file, sets, as_json) -> None:
     """Tendon stroke X_t [mm] that holds curvature KAPPA at X_b, X_d."""
     params = _mechanism(params_file, sets).params
@@ -79,8 +87,12 @@ def stroke_cmd(kappa, x_b, x_d, params_file, sets, as_json) -> None:
 @click.option("--xb", "x_b", type=float, required=True, help="Bending length X_b [mm].")
 @click.option("--xd", "x_d", type=float, required=True, help="Advancement X_d [mm].")
 @_model_options
-@click.option("--json", "as_json", is_flag=True,
-              help="Print JSON with the friction factor and the geometric and elastic parts.")
+@click.option(
+    "--json",
+    "as_json",
+    is_flag=True,
+    help="Print JSON with the friction factor and the geometric and elastic parts.",
+)
 def curvature_cmd(x_t, x_b, x_d, params_file, sets, as_json) -> None:
     """Curvature [1/m] that tendon stroke X_t gives at X_b, X_d (slack strokes give kappa_pc)."""
     from coast_vision.model import curvature
@@ -96,8 +108,15 @@ def curvature_cmd(x_t, x_b, x_d, params_file, sets, as_json) -> None:
         click.echo(f"{kappa:.6g}")
 
 
-_TABLE_OUT = ("x_t_mm", "x_b_mm", "x_d_mm", "kappa_per_m", "friction_factor", "geometric_mm",
-              "elastic_mm")
+_TABLE_OUT = (
+    "x_t_mm",
+    "x_b_mm",
+    "x_d_mm",
+    "kappa_per_m",
+    "friction_factor",
+    "geometric_mm",
+    "elastic_mm",
+)
 
 
 def _table_rows(path: Path):
@@ -107,11 +126,15 @@ def _table_rows(path: Path):
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise DataError(f"{path}: no such file") from None
-    rows = [r for r in csv.reader(io.StringIO(text))
-            if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
+    rows = [
+        r
+        for r in csv.reader(io.StringIO(text))
+        if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")
+    ]
     if not rows:
-        raise DataError(f"{path}: empty file (expected a header with x_b_mm, x_d_mm and x_t_mm "
-                        "or kappa_per_m)")
+        raise DataError(
+            f"{path}: empty file (expected a header with x_b_mm, x_d_mm and x_t_mm or kappa_per_m)"
+        )
     header = [h.strip() for h in rows[0]]
     need = {"x_b_mm", "x_d_mm"}
     missing = sorted(need - set(header))
@@ -124,10 +147,20 @@ def _table_rows(path: Path):
 
 
 @command.command("table")
-@click.option("--in", "in_file", type=click.Path(dir_okay=False), required=True,
-              help="CSV with x_b_mm, x_d_mm and, per row, either x_t_mm or kappa_per_m.")
-@click.option("--out", "out_file", type=click.Path(dir_okay=False), required=True,
-              help="CSV to write: every row completed (plus friction factor and parts).")
+@click.option(
+    "--in",
+    "in_file",
+    type=click.Path(dir_okay=False),
+    required=True,
+    help="CSV with x_b_mm, x_d_mm and, per row, either x_t_mm or kappa_per_m.",
+)
+@click.option(
+    "--out",
+    "out_file",
+    type=click.Path(dir_okay=False),
+    required=True,
+    help="CSV to write: every row completed (plus friction factor and parts).",
+)
 @_model_options
 def table_cmd(in_file, out_file, params_file, sets) -> None:
     """Complete a grid: each row gives x_t_mm or kappa_per_m (the other left empty or absent),
@@ -180,35 +213,70 @@ def table_cmd(in_file, out_file, params_file, sets) -> None:
     by_t = ~np.isnan(vals["x_t_mm"])
     kappa = vals["kappa_per_m"].copy()
     if np.any(by_t):
-        kappa[by_t] = curvature(vals["x_t_mm"][by_t], vals["x_b_mm"][by_t],
-                                vals["x_d_mm"][by_t], params)
+        kappa[by_t] = curvature(
+            vals["x_t_mm"][by_t], vals["x_b_mm"][by_t], vals["x_d_mm"][by_t], params
+        )
     parts = stroke_parts(kappa, vals["x_b_mm"], vals["x_d_mm"], params)
     x_t = np.where(by_t, vals["x_t_mm"], parts.x_t_mm)  # slack rows keep the stroke given
     extra = [h for h in header if h not in _TABLE_OUT]
     out_cols = list(_TABLE_OUT) + extra
-    computed = {"x_t_mm": x_t, "x_b_mm": vals["x_b_mm"], "x_d_mm": vals["x_d_mm"],
-                "kappa_per_m": kappa, "friction_factor": parts.friction_factor,
-                "geometric_mm": parts.geometric_mm, "elastic_mm": parts.elastic_mm}
+    computed = {
+        "x_t_mm": x_t,
+        "x_b_mm": vals["x_b_mm"],
+        "x_d_mm": vals["x_d_mm"],
+        "kappa_per_m": kappa,
+        "friction_factor": parts.friction_factor,
+        "geometric_mm": parts.geometric_mm,
+        "elastic_mm": parts.elastic_mm,
+    }
     with atomic_write(out_file, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(out_cols)
         for i, r in enumerate(rows):
             w.writerow([f"{computed[c][i]:.10g}" for c in _TABLE_OUT] + [r[col[h]] for h in extra])
-    progress(f"wrote {n} rows to {out_file} ({int(by_t.sum())} from x_t_mm, "
-             f"{int((~by_t).sum())} from kappa_per_m)")
+    progress(
+        f"wrote {n} rows to {out_file} ({int(by_t.sum())} from x_t_mm, "
+        f"{int((~by_t).sum())} from kappa_per_m)"
+    )
 
 
 @command.command("plot")
-@click.option("--xb", "x_b", default="30,40,50,60", show_default=True,
-              help="Bending lengths X_b [mm], comma-separated (one curve each).")
-@click.option("--xd", "x_d", default="200,250", show_default=True,
-              help="Advancements X_d [mm], comma-separated (one panel each).")
-@click.option("--out", "out_file", type=click.Path(dir_okay=False), required=True,
-              help="Figure to write (PNG, SVG, PDF by suffix).")
-@click.option("--data", "data_file", type=click.Path(dir_okay=False), default=None,
-              help="Measurement CSV to overlay.")
-@click.option("--kappa-end", "kappa_end", type=click.FloatRange(min=0.0, min_open=True),
-              default=30.0, show_default=True, help="Curves run to the stroke giving this [1/m].")
+@click.option(
+    "--xb",
+    "x_b",
+    default="30,40,50,60",
+    show_default=True,
+    help="Bending lengths X_b [mm], comma-separated (one curve each).",
+)
+@click.option(
+    "--xd",
+    "x_d",
+    default="200,250",
+    show_default=True,
+    help="Advancements X_d [mm], comma-separated (one panel each).",
+)
+@click.option(
+    "--out",
+    "out_file",
+    type=click.Path(dir_okay=False),
+    required=True,
+    help="Figure to write (PNG, SVG, PDF by suffix).",
+)
+@click.option(
+    "--data",
+    "data_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Measurement CSV to overlay.",
+)
+@click.option(
+    "--kappa-end",
+    "kappa_end",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=30.0,
+    show_default=True,
+    help="Curves run to the stroke giving this [1/m].",
+)
 @_model_options
 def plot_cmd(x_b, x_d, out_file, data_file, kappa_end, params_file, sets) -> None:
     """Curvature against tendon stroke for each X_b at each X_d (the seed's Fig. 5)."""
@@ -221,14 +289,17 @@ def plot_cmd(x_b, x_d, out_file, data_file, kappa_end, params_file, sets) -> Non
     if not xbs or not xds:
         raise click.BadParameter("give at least one value", param_hint="--xb/--xd")
     data = load_measurements(data_file, limits=mech) if data_file else None
-    plot_curves(mech.params, x_b_mm=xbs, x_d_mm=xds, out=out_file, data=data,
-                kappa_end_per_m=kappa_end)
+    plot_curves(
+        mech.params, x_b_mm=xbs, x_d_mm=xds, out=out_file, data=data, kappa_end_per_m=kappa_end
+    )
     progress(f"wrote {out_file}")
 
 
 def _fit_text(fit) -> str:
-    lines = [f"fit of {', '.join(fit.free)} on {fit.n_points} points (dof {fit.dof}): "
-             f"{'converged' if fit.success else 'NOT converged'}"]
+    lines = [
+        f"fit of {', '.join(fit.free)} on {fit.n_points} points (dof {fit.dof}): "
+        f"{'converged' if fit.success else 'NOT converged'}"
+    ]
     lines.append(f"{'key':>12s} {'initial':>12s} {'estimate':>12s} {'std error':>11s}")
     for k in fit.free:
         init = fit.to_dict()["initial"][k]
@@ -240,11 +311,15 @@ def _fit_text(fit) -> str:
     lines.append(f"RMSE [1/m]: initial {fit.rmse_initial_per_m:.4g}, fitted {fit.rmse_per_m:.4g}")
     lines.append(f"{'X_d [mm]':>9s} {'X_b [mm]':>9s} {'n':>4s} {'initial':>9s} {'fitted':>9s}")
     for g in fit.groups:
-        lines.append(f"{g.x_d_mm:9g} {g.x_b_mm:9g} {g.n:4d} {g.rmse_initial_per_m:9.4g} "
-                     f"{g.rmse_fitted_per_m:9.4g}")
+        lines.append(
+            f"{g.x_d_mm:9g} {g.x_b_mm:9g} {g.n:4d} {g.rmse_initial_per_m:9.4g} "
+            f"{g.rmse_fitted_per_m:9.4g}"
+        )
     if fit.rmse_by_direction:
-        lines.append("RMSE by direction [1/m]: " + ", ".join(
-            f"{k} {v:.4g}" for k, v in fit.rmse_by_direction.items()))
+        lines.append(
+            "RMSE by direction [1/m]: "
+            + ", ".join(f"{k} {v:.4g}" for k, v in fit.rmse_by_direction.items())
+        )
     for w in fit.warnings:
         lines.append(f"warning: {w}")
     return "\n".join(lines)
@@ -252,13 +327,28 @@ def _fit_text(fit) -> str:
 
 @command.command("fit")
 @click.argument("data_file", type=click.Path(dir_okay=False))
-@click.option("--free", "free", default="eta,mu_inn,mu_poly", show_default=True,
-              help="Comma-separated parameter keys to fit (any numeric model keys).")
+@click.option(
+    "--free",
+    "free",
+    default="eta,mu_inn,mu_poly",
+    show_default=True,
+    help="Comma-separated parameter keys to fit (any numeric model keys).",
+)
 @_model_options
-@click.option("--out", "out_file", type=click.Path(dir_okay=False), required=True,
-              help="Fitted parameters TOML to write (top-level keys; use with --params).")
-@click.option("--report", "report_dir", type=click.Path(file_okay=False), default=None,
-              help="Folder for the report: fit.png (data vs model), group_rmse.csv, fit.json.")
+@click.option(
+    "--out",
+    "out_file",
+    type=click.Path(dir_okay=False),
+    required=True,
+    help="Fitted parameters TOML to write (top-level keys; use with --params).",
+)
+@click.option(
+    "--report",
+    "report_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Folder for the report: fit.png (data vs model), group_rmse.csv, fit.json.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the fit as JSON.")
 def fit_cmd(data_file, free, params_file, sets, out_file, report_dir, as_json) -> None:
     """Fit model parameters to measured curvature (nonlinear least squares on curvature).
@@ -277,11 +367,12 @@ def fit_cmd(data_file, free, params_file, sets, out_file, report_dir, as_json) -
         raise click.BadParameter("name at least one key", param_hint="--free")
     progress(f"fitting {', '.join(free_keys)} to {data.n} points from {data_file}")
     fit = fit_params(data, free=free_keys, params=mech.params)
-    comment = (f"fitted by `coast model fit` on {data_file} ({fit.n_points} points), free: "
-               f"{', '.join(fit.free)}; RMSE {fit.rmse_per_m:.4g} 1/m (initial "
-               f"{fit.rmse_initial_per_m:.4g})\n"
-               + "\n".join(f"{k} = {fit.estimates[k]:.6g} +- {fit.std_errors[k]:.3g}"
-                           for k in fit.free))
+    comment = (
+        f"fitted by `coast model fit` on {data_file} ({fit.n_points} points), free: "
+        f"{', '.join(fit.free)}; RMSE {fit.rmse_per_m:.4g} 1/m (initial "
+        f"{fit.rmse_initial_per_m:.4g})\n"
+        + "\n".join(f"{k} = {fit.estimates[k]:.6g} +- {fit.std_errors[k]:.3g}" for k in fit.free)
+    )
     write_params_toml(out_file, fit.params, comment=comment)
     paths = write_fit_report(report_dir, fit, data) if report_dir else None
     if as_json:

@@ -20,7 +20,6 @@ from importlib.metadata import PackageNotFoundError, version
 from .errors import CoastError
 from .fitting import CircleFit, LineFit, fit_circle, fit_circle_ransac, fit_line
 
-
 try:
     __version__ = version("coast-vision")
 except PackageNotFoundError:  # running from a source tree that is not installed

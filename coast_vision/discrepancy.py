@@ -1,4 +1,4 @@
-"""The model-discrepancy workflow: where model and measurement disagree, and which effect is missing.
+"""The model-discrepancy workflow: where model and measurement disagree, and what is missing.
 
 :func:`diagnose` runs the seed's hand loop (Eq. 1 missed friction; friction factors were added
 and tuned; a low-stroke non-linearity stayed unexplained) as a tool:
@@ -783,7 +783,8 @@ def _separate(a: str, b: str) -> str:
 def _fmt_ci(m: float, lo: float, hi: float, unit: str, scale: float = 1.0, digits: int = 2) -> str:
     if not math.isfinite(lo):
         return f"{m * scale:.{digits}f}{unit}"
-    return f"{m * scale:.{digits}f}{unit} (95 % CI {lo * scale:.{digits}f} to {hi * scale:.{digits}f}{unit})"
+    lo_s, hi_s = f"{lo * scale:.{digits}f}", f"{hi * scale:.{digits}f}"
+    return f"{m * scale:.{digits}f}{unit} (95 % CI {lo_s} to {hi_s}{unit})"
 
 
 def _unit_means(values: np.ndarray, units: np.ndarray) -> np.ndarray:
@@ -1314,7 +1315,8 @@ def read_command_log(path: str | Path) -> dict[str, np.ndarray]:
     missing = [c for c in need if c not in rows[0]]
     if missing:
         raise DataError(
-            f"{p}: missing column(s) {', '.join(missing)}; expected {', '.join(need)}[, direction, trial]"
+            f"{p}: missing column(s) {', '.join(missing)}; "
+            f"expected {', '.join(need)}[, direction, trial]"
         )
     out: dict[str, list] = {c: [] for c in need}
     opt = [c for c in ("direction", "trial") if c in rows[0]]
@@ -1429,7 +1431,8 @@ def report_markdown(rep: DiscrepancyReport) -> str:
     lines = [f"# Model discrepancy: base {rep.base}", ""]
     lines.append(
         f"{rep.n_points} points in {rep.n_sweeps} sweeps; noise {rep.noise_per_m:.3f} 1/m "
-        f"({rep.noise_source}); acceptance threshold on the CV RMSE {rep.threshold_cv_per_m:.3f} 1/m "
+        f"({rep.noise_source}); acceptance threshold on the CV RMSE "
+        f"{rep.threshold_cv_per_m:.3f} 1/m "
         "and a BIC drop > 10."
     )
     lines += [
@@ -1448,7 +1451,8 @@ def report_markdown(rep: DiscrepancyReport) -> str:
             if p.effect == st.effect
         )
         lines.append(
-            f"{i}. **{st.effect}**: RMSE {st.rmse_per_m:.3f} 1/m, CV RMSE {st.cv_rmse_per_m:.3f} 1/m "
+            f"{i}. **{st.effect}**: RMSE {st.rmse_per_m:.3f} 1/m, "
+            f"CV RMSE {st.cv_rmse_per_m:.3f} 1/m "
             f"(-{st.delta_cv_per_m:.3f}), BIC -{st.delta_bic:.1f}; {ps}"
         )
     lines += [

@@ -69,8 +69,15 @@ class Measurements:
     source: str = "arrays"
 
     def __post_init__(self) -> None:
-        for name in ("x_t_mm", "x_b_mm", "x_d_mm", "kappa_per_m", "direction", "trial",
-                     "kappa_std_per_m"):
+        for name in (
+            "x_t_mm",
+            "x_b_mm",
+            "x_d_mm",
+            "kappa_per_m",
+            "direction",
+            "trial",
+            "kappa_std_per_m",
+        ):
             value = getattr(self, name)
             if value is not None:
                 arr = np.array(value, copy=True)
@@ -140,8 +147,11 @@ class Measurements:
             Rows with bad values (listed by row number).
         """
         cols = {"x_t_mm": x_t_mm, "x_b_mm": x_b_mm, "x_d_mm": x_d_mm, "kappa_per_m": kappa_per_m}
-        for name, val in (("direction", direction), ("trial", trial),
-                          ("kappa_std_per_m", kappa_std_per_m)):
+        for name, val in (
+            ("direction", direction),
+            ("trial", trial),
+            ("kappa_std_per_m", kappa_std_per_m),
+        ):
             if val is not None:
                 cols[name] = val
         arrays = np.broadcast_arrays(*[np.asarray(v, dtype=object) for v in cols.values()])
@@ -287,7 +297,8 @@ def _check_columns(header: list[str], source: str) -> None:
         problems.append(f"missing column(s) {', '.join(missing)}")
     if problems:
         raise DataError(
-            f"{source}: " + "; ".join(problems)
+            f"{source}: "
+            + "; ".join(problems)
             + f". Required columns: {', '.join(REQUIRED_COLUMNS)};"
             f" optional: {', '.join(OPTIONAL_COLUMNS)}"
         )
@@ -315,8 +326,9 @@ def _parse_csv(text: str, source: str) -> tuple[dict[str, list[str]], list[int]]
         raise DataError(f"{source}: empty file (expected a header {','.join(REQUIRED_COLUMNS)})")
     if wrong:
         raise DataError(
-            _summarise(f"{source}: rows with a wrong number of fields (header has {len(header)})",
-                       wrong)
+            _summarise(
+                f"{source}: rows with a wrong number of fields (header has {len(header)})", wrong
+            )
         )
     table = {h: [r[j] for r in rows] for j, h in enumerate(header)}
     return table, lines
@@ -360,8 +372,10 @@ def load_measurements(path_or_frame: Any, *, limits: Any = None) -> Measurements
         cols = [str(c) for c in frame.columns]
         data = {c: list(np.asarray(frame[c], dtype=object)) for c in cols}
     elif isinstance(path_or_frame, Mapping):
-        data = {str(k): list(np.atleast_1d(np.asarray(v, dtype=object)))
-                for k, v in path_or_frame.items()}
+        data = {
+            str(k): list(np.atleast_1d(np.asarray(v, dtype=object)))
+            for k, v in path_or_frame.items()
+        }
     else:
         raise DataError(
             f"cannot read measurements from {type(path_or_frame).__name__}; pass a CSV path or "
@@ -391,4 +405,3 @@ def write_measurements(path: str | Path, m: Measurements) -> None:
                     for c, a in zip(cols, arrays, strict=True)
                 ]
             )
-

@@ -267,8 +267,7 @@ def _coerce(key: str, value: Any) -> Any:
 def _range_error(key: str, value: float, extra: str = "") -> ParamsError:
     meaning = _RANGES[key][4] if key in _RANGES else key
     msg = (
-        f"model parameter {key} = {value:g} is out of range: "
-        f"{meaning} must be in {_fmt_range(key)}"
+        f"model parameter {key} = {value:g} is out of range: {meaning} must be in {_fmt_range(key)}"
     )
     if extra:
         msg = f"model parameter {key} = {value:g} is out of range: {extra}"
@@ -285,7 +284,8 @@ def _validate(p: ModelParams) -> None:
         if not (ok_lo and ok_hi):
             if key == "kappa_pc_per_m" and v < 0:
                 raise _range_error(
-                    key, v,
+                    key,
+                    v,
                     "must be >= 0; a pre-curvature toward the backbone mirrors the tendon "
                     "geometry (arm delta_w - ybar), which this model does not cover",
                 )
@@ -576,9 +576,7 @@ def _asfloat(x: Any) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------
 
 
-def tendon_path_length(
-    kappa_per_m: Any, x_b_mm: Any, params: ModelParams
-) -> tuple[Any, Any, Any]:
+def tendon_path_length(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> tuple[Any, Any, Any]:
     """Tendon length inside the bending segment, tangent + arc path (section 3.2).
 
     Parameters
@@ -967,8 +965,10 @@ def curvature(
             b[live] = np.where(left, bl, x)
             fb[live] = np.where(left, fbl, fx)
             side[live] = np.where(left, 1, -1)
-            conv = (fx == 0) | (b[live] - a[live] <= tol_per_m) | (
-                np.abs(fx) <= 1e-15 * np.maximum(1.0, np.abs(t[live]))
+            conv = (
+                (fx == 0)
+                | (b[live] - a[live] <= tol_per_m)
+                | (np.abs(fx) <= 1e-15 * np.maximum(1.0, np.abs(t[live])))
             )
             res[live[conv]] = x[conv]
             live = live[~conv]
@@ -1415,8 +1415,15 @@ def fit_bounds(key: str, params: ModelParams) -> tuple[float, float]:
     if key == "i_out_mm4":
         return (start / 4, start * 4)
     lo, hi, _, _, _ = _RANGES[key]
-    if key in ("eta", "mu_inn", "mu_poly", "alpha_o_rad", "alpha_path_rad", "kappa_pc_per_m",
-               "wound_length_mm"):
+    if key in (
+        "eta",
+        "mu_inn",
+        "mu_poly",
+        "alpha_o_rad",
+        "alpha_path_rad",
+        "kappa_pc_per_m",
+        "wound_length_mm",
+    ):
         if key == "kappa_pc_per_m":
             hi = min(hi, 0.5 * section_properties(params).kappa_max_per_m)
         if key == "wound_length_mm":
@@ -1520,8 +1527,17 @@ def fit_params(
     # strictly inside for the trust-region method
     span = hi - lo
     x0 = np.minimum(np.maximum(x0, lo + 1e-10 * span), hi - 1e-10 * span)
-    res = least_squares(resid, x0, bounds=(lo, hi), x_scale="jac", method="trf",
-                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200 * (p + 1))
+    res = least_squares(
+        resid,
+        x0,
+        bounds=(lo, hi),
+        x_scale="jac",
+        method="trf",
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        max_nfev=200 * (p + 1),
+    )
     fitted = make(res.x)
     k_fit = model_kappa(fitted)
     r = k_fit - kap
@@ -1552,8 +1568,11 @@ def fit_params(
                     "more X_b / X_d settings"
                 )
     for j, k in enumerate(free):
-        if res.active_mask[j] != 0 or np.isclose(res.x[j], lo[j], rtol=0, atol=1e-9 * span[j]) \
-                or np.isclose(res.x[j], hi[j], rtol=0, atol=1e-9 * span[j]):
+        if (
+            res.active_mask[j] != 0
+            or np.isclose(res.x[j], lo[j], rtol=0, atol=1e-9 * span[j])
+            or np.isclose(res.x[j], hi[j], rtol=0, atol=1e-9 * span[j])
+        ):
             side = "lower" if abs(res.x[j] - lo[j]) <= abs(res.x[j] - hi[j]) else "upper"
             warns.append(
                 f"{k} ended at its {side} bound {lo[j] if side == 'lower' else hi[j]:g}; "

@@ -341,9 +341,11 @@ def _masks(gray8: np.ndarray, small: np.ndarray, f: int, settings: WallSettings)
                         borderValue=0)
     if f == 1:
         fov, inner = m, inner_s.copy()
-    else:
-        fov = cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST)
-        inner = cv2.resize(inner_s, (w, h), interpolation=cv2.INTER_NEAREST)
+    else:  # one upsampling for both masks: bit 0 = field, bit 1 = inner
+        both = cv2.resize(cv2.add(m, cv2.add(inner_s, inner_s)), (w, h),
+                          interpolation=cv2.INTER_NEAREST)
+        fov = cv2.bitwise_and(both, 1)
+        inner = cv2.threshold(both, 1, 1, cv2.THRESH_BINARY)[1]
     b = max(settings.fov_margin_px, 1)
     inner[:b, :] = 0
     inner[-b:, :] = 0
@@ -439,8 +441,9 @@ def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
     if vsm.sum() * f * f < 100:
         raise NoVesselFound("no field of view: the frame is (nearly) all black or text; check "
                             "the frame and --roi")
-    vals = small[vsm & (small < settings.text_level)]
-    if vals.size == 0:
+    sub = small[::2, ::2]
+    vals = sub[vsm[::2, ::2] & (sub < settings.text_level)]
+    if vals.size < 50:
         vals = small[vsm]
     p_lo, med, p_hi = np.percentile(vals, [1, 50, 99])
     small = small.copy()
@@ -463,6 +466,8 @@ def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
     sig = settings.blur_sigma_px
     devb = cv2.GaussianBlur(dev, (0, 0), sig) if sig > 0 else dev
     grid = devb[:sh * f:f, :sw * f:f]
+    if grid.size > 40000:  # every other grid point is plenty for two percentiles
+        grid, inner_s = grid[::2, ::2], inner_s[::2, ::2]
     core = inner_s > 0
     sample = grid[core] if core.any() else grid.ravel()
     base, top = np.percentile(sample, [50, 99.5])
@@ -482,10 +487,23 @@ def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
 
 
 def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Nearest-pixel values at (x, y) (clipped to the image)."""
     h, w = img.shape
-    xi = np.clip(np.rint(x).astype(np.intp), 0, w - 1)
-    yi = np.clip(np.rint(y).astype(np.intp), 0, h - 1)
+    xi = (np.asarray(x) + 0.5).astype(np.intp)
+    yi = (np.asarray(y) + 0.5).astype(np.intp)
+    np.clip(xi, 0, w - 1, out=xi)
+    np.clip(yi, 0, h - 1, out=yi)
     return img[yi, xi]
+
+
+def _stamp(shape, xs: np.ndarray, ys: np.ndarray, values, dtype) -> np.ndarray:
+    """An image with ``values`` at the points and their 4 neighbours (so that a ray stepping
+    one pixel at a time cannot slip diagonally through a thin 8-connected curve)."""
+    h, w = shape
+    img = np.zeros((h, w), dtype)
+    for dx, dy in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)):
+        img[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)] = values
+    return img
 
 
 def _edge_chains(edges: np.ndarray, settings: WallSettings):
@@ -588,12 +606,9 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
         median distance between facing walls; ``votes``: rays that found the facing wall;
         ``second``: votes of the best vessel candidate on chains disjoint from the chosen one.
     """
-    import cv2
 
     h, w = shape
-    lab_img = np.zeros((h, w), np.uint16 if lbl.max(initial=0) < 65535 else np.float32)
-    lab_img[ys, xs] = lbl
-    lab_img = cv2.dilate(lab_img, np.ones((3, 3), np.uint8))
+    lab_img = _stamp((h, w), xs, ys, lbl, np.uint16 if lbl.max(initial=0) < 65535 else np.int32)
     n = xs.size
     step = max(1, n // 400)
     sel = np.arange(0, n, step)
@@ -889,7 +904,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     rc = None
     if arc_sel.sum() >= settings.min_arc_points:
         try:
-            cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=128, rng=0,
+            cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=64, rng=0,
                                          method="hyper")
             if inl.sum() >= settings.min_arc_points and math.isfinite(cf0.radius):
                 sel_idx = np.nonzero(arc_sel)[0]
@@ -1080,9 +1095,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     # narrower, and the vessel's rounded end faces nothing
     step = max(1, int(math.ceil(xo.size / (2 * s.max_points_per_wall))))
     xo, yo, lo, nxo, nyo = xo[::step], yo[::step], lo[::step], nxo[::step], nyo[::step]
-    hit_img = np.zeros((h, w), np.uint8)
-    hit_img[yo, xo] = 1
-    hit_img = cv2.dilate(hit_img, np.ones((3, 3), np.uint8))
+    hit_img = _stamp((h, w), xo, yo, 1, np.uint8)
     jmin = max(3, int(0.6 * width_px))
     dist = _facing_distance(xo.astype(float), yo.astype(float), nxo, nyo, hit_img, jmin,
                             int(math.ceil(1.4 * width_px)) + 2)

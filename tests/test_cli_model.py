@@ -38,8 +38,21 @@ def test_stroke_and_curvature_worked_example():
 
 
 def test_set_and_params_file(tmp_path):
-    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--set", "eta=1", "--set",
-            "mu_inn=0", "--set", "mu_poly=0")
+    r = run(
+        "stroke",
+        "--kappa",
+        10,
+        "--xb",
+        40,
+        "--xd",
+        330,
+        "--set",
+        "eta=1",
+        "--set",
+        "mu_inn=0",
+        "--set",
+        "mu_poly=0",
+    )
     assert float(r.output) == pytest.approx(0.205, abs=5e-4)
     f = tmp_path / "p.toml"
     f.write_text("eta = 1.0\nmu_inn = 0.0\nmu_poly = 0.0\n")
@@ -91,8 +104,9 @@ def _data(tmp_path, truth, seed=0):
 
 def test_plot_writes_a_figure(tmp_path):
     out = tmp_path / "fig5.png"
-    r = run("plot", "--xb", "30,40,50,60", "--xd", "200,250", "--out", out, "--data",
-            _data(tmp_path, P))
+    r = run(
+        "plot", "--xb", "30,40,50,60", "--xd", "200,250", "--out", out, "--data", _data(tmp_path, P)
+    )
     assert r.exit_code == 0, r.output
     assert out.stat().st_size > 20000
     r = run("plot", "--xb", "30,x", "--out", out)

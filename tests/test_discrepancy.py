@@ -196,7 +196,7 @@ def test_without_direction_hysteresis_is_not_tested():
 
 
 def test_end_to_end_camera_frames_with_hidden_effect():
-    """A plant with hidden spool friction, imaged by the camera renderer, measured by measure_tip."""
+    """Hidden spool friction, imaged by the camera renderer and measured by measure_tip."""
     from coast_vision.sim.camera import render
 
     des = PlantDesign(x_b_mm=(30.0, 50.0), x_d_mm=(200.0, 250.0), n_steps=7, kappa_max_per_m=25.0)

@@ -37,14 +37,24 @@ def test_load_good_file(tmp_path):
 def test_round_trip_through_writer(tmp_path):
     rng = np.random.default_rng(1)
     m = Measurements.from_arrays(
-        rng.uniform(0, 2, 10), 40.0, 200.0, rng.normal(10, 3, 10),
-        direction=np.where(np.arange(10) < 5, 1, -1), kappa_std_per_m=0.2,
+        rng.uniform(0, 2, 10),
+        40.0,
+        200.0,
+        rng.normal(10, 3, 10),
+        direction=np.where(np.arange(10) < 5, 1, -1),
+        kappa_std_per_m=0.2,
     )
     f = tmp_path / "out.csv"
     write_measurements(f, m)
     back = load_measurements(f)
-    assert back.columns == ("x_t_mm", "x_b_mm", "x_d_mm", "kappa_per_m", "direction",
-                            "kappa_std_per_m")
+    assert back.columns == (
+        "x_t_mm",
+        "x_b_mm",
+        "x_d_mm",
+        "kappa_per_m",
+        "direction",
+        "kappa_std_per_m",
+    )
     for c in m.columns:
         assert np.array_equal(getattr(back, c), getattr(m, c))
 
@@ -52,8 +62,11 @@ def test_round_trip_through_writer(tmp_path):
 def test_missing_and_misspelt_columns(tmp_path):
     f = tmp_path / "bad.csv"
     f.write_text("x_t_mm,x_b_mm,xd_mm,kappa_per_m\n0.1,30,200,1\n")
-    with pytest.raises(DataError, match=r"unknown column 'xd_mm' \(did you mean x_d_mm\?\).*"
-                                        r"missing column\(s\) x_d_mm"):
+    with pytest.raises(
+        DataError,
+        match=r"unknown column 'xd_mm' \(did you mean x_d_mm\?\).*"
+        r"missing column\(s\) x_d_mm",
+    ):
         load_measurements(f)
     f.write_text("x_t_mm,x_b_mm,kappa_per_m\n0.1,30,1\n")
     with pytest.raises(DataError, match=r"missing column\(s\) x_d_mm"):
@@ -64,12 +77,12 @@ def test_bad_values_are_listed_with_row_numbers(tmp_path):
     f = tmp_path / "bad.csv"
     f.write_text(
         "x_t_mm,x_b_mm,x_d_mm,kappa_per_m,direction\n"
-        "0.1,30,200,1,1\n"       # row 1, line 2
-        "abc,30,200,1,1\n"       # row 2: non-numeric
-        "0.2,30,200,nan,1\n"     # row 3: non-finite
-        "0.2,90,200,1,1\n"       # row 4: x_b past its limit
-        "0.2,30,200,1,0\n"       # row 5: bad direction
-        "7.0,30,200,1,-1\n"      # row 6: x_t past its limit
+        "0.1,30,200,1,1\n"  # row 1, line 2
+        "abc,30,200,1,1\n"  # row 2: non-numeric
+        "0.2,30,200,nan,1\n"  # row 3: non-finite
+        "0.2,90,200,1,1\n"  # row 4: x_b past its limit
+        "0.2,30,200,1,0\n"  # row 5: bad direction
+        "7.0,30,200,1,-1\n"  # row 6: x_t past its limit
     )
     with pytest.raises(DataError) as exc:
         load_measurements(f)
@@ -110,8 +123,15 @@ def test_wrong_field_count_empty_and_missing_file(tmp_path):
 
 
 def test_mapping_input_and_from_arrays_validation():
-    m = load_measurements({"x_t_mm": [0.1, 0.2], "x_b_mm": [30, 30], "x_d_mm": [200, 200],
-                           "kappa_per_m": [1.0, 2.0], "kappa_std_per_m": [0.2, 0.3]})
+    m = load_measurements(
+        {
+            "x_t_mm": [0.1, 0.2],
+            "x_b_mm": [30, 30],
+            "x_d_mm": [200, 200],
+            "kappa_per_m": [1.0, 2.0],
+            "kappa_std_per_m": [0.2, 0.3],
+        }
+    )
     assert m.kappa_std_per_m.tolist() == [0.2, 0.3]
     with pytest.raises(DataError, match="kappa_std_per_m must be positive: row 2"):
         Measurements.from_arrays([0.1, 0.2], 30, 200, [1, 2], kappa_std_per_m=[0.1, 0.0])

@@ -167,8 +167,12 @@ def test_worked_example_pre_curvature_variants():
 
 @pytest.mark.parametrize(
     "x_b,kappa,tangent,linear",
-    [(5, 10, 0.0150, 0.0171), (10, 20, 0.0643, 0.0683), (40, 40, 0.5397, 0.5460),
-     (75, 5, 0.1258, 0.1280)],
+    [
+        (5, 10, 0.0150, 0.0171),
+        (10, 20, 0.0643, 0.0683),
+        (40, 40, 0.5397, 0.5460),
+        (75, 5, 0.1258, 0.1280),
+    ],
 )
 def test_stroke_table_of_section_3_2(x_b, kappa, tangent, linear):
     assert geometric_stroke(kappa, x_b, P) == pytest.approx(tangent, abs=1e-4)
@@ -288,8 +292,13 @@ def test_york_stroke_model_option():
 
 @pytest.mark.parametrize(
     "pp",
-    [P, P.replace(kappa_pc_per_m=2.0), P.replace(stroke_model="york"),
-     P.replace(kappa_pc_per_m=1.0, elastic_reference="kappa_minus_pc"), NO_FRICTION],
+    [
+        P,
+        P.replace(kappa_pc_per_m=2.0),
+        P.replace(stroke_model="york"),
+        P.replace(kappa_pc_per_m=1.0, elastic_reference="kappa_minus_pc"),
+        NO_FRICTION,
+    ],
     ids=["default", "pc2", "york", "pc_minus", "nofriction"],
 )
 def test_curvature_round_trip_vectorised(pp):
@@ -485,8 +494,9 @@ def test_fit_single_key_and_string_free():
     from coast_vision.measurements import Measurements
 
     sign = np.where(np.arange(data.n) % 2 == 0, 1, -1)
-    hyst = Measurements.from_arrays(data.x_t_mm, data.x_b_mm, data.x_d_mm,
-                                    data.kappa_per_m - 0.5 * sign, direction=sign)
+    hyst = Measurements.from_arrays(
+        data.x_t_mm, data.x_b_mm, data.x_d_mm, data.kappa_per_m - 0.5 * sign, direction=sign
+    )
     fit_h = fit_params(hyst, free="mu_inn", params=P)
     assert set(fit_h.rmse_by_direction) == {"pulling", "releasing"}
     assert fit_h.rmse_by_direction["pulling"] == pytest.approx(0.5, abs=0.1)

@@ -80,8 +80,7 @@ def plot_curves(
         xds = xds + extra
         xbs = sorted(set(xbs) | set(np.round(data.x_b_mm, 6).tolist()))
     cols = dict(zip(xbs, _colours(len(xbs)), strict=True))
-    fig, axes = plt.subplots(1, len(xds), figsize=(5.2 * len(xds), 4.4), squeeze=False,
-                             sharey=True)
+    fig, axes = plt.subplots(1, len(xds), figsize=(5.2 * len(xds), 4.4), squeeze=False, sharey=True)
     kmax = section_properties(params).kappa_max_per_m
     for ax, xd in zip(axes[0], xds, strict=True):
         for xb in xbs:
@@ -99,18 +98,29 @@ def plot_curves(
                 sel = np.isclose(data.x_d_mm, xd) & np.isclose(data.x_b_mm, xb)
                 if np.any(sel):
                     first = not any(h.get_label() == "measured" for h in ax.lines)
-                    ax.plot(data.x_t_mm[sel], data.kappa_per_m[sel], "o", ms=4, mfc="none",
-                            color=cols[xb], label="measured" if first else "_nolegend_")
+                    ax.plot(
+                        data.x_t_mm[sel],
+                        data.kappa_per_m[sel],
+                        "o",
+                        ms=4,
+                        mfc="none",
+                        color=cols[xb],
+                        label="measured" if first else "_nolegend_",
+                    )
         ax.set_title(f"$X_d$ = {xd:g} mm")
         ax.set_xlabel("tendon stroke $X_t$ [mm]")
         ax.grid(alpha=0.3)
         ax.set_xlim(left=0)
     axes[0][0].set_ylabel(r"curvature $\kappa$ [1/m]")
     axes[0][0].legend(fontsize=8, loc="lower right", title="model (lines)", title_fontsize=8)
-    fig.suptitle(title or (
-        f"bending-joint model: $\\eta$ = {params.eta:.5g}, $\\mu_{{inn}}$ = {params.mu_inn:.3g}, "
-        f"$\\mu_{{poly}}$ = {params.mu_poly:.3g}"
-    ))
+    fig.suptitle(
+        title
+        or (
+            f"bending-joint model: $\\eta$ = {params.eta:.5g}, "
+            f"$\\mu_{{inn}}$ = {params.mu_inn:.3g}, "
+            f"$\\mu_{{poly}}$ = {params.mu_poly:.3g}"
+        )
+    )
     fig.tight_layout()
     save_figure_atomic(fig, out, dpi=120)
     plt.close(fig)
@@ -140,8 +150,9 @@ def plot_fit(fit: Any, data: Any, *, out: str | Path) -> Path:
     xbs = sorted(set(np.round(data.x_b_mm, 6).tolist()))
     cols = dict(zip(xbs, _colours(len(xbs)), strict=True))
     ncol = len(xds) + 1
-    fig, axes = plt.subplots(2, ncol, figsize=(4.8 * ncol, 7.6), squeeze=False,
-                             gridspec_kw={"height_ratios": [2.2, 1]})
+    fig, axes = plt.subplots(
+        2, ncol, figsize=(4.8 * ncol, 7.6), squeeze=False, gridspec_kw={"height_ratios": [2.2, 1]}
+    )
     rmse = {(g.x_d_mm, g.x_b_mm): g.rmse_fitted_per_m for g in fit.groups}
     for c, xd in enumerate(xds):
         ax, axr = axes[0][c], axes[1][c]
@@ -154,17 +165,26 @@ def plot_fit(fit: Any, data: Any, *, out: str | Path) -> Path:
             _, k0 = _curve(fit.initial_params, xb, xd, xmax)
             ax.plot(xt, k, color=cols[xb], lw=2)
             ax.plot(xt, k0, color=cols[xb], lw=1, ls="--", alpha=0.7)
-            ax.plot(data.x_t_mm[sel], data.kappa_per_m[sel], "o", ms=3.5, mfc="none",
-                    color=cols[xb],
-                    label=f"$X_b$ = {xb:g} mm (RMSE {rmse.get((xd, xb), np.nan):.2f} 1/m)")
-            axr.plot(data.x_t_mm[sel], fit.residuals_per_m[sel], "o-", ms=3, lw=0.8,
-                     color=cols[xb])
+            ax.plot(
+                data.x_t_mm[sel],
+                data.kappa_per_m[sel],
+                "o",
+                ms=3.5,
+                mfc="none",
+                color=cols[xb],
+                label=f"$X_b$ = {xb:g} mm (RMSE {rmse.get((xd, xb), np.nan):.2f} 1/m)",
+            )
+            axr.plot(data.x_t_mm[sel], fit.residuals_per_m[sel], "o-", ms=3, lw=0.8, color=cols[xb])
         ax.set_title(f"$X_d$ = {xd:g} mm")
         ax.set_xlabel("tendon stroke $X_t$ [mm]")
         ax.set_ylabel(r"curvature $\kappa$ [1/m]")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7.5, loc="lower right", title="solid: fitted, dashed: initial",
-                  title_fontsize=7.5)
+        ax.legend(
+            fontsize=7.5,
+            loc="lower right",
+            title="solid: fitted, dashed: initial",
+            title_fontsize=7.5,
+        )
         axr.axhline(0.0, color="k", lw=0.8)
         axr.set_xlabel("tendon stroke $X_t$ [mm]")
         axr.set_ylabel(r"model $-$ data [1/m]")
@@ -175,30 +195,50 @@ def plot_fit(fit: Any, data: Any, *, out: str | Path) -> Path:
     lines = ["estimate ± standard error", ""]
     for k in fit.free:
         lines.append(f"{k:>10s} = {fit.estimates[k]:.5g} ± {fit.std_errors[k]:.2g}")
-    lines += ["", f"RMSE fitted  {fit.rmse_per_m:.3f} 1/m",
-              f"RMSE initial {fit.rmse_initial_per_m:.3f} 1/m",
-              f"n = {fit.n_points}, dof = {fit.dof}", ""]
+    lines += [
+        "",
+        f"RMSE fitted  {fit.rmse_per_m:.3f} 1/m",
+        f"RMSE initial {fit.rmse_initial_per_m:.3f} 1/m",
+        f"n = {fit.n_points}, dof = {fit.dof}",
+        "",
+    ]
     if len(fit.free) > 1:
         lines.append("correlation:")
         for i, k in enumerate(fit.free):
             row = " ".join(f"{v:+.2f}" for v in fit.correlation[i])
             lines.append(f"{k:>10s} {row}")
-    ax.text(0.0, 1.0, "\n".join(lines), va="top", ha="left", family="monospace", fontsize=9,
-            transform=ax.transAxes)
+    ax.text(
+        0.0,
+        1.0,
+        "\n".join(lines),
+        va="top",
+        ha="left",
+        family="monospace",
+        fontsize=9,
+        transform=ax.transAxes,
+    )
     if fit.warnings:
         import textwrap
 
         wtxt = "\n".join(textwrap.fill("! " + w, 48) for w in fit.warnings)
-        ax.text(0.0, 0.02, wtxt, va="bottom", ha="left", fontsize=7.5, color="firebrick",
-                transform=ax.transAxes)
+        ax.text(
+            0.0,
+            0.02,
+            wtxt,
+            va="bottom",
+            ha="left",
+            fontsize=7.5,
+            color="firebrick",
+            transform=ax.transAxes,
+        )
     # group RMSE bars
     axb = axes[1][-1]
     labels = [f"{g.x_d_mm:g}/{g.x_b_mm:g}" for g in fit.groups]
     x = np.arange(len(labels))
-    axb.bar(x - 0.2, [g.rmse_initial_per_m for g in fit.groups], 0.4, label="initial",
-            color="0.7")
-    axb.bar(x + 0.2, [g.rmse_fitted_per_m for g in fit.groups], 0.4, label="fitted",
-            color="tab:blue")
+    axb.bar(x - 0.2, [g.rmse_initial_per_m for g in fit.groups], 0.4, label="initial", color="0.7")
+    axb.bar(
+        x + 0.2, [g.rmse_fitted_per_m for g in fit.groups], 0.4, label="fitted", color="tab:blue"
+    )
     axb.set_xticks(x, labels, rotation=45, fontsize=7.5)
     axb.set_xlabel("$X_d$ / $X_b$ [mm]")
     axb.set_ylabel("RMSE [1/m]")

@@ -1,1 +1,4 @@
-"""Renderers and a plant with known ground truth (for tests, samples and demos; never imported by the stages)."""
+"""Renderers and a plant with known ground truth.
+
+For tests, samples and demos; the stages never import it.
+"""
