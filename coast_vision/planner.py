@@ -606,6 +606,15 @@ class Plan:
     def duration_s(self) -> float:
         return float(self.t_s[-1])
 
+    def __repr__(self) -> str:
+        return (
+            f"Plan({self.n} rows, {self.duration_s:.2f} s at {self.settings.rate_hz:g} Hz, "
+            f"x_t max {float(self.x_t_mm.max()):.3f} mm, "
+            f"x_b max {float(self.x_b_mm.max()):.1f} mm, "
+            f"x_d {float(self.x_d_mm[0]):.1f}->{float(self.x_d_mm[-1]):.1f} mm, "
+            f"strategy {self.settings.strategy})"
+        )
+
     @property
     def s_target_mm(self) -> np.ndarray:
         """Arc length of the target tip position for each row (``X_d - x_d_start_mm`` except
