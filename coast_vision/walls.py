@@ -20,8 +20,10 @@ of radius delta - r and delta + r about C, so delta is the mean of the two wall 
 
 The start point is ``start_px`` when given; otherwise the point where the centreline enters the
 field of view (the image intensifier's circle, the ROI and the image border) on the straight
-side. The straight side (the entry) is the straight part nearest ``start_px`` when it is given,
-else the straight part with the most wall pixels (the longer visible straight).
+side, or where the vessel itself begins if it begins inside the view (the opacity on the
+centreline drops to background). The straight side (the entry) is the straight part nearest
+``start_px`` when it is given, else the straight part that extends farther along its heading
+(the longer visible straight).
 
 Steps (one function each, in this order)
 ----------------------------------------
@@ -220,8 +222,9 @@ class PathEstimate:
         Screen turn seen along the direction of travel (y down).
     start_px : (x, y)
         The start point S projected onto the straight centreline.
-    start_source : {"given", "fov_entry"}
-        Whether S came from ``start_px`` or from where the centreline enters the field of view.
+    start_source : {"given", "fov_entry", "vessel_start"}
+        Whether S came from ``start_px``, from where the centreline enters the field of view, or
+        from where the vessel begins inside the view.
     tangent_px : ((x, y), (x, y))
         T1 (where the curve begins) and T2 (where it ends).
     center_px : (x, y)
@@ -441,9 +444,8 @@ def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
     if vsm.sum() * f * f < 100:
         raise NoVesselFound("no field of view: the frame is (nearly) all black or text; check "
                             "the frame and --roi")
-    sub = small[::2, ::2]
-    vals = sub[vsm[::2, ::2] & (sub < settings.text_level)]
-    if vals.size < 50:
+    vals = small[vsm & (small < settings.text_level)]
+    if vals.size == 0:
         vals = small[vsm]
     p_lo, med, p_hi = np.percentile(vals, [1, 50, 99])
     small = small.copy()
@@ -466,8 +468,6 @@ def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
     sig = settings.blur_sigma_px
     devb = cv2.GaussianBlur(dev, (0, 0), sig) if sig > 0 else dev
     grid = devb[:sh * f:f, :sw * f:f]
-    if grid.size > 40000:  # every other grid point is plenty for two percentiles
-        grid, inner_s = grid[::2, ::2], inner_s[::2, ::2]
     core = inner_s > 0
     sample = grid[core] if core.any() else grid.ravel()
     base, top = np.percentile(sample, [50, 99.5])
@@ -489,19 +489,20 @@ def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
 def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Nearest-pixel values at (x, y) (clipped to the image)."""
     h, w = img.shape
-    xi = (np.asarray(x) + 0.5).astype(np.intp)
-    yi = (np.asarray(y) + 0.5).astype(np.intp)
+    xi = np.rint(x).astype(np.intp)
+    yi = np.rint(y).astype(np.intp)
     np.clip(xi, 0, w - 1, out=xi)
     np.clip(yi, 0, h - 1, out=yi)
     return img[yi, xi]
 
 
 def _stamp(shape, xs: np.ndarray, ys: np.ndarray, values, dtype) -> np.ndarray:
-    """An image with ``values`` at the points and their 4 neighbours (so that a ray stepping
-    one pixel at a time cannot slip diagonally through a thin 8-connected curve)."""
+    """An image with ``values`` at the points and their 8 neighbours (a 3x3 dilation, so that
+    a ray stepping one pixel at a time cannot slip through a thin 8-connected curve)."""
     h, w = shape
     img = np.zeros((h, w), dtype)
-    for dx, dy in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)):
+    for dx, dy in ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1),
+                   (0, 0)):
         img[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)] = values
     return img
 
@@ -904,7 +905,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     rc = None
     if arc_sel.sum() >= settings.min_arc_points:
         try:
-            cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=64, rng=0,
+            cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=128, rng=0,
                                          method="hyper")
             if inl.sum() >= settings.min_arc_points and math.isfinite(cf0.radius):
                 sel_idx = np.nonzero(arc_sel)[0]
@@ -981,20 +982,30 @@ def _foot(c: np.ndarray, p0: np.ndarray, u: np.ndarray) -> np.ndarray:
     return p0 + np.dot(c - p0, u) * u
 
 
-def _fov_entry(t1: np.ndarray, u: np.ndarray, valid: np.ndarray) -> np.ndarray:
+def _fov_entry(t1: np.ndarray, u: np.ndarray, valid: np.ndarray, opac: np.ndarray | None = None,
+               level: float = 0.0, gap_px: int = 3) -> tuple[np.ndarray, bool]:
+    """Where the straight centreline, followed back from T1, leaves the field of view (or the
+    vessel: the opacity on it stays below ``level`` for ``gap_px`` samples in a row), and
+    whether it was the vessel that ended first."""
     h, w = valid.shape
-    L = float(h + w)
-    ts = np.arange(0.0, L, 1.0)
+    ts = np.arange(0.0, float(h + w), 1.0)
     px = t1[0] - ts * u[0]
     py = t1[1] - ts * u[1]
     inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
     ok = inside.copy()
-    ok[inside] = _sample(valid.astype(np.uint8), px[inside], py[inside]) > 0
-    bad = np.nonzero(~ok)[0]
-    j = int(bad[0]) if bad.size else ts.size
-    # halfway between the last sample inside and the first outside
-    t = max(j - 0.5, 0.0) if bad.size else float(ts[-1])
-    return np.array([t1[0] - t * u[0], t1[1] - t * u[1]])
+    ok[inside] = _sample(valid, px[inside], py[inside]) > 0
+    j_fov = int(np.argmin(ok)) if not ok.all() else ts.size
+    j = j_fov
+    if opac is not None and j_fov > 0:
+        low = _sample(opac, px[:j_fov], py[:j_fov]) < level
+        if low.size >= gap_px:
+            run = np.convolve(low.astype(np.int32), np.ones(gap_px, np.int32), mode="valid")
+            hits = np.nonzero(run >= gap_px)[0]
+            if hits.size:
+                j = int(hits[0])
+    # halfway between the last sample on the vessel in view and the first off it
+    t = max(j - 0.5, 0.0) if j < ts.size else float(ts[-1])
+    return np.array([t1[0] - t * u[0], t1[1] - t * u[1]]), j < j_fov
 
 
 def extract_path(image: np.ndarray, *, mm_per_px: float,
@@ -1011,7 +1022,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         Pixel spacing in the image plane (mm per pixel).
     start_px : (x, y), optional
         The start point S in pixels (y down). Default: where the centreline enters the field of
-        view on the straight side.
+        view on the straight side (or where the vessel begins, if that is inside the view).
     roi : (x0, y0, x1, y1), optional
         Only this rectangle (pixels, inclusive-exclusive) is analysed; coordinates in the result
         stay in the full frame.
@@ -1153,12 +1164,12 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks], entry,
                     s),
     ]
-    return _combine(fits, opac_shape=(h, w), valid=fov, offset=(ox, oy),
+    return _combine(fits, opac=opac, valid=fov, offset=(ox, oy),
                     mm_per_px=mm_per_px, start_px=start_px, width_px=width_px,
                     edges_px=all_edges, settings=s)
 
 
-def _combine(fits: list[_Wall], *, opac_shape, valid, offset, mm_per_px, start_px, width_px,
+def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, width_px,
              edges_px, settings) -> PathEstimate:
     ox, oy = offset
     off = np.array([ox, oy], float)
@@ -1241,8 +1252,8 @@ def _combine(fits: list[_Wall], *, opac_shape, valid, offset, mm_per_px, start_p
         sp = np.array(start_px, float) - off
         source = "given"
     else:
-        sp = _fov_entry(t1, u1, valid)
-        source = "fov_entry"
+        sp, ended = _fov_entry(t1, u1, valid, opac, OP_BASE + settings.vessel_fraction * OP_CORE)
+        source = "vessel_start" if ended else "fov_entry"
     s_proj = _foot(sp, p_mid, u1)
     a_px = float(np.dot(t1 - s_proj, u1))
     if a_px < -2.0 / mm_per_px:
