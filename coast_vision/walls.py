@@ -500,11 +500,12 @@ def _stamp(shape, xs: np.ndarray, ys: np.ndarray, values, dtype) -> np.ndarray:
     """An image with ``values`` at the points and their 8 neighbours (a 3x3 dilation, so that
     a ray stepping one pixel at a time cannot slip through a thin 8-connected curve)."""
     h, w = shape
-    img = np.zeros((h, w), dtype)
-    for dx, dy in ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1),
-                   (0, 0)):
-        img[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)] = values
-    return img
+    pad = np.zeros((h + 2, w + 2), dtype)
+    flat = pad.ravel()
+    base = (ys + 1) * (w + 2) + (xs + 1)
+    for d in (-(w + 2) - 1, -(w + 2), -(w + 2) + 1, -1, 1, (w + 2) - 1, (w + 2), (w + 2) + 1, 0):
+        flat[base + d] = values
+    return pad[1:-1, 1:-1]
 
 
 def _edge_chains(edges: np.ndarray, settings: WallSettings):
