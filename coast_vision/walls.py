@@ -128,6 +128,9 @@ class WallSettings:
     subpixel : bool
         Move each wall point along its normal to the sub-pixel maximum of the gradient before
         fitting.
+    theta_agreement_deg : float
+        The two walls' turning angles may differ by this much (or by 2.5 of their combined
+        standard errors, if more) before the frame is refused as unclear.
     """
 
     blur_sigma_px: float = 1.5
@@ -156,6 +159,7 @@ class WallSettings:
     max_points_per_wall: int = 1500
     refine_iterations: int = 2
     subpixel: bool = True
+    theta_agreement_deg: float = 3.0
 
     def __post_init__(self) -> None:
         if self.polarity not in ("auto", "dark", "bright"):
@@ -968,6 +972,13 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
             exit_pts = p[in_exit]
         else:
             exit_line, exit_pts = None, np.zeros((0, 2))
+    if exit_line is None and pk_out is not None and arc_pts.shape[0] > 0:
+        # a short exit straight: the points at the exit heading beyond the arc's end
+        sel = (np.abs(_angdiff(psi, pk_out)) <= tol) & (ang_t > phi2 - mr)
+        if sel.sum() >= max(5, settings.min_line_points // 2):
+            rl = _robust_line(p[sel], thr, max(5, settings.min_line_points // 2))
+            if rl is not None:
+                exit_line, exit_pts = rl[0], p[sel][rl[1]]
     if line_pts.shape[0] == 0 or arc_pts.shape[0] == 0:
         raise NoVesselFound("a wall could not be split into a straight part and an arc "
                             f"(straight {int(line_pts.shape[0])}, arc {int(arc_pts.shape[0])} "
@@ -1119,9 +1130,10 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                             "wall pixels on the two sides of the vessel")
 
     # 7. split and fit each wall
-    walls_pts, walls_psi = [], []
+    walls_pts, walls_psi, steps = [], [], []
     for msk in (side, ~side):
         step = max(1, int(math.ceil(msk.sum() / s.max_points_per_wall)))
+        steps.append(step)
         idx = np.nonzero(msk)[0][::step]
         walls_pts.append(_subpixel(xo[idx], yo[idx], nxo[idx], nyo[idx], opac)
                          if s.subpixel else
@@ -1130,7 +1142,9 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         walls_psi.append(np.degrees(np.arctan2(nxo[idx], -nyo[idx])))
     # headings of both walls in one histogram (wall b's tangent runs the other way)
     psi_all = np.concatenate([walls_psi[0], walls_psi[1] + 180.0])
-    peaks = _end_headings(psi_all, s.heading_tolerance_deg, 2 * s.min_line_points)
+    # a straight needs 2 min_line_points wall pixels (both walls), counted before subsampling
+    peaks = _end_headings(psi_all, s.heading_tolerance_deg,
+                          max(6, int(round(2 * s.min_line_points / max(steps)))))
     if not peaks:
         raise NoVesselFound("no straight part: the wall headings have no end with a straight "
                             "stretch (the vessel may be all curve in this view)")
@@ -1168,6 +1182,17 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     return _combine(fits, opac=opac, valid=fov, offset=(ox, oy),
                     mm_per_px=mm_per_px, start_px=start_px, width_px=width_px,
                     edges_px=all_edges, settings=s)
+
+
+def _arc_end_std(radius_px: float, settings: WallSettings) -> float:
+    """Standard error (rad) of an arc's end found from the wall points' distances alone.
+
+    Beyond its tangent point a straight stays within the inlier distance t of the circle for an
+    arc length of about sqrt(2 R t), so the end is only known to within about that much; half of
+    it, as an angle, is used.
+    """
+    r = max(radius_px, 1.0)
+    return 0.5 * math.sqrt(2.0 * settings.ransac_threshold_px / r)
 
 
 def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, width_px,
@@ -1211,7 +1236,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
             sd = _dir_std(f.exit_pts, f.exit)
             return th, sd, True
         th = abs(f.arc_end_angle)
-        return th, settings.split_margin_px / max(f.circle.radius, 1.0), False
+        return th, _arc_end_std(f.circle.radius, settings), False
 
     th_w, th_sd, seen = [], [], []
     for f, u in zip(fits, us, strict=False):
@@ -1220,9 +1245,33 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         th_sd.append(sd)
         seen.append(ex)
     exit_seen = all(seen)
-    if not exit_seen:
+    if any(seen) and not exit_seen:
+        # one wall's exit straight was seen: the other wall turns by the angle from its own
+        # entry straight to that exit direction
+        k = seen.index(True)
+        fk = fits[k]
+        ue = np.array([fk.exit.direction_x, fk.exit.direction_y])
+        uk = us[k]
+        ue = ue if math.atan2(sgn * (uk[0] * ue[1] - uk[1] * ue[0]), float(uk @ ue)) >= 0 \
+            else -ue
+        for j in range(2):
+            if not seen[j]:
+                uj = us[j]
+                th_w[j] = math.atan2(sgn * (uj[0] * ue[1] - uj[1] * ue[0]), float(uj @ ue))
+                th_sd[j] = th_sd[k]
+        exit_seen = True
+    elif not exit_seen:
         th_w = [abs(f.arc_end_angle) for f in fits]
-        th_sd = [settings.split_margin_px / max(f.circle.radius, 1.0) for f in fits]
+        th_sd = [_arc_end_std(f.circle.radius, settings) for f in fits]
+    # the two walls turn through the same angle; a large disagreement means a wall's straight or
+    # arc end was not found (say so rather than average two different answers)
+    tol_th = max(math.radians(settings.theta_agreement_deg),
+                 2.5 * math.hypot(th_sd[0], th_sd[1]))
+    if abs(th_w[0] - th_w[1]) > tol_th:
+        raise NoVesselFound(
+            f"the two outer walls turn through different angles ({math.degrees(th_w[0]):.1f} and "
+            f"{math.degrees(th_w[1]):.1f} deg); the end of the bend is not clear in this view "
+            "(try --roi or another frame)")
     theta = 0.5 * (th_w[0] + th_w[1])
     in_sd = [_dir_std(f.line_pts, f.line) for f in fits]
     theta_var = (in_sd[0] ** 2 + in_sd[1] ** 2) / 4 + (th_sd[0] ** 2 + th_sd[1] ** 2) / 4 \
