@@ -186,3 +186,15 @@ def test_masks_and_contrast_normalisation(name, polarity):
                                                       - t["center_px"]) / np.linalg.norm(
         np.array(t["tangent_px"][0]) - t["center_px"])).astype(int)
     assert opac[off[1], off[0]] < 60  # background beside the vessel
+
+
+def test_default_start_where_the_vessel_begins_inside_the_view():
+    # the vessel starts 10 mm before S, well inside the field of view; its rounded end adds
+    # up to one outer radius (5 mm)
+    img, t = carm.render(a_mm=30, delta_mm=100, theta_deg=45, turn="left", mm_per_px=0.3,
+                         seed=4, size_px=640, heading_deg=-90, lead_in_mm=10)
+    e = extract_path(img, mm_per_px=0.3)
+    assert e.start_source == "vessel_start"
+    assert 40.0 <= e.a_mm <= 40.0 + t["vessel_diameter_mm"] / 2
+    assert e.delta_mm == pytest.approx(100, rel=0.015)
+
