@@ -27,30 +27,47 @@ centreline drops to background). The straight side (the entry) is the straight p
 
 Steps (one function each, in this order)
 ----------------------------------------
-1. :func:`field_of_view_mask` - the image intensifier's circle (black outside), minus a margin,
-   and burned-in text (saturated pixels, dilated).
-2. :func:`normalise_contrast` - vessel opacity: the deviation from a morphological background
-   (closing for dark vessels, opening for bright/inverted ones; polarity found automatically),
-   scaled so the vessel's core is about 200; zero outside the field of view.
-3. Gaussian blur + ``cv2.Canny`` on the opacity, masked by step 1.
+1. :func:`field_of_view_mask` (``_masks``) - the image intensifier's circle (the largest bright
+   region of a quarter-resolution copy, holes filled), minus a margin, and burned-in text
+   (saturated pixels, dilated).
+2. :func:`normalise_contrast` (``_normalise``) - vessel opacity: the deviation from a
+   morphological background (closing for dark vessels, opening for bright/inverted ones;
+   polarity found automatically), Gaussian-blurred and mapped to 8 bit with the background at
+   about 20 and the vessel's core at about 220. A frame without ``min_contrast`` stops here.
+3. ``cv2.Canny`` on the opacity, masked by step 1.
 4. :func:`_edge_chains` - edge chains (8-connected components,
-   ``cv2.connectedComponentsWithStats``);
-   chains shorter than ``min_chain_px`` are dropped.
+   ``cv2.connectedComponentsWithStats``); chains shorter than ``min_chain_px`` are dropped.
 5. :func:`_outer_points` - an edge point is on an OUTER wall when, a few pixels outward (toward
    lower opacity), the opacity is background and there is no other edge within the maximum wall
    thickness, and inward it is vessel. This rejects the inner walls (wall outside them), the
    guidewire (lumen outside it), table edges and noise (no vessel inside).
 6. :func:`_pair_walls` - rays cast inward from outer points find the facing outer wall across
    the vessel; the pair of chains with the most votes is the vessel (chains of one side split by
-   a gap or a branch are merged); a second, disjoint pair nearly as good is an ambiguity.
-7. :func:`_split_wall` - each wall is split into its straight part(s) and its curved part
-   (initialised from the histogram of edge headings, refined from the geometry), a line
+   a gap or a branch are merged); a second, disjoint pair nearly as good is an ambiguity. Wall
+   points that do not face the other wall at the vessel's width (a narrower side branch, the
+   vessel's rounded end) are dropped, and :func:`_split_sides` assigns the rest to the two
+   walls by the direction of their normals.
+7. :func:`_split_wall` - each wall is split into its straight part(s) and its curved part:
+   the straights are the two ends of the range of edge headings (:func:`_end_headings`), the
+   arc is first fitted (RANSAC) to the headings between them, then the points are re-assigned
+   in travel order from the geometry (tangent point = foot of the arc's centre on the line; the
+   arc's end from :func:`_arc_end_search`), and a line
    (:func:`coast_vision.fitting.fit_line`) and an arc (:func:`coast_vision.fitting.fit_circle`)
-   are fitted to each, rejecting outliers beyond ``ransac_threshold_px`` (a side branch).
+   are fitted to each part; points beyond ``ransac_threshold_px`` are left out (a side branch).
+   Wall points are moved to the sub-pixel gradient maximum first (:func:`_subpixel`).
 8. :func:`_combine` - delta = mean of the two outer-wall radii; C = mean of their centres;
    theta = angle between the straight part and the exit straight (or the arc's last point when
    there is no exit straight); a from S to T1; standard errors propagated from the fits
-   (radius_std of both arcs, line direction errors) and the disagreement between the walls.
+   (radius_std of both arcs, line direction errors, the arc end's ambiguity) and the
+   disagreement between the walls. Walls that bend opposite ways, arcs that are not concentric,
+   walls that turn through different angles, or a start past T1 are refused (``NoVesselFound``).
+
+Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std`` and half the distance
+between their centres; ``a_std_mm`` the arcs' ``radius_std`` (a stand-in for the centre's
+error along the straight) and half the difference of the two walls' tangent points;
+``theta_std_deg`` the line directions' errors, the arc-end ambiguity and half the difference of
+the two walls' angles. On the rendered benchmark, |error| / std has a median of about 0.8 for
+delta, 0.6 for a and 0.15 for theta (theta's std is conservative).
 """
 
 from __future__ import annotations
