@@ -890,8 +890,12 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
 
 
 def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: int,
-                settings: WallSettings) -> _Wall:
-    """Split one wall's points into entry straight, arc and exit straight; fit each."""
+                settings: WallSettings, center_hint: np.ndarray | None = None) -> _Wall:
+    """Split one wall's points into entry straight, arc and exit straight; fit each.
+
+    ``center_hint`` (the other wall's arc centre; the walls are concentric) replaces the RANSAC
+    start of the arc when the points around it at one radius fit a circle cleanly.
+    """
     thr = settings.ransac_threshold_px
     tol = settings.heading_tolerance_deg
     pk_in = peaks[entry_peak]
@@ -925,7 +929,20 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     dd = d_in * sgn
     arc_sel = (dd > 1.5 * tol) & (dd < abs(span) - (1.5 * tol if pk_out is not None else 0))
     rc = None
-    if arc_sel.sum() >= settings.min_arc_points:
+    if center_hint is not None and arc_sel.sum() >= settings.min_arc_points:
+        q = p[arc_sel]
+        rho = np.hypot(q[:, 0] - center_hint[0], q[:, 1] - center_hint[1])
+        near = np.abs(rho - np.median(rho)) < 3.0 * thr
+        r0 = _robust_circle(q[near], thr, settings.min_arc_points, final="hyper") \
+            if near.sum() >= settings.min_arc_points else None
+        if r0 is not None and r0[0].rms < 0.5 * thr and \
+                math.hypot(r0[0].center_x - center_hint[0], r0[0].center_y - center_hint[1]) \
+                < 0.1 * r0[0].radius + 5.0 * thr:
+            sel_idx = np.nonzero(arc_sel)[0][near]
+            arc_sel = np.zeros_like(arc_sel)
+            arc_sel[sel_idx[r0[1]]] = True
+            rc = r0
+    if rc is None and arc_sel.sum() >= settings.min_arc_points:
         try:
             cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=128, rng=0,
                                          method="hyper")
@@ -1191,11 +1208,11 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                         e_pk = max(e_pk, float(np.percentile(t, 98) - np.percentile(t, 2)))
                 ext.append(e_pk)
             entry = int(np.argmax(ext))
-    fits = [
-        _split_wall(walls_pts[0], walls_psi[0], peaks, entry, s),
-        _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks], entry,
-                    s),
-    ]
+    first = _split_wall(walls_pts[0], walls_psi[0], peaks, entry, s)
+    fits = [first,
+            _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks],
+                        entry, s, center_hint=np.array([first.circle.center_x,
+                                                        first.circle.center_y]))]
     return _combine(fits, opac=opac, valid=fov, offset=(ox, oy),
                     mm_per_px=mm_per_px, start_px=start_px, width_px=width_px,
                     edges_px=all_edges, settings=s)
