@@ -477,6 +477,18 @@ def _circles_through_triplets(p: np.ndarray, idx: np.ndarray):
     return ux, uy, r
 
 
+def _draw_triplets(gen: np.random.Generator, n: int, m: int) -> np.ndarray:
+    """``m`` random triplets of distinct indices below ``n`` (n >= 3), drawn at once: all
+    indices with one ``integers`` call, rows with a repeated index drawn again."""
+    idx = gen.integers(0, n, size=(m, 3))
+    while True:
+        bad = (idx[:, 0] == idx[:, 1]) | (idx[:, 0] == idx[:, 2]) | (idx[:, 1] == idx[:, 2])
+        nb = int(np.count_nonzero(bad))
+        if nb == 0:
+            return idx
+        idx[bad] = gen.integers(0, n, size=(nb, 3))
+
+
 def fit_circle_ransac(
     points,
     *,
@@ -529,7 +541,7 @@ def fit_circle_ransac(
     batch = 64
     while done < min(max_trials, trials_needed):
         m = min(batch, max_trials - done)
-        idx = np.stack([gen.choice(n, 3, replace=False) for _ in range(m)])
+        idx = _draw_triplets(gen, n, m)
         ux, uy, r = _circles_through_triplets(p, idx)
         ok = np.isfinite(r)
         if ok.any():

@@ -79,7 +79,7 @@ from typing import Any
 import numpy as np
 
 from .errors import NoVesselFound, SettingsError
-from .fitting import CircleFit, LineFit, fit_circle, fit_circle_ransac, fit_line
+from .fitting import CircleFit, LineFit, fit_circle, fit_circle_ransac
 
 __all__ = ["WallSettings", "WallFit", "PathEstimate", "extract_path", "field_of_view_mask",
            "normalise_contrast"]
@@ -336,17 +336,37 @@ def _downsample(gray8: np.ndarray) -> tuple[np.ndarray, int]:
     return cv2.resize(gray8, (w // f, h // f), interpolation=cv2.INTER_AREA), f
 
 
-def _masks(gray8: np.ndarray, small: np.ndarray, f: int, settings: WallSettings):
-    """Field-of-view masks, computed on the downsampled frame and upsampled (uint8 0/1).
+def _hist_percentiles(hist: np.ndarray, qs) -> list[float]:
+    """``np.percentile`` (linear method) of the values whose histogram (value -> count) is
+    ``hist``, without sorting: the k-th order statistic is where the cumulative count
+    passes k."""
+    cum = np.cumsum(hist)
+    n = int(cum[-1])
+    if n == 0:
+        return [math.nan] * len(qs)
+    out = []
+    for q in qs:
+        pos = q / 100.0 * (n - 1)
+        k = int(math.floor(pos))
+        fr = pos - k
+        v0 = int(np.searchsorted(cum, k, side="right"))
+        v1 = int(np.searchsorted(cum, k + 1, side="right")) if fr > 0 and k + 1 < n else v0
+        out.append(v0 + fr * (v1 - v0))
+    return out
 
-    Returns fov_s, inner_s (small), fov, valid (fov minus text), inner (fov eroded by the
-    margin, minus text and the image border), text (full size; all uint8 0/1).
-    """
+
+def _u8_percentiles(values: np.ndarray, qs) -> list[float]:
+    """Exact ``np.percentile`` of uint8 values (a histogram instead of a sort)."""
+    return _hist_percentiles(np.bincount(values.ravel(), minlength=256), qs)
+
+
+def _small_masks(small: np.ndarray, f: int, settings: WallSettings):
+    """Field of view on the quarter-resolution copy: (m, inner_s), uint8 0/1 (inner_s eroded
+    by the margin)."""
     import cv2
 
-    h, w = gray8.shape
     m = (small > settings.fov_threshold).astype(np.uint8)
-    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, _ones(3))
     n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
     if n > 1:
         k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
@@ -360,14 +380,60 @@ def _masks(gray8: np.ndarray, small: np.ndarray, f: int, settings: WallSettings)
         outside[0] = False  # label 0 is the field itself
         m = (~outside[lab]).astype(np.uint8)
     mg = int(math.ceil(max(settings.fov_margin_px, 1) / f))
-    inner_s = cv2.erode(m, np.ones((2 * mg + 1, 2 * mg + 1), np.uint8),
-                        borderType=cv2.BORDER_CONSTANT,
-                        borderValue=0)
+    inner_s = cv2.erode(m, _ones(2 * mg + 1), borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return m, inner_s
+
+
+_KERNELS: dict[int, np.ndarray] = {}
+
+
+def _ones(k: int) -> np.ndarray:
+    """A cached k x k uint8 structuring element of ones."""
+    ker = _KERNELS.get(k)
+    if ker is None:
+        ker = _KERNELS[k] = np.ones((k, k), np.uint8)
+    return ker
+
+
+def _upsample(small: np.ndarray, f: int, full_shape: tuple[int, int],
+              box: tuple[int, int, int, int], interpolation: int) -> np.ndarray:
+    """``cv2.resize(small, full size)[box]`` without resizing outside the box.
+
+    When the full size is ``f`` times the small one and the box starts on multiples of ``f``,
+    only the box (with one small pixel of context on each side) is resized, which gives the
+    same pixels; otherwise the whole image is resized and cut.
+    """
+    import cv2
+
+    h, w = full_shape
+    x0, y0, x1, y1 = box
+    sh, sw = small.shape
     if f == 1:
-        fov, inner = m, inner_s.copy()
+        return small[y0:y1, x0:x1]
+    if (sh * f, sw * f) != (h, w) or x0 % f or y0 % f or x1 % f or y1 % f:
+        return cv2.resize(small, (w, h), interpolation=interpolation)[y0:y1, x0:x1]
+    sx0, sy0, sx1, sy1 = x0 // f, y0 // f, x1 // f, y1 // f
+    px0, py0 = min(1, sx0), min(1, sy0)
+    px1, py1 = min(1, sw - sx1), min(1, sh - sy1)
+    part = small[sy0 - py0:sy1 + py1, sx0 - px0:sx1 + px1]
+    up = cv2.resize(part, (part.shape[1] * f, part.shape[0] * f), interpolation=interpolation)
+    return up[py0 * f:py0 * f + (y1 - y0), px0 * f:px0 * f + (x1 - x0)]
+
+
+def _full_masks(gray8: np.ndarray, m: np.ndarray, inner_s: np.ndarray, f: int,
+                box: tuple[int, int, int, int], settings: WallSettings):
+    """Full-resolution masks inside ``box`` (x0, y0, x1, y1): fov, valid (fov minus text),
+    inner (fov eroded by the margin, minus text and the border of the box), text; uint8 0/1,
+    shape of the box."""
+    import cv2
+
+    h, w = gray8.shape
+    x0, y0, x1, y1 = box
+    if f == 1:
+        fov, inner = m[y0:y1, x0:x1].copy(), inner_s[y0:y1, x0:x1].copy()
     else:  # one upsampling for both masks: bit 0 = field, bit 1 = inner
-        both = cv2.resize(cv2.add(m, cv2.add(inner_s, inner_s)), (w, h),
-                          interpolation=cv2.INTER_NEAREST)
+        both = _upsample(cv2.add(m, cv2.add(inner_s, inner_s)), f, (h, w), box,
+                         cv2.INTER_NEAREST)
         fov = cv2.bitwise_and(both, 1)
         inner = cv2.threshold(both, 1, 1, cv2.THRESH_BINARY)[1]
     b = max(settings.fov_margin_px, 1)
@@ -375,15 +441,29 @@ def _masks(gray8: np.ndarray, small: np.ndarray, f: int, settings: WallSettings)
     inner[-b:, :] = 0
     inner[:, :b] = 0
     inner[:, -b:] = 0
-    _, text = cv2.threshold(gray8, settings.text_level - 1, 1, cv2.THRESH_BINARY)
+    # text: thresholded with a rim as wide as the dilation, so that text just outside the box
+    # still grows into it
+    d = max(settings.text_dilate_px, 0)
+    gx0, gy0, gx1, gy1 = max(0, x0 - d), max(0, y0 - d), min(w, x1 + d), min(h, y1 + d)
+    _, text = cv2.threshold(gray8[gy0:gy1, gx0:gx1], settings.text_level - 1, 1,
+                            cv2.THRESH_BINARY)
     if cv2.countNonZero(text):
-        if settings.text_dilate_px > 0:
-            k = 2 * settings.text_dilate_px + 1
-            text = cv2.dilate(text, np.ones((k, k), np.uint8))
+        if d > 0:
+            text = cv2.dilate(text, _ones(2 * d + 1))
+        text = np.ascontiguousarray(text[y0 - gy0:y1 - gy0, x0 - gx0:x1 - gx0])
         valid = cv2.subtract(fov, text)
         inner = cv2.subtract(inner, text)
     else:
+        text = np.ascontiguousarray(text[y0 - gy0:y1 - gy0, x0 - gx0:x1 - gx0])
         valid = fov
+    return fov, valid, inner, text
+
+
+def _masks(gray8: np.ndarray, small: np.ndarray, f: int, settings: WallSettings):
+    """Field-of-view masks of the whole frame (see :func:`_full_masks`)."""
+    m, inner_s = _small_masks(small, f, settings)
+    h, w = gray8.shape
+    fov, valid, inner, text = _full_masks(gray8, m, inner_s, f, (0, 0, w, h), settings)
     return m, inner_s, fov, valid, inner, text
 
 
@@ -450,27 +530,40 @@ def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
     sh, sw = small.shape
     fov_s = cv2.resize(valid, (sw, sh), interpolation=cv2.INTER_NEAREST) if f > 1 else valid
     mg = int(math.ceil(max(settings.fov_margin_px, 1) / f))
-    inner_s = cv2.erode(fov_s, np.ones((2 * mg + 1,) * 2, np.uint8),
-                        borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    inner_s = cv2.erode(fov_s, _ones(2 * mg + 1), borderType=cv2.BORDER_CONSTANT, borderValue=0)
     return _normalise(gray8, small, f, fov_s, inner_s, valid, mm_per_px=mm_per_px,
                       settings=settings)
 
 
 def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
+    """The opacity of the whole frame (``valid`` full size)."""
+    h, w = gray8.shape
+    bg_s, polarity, dev_s = _background(small, f, fov_s, mm_per_px=mm_per_px, settings=settings)
+    opac, contrast = _opacity(gray8, (0, 0, w, h), bg_s, dev_s, valid, inner_s, f, polarity,
+                              settings)
+    return opac, contrast, polarity
+
+
+def _background(small, f, fov_s, *, mm_per_px, settings):
+    """The morphological background of the quarter-resolution copy.
+
+    Returns bg_s (uint8, small), polarity ("dark"/"bright") and dev_s, the small copy's
+    deviation from it toward the polarity (0 outside ``fov_s``).
+
+    Raises NoVesselFound when the field of view is (nearly) empty.
+    """
     import cv2
 
-    h, w = gray8.shape
-    sh, sw = small.shape
     vsm = fov_s > 0
-    if vsm.sum() * f * f < 100:
+    if cv2.countNonZero(fov_s) * f * f < 100:
         raise NoVesselFound("no field of view: the frame is (nearly) all black or text; check "
                             "the frame and --roi")
     vals = small[vsm & (small < settings.text_level)]
     if vals.size == 0:
         vals = small[vsm]
-    p_lo, med, p_hi = np.percentile(vals, [1, 50, 99])
-    small = small.copy()
-    small[~vsm] = np.uint8(med)
+    p_lo, med, p_hi = _u8_percentiles(vals, [1, 50, 99])
+    filled = small.copy()
+    filled[~vsm] = np.uint8(med)
     k = int(round(1.5 * settings.max_width_mm / mm_per_px / f)) | 1
     k = max(3, min(k, 2 * (min(small.shape) // 2) - 1))
     kern = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
@@ -478,20 +571,80 @@ def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
     if polarity == "auto":
         polarity = "dark" if (med - p_lo) >= (p_hi - med) else "bright"
     if polarity == "dark":
-        bg = cv2.morphologyEx(small, cv2.MORPH_CLOSE, kern)
+        bg = cv2.morphologyEx(filled, cv2.MORPH_CLOSE, kern)
     else:
-        bg = cv2.morphologyEx(small, cv2.MORPH_OPEN, kern)
+        bg = cv2.morphologyEx(filled, cv2.MORPH_OPEN, kern)
     bg = cv2.blur(bg, (k, k))
-    if f > 1:
-        bg = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR)
-    dev = cv2.subtract(bg, gray8) if polarity == "dark" else cv2.subtract(gray8, bg)
+    dev_s = cv2.subtract(bg, small) if polarity == "dark" else cv2.subtract(small, bg)
+    dev_s = cv2.bitwise_and(dev_s, dev_s, mask=fov_s)
+    return bg, polarity, dev_s
+
+
+def _vessel_box(dev_s, fov_s, inner_s, f, full_shape, *, mm_per_px, settings):
+    """The part of the frame the full-resolution steps need: (x0, y0, x1, y1).
+
+    Every wall the later steps accept has vessel (opacity above ``vessel_fraction`` of the
+    core) within ``probe_px`` of it, so only the bounding box of the quarter-resolution pixels
+    with a clear deviation (20 % of the core's, inside the field's margin) is needed, grown by
+    what the steps look at around a wall (the thickest wall outward, the probe, the blur, the
+    field's margin and a quarter-resolution pixel each side). Corners start on multiples of the downsampling factor.
+    The whole frame when nothing stands out (the contrast check then speaks).
+    """
+    import cv2
+
+    h, w = full_shape
+    full = (0, 0, w, h)
+    if f == 1:
+        return full
+    core = inner_s > 0
+    sample = dev_s[core] if core.any() else dev_s.ravel()
+    base, top = _u8_percentiles(sample, [50, 99.5])
+    if not top - base >= 0.5 * settings.min_contrast:
+        return full
+    mask = cv2.bitwise_and(cv2.compare(dev_s, base + 0.2 * (top - base), cv2.CMP_GT),
+                           255, mask=inner_s)
+    bx, by, bw, bh = cv2.boundingRect(mask)
+    if bw == 0 or bh == 0:
+        return full
+    mg = (int(math.ceil(settings.max_wall_mm / mm_per_px)) + int(math.ceil(settings.probe_px))
+          + int(math.ceil(3 * settings.blur_sigma_px)) + 2 * f + settings.fov_margin_px + 2)
+    x0 = max(0, (bx * f - mg) // f * f)
+    y0 = max(0, (by * f - mg) // f * f)
+    x1 = min(w, -(-((bx + bw) * f + mg) // f) * f)
+    y1 = min(h, -(-((by + bh) * f + mg) // f) * f)
+    return (x0, y0, x1, y1)
+
+
+def _opacity(gray8, box, bg_s, dev_s, valid, inner_s, f, polarity, settings):
+    """The opacity image inside ``box`` (``valid`` is the box's) and the vessel contrast.
+
+    The contrast's sample is the blurred deviation on the quarter-resolution grid inside the
+    field; grid points outside the box (background by the box's construction) take the
+    quarter-resolution deviation ``dev_s``.
+    """
+    import cv2
+
+    h, w = gray8.shape
+    x0, y0, x1, y1 = box
+    sh, sw = bg_s.shape
+    bg = _upsample(bg_s, f, (h, w), box, cv2.INTER_LINEAR)
+    g = gray8[y0:y1, x0:x1]
+    dev = cv2.subtract(bg, g) if polarity == "dark" else cv2.subtract(g, bg)
     dev = cv2.bitwise_and(dev, dev, mask=valid)
     sig = settings.blur_sigma_px
     devb = cv2.GaussianBlur(dev, (0, 0), sig) if sig > 0 else dev
-    grid = devb[:sh * f:f, :sw * f:f]
+    # grid points f*i inside the box
+    i0, j0 = -(-y0 // f), -(-x0 // f)
+    i1, j1 = min(sh, -(-y1 // f)), min(sw, -(-x1 // f))
+    sub = devb[i0 * f - y0::f, j0 * f - x0::f][:i1 - i0, :j1 - j0]
+    if box == (0, 0, w, h):
+        grid = sub
+    else:
+        grid = dev_s.copy()
+        grid[i0:i0 + sub.shape[0], j0:j0 + sub.shape[1]] = sub
     core = inner_s > 0
     sample = grid[core] if core.any() else grid.ravel()
-    base, top = np.percentile(sample, [50, 99.5])
+    base, top = _u8_percentiles(sample, [50, 99.5])
     contrast = float(top - base)
     if contrast < settings.min_contrast:
         raise NoVesselFound(
@@ -500,7 +653,7 @@ def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
             f"{settings.min_contrast:g}); check the frame, the ROI or the polarity")
     alpha = OP_CORE / contrast
     op8 = cv2.convertScaleAbs(devb, alpha=alpha, beta=OP_BASE - float(base) * alpha)
-    return op8, contrast, polarity
+    return op8, contrast
 
 
 # --------------------------------------------------------------------------------------------
@@ -510,23 +663,36 @@ def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
 def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Nearest-pixel values at (x, y) (clipped to the image)."""
     h, w = img.shape
-    xi = np.rint(x).astype(np.intp)
-    yi = np.rint(y).astype(np.intp)
+    xi = np.rint(x)
+    yi = np.rint(y)
     np.clip(xi, 0, w - 1, out=xi)
     np.clip(yi, 0, h - 1, out=yi)
-    return img[yi, xi]
+    if img.flags.c_contiguous:  # one flat gather instead of a 2-D fancy index
+        yi *= w
+        yi += xi
+        return img.ravel().take(yi.astype(np.intp))
+    return img[yi.astype(np.intp), xi.astype(np.intp)]
 
 
 def _stamp(shape, xs: np.ndarray, ys: np.ndarray, values, dtype) -> np.ndarray:
     """An image with ``values`` at the points and their 8 neighbours (a 3x3 dilation, so that
     a ray stepping one pixel at a time cannot slip through a thin 8-connected curve)."""
     h, w = shape
+    inside = xs.size == 0 or (xs.min() >= 1 and ys.min() >= 1 and xs.max() <= w - 2
+                              and ys.max() <= h - 2)
+    if inside:  # no point on the border: stamp in place (the result is contiguous)
+        img = np.zeros((h, w), dtype)
+        flat = img.ravel()
+        base = ys * w + xs
+        for d in (-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1, 0):
+            flat[base + d] = values
+        return img
     pad = np.zeros((h + 2, w + 2), dtype)
     flat = pad.ravel()
     base = (ys + 1) * (w + 2) + (xs + 1)
     for d in (-(w + 2) - 1, -(w + 2), -(w + 2) + 1, -1, 1, (w + 2) - 1, (w + 2), (w + 2) + 1, 0):
         flat[base + d] = values
-    return pad[1:-1, 1:-1]
+    return np.ascontiguousarray(pad[1:-1, 1:-1])
 
 
 def _edge_chains(edges: np.ndarray, settings: WallSettings):
@@ -684,7 +850,7 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
             second = c
             break
     in_m = np.isin(src, list(members)) & np.isin(partner, list(members))
-    width = float(np.median(jhit[in_m]))
+    width = _quantile(jhit[in_m], 50)
     return np.isin(lbl, list(members)), width, int(votes), int(second)
 
 
@@ -724,6 +890,40 @@ def _split_sides(nx: np.ndarray, ny: np.ndarray) -> np.ndarray:
 # step 7: split each wall into straight part(s) and arc, fit
 
 
+def _line_fit(p: np.ndarray) -> LineFit:
+    """:func:`coast_vision.fitting.fit_line` (the same TLS line, direction oriented from the
+    first point toward the last, RMS perpendicular distance) from the 2x2 scatter matrix in
+    closed form instead of an SVD of the points (this stage fits many small sets)."""
+    n = p.shape[0]
+    if n < 2:
+        raise ValueError(f"need at least 2 points to fit, got {n}")
+    c = p.mean(axis=0)
+    q = p - c
+    qx, qy = q[:, 0], q[:, 1]
+    sxx, syy, sxy = float(qx @ qx), float(qy @ qy), float(qx @ qy)
+    if sxx + syy == 0:
+        raise ValueError("all points coincide; a line is not defined")
+    ang = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    dx, dy = math.cos(ang), math.sin(ang)
+    if (p[-1, 0] - p[0, 0]) * dx + (p[-1, 1] - p[0, 1]) * dy < 0:
+        dx, dy = -dx, -dy
+    half = 0.5 * (sxx - syy)
+    lam = max(0.5 * (sxx + syy) - math.hypot(half, sxy), 0.0)
+    return LineFit(float(c[0]), float(c[1]), dx, dy, math.sqrt(lam / n), int(n))
+
+
+def _quantile(x: np.ndarray, q: float) -> float:
+    """``np.percentile(x, q)`` (linear method) by a partial sort."""
+    n = x.size
+    pos = q / 100.0 * (n - 1)
+    k = int(math.floor(pos))
+    fr = pos - k
+    if fr > 0 and k + 1 < n:
+        part = np.partition(x, (k, k + 1))
+        return float(part[k] + fr * (part[k + 1] - part[k]))
+    return float(np.partition(x, k)[k])
+
+
 def _robust_line(p: np.ndarray, thr: float, min_pts: int) -> tuple[LineFit, np.ndarray] | None:
     if p.shape[0] < min_pts:
         return None
@@ -732,7 +932,7 @@ def _robust_line(p: np.ndarray, thr: float, min_pts: int) -> tuple[LineFit, np.n
     for _ in range(4):
         if mask.sum() < min_pts:
             return None
-        lf = fit_line(p[mask])
+        lf = _line_fit(p[mask])
         d = np.abs(lf.distances(p))
         new = d < max(thr, 2.5 * lf.rms)
         if np.array_equal(new, mask):
@@ -740,7 +940,7 @@ def _robust_line(p: np.ndarray, thr: float, min_pts: int) -> tuple[LineFit, np.n
         mask = new
     if mask.sum() < min_pts:
         return None
-    return fit_line(p[mask]), mask
+    return _line_fit(p[mask]), mask
 
 
 def _robust_circle(p: np.ndarray, thr: float, min_pts: int, final: str = "geometric"
@@ -838,7 +1038,7 @@ def _end_headings(psi: np.ndarray, tol_deg: float, min_points: int) -> list[floa
         pk = j - 180.0 + 0.5
         near = np.abs(d - pk) <= tol_deg
         if near.sum() >= min_points:
-            pk = float(np.median(d[near]))
+            pk = _quantile(d[near], 50)
             near = np.abs(d - pk) <= tol_deg
         if near.sum() >= min_points:
             ends.append((int(near.sum()), (pk + ref) % 360.0))
@@ -870,16 +1070,25 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
         r, a = r[keep], a[keep]
     amax = float(a.max())
     t2 = thr * thr
+    res_arc = np.minimum((r - R) ** 2, t2)
+    # r cos(a - phi) = X cos(phi) + Y sin(phi); beyond a quarter turn it is negative, so the
+    # residual exceeds R^2 >= t2 and is truncated, as with the cosine clipped at 90 deg
+    X, Y = r * np.cos(a), r * np.sin(a)
 
     def cost(phis: np.ndarray) -> np.ndarray:
-        da = a[:, None] - phis[None, :]
-        on_arc = da <= 0
-        res_arc = (r - R)[:, None] ** 2
-        res_line = (r[:, None] * np.cos(np.minimum(da, 0.5 * math.pi)) - R) ** 2
-        res = np.where(on_arc, res_arc, res_line)
-        return np.minimum(res, t2).sum(axis=0)
+        on_arc = a[:, None] <= phis[None, :]
+        if R >= thr:
+            res = np.multiply.outer(X, np.cos(phis))
+            res += np.multiply.outer(Y, np.sin(phis))
+        else:
+            res = r[:, None] * np.cos(np.clip(a[:, None] - phis[None, :], 0.0, 0.5 * math.pi))
+        res -= R
+        res *= res
+        np.minimum(res, t2, out=res)
+        res[on_arc] = 0.0
+        return res.sum(axis=0) + res_arc @ on_arc
 
-    lo = float(np.percentile(a, 5))
+    lo = _quantile(a, 5)
     coarse = np.linspace(lo, amax, 48)
     cc = cost(coarse)
     j = int(np.flatnonzero(cc <= cc.min() + 1e-9)[0])
@@ -924,7 +1133,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         far = d_in[np.abs(d_in) > 2 * tol]
         if far.size < settings.min_arc_points:
             raise NoVesselFound("a wall has no curved part: its edge headings do not turn")
-        span = float(np.sign(np.median(far))) * float(np.percentile(np.abs(far), 95))
+        span = float(np.sign(_quantile(far, 50))) * _quantile(np.abs(far), 95)
     sgn = 1.0 if span > 0 else -1.0
     dd = d_in * sgn
     arc_sel = (dd > 1.5 * tol) & (dd < abs(span) - (1.5 * tol if pk_out is not None else 0))
@@ -932,7 +1141,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     if center_hint is not None and arc_sel.sum() >= settings.min_arc_points:
         q = p[arc_sel]
         rho = np.hypot(q[:, 0] - center_hint[0], q[:, 1] - center_hint[1])
-        near = np.abs(rho - np.median(rho)) < 3.0 * thr
+        near = np.abs(rho - _quantile(rho, 50)) < 3.0 * thr
         r0 = _robust_circle(q[near], thr, settings.min_arc_points, final="hyper") \
             if near.sum() >= settings.min_arc_points else None
         if r0 is not None and r0[0].rms < 0.5 * thr and \
@@ -979,7 +1188,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         v = p - c
         rho = np.hypot(v[:, 0], v[:, 1])
         ang = np.arctan2(r0[0] * v[:, 1] - r0[1] * v[:, 0], v @ r0)  # image sense, from T1
-        s_ang = 1.0 if np.median(ang[arc_sel]) >= 0 else -1.0  # travel sense
+        s_ang = 1.0 if _quantile(ang[arc_sel], 50) >= 0 else -1.0  # travel sense
         ang_t = s_ang * ang
         R = circ.radius
         d_arc = np.abs(rho - R)
@@ -992,7 +1201,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         in_exit = (ang_t > phi2 + mr) & (ang_t - phi2 < 0.5 * math.pi) & (d_exit < thr)
         if in_line.sum() < settings.min_line_points or in_arc.sum() < settings.min_arc_points:
             break
-        line = fit_line(p[in_line])
+        line = _line_fit(p[in_line])
         last = it == max(1, settings.refine_iterations) - 1
         try:
             circ = fit_circle(p[in_arc], method="geometric" if last else "hyper")
@@ -1002,7 +1211,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         line_pts, arc_pts = p[in_line], p[in_arc]
         arc_end = s_ang * phi2
         if in_exit.sum() >= settings.min_line_points:
-            exit_line = fit_line(p[in_exit])
+            exit_line = _line_fit(p[in_exit])
             exit_pts = p[in_exit]
         else:
             exit_line, exit_pts = None, np.zeros((0, 2))
@@ -1103,15 +1312,18 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
             raise ValueError(f"roi {roi} leaves less than 16x16 pixels of a {W}x{H} frame")
         gray = np.ascontiguousarray(gray[y0:y1, x0:x1])
         ox, oy = x0, y0
-    h, w = gray.shape
-
-    # 1. field of view and text (on a quarter-resolution copy, upsampled)
+    # 1. field of view (on a quarter-resolution copy) and the background
     small, f = _downsample(gray)
-    fov_s, inner_s, fov, valid, inner, _ = _masks(gray, small, f, s)
+    fov_s, inner_s = _small_masks(small, f, s)
+    bg_s, polarity, dev_s = _background(small, f, fov_s, mm_per_px=mm_per_px, settings=s)
+    # the full-resolution steps only run in the box around what stands out from the background
+    box = _vessel_box(dev_s, fov_s, inner_s, f, gray.shape, mm_per_px=mm_per_px, settings=s)
+    fov, valid, inner, _ = _full_masks(gray, fov_s, inner_s, f, box, s)
 
     # 2. contrast
-    opac, contrast, polarity = _normalise(gray, small, f, fov_s, inner_s, valid,
-                                          mm_per_px=mm_per_px, settings=s)
+    opac, contrast = _opacity(gray, box, bg_s, dev_s, valid, inner_s, f, polarity, s)
+    ox, oy = ox + box[0], oy + box[1]
+    h, w = opac.shape
 
     # 3. Canny
     edges = cv2.Canny(opac, s.canny_low, s.canny_high, L2gradient=True)
@@ -1205,7 +1417,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                     near |= np.abs(_angdiff(ps, pk + 180.0)) <= s.heading_tolerance_deg
                     if near.sum() >= 2:
                         t = q[near] @ u
-                        e_pk = max(e_pk, float(np.percentile(t, 98) - np.percentile(t, 2)))
+                        e_pk = max(e_pk, _quantile(t, 98) - _quantile(t, 2))
                 ext.append(e_pk)
             entry = int(np.argmax(ext))
     first = _split_wall(walls_pts[0], walls_psi[0], peaks, entry, s)
