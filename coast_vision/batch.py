@@ -40,8 +40,8 @@ import numpy as np
 from .errors import CoastError, FrameReadError
 from .io import write_json_atomic, write_text_atomic
 
-__all__ = ["BatchRow", "BatchResult", "Task", "expand_sources", "process_task", "run_batch",
-           "COLUMNS"]
+__all__ = ["BatchRow", "BatchResult", "Task", "expand_sources", "process_task", "process_tasks",
+           "run_batch", "COLUMNS"]
 
 #: Columns of ``results.csv``, in order.
 COLUMNS = ("source", "frame", "a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
@@ -195,6 +195,21 @@ def _nan_row(source: str, frame: int, mm: float | None, message: str, overlay: s
                     message, overlay)
 
 
+def _write_overlay(path: Path, image: np.ndarray) -> None:
+    """An overlay PNG: atomic rename but no fsync (an overlay is cheap to make again, and
+    hundreds of fsyncs cost more than the wall stage), zlib's fastest level."""
+    import cv2
+
+    from .io import write_image_atomic
+
+    write_image_atomic(path, image, params=[cv2.IMWRITE_PNG_COMPRESSION, 1], fsync=False)
+
+
+def process_tasks(tasks: Sequence[Task], config: dict[str, Any]) -> list[list[BatchRow]]:
+    """:func:`process_task` on several tasks in one call (one round trip to a worker)."""
+    return [process_task(t, config) for t in tasks]
+
+
 def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     """Run the wall stage on the frames of one task (this runs inside a worker).
 
@@ -203,7 +218,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     task : Task
     config : dict
         ``mm_per_px`` (float or None), ``settings`` (a WallSettings mapping), ``start_px``,
-        ``roi``, ``overlay_dir`` (str or None: no overlays).
+        ``roi``, ``overlay_dir`` (str or None: no overlays), ``overlay_min_px``,
+        ``overlay_max_px`` (see :func:`run_batch`), ``cv2_threads`` (default 1).
 
     Returns
     -------
@@ -213,7 +229,6 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     import cv2
 
     from .frames import read_frames
-    from .io import write_image_atomic
     from .plots.walls import render_failure, render_overlay
     from .settings import settings_from_mapping
     from .walls import WallSettings, extract_path
@@ -221,6 +236,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     cv2.setNumThreads(int(config.get("cv2_threads", 1)))
     settings = settings_from_mapping(WallSettings, config.get("settings") or {})
     out_dir = config.get("overlay_dir")
+    max_px = int(config.get("overlay_max_px", 0))
     rows: list[BatchRow] = []
     names = dict(zip(task.frames or (), task.overlay_names or (), strict=False))
     done: set[int] = set()
@@ -242,17 +258,18 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
             except (CoastError, ValueError) as exc:
                 rows.append(_nan_row(task.label, fr.index, mm, str(exc), ov))
                 if out_dir:
-                    write_image_atomic(Path(out_dir) / name,
-                                       render_failure(fr.image, str(exc), title=title,
-                                                      min_size_px=0))
+                    _write_overlay(Path(out_dir) / name,
+                                   render_failure(fr.image, str(exc), title=title,
+                                                  min_size_px=0, max_size_px=max_px))
                 continue
             rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
                                  est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
                                  mm, "ok", "", ov))
             if out_dir:
                 img = render_overlay(fr.image, est, title=title,
-                                     min_size_px=int(config.get("overlay_min_px", 0)))
-                write_image_atomic(Path(out_dir) / name, img)
+                                     min_size_px=int(config.get("overlay_min_px", 0)),
+                                     max_size_px=max_px)
+                _write_overlay(Path(out_dir) / name, img)
     except CoastError as exc:  # the file itself could not be read
         for i in task.frames or (0,):
             if i not in done:
@@ -343,11 +360,53 @@ def _dask_client(scheduler: Any):
         raise CoastError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from exc
 
 
+def _run_local_pool(tasks: Sequence[Task], config: dict[str, Any], workers: int,
+                    collect: Callable[[int, list[BatchRow]], None]) -> None:
+    """Run the tasks in this process and ``workers - 1`` spawned child processes.
+
+    Tasks go out in groups (one round trip per group, a few groups per process and run); each
+    child has at most two groups queued, and this process takes the next group itself
+    whenever it is free, so the children's start-up (importing numpy and OpenCV) overlaps
+    useful work and nothing waits at the end for a long queue.
+    """
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    import cv2
+
+    n_child = workers - 1
+    size = max(1, min(8, math.ceil(len(tasks) / (10 * workers))))
+    groups = [list(range(i, min(len(tasks), i + size))) for i in range(0, len(tasks), size)]
+    n_threads = cv2.getNumThreads()
+    ctx = mp.get_context("spawn")
+    try:
+        with ProcessPoolExecutor(max_workers=n_child, mp_context=ctx) as ex:
+            pending: dict[Any, list[int]] = {}
+            nxt = 0
+            while nxt < len(groups) or pending:
+                for fut in [f for f in pending if f.done()]:
+                    for i, rows in zip(pending.pop(fut), fut.result(), strict=True):
+                        collect(i, rows)
+                while len(pending) < 2 * n_child and nxt < len(groups):
+                    g = groups[nxt]
+                    nxt += 1
+                    pending[ex.submit(process_tasks, [tasks[i] for i in g], config)] = g
+                if nxt < len(groups):
+                    g = groups[nxt]
+                    nxt += 1
+                    for i in g:
+                        collect(i, process_task(tasks[i], {**config, "cv2_threads": 1}))
+                elif pending:
+                    wait(list(pending), return_when=FIRST_COMPLETED)
+    finally:
+        cv2.setNumThreads(n_threads)
+
+
 def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, *,
               workers: int = 1, scheduler: Any = None, mm_per_px: float | None = None,
               settings: Any = None, start_px: tuple[float, float] | None = None,
               roi: tuple[int, int, int, int] | None = None, overlays: bool = True,
-              overlay_min_px: int = 0, chunk_frames: int = 4,
+              overlay_min_px: int = 0, overlay_max_px: int = 320, chunk_frames: int = 4,
               progress: Callable[[int, int, BatchRow], None] | None = None) -> BatchResult:
     """Extract the path from every frame of every source; write results, overlays, summary.
 
@@ -358,7 +417,8 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
     out_dir : path-like
         Output folder; replaced as a whole at the end (see the module docstring).
     workers : int
-        Local worker processes (1 = in this process).
+        Processes that work (1 = only this one): this process and ``workers - 1`` child
+        processes, which receive groups of tasks; this process works while they start.
     scheduler : str or distributed.Client, optional
         A Dask scheduler address (or client); overrides ``workers``.
     mm_per_px : float, optional
@@ -370,6 +430,9 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
         Write ``overlays/`` (default True).
     overlay_min_px : int
         Overlays are scaled up to at least this width (0 = the frame's own size).
+    overlay_max_px : int
+        Overlays of wider frames are drawn scaled down to this width (default 320: a quick
+        look whose PNG costs a quarter of a 640 px frame's to encode; 0 = the frame's size).
     chunk_frames : int
         Frames of a multi-frame file per task.
     progress : callable(done, total, row), optional
@@ -407,7 +470,7 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
                   "start_px": tuple(start_px) if start_px else None,
                   "roi": tuple(roi) if roi else None,
                   "overlay_dir": str(tmp / "overlays") if overlays else None,
-                  "overlay_min_px": overlay_min_px}
+                  "overlay_min_px": overlay_min_px, "overlay_max_px": overlay_max_px}
         results: dict[int, list[BatchRow]] = {}
         done = 0
 
@@ -432,15 +495,7 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
                 if own:
                     client.close()
         elif workers > 1:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-            from concurrent.futures import as_completed as cf_completed
-
-            ctx = mp.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
-                futs = {ex.submit(process_task, t, config): i for i, t in enumerate(tasks)}
-                for fut in cf_completed(futs):
-                    collect(futs[fut], fut.result())
+            _run_local_pool(tasks, config, workers, collect)
         else:
             import cv2
 

@@ -17,7 +17,8 @@ from typing import IO, Any
 
 
 @contextlib.contextmanager
-def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) -> Iterator[IO]:
+def atomic_write(path: str | os.PathLike, mode: str = "w", *, fsync: bool = True,
+                 **open_kwargs: Any) -> Iterator[IO]:
     """Open a temporary file beside ``path``; rename it onto ``path`` only on success.
 
     Parameters
@@ -26,6 +27,10 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) -
         Destination. Its parent folder is created if missing.
     mode : {"w", "wb"}
         Text or binary.
+    fsync : bool
+        Flush the file to disk before the rename (default). False keeps the rename's
+        all-or-nothing but not the durability across a power cut (fine for files that are cheap
+        to make again, such as batch overlays, and much faster when there are hundreds).
     **open_kwargs
         Passed to :func:`open` (e.g. ``newline=""`` for CSV).
 
@@ -45,7 +50,8 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) -
         with os.fdopen(fd, mode, **open_kwargs) as fh:
             yield fh
             fh.flush()
-            os.fsync(fh.fileno())
+            if fsync:
+                os.fsync(fh.fileno())
         os.replace(tmp, dest)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -77,13 +83,18 @@ def save_figure_atomic(fig: Any, path: str | os.PathLike, **savefig_kwargs: Any)
         fig.savefig(fh, format=fmt, **savefig_kwargs)
 
 
-def write_image_atomic(path: str | os.PathLike, image: Any) -> None:
-    """Encode ``image`` (a numpy array, BGR or gray) with OpenCV and write it atomically."""
+def write_image_atomic(path: str | os.PathLike, image: Any, *, params: Any = None,
+                       fsync: bool = True) -> None:
+    """Encode ``image`` (a numpy array, BGR or gray) with OpenCV and write it atomically.
+
+    ``params`` are OpenCV's encoder flags (e.g. ``[cv2.IMWRITE_PNG_COMPRESSION, 1]``);
+    ``fsync`` as for :func:`atomic_write`.
+    """
     import cv2
 
     ext = Path(path).suffix or ".png"
-    ok, buf = cv2.imencode(ext, image)
+    ok, buf = cv2.imencode(ext, image, list(params) if params else [])
     if not ok:
         raise ValueError(f"OpenCV could not encode an image as {ext!r}")
-    with atomic_write(path, "wb") as fh:
+    with atomic_write(path, "wb", fsync=fsync) as fh:
         fh.write(buf.tobytes())

@@ -26,7 +26,10 @@ _CENTRE = (255, 0, 255)      # magenta: centreline
 _TEXT_BG = (0, 0, 0)
 
 
-def _base(image: np.ndarray, min_size_px: int) -> tuple[np.ndarray, int]:
+def _base(image: np.ndarray, min_size_px: int, max_size_px: int = 0) -> tuple[np.ndarray, float]:
+    """The dimmed BGR frame to draw on and its scale factor k (overlay px per frame px): an
+    integer >= 1 so that it is at least ``min_size_px`` wide, or below 1 when the frame is
+    wider than ``max_size_px`` (> 0)."""
     import cv2
 
     img = np.asarray(image)
@@ -36,13 +39,16 @@ def _base(image: np.ndarray, min_size_px: int) -> tuple[np.ndarray, int]:
         f = img.astype(np.float32)
         lo, hi = np.percentile(f, [0.5, 99.5])
         img = np.clip((f - lo) * 255.0 / max(hi - lo, 1e-6), 0, 255).astype(np.uint8)
-    k = max(1, int(math.ceil(min_size_px / max(img.shape[1], 1))))
-    if k > 1:
-        img = cv2.resize(img, (img.shape[1] * k, img.shape[0] * k),
-                         interpolation=cv2.INTER_NEAREST)
-    bgr = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-    # dim the frame so the drawing stands out
-    return (bgr * 0.75).astype(np.uint8), k
+    h, w = img.shape
+    k: float = max(1, int(math.ceil(min_size_px / max(w, 1))))
+    if max_size_px and w > max_size_px:
+        k = max_size_px / w
+        img = cv2.resize(img, (max_size_px, max(1, int(round(h * k)))),
+                         interpolation=cv2.INTER_AREA)
+    elif k > 1:
+        img = cv2.resize(img, (w * k, h * k), interpolation=cv2.INTER_NEAREST)
+    # dim the frame so the drawing stands out (on the gray image: a third of the work)
+    return cv2.cvtColor(cv2.convertScaleAbs(img, alpha=0.75), cv2.COLOR_GRAY2BGR), k
 
 
 def _pts(p: np.ndarray, k: int) -> np.ndarray:
@@ -58,8 +64,9 @@ def _dots(img: np.ndarray, p: np.ndarray, k: int, color) -> None:
     h, w = img.shape[:2]
     ok = (q[:, 0] >= 0) & (q[:, 0] < w) & (q[:, 1] >= 0) & (q[:, 1] < h)
     q = q[ok]
-    for dy in range(-(k // 2), k - k // 2):
-        for dx in range(-(k // 2), k - k // 2):
+    n = max(1, int(k))  # a frame pixel's size in the overlay
+    for dy in range(-(n // 2), n - n // 2):
+        for dx in range(-(n // 2), n - n // 2):
             img[np.clip(q[:, 1] + dy, 0, h - 1), np.clip(q[:, 0] + dx, 0, w - 1)] = color
 
 
@@ -103,7 +110,7 @@ def _sweep(c, p0, p1, turn: str) -> tuple[float, float]:
 
 
 def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
-                   min_size_px: int = 900) -> np.ndarray:
+                   min_size_px: int = 900, max_size_px: int = 0) -> np.ndarray:
     """Draw a :class:`~coast_vision.walls.PathEstimate` on its frame.
 
     Parameters
@@ -115,6 +122,9 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         A first line of text (e.g. the source and frame index).
     min_size_px : int
         The frame is scaled up by an integer factor to at least this width.
+    max_size_px : int
+        When > 0 and the frame is wider, it is scaled down to this width (batch overlays:
+        a quarter of the pixels to encode at half the size).
 
     Returns
     -------
@@ -122,7 +132,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     """
     import cv2
 
-    img, k = _base(image, min_size_px)
+    img, k = _base(image, min_size_px, max_size_px)
     e = estimate
     _dots(img, e.edges_px, k, _EDGE)
     for w in e.walls:
@@ -173,8 +183,9 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     for p, col, lab in ((sp, (255, 255, 255), "S"), (t1, (0, 255, 255), "T1"),
                         (t2, (0, 255, 255), "T2")):
         q = tuple(int(v) for v in np.rint((p + 0.5) * k - 0.5))
-        cv2.circle(img, q, 4 + 2 * k, col, 2, cv2.LINE_AA)
-        cv2.putText(img, lab, (q[0] + 8 + 2 * k, q[1] - 6), cv2.FONT_HERSHEY_SIMPLEX,
+        rad = int(round(4 + 2 * k))
+        cv2.circle(img, q, rad, col, 2, cv2.LINE_AA)
+        cv2.putText(img, lab, (q[0] + 4 + rad, q[1] - 6), cv2.FONT_HERSHEY_SIMPLEX,
                     0.6, col, 2, cv2.LINE_AA)
     sc = img.shape[1] / 2200.0 + 0.1
     lines = [] if title is None else [title]
@@ -199,9 +210,9 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
 
 
 def render_failure(image: np.ndarray, message: str, *, title: str | None = None,
-                   min_size_px: int = 900) -> np.ndarray:
+                   min_size_px: int = 900, max_size_px: int = 0) -> np.ndarray:
     """The frame with the reason the stage gave up written on it (for batch overlays)."""
-    img, _ = _base(image, min_size_px)
+    img, _ = _base(image, min_size_px, max_size_px)
     sc = img.shape[1] / 2200.0 + 0.1
     words, lines, cur = message.split(), [], ""
     for wd in words:
