@@ -1,0 +1,64 @@
+"""The wall stage on the real XA phantom frames (skipped when shared/real_images is absent).
+
+The ROIs and settings are the ones of ``benchmarks/real_frames.py`` (loaded from it, so the
+benchmark and the test cannot drift apart).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coast_vision.frames import read_frames
+from coast_vision.settings import settings_from_mapping
+from coast_vision.walls import WallSettings
+
+ROOT = Path(__file__).resolve().parents[1]
+REAL = Path(os.environ.get("COAST_REAL_IMAGES", ROOT.parent / "shared" / "real_images"))
+FOLDER = REAL / "xa_phantom_vukicevic2018"
+pytestmark = pytest.mark.skipif(not FOLDER.is_dir(), reason="real XA frames not available")
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location(
+        "real_frames", ROOT / "benchmarks" / "real_frames.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _run(name):
+    bench = _bench()
+    settings = settings_from_mapping(WallSettings, bench.TUBE_SETTINGS)
+    frames = list(read_frames(FOLDER / f"{name}.dcm"))
+    return bench.run_file(frames, bench.ROIS[name], settings), frames
+
+
+def test_im8_every_frame_and_delta_cv_within_one_percent():
+    rows, frames = _run("IM8")
+    assert len(rows) == 8
+    errors = [err for _, e, err in rows if e is None]
+    assert not errors, errors
+    d = np.array([e.delta_mm for _, e, _ in rows])
+    assert d.std(ddof=1) / d.mean() <= 0.01
+    # the same turn and a consistent bend in every frame
+    assert {e.turn for _, e, _ in rows} == {"right"}
+    th = np.array([e.theta_deg for _, e, _ in rows])
+    assert th.std(ddof=1) < 3.0
+
+
+def test_im6_results_agree_or_the_frame_is_refused():
+    """IM6 does not reach the target (see docs/real_frames.md); what it must never do is return
+    a made-up path: a frame either agrees with the others or raises NoVesselFound."""
+    rows, _ = _run("IM6")
+    d = np.array([e.delta_mm for _, e, _ in rows if e is not None])
+    assert d.size >= 7
+    assert np.all(np.abs(d - np.median(d)) < 0.05 * np.median(d))
+    # run_file only catches CoastError: every other frame was refused with a message
+    assert all(err for _, e, err in rows if e is None)
+    assert len(rows) == 9
