@@ -31,6 +31,20 @@ def _model_options(f):
     return f
 
 
+def _point_options(f):
+    """--xb, --xd, the model options and --json: shared by `model stroke` and `model curvature`."""
+    f = click.option(
+        "--json",
+        "as_json",
+        is_flag=True,
+        help="Print JSON with the friction factor and the geometric and elastic parts.",
+    )(f)
+    f = _model_options(f)
+    f = click.option("--xd", "x_d", type=float, required=True, help="Advancement X_d [mm].")(f)
+    f = click.option("--xb", "x_b", type=float, required=True, help="Bending length X_b [mm].")(f)
+    return f
+
+
 def _mechanism(params_file, sets):
     from coast_vision.model import load_mechanism, parse_overrides
 
@@ -63,15 +77,7 @@ def command() -> None:
 
 @command.command("stroke")
 @click.option("--kappa", "kappa", type=float, required=True, help="Curvature [1/m].")
-@click.option("--xb", "x_b", type=float, required=True, help="Bending length X_b [mm].")
-@click.option("--xd", "x_d", type=float, required=True, help="Advancement X_d [mm].")
-@_model_options
-@click.option(
-    "--json",
-    "as_json",
-    is_flag=True,
-    help="Print JSON with the friction factor and the geometric and elastic parts.",
-)
+@_point_options
 def stroke_cmd(kappa, x_b, x_d, params_file, sets, as_json) -> None:
     """Tendon stroke X_t [mm] that holds curvature KAPPA at X_b, X_d."""
     params = _mechanism(params_file, sets).params
@@ -84,15 +90,7 @@ def stroke_cmd(kappa, x_b, x_d, params_file, sets, as_json) -> None:
 
 @command.command("curvature")
 @click.option("--xt", "x_t", type=float, required=True, help="Tendon stroke X_t [mm].")
-@click.option("--xb", "x_b", type=float, required=True, help="Bending length X_b [mm].")
-@click.option("--xd", "x_d", type=float, required=True, help="Advancement X_d [mm].")
-@_model_options
-@click.option(
-    "--json",
-    "as_json",
-    is_flag=True,
-    help="Print JSON with the friction factor and the geometric and elastic parts.",
-)
+@_point_options
 def curvature_cmd(x_t, x_b, x_d, params_file, sets, as_json) -> None:
     """Curvature [1/m] that tendon stroke X_t gives at X_b, X_d (slack strokes give kappa_pc)."""
     from coast_vision.model import curvature
