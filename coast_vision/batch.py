@@ -197,12 +197,12 @@ def _nan_row(source: str, frame: int, mm: float | None, message: str, overlay: s
 
 def _write_overlay(path: Path, image: np.ndarray) -> None:
     """An overlay PNG: atomic rename but no fsync (an overlay is cheap to make again, and
-    hundreds of fsyncs cost more than the wall stage), zlib's fastest level."""
-    import cv2
-
+    hundreds of fsyncs cost more than the wall stage). OpenCV's default PNG settings are kept:
+    they are its fast ones (zlib level 1, one filter); an explicit IMWRITE_PNG_COMPRESSION 1
+    also turns on adaptive filtering and measured 1.5x slower."""
     from .io import write_image_atomic
 
-    write_image_atomic(path, image, params=[cv2.IMWRITE_PNG_COMPRESSION, 1], fsync=False)
+    write_image_atomic(path, image, fsync=False)
 
 
 def process_tasks(tasks: Sequence[Task], config: dict[str, Any]) -> list[list[BatchRow]]:

@@ -749,8 +749,16 @@ def _outer_points(xs, ys, lbl, opac, chain_img, *, mm_per_px, settings):
     """Boolean mask of edge points on an outer wall, and their outward unit normals."""
     x = xs.astype(np.float64)
     y = ys.astype(np.float64)
-    gx = _sample(opac, x + 1, y).astype(np.float64) - _sample(opac, x - 1, y)
-    gy = _sample(opac, x, y + 1).astype(np.float64) - _sample(opac, x, y - 1)
+    h, w = opac.shape
+    if (xs.size and opac.flags.c_contiguous and xs.min() >= 1 and ys.min() >= 1
+            and xs.max() <= w - 2 and ys.max() <= h - 2):  # neighbours by flat index
+        flat = opac.ravel()
+        base = ys * w + xs
+        gx = flat.take(base + 1).astype(np.float64) - flat.take(base - 1)
+        gy = flat.take(base + w).astype(np.float64) - flat.take(base - w)
+    else:
+        gx = _sample(opac, x + 1, y).astype(np.float64) - _sample(opac, x - 1, y)
+        gy = _sample(opac, x, y + 1).astype(np.float64) - _sample(opac, x, y - 1)
     gn = np.hypot(gx, gy)
     gn[gn == 0] = 1.0
     nx, ny = -gx / gn, -gy / gn  # outward: toward lower opacity
@@ -761,24 +769,49 @@ def _outer_points(xs, ys, lbl, opac, chain_img, *, mm_per_px, settings):
           & (in_v > OP_BASE + settings.vessel_fraction * OP_CORE))
     # no other edge just outside (an inner wall has its outer wall there)
     jmax = max(3, int(math.ceil(settings.max_wall_mm / mm_per_px)))
-    js = np.arange(2, jmax + 1, dtype=np.float64)
     idx = np.nonzero(ok)[0]
     if idx.size:
-        px = x[idx, None] + js[None, :] * nx[idx, None]
-        py = y[idx, None] + js[None, :] * ny[idx, None]
-        hit = _sample(chain_img, px, py) > 0
+        hit = _ray_sample(chain_img, xs[idx], ys[idx], -nx[idx], -ny[idx],
+                          np.arange(2, jmax + 1)) > 0
         ok[idx[hit.any(axis=1)]] = False
     return ok, nx, ny
 
 
+def _ray_sample(img: np.ndarray, x, y, nx, ny, js, *, outside_zero: bool = False
+                ) -> np.ndarray:
+    """Nearest-pixel values at (x - j nx, y - j ny) for every point (rows) and j in ``js``
+    (columns): rays cast along -n. Positions are clipped to the image, or give 0 off it with
+    ``outside_zero`` (without a test per sample when the image's border pixels are all 0,
+    where a clipped position lands)."""
+    h, w = img.shape
+    js32 = np.asarray(js, np.float32)
+    px = np.asarray(x, np.float32)[:, None] - js32 * np.asarray(nx, np.float32)[:, None]
+    py = np.asarray(y, np.float32)[:, None] - js32 * np.asarray(ny, np.float32)[:, None]
+    check = outside_zero and (img[0].any() or img[-1].any() or img[:, 0].any()
+                              or img[:, -1].any())
+    if check:
+        inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
+    np.rint(px, out=px)
+    np.rint(py, out=py)
+    np.clip(px, 0, w - 1, out=px)
+    np.clip(py, 0, h - 1, out=py)
+    xi = px.astype(np.intp)
+    yi = py.astype(np.intp)
+    if img.flags.c_contiguous:
+        yi *= w
+        yi += xi
+        vals = img.ravel().take(yi)
+    else:
+        vals = img[yi, xi]
+    if check:
+        vals[~inside] = 0
+    return vals
+
+
 def _facing_distance(x, y, nx, ny, hit_img, jmin: int, jmax: int) -> np.ndarray:
     """Distance along the inward normal (-n) to the first pixel of ``hit_img``; nan if none."""
-    h, w = hit_img.shape
     js = np.arange(jmin, jmax + 1, dtype=np.float64)
-    px = x[:, None] - js[None, :] * nx[:, None]
-    py = y[:, None] - js[None, :] * ny[:, None]
-    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
-    hit = np.where(inside, _sample(hit_img, px, py), 0) > 0
+    hit = _ray_sample(hit_img, x, y, nx, ny, js, outside_zero=True) > 0
     has = hit.any(axis=1)
     d = js[np.argmax(hit, axis=1)]
     d[~has] = np.nan
@@ -804,10 +837,7 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     jmin = max(3, int(settings.min_width_mm / mm_per_px))
     jmax = max(jmin + 2, int(math.ceil(settings.max_width_mm / mm_per_px)))
     js = np.arange(jmin, jmax + 1, dtype=np.float64)
-    px = xs[sel, None] - js[None, :] * nx[sel, None]
-    py = ys[sel, None] - js[None, :] * ny[sel, None]
-    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
-    hl = np.where(inside, _sample(lab_img, px, py), 0)
+    hl = _ray_sample(lab_img, xs[sel], ys[sel], nx[sel], ny[sel], js, outside_zero=True)
     hit = hl > 0
     has = hit.any(axis=1)
     first = np.argmax(hit, axis=1)
