@@ -587,7 +587,8 @@ def _vessel_box(dev_s, fov_s, inner_s, f, full_shape, *, mm_per_px, settings):
     core) within ``probe_px`` of it, so only the bounding box of the quarter-resolution pixels
     with a clear deviation (20 % of the core's, inside the field's margin) is needed, grown by
     what the steps look at around a wall (the thickest wall outward, the probe, the blur, the
-    field's margin and a quarter-resolution pixel each side). Corners start on multiples of the downsampling factor.
+    field's margin and a quarter-resolution pixel each side). Corners start on multiples of the
+    downsampling factor.
     The whole frame when nothing stands out (the contrast check then speaks).
     """
     import cv2
