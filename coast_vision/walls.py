@@ -23,7 +23,8 @@ field of view (the image intensifier's circle, the ROI and the image border) on 
 side, or where the vessel itself begins if it begins inside the view (the opacity on the
 centreline drops to background). The straight side (the entry) is the straight part nearest
 ``start_px`` when it is given, else the straight part that extends farther along its heading
-(the longer visible straight).
+(the longer visible straight; if the walls cannot be split into a straight and an arc from it,
+the other straight is tried before the frame is refused).
 
 Steps (one function each, in this order)
 ----------------------------------------
@@ -1254,9 +1255,14 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
             if rl is not None:
                 exit_line, exit_pts = rl[0], p[sel][rl[1]]
     if line_pts.shape[0] == 0 or arc_pts.shape[0] == 0:
-        raise NoVesselFound("a wall could not be split into a straight part and an arc "
-                            f"(straight {int(line_pts.shape[0])}, arc {int(arc_pts.shape[0])} "
-                            "points after refinement)")
+        first = rc[0]
+        raise NoVesselFound(
+            "a wall could not be split into a straight part and an arc: the circle first "
+            f"fitted to its curved part (radius {first.radius:.1f} px, {first.n_points} points) "
+            "does not continue its straight part (straight "
+            f"{int(line_pts.shape[0])}, arc {int(arc_pts.shape[0])} points after refinement); "
+            "another edge (a crossing vessel, a border) is probably taken for the curve: "
+            "tighten --roi around one vessel")
     return _Wall(line, line_pts, circ, arc_pts, exit_line, exit_pts, arc_end)
 
 
@@ -1451,11 +1457,20 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                         e_pk = max(e_pk, _quantile(t, 98) - _quantile(t, 2))
                 ext.append(e_pk)
             entry = int(np.argmax(ext))
-    first = _split_wall(walls_pts[0], walls_psi[0], peaks, entry, s)
-    fits = [first,
-            _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks],
-                        entry, s, center_hint=np.array([first.circle.center_x,
-                                                        first.circle.center_y]))]
+    # without a start point the longer straight is only a guess at the entry: when the walls
+    # cannot be split from it, the other straight is tried before giving up
+    order = [entry] if (start_px is not None or len(peaks) < 2) else [entry, 1 - entry]
+    for k, ent in enumerate(order):
+        try:
+            first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s)
+            fits = [first,
+                    _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks],
+                                ent, s, center_hint=np.array([first.circle.center_x,
+                                                              first.circle.center_y]))]
+            break
+        except NoVesselFound:
+            if k == len(order) - 1:
+                raise
     return _combine(fits, opac=opac, valid=fov, offset=(ox, oy),
                     mm_per_px=mm_per_px, start_px=start_px, width_px=width_px,
                     edges_px=all_edges, settings=s)

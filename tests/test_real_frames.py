@@ -52,13 +52,15 @@ def test_im8_every_frame_and_delta_cv_within_one_percent():
     assert th.std(ddof=1) < 3.0
 
 
-def test_im6_results_agree_or_the_frame_is_refused():
-    """IM6 does not reach the target (see docs/real_frames.md); what it must never do is return
-    a made-up path: a frame either agrees with the others or raises NoVesselFound."""
+def test_im6_every_frame_gives_a_result_that_agrees():
+    """IM6 does not reach the 1 % CV target (see docs/real_frames.md: the spread matches the
+    stated standard errors of a 40 px radius); every frame gives a result, the same turn, and
+    no delta strays from the others."""
     rows, _ = _run("IM6")
-    d = np.array([e.delta_mm for _, e, _ in rows if e is not None])
-    assert d.size >= 7
-    assert np.all(np.abs(d - np.median(d)) < 0.05 * np.median(d))
-    # run_file only catches CoastError: every other frame was refused with a message
-    assert all(err for _, e, err in rows if e is None)
     assert len(rows) == 9
+    errors = [err for _, e, err in rows if e is None]
+    assert not errors, errors
+    d = np.array([e.delta_mm for _, e, _ in rows])
+    assert np.all(np.abs(d - np.median(d)) < 0.05 * np.median(d))
+    assert d.std(ddof=1) / d.mean() <= 0.02
+    assert {e.turn for _, e, _ in rows} == {"left"}

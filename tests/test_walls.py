@@ -198,3 +198,36 @@ def test_default_start_where_the_vessel_begins_inside_the_view():
     assert 40.0 <= e.a_mm <= 40.0 + t["vessel_diameter_mm"] / 2
     assert e.delta_mm == pytest.approx(100, rel=0.015)
 
+
+
+def test_without_a_start_the_other_straight_is_tried_when_the_first_cannot_be_split(
+        monkeypatch):
+    """Two straights in view and no start point: the entry is the longer straight; when the
+    walls cannot be split from it, the path is read from the other straight (travelled the
+    other way: the same bend, the opposite turn), not refused."""
+    import coast_vision.walls as walls
+
+    img, t = carm.render(a_mm=50, delta_mm=120, theta_deg=60, turn="left", mm_per_px=0.3,
+                         seed=5, exit_mm=30.0, heading_deg=-90.0)
+    normal = extract_path(img, mm_per_px=0.3)
+    assert normal.turn == "left"
+    assert normal.delta_mm == pytest.approx(120, rel=0.015)
+    orig = walls._split_wall
+    tried = []
+
+    def split(p, psi, peaks, entry, settings, center_hint=None):
+        tried.append(entry)
+        if len(tried) == 1:  # the first wall, from the first entry tried
+            raise NoVesselFound("made to fail by the test")
+        return orig(p, psi, peaks, entry, settings, center_hint)
+
+    monkeypatch.setattr(walls, "_split_wall", split)
+    other = extract_path(img, mm_per_px=0.3)
+    assert len(set(tried)) == 2  # both straights were tried
+    assert other.turn == "right"
+    assert other.delta_mm == pytest.approx(120, rel=0.015)
+    assert other.theta_deg == pytest.approx(60, abs=1.0)
+    # with a start point given the entry is not guessed, and the failure is the answer
+    tried.clear()
+    with pytest.raises(NoVesselFound, match="made to fail"):
+        extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
