@@ -462,6 +462,32 @@ def fit_circle(points, *, method: str = "geometric", max_iter: int = 200) -> Cir
     return _finish(x, y, p.shape[0], c, scale, theta, J, ss, method, ok)
 
 
+def _hyper_circle(p: np.ndarray) -> tuple[float, float, float] | None:
+    """Centre and radius ``(cx, cy, r)`` of the Hyper fit to finite (N, 2) points ``p``
+    (N >= 3), without the standard errors and arc span of :func:`fit_circle`: for the
+    intermediate refits of robust loops, whose final fit is a full one. None when the fit is
+    degenerate (coincident or collinear points)."""
+    n = p.shape[0]
+    if n < 3:
+        return None
+    try:
+        x, y, c, scale = _normalise(p)
+    except ValueError:
+        return None
+    z = x * x + y * y
+    a = _algebraic_newton(x, y, z, "hyper")
+    if a is None:
+        a = _generalised_eig_fit(x, y, z, "hyper")
+    A, B, C, D = (float(v) for v in a)
+    if A == 0.0 or not math.isfinite(A):
+        return None
+    xc, yc = -B / (2.0 * A), -C / (2.0 * A)
+    r2 = xc * xc + yc * yc - D / A
+    if not r2 > 0.0:
+        return None
+    return xc * scale + float(c[0]), yc * scale + float(c[1]), math.sqrt(r2) * scale
+
+
 def _circles_through_triplets(p: np.ndarray, idx: np.ndarray):
     """Circumcircles of point triplets (vectorised). Returns cx, cy, r (nan for collinear)."""
     a, b, c = p[idx[:, 0]], p[idx[:, 1]], p[idx[:, 2]]
@@ -566,13 +592,21 @@ def fit_circle_ransac(
             f"{threshold} of it; raise the threshold or check the points"
         )
     mask = best_mask
-    fit = fit_circle(p[mask], method=method)
-    # one consensus refinement: re-select inliers against the refit, refit once more
+    # consensus refinement: re-select inliers against the refit, refit (at most 3 times). With
+    # method "hyper" the intermediate refits skip the standard errors; the last one is full.
+    quick = method == "hyper"
+    fit = None if quick else fit_circle(p[mask], method=method)
     for _ in range(3):
-        new_mask = np.abs(circle_distances(p, fit.center_x, fit.center_y, fit.radius)) < threshold
+        circ = _hyper_circle(p[mask]) if quick else (fit.center_x, fit.center_y, fit.radius)
+        if circ is None:
+            break
+        new_mask = np.abs(circle_distances(p, *circ)) < threshold
         if new_mask.sum() < 3 or np.array_equal(new_mask, mask):
             break
         mask = new_mask
+        if not quick:
+            fit = fit_circle(p[mask], method=method)
+    if fit is None:
         fit = fit_circle(p[mask], method=method)
     return fit, mask
 

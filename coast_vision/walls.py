@@ -80,7 +80,7 @@ from typing import Any
 import numpy as np
 
 from .errors import NoVesselFound, SettingsError
-from .fitting import CircleFit, LineFit, fit_circle, fit_circle_ransac
+from .fitting import CircleFit, LineFit, _hyper_circle, fit_circle, fit_circle_ransac
 
 __all__ = ["WallSettings", "WallFit", "PathEstimate", "extract_path", "field_of_view_mask",
            "normalise_contrast"]
@@ -979,29 +979,29 @@ def _robust_circle(p: np.ndarray, thr: float, min_pts: int, final: str = "geomet
                    ) -> tuple[CircleFit, np.ndarray] | None:
     if p.shape[0] < min_pts:
         return None
+    if not np.isfinite(p).all():
+        return None
     mask = np.ones(p.shape[0], bool)
-    cf = None
-    for _ in range(4):
+    for _ in range(4):  # trimmed Hyper fits (no standard errors until the final fit)
         if mask.sum() < min_pts:
             return None
-        try:
-            cf = fit_circle(p[mask], method="hyper")
-        except ValueError:
+        circ = _hyper_circle(p[mask])
+        if circ is None:
             return None
-        if not math.isfinite(cf.radius):
-            return None
-        d = np.abs(np.hypot(p[:, 0] - cf.center_x, p[:, 1] - cf.center_y) - cf.radius)
-        new = d < max(thr, 2.5 * cf.rms)
+        d = np.abs(np.hypot(p[:, 0] - circ[0], p[:, 1] - circ[1]) - circ[2])
+        rms = math.sqrt(float(np.mean(d[mask] ** 2)))
+        new = d < max(thr, 2.5 * rms)
         if np.array_equal(new, mask):
             break
         mask = new
     if mask.sum() < min_pts:
         return None
-    if final != "hyper":
-        try:
-            cf = fit_circle(p[mask], method=final)
-        except ValueError:
-            return None
+    try:
+        cf = fit_circle(p[mask], method=final)
+    except ValueError:
+        return None
+    if not math.isfinite(cf.radius):
+        return None
     return cf, mask
 
 
@@ -1184,6 +1184,15 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
             arc_sel[sel_idx[r0[1]]] = True
             rc = r0
     if rc is None and arc_sel.sum() >= settings.min_arc_points:
+        # a trimmed Hyper fit first: on a clean curved part (nearly every point kept, a small
+        # rms) it is the circle RANSAC would find, at a fraction of the cost; else RANSAC
+        r0 = _robust_circle(p[arc_sel], thr, settings.min_arc_points, final="hyper")
+        if r0 is not None and r0[0].rms < 0.2 * thr and r0[1].mean() >= 0.95:
+            sel_idx = np.nonzero(arc_sel)[0]
+            arc_sel = np.zeros_like(arc_sel)
+            arc_sel[sel_idx[r0[1]]] = True
+            rc = r0
+    if rc is None and arc_sel.sum() >= settings.min_arc_points:
         try:
             cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=128, rng=0,
                                          method="hyper")
@@ -1197,14 +1206,15 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     if rc is None:
         raise NoVesselFound(f"a wall has no arc: {int(arc_sel.sum())} points on its curved part "
                             "do not fit a circle")
-    circ, _ = rc
+    circ = rc[0]
+    geom = (circ.center_x, circ.center_y, circ.radius)  # the circle the pieces are cut by
     # geometric refinement: assign points to the pieces in travel order
     m = settings.split_margin_px
     line_pts = arc_pts = exit_pts = np.zeros((0, 2))
     exit_line = None
     arc_end = 0.0
     for it in range(max(1, settings.refine_iterations)):
-        c = np.array([circ.center_x, circ.center_y])
+        c = np.array(geom[:2])
         u = np.array([line.direction_x, line.direction_y])
         l0 = np.array([line.point_x, line.point_y])
         f1 = l0 + np.dot(c - l0, u) * u  # tangent point: foot of the centre on the line
@@ -1222,7 +1232,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         ang = np.arctan2(r0[0] * v[:, 1] - r0[1] * v[:, 0], v @ r0)  # image sense, from T1
         s_ang = 1.0 if _quantile(ang[arc_sel], 50) >= 0 else -1.0  # travel sense
         ang_t = s_ang * ang
-        R = circ.radius
+        R = geom[2]
         d_arc = np.abs(rho - R)
         mr = m / max(R, 1.0)
         phi2 = _arc_end_search(rho, ang_t, R, mr, settings.ransac_threshold_px)
@@ -1235,10 +1245,17 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
             break
         line = _line_fit(p[in_line])
         last = it == max(1, settings.refine_iterations) - 1
-        try:
-            circ = fit_circle(p[in_arc], method="geometric" if last else "hyper")
-        except ValueError:
-            break
+        if last:  # the reported fit: geometric, with its standard errors
+            try:
+                circ = fit_circle(p[in_arc], method="geometric")
+            except ValueError:
+                break
+            geom = (circ.center_x, circ.center_y, circ.radius)
+        else:  # an intermediate Hyper refit: centre and radius only
+            g = _hyper_circle(p[in_arc])
+            if g is None:
+                break
+            geom, circ = g, None
         arc_sel = in_arc
         line_pts, arc_pts = p[in_line], p[in_arc]
         arc_end = s_ang * phi2
@@ -1254,6 +1271,8 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
             rl = _robust_line(p[sel], thr, max(5, settings.min_line_points // 2))
             if rl is not None:
                 exit_line, exit_pts = rl[0], p[sel][rl[1]]
+    if circ is None and arc_pts.shape[0] >= 3:  # refinement stopped after a Hyper refit
+        circ = fit_circle(arc_pts, method="hyper")
     if line_pts.shape[0] == 0 or arc_pts.shape[0] == 0:
         first = rc[0]
         raise NoVesselFound(

@@ -258,3 +258,19 @@ def test_newton_and_eigen_solvers_agree():
             assert a1 is not None
             a1, a2 = a1 / np.linalg.norm(a1), a2 / np.linalg.norm(a2)
             assert min(np.abs(a1 - a2).max(), np.abs(a1 + a2).max()) < 1e-6
+
+
+def test_hyper_circle_quick_path_matches_the_full_hyper_fit():
+    """The intermediate refits of the robust loops use a centre-and-radius-only Hyper fit; it
+    must be the same circle as ``fit_circle(method="hyper")``, and None where that fit has no
+    finite circle."""
+    from coast_vision.fitting import _hyper_circle
+
+    rng = np.random.default_rng(11)
+    a = rng.uniform(0.2, 1.4, 300)
+    p = np.c_[12.0 + 80.0 * np.cos(a), -5.0 + 80.0 * np.sin(a)] + rng.normal(0, 0.2, (300, 2))
+    full = fit_circle(p, method="hyper")
+    cx, cy, r = _hyper_circle(p)
+    assert (cx, cy, r) == pytest.approx((full.center_x, full.center_y, full.radius), rel=1e-9)
+    assert _hyper_circle(np.zeros((5, 2))) is None  # coincident
+    assert _hyper_circle(np.c_[np.arange(6.0), 2.0 * np.arange(6.0)]) is None  # collinear
