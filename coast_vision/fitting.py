@@ -149,17 +149,14 @@ def _normalise(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float
     """Centre on the centroid and scale to unit RMS distance from it. Returns x, y (1-D,
     contiguous, normalised), the centroid and the scale."""
     n = p.shape[0]
-    x = p[:, 0].copy()
-    y = p[:, 1].copy()
-    cx, cy = x.sum() / n, y.sum() / n
-    x -= cx
-    y -= cy
-    s = math.sqrt((x @ x + y @ y) / n)
+    q = p.T.copy()  # (2, N): x and y as contiguous rows
+    c = q.sum(axis=1) / n
+    q -= c[:, None]
+    s = math.sqrt(float(np.vdot(q, q)) / n)
     if s == 0.0:
         raise ValueError("all points coincide; a circle is not defined")
-    x /= s
-    y /= s
-    return x, y, np.array([cx, cy]), s
+    q *= 1.0 / s
+    return q[0], q[1], c, s
 
 
 # ----------------------------------------------------------------------------------------------
@@ -288,39 +285,60 @@ def _residuals_jac(
     phi: float,
     want_jac: bool = True,
 ):
+    """Geometric distances d (N,) at (A, D, phi) and their Jacobian, transposed: (3, N), one
+    contiguous row per parameter (``Jt @ Jt.T`` is J^T J). Computed in place: these few
+    dozen vector operations are most of the time of an algebraic fit."""
     s2 = 1.0 + 4.0 * A * D
     if s2 <= 0:
         return None, None
     s = math.sqrt(s2)
     cph, sph = math.cos(phi), math.sin(phi)
-    u = cph * x + sph * y
-    P = A * z + s * u + D
-    Q = np.sqrt(np.maximum(1.0 + 4.0 * A * P, 0.0))
-    inv1q = 1.0 / (1.0 + Q)
-    d = 2.0 * P * inv1q
+    u = cph * x
+    u += sph * y
+    P = A * z
+    P += s * u
+    P += D
+    Q = P * (4.0 * A)
+    Q += 1.0
+    np.maximum(Q, 0.0, out=Q)
+    np.sqrt(Q, out=Q)
+    d = Q + 1.0
+    np.divide(P, d, out=d)
+    d *= 2.0  # d = 2P / (1 + Q)
     if not want_jac:
         return d, None
     # dd/dP = 2/(1+Q) - 4AP/(Q(1+Q)^2) = 1/Q  (using Q^2 = 1 + 4AP)
-    Qs = np.maximum(Q, 1e-300)
-    g = 1.0 / Qs
-    h = -d * d / Qs  # dd/dA at fixed P = -4P^2/(Q(1+Q)^2)
-    J = np.empty((x.size, 3))
-    J[:, 0] = g * (z + u * (2.0 * D / s)) + h
-    J[:, 1] = g * (1.0 + u * (2.0 * A / s))
-    J[:, 2] = g * (s * (cph * y - sph * x))
-    return d, J
+    np.maximum(Q, 1e-300, out=Q)
+    g = np.divide(1.0, Q, out=Q)
+    Jt = np.empty((3, x.size))
+    # dd/dA at fixed P = -4P^2/(Q(1+Q)^2) = -d^2/Q, plus dd/dP * dP/dA
+    j0, j1, j2 = Jt[0], Jt[1], Jt[2]
+    np.multiply(u, 2.0 * D / s, out=j0)
+    j0 += z
+    h = d * d
+    j0 -= h
+    j0 *= g
+    np.multiply(u, 2.0 * A / s, out=j1)
+    j1 += 1.0
+    j1 *= g
+    np.multiply(y, s * cph, out=j2)
+    j2 -= (s * sph) * x
+    j2 *= g
+    return d, Jt
 
 
 def _lm(x, y, z, start: tuple[float, float, float], max_iter: int = 200):
-    """Levenberg-Marquardt on geometric distances in (A, D, phi). Returns (theta, J, ss, ok)."""
+    """Levenberg-Marquardt on geometric distances in (A, D, phi).
+
+    Returns (theta, JtJ, ss, converged), JtJ = J^T J at theta."""
     theta = np.array(start, dtype=float)
-    r, J = _residuals_jac(x, y, z, *theta)
+    r, Jt = _residuals_jac(x, y, z, *theta)
     ss = float(r @ r)
     lam = 1e-4
     converged = False
+    JtJ = Jt @ Jt.T
     for _ in range(max_iter):
-        JtJ = J.T @ J
-        g = J.T @ r
+        g = Jt @ r
         diag = np.diag(np.maximum(np.diag(JtJ), 1e-300))
         improved = False
         for _inner in range(40):
@@ -342,12 +360,13 @@ def _lm(x, y, z, start: tuple[float, float, float], max_iter: int = 200):
             break
         gain = ss - ss_new
         small_step = bool(np.all(np.abs(step) <= 1e-10 * (np.abs(cand) + 1e-10)))
-        theta, r, J, ss = cand, r_new, J_new, ss_new
+        theta, r, Jt, ss = cand, r_new, J_new, ss_new
+        JtJ = Jt @ Jt.T
         lam = max(lam / 10.0, 1e-12)
         if small_step or gain <= 1e-13 * max(ss, 1e-300):
             converged = True
             break
-    return theta, J, ss, converged
+    return theta, JtJ, ss, converged
 
 
 # ----------------------------------------------------------------------------------------------
@@ -381,10 +400,10 @@ def _var_first(JtJ: np.ndarray) -> float:
     return cof00 / det
 
 
-def _finish(x, y, n, c, scale, theta, J, ss, method, converged) -> CircleFit:
+def _finish(x, y, n, c, scale, theta, JtJ, ss, method, converged) -> CircleFit:
     A, D, phi = (float(v) for v in theta)
     s2 = ss / max(n - 3, 1)
-    var_A = s2 * _var_first(J.T @ J)
+    var_A = s2 * _var_first(JtJ)
     # curvature of the circle in normalised units is |2A|; back to the points' units
     kappa = abs(2.0 * A) / scale
     kappa_std = 2.0 * math.sqrt(max(var_A, 0.0)) / scale if math.isfinite(var_A) else math.inf
@@ -454,12 +473,13 @@ def fit_circle(points, *, method: str = "geometric", max_iter: int = 200) -> Cir
     if start is None:  # imaginary circle from a degenerate algebraic fit: start from a line
         start = (0.0, 0.0, 0.0)
     if method == "geometric":
-        theta, J, ss, ok = _lm(x, y, z, start, max_iter=max_iter)
+        theta, JtJ, ss, ok = _lm(x, y, z, start, max_iter=max_iter)
     else:
         theta = np.array(start)
-        r, J = _residuals_jac(x, y, z, *theta)
+        r, Jt = _residuals_jac(x, y, z, *theta)
         ss, ok = float(r @ r), True
-    return _finish(x, y, p.shape[0], c, scale, theta, J, ss, method, ok)
+        JtJ = Jt @ Jt.T
+    return _finish(x, y, p.shape[0], c, scale, theta, JtJ, ss, method, ok)
 
 
 def _hyper_circle(p: np.ndarray) -> tuple[float, float, float] | None:

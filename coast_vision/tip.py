@@ -9,10 +9,12 @@ bending segment seen by a CMOS camera above the wire. :func:`measure_tip` does t
    path through its skeleton is its coarse centreline.
 2. **Base and tip ends**: the end that runs into the clamp (dark beyond it), or off the image
    while the other end is free, or the straighter end, is the base.
-3. **Sub-pixel centreline**: intensity profiles across the wire every ``station_step_px`` pixels
+3. **Sub-pixel centreline**: intensity profiles across the wire every
+   ``TipSettings.station_step`` pixels (1 px, or 0.15 wire diameters on finely sampled frames)
    at full resolution; the centre is the midpoint of the two wire edges (gradient extrema,
    Gaussian three-point interpolation), which a specular line inside the wire does not bias.
-   Done twice, the second time along the normals of the first centreline. Stations whose width
+   Done twice, the second time along the normals of the first centreline (the first pass, which
+   only places the second, at twice the spacing). Stations whose width
    disagrees with the median (clutter crossing, the clamp face, the tip's end) are dropped.
 4. **Split**: the heading along the centreline is fitted by a hinge, constant up to the junction
    and then rising linearly (a change point in curvature); or, when ``bending_length_mm`` is
@@ -77,7 +79,11 @@ class TipSettings:
     min_bending_points : int
         Fewest centreline stations on the bending part for a circle fit.
     station_step_px : float
-        Spacing of the cross-wire profiles along the wire (pixels).
+        Smallest spacing of the cross-wire profiles along the wire (pixels).
+    station_step_diameters : float
+        Spacing of the profiles in wire diameters, when that is more than ``station_step_px``:
+        on finely sampled frames (a wire 16 px wide) neighbouring 1 px profiles say the same
+        thing, and the fit's standard error accounts for correlated stations either way.
     end_trim_diameters : float
         Stations within this many wire diameters of either end are not fitted.
     width_tolerance : float
@@ -100,6 +106,7 @@ class TipSettings:
     min_length_mm: float = 5.0
     min_bending_points: int = 12
     station_step_px: float = 1.0
+    station_step_diameters: float = 0.15
     end_trim_diameters: float = 1.5
     width_tolerance: float = 0.25
     junction_margin_mm: float = 0.0
@@ -124,6 +131,16 @@ class TipSettings:
             raise SettingsError(
                 f"TipSettings.station_step_px must be > 0, got {self.station_step_px}"
             )
+        if not self.station_step_diameters >= 0:
+            raise SettingsError(
+                "TipSettings.station_step_diameters must be >= 0, got "
+                f"{self.station_step_diameters}"
+            )
+
+    def station_step(self, mm_per_px: float) -> float:
+        """The spacing of the profiles along the wire (pixels) at this pixel spacing."""
+        w_px = self.wire_diameter_mm / mm_per_px
+        return max(self.station_step_px, self.station_step_diameters * w_px)
         if len(self.base_px) not in (0, 2):
             raise SettingsError(f"TipSettings.base_px must be () or (x, y), got {self.base_px!r}")
 
@@ -309,9 +326,11 @@ def _longest_path(ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
     return np.array(path[::-1])
 
 
-def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> list[np.ndarray]:
+def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float):
     """Coarse centrelines (N, 2) of up to 3 wire candidates, best first, in full-resolution
-    pixels, each in path order (end to end)."""
+    pixels, each in path order (end to end): an iterator that finds the next candidate only
+    when it is asked for (most frames need only the first). Raises NoWireFound (at once when
+    nothing thin and dark is in the frame, else on the first ``next``) when there is none."""
     from skimage.morphology import skeletonize
 
     h, w = u8.shape
@@ -343,10 +362,9 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> li
         )
     min_len_c = s.min_length_mm / mm_per_px / f
     order = np.argsort(-stats[1:, cv2.CC_STAT_AREA])[:8] + 1
-    found: list[tuple[float, np.ndarray]] = []
     best_len = 0.0
-    # skeletons first; the (costlier) longest path only for candidates that could still rank in
-    # the best three: skeleton length * sqrt(2) * peak response bounds a candidate's score
+    # skeletons first; the (costlier) longest path only for candidates that could still be the
+    # next best: skeleton length * sqrt(2) * peak response bounds a candidate's score
     skels = []
     for lab in order:
         x0, y0, bw, bh, area = stats[lab]
@@ -364,42 +382,64 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float) -> li
         if len(xs) * math.sqrt(2) >= min_len_c:
             skels.append((bound, x0, y0, ys, xs))
     skels.sort(key=lambda c: -c[0])
-    hs, ws = small.shape
-    for bound, x0, y0, ys, xs in skels:
-        if len(found) >= 3 and bound <= sorted(c[0] for c in found)[-3]:
-            break
-        path = _longest_path(ys, xs)
-        pts = np.stack([xs[path] + x0, ys[path] + y0], axis=1).astype(np.float64)
-        length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T))) if len(pts) > 1 else 0.0
-        # a line running along the image border is the dark rim of an undistorted frame
-        rim = (
-            (pts[:, 0] < 2 + wc)
-            | (pts[:, 1] < 2 + wc)
-            | (pts[:, 0] > ws - 3 - wc)
-            | (pts[:, 1] > hs - 3 - wc)
-        )
-        if rim.mean() > 0.2:
-            continue
-        # score: length times contrast, so that a wire beats its own (longer, fainter) shadow
-        score = length * float(np.median(resp[ys[path] + y0, xs[path] + x0]))
-        if length >= min_len_c:
-            found.append((score, pts))
-    if not found:
-        seen = best_len * f * mm_per_px
-        raise NoWireFound(
-            f"no wire long enough: the longest thin dark line is {seen:.1f} mm, at least "
-            f"{s.min_length_mm:g} mm is needed; check mm_per_px (wire expected {w_px:.1f} px "
-            "wide), "
-            "the roi, and that the wire is in focus"
-        )
-    found.sort(key=lambda c: -c[0])
-    out = []
-    for _, pts in found[:3]:
+    if not skels:
+        raise _no_long_wire(best_len * f * mm_per_px, s, w_px)
+    return _best_first(skels, resp, small.shape, wc, min_len_c, (fx, fy),
+                       lambda: _no_long_wire(best_len * f * mm_per_px, s, w_px))
+
+
+def _no_long_wire(seen_mm: float, s: TipSettings, w_px: float) -> NoWireFound:
+    return NoWireFound(
+        f"no wire long enough: the longest thin dark line is {seen_mm:.1f} mm, at least "
+        f"{s.min_length_mm:g} mm is needed; check mm_per_px (wire expected {w_px:.1f} px "
+        "wide), the roi, and that the wire is in focus"
+    )
+
+
+def _best_first(skels, resp, small_shape, wc, min_len_c, scale, none_error, limit: int = 3):
+    """Candidates (N, 2) in full-resolution pixels, in path order, best score first, at most
+    ``limit``, computed lazily: a candidate's longest path (the costly part) is computed only
+    when its bound (skeleton length * sqrt(2) * peak response, sorted in ``skels``) could still
+    beat the best score not yet yielded. The order is that of computing every score and
+    sorting. Raises ``none_error()`` when no skeleton gives a candidate."""
+    hs, ws = small_shape
+    fx, fy = scale
+    pending: list[tuple[float, np.ndarray]] = []  # scored, not yet yielded
+    k = 0  # next skeleton to score
+    given = 0
+    while given < limit:
+        # score skeletons until the best pending score beats every bound left
+        while k < len(skels) and (not pending or skels[k][0] > max(sc for sc, _ in pending)):
+            _, x0, y0, ys, xs = skels[k]
+            k += 1
+            path = _longest_path(ys, xs)
+            pts = np.stack([xs[path] + x0, ys[path] + y0], axis=1).astype(np.float64)
+            length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T))) if len(pts) > 1 else 0.0
+            # a line running along the image border is the dark rim of an undistorted frame
+            rim = (
+                (pts[:, 0] < 2 + wc)
+                | (pts[:, 1] < 2 + wc)
+                | (pts[:, 0] > ws - 3 - wc)
+                | (pts[:, 1] > hs - 3 - wc)
+            )
+            if rim.mean() > 0.2:
+                continue
+            # score: length times contrast, so that a wire beats its own (longer, fainter)
+            # shadow
+            score = length * float(np.median(resp[ys[path] + y0, xs[path] + x0]))
+            if length >= min_len_c:
+                pending.append((score, pts))
+        if not pending:
+            if given == 0:
+                raise none_error()
+            return
+        j = max(range(len(pending)), key=lambda i: pending[i][0])
+        _, pts = pending.pop(j)
         pts = pts.copy()
         pts[:, 0] = (pts[:, 0] + 0.5) * fx - 0.5
         pts[:, 1] = (pts[:, 1] + 0.5) * fy - 0.5
-        out.append(pts)
-    return out
+        given += 1
+        yield pts
 
 
 # --------------------------------------------------------------------------------------------
@@ -613,20 +653,24 @@ def wire_centreline(
     w_px = s.wire_diameter_mm / mm_per_px
     candidates = _detect(u8, w_px, s, mm_per_px)
     shape = u8.shape
-    origin = (0, 0)
-    if img is None:  # float copy of the candidates' neighbourhood only (speed)
-        allp = np.concatenate(candidates)
-        m = 6.0 * w_px + 24
-        cx0 = int(max(0, math.floor(allp[:, 0].min() - m)))
-        cy0 = int(max(0, math.floor(allp[:, 1].min() - m)))
-        cx1 = int(min(shape[1], math.ceil(allp[:, 0].max() + m) + 1))
-        cy1 = int(min(shape[0], math.ceil(allp[:, 1].max() + m) + 1))
-        img = u8[cy0:cy1, cx0:cx1].astype(np.float32)
-        origin = (cx0, cy0)
-    half = int(math.ceil(1.0 * w_px + 4))
-    step = s.station_step_px
+    full_img = img
+    img, origin = full_img, (0, 0)
 
-    def pass_(pts: np.ndarray, smooth: float):
+    def around(pts: np.ndarray):
+        # float copy of the candidate's neighbourhood only (speed), unless a float frame exists
+        if full_img is not None:
+            return full_img, (0, 0)
+        m = 6.0 * w_px + 24
+        cx0 = int(max(0, math.floor(pts[:, 0].min() - m)))
+        cy0 = int(max(0, math.floor(pts[:, 1].min() - m)))
+        cx1 = int(min(shape[1], math.ceil(pts[:, 0].max() + m) + 1))
+        cy1 = int(min(shape[0], math.ceil(pts[:, 1].max() + m) + 1))
+        return u8[cy0:cy1, cx0:cx1].astype(np.float32), (cx0, cy0)
+
+    half = int(math.ceil(1.0 * w_px + 4))
+    step = s.station_step(mm_per_px)
+
+    def pass_(pts: np.ndarray, smooth: float, step: float):
         c, t = _resample(pts, step, smooth)
         nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
         prof = _profiles(img, c, nrm, half, origin)
@@ -646,8 +690,10 @@ def wire_centreline(
 
     first_error = None
     for coarse in candidates:
+        img, origin = around(coarse)
         try:
-            c, t, nrm, mid, ok, wmed = pass_(coarse, max(2.0, 1.0 * w_px))
+            # the first pass only places the centreline for the second: twice the spacing
+            c, t, nrm, mid, ok, wmed = pass_(coarse, max(2.0, 1.0 * w_px), 2.0 * step)
             if ok.sum() < max(3, 0.3 * len(ok)):
                 raise NoWireFound("too few clean cross-sections of the wire (is it in focus?)")
             break
@@ -682,7 +728,7 @@ def wire_centreline(
         refined = refined[::-1]
 
     # --- second pass along the refined centreline's normals --------------------------------------
-    c, t, nrm, mid, ok, wmed = pass_(refined, max(1.5, 0.5 * w_px))
+    c, t, nrm, mid, ok, wmed = pass_(refined, max(1.5, 0.5 * w_px), step)
     pts = c + nrm * mid[:, None]
     sfull = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(c, axis=0).T))])
     trim = s.end_trim_diameters * w_px
@@ -804,14 +850,15 @@ def measure_tip(
     n = len(pts)
 
     # heading along the centreline (screen angle, counter-clockwise positive), smoothed
-    sig = max(3.0, 1.5 * w_px) / s.station_step_px
+    st_px = s.station_step(mm_per_px)
+    sig = max(3.0, 1.5 * w_px) / st_px
     xs = gaussian_filter1d(pts[:, 0], sig, mode="nearest")
     ys = gaussian_filter1d(pts[:, 1], sig, mode="nearest")
     psi = np.unwrap(
         np.arctan2(-np.gradient(ys, sv, edge_order=1), np.gradient(xs, sv, edge_order=1))
     )
 
-    min_bend = s.min_bending_points * s.station_step_px
+    min_bend = s.min_bending_points * st_px
     source = "change-point"
     if bending_length_mm is not None and cl.tip_in_view:
         s0 = cl.tip_s_px - bending_length_mm / mm_per_px
@@ -823,9 +870,9 @@ def measure_tip(
         if inner.sum() < 10:
             inner = np.ones(n, bool)
         lo_s, hi_s = sv[0], sv[-1] - min_bend
-        step = max(s.station_step_px, 0.2 / mm_per_px, (hi_s - lo_s) / 80.0)
+        step = max(st_px, 0.2 / mm_per_px, (hi_s - lo_s) / 80.0)
         s0, _, grid, rss = _hinge(sv[inner], psi[inner], lo_s, hi_s, step)
-        fine = max(s.station_step_px, 0.2 / mm_per_px)
+        fine = max(st_px, 0.2 / mm_per_px)
         if step > fine:  # refine around the coarse minimum, keep the coarse curve for the std
             s0, _, g2, r2 = _hinge(
                 sv[inner], psi[inner], max(lo_s, s0 - 2 * step), min(hi_s, s0 + 2 * step), fine
@@ -876,17 +923,19 @@ def measure_tip(
         resid = np.hypot(bp[:, 0] - fit.center_x, bp[:, 1] - fit.center_y) - fit.radius
     else:
         resid = np.zeros(len(bp))
-    infl = _eff_factor(resid, max_lag=int(4 * w_px / s.station_step_px) + 4)
+    infl = _eff_factor(resid, max_lag=int(4 * w_px / st_px) + 4)
     k_std = fit.curvature_std * math.sqrt(infl) / mm_per_px * 1e3
     if source == "change-point" and s0_std > 0:  # (whole-wire and bending-length: no term)
-        # junction: refit with the junction moved by its uncertainty either way
-        ks = []
-        for d in (-s0_std, s0_std):
+        # junction: refit with the junction moved by its uncertainty either way; the change
+        # of curvature is taken between Hyper fits (the same method at all three junctions, a
+        # third of the geometric fits' cost; the difference, not the value, is wanted)
+        ks = {}
+        for d in (0.0, -s0_std, s0_std):
             m = sv >= s0 + d
             if m.sum() >= s.min_bending_points:
-                ks.append(fit_circle(pts[m], method="geometric").curvature / mm_per_px * 1e3)
-        if ks:
-            k_std = math.hypot(k_std, max(abs(kk - abs(kappa)) for kk in ks))
+                ks[d] = fit_circle(pts[m], method="hyper").curvature / mm_per_px * 1e3
+        if 0.0 in ks and len(ks) > 1:
+            k_std = math.hypot(k_std, max(abs(kk - ks[0.0]) for d, kk in ks.items() if d))
     k_std = math.sqrt(k_std**2 + s.std_floor_per_m**2 + (s.std_rel_floor * kappa) ** 2)
 
     junction = (float(np.interp(s0, sv, pts[:, 0])), float(np.interp(s0, sv, pts[:, 1])))

@@ -249,3 +249,52 @@ def test_colour_and_16_bit_frames_give_the_same_answer():
     assert bgr == pytest.approx(gray, abs=1e-9)
     assert u16 == pytest.approx(gray, abs=0.05)
     assert gray == pytest.approx(12.0, abs=0.36)
+
+
+def test_candidates_are_scored_lazily_in_the_eager_order(monkeypatch):
+    """With clutter and a ruler in view, only the candidates that could still be the best are
+    traced (one, when the wire is clearly the best); and the lazy order is the order of
+    scoring every candidate and sorting."""
+    import coast_vision.tip as tip
+
+    img, truth = camera.render(kappa_per_m=3.0, x_b_mm=70.0, mm_per_px=0.1, seed=3, ruler=True,
+                               clutter=8)
+    calls = []
+    orig = tip._longest_path
+
+    def counted(ys, xs):
+        calls.append(len(xs))
+        return orig(ys, xs)
+
+    monkeypatch.setattr(tip, "_longest_path", counted)
+    st = TipSettings(notch_side=truth["notch_side"])
+    m = measure_tip(img, mm_per_px=0.1, settings=st)
+    assert m.kappa_per_m == pytest.approx(3.0, abs=0.1)
+    assert len(calls) == 1
+    # the lazy order against an eager one: every bound infinite, so that every skeleton is
+    # traced and scored before the first candidate is given
+    captured = {}
+    orig_bf = tip._best_first
+
+    def capture(skels, *args, **kw):
+        captured["args"] = (skels, args, kw)
+        return orig_bf(skels, *args, **kw)
+
+    monkeypatch.setattr(tip, "_best_first", capture)
+    w_px = st.wire_diameter_mm / 0.1
+    lazy = list(tip._detect(img, w_px, st, 0.1))
+    skels, args, kw = captured["args"]
+    assert len(skels) > 3  # the clutter gives candidates to skip
+    eager = list(orig_bf([(math.inf, *sk[1:]) for sk in skels], *args, **kw))
+    assert len(lazy) == len(eager) >= 1
+    for a, b in zip(lazy, eager, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_station_step_grows_with_the_wire_width():
+    st = TipSettings()
+    assert st.station_step(0.1) == 1.0  # a 4.8 px wire: 1 px stations
+    assert st.station_step(0.03) == pytest.approx(0.15 * 0.48 / 0.03)  # 16 px wire: 2.4 px
+    assert TipSettings(station_step_diameters=0.0).station_step(0.03) == 1.0
+    with pytest.raises(SettingsError, match="station_step_diameters"):
+        TipSettings(station_step_diameters=-1.0)
