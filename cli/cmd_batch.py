@@ -26,11 +26,15 @@ from coast_vision.cli._common import echo_json, parse_floats, parse_xy, progress
 @click.option("--settings", "settings_file", type=click.Path(exists=True, dir_okay=False),
               default=None, metavar="TOML", help="WallSettings from a TOML file ([walls]).")
 @click.option("--no-overlays", is_flag=True, help="Do not write overlays/.")
+@click.option("--overlay-width", type=click.IntRange(min=0), default=320, show_default=True,
+              metavar="PX", help="Overlays are drawn at most this wide (0: at the frame's own "
+                                 "size; larger costs time per frame).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 @click.option("--quiet", is_flag=True, help="No per-frame progress on stderr.")
 def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str | None,
             mm_per_px: float | None, start: str | None, roi: str | None,
-            settings_file: str | None, no_overlays: bool, as_json: bool, quiet: bool) -> None:
+            settings_file: str | None, no_overlays: bool, overlay_width: int, as_json: bool,
+            quiet: bool) -> None:
     """Run the wall stage on every frame of every SOURCE (files or folders).
 
     Writes DIR/results.csv (one row per frame: source, frame, a_mm, delta_mm, theta_deg, their
@@ -58,7 +62,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     res = run_batch(list(sources), out_dir, workers=workers, scheduler=scheduler,
                     mm_per_px=mm_per_px, settings=settings, start_px=start_xy,
                     roi=tuple(int(round(v)) for v in roi_v) if roi_v else None,
-                    overlays=not no_overlays, progress=report)
+                    overlays=not no_overlays, overlay_max_px=overlay_width, progress=report)
     if as_json:
         echo_json(res.to_dict())
         return

@@ -96,6 +96,22 @@ def test_batch_cli(tmp_path):
     assert not (out / "overlays" / "empty_fov_f0000.png").exists()
 
 
+def test_batch_cli_overlay_width(tmp_path):
+    import cv2
+
+    src = sample_path("carm", "seed_path.png")
+    width = cv2.imread(str(src), cv2.IMREAD_UNCHANGED).shape[1]
+    widths = {}
+    for opt in ("200", "0"):
+        out = tmp_path / f"w{opt}"
+        r = run("batch", src, "--out", out, "--mm-per-px", "0.35", "--overlay-width", opt,
+                "--quiet")
+        assert r.exit_code == 0, r.output
+        widths[opt] = cv2.imread(str(out / "overlays" / "seed_path_f0000.png")).shape[1]
+    assert widths["200"] == 200
+    assert widths["0"] >= width  # the frame's own size (and any side panel)
+
+
 def test_batch_cli_errors(tmp_path):
     r = run("batch", "--out", tmp_path / "o")
     assert r.exit_code == 2
