@@ -198,20 +198,19 @@ def _algebraic_newton(x: np.ndarray, y: np.ndarray, z: np.ndarray, method: str):
     Mxx, Mxy, Myy = (x @ x) / n, (x @ y) / n, (y @ y) / n
     e = 0.0
     p_prev = math.inf
+    mxy2, mxz2, myz2 = Mxy * Mxy, Mxz * Mxz, Myz * Myz
+    q0 = 2.0 * Mxz * Myz * Mxy
+    sxy = Mxx + Myy
     for _ in range(40):
         a, b = Mxx - e, Myy - e
-        det2 = a * b - Mxy * Mxy
-        u = (Mzz - c11 * e) - (1.0 - c14 * e) ** 2
-        q = Mxz * Mxz * b + Myz * Myz * a - 2.0 * Mxz * Myz * Mxy
-        p = u * det2 - q
+        det2 = a * b - mxy2
+        ce = 1.0 - c14 * e
+        u = (Mzz - c11 * e) - ce * ce
+        p = u * det2 - (mxz2 * b + myz2 * a - q0)
         if abs(p) >= abs(p_prev):
             break
         p_prev = p
-        dp = (
-            (-c11 + 2.0 * c14 * (1.0 - c14 * e)) * det2
-            + u * (2.0 * e - Mxx - Myy)
-            + (Mxz * Mxz + Myz * Myz)
-        )
+        dp = (2.0 * c14 * ce - c11) * det2 + u * (2.0 * e - sxy) + (mxz2 + myz2)
         if dp == 0.0:
             return None
         step = p / dp
@@ -354,6 +353,8 @@ def _lm(x, y, z, start: tuple[float, float, float], max_iter: int = 200):
                 if ss_new <= ss:
                     improved = True
                     break
+                if ss_new - ss <= 1e-12 * ss:  # a rounding-level difference: at the minimum
+                    break
             lam *= 10.0
         if not improved:
             converged = True  # no downhill step exists at machine precision: a minimum
@@ -385,8 +386,8 @@ def _arc_span_deg(x: np.ndarray, y: np.ndarray, cx: float, cy: float) -> float:
         return 0.0
     ang = np.arctan2(y - cy, x - cx)
     ang.sort()
-    gaps = np.diff(ang)
-    largest = max(float(gaps.max()) if gaps.size else 0.0, float(ang[0] + 2 * math.pi - ang[-1]))
+    inner = float((ang[1:] - ang[:-1]).max()) if ang.size > 1 else 0.0
+    largest = max(inner, float(ang[0] + 2 * math.pi - ang[-1]))
     return math.degrees(2 * math.pi - largest)
 
 
