@@ -136,13 +136,13 @@ class TipSettings:
                 "TipSettings.station_step_diameters must be >= 0, got "
                 f"{self.station_step_diameters}"
             )
+        if len(self.base_px) not in (0, 2):
+            raise SettingsError(f"TipSettings.base_px must be () or (x, y), got {self.base_px!r}")
 
     def station_step(self, mm_per_px: float) -> float:
         """The spacing of the profiles along the wire (pixels) at this pixel spacing."""
         w_px = self.wire_diameter_mm / mm_per_px
         return max(self.station_step_px, self.station_step_diameters * w_px)
-        if len(self.base_px) not in (0, 2):
-            raise SettingsError(f"TipSettings.base_px must be () or (x, y), got {self.base_px!r}")
 
 
 @dataclass(frozen=True)

@@ -298,3 +298,5 @@ def test_station_step_grows_with_the_wire_width():
     assert TipSettings(station_step_diameters=0.0).station_step(0.03) == 1.0
     with pytest.raises(SettingsError, match="station_step_diameters"):
         TipSettings(station_step_diameters=-1.0)
+    with pytest.raises(SettingsError, match="base_px"):
+        TipSettings(base_px=(1.0, 2.0, 3.0))
