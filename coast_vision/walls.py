@@ -669,11 +669,13 @@ def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     yi = np.rint(y)
     np.clip(xi, 0, w - 1, out=xi)
     np.clip(yi, 0, h - 1, out=yi)
+    xi = xi.astype(np.intp)
+    yi = yi.astype(np.intp)
     if img.flags.c_contiguous:  # one flat gather instead of a 2-D fancy index
-        yi *= w
+        yi *= w  # in integers: exact for any frame size, float32 positions included
         yi += xi
-        return img.ravel().take(yi.astype(np.intp))
-    return img[yi.astype(np.intp), xi.astype(np.intp)]
+        return img.ravel().take(yi)
+    return img[yi, xi]
 
 
 def _stamp(shape, xs: np.ndarray, ys: np.ndarray, values, dtype) -> np.ndarray:
@@ -782,29 +784,17 @@ def _outer_points(xs, ys, lbl, opac, chain_img, *, mm_per_px, settings):
 def _ray_sample(img: np.ndarray, x, y, nx, ny, js, *, outside_zero: bool = False
                 ) -> np.ndarray:
     """Nearest-pixel values at (x - j nx, y - j ny) for every point (rows) and j in ``js``
-    (columns): rays cast along -n. Positions are clipped to the image, or give 0 off it with
-    ``outside_zero`` (without a test per sample when the image's border pixels are all 0,
-    where a clipped position lands)."""
+    (columns): rays cast along -n, positions in float32, gathered by :func:`_sample`. Positions
+    are clipped to the image, or give 0 off it with ``outside_zero`` (without a test per sample
+    when the image's border pixels are all 0, where a clipped position lands)."""
     h, w = img.shape
     js32 = np.asarray(js, np.float32)
     px = np.asarray(x, np.float32)[:, None] - js32 * np.asarray(nx, np.float32)[:, None]
     py = np.asarray(y, np.float32)[:, None] - js32 * np.asarray(ny, np.float32)[:, None]
     check = outside_zero and (img[0].any() or img[-1].any() or img[:, 0].any()
                               or img[:, -1].any())
-    if check:
-        inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
-    np.rint(px, out=px)
-    np.rint(py, out=py)
-    np.clip(px, 0, w - 1, out=px)
-    np.clip(py, 0, h - 1, out=py)
-    xi = px.astype(np.intp)
-    yi = py.astype(np.intp)
-    if img.flags.c_contiguous:
-        yi *= w
-        yi += xi
-        vals = img.ravel().take(yi)
-    else:
-        vals = img[yi, xi]
+    inside = ((px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)) if check else None
+    vals = _sample(img, px, py)
     if check:
         vals[~inside] = 0
     return vals
