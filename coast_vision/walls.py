@@ -1120,6 +1120,14 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
     return float(fine[int(np.flatnonzero(cf <= cf.min() + 1e-9)[0])])
 
 
+def _narrow(sel: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """The mask ``sel`` with only those of its True entries kept that ``keep`` (one entry per
+    True of ``sel``, in order) marks."""
+    out = np.zeros_like(sel)
+    out[np.nonzero(sel)[0][keep]] = True
+    return out
+
+
 def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: int,
                 settings: WallSettings, center_hint: np.ndarray | None = None) -> _Wall:
     """Split one wall's points into entry straight, arc and exit straight; fit each.
@@ -1169,27 +1177,21 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         if r0 is not None and r0[0].rms < 0.5 * thr and \
                 math.hypot(r0[0].center_x - center_hint[0], r0[0].center_y - center_hint[1]) \
                 < 0.1 * r0[0].radius + 5.0 * thr:
-            sel_idx = np.nonzero(arc_sel)[0][near]
-            arc_sel = np.zeros_like(arc_sel)
-            arc_sel[sel_idx[r0[1]]] = True
+            arc_sel = _narrow(_narrow(arc_sel, near), r0[1])
             rc = r0
     if rc is None and arc_sel.sum() >= settings.min_arc_points:
         # a trimmed Hyper fit first: on a clean curved part (nearly every point kept, a small
         # rms) it is the circle RANSAC would find, at a fraction of the cost; else RANSAC
         r0 = _robust_circle(p[arc_sel], thr, settings.min_arc_points, final="hyper")
         if r0 is not None and r0[0].rms < 0.2 * thr and r0[1].mean() >= 0.95:
-            sel_idx = np.nonzero(arc_sel)[0]
-            arc_sel = np.zeros_like(arc_sel)
-            arc_sel[sel_idx[r0[1]]] = True
+            arc_sel = _narrow(arc_sel, r0[1])
             rc = r0
     if rc is None and arc_sel.sum() >= settings.min_arc_points:
         try:
             cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=128, rng=0,
                                          method="hyper")
             if inl.sum() >= settings.min_arc_points and math.isfinite(cf0.radius):
-                sel_idx = np.nonzero(arc_sel)[0]
-                arc_sel = np.zeros_like(arc_sel)
-                arc_sel[sel_idx[inl]] = True
+                arc_sel = _narrow(arc_sel, inl)
                 rc = (cf0, inl)
         except ValueError:
             rc = None
