@@ -230,6 +230,15 @@ def _algebraic_newton(x: np.ndarray, y: np.ndarray, z: np.ndarray, method: str):
     return np.array([1.0, B, C, -(1.0 - c14 * e)])
 
 
+def _algebraic(x: np.ndarray, y: np.ndarray, z: np.ndarray, method: str) -> np.ndarray:
+    """a = (A, B, C, D) of an algebraic fit on normalised data: Kasa's normal equations, or
+    Newton's method on the characteristic polynomial with the eigen-solver as its fallback."""
+    if method == "kasa":
+        return _kasa(x, y, z)
+    a = _algebraic_newton(x, y, z, method)
+    return _generalised_eig_fit(x, y, z, method) if a is None else a
+
+
 def _generalised_eig_fit(x: np.ndarray, y: np.ndarray, z: np.ndarray, method: str) -> np.ndarray:
     """Minimise a^T M a subject to a^T N a = 1 (M the moment matrix of [z, x, y, 1], N the
     method's constraint): the eigenvector of the smallest positive eigenvalue of M a = eta N a."""
@@ -463,13 +472,7 @@ def fit_circle(points, *, method: str = "geometric", max_iter: int = 200) -> Cir
     p = _as_points(points)
     x, y, c, scale = _normalise(p)
     z = x * x + y * y
-    if method == "kasa":
-        a = _kasa(x, y, z)
-    else:
-        alg = "hyper" if method == "geometric" else method
-        a = _algebraic_newton(x, y, z, alg)
-        if a is None:
-            a = _generalised_eig_fit(x, y, z, alg)
+    a = _algebraic(x, y, z, "hyper" if method == "geometric" else method)
     start = _to_natural(a)
     if start is None:  # imaginary circle from a degenerate algebraic fit: start from a line
         start = (0.0, 0.0, 0.0)
@@ -496,10 +499,7 @@ def _hyper_circle(p: np.ndarray) -> tuple[float, float, float] | None:
     except ValueError:
         return None
     z = x * x + y * y
-    a = _algebraic_newton(x, y, z, "hyper")
-    if a is None:
-        a = _generalised_eig_fit(x, y, z, "hyper")
-    A, B, C, D = (float(v) for v in a)
+    A, B, C, D = (float(v) for v in _algebraic(x, y, z, "hyper"))
     if A == 0.0 or not math.isfinite(A):
         return None
     xc, yc = -B / (2.0 * A), -C / (2.0 * A)

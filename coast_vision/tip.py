@@ -653,8 +653,7 @@ def wire_centreline(
     w_px = s.wire_diameter_mm / mm_per_px
     candidates = _detect(u8, w_px, s, mm_per_px)
     shape = u8.shape
-    full_img = img
-    img, origin = full_img, (0, 0)
+    full_img = img  # a float frame (undistorted), or None: each candidate gets its own crop
 
     def around(pts: np.ndarray):
         # float copy of the candidate's neighbourhood only (speed), unless a float frame exists
