@@ -334,7 +334,11 @@ def _downsample(gray8: np.ndarray) -> tuple[np.ndarray, int]:
     f = 4 if min(h, w) >= 256 else 1
     if f == 1:
         return gray8, 1
-    return cv2.resize(gray8, (w // f, h // f), interpolation=cv2.INTER_AREA), f
+    # two 2x area steps: the 4x4 block means to within one gray level (the middle step
+    # rounds), at a seventh of the time OpenCV takes for one 4x step
+    half = cv2.resize(gray8[:h // f * f, :w // f * f], (w // f * 2, h // f * 2),
+                      interpolation=cv2.INTER_AREA)
+    return cv2.resize(half, (w // f, h // f), interpolation=cv2.INTER_AREA), f
 
 
 def _hist_percentiles(hist: np.ndarray, qs) -> list[float]:
@@ -555,16 +559,16 @@ def _background(small, f, fov_s, *, mm_per_px, settings):
     """
     import cv2
 
-    vsm = fov_s > 0
     if cv2.countNonZero(fov_s) * f * f < 100:
         raise NoVesselFound("no field of view: the frame is (nearly) all black or text; check "
                             "the frame and --roi")
-    vals = small[vsm & (small < settings.text_level)]
-    if vals.size == 0:
-        vals = small[vsm]
-    p_lo, med, p_hi = _u8_percentiles(vals, [1, 50, 99])
-    filled = small.copy()
-    filled[~vsm] = np.uint8(med)
+    # percentiles of the field's pixels below the text level (all of them if none is)
+    hist = cv2.calcHist([small], [0], fov_s, [256], [0, 256]).ravel().astype(np.int64)
+    below = hist.copy()
+    below[max(0, min(256, math.ceil(settings.text_level))):] = 0
+    p_lo, med, p_hi = _hist_percentiles(below if below.any() else hist, [1, 50, 99])
+    filled = np.full_like(small, np.uint8(med))  # outside the field: the median
+    cv2.copyTo(small, fov_s, filled)
     k = int(round(1.5 * settings.max_width_mm / mm_per_px / f)) | 1
     k = max(3, min(k, 2 * (min(small.shape) // 2) - 1))
     kern = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
@@ -703,8 +707,9 @@ def _edge_chains(edges: np.ndarray, settings: WallSettings):
     """Edge pixels of chains with >= min_chain_px pixels: (xs, ys, labels, n_chains)."""
     import cv2
 
-    n, lab, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        edges, 8, cv2.CV_32S if edges.size > 1 << 26 else cv2.CV_16U, cv2.CCL_DEFAULT)
+    # labels only: the chains' sizes are counted over the edge pixels, which is far cheaper
+    # than OpenCV's per-pixel statistics on a sparse edge image
+    n, lab = cv2.connectedComponentsWithAlgorithm(edges, 8, cv2.CV_32S, cv2.CCL_DEFAULT)
     nz = cv2.findNonZero(edges)
     if nz is None:
         e = np.zeros(0, np.intp)
@@ -713,8 +718,8 @@ def _edge_chains(edges: np.ndarray, settings: WallSettings):
     xs = nz[:, 0].astype(np.intp)
     ys = nz[:, 1].astype(np.intp)
     lbl = lab[ys, xs].astype(np.intp)
-    big = np.zeros(n, bool)
-    big[1:] = stats[1:, cv2.CC_STAT_AREA] >= settings.min_chain_px
+    big = np.bincount(lbl, minlength=n) >= settings.min_chain_px
+    big[0] = False
     keep = big[lbl]
     return xs[keep], ys[keep], lbl[keep], int(big.sum()), lab
 
@@ -1092,23 +1097,21 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
         r, a = r[keep], a[keep]
     amax = float(a.max())
     t2 = thr * thr
-    res_arc = np.minimum((r - R) ** 2, t2)
-    # r cos(a - phi) = X cos(phi) + Y sin(phi); beyond a quarter turn it is negative, so the
-    # residual exceeds R^2 >= t2 and is truncated, as with the cosine clipped at 90 deg
-    X, Y = r * np.cos(a), r * np.sin(a)
+    res_arc = np.minimum((r - R) ** 2, t2)[:, None]
+    # r cos(a - phi) - R = [X, Y, -R] . [cos(phi), sin(phi), 1] with X, Y = r cos(a), r sin(a):
+    # one matrix product per grid; beyond a quarter turn it is negative, so the residual
+    # exceeds R^2 >= t2 and is truncated, as with the cosine clipped at 90 deg
+    xy1 = np.column_stack([r * np.cos(a), r * np.sin(a), np.full(r.size, -R)])
+    ac = a[:, None]
 
     def cost(phis: np.ndarray) -> np.ndarray:
-        on_arc = a[:, None] <= phis[None, :]
         if R >= thr:
-            res = np.multiply.outer(X, np.cos(phis))
-            res += np.multiply.outer(Y, np.sin(phis))
+            res = xy1 @ np.vstack([np.cos(phis), np.sin(phis), np.ones(phis.size)])
         else:
-            res = r[:, None] * np.cos(np.clip(a[:, None] - phis[None, :], 0.0, 0.5 * math.pi))
-        res -= R
+            res = r[:, None] * np.cos(np.clip(ac - phis[None, :], 0.0, 0.5 * math.pi)) - R
         res *= res
         np.minimum(res, t2, out=res)
-        res[on_arc] = 0.0
-        return res.sum(axis=0) + res_arc @ on_arc
+        return np.where(ac <= phis[None, :], res_arc, res).sum(axis=0)
 
     lo = _quantile(a, 5)
     coarse = np.linspace(lo, amax, 48)
@@ -1118,6 +1121,16 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
     fine = np.linspace(coarse[j] - step, coarse[j] + step, 25)
     cf = cost(fine)
     return float(fine[int(np.flatnonzero(cf <= cf.min() + 1e-9)[0])])
+
+
+def _longest_run(t: np.ndarray, gap: float) -> float:
+    """Length of the longest stretch of the positions ``t`` without a gap wider than ``gap``
+    (the extent of a straight's points along it, not counting stray points far off it)."""
+    t = np.sort(t)
+    cut = np.flatnonzero(np.diff(t) > gap)
+    lo = np.concatenate([[0], cut + 1])
+    hi = np.concatenate([cut, [t.size - 1]])
+    return float(np.max(t[hi] - t[lo]))
 
 
 def _narrow(sel: np.ndarray, keep: np.ndarray) -> np.ndarray:
@@ -1456,16 +1469,16 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
             entry = int(np.argmin(dist))
         else:
             # the longer visible straight: extent of the wall points along each peak heading
+            # (wall b runs the other way, as in psi_all; its heading pk + 180 on wall a would
+            # be the far side of a rounded vessel end, not this straight)
             ext = []
             for pk in peaks:
                 u = np.array([math.cos(math.radians(pk)), math.sin(math.radians(pk))])
                 e_pk = 0.0
-                for q, ps in zip(walls_pts, walls_psi, strict=False):
-                    near = np.abs(_angdiff(ps, pk)) <= s.heading_tolerance_deg
-                    near |= np.abs(_angdiff(ps, pk + 180.0)) <= s.heading_tolerance_deg
+                for q, ps, turn in zip(walls_pts, walls_psi, (0.0, 180.0), strict=True):
+                    near = np.abs(_angdiff(ps, pk + turn)) <= s.heading_tolerance_deg
                     if near.sum() >= 2:
-                        t = q[near] @ u
-                        e_pk = max(e_pk, _quantile(t, 98) - _quantile(t, 2))
+                        e_pk = max(e_pk, _longest_run(q[near] @ u, 4.0 * max(steps) + 4.0))
                 ext.append(e_pk)
             entry = int(np.argmax(ext))
     # without a start point the longer straight is only a guess at the entry: when the walls

@@ -231,3 +231,36 @@ def test_without_a_start_the_other_straight_is_tried_when_the_first_cannot_be_sp
     tried.clear()
     with pytest.raises(NoVesselFound, match="made to fail"):
         extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
+
+
+def test_downsample_is_the_4x4_block_mean_to_one_gray_level():
+    import coast_vision.walls as walls
+
+    rng = np.random.default_rng(11)
+    g = rng.integers(0, 256, size=(403, 517), dtype=np.uint8)  # not multiples of 4
+    small, f = walls._downsample(g)
+    assert f == 4 and small.shape == (100, 129)
+    ref = g[:400, :516].reshape(100, 4, 129, 4).astype(float).mean(axis=(1, 3))
+    assert np.abs(small - ref).max() <= 1.0
+
+
+def test_edge_chains_keep_chains_by_their_pixel_count():
+    import coast_vision.walls as walls
+
+    edges = np.zeros((60, 80), np.uint8)
+    edges[10, 5:35] = 255        # 30 px: kept
+    edges[30, 5:15] = 255        # 10 px: dropped
+    edges[40:59, 60] = 255       # 19 px: dropped
+    edges[45, 61:63] = 255       # ... joined (8-connected) to the last one: 21 px, kept
+    xs, ys, lbl, n, _ = walls._edge_chains(edges, WallSettings(min_chain_px=20))
+    assert n == 2
+    assert xs.size == 30 + 21
+    assert set(np.unique(ys[xs >= 60])) == set(range(40, 59))
+
+
+def test_longest_run_ignores_stray_points_far_along_the_line():
+    import coast_vision.walls as walls
+
+    t = np.concatenate([np.arange(0.0, 120.0, 1.0), [300.0, 301.0, 302.0, 303.0]])
+    assert walls._longest_run(t, 8.0) == pytest.approx(119.0)
+    assert walls._longest_run(np.array([5.0, 1.0, 3.0]), 8.0) == pytest.approx(4.0)
