@@ -335,27 +335,60 @@ def _residuals_jac(
     return d, Jt
 
 
+def _solve_spd3(m: list[list[float]], g: list[float]) -> tuple[float, float, float] | None:
+    """Solve m s = g for a symmetric positive definite 3x3 ``m`` by Cholesky, in Python floats
+    (a tenth of the time of ``np.linalg.solve`` at this size); None if m is not positive
+    definite."""
+    a00, a01, a02 = m[0]
+    a11, a12 = m[1][1], m[1][2]
+    a22 = m[2][2]
+    if not a00 > 0:
+        return None
+    l00 = math.sqrt(a00)
+    l10, l20 = a01 / l00, a02 / l00
+    d1 = a11 - l10 * l10
+    if not d1 > 0:
+        return None
+    l11 = math.sqrt(d1)
+    l21 = (a12 - l20 * l10) / l11
+    d2 = a22 - l20 * l20 - l21 * l21
+    if not d2 > 0:
+        return None
+    l22 = math.sqrt(d2)
+    y0 = g[0] / l00
+    y1 = (g[1] - l10 * y0) / l11
+    y2 = (g[2] - l20 * y0 - l21 * y1) / l22
+    s2 = y2 / l22
+    s1 = (y1 - l21 * s2) / l11
+    s0 = (y0 - l10 * s1 - l20 * s2) / l00
+    return s0, s1, s2
+
+
 def _lm(x, y, z, start: tuple[float, float, float], max_iter: int = 200):
     """Levenberg-Marquardt on geometric distances in (A, D, phi).
 
     Returns (theta, JtJ, ss, converged), JtJ = J^T J at theta."""
-    theta = np.array(start, dtype=float)
+    theta = [float(v) for v in start]
     r, Jt = _residuals_jac(x, y, z, *theta)
     ss = float(r @ r)
     lam = 1e-4
     converged = False
     JtJ = Jt @ Jt.T
     for _ in range(max_iter):
-        g = Jt @ r
-        diag = np.diag(np.maximum(np.diag(JtJ), 1e-300))
+        g = (Jt @ r).tolist()
+        m0 = JtJ.tolist()
+        diag = [max(m0[k][k], 1e-300) for k in range(3)]
         improved = False
         for _inner in range(40):
-            try:
-                step = -np.linalg.solve(JtJ + lam * diag, g)
-            except np.linalg.LinAlgError:
+            m = [row[:] for row in m0]
+            for k in range(3):
+                m[k][k] += lam * diag[k]
+            sol = _solve_spd3(m, g)
+            if sol is None:
                 lam *= 10.0
                 continue
-            cand = theta + step
+            step = [-v for v in sol]
+            cand = [t + d for t, d in zip(theta, step, strict=True)]
             r_new, J_new = _residuals_jac(x, y, z, *cand)
             if r_new is not None:
                 ss_new = float(r_new @ r_new)
@@ -369,14 +402,15 @@ def _lm(x, y, z, start: tuple[float, float, float], max_iter: int = 200):
             converged = True  # no downhill step exists at machine precision: a minimum
             break
         gain = ss - ss_new
-        small_step = bool(np.all(np.abs(step) <= 1e-10 * (np.abs(cand) + 1e-10)))
+        small_step = all(abs(d) <= 1e-10 * (abs(c) + 1e-10) for d, c in zip(step, cand,
+                                                                            strict=True))
         theta, r, Jt, ss = cand, r_new, J_new, ss_new
         JtJ = Jt @ Jt.T
         lam = max(lam / 10.0, 1e-12)
         if small_step or gain <= 1e-13 * max(ss, 1e-300):
             converged = True
             break
-    return theta, JtJ, ss, converged
+    return np.array(theta), JtJ, ss, converged
 
 
 # ----------------------------------------------------------------------------------------------

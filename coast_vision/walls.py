@@ -75,7 +75,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -963,20 +963,36 @@ def _robust_line(p: np.ndarray, thr: float, min_pts: int) -> tuple[LineFit, np.n
         d = np.abs(lf.distances(p))
         new = d < max(thr, 2.5 * lf.rms)
         if np.array_equal(new, mask):
-            break
+            return lf, mask  # converged: lf is the fit of exactly these points
         mask = new
     if mask.sum() < min_pts:
         return None
     return _line_fit(p[mask]), mask
 
 
-def _robust_circle(p: np.ndarray, thr: float, min_pts: int, final: str = "geometric"
-                   ) -> tuple[CircleFit, np.ndarray] | None:
+class _Circle(NamedTuple):
+    """A circle from the trimmed Hyper fits, without standard errors (see ``_robust_circle``)."""
+
+    center_x: float
+    center_y: float
+    radius: float
+    rms: float
+    n_points: int
+
+
+def _robust_circle(p: np.ndarray, thr: float, min_pts: int, final: str | None = "geometric"
+                   ) -> tuple[CircleFit | _Circle, np.ndarray] | None:
+    """Trimmed circle fit: Hyper fits, each dropping the points beyond ``max(thr, 2.5 rms)`` of
+    the last, until the kept set no longer changes (at most 4); then ``fit_circle`` with method
+    ``final`` on the kept points, or with ``final=None`` the last Hyper circle as a
+    :class:`_Circle` (no standard errors)."""
     if p.shape[0] < min_pts:
         return None
     if not np.isfinite(p).all():
         return None
     mask = np.ones(p.shape[0], bool)
+    circ = rms = None
+    converged = False
     for _ in range(4):  # trimmed Hyper fits (no standard errors until the final fit)
         if mask.sum() < min_pts:
             return None
@@ -987,10 +1003,22 @@ def _robust_circle(p: np.ndarray, thr: float, min_pts: int, final: str = "geomet
         rms = math.sqrt(float(np.mean(d[mask] ** 2)))
         new = d < max(thr, 2.5 * rms)
         if np.array_equal(new, mask):
+            converged = True
             break
         mask = new
-    if mask.sum() < min_pts:
+    n = int(mask.sum())
+    if n < min_pts:
         return None
+    if final is None:
+        if not converged:  # the last fit was of the previous mask: fit the kept points
+            circ = _hyper_circle(p[mask])
+            if circ is None:
+                return None
+            d = np.abs(np.hypot(p[mask, 0] - circ[0], p[mask, 1] - circ[1]) - circ[2])
+            rms = math.sqrt(float(np.mean(d ** 2)))
+        if not math.isfinite(circ[2]):
+            return None
+        return _Circle(float(circ[0]), float(circ[1]), float(circ[2]), rms, n), mask
     try:
         cf = fit_circle(p[mask], method=final)
     except ValueError:
@@ -1185,7 +1213,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         q = p[arc_sel]
         rho = np.hypot(q[:, 0] - center_hint[0], q[:, 1] - center_hint[1])
         near = np.abs(rho - _quantile(rho, 50)) < 3.0 * thr
-        r0 = _robust_circle(q[near], thr, settings.min_arc_points, final="hyper") \
+        r0 = _robust_circle(q[near], thr, settings.min_arc_points, final=None) \
             if near.sum() >= settings.min_arc_points else None
         if r0 is not None and r0[0].rms < 0.5 * thr and \
                 math.hypot(r0[0].center_x - center_hint[0], r0[0].center_y - center_hint[1]) \
@@ -1195,7 +1223,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     if rc is None and arc_sel.sum() >= settings.min_arc_points:
         # a trimmed Hyper fit first: on a clean curved part (nearly every point kept, a small
         # rms) it is the circle RANSAC would find, at a fraction of the cost; else RANSAC
-        r0 = _robust_circle(p[arc_sel], thr, settings.min_arc_points, final="hyper")
+        r0 = _robust_circle(p[arc_sel], thr, settings.min_arc_points, final=None)
         if r0 is not None and r0[0].rms < 0.2 * thr and r0[1].mean() >= 0.95:
             arc_sel = _narrow(arc_sel, r0[1])
             rc = r0
@@ -1211,8 +1239,8 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     if rc is None:
         raise NoVesselFound(f"a wall has no arc: {int(arc_sel.sum())} points on its curved part "
                             "do not fit a circle")
-    circ = rc[0]
-    geom = (circ.center_x, circ.center_y, circ.radius)  # the circle the pieces are cut by
+    circ = None  # the reported fit: geometric, made in the last refinement
+    geom = (rc[0].center_x, rc[0].center_y, rc[0].radius)  # the circle the pieces are cut by
     # geometric refinement: assign points to the pieces in travel order
     m = settings.split_margin_px
     line_pts = arc_pts = exit_pts = np.zeros((0, 2))
