@@ -1,6 +1,6 @@
 """Speed of the wall stage and of ``coast batch`` (issue 3, section 4).
 
-    python benchmarks/path_speed.py [--reps 30] [--frames 200] [--workers 2]
+    python benchmarks/path_speed.py [--reps 60] [--frames 200] [--workers 2]
 
 1. ``extract_path`` on an in-memory 1024x1024 rendered frame against ``cv2.GaussianBlur`` +
    ``cv2.Canny`` (sigma 1.5, thresholds 20/50, as the stage uses) on the same frame, interleaved
@@ -42,11 +42,15 @@ def stage_speed(reps: int) -> float:
         extract_path(img, mm_per_px=0.25, start_px=t["start_px"])
         stage.append(time.perf_counter() - t0)
     mb, ms = statistics.median(base) * 1e3, statistics.median(stage) * 1e3
+    # the ratio of each interleaved pair, then their median: a slow spell of the shared
+    # machine then slows both sides of a pair instead of moving one median
+    ratio = statistics.median(s_ / b_ for s_, b_ in zip(stage, base, strict=True))
     print(f"1024x1024 frame (delta {e.delta_mm:.2f} mm of 150), {reps} interleaved reps")
     print(f"  {'GaussianBlur + Canny':28s} {mb:8.2f} ms (median)")
     print(f"  {'extract_path':28s} {ms:8.2f} ms (median)")
-    print(f"  ratio {ms / mb:.1f}x  (target <= 5x: {'met' if ms / mb <= 5 else 'NOT met'})")
-    return ms / mb
+    print(f"  ratio {ratio:.1f}x (median of the {reps} pairs' ratios; of the medians "
+          f"{ms / mb:.1f}x)  (target <= 5x: {'met' if ratio <= 5 else 'NOT met'})")
+    return ratio
 
 
 def batch_speed(n: int, workers: int) -> None:
@@ -87,7 +91,7 @@ def batch_speed(n: int, workers: int) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--reps", type=int, default=30)
+    ap.add_argument("--reps", type=int, default=60)
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)

@@ -805,12 +805,56 @@ def _ray_sample(img: np.ndarray, x, y, nx, ny, js, *, outside_zero: bool = False
     return vals
 
 
-def _facing_distance(x, y, nx, ny, hit_img, jmin: int, jmax: int) -> np.ndarray:
-    """Distance along the inward normal (-n) to the first pixel of ``hit_img``; nan if none."""
-    js = np.arange(jmin, jmax + 1, dtype=np.float64)
-    hit = _ray_sample(hit_img, x, y, nx, ny, js, outside_zero=True) > 0
+def _first_hit(img: np.ndarray, x, y, nx, ny, jmin: int, jmax: int
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first nonzero pixel of ``img`` on each ray (x - j nx, y - j ny), j = jmin..jmax.
+
+    ``img`` must be a :func:`_stamp` image (curves grown to 3 px), which a ray crossing it
+    meets in at least two consecutive one-pixel steps: the rays are sampled every second
+    pixel and the pixel before a hit is looked at too. That finds the first pixel a one-pixel
+    march finds at about half the samples, except where a ray only grazes the corner of a
+    curve's end (0.07 % of the rays on the frames of ``benchmarks/path_accuracy.py``; the
+    march is in ``tests/test_walls.py``). Off the image counts as 0.
+
+    Returns
+    -------
+    has : (N,) bool
+        The ray hit something.
+    j : (N,) float
+        Distance of the first hit (meaningless where not ``has``).
+    value : (N,) ndarray
+        ``img`` at the first hit (0 where not ``has``).
+    """
+    js = np.arange(jmin, jmax + 1, 2)
+    if js[-1] != jmax:
+        js = np.append(js, jmax)
+    vals = _ray_sample(img, x, y, nx, ny, js, outside_zero=True)
+    hit = vals > 0
     has = hit.any(axis=1)
-    d = js[np.argmax(hit, axis=1)]
+    k = np.argmax(hit, axis=1)
+    rows = np.arange(k.size)
+    j = js[k].astype(np.float64)
+    value = vals[rows, k]
+    # the skipped pixel just before each hit
+    back = np.nonzero(has & (k > 0))[0]
+    back = back[js[k[back]] - 1 > js[k[back] - 1]]
+    if back.size:
+        jb = (js[k[back]] - 1).astype(np.float32)
+        px = np.asarray(x, np.float32)[back] - jb * np.asarray(nx, np.float32)[back]
+        py = np.asarray(y, np.float32)[back] - jb * np.asarray(ny, np.float32)[back]
+        h, w = img.shape
+        vb = _sample(img, px, py)
+        vb[(px < 0) | (px > w - 1) | (py < 0) | (py > h - 1)] = 0
+        ok = vb > 0
+        j[back[ok]] = jb[ok]
+        value[back[ok]] = vb[ok]
+    return has, j, value
+
+
+def _facing_distance(x, y, nx, ny, hit_img, jmin: int, jmax: int) -> np.ndarray:
+    """Distance along the inward normal (-n) to the first pixel of ``hit_img`` (a
+    :func:`_stamp` image); nan if none."""
+    has, d, _ = _first_hit(hit_img, x, y, nx, ny, jmin, jmax)
     d[~has] = np.nan
     return d
 
@@ -833,16 +877,12 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     sel = np.arange(0, n, step)
     jmin = max(3, int(settings.min_width_mm / mm_per_px))
     jmax = max(jmin + 2, int(math.ceil(settings.max_width_mm / mm_per_px)))
-    js = np.arange(jmin, jmax + 1, dtype=np.float64)
-    hl = _ray_sample(lab_img, xs[sel], ys[sel], nx[sel], ny[sel], js, outside_zero=True)
-    hit = hl > 0
-    has = hit.any(axis=1)
-    first = np.argmax(hit, axis=1)
+    has, jh, hv = _first_hit(lab_img, xs[sel], ys[sel], nx[sel], ny[sel], jmin, jmax)
     rows = np.nonzero(has)[0]
     if rows.size == 0:
         return None
-    jhit = js[first[rows]]
-    partner = hl[rows, first[rows]]
+    jhit = jh[rows]
+    partner = hv[rows]
     src = lbl[sel[rows]]
     # the middle of a pair must be vessel
     mx = xs[sel[rows]] - 0.5 * jhit * nx[sel[rows]]
@@ -876,9 +916,11 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
         if p not in members and q not in members:
             second = c
             break
-    in_m = np.isin(src, list(members)) & np.isin(partner, list(members))
+    is_member = np.zeros(int(max(lbl.max(initial=0), partner.max(initial=0))) + 1, bool)
+    is_member[list(members)] = True  # chain label -> on the vessel (a lookup, not np.isin)
+    in_m = is_member[src] & is_member[partner]
     width = _quantile(jhit[in_m], 50)
-    return np.isin(lbl, list(members)), width, int(votes), int(second)
+    return is_member[lbl], width, int(votes), int(second)
 
 
 def _split_sides(nx: np.ndarray, ny: np.ndarray) -> np.ndarray:

@@ -264,3 +264,31 @@ def test_longest_run_ignores_stray_points_far_along_the_line():
     t = np.concatenate([np.arange(0.0, 120.0, 1.0), [300.0, 301.0, 302.0, 303.0]])
     assert walls._longest_run(t, 8.0) == pytest.approx(119.0)
     assert walls._longest_run(np.array([5.0, 1.0, 3.0]), 8.0) == pytest.approx(4.0)
+
+
+def test_first_hit_finds_what_a_one_pixel_march_finds():
+    """Every ray from the outer walls of a rendered frame, against the label image of those
+    walls: the two-pixel march with a look back gives the one-pixel march's first hit and its
+    value, except on grazing rays (here: below 0.5 %)."""
+    import coast_vision.walls as walls
+
+    img, t = carm.render(a_mm=40, delta_mm=90, theta_deg=60, turn="right", mm_per_px=0.3,
+                         seed=12, size_px=640, guidewire=True, branch=True)
+    e = extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
+    pts = np.rint(np.concatenate([np.concatenate([w.arc_points_px, w.line_points_px])
+                                  for w in e.walls])).astype(np.intp)
+    lab = walls._stamp(img.shape, pts[:, 0], pts[:, 1], 7, np.uint16)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, img.shape[1], 12000)
+    y = rng.uniform(0, img.shape[0], 12000)
+    ang = rng.uniform(0, 2 * np.pi, 12000)
+    nx, ny = np.cos(ang), np.sin(ang)
+    has, j, val = walls._first_hit(lab, x, y, nx, ny, 3, 200)
+    js = np.arange(3, 201)
+    v = walls._ray_sample(lab, x, y, nx, ny, js, outside_zero=True)
+    ref_has = (v > 0).any(axis=1)
+    ref_j = js[np.argmax(v > 0, axis=1)]
+    assert ref_has.sum() > 1500  # the rays do meet the walls
+    same = (has == ref_has) & (~ref_has | ((j == ref_j) & (val == 7)))
+    assert (~same).mean() < 0.005
+    assert np.all(j[has] >= 3) and np.all(j[has] <= 200)
