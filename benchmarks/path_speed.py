@@ -1,14 +1,17 @@
 """Speed of the wall stage and of ``coast batch`` (issue 3, section 4).
 
-    python benchmarks/path_speed.py [--reps 60] [--frames 200] [--workers 2]
+    python benchmarks/path_speed.py [--reps 60] [--frames 200] [--workers 2] [--sizes 640 1024]
 
 1. ``extract_path`` on an in-memory 1024x1024 rendered frame against ``cv2.GaussianBlur`` +
    ``cv2.Canny`` (sigma 1.5, thresholds 20/50, as the stage uses) on the same frame, interleaved
    in the same run with the same OpenCV thread setting; target: ratio <= 5.
-2. ``run_batch`` over ``--frames`` PNG files (640x640, written to a temporary folder) with
+2. ``run_batch`` over ``--frames`` PNG files (written to a temporary folder) with
    ``--workers`` processes, against a loop that only decodes the same files with cv2.imread;
    target: batch throughput >= 60 % of the decode-only loop. Measured with overlays (the
-   default of ``coast batch``) and without (``--no-overlays``).
+   default of ``coast batch``) and without (``--no-overlays``), at each of ``--sizes``: 640 px
+   (the bundled samples) and 1024 px (the size of the stage's target above; the issue does not
+   say which). The field of view is the same 224 mm at both. The ratio depends on the size:
+   decoding a PNG grows with its pixels, the stage's cost much less.
 Medians are reported.
 """
 
@@ -53,14 +56,15 @@ def stage_speed(reps: int) -> float:
     return ratio
 
 
-def batch_speed(n: int, workers: int) -> None:
+def batch_speed(n: int, workers: int, size: int = 640) -> None:
+    mm = 0.35 * 640 / size  # the same field of view (224 mm) at every frame size
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp) / "frames"
         d.mkdir()
         distinct = []
         for k in range(10):
             img, _ = render(a_mm=30 + k, delta_mm=80 + 10 * k, theta_deg=30 + 3 * k,
-                            turn=["left", "right"][k % 2], mm_per_px=0.35, size_px=640,
+                            turn=["left", "right"][k % 2], mm_per_px=mm, size_px=size,
                             seed=k, heading_deg=-90.0 + 17 * k, guidewire=bool(k % 2))
             distinct.append(img)
         for i in range(n):
@@ -73,12 +77,12 @@ def batch_speed(n: int, workers: int) -> None:
                 cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
             dec.append(time.perf_counter() - t0)
         t_dec = statistics.median(dec)
-        print(f"\n{n} PNG frames 640x640, {workers} workers")
+        print(f"\n{n} PNG frames {size}x{size}, {workers} workers")
         print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
         for overlays in (True, False):
             ts = []
             for _ in range(2):
-                res = run_batch([d], Path(tmp) / "out", workers=workers, mm_per_px=0.35,
+                res = run_batch([d], Path(tmp) / "out", workers=workers, mm_per_px=mm,
                                 overlays=overlays)
                 ts.append(res.elapsed_s)
             tb = statistics.median(ts)
@@ -94,10 +98,14 @@ def main(argv=None) -> int:
     ap.add_argument("--reps", type=int, default=60)
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[640, 1024],
+                    help="frame sizes of the batch runs (px; the samples are 640, the stage's "
+                         "speed target is at 1024)")
     args = ap.parse_args(argv)
     print(f"OpenCV threads: {cv2.getNumThreads()}  (batch workers run with 1 each)")
     stage_speed(args.reps)
-    batch_speed(args.frames, args.workers)
+    for size in args.sizes:
+        batch_speed(args.frames, args.workers, size)
     return 0
 
 

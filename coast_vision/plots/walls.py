@@ -43,8 +43,14 @@ def _base(image: np.ndarray, min_size_px: int, max_size_px: int = 0) -> tuple[np
     k: float = max(1, int(math.ceil(min_size_px / max(w, 1))))
     if max_size_px and w > max_size_px:
         k = max_size_px / w
-        img = cv2.resize(img, (max_size_px, max(1, int(round(h * k)))),
-                         interpolation=cv2.INTER_AREA)
+        nw, nh = max_size_px, max(1, int(round(h * k)))
+        # exact 2x area steps (fast in OpenCV), then linear for the rest (less than 2x): a
+        # non-integer INTER_AREA from 1024 px took 1.3 ms, this 0.1 ms
+        while img.shape[1] >= 2 * nw and img.shape[0] >= 2 * nh:
+            img = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2),
+                             interpolation=cv2.INTER_AREA)
+        if img.shape[:2] != (nh, nw):
+            img = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_LINEAR)
     elif k > 1:
         img = cv2.resize(img, (w * k, h * k), interpolation=cv2.INTER_NEAREST)
     # dim the frame so the drawing stands out (on the gray image: a third of the work)
@@ -65,9 +71,14 @@ def _dots(img: np.ndarray, p: np.ndarray, k: int, color) -> None:
     ok = (q[:, 0] >= 0) & (q[:, 0] < w) & (q[:, 1] >= 0) & (q[:, 1] < h)
     q = q[ok]
     n = max(1, int(k))  # a frame pixel's size in the overlay
+    flat = img.reshape(-1, img.shape[2]) if img.flags.c_contiguous else None
     for dy in range(-(n // 2), n - n // 2):
         for dx in range(-(n // 2), n - n // 2):
-            img[np.clip(q[:, 1] + dy, 0, h - 1), np.clip(q[:, 0] + dx, 0, w - 1)] = color
+            yy, xx = np.clip(q[:, 1] + dy, 0, h - 1), np.clip(q[:, 0] + dx, 0, w - 1)
+            if flat is not None:  # one flat scatter instead of a 2-D fancy index
+                flat[yy * w + xx] = color
+            else:
+                img[yy, xx] = color
 
 
 def _text_block(img: np.ndarray, lines: list[str], org: tuple[int, int], scale: float,
@@ -83,7 +94,7 @@ def _text_block(img: np.ndarray, lines: list[str], org: tuple[int, int], scale: 
     x0, y0 = max(0, x - 6), max(0, y - lh + 2)
     x1, y1 = min(img.shape[1], x + wmax + 8), min(img.shape[0], y + lh * (len(lines) - 1) + 10)
     roi = img[y0:y1, x0:x1]
-    roi[:] = (roi * 0.35).astype(np.uint8)  # translucent backing, the frame stays visible
+    roi[:] = cv2.convertScaleAbs(roi, alpha=0.35)  # translucent backing: the frame shows
     for i, t in enumerate(lines):
         cv2.putText(img, t, (x, y + i * lh), font, scale, color, th, cv2.LINE_AA)
 
