@@ -19,6 +19,7 @@ doi:10.1038/s41598-018-19440-9; see ``shared/real_images/SOURCES.md``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import os
 import statistics
@@ -48,6 +49,7 @@ TUBE_SETTINGS = {
     "heading_tolerance_deg": 6.0,
     "ransac_threshold_px": 1.5,
     "theta_agreement_deg": 8.0,
+    "split_margin_px": 2.5,  # the default 4 px cuts 6 deg off each end of a 40 px arc
 }
 
 #: One clearly curved tube per file: ROI (x0, y0, x1, y1) in pixels, y down.
@@ -176,6 +178,14 @@ def main() -> int:
                 f"median CV of those {statistics.median(cvs) if cvs else float('nan'):.2f} %, "
                 f"CV <= 1 % in {sum(c <= 1.0 for c in cvs)}/81"
             )
+        # the one setting that moves these CVs most: how many px of each wall piece's ends are
+        # left out of its fit (the default 4 px is 6 deg of a 40 px arc at each end)
+        scan = []
+        for m in (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0):
+            sm = dataclasses.replace(settings, split_margin_px=m)
+            nk, nn, _, c = summary(run_file(frames, roi, sm))
+            scan.append(f"{m:g}: {c:.2f} %" + ("" if nk == nn else f" ({nk}/{nn} frames)"))
+        print("  CV by split_margin_px at this ROI: " + ", ".join(scan))
         if args.write_docs:
             first = next((r for r in rows if r[1] is not None), None)
             if first is not None:

@@ -52,15 +52,15 @@ def test_im8_every_frame_and_delta_cv_within_one_percent():
     assert th.std(ddof=1) < 3.0
 
 
-def test_im6_every_frame_gives_a_result_that_agrees():
-    """IM6 does not reach the 1 % CV target (see docs/real_frames.md: the spread matches the
-    stated standard errors of a 40 px radius); every frame gives a result, the same turn, and
-    no delta strays from the others."""
+def test_im6_every_frame_and_delta_cv_within_one_percent():
+    """IM6 meets the 1 % CV target at its ROI with the tube recipe, but only just (0.93 %; the
+    same box shifted or grown by 5 px mostly gives 1.0-1.7 %, see docs/real_frames.md): every
+    frame gives a result, the same turn, and no delta strays from the others."""
     rows, _ = _run("IM6")
     assert len(rows) == 9
     errors = [err for _, e, err in rows if e is None]
     assert not errors, errors
     d = np.array([e.delta_mm for _, e, _ in rows])
     assert np.all(np.abs(d - np.median(d)) < 0.05 * np.median(d))
-    assert d.std(ddof=1) / d.mean() <= 0.02
+    assert d.std(ddof=1) / d.mean() <= 0.01
     assert {e.turn for _, e, _ in rows} == {"left"}
