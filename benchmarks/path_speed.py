@@ -7,8 +7,9 @@
    in the same run with the same OpenCV thread setting; target: ratio <= 5.
 2. ``run_batch`` over ``--frames`` PNG files (written to a temporary folder) with
    ``--workers`` processes, against a loop that only decodes the same files with cv2.imread;
-   target: batch throughput >= 60 % of the decode-only loop. Measured with overlays (the
-   default of ``coast batch``) and without (``--no-overlays``), at each of ``--sizes``: 640 px
+   target: batch throughput >= 60 % of the decode-only loop. Measured with PNG overlays (the
+   default of ``coast batch``), with JPEG overlays (``--overlay-format jpg``) and without
+   (``--no-overlays``), at each of ``--sizes``: 640 px
    (the bundled samples) and 1024 px (the size of the stage's target above; the issue does not
    say which). The field of view is the same 224 mm at both. The ratio depends on the size:
    decoding a PNG grows with its pixels, the stage's cost much less.
@@ -79,15 +80,15 @@ def batch_speed(n: int, workers: int, size: int = 640) -> None:
         t_dec = statistics.median(dec)
         print(f"\n{n} PNG frames {size}x{size}, {workers} workers")
         print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
-        for overlays in (True, False):
+        for overlays, fmt in ((True, "png"), (True, "jpg"), (False, "png")):
             ts = []
             for _ in range(2):
                 res = run_batch([d], Path(tmp) / "out", workers=workers, mm_per_px=mm,
-                                overlays=overlays)
+                                overlays=overlays, overlay_format=fmt)
                 ts.append(res.elapsed_s)
             tb = statistics.median(ts)
             ok = res.n_ok
-            label = f"coast batch ({'overlays' if overlays else 'no overlays'})"
+            label = f"coast batch ({fmt + ' overlays' if overlays else 'no overlays'})"
             print(f"  {label:28s} {tb:8.2f} s  {n / tb:8.1f} frames/s  = {100 * t_dec / tb:5.1f} % "
                   f"of decode-only (target >= 60 %: {'met' if t_dec / tb >= 0.6 else 'NOT met'})"
                   f"  [{ok}/{n} ok]")

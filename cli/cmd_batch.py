@@ -29,12 +29,15 @@ from coast_vision.cli._common import echo_json, parse_floats, parse_xy, progress
 @click.option("--overlay-width", type=click.IntRange(min=0), default=320, show_default=True,
               metavar="PX", help="Overlays are drawn at most this wide (0: at the frame's own "
                                  "size; larger costs time per frame).")
+@click.option("--overlay-format", type=click.Choice(["png", "jpg"]), default="png",
+              show_default=True, help="jpg: about 8x faster to encode and a quarter of the "
+                                      "size, with faint ringing around the drawn lines.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 @click.option("--quiet", is_flag=True, help="No per-frame progress on stderr.")
 def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str | None,
             mm_per_px: float | None, start: str | None, roi: str | None,
-            settings_file: str | None, no_overlays: bool, overlay_width: int, as_json: bool,
-            quiet: bool) -> None:
+            settings_file: str | None, no_overlays: bool, overlay_width: int,
+            overlay_format: str, as_json: bool, quiet: bool) -> None:
     """Run the wall stage on every frame of every SOURCE (files or folders).
 
     Writes DIR/results.csv (one row per frame: source, frame, a_mm, delta_mm, theta_deg, their
@@ -62,7 +65,8 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     res = run_batch(list(sources), out_dir, workers=workers, scheduler=scheduler,
                     mm_per_px=mm_per_px, settings=settings, start_px=start_xy,
                     roi=tuple(int(round(v)) for v in roi_v) if roi_v else None,
-                    overlays=not no_overlays, overlay_max_px=overlay_width, progress=report)
+                    overlays=not no_overlays, overlay_max_px=overlay_width,
+                    overlay_format=overlay_format, progress=report)
     if as_json:
         echo_json(res.to_dict())
         return

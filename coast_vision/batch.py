@@ -195,14 +195,23 @@ def _nan_row(source: str, frame: int, mm: float | None, message: str, overlay: s
                     message, overlay)
 
 
+#: Overlay formats of ``coast batch``. PNG keeps OpenCV's default settings, its fast ones (zlib
+#: level 1, one filter; an explicit IMWRITE_PNG_COMPRESSION 1 also turns on adaptive filtering
+#: and measured 1.5x slower). JPEG (quality 92) encodes about 8x faster and is a quarter of the
+#: size, at the price of faint ringing around the drawn lines: for quick looks over many frames.
+OVERLAY_FORMATS = ("png", "jpg")
+
+
 def _write_overlay(path: Path, image: np.ndarray) -> None:
-    """An overlay PNG: atomic rename but no fsync (an overlay is cheap to make again, and
-    hundreds of fsyncs cost more than the wall stage). OpenCV's default PNG settings are kept:
-    they are its fast ones (zlib level 1, one filter); an explicit IMWRITE_PNG_COMPRESSION 1
-    also turns on adaptive filtering and measured 1.5x slower."""
+    """An overlay file (format by suffix, see :data:`OVERLAY_FORMATS`): atomic rename but no
+    fsync (an overlay is cheap to make again, and hundreds of fsyncs cost more than the wall
+    stage)."""
+    import cv2
+
     from .io import write_image_atomic
 
-    write_image_atomic(path, image, fsync=False)
+    params = [cv2.IMWRITE_JPEG_QUALITY, 92] if path.suffix == ".jpg" else None
+    write_image_atomic(path, image, params=params, fsync=False)
 
 
 def process_tasks(tasks: Sequence[Task], config: dict[str, Any]) -> list[list[BatchRow]]:
@@ -239,13 +248,15 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     max_px = int(config.get("overlay_max_px", 0))
     rows: list[BatchRow] = []
     names = dict(zip(task.frames or (), task.overlay_names or (), strict=False))
+    suffix = "." + str(config.get("overlay_format", "png"))
     done: set[int] = set()
     try:
         frames_iter = read_frames(task.source, frames=list(task.frames) if task.frames else None,
                                   mm_per_px=config.get("mm_per_px"))
         for fr in frames_iter:
             done.add(fr.index)
-            name = names.get(fr.index, f"{Path(task.source).stem}_f{fr.index:04d}.png")
+            name = str(Path(names.get(fr.index, f"{Path(task.source).stem}_f{fr.index:04d}.png"))
+                       .with_suffix(suffix))
             ov = f"overlays/{name}" if out_dir else ""
             title = f"{Path(fr.source).name} #{fr.index}"
             mm = fr.mm_per_px
@@ -406,7 +417,8 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
               workers: int = 1, scheduler: Any = None, mm_per_px: float | None = None,
               settings: Any = None, start_px: tuple[float, float] | None = None,
               roi: tuple[int, int, int, int] | None = None, overlays: bool = True,
-              overlay_min_px: int = 0, overlay_max_px: int = 320, chunk_frames: int = 4,
+              overlay_min_px: int = 0, overlay_max_px: int = 320, overlay_format: str = "png",
+              chunk_frames: int = 4,
               progress: Callable[[int, int, BatchRow], None] | None = None) -> BatchResult:
     """Extract the path from every frame of every source; write results, overlays, summary.
 
@@ -433,6 +445,8 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
     overlay_max_px : int
         Overlays of wider frames are drawn scaled down to this width (default 320: a quick
         look whose PNG costs a quarter of a 640 px frame's to encode; 0 = the frame's size).
+    overlay_format : {"png", "jpg"}
+        Overlay file format (see :data:`OVERLAY_FORMATS`; default "png").
     chunk_frames : int
         Frames of a multi-frame file per task.
     progress : callable(done, total, row), optional
@@ -451,6 +465,9 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
     from .walls import WallSettings
 
     t0 = time.perf_counter()
+    if overlay_format not in OVERLAY_FORMATS:
+        raise CoastError(f"unknown overlay format {overlay_format!r}; choose one of "
+                         f"{', '.join(OVERLAY_FORMATS)}")
     if settings is None:
         smap: dict[str, Any] = {}
     elif isinstance(settings, WallSettings):
@@ -470,7 +487,8 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
                   "start_px": tuple(start_px) if start_px else None,
                   "roi": tuple(roi) if roi else None,
                   "overlay_dir": str(tmp / "overlays") if overlays else None,
-                  "overlay_min_px": overlay_min_px, "overlay_max_px": overlay_max_px}
+                  "overlay_min_px": overlay_min_px, "overlay_max_px": overlay_max_px,
+                  "overlay_format": overlay_format}
         results: dict[int, list[BatchRow]] = {}
         done = 0
 

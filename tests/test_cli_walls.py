@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -110,6 +111,30 @@ def test_batch_cli_overlay_width(tmp_path):
         widths[opt] = cv2.imread(str(out / "overlays" / "seed_path_f0000.png")).shape[1]
     assert widths["200"] == 200
     assert widths["0"] >= width  # the frame's own size (and any side panel)
+
+
+def test_batch_cli_overlay_format_jpg(tmp_path):
+    import cv2
+
+    src = sample_path("carm", "seed_path.png")
+    pngs = tmp_path / "png"
+    r = run("batch", src, "--out", pngs, "--mm-per-px", "0.35", "--quiet")
+    assert r.exit_code == 0, r.output
+    out = tmp_path / "jpg"
+    r = run("batch", src, "--out", out, "--mm-per-px", "0.35", "--overlay-format", "jpg",
+            "--quiet")
+    assert r.exit_code == 0, r.output
+    assert [p.name for p in (out / "overlays").iterdir()] == ["seed_path_f0000.jpg"]
+    row = next(csv.DictReader((out / "results.csv").open()))
+    assert row["overlay"] == "overlays/seed_path_f0000.jpg"
+    jpg = cv2.imread(str(out / "overlays" / "seed_path_f0000.jpg"))
+    png = cv2.imread(str(pngs / "overlays" / "seed_path_f0000.png"))
+    assert jpg.shape == png.shape  # the same drawing, lossy: within a few gray levels
+    assert np.median(np.abs(jpg.astype(int) - png)) <= 3
+    assert (out / "overlays" / "seed_path_f0000.jpg").stat().st_size \
+        < (pngs / "overlays" / "seed_path_f0000.png").stat().st_size
+    r = run("batch", src, "--out", tmp_path / "x", "--overlay-format", "gif")
+    assert r.exit_code == 2
 
 
 def test_batch_cli_errors(tmp_path):
