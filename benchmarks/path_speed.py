@@ -99,7 +99,7 @@ def main(argv=None) -> int:
     ap.add_argument("--reps", type=int, default=60)
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--sizes", type=int, nargs="+", default=[640, 1024],
+    ap.add_argument("--sizes", type=int, nargs="*", default=[640, 1024],
                     help="frame sizes of the batch runs (px; the samples are 640, the stage's "
                          "speed target is at 1024)")
     args = ap.parse_args(argv)

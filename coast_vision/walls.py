@@ -360,9 +360,14 @@ def _hist_percentiles(hist: np.ndarray, qs) -> list[float]:
     return out
 
 
-def _u8_percentiles(values: np.ndarray, qs) -> list[float]:
-    """Exact ``np.percentile`` of uint8 values (a histogram instead of a sort)."""
-    return _hist_percentiles(np.bincount(values.ravel(), minlength=256), qs)
+def _masked_percentiles(img: np.ndarray, mask: np.ndarray, qs) -> list[float]:
+    """Exact ``np.percentile`` of the uint8 ``img`` where ``mask`` (uint8) is nonzero, or of all
+    of it when the mask is empty; from one masked histogram."""
+    import cv2
+
+    img = np.ascontiguousarray(img)
+    hist = cv2.calcHist([img], [0], mask if cv2.countNonZero(mask) else None, [256], [0, 256])
+    return _hist_percentiles(hist.ravel().astype(np.int64), qs)
 
 
 def _small_masks(small: np.ndarray, f: int, settings: WallSettings):
@@ -602,9 +607,7 @@ def _vessel_box(dev_s, fov_s, inner_s, f, full_shape, *, mm_per_px, settings):
     full = (0, 0, w, h)
     if f == 1:
         return full
-    core = inner_s > 0
-    sample = dev_s[core] if core.any() else dev_s.ravel()
-    base, top = _u8_percentiles(sample, [50, 99.5])
+    base, top = _masked_percentiles(dev_s, inner_s, [50, 99.5])
     if not top - base >= 0.5 * settings.min_contrast:
         return full
     mask = cv2.bitwise_and(cv2.compare(dev_s, base + 0.2 * (top - base), cv2.CMP_GT),
@@ -648,9 +651,7 @@ def _opacity(gray8, box, bg_s, dev_s, valid, inner_s, f, polarity, settings):
     else:
         grid = dev_s.copy()
         grid[i0:i0 + sub.shape[0], j0:j0 + sub.shape[1]] = sub
-    core = inner_s > 0
-    sample = grid[core] if core.any() else grid.ravel()
-    base, top = _u8_percentiles(sample, [50, 99.5])
+    base, top = _masked_percentiles(grid, inner_s, [50, 99.5])
     contrast = float(top - base)
     if contrast < settings.min_contrast:
         raise NoVesselFound(
@@ -745,7 +746,8 @@ def _subpixel(x: np.ndarray, y: np.ndarray, nx: np.ndarray, ny: np.ndarray,
     offset (clipped to half a pixel).
     """
     xf, yf = x.astype(np.float64), y.astype(np.float64)
-    f = [_bilinear(opac, xf + t * nx, yf + t * ny) for t in (-1.5, -0.5, 0.5, 1.5)]
+    t = np.array([-1.5, -0.5, 0.5, 1.5])
+    f = _bilinear(opac, xf[:, None] + t * nx[:, None], yf[:, None] + t * ny[:, None]).T
     g_m, g_0, g_p = f[1] - f[0], f[2] - f[1], f[3] - f[2]
     den = g_m - 2 * g_0 + g_p
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -772,8 +774,8 @@ def _outer_points(xs, ys, lbl, opac, chain_img, *, mm_per_px, settings):
     gn[gn == 0] = 1.0
     nx, ny = -gx / gn, -gy / gn  # outward: toward lower opacity
     k = settings.probe_px
-    out_v = _sample(opac, x + k * nx, y + k * ny)
-    in_v = _sample(opac, x - k * nx, y - k * ny)
+    ks = np.array([[k], [-k]])
+    out_v, in_v = _sample(opac, x + ks * nx, y + ks * ny)  # outside, inside: one gather
     ok = ((out_v < OP_BASE + settings.background_fraction * OP_CORE)
           & (in_v > OP_BASE + settings.vessel_fraction * OP_CORE))
     # no other edge just outside (an inner wall has its outer wall there)
@@ -966,7 +968,7 @@ def _line_fit(p: np.ndarray) -> LineFit:
     n = p.shape[0]
     if n < 2:
         raise ValueError(f"need at least 2 points to fit, got {n}")
-    c = p.mean(axis=0)
+    c = p.sum(axis=0) / n
     q = p - c
     qx, qy = q[:, 0], q[:, 1]
     sxx, syy, sxy = float(qx @ qx), float(qy @ qy), float(qx @ qy)
@@ -1150,6 +1152,21 @@ def _angdiff(a, b):
     return (np.asarray(a) - b + 180.0) % 360.0 - 180.0
 
 
+_RANGES: dict[int, np.ndarray] = {}
+
+
+def _grid(lo: float, hi: float, n: int) -> np.ndarray:
+    """``np.linspace(lo, hi, n)`` to the last bit (the same arithmetic), without its call
+    overhead (this stage makes a dozen small grids per frame)."""
+    r = _RANGES.get(n)
+    if r is None:
+        r = _RANGES[n] = np.arange(n, dtype=np.float64)
+    g = r * ((hi - lo) / (n - 1))
+    g += lo
+    g[-1] = hi
+    return g
+
+
 def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
                     thr: float) -> float:
     """Angle (travel sense, from T1) where a wall's arc ends and its exit straight begins.
@@ -1184,11 +1201,11 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
         return np.where(ac <= phis[None, :], res_arc, res).sum(axis=0)
 
     lo = _quantile(a, 5)
-    coarse = np.linspace(lo, amax, 48)
+    coarse = _grid(lo, amax, 48)
     cc = cost(coarse)
     j = int(np.flatnonzero(cc <= cc.min() + 1e-9)[0])
     step = coarse[1] - coarse[0] if coarse.size > 1 else 0.01
-    fine = np.linspace(coarse[j] - step, coarse[j] + step, 25)
+    fine = _grid(coarse[j] - step, coarse[j] + step, 25)
     cf = cost(fine)
     return float(fine[int(np.flatnonzero(cf <= cf.min() + 1e-9)[0])])
 

@@ -292,3 +292,26 @@ def test_first_hit_finds_what_a_one_pixel_march_finds():
     same = (has == ref_has) & (~ref_has | ((j == ref_j) & (val == 7)))
     assert (~same).mean() < 0.005
     assert np.all(j[has] >= 3) and np.all(j[has] <= 200)
+
+
+def test_masked_percentiles_are_numpy_percentiles_of_the_masked_pixels():
+    import coast_vision.walls as walls
+
+    rng = np.random.default_rng(5)
+    img = rng.integers(0, 256, size=(37, 53), dtype=np.uint8)
+    mask = (rng.random((37, 53)) < 0.3).astype(np.uint8)
+    got = walls._masked_percentiles(img, mask, [1, 50, 99.5])
+    assert got == pytest.approx(np.percentile(img[mask > 0], [1, 50, 99.5]))
+    # an empty mask: all pixels
+    got = walls._masked_percentiles(img, np.zeros_like(mask), [50])
+    assert got == pytest.approx([np.percentile(img, 50)])
+
+
+def test_grid_is_numpy_linspace_to_the_last_bit():
+    import coast_vision.walls as walls
+
+    rng = np.random.default_rng(8)
+    for _ in range(500):
+        lo, hi = rng.normal(0.0, 2.0, 2)
+        n = int(rng.integers(2, 60))
+        assert np.array_equal(walls._grid(lo, hi, n), np.linspace(lo, hi, n))
