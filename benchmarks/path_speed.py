@@ -4,7 +4,8 @@
 
 1. ``extract_path`` on an in-memory 1024x1024 rendered frame against ``cv2.GaussianBlur`` +
    ``cv2.Canny`` (sigma 1.5, thresholds 20/50, as the stage uses) on the same frame, interleaved
-   in the same run with the same OpenCV thread setting; target: ratio <= 5.
+   in the same run with the same OpenCV thread setting (the default, then one thread on both
+   sides); target: ratio <= 5.
 2. ``run_batch`` over ``--frames`` PNG files (written to a temporary folder) with
    ``--workers`` processes, against a loop that only decodes the same files with cv2.imread;
    target: batch throughput >= 60 % of the decode-only loop. Measured with PNG overlays (the
@@ -49,7 +50,8 @@ def stage_speed(reps: int) -> float:
     # the ratio of each interleaved pair, then their median: a slow spell of the shared
     # machine then slows both sides of a pair instead of moving one median
     ratio = statistics.median(s_ / b_ for s_, b_ in zip(stage, base, strict=True))
-    print(f"1024x1024 frame (delta {e.delta_mm:.2f} mm of 150), {reps} interleaved reps")
+    print(f"1024x1024 frame (delta {e.delta_mm:.2f} mm of 150), {reps} interleaved reps, "
+          f"OpenCV threads {cv2.getNumThreads()}")
     print(f"  {'GaussianBlur + Canny':28s} {mb:8.2f} ms (median)")
     print(f"  {'extract_path':28s} {ms:8.2f} ms (median)")
     print(f"  ratio {ratio:.1f}x (median of the {reps} pairs' ratios; of the medians "
@@ -103,8 +105,18 @@ def main(argv=None) -> int:
                     help="frame sizes of the batch runs (px; the samples are 640, the stage's "
                          "speed target is at 1024)")
     args = ap.parse_args(argv)
-    print(f"OpenCV threads: {cv2.getNumThreads()}  (batch workers run with 1 each)")
+    n_threads = cv2.getNumThreads()
+    print(f"OpenCV threads: {n_threads}  (batch workers run with 1 each)")
     stage_speed(args.reps)
+    # the same comparison with one OpenCV thread on both sides: the stage is mostly
+    # single-threaded Python, so the ratio at the default setting moves with how free the
+    # second core is; one thread gives the baseline of about 3 ms that the issue quotes
+    if n_threads > 1:
+        cv2.setNumThreads(1)
+        try:
+            stage_speed(args.reps)
+        finally:
+            cv2.setNumThreads(n_threads)
     for size in args.sizes:
         batch_speed(args.frames, args.workers, size)
     return 0
