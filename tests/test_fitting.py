@@ -274,3 +274,17 @@ def test_hyper_circle_quick_path_matches_the_full_hyper_fit():
     assert (cx, cy, r) == pytest.approx((full.center_x, full.center_y, full.radius), rel=1e-9)
     assert _hyper_circle(np.zeros((5, 2))) is None  # coincident
     assert _hyper_circle(np.c_[np.arange(6.0), 2.0 * np.arange(6.0)]) is None  # collinear
+
+
+def test_scalar_cholesky_solve_matches_numpy_and_refuses_indefinite():
+    from coast_vision.fitting import _solve_spd3
+
+    rng = np.random.default_rng(21)
+    for _ in range(200):
+        a = rng.normal(size=(3, 3))
+        m = a @ a.T + 1e-3 * np.eye(3)
+        g = rng.normal(size=3)
+        s = _solve_spd3(m.tolist(), g.tolist())
+        assert np.allclose(s, np.linalg.solve(m, g), rtol=1e-8, atol=1e-10)
+    assert _solve_spd3([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [1.0, 1.0, 1.0]) is None
+    assert _solve_spd3([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [1.0, 1.0, 1.0]) is None
