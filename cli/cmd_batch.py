@@ -77,6 +77,12 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
             click.echo(f"  {src}: {d['count']} frames, all failed")
             continue
         click.echo(f"  {src}: {d['count']} frames, {d['failures']} failed; a "
-                   f"{d['a_mm_mean']:.2f}+-{d['a_mm_std']:.2f} mm, delta "
-                   f"{d['delta_mm_mean']:.2f}+-{d['delta_mm_std']:.2f} mm, theta "
-                   f"{d['theta_deg_mean']:.2f}+-{d['theta_deg_std']:.2f} deg")
+                   f"{_mean_std(d, 'a_mm', ' mm')}, delta {_mean_std(d, 'delta_mm', ' mm')}, "
+                   f"theta {_mean_std(d, 'theta_deg', ' deg')}")
+
+
+def _mean_std(d: dict, key: str, unit: str) -> str:
+    """'mean+-std unit' of a summary entry; just 'mean unit' when there is no spread (one
+    result: the std is None)."""
+    sd = d[f"{key}_std"]
+    return f"{d[f'{key}_mean']:.2f}" + (f"+-{sd:.2f}" if sd is not None else "") + unit

@@ -303,8 +303,9 @@ def _summary(rows: Iterable[BatchRow]) -> dict[str, Any]:
         for key in ("a_mm", "delta_mm", "theta_deg"):
             v = np.array([getattr(r, key) for r in ok], float)
             d[f"{key}_mean"] = float(v.mean()) if v.size else None
-            d[f"{key}_std"] = float(v.std(ddof=1)) if v.size > 1 else (0.0 if v.size else None)
-        if ok and d["delta_mm_mean"]:
+            # the spread between frames; undefined (None) for fewer than two results
+            d[f"{key}_std"] = float(v.std(ddof=1)) if v.size > 1 else None
+        if len(ok) > 1 and d["delta_mm_mean"]:
             d["delta_cv_percent"] = 100.0 * d["delta_mm_std"] / d["delta_mm_mean"]
         turns = sorted({r.turn for r in ok})
         d["turns"] = turns

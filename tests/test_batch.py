@@ -57,6 +57,8 @@ def test_rows_summary_and_failures(folder, tmp_path):
     assert any("notes.txt" in x for x in s["skipped_files"])
     per = next(iter(s["sources"].values()))
     assert per["count"] == 1 and per["failures"] == 0
+    # one result has no spread: the std is null, not 0
+    assert per["delta_mm_std"] is None and "delta_cv_percent" not in per
     assert len(list((out / "overlays").iterdir())) == 4
     assert res.n_ok == 3 and res.n_error == 1
 

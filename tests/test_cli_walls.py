@@ -88,6 +88,9 @@ def test_batch_cli(tmp_path):
     assert float(rows[0]["delta_mm"]) == pytest.approx(159.6, rel=0.01)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["ok"] == 1 and summary["errors"] == 1
+    # one frame per source: a mean without a spread
+    line = next(ln for ln in r.stdout.splitlines() if "seed_path.png" in ln)
+    assert "delta 159." in line and "+-" not in line
     assert sorted(p.name for p in (out / "overlays").iterdir()) == [
         "empty_fov_f0000.png", "seed_path_f0000.png"]
     r = run("batch", sample_path("carm", "seed_path.png"), "--out", out, "--mm-per-px", "0.35",
