@@ -360,14 +360,21 @@ def _hist_percentiles(hist: np.ndarray, qs) -> list[float]:
     return out
 
 
+def _masked_hist(img: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+    """Counts (256,) int64 of the uint8 ``img``'s values where ``mask`` (uint8) is nonzero (all
+    pixels with ``mask`` None), by one ``cv2.calcHist``."""
+    import cv2
+
+    hist = cv2.calcHist([np.ascontiguousarray(img)], [0], mask, [256], [0, 256])
+    return hist.ravel().astype(np.int64)
+
+
 def _masked_percentiles(img: np.ndarray, mask: np.ndarray, qs) -> list[float]:
     """Exact ``np.percentile`` of the uint8 ``img`` where ``mask`` (uint8) is nonzero, or of all
     of it when the mask is empty; from one masked histogram."""
     import cv2
 
-    img = np.ascontiguousarray(img)
-    hist = cv2.calcHist([img], [0], mask if cv2.countNonZero(mask) else None, [256], [0, 256])
-    return _hist_percentiles(hist.ravel().astype(np.int64), qs)
+    return _hist_percentiles(_masked_hist(img, mask if cv2.countNonZero(mask) else None), qs)
 
 
 def _small_masks(small: np.ndarray, f: int, settings: WallSettings):
@@ -568,7 +575,7 @@ def _background(small, f, fov_s, *, mm_per_px, settings):
         raise NoVesselFound("no field of view: the frame is (nearly) all black or text; check "
                             "the frame and --roi")
     # percentiles of the field's pixels below the text level (all of them if none is)
-    hist = cv2.calcHist([small], [0], fov_s, [256], [0, 256]).ravel().astype(np.int64)
+    hist = _masked_hist(small, fov_s)
     below = hist.copy()
     below[max(0, min(256, math.ceil(settings.text_level))):] = 0
     p_lo, med, p_hi = _hist_percentiles(below if below.any() else hist, [1, 50, 99])
@@ -1024,12 +1031,11 @@ class _Circle(NamedTuple):
     n_points: int
 
 
-def _robust_circle(p: np.ndarray, thr: float, min_pts: int, final: str | None = "geometric"
-                   ) -> tuple[CircleFit | _Circle, np.ndarray] | None:
+def _robust_circle(p: np.ndarray, thr: float, min_pts: int) -> tuple[_Circle, np.ndarray] | None:
     """Trimmed circle fit: Hyper fits, each dropping the points beyond ``max(thr, 2.5 rms)`` of
-    the last, until the kept set no longer changes (at most 4); then ``fit_circle`` with method
-    ``final`` on the kept points, or with ``final=None`` the last Hyper circle as a
-    :class:`_Circle` (no standard errors)."""
+    the last, until the kept set no longer changes (at most 4). Returns the Hyper circle of the
+    kept points as a :class:`_Circle` (no standard errors: its callers want only the circle,
+    the pieces are refitted later) and the kept mask, or None."""
     if p.shape[0] < min_pts:
         return None
     if not np.isfinite(p).all():
@@ -1037,7 +1043,7 @@ def _robust_circle(p: np.ndarray, thr: float, min_pts: int, final: str | None = 
     mask = np.ones(p.shape[0], bool)
     circ = rms = None
     converged = False
-    for _ in range(4):  # trimmed Hyper fits (no standard errors until the final fit)
+    for _ in range(4):
         if mask.sum() < min_pts:
             return None
         circ = _hyper_circle(p[mask])
@@ -1053,23 +1059,15 @@ def _robust_circle(p: np.ndarray, thr: float, min_pts: int, final: str | None = 
     n = int(mask.sum())
     if n < min_pts:
         return None
-    if final is None:
-        if not converged:  # the last fit was of the previous mask: fit the kept points
-            circ = _hyper_circle(p[mask])
-            if circ is None:
-                return None
-            d = np.abs(np.hypot(p[mask, 0] - circ[0], p[mask, 1] - circ[1]) - circ[2])
-            rms = math.sqrt(float(np.mean(d ** 2)))
-        if not math.isfinite(circ[2]):
+    if not converged:  # the last fit was of the previous mask: fit the kept points
+        circ = _hyper_circle(p[mask])
+        if circ is None:
             return None
-        return _Circle(float(circ[0]), float(circ[1]), float(circ[2]), rms, n), mask
-    try:
-        cf = fit_circle(p[mask], method=final)
-    except ValueError:
+        d = np.abs(np.hypot(p[mask, 0] - circ[0], p[mask, 1] - circ[1]) - circ[2])
+        rms = math.sqrt(float(np.mean(d ** 2)))
+    if not math.isfinite(circ[2]):
         return None
-    if not math.isfinite(cf.radius):
-        return None
-    return cf, mask
+    return _Circle(float(circ[0]), float(circ[1]), float(circ[2]), rms, n), mask
 
 
 def _dir_std(p: np.ndarray, lf: LineFit) -> float:
@@ -1272,7 +1270,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         q = p[arc_sel]
         rho = np.hypot(q[:, 0] - center_hint[0], q[:, 1] - center_hint[1])
         near = np.abs(rho - _quantile(rho, 50)) < 3.0 * thr
-        r0 = _robust_circle(q[near], thr, settings.min_arc_points, final=None) \
+        r0 = _robust_circle(q[near], thr, settings.min_arc_points) \
             if near.sum() >= settings.min_arc_points else None
         if r0 is not None and r0[0].rms < 0.5 * thr and \
                 math.hypot(r0[0].center_x - center_hint[0], r0[0].center_y - center_hint[1]) \
@@ -1282,7 +1280,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     if rc is None and arc_sel.sum() >= settings.min_arc_points:
         # a trimmed Hyper fit first: on a clean curved part (nearly every point kept, a small
         # rms) it is the circle RANSAC would find, at a fraction of the cost; else RANSAC
-        r0 = _robust_circle(p[arc_sel], thr, settings.min_arc_points, final=None)
+        r0 = _robust_circle(p[arc_sel], thr, settings.min_arc_points)
         if r0 is not None and r0[0].rms < 0.2 * thr and r0[1].mean() >= 0.95:
             arc_sel = _narrow(arc_sel, r0[1])
             rc = r0

@@ -318,8 +318,8 @@ def test_grid_is_numpy_linspace_to_the_last_bit():
 
 
 def test_robust_circle_quick_result_is_the_hyper_fit_of_the_kept_points():
-    """final=None skips the standard errors but gives the circle (and rms) that a Hyper fit of
-    the kept points gives; 20 % outliers are dropped."""
+    """The trimmed fit skips the standard errors but gives the circle (and rms) that a Hyper
+    fit of the kept points gives; 20 % outliers are dropped."""
     import coast_vision.walls as walls
     from coast_vision.fitting import fit_circle
 
@@ -327,12 +327,10 @@ def test_robust_circle_quick_result_is_the_hyper_fit_of_the_kept_points():
     t = rng.uniform(0.0, 1.2, 200)
     p = np.column_stack([50 + 300 * np.cos(t), 80 + 300 * np.sin(t)]) + rng.normal(0, 0.2, (200, 2))
     p[:40] += rng.uniform(5, 30, (40, 2))
-    quick, keep = walls._robust_circle(p, 1.5, 15, final=None)
-    full, keep2 = walls._robust_circle(p, 1.5, 15, final="hyper")
-    assert np.array_equal(keep, keep2) and not keep[:40].any() and keep[40:].all()
+    quick, keep = walls._robust_circle(p, 1.5, 15)
+    assert not keep[:40].any() and keep[40:].all()
     ref = fit_circle(p[keep], method="hyper")
     assert quick.radius == pytest.approx(ref.radius, rel=1e-9)
     assert (quick.center_x, quick.center_y) == pytest.approx((ref.center_x, ref.center_y),
                                                               rel=1e-9)
     assert quick.rms == pytest.approx(ref.rms, rel=1e-6) and quick.n_points == 160
-    assert full.radius == pytest.approx(ref.radius, rel=1e-12)
