@@ -1174,37 +1174,51 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
     With no exit straight the minimum is at the arc's last point.
     """
     sel = (ang_t > mr) & (ang_t < math.pi) & (np.abs(rho - R) < 10.0 * thr + 0.5 * R)
-    if sel.sum() < 3:
+    n = int(np.count_nonzero(sel))
+    if n < 3:
         return float(np.max(ang_t)) if ang_t.size else 0.0
     r, a = rho[sel], ang_t[sel]
-    if r.size > 300:
-        keep = np.linspace(0, r.size - 1, 300).astype(np.intp)
+    if n > 300:
+        keep = _grid(0.0, n - 1.0, 300).astype(np.intp)  # np.linspace's indices
         r, a = r[keep], a[keep]
+        n = 300
     amax = float(a.max())
     t2 = thr * thr
-    res_arc = np.minimum((r - R) ** 2, t2)[:, None]
+    res_arc = np.minimum((r - R) ** 2, t2)
     # r cos(a - phi) - R = [X, Y, -R] . [cos(phi), sin(phi), 1] with X, Y = r cos(a), r sin(a):
     # one matrix product per grid; beyond a quarter turn it is negative, so the residual
     # exceeds R^2 >= t2 and is truncated, as with the cosine clipped at 90 deg
-    xy1 = np.column_stack([r * np.cos(a), r * np.sin(a), np.full(r.size, -R)])
-    ac = a[:, None]
+    xy1 = np.empty((n, 3))
+    np.multiply(r, np.cos(a), out=xy1[:, 0])
+    np.multiply(r, np.sin(a), out=xy1[:, 1])
+    xy1[:, 2] = -R
 
-    def cost(phis: np.ndarray) -> np.ndarray:
+    def cost(phis: np.ndarray, rows) -> np.ndarray:
+        ar, ra = a[rows, None], res_arc[rows, None]
         if R >= thr:
-            res = xy1 @ np.vstack([np.cos(phis), np.sin(phis), np.ones(phis.size)])
+            w = np.empty((3, phis.size))
+            np.cos(phis, out=w[0])
+            np.sin(phis, out=w[1])
+            w[2] = 1.0
+            res = xy1[rows] @ w
         else:
-            res = r[:, None] * np.cos(np.clip(ac - phis[None, :], 0.0, 0.5 * math.pi)) - R
+            res = r[rows, None] * np.cos(np.clip(ar - phis[None, :], 0.0, 0.5 * math.pi)) - R
         res *= res
         np.minimum(res, t2, out=res)
-        return np.where(ac <= phis[None, :], res_arc, res).sum(axis=0)
+        return np.where(ar <= phis[None, :], ra, res).sum(axis=0)
 
     lo = _quantile(a, 5)
     coarse = _grid(lo, amax, 48)
-    cc = cost(coarse)
+    cc = cost(coarse, slice(None))
     j = int(np.flatnonzero(cc <= cc.min() + 1e-9)[0])
     step = coarse[1] - coarse[0] if coarse.size > 1 else 0.01
     fine = _grid(coarse[j] - step, coarse[j] + step, 25)
-    cf = cost(fine)
+    # the points before the fine grid are on the arc for every candidate there: the same
+    # term in every cost, left out (most of the arc; the argmin does not change)
+    rows = np.flatnonzero(a >= fine[0])
+    if rows.size == 0:
+        return float(fine[0])
+    cf = cost(fine, rows)
     return float(fine[int(np.flatnonzero(cf <= cf.min() + 1e-9)[0])])
 
 
