@@ -334,3 +334,52 @@ def test_robust_circle_quick_result_is_the_hyper_fit_of_the_kept_points():
     assert (quick.center_x, quick.center_y) == pytest.approx((ref.center_x, ref.center_y),
                                                               rel=1e-9)
     assert quick.rms == pytest.approx(ref.rms, rel=1e-6) and quick.n_points == 160
+
+
+def _arc_end_reference(rho, ang_t, R, mr, thr):
+    """The arc-end search by its definition: every point in every cost, the residual to the
+    tangent line with the cosine clipped at a quarter turn (the same grids as the stage)."""
+    sel = (ang_t > mr) & (ang_t < np.pi) & (np.abs(rho - R) < 10.0 * thr + 0.5 * R)
+    r, a = rho[sel], ang_t[sel]
+    if r.size > 300:
+        keep = np.linspace(0, r.size - 1, 300).astype(np.intp)
+        r, a = r[keep], a[keep]
+
+    def cost(phi):
+        line = (r * np.cos(np.clip(a - phi, 0.0, 0.5 * np.pi)) - R) ** 2
+        res = np.where(a <= phi, (r - R) ** 2, line)
+        return np.minimum(res, thr * thr).sum()
+
+    coarse = np.linspace(np.percentile(a, 5), a.max(), 48)
+    cc = np.array([cost(g) for g in coarse])
+    j = int(np.flatnonzero(cc <= cc.min() + 1e-9)[0])
+    step = coarse[1] - coarse[0]
+    fine = np.linspace(coarse[j] - step, coarse[j] + step, 25)
+    cf = np.array([cost(g) for g in fine])
+    return fine[int(np.flatnonzero(cf <= cf.min() + 1e-9)[0])]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_arc_end_search_is_its_definition_and_finds_the_end(seed):
+    """Points on an arc of radius R up to angle phi_end, then on its tangent line (an exit
+    straight), with noise and a few strays: the stage's search (which leaves constant terms
+    out of its fine grid) picks the end the definition picks, within a grid step of the
+    truth."""
+    import coast_vision.walls as walls
+
+    rng = np.random.default_rng(seed)
+    R = float(rng.uniform(60, 400))
+    end = float(rng.uniform(0.4, 1.4))
+    n_arc, n_exit = int(rng.integers(150, 500)), int(rng.integers(0, 200))
+    a_arc = rng.uniform(0.0, end, n_arc)
+    s = rng.uniform(0.0, 0.6 * R, n_exit)  # distance along the exit tangent
+    rho = np.concatenate([np.full(n_arc, R), np.hypot(R, s)]) + rng.normal(0, 0.3, n_arc + n_exit)
+    ang = np.concatenate([a_arc, end + np.arctan2(s, R)])
+    rho[:5] += 20.0  # strays off the wall
+    o = rng.permutation(rho.size)
+    rho, ang = rho[o], ang[o]
+    mr = 4.0 / R
+    got = walls._arc_end_search(rho, ang, R, mr, 1.5)
+    assert got == _arc_end_reference(rho, ang, R, mr, 1.5)
+    if n_exit > 20:
+        assert abs(got - end) < 0.05
