@@ -801,12 +801,21 @@ def _ray_sample(img: np.ndarray, x, y, nx, ny, js, *, outside_zero: bool = False
     (columns): rays cast along -n, positions in float32, gathered by :func:`_sample`. Positions
     are clipped to the image, or give 0 off it with ``outside_zero`` (without a test per sample
     when the image's border pixels are all 0, where a clipped position lands)."""
+    import cv2
+
     h, w = img.shape
     js32 = np.asarray(js, np.float32)
     px = np.asarray(x, np.float32)[:, None] - js32 * np.asarray(nx, np.float32)[:, None]
     py = np.asarray(y, np.float32)[:, None] - js32 * np.asarray(ny, np.float32)[:, None]
     check = outside_zero and (img[0].any() or img[-1].any() or img[:, 0].any()
                               or img[:, -1].any())
+    if not check and img.dtype in (np.uint8, np.uint16) and px.size and max(px.shape) < 32767:
+        # the same gather in one pass: OpenCV's nearest remap rounds a float32 position half
+        # to even (as np.rint) and replicates the border (as the clip), or gives 0 off the
+        # image, where the clip would land on a border pixel that is 0 anyway (OpenCV takes
+        # maps of fewer than 32767 rows and columns)
+        border = cv2.BORDER_CONSTANT if outside_zero else cv2.BORDER_REPLICATE
+        return cv2.remap(img, px, py, cv2.INTER_NEAREST, borderMode=border, borderValue=0)
     inside = ((px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)) if check else None
     vals = _sample(img, px, py)
     if check:

@@ -383,3 +383,34 @@ def test_arc_end_search_is_its_definition_and_finds_the_end(seed):
     assert got == _arc_end_reference(rho, ang, R, mr, 1.5)
     if n_exit > 20:
         assert abs(got - end) < 0.05
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+@pytest.mark.parametrize("outside_zero", [False, True])
+def test_ray_sample_is_the_rounded_clipped_gather(dtype, outside_zero):
+    """The rays' samples (OpenCV's nearest remap) are the pixels at the positions rounded half
+    to even and clipped to the image (or 0 off it), including positions on exact halves and
+    far outside the frame."""
+    import coast_vision.walls as walls
+
+    rng = np.random.default_rng(9)
+    h, w = 41, 57
+    img = rng.integers(1, 250, size=(h, w)).astype(dtype)
+    if outside_zero:  # the stage's label images: nothing on the border
+        img[0], img[-1], img[:, 0], img[:, -1] = 0, 0, 0, 0
+    n = 400
+    x = rng.integers(-20, w + 20, n).astype(float)
+    y = rng.integers(-20, h + 20, n).astype(float)
+    ang = rng.choice([0.0, np.pi / 3, np.pi / 2, 2.0], n)
+    ang += rng.normal(0, 1, n) * (rng.random(n) < 0.5)
+    nx, ny = np.cos(ang), np.sin(ang)
+    js = np.arange(0, 30, 0.5)  # half steps: positions on exact halves
+    got = walls._ray_sample(img, x, y, nx, ny, js, outside_zero=outside_zero)
+    px = (x.astype(np.float32)[:, None] - js.astype(np.float32) * nx.astype(np.float32)[:, None])
+    py = (y.astype(np.float32)[:, None] - js.astype(np.float32) * ny.astype(np.float32)[:, None])
+    xi, yi = np.rint(px), np.rint(py)
+    ref = img[np.clip(yi, 0, h - 1).astype(int), np.clip(xi, 0, w - 1).astype(int)]
+    if outside_zero:
+        ref = np.where((px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1), ref, 0)
+    assert np.mean(px == np.floor(px) + 0.5) > 0.01  # the halves are there
+    assert got.dtype == img.dtype and np.array_equal(got, ref)
