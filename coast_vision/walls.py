@@ -739,8 +739,17 @@ def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     x0 = np.floor(x).astype(np.intp)
     y0 = np.floor(y).astype(np.intp)
     fx, fy = x - x0, y - y0
-    a = img[y0, x0] * (1 - fx) + img[y0, x0 + 1] * fx
-    b = img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x0 + 1] * fx
+    if img.flags.c_contiguous:  # the four neighbours by flat index: one gather each
+        flat = img.ravel()
+        i = y0 * w
+        i += x0
+        v00, v01, v10, v11 = flat.take(i), flat.take(i + 1), flat.take(i + w), flat.take(i + w + 1)
+    else:
+        v00, v01 = img[y0, x0], img[y0, x0 + 1]
+        v10, v11 = img[y0 + 1, x0], img[y0 + 1, x0 + 1]
+    gx = 1 - fx
+    a = v00 * gx + v01 * fx
+    b = v10 * gx + v11 * fx
     return a * (1 - fy) + b * fy
 
 
