@@ -729,7 +729,7 @@ def _edge_chains(edges: np.ndarray, settings: WallSettings):
     big = np.bincount(lbl, minlength=n) >= settings.min_chain_px
     big[0] = False
     keep = big[lbl]
-    return xs[keep], ys[keep], lbl[keep], int(big.sum()), lab
+    return xs[keep], ys[keep], lbl[keep], np.count_nonzero(big), lab
 
 
 def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -1026,7 +1026,7 @@ def _robust_line(p: np.ndarray, thr: float, min_pts: int) -> tuple[LineFit, np.n
     mask = np.ones(p.shape[0], bool)
     lf = None
     for _ in range(4):
-        if mask.sum() < min_pts:
+        if np.count_nonzero(mask) < min_pts:
             return None
         lf = _line_fit(p[mask])
         d = np.abs(lf.distances(p))
@@ -1034,7 +1034,7 @@ def _robust_line(p: np.ndarray, thr: float, min_pts: int) -> tuple[LineFit, np.n
         if np.array_equal(new, mask):
             return lf, mask  # converged: lf is the fit of exactly these points
         mask = new
-    if mask.sum() < min_pts:
+    if np.count_nonzero(mask) < min_pts:
         return None
     return _line_fit(p[mask]), mask
 
@@ -1062,7 +1062,7 @@ def _robust_circle(p: np.ndarray, thr: float, min_pts: int) -> tuple[_Circle, np
     circ = rms = None
     converged = False
     for _ in range(4):
-        if mask.sum() < min_pts:
+        if np.count_nonzero(mask) < min_pts:
             return None
         circ = _hyper_circle(p[mask])
         if circ is None:
@@ -1074,7 +1074,7 @@ def _robust_circle(p: np.ndarray, thr: float, min_pts: int) -> tuple[_Circle, np
             converged = True
             break
         mask = new
-    n = int(mask.sum())
+    n = np.count_nonzero(mask)
     if n < min_pts:
         return None
     if not converged:  # the last fit was of the previous mask: fit the kept points
@@ -1152,11 +1152,11 @@ def _end_headings(psi: np.ndarray, tol_deg: float, min_points: int) -> list[floa
         j = i0 + int(np.argmax(win[i0:i1 + 1]))
         pk = j - 180.0 + 0.5
         near = np.abs(d - pk) <= tol_deg
-        if near.sum() >= min_points:
+        if np.count_nonzero(near) >= min_points:
             pk = _quantile(d[near], 50)
             near = np.abs(d - pk) <= tol_deg
-        if near.sum() >= min_points:
-            ends.append((int(near.sum()), (pk + ref) % 360.0))
+        if np.count_nonzero(near) >= min_points:
+            ends.append((np.count_nonzero(near), (pk + ref) % 360.0))
     if len(ends) == 2 and abs(_angdiff(ends[0][1], ends[1][1])) < 3 * tol_deg:
         ends = [max(ends)]
     ends.sort(key=lambda t: -t[0])
@@ -1192,7 +1192,7 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
     With no exit straight the minimum is at the arc's last point.
     """
     sel = (ang_t > mr) & (ang_t < math.pi) & (np.abs(rho - R) < 10.0 * thr + 0.5 * R)
-    n = int(np.count_nonzero(sel))
+    n = np.count_nonzero(sel)
     if n < 3:
         return float(np.max(ang_t)) if ang_t.size else 0.0
     r, a = rho[sel], ang_t[sel]
@@ -1273,7 +1273,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     near_in = np.abs(d_in) <= tol
     r = _robust_line(p[near_in], thr, settings.min_line_points)
     if r is None:
-        raise NoVesselFound(f"a wall has no straight part ({int(near_in.sum())} points near "
+        raise NoVesselFound(f"a wall has no straight part ({np.count_nonzero(near_in)} points near "
                             f"its entry heading); the vessel may be all curve in this view")
     line, _ = r
     # a second heading peak is an exit straight only at the end of the turn: few headings
@@ -1281,9 +1281,9 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     if pk_out is not None:
         sp = _angdiff(pk_out, pk_in)
         dd0 = d_in * (1.0 if sp > 0 else -1.0)
-        between = int(((dd0 > 1.5 * tol) & (dd0 < abs(sp) - 1.5 * tol)).sum())
-        beyond = int((dd0 > abs(sp) + 2 * tol).sum())
-        at_peak = int((np.abs(_angdiff(psi, pk_out)) <= tol).sum())
+        between = np.count_nonzero((dd0 > 1.5 * tol) & (dd0 < abs(sp) - 1.5 * tol))
+        beyond = np.count_nonzero(dd0 > abs(sp) + 2 * tol)
+        at_peak = np.count_nonzero(np.abs(_angdiff(psi, pk_out)) <= tol)
         if beyond > max(0.25 * between, 0.5 * at_peak):
             pk_out = None
     # the arc lies on the side of headings that the wall turns toward
@@ -1298,36 +1298,36 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     dd = d_in * sgn
     arc_sel = (dd > 1.5 * tol) & (dd < abs(span) - (1.5 * tol if pk_out is not None else 0))
     rc = None
-    if center_hint is not None and arc_sel.sum() >= settings.min_arc_points:
+    if center_hint is not None and np.count_nonzero(arc_sel) >= settings.min_arc_points:
         q = p[arc_sel]
         rho = np.hypot(q[:, 0] - center_hint[0], q[:, 1] - center_hint[1])
         near = np.abs(rho - _quantile(rho, 50)) < 3.0 * thr
         r0 = _robust_circle(q[near], thr, settings.min_arc_points) \
-            if near.sum() >= settings.min_arc_points else None
+            if np.count_nonzero(near) >= settings.min_arc_points else None
         if r0 is not None and r0[0].rms < 0.5 * thr and \
                 math.hypot(r0[0].center_x - center_hint[0], r0[0].center_y - center_hint[1]) \
                 < 0.1 * r0[0].radius + 5.0 * thr:
             arc_sel = _narrow(_narrow(arc_sel, near), r0[1])
             rc = r0
-    if rc is None and arc_sel.sum() >= settings.min_arc_points:
+    if rc is None and np.count_nonzero(arc_sel) >= settings.min_arc_points:
         # a trimmed Hyper fit first: on a clean curved part (nearly every point kept, a small
         # rms) it is the circle RANSAC would find, at a fraction of the cost; else RANSAC
         r0 = _robust_circle(p[arc_sel], thr, settings.min_arc_points)
         if r0 is not None and r0[0].rms < 0.2 * thr and r0[1].mean() >= 0.95:
             arc_sel = _narrow(arc_sel, r0[1])
             rc = r0
-    if rc is None and arc_sel.sum() >= settings.min_arc_points:
+    if rc is None and np.count_nonzero(arc_sel) >= settings.min_arc_points:
         try:
             cf0, inl = fit_circle_ransac(p[arc_sel], threshold=thr, max_trials=128, rng=0,
                                          method="hyper")
-            if inl.sum() >= settings.min_arc_points and math.isfinite(cf0.radius):
+            if np.count_nonzero(inl) >= settings.min_arc_points and math.isfinite(cf0.radius):
                 arc_sel = _narrow(arc_sel, inl)
                 rc = (cf0, inl)
         except ValueError:
             rc = None
     if rc is None:
-        raise NoVesselFound(f"a wall has no arc: {int(arc_sel.sum())} points on its curved part "
-                            "do not fit a circle")
+        raise NoVesselFound(f"a wall has no arc: {np.count_nonzero(arc_sel)} points on its "
+                            "curved part do not fit a circle")
     circ = None  # the reported fit: geometric, made in the last refinement
     geom = (rc[0].center_x, rc[0].center_y, rc[0].radius)  # the circle the pieces are cut by
     # geometric refinement: assign points to the pieces in travel order
@@ -1363,7 +1363,8 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         # exit straight: on the tangent line at phi2, beyond it
         d_exit = np.abs(rho * np.cos(ang_t - phi2) - R)
         in_exit = (ang_t > phi2 + mr) & (ang_t - phi2 < 0.5 * math.pi) & (d_exit < thr)
-        if in_line.sum() < settings.min_line_points or in_arc.sum() < settings.min_arc_points:
+        if (np.count_nonzero(in_line) < settings.min_line_points
+                or np.count_nonzero(in_arc) < settings.min_arc_points):
             break
         line = _line_fit(p[in_line])
         last = it == max(1, settings.refine_iterations) - 1
@@ -1381,7 +1382,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         arc_sel = in_arc
         line_pts, arc_pts = p[in_line], p[in_arc]
         arc_end = s_ang * phi2
-        if in_exit.sum() >= settings.min_line_points:
+        if np.count_nonzero(in_exit) >= settings.min_line_points:
             exit_line = _line_fit(p[in_exit])
             exit_pts = p[in_exit]
         else:
@@ -1389,7 +1390,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     if exit_line is None and pk_out is not None and arc_pts.shape[0] > 0:
         # a short exit straight: the points at the exit heading beyond the arc's end
         sel = (np.abs(_angdiff(psi, pk_out)) <= tol) & (ang_t > phi2 - mr)
-        if sel.sum() >= max(5, settings.min_line_points // 2):
+        if np.count_nonzero(sel) >= max(5, settings.min_line_points // 2):
             rl = _robust_line(p[sel], thr, max(5, settings.min_line_points // 2))
             if rl is not None:
                 exit_line, exit_pts = rl[0], p[sel][rl[1]]
@@ -1518,8 +1519,8 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
 
     # 5. outer walls
     outer, nx, ny = _outer_points(xs, ys, lbl, opac, chain_img, mm_per_px=mm_per_px, settings=s)
-    if outer.sum() < 2 * s.min_arc_points:
-        raise NoVesselFound(f"no vessel: {n_chains} edge chains but only {int(outer.sum())} "
+    if np.count_nonzero(outer) < 2 * s.min_arc_points:
+        raise NoVesselFound(f"no vessel: {n_chains} edge chains but only {np.count_nonzero(outer)} "
                             "edge pixels look like an outer wall (background outside, vessel "
                             "inside)")
     xo, yo, lo, nxo, nyo = xs[outer], ys[outer], lbl[outer], nx[outer], ny[outer]
@@ -1549,14 +1550,15 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     consistent = np.abs(dist - width_px) <= 0.25 * width_px + 1.5
     xo, yo, lo, nxo, nyo = (v[consistent] for v in (xo, yo, lo, nxo, nyo))
     side = _split_sides(nxo, nyo)
-    if min(side.sum(), (~side).sum()) < s.min_arc_points:
-        raise NoVesselFound(f"only one wall: {int(side.sum())} and {int((~side).sum())} outer "
-                            "wall pixels on the two sides of the vessel")
+    if min(np.count_nonzero(side), np.count_nonzero(~side)) < s.min_arc_points:
+        raise NoVesselFound(f"only one wall: {np.count_nonzero(side)} and "
+                            f"{np.count_nonzero(~side)} outer wall pixels on the two sides of "
+                            "the vessel")
 
     # 7. split and fit each wall
     walls_pts, walls_psi, steps = [], [], []
     for msk in (side, ~side):
-        step = max(1, int(math.ceil(msk.sum() / s.max_points_per_wall)))
+        step = max(1, int(math.ceil(np.count_nonzero(msk) / s.max_points_per_wall)))
         steps.append(step)
         idx = np.nonzero(msk)[0][::step]
         walls_pts.append(_subpixel(xo[idx], yo[idx], nxo[idx], nyo[idx], opac)
@@ -1594,7 +1596,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                 e_pk = 0.0
                 for q, ps, turn in zip(walls_pts, walls_psi, (0.0, 180.0), strict=True):
                     near = np.abs(_angdiff(ps, pk + turn)) <= s.heading_tolerance_deg
-                    if near.sum() >= 2:
+                    if np.count_nonzero(near) >= 2:
                         e_pk = max(e_pk, _longest_run(q[near] @ u, 4.0 * max(steps) + 4.0))
                 ext.append(e_pk)
             entry = int(np.argmax(ext))
