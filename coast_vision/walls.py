@@ -74,7 +74,7 @@ delta, 0.6 for a and 0.15 for theta (theta's std is conservative).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -1673,6 +1673,18 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         th = abs(f.arc_end_angle)
         return th, _arc_end_std(f.circle.radius, settings), False
 
+    # an exit straight continues its wall's arc: it turns through the angle at which the arc
+    # ends. One that turns through a clearly different angle (another structure's edge beyond
+    # the bend, a few points long) is not that wall's exit: the wall's theta then comes from its
+    # arc's end (else it would also decide the other wall's theta, below, unchecked)
+    fits = list(fits)
+    for i, (f, u) in enumerate(zip(fits, us, strict=True)):
+        if f.exit is not None:
+            th_e, sd_e, _ = theta_of(f, u)
+            sd = math.hypot(sd_e, _arc_end_std(f.circle.radius, settings))
+            if abs(th_e - abs(f.arc_end_angle)) > max(math.radians(settings.theta_agreement_deg),
+                                                      3.0 * sd):
+                fits[i] = replace(f, exit=None, exit_pts=np.zeros((0, 2)))
     th_w, th_sd, seen = [], [], []
     for f, u in zip(fits, us, strict=False):
         th, sd, ex = theta_of(f, u)

@@ -414,3 +414,47 @@ def test_ray_sample_is_the_rounded_clipped_gather(dtype, outside_zero):
         ref = np.where((px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1), ref, 0)
     assert np.mean(px == np.floor(px) + 0.5) > 0.01  # the halves are there
     assert got.dtype == img.dtype and np.array_equal(got, ref)
+
+
+def test_an_exit_straight_that_does_not_continue_its_arc_is_not_used(monkeypatch):
+    """A wall's 'exit straight' that turns through a very different angle than its own arc
+    ends at (a few points of another structure beyond the bend, as on IM6 with a larger ROI,
+    where it gave theta 5 deg for arcs that end at 105 deg) is dropped: theta comes from the
+    arcs' ends, and it no longer decides the other wall's theta unchecked."""
+    import dataclasses
+
+    import coast_vision.walls as walls
+    from coast_vision.fitting import LineFit
+
+    img, t = carm.render(a_mm=35, delta_mm=120, theta_deg=60, turn="left", mm_per_px=0.3,
+                         seed=21, size_px=640, exit_mm=30)
+    seen = {}
+    orig = walls._combine
+
+    def spy(fits, **kw):
+        seen["fits"], seen["kw"] = list(fits), kw
+        return orig(fits, **kw)
+
+    monkeypatch.setattr(walls, "_combine", spy)
+    good = extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
+    assert good.exit_seen and good.theta_deg == pytest.approx(60, abs=1.0)
+    fits, kw = seen["fits"], seen["kw"]
+    assert all(f.exit is not None for f in fits)
+    # wall 0 keeps its arc but its exit points now run 8 deg off the entry direction, toward
+    # the turn (an exit that turns 8 deg where the arc ends at 60); wall 1 has no exit
+    f0 = fits[0]
+    ux, uy = f0.line.direction_x, f0.line.direction_y
+    to_c = (f0.circle.center_x - f0.line.point_x, f0.circle.center_y - f0.line.point_y)
+    if to_c[0] * ux + to_c[1] * uy < 0:
+        ux, uy = -ux, -uy  # along travel: toward the arc, as the stage orients it
+    ca, sa = np.cos(np.radians(-8.0)), np.sin(np.radians(-8.0))  # image sense of a left turn
+    u = (ca * ux - sa * uy, sa * ux + ca * uy)
+    bogus = LineFit(fits[0].exit.point_x, fits[0].exit.point_y, u[0], u[1], 0.2, 12)
+    p0 = np.array([fits[0].exit.point_x, fits[0].exit.point_y])
+    pts = p0 + np.outer(np.linspace(-6, 6, 12), u)
+    tampered = [dataclasses.replace(fits[0], exit=bogus, exit_pts=pts),
+                dataclasses.replace(fits[1], exit=None, exit_pts=np.zeros((0, 2)))]
+    e = orig(tampered, **kw)
+    assert not e.exit_seen
+    assert e.theta_deg == pytest.approx(60, abs=2.0)
+    assert {w.n_exit_points for w in e.walls} == {0}
