@@ -82,6 +82,7 @@ def batch_speed(n: int, workers: int, size: int = 640) -> None:
         t_dec = statistics.median(dec)
         print(f"\n{n} PNG frames {size}x{size}, {workers} workers")
         print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
+        t_none = None
         for overlays, fmt in ((True, "png"), (True, "jpg"), (False, "png")):
             ts = []
             for _ in range(2):
@@ -94,6 +95,15 @@ def batch_speed(n: int, workers: int, size: int = 640) -> None:
             print(f"  {label:28s} {tb:8.2f} s  {n / tb:8.1f} frames/s  = {100 * t_dec / tb:5.1f} % "
                   f"of decode-only (target >= 60 %: {'met' if t_dec / tb >= 0.6 else 'NOT met'})"
                   f"  [{ok}/{n} ok]")
+            if not overlays:
+                t_none = tb
+        if workers > 1 and t_none:
+            # how much the extra processes add on this host: the same run in one process
+            ts = [run_batch([d], Path(tmp) / "out", workers=1, mm_per_px=mm,
+                            overlays=False).elapsed_s for _ in range(2)]
+            t1 = statistics.median(ts)
+            print(f"  {'1 worker (no overlays)':28s} {t1:8.2f} s  {n / t1:8.1f} frames/s  = "
+                  f"{100 * t_dec / t1:5.1f} %; {workers} workers run {t1 / t_none:.2f}x as fast")
 
 
 def main(argv=None) -> int:
