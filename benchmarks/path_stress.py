@@ -1,0 +1,115 @@
+"""How the wall stage fails beyond the accuracy benchmark's frames (issue 3; no target).
+
+    python benchmarks/path_stress.py [--n 100] [--seed 7] [--list]
+
+``path_accuracy.py`` renders the issue's ranges with a 10 mm vessel and the true start point.
+This script varies what it holds fixed and goes past its ranges, and counts for each set how
+the frames end: a path within 3x the accuracy p95 bounds (delta 9 %, theta 4.5 deg, a 7.5 mm
+when the start was given), an error raised (the stage said it could not), a reversed path
+(without a start point the stage took the exit straight for the entry: delta and theta right,
+the turn the other way, which the image alone cannot tell), or a silent failure (a path outside
+those bounds with no error: what a user must not get).
+
+- "issue ranges": delta 50-400 mm, theta 20-90 deg, a 20-60 mm, mm/px 0.15-0.4, 600-4000
+  photons, as in path_accuracy; plus vessel diameters 4-16 mm, frames of 512-1024 px, no text
+  on some, and the start point given for half of the frames only.
+- "beyond": delta 30-600 mm, theta 10-150 deg, a 10-80 mm, exit straights 5-50 mm, mm/px
+  0.1-0.5, 300-3000 photons.
+
+``--list`` prints every frame that ended silently wrong, with its render settings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import math
+import sys
+
+import numpy as np
+
+from coast_vision.errors import CoastError
+from coast_vision.sim.carm import render
+from coast_vision.walls import extract_path
+
+SETS = {
+    "issue ranges": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.15, 0.4),
+                         photons=(600.0, 1500.0, 4000.0), exit=(20, 40)),
+    "beyond": dict(a=(10, 80), delta=(30, 600), theta=(10, 150), mm=(0.1, 0.5),
+                   photons=(300.0, 800.0, 3000.0), exit=(5, 50)),
+}
+
+
+def _draw(i: int, rng: np.random.Generator, r: dict):
+    for _ in range(200):
+        kw = dict(a_mm=float(rng.uniform(*r["a"])),
+                  delta_mm=float(math.exp(rng.uniform(math.log(r["delta"][0]),
+                                                      math.log(r["delta"][1])))),
+                  theta_deg=float(rng.uniform(*r["theta"])), turn=["left", "right"][i % 2],
+                  mm_per_px=float(rng.uniform(*r["mm"])), seed=5000 + i,
+                  size_px=int(rng.choice([512, 640, 1024])),
+                  heading_deg=float(rng.uniform(-180, 180)),
+                  exit_mm=float(rng.uniform(*r["exit"])),
+                  photons=float(rng.choice(r["photons"])), branch=bool(rng.random() < 0.4),
+                  guidewire=bool(rng.random() < 0.5), table_edge=bool(rng.random() < 0.3),
+                  inverted=bool(rng.random() < 0.2), text=bool(rng.random() < 0.7),
+                  vessel_diameter_mm=float(rng.uniform(4, 16)), require_in_view_mm=10.0)
+        try:
+            img, truth = render(**kw)
+            return img, truth, kw
+        except ValueError:
+            continue
+    return None
+
+
+def run_set(name: str, n: int, seed: int, show: bool) -> None:
+    rng = np.random.default_rng(seed)
+    out = collections.Counter()
+    silent = []
+    for i in range(n):
+        drawn = _draw(i, rng, SETS[name])
+        if drawn is None:
+            continue
+        img, t, kw = drawn
+        with_start = bool(rng.random() < 0.5)
+        try:
+            e = extract_path(img, mm_per_px=t["mm_per_px"],
+                             start_px=t["start_px"] if with_start else None)
+        except CoastError:
+            out["raised"] += 1
+            continue
+        dd = 100 * abs(e.delta_mm - t["delta_mm"]) / t["delta_mm"]
+        dth = abs(e.theta_deg - t["theta_deg"])
+        da = abs(e.a_mm - t["a_mm"]) if with_start else 0.0
+        close = dd <= 9 and dth <= 4.5 and da <= 7.5
+        if close and e.turn == t["turn"]:
+            out["ok"] += 1
+        elif close and not with_start:
+            out["reversed"] += 1
+        else:
+            out["silent"] += 1
+            silent.append((i, dd, dth, da, e.turn == t["turn"], with_start, kw))
+    total = sum(out.values())
+    print(f"{name:13s} {total:4d} frames: {out['ok']:4d} ok  {out['raised']:4d} raised  "
+          f"{out['reversed']:4d} reversed (no start)  {out['silent']:4d} silent")
+    if show:
+        for i, dd, dth, da, turn_ok, ws, kw in silent:
+            short = {k: (round(v, 2) if isinstance(v, float) else v) for k, v in kw.items()}
+            print(f"    #{i}: |d delta| {dd:.1f} %, |d theta| {dth:.1f} deg, |d a| {da:.1f} mm, "
+                  f"turn {'ok' if turn_ok else 'wrong'}, start {'given' if ws else 'guessed'}; "
+                  f"{short}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=100, help="frames per set")
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--list", action="store_true", help="print the silent failures")
+    args = ap.parse_args(argv)
+    for name in SETS:
+        run_set(name, args.n, args.seed, args.list)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
