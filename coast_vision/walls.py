@@ -1104,6 +1104,7 @@ class _Wall:
     exit: LineFit | None
     exit_pts: np.ndarray
     arc_end_angle: float  # signed angle (travel sense) of the last arc point from T1, rad
+    beyond_px: float  # arc length from the arc's end to the farthest wall point past it
 
 
 def _heading_peaks(psi: np.ndarray, tol_deg: float) -> list[float]:
@@ -1335,6 +1336,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     line_pts = arc_pts = exit_pts = np.zeros((0, 2))
     exit_line = None
     arc_end = 0.0
+    beyond_px = 0.0
     for it in range(max(1, settings.refine_iterations)):
         c = np.array(geom[:2])
         u = np.array([line.direction_x, line.direction_y])
@@ -1382,6 +1384,8 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         arc_sel = in_arc
         line_pts, arc_pts = p[in_line], p[in_arc]
         arc_end = s_ang * phi2
+        past = ang_t[ang_t > phi2]
+        beyond_px = float(past.max() - phi2) * R if past.size else 0.0
         if np.count_nonzero(in_exit) >= settings.min_line_points:
             exit_line = _line_fit(p[in_exit])
             exit_pts = p[in_exit]
@@ -1405,7 +1409,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
             f"{int(line_pts.shape[0])}, arc {int(arc_pts.shape[0])} points after refinement); "
             "another edge (a crossing vessel, a border) is probably taken for the curve: "
             "tighten --roi around one vessel")
-    return _Wall(line, line_pts, circ, arc_pts, exit_line, exit_pts, arc_end)
+    return _Wall(line, line_pts, circ, arc_pts, exit_line, exit_pts, arc_end, beyond_px)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1630,6 +1634,24 @@ def _arc_end_std(radius_px: float, settings: WallSettings) -> float:
     return 0.5 * math.sqrt(2.0 * settings.ransac_threshold_px / r)
 
 
+def _runs_on_along_arc(c: np.ndarray, t2: np.ndarray, radius_px: float, sgn: float,
+                       length_px: float, valid: np.ndarray, opac: np.ndarray,
+                       level: float) -> float:
+    """Fraction of the centreline circle's continuation past T2 (one sample per pixel of arc
+    length, ``length_px`` long, turning on in the sense ``sgn``) that lies in the field of
+    view on vessel opacity (>= ``level``); 0 when any of it leaves the view."""
+    phis = sgn * np.arange(1.0, max(length_px, 2.0), 1.0) / max(radius_px, 1.0)
+    vx, vy = t2[0] - c[0], t2[1] - c[1]
+    px = c[0] + np.cos(phis) * vx - np.sin(phis) * vy
+    py = c[1] + np.sin(phis) * vx + np.cos(phis) * vy
+    h, w = valid.shape
+    if not ((px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)).all():
+        return 0.0
+    if not (_sample(valid, px, py) > 0).all():
+        return 0.0
+    return float(np.mean(_sample(opac, px, py) >= level))
+
+
 def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, width_px,
              edges_px, settings) -> PathEstimate:
     ox, oy = offset
@@ -1743,6 +1765,22 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     if not (math.radians(2.0) < theta < math.radians(175.0)):
         raise NoVesselFound(f"the vessel turns {math.degrees(theta):.1f} deg: not a bend "
                             "this stage can read")
+
+    # without an exit straight theta is the direction at the arcs' last wall points; when the
+    # walls stop soon after them but the vessel runs on along the same circle (all in view, on
+    # vessel opacity) for three widths or a tenth of the radius, the walls of the rest of the
+    # bend faded out of the edges: say so rather than report the part of the bend that was seen
+    run_px = max(3.0 * wr, 15.0, 0.1 * delta_px)
+    if not exit_seen and max(f.beyond_px for f in fits) < run_px:
+        on = _runs_on_along_arc(c, t2, delta_px, sgn, run_px, valid, opac,
+                                OP_BASE + settings.vessel_fraction * OP_CORE)
+        if on >= 0.9:
+            raise NoVesselFound(
+                f"the vessel runs on for {run_px * mm_per_px:.0f} mm past the last wall edges "
+                f"found on its bend ({math.degrees(theta):.0f} deg into it) and no exit "
+                "straight was seen: the end of the bend is not in the edges (low contrast "
+                "there?); try --roi around the whole bend, lower Canny thresholds or another "
+                "frame")
 
     # start point and a
     if start_px is not None:

@@ -458,3 +458,36 @@ def test_an_exit_straight_that_does_not_continue_its_arc_is_not_used(monkeypatch
     assert not e.exit_seen
     assert e.theta_deg == pytest.approx(60, abs=2.0)
     assert {w.n_exit_points for w in e.walls} == {0}
+
+
+def test_a_bend_whose_walls_fade_out_is_an_error_not_a_short_theta(monkeypatch):
+    """Without an exit straight theta is read at the arcs' last wall points. When the vessel
+    runs on along the circle past them (as when the walls of the rest of a bend are too faint
+    for Canny: path_stress found theta 10.8 for 30.2 deg that way), the stage says so. Here
+    both walls' arcs are cut at half the bend, with no wall point past the cut."""
+    import dataclasses
+
+    import coast_vision.walls as walls
+
+    img, t = carm.render(a_mm=35, delta_mm=120, theta_deg=60, turn="left", mm_per_px=0.3,
+                         seed=21, size_px=640, exit_mm=30)
+    seen = {}
+    orig = walls._combine
+
+    def spy(fits, **kw):
+        seen["fits"], seen["kw"] = list(fits), kw
+        return orig(fits, **kw)
+
+    monkeypatch.setattr(walls, "_combine", spy)
+    extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
+    cut = [dataclasses.replace(f, exit=None, exit_pts=np.zeros((0, 2)),
+                               arc_end_angle=0.5 * f.arc_end_angle, beyond_px=0.0)
+           for f in seen["fits"]]
+    with pytest.raises(NoVesselFound, match="runs on for .* past the last wall edges"):
+        orig(cut, **seen["kw"])
+    # the same walls with their exits: the bend's end is seen, theta as rendered
+    assert orig(seen["fits"], **seen["kw"]).theta_deg == pytest.approx(60, abs=1.0)
+    # cut as before but with wall points far past the cut (the edges go on, off the circle):
+    # the end of the arc is where they leave it, which the stage reads as the end of the bend
+    kept = [dataclasses.replace(f, beyond_px=200.0) for f in cut]
+    assert orig(kept, **seen["kw"]).theta_deg == pytest.approx(30, abs=1.5)
