@@ -22,7 +22,8 @@ def _fmt(v: float, nd: int = 2) -> str:
 @click.option("--start", "start", default=None, metavar="X,Y",
               help="Start point in pixels (y down); default: where the vessel enters the field "
                    "of view on its straight side (with a straight at each end of the bend in "
-                   "view, the longer one: give --start when the wire comes in by the other).")
+                   "view: the one whose vessel runs out of the view, else the longer; give "
+                   "--start when the wire comes in by the other).")
 @click.option("--roi", "roi", default=None, metavar="X0,Y0,X1,Y1",
               help="Only analyse this rectangle (pixels).")
 @click.option("--overlay", "overlay", type=click.Path(dir_okay=False), default=None,

@@ -24,7 +24,9 @@ side, or where the vessel itself begins if it begins inside the view (the opacit
 centreline drops to background). The straight side (the entry) is the straight part nearest
 ``start_px`` when it is given, else the straight part that extends farther along its heading
 (the longer visible straight; if the walls cannot be split into a straight and an arc from it,
-the other straight is tried before the frame is refused).
+the other straight is tried before the frame is refused), unless the vessel ends inside the
+view behind it and runs out of the view behind the other straight: a wire comes in where the
+vessel enters the view, so the other straight is then the entry.
 
 Steps (one function each, in this order)
 ----------------------------------------
@@ -1604,23 +1606,37 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                         e_pk = max(e_pk, _longest_run(q[near] @ u, 4.0 * max(steps) + 4.0))
                 ext.append(e_pk)
             entry = int(np.argmax(ext))
+    def split(ent: int) -> list[_Wall]:
+        first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s)
+        return [first,
+                _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks],
+                            ent, s, center_hint=np.array([first.circle.center_x,
+                                                          first.circle.center_y]))]
+
+    def combine(fits: list[_Wall]) -> PathEstimate:
+        return _combine(fits, opac=opac, valid=fov, offset=(ox, oy), mm_per_px=mm_per_px,
+                        start_px=start_px, width_px=width_px, edges_px=all_edges, settings=s)
+
+    if start_px is not None or len(peaks) < 2:
+        return combine(split(entry))
     # without a start point the longer straight is only a guess at the entry: when the walls
     # cannot be split from it, the other straight is tried before giving up
-    order = [entry] if (start_px is not None or len(peaks) < 2) else [entry, 1 - entry]
-    for k, ent in enumerate(order):
+    try:
+        fits = split(entry)
+    except NoVesselFound:
+        return combine(split(1 - entry))
+    est = combine(fits)
+    if est.start_source == "vessel_start":
+        # the vessel ends inside the view behind that straight, so the wire did not come in
+        # there: when the vessel behind the other straight runs out of the view, that one is
+        # where the centreline enters the field of view, the entry
         try:
-            first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s)
-            fits = [first,
-                    _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks],
-                                ent, s, center_hint=np.array([first.circle.center_x,
-                                                              first.circle.center_y]))]
-            break
+            other = combine(split(1 - entry))
         except NoVesselFound:
-            if k == len(order) - 1:
-                raise
-    return _combine(fits, opac=opac, valid=fov, offset=(ox, oy),
-                    mm_per_px=mm_per_px, start_px=start_px, width_px=width_px,
-                    edges_px=all_edges, settings=s)
+            return est
+        if other.start_source == "fov_entry":
+            return other
+    return est
 
 
 def _arc_end_std(radius_px: float, settings: WallSettings) -> float:

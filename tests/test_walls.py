@@ -491,3 +491,20 @@ def test_a_bend_whose_walls_fade_out_is_an_error_not_a_short_theta(monkeypatch):
     # the end of the arc is where they leave it, which the stage reads as the end of the bend
     kept = [dataclasses.replace(f, beyond_px=200.0) for f in cut]
     assert orig(kept, **seen["kw"]).theta_deg == pytest.approx(30, abs=1.5)
+
+
+def test_without_a_start_the_entry_is_the_straight_whose_vessel_enters_the_view():
+    """The exit straight (40 mm, ending inside the view) is longer than what is seen of the
+    entry (from the field's edge to T1, about 27 mm): the stage still enters where the vessel
+    comes into the field of view, not at the vessel's end inside it."""
+    img, t = carm.render(a_mm=20, delta_mm=80, theta_deg=45, turn="left", mm_per_px=0.3,
+                         seed=6, size_px=640, heading_deg=0.0, start_px=(40.0, 380.0),
+                         exit_mm=40.0)
+    e = extract_path(img, mm_per_px=0.3)
+    assert e.start_source == "fov_entry" and e.turn == "left"
+    assert e.start_px[0] < t["start_px"][0]  # at the field's edge, before the true start
+    # a runs from there: the true a plus the lead-in seen before the start point
+    lead_in = (t["start_px"][0] - e.start_px[0]) * 0.3
+    assert e.a_mm == pytest.approx(20 + lead_in, abs=1.0)
+    assert e.delta_mm == pytest.approx(80, rel=0.015)
+    assert e.theta_deg == pytest.approx(45, abs=1.0)
