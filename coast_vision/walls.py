@@ -809,9 +809,10 @@ def _outer_points(xs, ys, lbl, opac, chain_img, *, mm_per_px, settings):
 def _ray_sample(img: np.ndarray, x, y, nx, ny, js, *, outside_zero: bool = False
                 ) -> np.ndarray:
     """Nearest-pixel values at (x - j nx, y - j ny) for every point (rows) and j in ``js``
-    (columns): rays cast along -n, positions in float32, gathered by :func:`_sample`. Positions
-    are clipped to the image, or give 0 off it with ``outside_zero`` (without a test per sample
-    when the image's border pixels are all 0, where a clipped position lands)."""
+    (columns): rays cast along -n, positions in float32, gathered as :func:`_sample` does
+    (rounded half to even). Positions are clipped to the image, or give 0 off it with
+    ``outside_zero`` (without a test per sample when the image's border pixels are all 0, where
+    a clipped position lands)."""
     import cv2
 
     h, w = img.shape
@@ -1606,6 +1607,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                         e_pk = max(e_pk, _longest_run(q[near] @ u, 4.0 * max(steps) + 4.0))
                 ext.append(e_pk)
             entry = int(np.argmax(ext))
+
     def split(ent: int) -> list[_Wall]:
         first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s)
         return [first,
