@@ -70,7 +70,7 @@ between their centres; ``a_std_mm`` the arcs' ``radius_std`` (a stand-in for the
 error along the straight) and half the difference of the two walls' tangent points;
 ``theta_std_deg`` the line directions' errors, the arc-end ambiguity and half the difference of
 the two walls' angles. On the rendered benchmark, |error| / std has a median of about 0.8 for
-delta, 0.6 for a and 0.15 for theta (theta's std is conservative).
+delta, 0.5 for a and 0.6 for theta (0.67 if the stds are right).
 """
 
 from __future__ import annotations
@@ -1263,11 +1263,18 @@ def _narrow(sel: np.ndarray, keep: np.ndarray) -> np.ndarray:
 
 
 def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: int,
-                settings: WallSettings, center_hint: np.ndarray | None = None) -> _Wall:
+                settings: WallSettings, center_hint: np.ndarray | None = None,
+                exit_trim_px: float = 0.0) -> _Wall:
     """Split one wall's points into entry straight, arc and exit straight; fit each.
 
     ``center_hint`` (the other wall's arc centre; the walls are concentric) replaces the RANSAC
     start of the arc when the points around it at one radius fit a circle cleanly.
+    ``exit_trim_px``: the exit straight's points within this distance (along it) of its
+    farthest one are left out of its fit. A vessel that ends does so in a rounded end as wide as
+    the vessel, whose first points still lie within the inlier distance of the straight and tilt
+    a short one toward the centreline (theta read 2-4 deg low on 3-8 mm exits; at 10 mm the
+    two walls disagreed). Half the vessel's width is passed; on an exit that runs out of the
+    view it only drops a few of many points.
     """
     thr = settings.ransac_threshold_px
     tol = settings.heading_tolerance_deg
@@ -1389,6 +1396,9 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         arc_end = s_ang * phi2
         past = ang_t[ang_t > phi2]
         beyond_px = float(past.max() - phi2) * R if past.size else 0.0
+        if exit_trim_px > 0 and np.count_nonzero(in_exit):
+            along = rho * np.sin(ang_t - phi2)  # distance along the exit from T2 (near it)
+            in_exit &= along <= float(along[in_exit].max()) - exit_trim_px
         if np.count_nonzero(in_exit) >= settings.min_line_points:
             exit_line = _line_fit(p[in_exit])
             exit_pts = p[in_exit]
@@ -1609,11 +1619,13 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
             entry = int(np.argmax(ext))
 
     def split(ent: int) -> list[_Wall]:
-        first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s)
+        trim = 0.5 * width_px  # a rounded vessel end is as wide as the vessel
+        first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s, exit_trim_px=trim)
         return [first,
                 _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks],
                             ent, s, center_hint=np.array([first.circle.center_x,
-                                                          first.circle.center_y]))]
+                                                          first.circle.center_y]),
+                            exit_trim_px=trim)]
 
     def combine(fits: list[_Wall]) -> PathEstimate:
         return _combine(fits, opac=opac, valid=fov, offset=(ox, oy), mm_per_px=mm_per_px,

@@ -215,11 +215,11 @@ def test_without_a_start_the_other_straight_is_tried_when_the_first_cannot_be_sp
     orig = walls._split_wall
     tried = []
 
-    def split(p, psi, peaks, entry, settings, center_hint=None):
+    def split(p, psi, peaks, entry, settings, center_hint=None, **kw):
         tried.append(entry)
         if len(tried) == 1:  # the first wall, from the first entry tried
             raise NoVesselFound("made to fail by the test")
-        return orig(p, psi, peaks, entry, settings, center_hint)
+        return orig(p, psi, peaks, entry, settings, center_hint, **kw)
 
     monkeypatch.setattr(walls, "_split_wall", split)
     other = extract_path(img, mm_per_px=0.3)
@@ -508,3 +508,19 @@ def test_without_a_start_the_entry_is_the_straight_whose_vessel_enters_the_view(
     assert e.a_mm == pytest.approx(20 + lead_in, abs=1.0)
     assert e.delta_mm == pytest.approx(80, rel=0.015)
     assert e.theta_deg == pytest.approx(45, abs=1.0)
+
+
+@pytest.mark.parametrize("exit_mm", [6.0, 10.0])
+def test_a_short_exit_before_the_vessel_ends_gives_theta(exit_mm):
+    """A vessel that ends 6-10 mm after its bend: the first points of its rounded end lie near
+    the exit straight and used to tilt it (theta 1.8-2.8 deg low at 6 mm; at 10 mm the walls
+    disagreed and most frames raised). The exit's last half width is left out of its fit."""
+    errs = []
+    for k in (1, 2, 4, 6):
+        img, t = carm.render(a_mm=35, delta_mm=120, theta_deg=30 + 5 * k,
+                             turn=["left", "right"][k % 2], mm_per_px=0.3, seed=100 + k,
+                             size_px=640, heading_deg=-90 + 25 * k, exit_mm=exit_mm)
+        e = extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
+        errs.append(e.theta_deg - t["theta_deg"])
+        assert e.delta_mm == pytest.approx(120, rel=0.015)
+    assert np.max(np.abs(errs)) < 1.0, errs
