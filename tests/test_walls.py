@@ -416,15 +416,11 @@ def test_ray_sample_is_the_rounded_clipped_gather(dtype, outside_zero):
     assert got.dtype == img.dtype and np.array_equal(got, ref)
 
 
-def test_an_exit_straight_that_does_not_continue_its_arc_is_not_used(monkeypatch):
-    """A wall's 'exit straight' that turns through a very different angle than its own arc
-    ends at (a few points of another structure beyond the bend, as on IM6 with a larger ROI,
-    where it gave theta 5 deg for arcs that end at 105 deg) is dropped: theta comes from the
-    arcs' ends, and it no longer decides the other wall's theta unchecked."""
-    import dataclasses
-
+def _fits_of_a_60_deg_bend(monkeypatch):
+    """The estimate of a rendered 60 deg bend with a 30 mm exit, the two walls' fits and the
+    other arguments the stage passed to ``_combine``, and ``_combine`` itself (to call again
+    with altered fits)."""
     import coast_vision.walls as walls
-    from coast_vision.fitting import LineFit
 
     img, t = carm.render(a_mm=35, delta_mm=120, theta_deg=60, turn="left", mm_per_px=0.3,
                          seed=21, size_px=640, exit_mm=30)
@@ -436,9 +432,21 @@ def test_an_exit_straight_that_does_not_continue_its_arc_is_not_used(monkeypatch
         return orig(fits, **kw)
 
     monkeypatch.setattr(walls, "_combine", spy)
-    good = extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
+    est = extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
+    return est, seen["fits"], seen["kw"], orig
+
+
+def test_an_exit_straight_that_does_not_continue_its_arc_is_not_used(monkeypatch):
+    """A wall's 'exit straight' that turns through a very different angle than its own arc
+    ends at (a few points of another structure beyond the bend, as on IM6 with a larger ROI,
+    where it gave theta 5 deg for arcs that end at 105 deg) is dropped: theta comes from the
+    arcs' ends, and it no longer decides the other wall's theta unchecked."""
+    import dataclasses
+
+    from coast_vision.fitting import LineFit
+
+    good, fits, kw, orig = _fits_of_a_60_deg_bend(monkeypatch)
     assert good.exit_seen and good.theta_deg == pytest.approx(60, abs=1.0)
-    fits, kw = seen["fits"], seen["kw"]
     assert all(f.exit is not None for f in fits)
     # wall 0 keeps its arc but its exit points now run 8 deg off the entry direction, toward
     # the turn (an exit that turns 8 deg where the arc ends at 60); wall 1 has no exit
@@ -467,30 +475,18 @@ def test_a_bend_whose_walls_fade_out_is_an_error_not_a_short_theta(monkeypatch):
     both walls' arcs are cut at half the bend, with no wall point past the cut."""
     import dataclasses
 
-    import coast_vision.walls as walls
-
-    img, t = carm.render(a_mm=35, delta_mm=120, theta_deg=60, turn="left", mm_per_px=0.3,
-                         seed=21, size_px=640, exit_mm=30)
-    seen = {}
-    orig = walls._combine
-
-    def spy(fits, **kw):
-        seen["fits"], seen["kw"] = list(fits), kw
-        return orig(fits, **kw)
-
-    monkeypatch.setattr(walls, "_combine", spy)
-    extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
+    _, fits, kw, orig = _fits_of_a_60_deg_bend(monkeypatch)
     cut = [dataclasses.replace(f, exit=None, exit_pts=np.zeros((0, 2)),
                                arc_end_angle=0.5 * f.arc_end_angle, beyond_px=0.0)
-           for f in seen["fits"]]
+           for f in fits]
     with pytest.raises(NoVesselFound, match="runs on for .* past the last wall edges"):
-        orig(cut, **seen["kw"])
+        orig(cut, **kw)
     # the same walls with their exits: the bend's end is seen, theta as rendered
-    assert orig(seen["fits"], **seen["kw"]).theta_deg == pytest.approx(60, abs=1.0)
+    assert orig(fits, **kw).theta_deg == pytest.approx(60, abs=1.0)
     # cut as before but with wall points far past the cut (the edges go on, off the circle):
     # the end of the arc is where they leave it, which the stage reads as the end of the bend
     kept = [dataclasses.replace(f, beyond_px=200.0) for f in cut]
-    assert orig(kept, **seen["kw"]).theta_deg == pytest.approx(30, abs=1.5)
+    assert orig(kept, **kw).theta_deg == pytest.approx(30, abs=1.5)
 
 
 def test_without_a_start_the_entry_is_the_straight_whose_vessel_enters_the_view():
