@@ -11,8 +11,9 @@ the turn the other way, which the image alone cannot tell), or a silent failure 
 those bounds with no error: what a user must not get).
 
 - "issue ranges": delta 50-400 mm, theta 20-90 deg, a 20-60 mm, mm/px 0.15-0.4, 600-4000
-  photons, as in path_accuracy; plus vessel diameters 4-16 mm, frames of 512-1024 px, no text
-  on some, and the start point given for half of the frames only.
+  photons, as in path_accuracy; plus vessel diameters 4-16 mm with walls of 0.5-2 mm (at most
+  30 % of the diameter), frames of 512-1024 px, no text on some, and the start point given for
+  half of the frames only.
 - "beyond": delta 30-600 mm, theta 10-150 deg, a 10-80 mm, exit straights 5-50 mm, mm/px
   0.1-0.5, 300-3000 photons.
 
@@ -54,6 +55,10 @@ def _draw(i: int, rng: np.random.Generator, r: dict):
                   guidewire=bool(rng.random() < 0.5), table_edge=bool(rng.random() < 0.3),
                   inverted=bool(rng.random() < 0.2), text=bool(rng.random() < 0.7),
                   vessel_diameter_mm=float(rng.uniform(4, 16)), require_in_view_mm=10.0)
+        # tube walls of 0.5-2 mm (the renderer's default is 2 mm on 10 mm), at most 30 % of the
+        # diameter: a fixed 2 mm would leave a 4 mm vessel a 0.4 mm lumen, narrower than the
+        # guidewire
+        kw["wall_mm"] = float(min(rng.uniform(0.5, 2.0), 0.3 * kw["vessel_diameter_mm"]))
         try:
             img, truth = render(**kw)
             return img, truth, kw
