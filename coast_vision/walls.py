@@ -62,8 +62,11 @@ Steps (one function each, in this order)
    theta = angle between the straight part and the exit straight (or the arc's last point when
    there is no exit straight); a from S to T1; standard errors propagated from the fits
    (radius_std of both arcs, line direction errors, the arc end's ambiguity) and the
-   disagreement between the walls. Walls that bend opposite ways, arcs that are not concentric,
-   walls that turn through different angles, or a start past T1 are refused (``NoVesselFound``).
+   disagreement between the walls. An exit straight that turns through a clearly different
+   angle than its own wall's arc ends at is not used. Walls that bend opposite ways, arcs that
+   are not concentric, walls that turn through different angles, a bend that runs on (on vessel
+   opacity) past its walls' last edges with no exit straight, or a start past T1 are refused
+   (``NoVesselFound``).
 
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std`` and half the distance
 between their centres; ``a_std_mm`` the arcs' ``radius_std`` (a stand-in for the centre's
