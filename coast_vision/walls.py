@@ -1400,8 +1400,9 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         past = ang_t[ang_t > phi2]
         beyond_px = float(past.max() - phi2) * R if past.size else 0.0
         if exit_trim_px > 0 and np.count_nonzero(in_exit):
-            along = rho * np.sin(ang_t - phi2)  # distance along the exit from T2 (near it)
-            in_exit &= along <= float(along[in_exit].max()) - exit_trim_px
+            ie = np.flatnonzero(in_exit)
+            along = rho[ie] * np.sin(ang_t[ie] - phi2)  # distance along the exit from T2
+            in_exit[ie[along > float(along.max()) - exit_trim_px]] = False
         if np.count_nonzero(in_exit) >= settings.min_line_points:
             exit_line = _line_fit(p[in_exit])
             exit_pts = p[in_exit]
@@ -1733,16 +1734,14 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # the bend, a few points long) is not that wall's exit: the wall's theta then comes from its
     # arc's end (else it would also decide the other wall's theta, below, unchecked)
     fits = list(fits)
-    for i, (f, u) in enumerate(zip(fits, us, strict=True)):
-        if f.exit is not None:
-            th_e, sd_e, _ = theta_of(f, u)
-            sd = math.hypot(sd_e, _arc_end_std(f.circle.radius, settings))
-            if abs(th_e - abs(f.arc_end_angle)) > max(math.radians(settings.theta_agreement_deg),
-                                                      3.0 * sd):
-                fits[i] = replace(f, exit=None, exit_pts=np.zeros((0, 2)))
     th_w, th_sd, seen = [], [], []
-    for f, u in zip(fits, us, strict=False):
+    for i, (f, u) in enumerate(zip(fits, us, strict=True)):
         th, sd, ex = theta_of(f, u)
+        if ex and abs(th - abs(f.arc_end_angle)) > max(
+                math.radians(settings.theta_agreement_deg),
+                3.0 * math.hypot(sd, _arc_end_std(f.circle.radius, settings))):
+            fits[i] = f = replace(f, exit=None, exit_pts=np.zeros((0, 2)))
+            th, sd, ex = theta_of(f, u)
         th_w.append(th)
         th_sd.append(sd)
         seen.append(ex)
