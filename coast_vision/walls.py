@@ -1670,16 +1670,46 @@ def _arc_end_std(radius_px: float, settings: WallSettings) -> float:
 
 def _runs_on_along_arc(c: np.ndarray, t2: np.ndarray, radius_px: float, sgn: float,
                        length_px: float, valid: np.ndarray, opac: np.ndarray,
-                       level: float) -> float:
+                       level: float, from_px: float = 0.0,
+                       min_in_view: int | None = None) -> float:
     """Fraction of the centreline circle's continuation past T2 (one sample per pixel of arc
-    length, ``length_px`` long, turning on in the sense ``sgn``) that lies in the field of
-    view on vessel opacity (>= ``level``); 0 when any of it leaves the view."""
-    phis = sgn * np.arange(1.0, max(length_px, 2.0), 1.0) / max(radius_px, 1.0)
+    length, from ``from_px`` past T2 for ``length_px``, turning on in the sense ``sgn``) that
+    lies in the field of view on vessel opacity (>= ``level``); 0 when any of it leaves the
+    view."""
+    s = from_px + np.arange(1.0, max(length_px, 2.0), 1.0)
+    phis = sgn * s / max(radius_px, 1.0)
     vx, vy = t2[0] - c[0], t2[1] - c[1]
     px = c[0] + np.cos(phis) * vx - np.sin(phis) * vy
     py = c[1] + np.sin(phis) * vx + np.cos(phis) * vy
+    return _on_vessel(px, py, valid, opac, level, min_in_view)
+
+
+def _runs_on_along_line(t2: np.ndarray, u2: np.ndarray, length_px: float, valid: np.ndarray,
+                        opac: np.ndarray, level: float, from_px: float = 0.0,
+                        min_in_view: int | None = None) -> float:
+    """As :func:`_runs_on_along_arc`, along the exit straight from T2 in the direction ``u2``."""
+    s = from_px + np.arange(1.0, max(length_px, 2.0), 1.0)
+    return _on_vessel(t2[0] + s * u2[0], t2[1] + s * u2[1], valid, opac, level, min_in_view)
+
+
+def _on_vessel(px: np.ndarray, py: np.ndarray, valid: np.ndarray, opac: np.ndarray,
+               level: float, min_in_view: int | None = None) -> float:
+    """Fraction of the positions (in order along a curve) on vessel opacity (>= ``level``).
+
+    With ``min_in_view`` None: 0 when any position is out of the view. Else the positions up
+    to the first one out of view count, and at least ``min_in_view`` of them must be in it.
+    """
     h, w = valid.shape
-    if not ((px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)).all():
+    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
+    if min_in_view is not None:
+        n = int(np.argmin(inside)) if not inside.all() else inside.size
+        px, py = px[:n], py[:n]
+        inv = _sample(valid, px, py) > 0
+        n = int(np.argmin(inv)) if not inv.all() else inv.size
+        if n < max(min_in_view, 1):
+            return 0.0
+        return float(np.mean(_sample(opac, px[:n], py[:n]) >= level))
+    if not inside.all():
         return 0.0
     if not (_sample(valid, px, py) > 0).all():
         return 0.0
@@ -1813,6 +1843,27 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
                 "straight was seen: the end of the bend is not in the edges (low contrast "
                 "there?); try --roi around the whole bend, lower Canny thresholds or another "
                 "frame")
+
+    # with an exit straight seen, the same question where the wall points end: a short "exit"
+    # at the end of a bend's wall edges fits a line as well as the arc (over the sqrt(2 R t)
+    # of arc that it covers), so one that the walls stop soon after while the vessel runs on
+    # along the circle, and not along that line, was the bend's last edges seen (its walls
+    # faded or broke up beyond them). Tested over twice sqrt(R w) of travel, where the circle
+    # and the line are two widths apart, as far as the view goes (at least run_px of it)
+    if exit_seen:
+        lev = OP_BASE + settings.vessel_fraction * OP_CORE
+        b = max(f.beyond_px for f in fits)
+        run2 = max(run_px, 2.0 * math.sqrt(delta_px * max(wr, 1.0)))
+        on_arc = _runs_on_along_arc(c, t2, delta_px, sgn, run2, valid, opac, lev, from_px=b,
+                                    min_in_view=int(run_px))
+        if on_arc >= 0.9 and _runs_on_along_line(t2, rot @ u1, run2, valid, opac, lev,
+                                                 from_px=b, min_in_view=int(run_px)) < 0.9:
+            raise NoVesselFound(
+                f"the wall edges stop {b * mm_per_px:.0f} mm past the bend's arc, where the "
+                f"vessel runs on along the same circle rather than along the exit straight "
+                f"read there ({math.degrees(theta):.0f} deg into the bend): that exit is "
+                "probably the last of the bend's edges (low contrast or thin walls beyond); "
+                "try --roi around the whole bend, lower Canny thresholds or another frame")
 
     # start point and a
     if start_px is not None:

@@ -489,6 +489,60 @@ def test_a_bend_whose_walls_fade_out_is_an_error_not_a_short_theta(monkeypatch):
     assert orig(kept, **kw).theta_deg == pytest.approx(30, abs=1.5)
 
 
+def test_a_short_exit_where_the_walls_stop_mid_bend_is_an_error(monkeypatch):
+    """A wall whose edges stop part way round a bend ends in a few points that fit a line as
+    well as the arc: read as a short exit straight, they gave theta at the cut (path_stress:
+    27.1 deg for 35.9, thin walls that broke up). When the vessel runs on along the circle past
+    the wall points, and not along that line, the stage says so. Here both arcs are cut at a
+    third of the 60 deg bend and one wall gets a 12-point exit on the tangent at the cut."""
+    import dataclasses
+
+    from coast_vision.fitting import LineFit
+
+    _, fits, kw, orig = _fits_of_a_60_deg_bend(monkeypatch)
+    cut = [dataclasses.replace(f, exit=None, exit_pts=np.zeros((0, 2)),
+                               arc_end_angle=f.arc_end_angle / 3.0, beyond_px=0.0)
+           for f in fits]
+    f0 = cut[0]
+    cx, cy = f0.circle.center_x, f0.circle.center_y
+    ux, uy = f0.line.direction_x, f0.line.direction_y
+    if (cx - f0.line.point_x) * ux + (cy - f0.line.point_y) * uy < 0:
+        ux, uy = -ux, -uy
+    t1 = np.array([f0.line.point_x, f0.line.point_y])
+    t1 = t1 + ((cx - t1[0]) * ux + (cy - t1[1]) * uy) * np.array([ux, uy])  # tangent point
+    phi = f0.arc_end_angle  # signed, image sense
+    rot = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+    end = np.array([cx, cy]) + rot @ (t1 - np.array([cx, cy]))  # the wall's point at the cut
+    u = rot @ np.array([ux, uy])  # the tangent there, along travel
+    pts = end + np.outer(np.linspace(0.0, 10.0, 12), u)
+    short = LineFit(float(pts[:, 0].mean()), float(pts[:, 1].mean()), float(u[0]), float(u[1]),
+                    0.2, 12)
+    tampered = [dataclasses.replace(f0, exit=short, exit_pts=pts, beyond_px=10.0), cut[1]]
+    with pytest.raises(NoVesselFound, match="runs on along the same circle"):
+        orig(tampered, **kw)
+    # the uncut walls with their real exits read the bend as rendered
+    assert orig(fits, **kw).theta_deg == pytest.approx(60, abs=1.0)
+
+
+def test_thin_walls_that_break_up_mid_bend_give_no_short_theta():
+    """The path_stress frame that found the case above (seeded render, thin 1.2 mm walls, a
+    table edge): the stage either reads the bend as rendered or says it cannot."""
+    # the draw to the last digit: rounded, the walls break up elsewhere and the check for
+    # bends without an exit straight (the test above the previous one) catches it instead
+    img, t = carm.render(a_mm=59.72831039220411, delta_mm=114.90721429056072,
+                         theta_deg=35.94625636243861, turn="right", mm_per_px=0.2882298973676424,
+                         seed=5107, size_px=512, heading_deg=-139.8369085826731,
+                         exit_mm=34.255642879819256, photons=1500.0, table_edge=True,
+                         text=False, vessel_diameter_mm=7.037087201493221,
+                         wall_mm=1.2189161975349316, require_in_view_mm=10.0)
+    try:
+        e = extract_path(img, mm_per_px=t["mm_per_px"])
+    except NoVesselFound as exc:
+        assert "runs on" in str(exc)  # past the wall edges, whichever check saw it
+    else:
+        assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
+
+
 def test_without_a_start_the_entry_is_the_straight_whose_vessel_enters_the_view():
     """The exit straight (40 mm, ending inside the view) is longer than what is seen of the
     entry (from the field's edge to T1, about 27 mm): the stage still enters where the vessel
