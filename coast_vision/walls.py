@@ -1267,7 +1267,7 @@ def _narrow(sel: np.ndarray, keep: np.ndarray) -> np.ndarray:
 
 def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: int,
                 settings: WallSettings, center_hint: np.ndarray | None = None,
-                exit_trim_px: float = 0.0) -> _Wall:
+                exit_trim_px: float = 0.0, _retries: int = 2) -> _Wall:
     """Split one wall's points into entry straight, arc and exit straight; fit each.
 
     ``center_hint`` (the other wall's arc centre; the walls are concentric) replaces the RANSAC
@@ -1426,6 +1426,33 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
             f"{int(line_pts.shape[0])}, arc {int(arc_pts.shape[0])} points after refinement); "
             "another edge (a crossing vessel, a border) is probably taken for the curve: "
             "tighten --roi around one vessel")
+    if _retries > 0:
+        # the entry heading is the densest one near the end of the wall's heading range; on a
+        # gentle bend behind a short straight the arc's first degrees hold more points than
+        # the straight does, and that heading is a tangent of the arc. The wall's points then
+        # run on before the fitted straight, turned back from it toward the true entry
+        # heading (path_stress: a 27 mm straight read as 48). Split again from theirs
+        cc = np.array(geom[:2])
+        u = np.array([line.direction_x, line.direction_y])
+        l0 = np.array([line.point_x, line.point_y])
+        f1 = l0 + np.dot(cc - l0, u) * u
+        if np.dot(f1 - l0, u) < 0:
+            u = -u
+        t_all = (p - f1) @ u
+        up = t_all < float(((line_pts - f1) @ u).min()) - m
+        if np.count_nonzero(up) >= max(5, settings.min_line_points // 2):
+            back = _quantile(_angdiff(psi[up], pk_in) * sgn, 50)
+            if -3.0 * tol <= back <= -0.5 * tol:
+                new_peaks = list(peaks)
+                new_peaks[entry_peak] = (pk_in + sgn * back) % 360.0
+                try:
+                    w2 = _split_wall(p, psi, new_peaks, entry_peak, settings,
+                                     center_hint=center_hint, exit_trim_px=exit_trim_px,
+                                     _retries=_retries - 1)
+                except NoVesselFound:
+                    w2 = None
+                if w2 is not None and w2.line_pts.shape[0] >= settings.min_line_points:
+                    return w2
     return _Wall(line, line_pts, circ, arc_pts, exit_line, exit_pts, arc_end, beyond_px)
 
 

@@ -543,6 +543,59 @@ def test_thin_walls_that_break_up_mid_bend_give_no_short_theta():
         assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
 
 
+@pytest.mark.parametrize("into_arc_deg", [5.0, 8.0])
+def test_an_entry_heading_on_the_arc_is_moved_back_to_the_straight(monkeypatch, into_arc_deg):
+    """The entry heading comes from the densest headings near the end of the wall's range; on
+    a gentle bend behind a short straight that can be a tangent of the arc a few degrees in
+    (path_stress: a = 48 mm for 27, theta 4.4 deg low). The wall's points before the fitted
+    straight then turn back from it, and the wall is split again from their heading. Here the
+    entry heading of a rendered 60 deg bend is moved 5 and 8 deg into the arc."""
+    import coast_vision.walls as walls
+
+    img, t = carm.render(a_mm=35, delta_mm=120, theta_deg=60, turn="left", mm_per_px=0.3,
+                         seed=21, size_px=640, exit_mm=30)
+    calls = []
+    orig = walls._split_wall
+
+    def spy(p, psi, peaks, entry, s, **kw):
+        calls.append((p, psi, list(peaks), entry, s, kw))
+        return orig(p, psi, peaks, entry, s, **kw)
+
+    monkeypatch.setattr(walls, "_split_wall", spy)
+    extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
+    p, psi, peaks, entry, s, kw = calls[0]
+    # the arc's headings lie on one side of the entry heading: the sense of the turn
+    sense = np.sign(np.median(walls._angdiff(psi, peaks[entry])))
+    moved = list(peaks)
+    moved[entry] = (peaks[entry] + sense * into_arc_deg) % 360.0
+
+    def heading_error(w):
+        h = np.degrees(np.arctan2(w.line.direction_y, w.line.direction_x))
+        return abs(walls._angdiff(walls._angdiff(h, t["heading_deg"]) + 90.0, 0.0) % 180.0
+                   - 90.0)
+
+    once = orig(p, psi, moved, entry, s, _retries=0, **kw)  # the split without the check
+    assert heading_error(once) > 4.0
+    again = orig(p, psi, moved, entry, s, **kw)
+    assert heading_error(again) < 0.2
+    assert again.line_pts.shape[0] > 2 * once.line_pts.shape[0]
+
+
+def test_a_short_straight_before_a_gentle_bend_gives_its_a():
+    """The path_stress frame (seeded render, 'beyond' set): 27 mm of straight, about half of it
+    in view, before a 258 mm bend; the stage read a = 48 mm and theta 4.4 deg low."""
+    img, t = carm.render(a_mm=27.244899036949867, delta_mm=258.3017282812861,
+                         theta_deg=53.31162130867077, turn="right", mm_per_px=0.4577705252561465,
+                         seed=5031, size_px=640, heading_deg=1.85822533310224,
+                         exit_mm=44.474687130179696, photons=800.0, guidewire=True,
+                         table_edge=True, text=True, vessel_diameter_mm=7.6104630791644405,
+                         wall_mm=1.9383415525374255, require_in_view_mm=10.0)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.a_mm == pytest.approx(t["a_mm"], abs=2.5)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
+
+
 def test_without_a_start_the_entry_is_the_straight_whose_vessel_enters_the_view():
     """The exit straight (40 mm, ending inside the view) is longer than what is seen of the
     entry (from the field's edge to T1, about 27 mm): the stage still enters where the vessel
