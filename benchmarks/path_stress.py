@@ -17,7 +17,9 @@ those bounds with no error: what a user must not get).
 - "beyond": delta 30-600 mm, theta 10-150 deg, a 10-80 mm, exit straights 5-50 mm, mm/px
   0.1-0.5, 300-3000 photons.
 
-``--list`` prints every frame that ended silently wrong, with its render settings.
+``--list`` prints every frame that ended silently wrong, with its render settings and how many
+of the stage's own standard errors its largest error is (under 3: the stage reported the
+path as that uncertain).
 """
 
 from __future__ import annotations
@@ -93,14 +95,20 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
             out["reversed"] += 1
         else:
             out["silent"] += 1
-            silent.append((i, dd, dth, da, e.turn == t["turn"], with_start, kw))
+            # how far off in the stage's own standard errors: a frame it flags as uncertain
+            # (|z| < 3) differs from one it reports as precise
+            z = max(abs(e.delta_mm - t["delta_mm"]) / max(e.delta_std_mm, 1e-9),
+                    dth / max(e.theta_std_deg, 1e-9),
+                    da / max(e.a_std_mm, 1e-9) if with_start else 0.0)
+            silent.append((i, dd, dth, da, z, e.turn == t["turn"], with_start, kw))
     total = sum(out.values())
     print(f"{name:13s} {total:4d} frames: {out['ok']:4d} ok  {out['raised']:4d} raised  "
           f"{out['reversed']:4d} reversed (no start)  {out['silent']:4d} silent")
     if show:
-        for i, dd, dth, da, turn_ok, ws, kw in silent:
+        for i, dd, dth, da, z, turn_ok, ws, kw in silent:
             short = {k: (round(v, 2) if isinstance(v, float) else v) for k, v in kw.items()}
             print(f"    #{i}: |d delta| {dd:.1f} %, |d theta| {dth:.1f} deg, |d a| {da:.1f} mm, "
+                  f"largest error {z:.1f} of the stage's standard errors, "
                   f"turn {'ok' if turn_ok else 'wrong'}, start {'given' if ws else 'guessed'}; "
                   f"{short}")
 
