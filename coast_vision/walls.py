@@ -57,7 +57,10 @@ Steps (one function each, in this order)
    arc's end from :func:`_arc_end_search`), and a line
    (:func:`coast_vision.fitting.fit_line`) and an arc (:func:`coast_vision.fitting.fit_circle`)
    are fitted to each part; points beyond ``ransac_threshold_px`` are left out (a side branch).
-   Wall points are moved to the sub-pixel gradient maximum first (:func:`_subpixel`).
+   Wall points are moved to the sub-pixel gradient maximum first (:func:`_subpixel`). When the
+   wall's points run on before the fitted straight, turned back from it (the entry heading was
+   read a few degrees into a gentle arc behind a short straight), the wall is split again from
+   their heading.
 8. :func:`_combine` - delta = mean of the two outer-wall radii; C = mean of their centres;
    theta = angle between the straight part and the exit straight (or the arc's last point when
    there is no exit straight); a from S to T1; standard errors propagated from the fits
@@ -65,7 +68,8 @@ Steps (one function each, in this order)
    disagreement between the walls. An exit straight that turns through a clearly different
    angle than its own wall's arc ends at is not used. Walls that bend opposite ways, arcs that
    are not concentric, walls that turn through different angles, a bend that runs on (on vessel
-   opacity) past its walls' last edges with no exit straight, or a start past T1 are refused
+   opacity) past its walls' last edges with no exit straight, or along the arc's circle rather
+   than the short exit straight read where its edges stop, or a start past T1 are refused
    (``NoVesselFound``).
 
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std`` and half the distance
