@@ -1705,8 +1705,7 @@ def _runs_on_along_arc(c: np.ndarray, t2: np.ndarray, radius_px: float, sgn: flo
                        min_in_view: int | None = None) -> float:
     """Fraction of the centreline circle's continuation past T2 (one sample per pixel of arc
     length, from ``from_px`` past T2 for ``length_px``, turning on in the sense ``sgn``) that
-    lies in the field of view on vessel opacity (>= ``level``); 0 when any of it leaves the
-    view."""
+    lies on vessel opacity (>= ``level``); out of the view as :func:`_on_vessel` says."""
     s = from_px + np.arange(1.0, max(length_px, 2.0), 1.0)
     phis = sgn * s / max(radius_px, 1.0)
     vx, vy = t2[0] - c[0], t2[1] - c[1]
