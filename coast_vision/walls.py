@@ -74,10 +74,12 @@ Steps (one function each, in this order)
 
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std`` and half the distance
 between their centres; ``a_std_mm`` the arcs' ``radius_std`` (a stand-in for the centre's
-error along the straight) and half the difference of the two walls' tangent points;
+error along the straight), the lines' direction errors times the radii (the tangent point is
+the foot of the centre on the line) and half the difference of the two walls' tangent points;
 ``theta_std_deg`` the line directions' errors, the arc-end ambiguity and half the difference of
 the two walls' angles. On the rendered benchmark, |error| / std has a median of about 0.8 for
-delta, 0.5 for a and 0.6 for theta (0.67 if the stds are right).
+delta, 0.5 for a and 0.6 for theta (0.67 if the stds are right) and a 95th percentile of 2.3,
+1.3 and 2.1 (2 if right).
 """
 
 from __future__ import annotations
@@ -1913,7 +1915,10 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     rstd = [f.circle.radius_std if math.isfinite(f.circle.radius_std) else math.inf
             for f in fits]
     delta_var = (rstd[0] ** 2 + rstd[1] ** 2) / 4 + (np.linalg.norm(cs[0] - cs[1]) / 2) ** 2
-    a_var = (rstd[0] ** 2 + rstd[1] ** 2) / 4 + ((a_w[0] - a_w[1]) / 2) ** 2
+    # T1 is the foot of the centre on the straight: turning the line by its direction error
+    # moves that foot along it by the radius times the error (the start's foot hardly moves)
+    a_var = (rstd[0] ** 2 + rstd[1] ** 2) / 4 + ((a_w[0] - a_w[1]) / 2) ** 2 \
+        + ((radii[0] * in_sd[0]) ** 2 + (radii[1] * in_sd[1]) ** 2) / 4
 
     # sides of the walls relative to travel
     walls = []

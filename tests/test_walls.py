@@ -596,6 +596,34 @@ def test_a_short_straight_before_a_gentle_bend_gives_its_a():
     assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
 
 
+def test_a_std_covers_short_straights_before_gentle_bends():
+    """a is measured to T1, the foot of the arc's centre on the straight: the line's direction
+    error moves it by the radius times that error, which on a short straight before a gentle
+    bend is most of a's error (one of these frames was off by 5.8 of its stated standard
+    errors before that term was added)."""
+    rng = np.random.default_rng(3)
+    z = []
+    for k in range(60):
+        kw = dict(a_mm=float(rng.uniform(12, 20)), delta_mm=float(rng.uniform(250, 450)),
+                  theta_deg=float(rng.uniform(25, 45)), turn=["left", "right"][k % 2],
+                  mm_per_px=float(rng.uniform(0.3, 0.45)), seed=700 + k, size_px=1024,
+                  heading_deg=float(rng.uniform(-180, 180)), exit_mm=30.0)
+        if k < 45:  # the draws above keep the stream; the last 15 frames are rendered
+            continue
+        try:
+            img, t = carm.render(**kw)
+        except ValueError:  # the draw does not fit the view
+            continue
+        try:
+            e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+        except NoVesselFound:  # said it could not: no stated error to check
+            continue
+        z.append(abs(e.a_mm - t["a_mm"]) / e.a_std_mm)
+    assert len(z) >= 12
+    assert max(z) < 3.0, np.round(z, 2)
+    assert np.median(z) > 0.2  # and not by stating huge errors
+
+
 def test_without_a_start_the_entry_is_the_straight_whose_vessel_enters_the_view():
     """The exit straight (40 mm, ending inside the view) is longer than what is seen of the
     entry (from the field's edge to T1, about 27 mm): the stage still enters where the vessel
