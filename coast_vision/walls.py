@@ -72,13 +72,14 @@ Steps (one function each, in this order)
    than the short exit straight read where its edges stop, or a start past T1 are refused
    (``NoVesselFound``).
 
-Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std`` and half the distance
-between their centres; ``a_std_mm`` the arcs' ``radius_std`` (a stand-in for the centre's
+Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std``, half the distance
+between their centres and the edge locator's bias as a short arc magnifies it
+(``EDGE_SYSTEMATIC_PX``); ``a_std_mm`` the arcs' ``radius_std`` (a stand-in for the centre's
 error along the straight), the lines' direction errors times the radii (the tangent point is
 the foot of the centre on the line) and half the difference of the two walls' tangent points;
 ``theta_std_deg`` the line directions' errors, the arc-end ambiguity and half the difference of
-the two walls' angles. On the rendered benchmark, |error| / std has a median of about 0.8 for
-delta, 0.5 for a and 0.6 for theta (0.67 if the stds are right) and a 95th percentile of 2.3,
+the two walls' angles. On the rendered benchmark, |error| / std has a median of about 0.7 for
+delta, 0.5 for a and 0.6 for theta (0.67 if the stds are right) and a 95th percentile of 1.8,
 1.3 and 2.1 (2 if right).
 """
 
@@ -516,6 +517,17 @@ def field_of_view_mask(gray8: np.ndarray, settings: WallSettings) -> tuple[np.nd
     _, _, fov, _, _, text = _masks(gray8, small, f, settings)
     return fov.astype(bool), text.astype(bool)
 
+
+#: Systematic error (px) of a wall's edge position that varies along the wall, for delta's
+#: standard error. The fits' errors shrink with the number of wall points; the edge locator's
+#: bias (the sub-pixel peak's pull toward pixel centres, a blurred profile's asymmetry) does
+#: not, and an arc of span phi (rad) turns a bias that bends the wall into a radius error of
+#: about 8 b / phi^2 (the sagitta's sensitivity), added in quadrature per wall. Chosen from the
+#: rendered frames: with it |delta error| / delta_std has a median of 0.66 and a 95th
+#: percentile of 1.8 on path_accuracy's 60 frames (0.79 and 2.3 without; 0.67 and 2 if right)
+#: and 0.55 and 1.9 on path_stress's 257 in-range results (0.69 and 2.4; beyond 3 standard
+#: errors 1.2 % instead of 3.9 %), where frames of many points had claimed 0.01 %.
+EDGE_SYSTEMATIC_PX = 0.025
 
 #: Levels of the 8-bit opacity image: the background maps to about OP_BASE, a vessel's core to
 #: about OP_BASE + OP_CORE.
@@ -1914,7 +1926,12 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     a_w = [float(np.dot(_foot(cc, p0, u1) - s_proj, u1)) for cc, p0 in zip(cs, ps, strict=False)]
     rstd = [f.circle.radius_std if math.isfinite(f.circle.radius_std) else math.inf
             for f in fits]
-    delta_var = (rstd[0] ** 2 + rstd[1] ** 2) / 4 + (np.linalg.norm(cs[0] - cs[1]) / 2) ** 2
+    # the edge locator's bias does not shrink with the number of points; a bias that varies
+    # along a wall changes its sagitta, to which a short arc's radius is sensitive as 8 / span^2
+    sys_r = [8.0 * EDGE_SYSTEMATIC_PX / max(math.radians(f.circle.arc_span_deg), 0.2) ** 2
+             for f in fits]
+    delta_var = (rstd[0] ** 2 + rstd[1] ** 2) / 4 + (np.linalg.norm(cs[0] - cs[1]) / 2) ** 2 \
+        + (sys_r[0] ** 2 + sys_r[1] ** 2) / 4
     # T1 is the foot of the centre on the straight: turning the line by its direction error
     # moves that foot along it by the radius times the error (the start's foot hardly moves)
     a_var = (rstd[0] ** 2 + rstd[1] ** 2) / 4 + ((a_w[0] - a_w[1]) / 2) ** 2 \

@@ -624,6 +624,37 @@ def test_a_std_covers_short_straights_before_gentle_bends():
     assert np.median(z) > 0.2  # and not by stating huge errors
 
 
+_MANY_POINT_FRAMES = [  # path_stress draws (issue ranges, seed 11: #16, #110, #66), exactly
+    dict(a_mm=38.460934032733434, delta_mm=134.3224713209173, theta_deg=38.099130861937226,
+         turn="left", mm_per_px=0.2134588015922786, seed=5016, size_px=1024,
+         heading_deg=-66.958481843477, exit_mm=37.36683290497894, photons=4000.0,
+         table_edge=True, text=False, vessel_diameter_mm=10.816146397176013,
+         require_in_view_mm=10.0, wall_mm=1.5632848693548267),
+    dict(a_mm=29.16546345709793, delta_mm=251.98241620766177, theta_deg=40.06782751545174,
+         turn="left", mm_per_px=0.3297994556795991, seed=5110, size_px=1024,
+         heading_deg=-74.80088974142903, exit_mm=32.84361365093624, photons=1500.0,
+         guidewire=True, text=True, vessel_diameter_mm=14.565467527066541,
+         require_in_view_mm=10.0, wall_mm=1.5351841950935854),
+    dict(a_mm=49.635031947666924, delta_mm=81.10348695140506, theta_deg=45.847120242559434,
+         turn="left", mm_per_px=0.3136009557764534, seed=5066, size_px=512,
+         heading_deg=97.13007141100331, exit_mm=24.384992314278012, photons=4000.0,
+         branch=True, guidewire=True, text=False, vessel_diameter_mm=7.078454651028446,
+         require_in_view_mm=10.0, wall_mm=0.68582945907366),
+]
+
+
+@pytest.mark.parametrize("kw", _MANY_POINT_FRAMES)
+def test_delta_std_keeps_a_floor_on_short_arcs_of_many_points(kw):
+    """Walls of many points on 38-46 deg arcs: the fits alone claimed delta to 0.04-0.12 %,
+    and the frames were off by 3.6-4.7 of that. The edge locator's bias, as a short arc
+    magnifies it, is part of delta_std: within 3 standard errors, still well under the 1 %
+    the stage is held to."""
+    img, t = carm.render(**kw)
+    e = extract_path(img, mm_per_px=t["mm_per_px"])
+    assert abs(e.delta_mm - t["delta_mm"]) < 3.0 * e.delta_std_mm
+    assert e.delta_std_mm < 0.005 * e.delta_mm
+
+
 def test_without_a_start_the_entry_is_the_straight_whose_vessel_enters_the_view():
     """The exit straight (40 mm, ending inside the view) is longer than what is seen of the
     entry (from the field's edge to T1, about 27 mm): the stage still enters where the vessel
