@@ -17,6 +17,9 @@ those bounds with no error: what a user must not get).
 - "beyond": delta 30-600 mm, theta 10-150 deg, a 10-80 mm, exit straights 5-50 mm, mm/px
   0.1-0.5, 300-3000 photons.
 
+For every path with the right turn it also prints how the stage's standard errors compare
+with its actual errors (median and 95th percentile of |error| / std, and the share over 3).
+
 ``--list`` prints every frame that ended silently wrong, with its render settings and how many
 of the stage's own standard errors its largest error is (under 3: the stage reported the
 path as that uncertain).
@@ -73,6 +76,7 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
     rng = np.random.default_rng(seed)
     out = collections.Counter()
     silent = []
+    zs: dict[str, list[float]] = {"delta": [], "theta": [], "a": []}
     for i in range(n):
         drawn = _draw(i, rng, SETS[name])
         if drawn is None:
@@ -89,6 +93,11 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
         dth = abs(e.theta_deg - t["theta_deg"])
         da = abs(e.a_mm - t["a_mm"]) if with_start else 0.0
         close = dd <= 9 and dth <= 4.5 and da <= 7.5
+        if e.turn == t["turn"]:  # the stage's standard errors against its actual errors
+            zs["delta"].append(abs(e.delta_mm - t["delta_mm"]) / e.delta_std_mm)
+            zs["theta"].append(dth / e.theta_std_deg)
+            if with_start:
+                zs["a"].append(da / e.a_std_mm)
         if close and e.turn == t["turn"]:
             out["ok"] += 1
         elif close and not with_start:
@@ -104,6 +113,9 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
     total = sum(out.values())
     print(f"{name:13s} {total:4d} frames: {out['ok']:4d} ok  {out['raised']:4d} raised  "
           f"{out['reversed']:4d} reversed (no start)  {out['silent']:4d} silent")
+    cal = [f"{k} {np.median(v):.2f} / {np.percentile(v, 95):.2f} "
+           f"({100 * np.mean(np.array(v) > 3):.1f} % over 3)" for k, v in zs.items() if v]
+    print("    |error| / stated std (about 0.67 median and 2 p95 if right): " + ", ".join(cal))
     if show:
         for i, dd, dth, da, z, turn_ok, ws, kw in silent:
             short = {k: (round(v, 2) if isinstance(v, float) else v) for k, v in kw.items()}
