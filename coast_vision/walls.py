@@ -41,9 +41,10 @@ Steps (one function each, in this order)
 4. :func:`_edge_chains` - edge chains (8-connected components,
    ``cv2.connectedComponentsWithStats``); chains shorter than ``min_chain_px`` are dropped.
 5. :func:`_outer_points` - an edge point is on an OUTER wall when, a few pixels outward (toward
-   lower opacity), the opacity is background and there is no other edge within the maximum wall
-   thickness, and inward it is vessel. This rejects the inner walls (wall outside them), the
-   guidewire (lumen outside it), table edges and noise (no vessel inside).
+   lower opacity; a little farther on a soft edge), the opacity is background and there is no
+   other edge within the maximum wall thickness, and inward it is vessel. This rejects the
+   inner walls (wall outside them), the guidewire (lumen outside it), table edges and noise
+   (no vessel inside).
 6. :func:`_pair_walls` - rays cast inward from outer points find the facing outer wall across
    the vessel; the pair of chains with the most votes is the vessel (chains of one side split by
    a gap or a branch are merged); a second, disjoint pair nearly as good is an ambiguity. Wall
@@ -130,6 +131,12 @@ class WallSettings:
         Edge chains with fewer pixels are dropped.
     probe_px : float
         How far outward/inward of an edge pixel the opacity is sampled.
+    soft_probe_factor : float
+        Outward, the opacity may instead be background at this multiple of ``probe_px``: the
+        edge of a wide lumen with a thin wall (or none, as in a real vessel) falls over many
+        pixels at fine pixel sizes, and ``probe_px`` outward is still on its slope. 1 turns
+        it off. Not much more than 1.5: farther out, the inner edge of a wall a few pixels
+        thick sees background past the wall and would pass.
     background_fraction : float
         Outward of an outer wall the opacity must be below this fraction of the vessel's core.
     vessel_fraction : float
@@ -174,6 +181,7 @@ class WallSettings:
     min_contrast: float = 25.0
     min_chain_px: int = 40
     probe_px: float = 3.0
+    soft_probe_factor: float = 1.5
     background_fraction: float = 0.3
     vessel_fraction: float = 0.3
     max_wall_mm: float = 4.0
@@ -645,7 +653,8 @@ def _vessel_box(dev_s, fov_s, inner_s, f, full_shape, *, mm_per_px, settings):
     bx, by, bw, bh = cv2.boundingRect(mask)
     if bw == 0 or bh == 0:
         return full
-    mg = (int(math.ceil(settings.max_wall_mm / mm_per_px)) + int(math.ceil(settings.probe_px))
+    probe = settings.probe_px * max(1.0, settings.soft_probe_factor)
+    mg = (int(math.ceil(settings.max_wall_mm / mm_per_px)) + int(math.ceil(probe))
           + int(math.ceil(3 * settings.blur_sigma_px)) + 2 * f + settings.fov_margin_px + 2)
     x0 = max(0, (bx * f - mg) // f * f)
     y0 = max(0, (by * f - mg) // f * f)
@@ -813,9 +822,11 @@ def _outer_points(xs, ys, lbl, opac, chain_img, *, mm_per_px, settings):
     gn[gn == 0] = 1.0
     nx, ny = -gx / gn, -gy / gn  # outward: toward lower opacity
     k = settings.probe_px
-    ks = np.array([[k], [-k]])
-    out_v, in_v = _sample(opac, x + ks * nx, y + ks * ny)  # outside, inside: one gather
-    ok = ((out_v < OP_BASE + settings.background_fraction * OP_CORE)
+    ks = np.array([[k], [-k], [k * max(1.0, settings.soft_probe_factor)]])
+    out_v, in_v, far_v = _sample(opac, x + ks * nx, y + ks * ny)  # one gather
+    bg = OP_BASE + settings.background_fraction * OP_CORE
+    # background outward (at the probe, or a little farther on a soft edge), vessel inward
+    ok = (((out_v < bg) | (far_v < bg))
           & (in_v > OP_BASE + settings.vessel_fraction * OP_CORE))
     # no other edge just outside (an inner wall has its outer wall there)
     jmax = max(3, int(math.ceil(settings.max_wall_mm / mm_per_px)))

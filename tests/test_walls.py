@@ -655,6 +655,44 @@ def test_delta_std_keeps_a_floor_on_short_arcs_of_many_points(kw):
     assert e.delta_std_mm < 0.005 * e.delta_mm
 
 
+def test_a_soft_edge_of_a_thin_walled_vessel_is_an_outer_wall():
+    """An 8 mm vessel with a 1 mm wall at 0.2 mm/px: its projected edge falls over about 10 px
+    and, on a slightly raised background, 3 px outward is still on the slope. Most of the
+    straight's edge points failed the outer-wall test and the rest of the straight was read as
+    part of the bend: a 14 mm long, theta 5.3 deg low, without an error. Outward background is
+    also accepted at 1.5 probes."""
+    from coast_vision.walls import WallSettings
+
+    img, t = carm.render(a_mm=40, delta_mm=160.48519380234984, theta_deg=53.55255877790877,
+                         turn="left", mm_per_px=0.2, seed=300, size_px=1024,
+                         heading_deg=-73.79768059001299, vessel_diameter_mm=8, wall_mm=1.0)
+    e = extract_path(img, mm_per_px=0.2, start_px=t["start_px"])
+    _check(e, t, a_tol=1.0)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.5)
+    # the old test alone, for comparison: the straight is lost
+    old = extract_path(img, mm_per_px=0.2, start_px=t["start_px"],
+                       settings=WallSettings(soft_probe_factor=1.0))
+    assert abs(old.a_mm - t["a_mm"]) > 5.0
+
+
+def test_the_soft_edge_probe_still_rejects_inner_walls():
+    """path_accuracy frame 11: a 2 mm wall (7 px) and a side branch at the bend. At 1.5
+    probes (4.5 px) outward of the inner wall edges the wall is still opaque; at 2 probes
+    (6 px) some see background past it, and those inner edges pull the arcs apart."""
+    from coast_vision.walls import WallSettings
+
+    img, t = carm.render(a_mm=56.94120639133878, delta_mm=72.72706061208275,
+                         theta_deg=38.62911906046048, turn="right", mm_per_px=0.28473360190554675,
+                         seed=1011, size_px=1024, heading_deg=-20.608981569168662,
+                         exit_mm=38.620346319623096, photons=4000.0, branch=True,
+                         require_in_view_mm=20.0)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    _check(e, t, a_tol=1.0)
+    with pytest.raises(NoVesselFound, match="arcs disagree"):
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
+                     settings=WallSettings(soft_probe_factor=2.0))
+
+
 def test_without_a_start_the_entry_is_the_straight_whose_vessel_enters_the_view():
     """The exit straight (40 mm, ending inside the view) is longer than what is seen of the
     entry (from the field's edge to T1, about 27 mm): the stage still enters where the vessel
