@@ -530,11 +530,11 @@ def field_of_view_mask(gray8: np.ndarray, settings: WallSettings) -> tuple[np.nd
 #: standard error. The fits' errors shrink with the number of wall points; the edge locator's
 #: bias (the sub-pixel peak's pull toward pixel centres, a blurred profile's asymmetry) does
 #: not, and an arc of span phi (rad) turns a bias that bends the wall into a radius error of
-#: about 8 b / phi^2 (the sagitta's sensitivity), added in quadrature per wall. Chosen from the
-#: rendered frames: with it |delta error| / delta_std has a median of 0.66 and a 95th
-#: percentile of 1.8 on path_accuracy's 60 frames (0.79 and 2.3 without; 0.67 and 2 if right)
-#: and 0.55 and 1.9 on path_stress's 257 in-range results (0.69 and 2.4; beyond 3 standard
-#: errors 1.2 % instead of 3.9 %), where frames of many points had claimed 0.01 %.
+#: about 8 b / phi^2 (the sagitta's sensitivity), added in quadrature per wall. Chosen on
+#: 2026-12-15 from the rendered frames: with it |delta error| / delta_std had a median of 0.66
+#: and a 95th percentile of 1.8 on path_accuracy's 60 frames (0.79 and 2.3 without; 0.67 and
+#: 2 if right) and 0.55 and 1.9 on path_stress's 257 in-range results (0.69 and 2.4; beyond 3
+#: standard errors 1.2 % instead of 3.9 %), where frames of many points had claimed 0.01 %.
 EDGE_SYSTEMATIC_PX = 0.025
 
 #: Levels of the 8-bit opacity image: the background maps to about OP_BASE, a vessel's core to
