@@ -16,6 +16,9 @@ those bounds with no error: what a user must not get).
   half of the frames only.
 - "beyond": delta 30-600 mm, theta 10-150 deg, a 10-80 mm, exit straights 5-50 mm, mm/px
   0.1-0.5, 300-3000 photons.
+- "thin walls": the issue's ranges at mm/px 0.15-0.25 on 1024 px frames, with walls of
+  0.8-1.2 mm (at most 30 % of the diameter), whose soft projected edges the outer-wall test
+  must still take (``soft_probe_factor``).
 
 For every path with the right turn it also prints how the stage's standard errors compare
 with its actual errors (median and 95th percentile of |error| / std, and the share over 3).
@@ -43,6 +46,11 @@ SETS = {
                          photons=(600.0, 1500.0, 4000.0), exit=(20, 40)),
     "beyond": dict(a=(10, 80), delta=(30, 600), theta=(10, 150), mm=(0.1, 0.5),
                    photons=(300.0, 800.0, 3000.0), exit=(5, 50)),
+    # the ranges at the fine end of its pixel sizes, with walls of 0.8-1.2 mm: the
+    # projected edge of such a vessel falls over many pixels (soft_probe_factor's case)
+    "thin walls": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.15, 0.25),
+                       photons=(600.0, 1500.0, 4000.0), exit=(20, 40), wall=(0.8, 1.2),
+                       sizes=(1024,)),
 }
 
 
@@ -53,7 +61,7 @@ def _draw(i: int, rng: np.random.Generator, r: dict):
                                                       math.log(r["delta"][1])))),
                   theta_deg=float(rng.uniform(*r["theta"])), turn=["left", "right"][i % 2],
                   mm_per_px=float(rng.uniform(*r["mm"])), seed=5000 + i,
-                  size_px=int(rng.choice([512, 640, 1024])),
+                  size_px=int(rng.choice(list(r.get("sizes", (512, 640, 1024))))),
                   heading_deg=float(rng.uniform(-180, 180)),
                   exit_mm=float(rng.uniform(*r["exit"])),
                   photons=float(rng.choice(r["photons"])), branch=bool(rng.random() < 0.4),
@@ -63,7 +71,8 @@ def _draw(i: int, rng: np.random.Generator, r: dict):
         # tube walls of 0.5-2 mm (the renderer's default is 2 mm on 10 mm), at most 30 % of the
         # diameter: a fixed 2 mm would leave a 4 mm vessel a 0.4 mm lumen, narrower than the
         # guidewire
-        kw["wall_mm"] = float(min(rng.uniform(0.5, 2.0), 0.3 * kw["vessel_diameter_mm"]))
+        kw["wall_mm"] = float(min(rng.uniform(*r.get("wall", (0.5, 2.0))),
+                                  0.3 * kw["vessel_diameter_mm"]))
         try:
             img, truth = render(**kw)
             return img, truth, kw
