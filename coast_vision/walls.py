@@ -1383,7 +1383,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         c = np.array(geom[:2])
         u = np.array([line.direction_x, line.direction_y])
         l0 = np.array([line.point_x, line.point_y])
-        f1 = l0 + np.dot(c - l0, u) * u  # tangent point: foot of the centre on the line
+        f1 = _foot(c, l0, u)  # tangent point: foot of the centre on the line
         if np.dot(f1 - l0, u) < 0:  # orient u toward the arc
             u = -u
         t_in = (p - f1) @ u
@@ -1461,10 +1461,9 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         # the straight does, and that heading is a tangent of the arc. The wall's points then
         # run on before the fitted straight, turned back from it toward the true entry
         # heading (path_stress: a 27 mm straight read as 48). Split again from theirs
-        cc = np.array(geom[:2])
         u = np.array([line.direction_x, line.direction_y])
         l0 = np.array([line.point_x, line.point_y])
-        f1 = l0 + np.dot(cc - l0, u) * u
+        f1 = _foot(np.array(geom[:2]), l0, u)
         if np.dot(f1 - l0, u) < 0:
             u = -u
         t_all = (p - f1) @ u
@@ -1751,24 +1750,19 @@ def _on_vessel(px: np.ndarray, py: np.ndarray, valid: np.ndarray, opac: np.ndarr
                level: float, min_in_view: int | None = None) -> float:
     """Fraction of the positions (in order along a curve) on vessel opacity (>= ``level``).
 
-    With ``min_in_view`` None: 0 when any position is out of the view. Else the positions up
-    to the first one out of view count, and at least ``min_in_view`` of them must be in it.
+    The positions up to the first one out of the view (the image, then ``valid``) count, and
+    at least ``min_in_view`` of them must be in it (else 0); None: all of them.
     """
     h, w = valid.shape
+    need = px.size if min_in_view is None else max(min_in_view, 1)
     inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
-    if min_in_view is not None:
-        n = int(np.argmin(inside)) if not inside.all() else inside.size
-        px, py = px[:n], py[:n]
-        inv = _sample(valid, px, py) > 0
-        n = int(np.argmin(inv)) if not inv.all() else inv.size
-        if n < max(min_in_view, 1):
-            return 0.0
-        return float(np.mean(_sample(opac, px[:n], py[:n]) >= level))
-    if not inside.all():
+    n = int(np.argmin(inside)) if not inside.all() else inside.size
+    px, py = px[:n], py[:n]
+    inv = _sample(valid, px, py) > 0
+    n = int(np.argmin(inv)) if not inv.all() else inv.size
+    if n < need:
         return 0.0
-    if not (_sample(valid, px, py) > 0).all():
-        return 0.0
-    return float(np.mean(_sample(opac, px, py) >= level))
+    return float(np.mean(_sample(opac, px[:n], py[:n]) >= level))
 
 
 def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, width_px,
@@ -1888,9 +1882,9 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # vessel opacity) for three widths or a tenth of the radius, the walls of the rest of the
     # bend faded out of the edges: say so rather than report the part of the bend that was seen
     run_px = max(3.0 * wr, 15.0, 0.1 * delta_px)
+    lev = OP_BASE + settings.vessel_fraction * OP_CORE  # opacity that counts as vessel
     if not exit_seen and max(f.beyond_px for f in fits) < run_px:
-        on = _runs_on_along_arc(c, t2, delta_px, sgn, run_px, valid, opac,
-                                OP_BASE + settings.vessel_fraction * OP_CORE)
+        on = _runs_on_along_arc(c, t2, delta_px, sgn, run_px, valid, opac, lev)
         if on >= 0.9:
             raise NoVesselFound(
                 f"the vessel runs on for {run_px * mm_per_px:.0f} mm past the last wall edges "
@@ -1906,7 +1900,6 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # faded or broke up beyond them). Tested over twice sqrt(R w) of travel, where the circle
     # and the line are two widths apart, as far as the view goes (at least run_px of it)
     if exit_seen:
-        lev = OP_BASE + settings.vessel_fraction * OP_CORE
         b = max(f.beyond_px for f in fits)
         run2 = max(run_px, 2.0 * math.sqrt(delta_px * max(wr, 1.0)))
         on_arc = _runs_on_along_arc(c, t2, delta_px, sgn, run2, valid, opac, lev, from_px=b,
@@ -1925,7 +1918,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         sp = np.array(start_px, float) - off
         source = "given"
     else:
-        sp, ended = _fov_entry(t1, u1, valid, opac, OP_BASE + settings.vessel_fraction * OP_CORE)
+        sp, ended = _fov_entry(t1, u1, valid, opac, lev)
         source = "vessel_start" if ended else "fov_entry"
     s_proj = _foot(sp, p_mid, u1)
     a_px = float(np.dot(t1 - s_proj, u1))

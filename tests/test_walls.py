@@ -416,14 +416,18 @@ def test_ray_sample_is_the_rounded_clipped_gather(dtype, outside_zero):
     assert got.dtype == img.dtype and np.array_equal(got, ref)
 
 
+#: a rendered 60 deg bend with a 30 mm exit, for the tests that alter what the stage reads of it
+_SIXTY_DEG_BEND = dict(a_mm=35, delta_mm=120, theta_deg=60, turn="left", mm_per_px=0.3,
+                       seed=21, size_px=640, exit_mm=30)
+
+
 def _fits_of_a_60_deg_bend(monkeypatch):
     """The estimate of a rendered 60 deg bend with a 30 mm exit, the two walls' fits and the
     other arguments the stage passed to ``_combine``, and ``_combine`` itself (to call again
     with altered fits)."""
     import coast_vision.walls as walls
 
-    img, t = carm.render(a_mm=35, delta_mm=120, theta_deg=60, turn="left", mm_per_px=0.3,
-                         seed=21, size_px=640, exit_mm=30)
+    img, t = carm.render(**_SIXTY_DEG_BEND)
     seen = {}
     orig = walls._combine
 
@@ -552,8 +556,7 @@ def test_an_entry_heading_on_the_arc_is_moved_back_to_the_straight(monkeypatch, 
     entry heading of a rendered 60 deg bend is moved 5 and 8 deg into the arc."""
     import coast_vision.walls as walls
 
-    img, t = carm.render(a_mm=35, delta_mm=120, theta_deg=60, turn="left", mm_per_px=0.3,
-                         seed=21, size_px=640, exit_mm=30)
+    img, t = carm.render(**_SIXTY_DEG_BEND)
     calls = []
     orig = walls._split_wall
 
