@@ -47,7 +47,9 @@ Steps (one function each, in this order)
    (no vessel inside).
 6. :func:`_pair_walls` - rays cast inward from outer points find the facing outer wall across
    the vessel; the pair of chains with the most votes is the vessel (chains of one side split by
-   a gap or a branch are merged); a second, disjoint pair nearly as good is an ambiguity. Wall
+   a gap or a branch are merged, and so are facing pairs as wide as the vessel that continue
+   its chains along the wall across gaps of up to two widths: a wall broken into pieces where
+   its edge is weak); a second, disjoint pair nearly as good is an ambiguity. Wall
    points that do not face the other wall at the vessel's width (a narrower side branch, the
    vessel's rounded end) are dropped, and :func:`_split_sides` assigns the rest to the two
    walls by the direction of their normals.
@@ -921,6 +923,68 @@ def _facing_distance(x, y, nx, ny, hit_img, jmin: int, jmax: int) -> np.ndarray:
     return d
 
 
+class _ChainEnds:
+    """The two ends of outer-wall chains, for :meth:`continues` (computed on demand).
+
+    An end is the chain's extreme point along its principal direction, with the mean outward
+    normal and the outward tangent (away from the chain) of its last ``end_px`` pixels.
+    """
+
+    def __init__(self, xs, ys, lbl, nx, ny, end_px: float = 12.0):
+        self._xs, self._ys, self._lbl, self._nx, self._ny = xs, ys, lbl, nx, ny
+        self._order = np.argsort(lbl, kind="stable")
+        self._sorted = lbl[self._order]
+        self._end_px = end_px
+        self._cache: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+
+    def ends(self, label: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """[(point, outward normal, outward tangent)] for the chain's two ends ([] if tiny)."""
+        got = self._cache.get(label)
+        if got is not None:
+            return got
+        lo, hi = np.searchsorted(self._sorted, [label, label + 1])
+        idx = self._order[lo:hi]
+        out: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        if idx.size >= 6:
+            pts = np.column_stack([self._xs[idx], self._ys[idx]]).astype(np.float64)
+            nrm = np.column_stack([self._nx[idx], self._ny[idx]]).astype(np.float64)
+            c = pts.mean(axis=0)
+            d = np.linalg.eigh(np.cov((pts - c).T))[1][:, 1]  # principal direction
+            t = (pts - c) @ d
+            for sgn, t_end in ((-1.0, float(t.min())), (1.0, float(t.max()))):
+                near = sgn * (t - t_end) >= -self._end_px
+                n_m = nrm[near].mean(axis=0)
+                nn = math.hypot(n_m[0], n_m[1])
+                if nn == 0:
+                    continue
+                n_m = n_m / nn
+                tan = np.array([-n_m[1], n_m[0]])
+                if np.dot(tan, d) * sgn < 0:
+                    tan = -tan
+                out.append((pts[int(np.argmin(t)) if sgn < 0 else int(np.argmax(t))], n_m, tan))
+        self._cache[label] = out
+        return out
+
+    def continues(self, label: int, members: set[int], max_gap_px: float,
+                  max_turn_deg: float = 25.0) -> bool:
+        """Whether an end of chain ``label`` meets an end of a chain in ``members`` across a gap
+        of at most ``max_gap_px``: the ends face each other along the wall (tangents opposite,
+        normals alike within ``max_turn_deg``) and the gap runs along the wall (its offset
+        across the wall at most 2 px + 15 % of its length)."""
+        cos_t = math.cos(math.radians(max_turn_deg))
+        for pa, na, ta in self.ends(label):
+            for m in members:
+                for pb, nb, tb in self.ends(m):
+                    g = pb - pa
+                    dist = math.hypot(g[0], g[1])
+                    if (dist <= max_gap_px and float(np.dot(na, nb)) >= cos_t
+                            and float(np.dot(ta, tb)) <= -cos_t
+                            and float(np.dot(g, ta)) >= -2.0
+                            and abs(float(np.dot(g, na))) <= 2.0 + 0.15 * dist):
+                        return True
+        return False
+
+
 def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     """Cast rays inward from outer points to the facing outer wall across the vessel.
 
@@ -956,18 +1020,37 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     a = np.minimum(src, partner).astype(np.int64)
     b = np.maximum(src, partner).astype(np.int64)
     big = 1 << 31
-    keys, counts = np.unique(a * big + b, return_counts=True)
+    key = a * big + b
+    keys, counts = np.unique(key, return_counts=True)
     order = np.argsort(counts)[::-1]
     best = int(order[0])
     if counts[best] < settings.min_votes:
         return None
     pairs = [(int(k // big), int(k % big), int(c))
              for k, c in zip(keys[order], counts[order], strict=True)]
+
+    def pair_width(p: int, q: int) -> float:
+        return _quantile(jhit[key == p * big + q], 50)
+
     members = {pairs[0][0], pairs[0][1]}
-    for _ in range(3):  # chains that face the vessel's chains belong to it (gaps, branches)
+    width0 = pair_width(pairs[0][0], pairs[0][1])
+    ends = _ChainEnds(xs, ys, lbl, nx, ny)
+    gap = 2.0 * width0  # gaps of up to two vessel widths along a wall
+    for _ in range(8):
+        # chains that face the vessel's chains belong to it (gaps, branches), and so does a
+        # facing pair as wide as the vessel of which one chain continues one of the vessel's:
+        # a wall broken where its edge is weak comes in pieces that face each other, not the
+        # vessel's chains (a chain that faces itself, around a vessel's rounded end, joins only
+        # by facing)
         grown = False
         for p, q, c in pairs:
-            if c >= settings.min_votes and ((p in members) != (q in members)):
+            if c < settings.min_votes:
+                break
+            pin, qin = p in members, q in members
+            if (pin != qin) or (
+                    not pin and p != q
+                    and (ends.continues(p, members, gap) or ends.continues(q, members, gap))
+                    and abs(pair_width(p, q) - width0) <= 0.25 * width0 + 1.5):
                 members |= {p, q}
                 grown = True
         if not grown:

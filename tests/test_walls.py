@@ -727,3 +727,115 @@ def test_a_short_exit_before_the_vessel_ends_gives_theta(exit_mm):
         errs.append(e.theta_deg - t["theta_deg"])
         assert e.delta_mm == pytest.approx(120, rel=0.015)
     assert np.max(np.abs(errs)) < 1.0, errs
+
+
+def _chain(x0, y0, ux, uy, n, nx, ny):
+    """n points of a straight chain from (x0, y0) along (ux, uy) with outward normal (nx, ny)."""
+    s = np.arange(n, dtype=float)
+    return (np.round(x0 + s * ux).astype(np.intp), np.round(y0 + s * uy).astype(np.intp),
+            np.full(n, nx), np.full(n, ny))
+
+
+def test_a_chain_continues_another_across_a_gap_along_the_wall():
+    """A wall broken where its edge is weak: the next piece starts a short gap further along
+    the wall, with the same outward normal. A piece turned 50 deg (a branch's wall), one
+    beside the wall (10 px across it), one of the other wall (normal opposite) and one beyond
+    the largest gap do not continue it."""
+    from coast_vision.walls import _ChainEnds
+
+    c50, s50 = np.cos(np.radians(50)), np.sin(np.radians(50))
+    pieces = {
+        1: _chain(0, 100, 1, 0, 100, 0, -1),        # the vessel's wall, x 0..99
+        2: _chain(110, 100, 1, 0, 90, 0, -1),       # 11 px further along: continues 1
+        3: _chain(110, 100, c50, -s50, 90, -s50, -c50),  # turned 50 deg
+        4: _chain(110, 110, 1, 0, 90, 0, -1),       # 10 px across the wall
+        5: _chain(110, 130, 1, 0, 90, 0, 1),        # the other wall's edge
+        6: _chain(140, 100, 1, 0, 90, 0, -1),       # 41 px further along
+    }
+    xs, ys, nx, ny = (np.concatenate([p[k] for p in pieces.values()]) for k in range(4))
+    lbl = np.concatenate([np.full(p[0].size, k) for k, p in pieces.items()])
+    ends = _ChainEnds(xs, ys, lbl, nx, ny)
+    assert ends.continues(2, {1}, 22.0)
+    assert not ends.continues(3, {1}, 22.0)
+    assert not ends.continues(4, {1}, 22.0)
+    assert not ends.continues(5, {1}, 22.0)
+    assert not ends.continues(6, {1}, 22.0)
+    assert ends.continues(6, {1}, 45.0)
+    # either end, either order: the vessel's chain continues the piece too
+    assert ends.continues(1, {2}, 22.0)
+
+
+def test_a_wall_broken_into_facing_pieces_is_one_vessel():
+    """The path_stress frame (seeded render, 'issue ranges'): the edges of the straight and of
+    the bend's first third break where the guidewire and the noise weaken them; those pieces
+    face each other but not the vessel's chains, and the stage said the bend ran on past its
+    walls. They continue the vessel's chains along each wall, so they are its walls."""
+    img, t = carm.render(a_mm=24.1264434914925, delta_mm=158.25054219097237,
+                         theta_deg=51.216332478345734, turn="left",
+                         mm_per_px=0.32823378862006464, seed=5098, size_px=640,
+                         heading_deg=163.00731142082367, exit_mm=26.79238885105038,
+                         photons=1500.0, guidewire=True, text=True,
+                         vessel_diameter_mm=9.353892963380394, wall_mm=1.446878530860752,
+                         require_in_view_mm=10.0)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.5)
+    assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
+
+
+def test_a_side_branch_is_not_joined_to_the_vessel_by_continuation():
+    """The path_stress frame (seeded render, 'thin walls'): a 4.8 mm vessel whose walls break
+    into pieces, with a side branch that outvotes each piece. Pieces continuing the branch's
+    chain are the vessel's, twice as wide as the branch: joining them read theta 28 deg
+    low, so a pair joins by continuation only at the vessel's width. The stage reads the bend
+    or says it cannot."""
+    img, t = carm.render(a_mm=34.08264399634451, delta_mm=65.60951767547395,
+                         theta_deg=42.0647197346357, turn="left",
+                         mm_per_px=0.18952682262538195, seed=5004, size_px=1024,
+                         heading_deg=148.5499804931141, exit_mm=22.313207474395128,
+                         photons=1500.0, branch=True, text=False,
+                         vessel_diameter_mm=4.801008959747863, wall_mm=1.1225605697123557,
+                         require_in_view_mm=10.0)
+    try:
+        e = extract_path(img, mm_per_px=t["mm_per_px"])
+    except NoVesselFound:
+        return
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
+
+
+def test_a_few_exit_edges_where_the_bend_breaks_off_give_no_short_theta():
+    """The path_stress frame (seeded render, 'issue ranges'): a bend whose edges break off 60-70
+    deg into its 88, a few pieces beyond. Joining pieces across gaps of one vessel width
+    (tried first; two are used) left 16 edge points where the bend's edges broke off that
+    read as an exit straight on one wall: theta 67 deg for 88, with a stated std of 0.5 deg.
+    The stage reads the bend or says it cannot."""
+    img, t = carm.render(a_mm=43.66237163614922, delta_mm=70.98261122629263,
+                         theta_deg=87.77212582169783, turn="right",
+                         mm_per_px=0.28288345914618973, seed=5063, size_px=1024,
+                         heading_deg=-164.68800127950206, exit_mm=24.29074771028138,
+                         photons=600.0, branch=True, text=True,
+                         vessel_diameter_mm=11.562376855949042, wall_mm=1.3303381624864228,
+                         require_in_view_mm=10.0)
+    try:
+        e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    except NoVesselFound as exc:
+        assert "runs on" in str(exc)
+        return
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
+
+
+def test_a_thin_walled_bend_broken_into_pieces_reads_its_whole_turn():
+    """The path_stress frame (seeded render, 'thin walls', seed 13): a 12.9 mm vessel with
+    1.05 mm walls at 0.23 mm/px. Without joining the pieces its walls broke into, the stage
+    read theta 56 deg off (28.8 for 85.0), claiming a standard error of 0.4 deg."""
+    img, t = carm.render(a_mm=47.46390994632412, delta_mm=121.78062409536582,
+                         theta_deg=85.01289467942526, turn="right",
+                         mm_per_px=0.23431335420854826, seed=5049, size_px=1024,
+                         heading_deg=20.299029633072877, exit_mm=29.850770134634075,
+                         photons=4000.0, text=True, vessel_diameter_mm=12.879346583363766,
+                         wall_mm=1.0531703743811838, require_in_view_mm=10.0)
+    e = extract_path(img, mm_per_px=t["mm_per_px"])
+    assert e.turn == t["turn"]
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
+    assert e.a_mm == pytest.approx(t["a_from_fov_entry_mm"], abs=2.5)
