@@ -73,7 +73,10 @@ Steps (one function each, in this order)
    are not concentric, walls that turn through different angles, a bend that runs on (on vessel
    opacity) past its walls' last edges with no exit straight, or along the arc's circle rather
    than the short exit straight read where its edges stop, or a start past T1 are refused
-   (``NoVesselFound``).
+   (``NoVesselFound``). Arcs that are not concentric get one more try first: the first wall
+   (split on its own) is split again about the second's centre, then the second about the new
+   first's (a short arc's first split can take in straight points and settle on a larger
+   circle).
 
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std``, half the distance
 between their centres and the edge locator's bias as a short arc magnifies it
@@ -1769,25 +1772,48 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                                                           first.circle.center_y]),
                             exit_trim_px=trim)]
 
-    def combine(fits: list[_Wall]) -> PathEstimate:
-        return _combine(fits, opac=opac, valid=fov, offset=(ox, oy), mm_per_px=mm_per_px,
-                        start_px=start_px, width_px=width_px, edges_px=all_edges, settings=s)
+    def combine(fits: list[_Wall], ent: int) -> PathEstimate:
+        def comb(f: list[_Wall]) -> PathEstimate:
+            return _combine(f, opac=opac, valid=fov, offset=(ox, oy), mm_per_px=mm_per_px,
+                            start_px=start_px, width_px=width_px, edges_px=all_edges,
+                            settings=s)
+
+        try:
+            return comb(fits)
+        except _ArcsDisagree as exc:
+            # the walls are concentric, and the first was split on its own: on a short arc
+            # (a 20 deg bend) its curved part can take in straight points and settle on a
+            # larger circle that touches the straights farther out. Split it again around the
+            # second wall's centre, then the second around the new first's
+            trim = 0.5 * width_px
+            try:
+                first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s,
+                                    center_hint=np.array([fits[1].circle.center_x,
+                                                          fits[1].circle.center_y]),
+                                    exit_trim_px=trim)
+                again = [first, _split_wall(
+                    walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks], ent, s,
+                    center_hint=np.array([first.circle.center_x, first.circle.center_y]),
+                    exit_trim_px=trim)]
+            except NoVesselFound:
+                raise exc from None
+            return comb(again)
 
     if start_px is not None or len(peaks) < 2:
-        return combine(split(entry))
+        return combine(split(entry), entry)
     # without a start point the longer straight is only a guess at the entry: when the walls
     # cannot be split from it, the other straight is tried before giving up
     try:
         fits = split(entry)
     except NoVesselFound:
-        return combine(split(1 - entry))
-    est = combine(fits)
+        return combine(split(1 - entry), 1 - entry)
+    est = combine(fits, entry)
     if est.start_source == "vessel_start":
         # the vessel ends inside the view behind that straight, so the wire did not come in
         # there: when the vessel behind the other straight runs out of the view, that one is
         # where the centreline enters the field of view, the entry
         try:
-            other = combine(split(1 - entry))
+            other = combine(split(1 - entry), 1 - entry)
         except NoVesselFound:
             return est
         if other.start_source == "fov_entry":
@@ -1846,6 +1872,10 @@ def _on_vessel(px: np.ndarray, py: np.ndarray, valid: np.ndarray, opac: np.ndarr
     if n < need:
         return 0.0
     return float(np.mean(_sample(opac, px[:n], py[:n]) >= level))
+
+
+class _ArcsDisagree(NoVesselFound):
+    """The two walls' arcs are not concentric a vessel apart (see :func:`_combine`)."""
 
 
 def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, width_px,
@@ -1953,7 +1983,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     wr = abs(radii[0] - radii[1])
     tol_c = 0.5 * wr + 3.0 * math.hypot(fits[0].circle.radius_std, fits[1].circle.radius_std) + 3
     if sep > tol_c or not (0.5 * width_px <= wr <= 1.6 * width_px + 4):
-        raise NoVesselFound(
+        raise _ArcsDisagree(
             f"the two outer-wall arcs disagree (centres {sep:.0f} px apart, radii differ by "
             f"{wr:.0f} px for a vessel {width_px:.0f} px wide); the walls are not one vessel's")
     if not (math.radians(2.0) < theta < math.radians(175.0)):

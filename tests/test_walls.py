@@ -678,10 +678,12 @@ def test_a_soft_edge_of_a_thin_walled_vessel_is_an_outer_wall():
     assert abs(old.a_mm - t["a_mm"]) > 5.0
 
 
-def test_the_soft_edge_probe_still_rejects_inner_walls():
+def test_the_soft_edge_probe_still_rejects_inner_walls(monkeypatch):
     """path_accuracy frame 11: a 2 mm wall (7 px) and a side branch at the bend. At 1.5
     probes (4.5 px) outward of the inner wall edges the wall is still opaque; at 2 probes
-    (6 px) some see background past it, and those inner edges pull the arcs apart."""
+    (6 px) some see background past it, and those inner edges pull the arcs apart: the first
+    split's arcs disagree (the second split, about each other's centres, then repairs it)."""
+    import coast_vision.walls as walls
     from coast_vision.walls import WallSettings
 
     img, t = carm.render(a_mm=56.94120639133878, delta_mm=72.72706061208275,
@@ -689,11 +691,26 @@ def test_the_soft_edge_probe_still_rejects_inner_walls():
                          seed=1011, size_px=1024, heading_deg=-20.608981569168662,
                          exit_mm=38.620346319623096, photons=4000.0, branch=True,
                          require_in_view_mm=20.0)
+    outcomes = []
+    orig = walls._combine
+
+    def spy(fits, **kw):
+        try:
+            est = orig(fits, **kw)
+        except NoVesselFound as exc:
+            outcomes.append(str(exc))
+            raise
+        outcomes.append("ok")
+        return est
+
+    monkeypatch.setattr(walls, "_combine", spy)
     e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
     _check(e, t, a_tol=1.0)
-    with pytest.raises(NoVesselFound, match="arcs disagree"):
-        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
-                     settings=WallSettings(soft_probe_factor=2.0))
+    assert outcomes == ["ok"]
+    outcomes.clear()
+    extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
+                 settings=WallSettings(soft_probe_factor=2.0))
+    assert "arcs disagree" in outcomes[0]
 
 
 def test_without_a_start_the_entry_is_the_straight_whose_vessel_enters_the_view():
@@ -839,3 +856,27 @@ def test_a_thin_walled_bend_broken_into_pieces_reads_its_whole_turn():
     assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
     assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
     assert e.a_mm == pytest.approx(t["a_from_fov_entry_mm"], abs=2.5)
+
+
+@pytest.mark.parametrize("kw", [
+    dict(a_mm=57.4554661744107, delta_mm=85.16812647987672, theta_deg=20.045973084908894,
+         turn="right", mm_per_px=0.2469013543953849, seed=5043, size_px=1024,
+         heading_deg=94.94709315782075, exit_mm=21.19319760028645, photons=4000.0,
+         text=True, vessel_diameter_mm=14.100425234799165, wall_mm=1.0375066815022052),
+    dict(a_mm=39.16592981504435, delta_mm=87.51108085351272, theta_deg=22.113058442452157,
+         turn="right", mm_per_px=0.34546110312178413, seed=5089, size_px=512,
+         heading_deg=4.857818878118394, exit_mm=23.89478437810013, photons=1500.0,
+         guidewire=True, text=True, vessel_diameter_mm=7.013817003795771,
+         wall_mm=0.5957774470227014),
+])
+def test_a_short_arc_that_took_in_straight_points_is_split_again_about_the_other_wall(kw):
+    """path_stress frames ('issue ranges'): 20-22 deg bends. The first wall, split on its own,
+    took points of the straights into its arc (a span of 27-28 deg for 20-22) and settled on a
+    circle 10 % too large, so the arcs disagreed and the stage raised. It is split again about
+    the second wall's centre (the walls are concentric), then the second about its."""
+    img, t = carm.render(require_in_view_mm=10.0, **kw)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.03)
+    assert abs(e.delta_mm - t["delta_mm"]) < 2.0 * e.delta_std_mm
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.5)
+    assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
