@@ -75,6 +75,10 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
             save_overlay(overlay, fr.image, est, title=f"{fr.source} #{fr.index}")
         except (OSError, ValueError) as exc:
             raise CoastError(f"cannot write the overlay {overlay}: {exc}") from exc
+    if est.entry_guessed:
+        from coast_vision.walls import ENTRY_GUESSED_NOTE
+
+        click.echo(f"warning: {ENTRY_GUESSED_NOTE}", err=True)
     if as_json:
         d = est.to_dict()
         d.update(source=fr.source, frame=fr.index, mm_per_px_source=fr.mm_per_px_source)

@@ -12,7 +12,12 @@ overlay), and writes into the output folder
   coefficient of variation of delta), plus the settings used.
 
 A frame that fails is a row with status "error" and the message of the error; the batch goes
-on. Everything is written into a temporary folder beside the output folder, which then replaces
+on. A row with status "ok" carries a message only when its entry is a guess (no start point
+and the vessel runs out of the view along the exit straight; see
+:attr:`coast_vision.walls.PathEstimate.entry_guessed`), and ``summary.json`` counts those rows
+per source (``entry_guessed``).
+
+Everything is written into a temporary folder beside the output folder, which then replaces
 it, so a re-run into the same folder never leaves a mix of old and new results (an existing
 folder is replaced only if it is empty or holds a previous batch's results).
 
@@ -240,7 +245,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     from .frames import read_frames
     from .plots.walls import render_failure, render_overlay
     from .settings import settings_from_mapping
-    from .walls import WallSettings, extract_path
+    from .walls import ENTRY_GUESSED_NOTE, WallSettings, extract_path
 
     cv2.setNumThreads(int(config.get("cv2_threads", 1)))
     settings = settings_from_mapping(WallSettings, config.get("settings") or {})
@@ -275,7 +280,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                 continue
             rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
                                  est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
-                                 mm, "ok", "", ov))
+                                 mm, "ok", ENTRY_GUESSED_NOTE if est.entry_guessed else "", ov))
             if out_dir:
                 img = render_overlay(fr.image, est, title=title,
                                      min_size_px=int(config.get("overlay_min_px", 0)),
@@ -310,6 +315,7 @@ def _summary(rows: Iterable[BatchRow]) -> dict[str, Any]:
         turns = sorted({r.turn for r in ok})
         d["turns"] = turns
         d["messages"] = sorted({r.message for r in rs if r.status != "ok"})[:5]
+        d["entry_guessed"] = sum(1 for r in ok if r.message)
         out[src] = d
     return out
 

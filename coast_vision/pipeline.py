@@ -424,6 +424,10 @@ def estimate_path(
         f"walls: a = {est.a_mm:.2f} mm, delta = {est.delta_mm:.2f} mm, "
         f"theta = {est.theta_deg:.2f} deg, turn {est.turn}"
     )
+    if est.entry_guessed:
+        from .walls import ENTRY_GUESSED_NOTE
+
+        say(f"walls: warning: {ENTRY_GUESSED_NOTE}")
     if timings is not None:
         timings["ingest"] = t1 - t0
         timings["walls"] = t2 - t1

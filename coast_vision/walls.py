@@ -256,6 +256,12 @@ class WallFit:
                 "n_line_points": self.n_line_points, "n_exit_points": self.n_exit_points}
 
 
+#: What the CLI, the batch and the pipeline say when :attr:`PathEstimate.entry_guessed`.
+ENTRY_GUESSED_NOTE = ("no start point given and the vessel runs out of the view along the "
+                      "exit straight: which end the wire comes in at is a guess (the path may "
+                      "be reversed); give --start X,Y on the straight it comes in by")
+
+
 @dataclass(frozen=True)
 class PathEstimate:
     """The path read off one frame (see the module docstring for the geometry).
@@ -287,6 +293,12 @@ class PathEstimate:
     mm_per_px : float
     exit_seen : bool
         True when theta came from an exit straight, False when from the arc's last point.
+    entry_guessed : bool
+        True when no start point was given and the vessel runs out of the view along the exit
+        straight: at both straights (the frame cannot tell which end the wire comes in at), or
+        only there (the vessel begins inside the view behind the entry taken, but could not be
+        read from the other side). The entry taken may be the exit, which reverses the path
+        (turn, a and the start). Give ``start_px`` to choose.
     edges_px : ndarray, shape (N, 2), int
         All Canny edge pixels after masking (for overlays), (x, y).
     """
@@ -307,6 +319,7 @@ class PathEstimate:
     width_mm: float
     mm_per_px: float
     exit_seen: bool
+    entry_guessed: bool
     edges_px: np.ndarray = field(repr=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -322,6 +335,7 @@ class PathEstimate:
             "tangent_px": [list(t) for t in self.tangent_px],
             "center_px": list(self.center_px), "heading_deg": self.heading_deg,
             "width_mm": self.width_mm, "exit_seen": self.exit_seen,
+            "entry_guessed": self.entry_guessed,
         }
 
 
@@ -2033,6 +2047,21 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     else:
         sp, ended = _fov_entry(t1, u1, valid, opac, lev)
         source = "vessel_start" if ended else "fov_entry"
+    # without a start point the direction of travel is read from the image: the entry is the
+    # straight whose vessel comes in from outside the view. When the vessel leaves the view
+    # along the exit straight too, nothing in the frame tells the two ends apart; when only
+    # there (it begins inside the view behind this entry), the wire more likely comes in at
+    # the exit, but the walls could not be split from that side (see extract_path). Either
+    # way the entry taken is a guess. With no exit straight seen, the line followed is the
+    # tangent at T2 (only when the vessel begins inside the view behind the entry)
+    entry_guessed = False
+    if start_px is None and (exit_seen or source == "vessel_start"):
+        u2 = rot @ u1
+        p_end, ended = _fov_entry(t2, -u2, valid, opac, lev)
+        # the opacity falls off over the field's dim rim: a vessel that stops within a width
+        # of the border is taken to leave the view
+        entry_guessed = not ended or float(np.linalg.norm(
+            _fov_entry(t2, -u2, valid)[0] - p_end)) <= max(width_px, 10.0)
     s_proj = _foot(sp, p_mid, u1)
     a_px = float(np.dot(t1 - s_proj, u1))
     if a_px < -2.0 / mm_per_px:
@@ -2087,4 +2116,4 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         delta_std_mm=float(math.sqrt(delta_var) * mm_per_px),
         theta_std_deg=float(math.degrees(math.sqrt(theta_var))),
         width_mm=float(width * mm_per_px), mm_per_px=float(mm_per_px), exit_seen=exit_seen,
-        edges_px=edges_px)
+        entry_guessed=entry_guessed, edges_px=edges_px)

@@ -150,3 +150,23 @@ def test_dask_missing_names_the_extra(folder, tmp_path, monkeypatch):
     with pytest.raises(CoastError, match=r'pip install "coast-vision\[dask\]"'):
         run_batch([folder], tmp_path / "d", mm_per_px=0.35, scheduler="tcp://127.0.0.1:1")
     assert not (tmp_path / "d").exists()
+
+
+def test_a_guessed_entry_is_an_ok_row_with_a_message(tmp_path):
+    """Frames whose vessel leaves the view at both straights, without a start point: status
+    ok, the message says the entry is a guess, and summary.json counts them; with a start,
+    no message."""
+    d = tmp_path / "frames"
+    d.mkdir()
+    shutil.copy(sample_path("carm", "right_wire.png"), d / "a.png")
+    shutil.copy(sample_path("carm", "right_wire.png"), d / "b.png")
+    t = json.loads(sample_path("carm", "right_wire.json").read_text())
+    run_batch([d], tmp_path / "out", mm_per_px=t["mm_per_px"], overlays=False)
+    rows = _rows(tmp_path / "out")
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert all("is a guess" in r["message"] and "--start" in r["message"] for r in rows)
+    per = json.loads((tmp_path / "out" / "summary.json").read_text())["sources"]
+    assert [v["entry_guessed"] for v in per.values()] == [1, 1]
+    run_batch([d], tmp_path / "out", mm_per_px=t["mm_per_px"], start_px=t["start_px"],
+              overlays=False)
+    assert [r["message"] for r in _rows(tmp_path / "out")] == ["", ""]

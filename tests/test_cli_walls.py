@@ -145,3 +145,17 @@ def test_batch_cli_errors(tmp_path):
     assert r.exit_code == 2
     r = run("batch", tmp_path / "missing", "--out", tmp_path / "o")
     assert r.exit_code == 1 and "no such file" in r.stderr
+
+
+def test_walls_warns_when_the_entry_is_a_guess():
+    """right_wire's vessel runs out of the view at both straights: without --start the CLI
+    says the direction of travel is a guess (on stderr), with it nothing."""
+    frame = sample_path("carm", "right_wire.png")
+    t = json.loads(sample_path("carm", "right_wire.json").read_text())
+    r = run("walls", frame, "--mm-per-px", t["mm_per_px"], "--json")
+    assert r.exit_code == 0
+    assert "warning: no start point given" in r.stderr and "--start" in r.stderr
+    assert json.loads(r.stdout)["entry_guessed"] is True
+    r = run("walls", frame, "--mm-per-px", t["mm_per_px"], "--start",
+            f"{t['start_px'][0]},{t['start_px'][1]}")
+    assert r.exit_code == 0 and "warning" not in r.stderr

@@ -21,6 +21,7 @@ from coast_vision.pipeline import (
     PathSettings,
     _start_direction,
     demo_inputs,
+    estimate_path,
     list_recipes,
     load_recipe,
     run_demo,
@@ -167,3 +168,18 @@ def test_start_direction_from_heading():
     np.testing.assert_allclose(_start_direction(E()), [0.0, -1.0], atol=1e-12)
     E.heading_deg = math.nan
     np.testing.assert_allclose(_start_direction(E()), [0.0, -1.0], atol=1e-12)
+
+
+def test_estimate_path_says_when_the_entry_is_a_guess():
+    """right_wire's vessel leaves the view at both straights: without a start point the stage's
+    progress line warns that the direction of travel may be reversed; with one it does not."""
+    src = sample_path("carm", "right_wire.png")
+    t = json.loads(sample_path("carm", "right_wire.json").read_text())
+    said = []
+    _, est = estimate_path(src, mm_per_px=t["mm_per_px"], progress=said.append)
+    assert est.entry_guessed
+    assert any(m.startswith("walls: warning: no start point given") for m in said)
+    said.clear()
+    estimate_path(src, mm_per_px=t["mm_per_px"], start_px=tuple(t["start_px"]),
+                  progress=said.append)
+    assert not any("warning" in m for m in said)

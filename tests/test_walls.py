@@ -880,3 +880,41 @@ def test_a_short_arc_that_took_in_straight_points_is_split_again_about_the_other
     assert abs(e.delta_mm - t["delta_mm"]) < 2.0 * e.delta_std_mm
     assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.5)
     assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
+
+
+def test_an_entry_is_a_guess_when_the_vessel_leaves_the_view_at_its_exit_too():
+    """Without a start point the entry is the straight whose vessel comes in from outside the
+    view. On right_wire the exit straight runs out of the view as well: nothing in the frame
+    tells the ends apart, and the estimate says so. On seed_path the vessel ends inside the
+    view (a rounded end) after its exit: no guess. A given start is never a guess."""
+    img, t = _load("right_wire")
+    e = extract_path(img, mm_per_px=t["mm_per_px"])
+    assert e.entry_guessed and e.to_dict()["entry_guessed"] is True
+    assert not extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"]).entry_guessed
+    img, t = _load("seed_path")
+    e = extract_path(img, mm_per_px=t["mm_per_px"])
+    assert e.exit_seen and not e.entry_guessed
+
+
+def test_a_reversed_entry_behind_a_vessel_that_begins_in_view_is_flagged():
+    """The path_stress frame (seeded render, 'issue ranges'): without a start the stage took
+    the straight behind which the vessel begins inside the view as the entry (the other side
+    could not be split across a table edge), so the path comes out reversed. Its exit runs
+    out of the view, so the estimate says the entry was a guess."""
+    img, t = carm.render(a_mm=33.429041567885605, delta_mm=145.25941950618852,
+                         theta_deg=21.306401241684387, turn="left",
+                         mm_per_px=0.3310315762061811, seed=5020, size_px=512,
+                         heading_deg=-28.4215891511096, exit_mm=37.02962180937433,
+                         photons=4000.0, guidewire=True, table_edge=True, inverted=True,
+                         text=True, vessel_diameter_mm=7.6470163481432625,
+                         wall_mm=1.1712735863308985, require_in_view_mm=10.0)
+    e = extract_path(img, mm_per_px=t["mm_per_px"])
+    if e.turn == t["turn"]:  # read the right way round: then it must not have been a guess
+        assert e.start_source == "fov_entry"
+    else:
+        assert e.start_source == "vessel_start" and e.entry_guessed
+    try:  # from the given start the walls are split across the table edge, or not at all
+        e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    except NoVesselFound:
+        return
+    assert e.turn == t["turn"] and not e.entry_guessed

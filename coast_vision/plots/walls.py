@@ -201,7 +201,8 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     sc = img.shape[1] / 2200.0 + 0.1
     lines = [] if title is None else [title]
     lines += [
-        f"a     = {e.a_mm:7.2f} +- {e.a_std_mm:.2f} mm  (start: {e.start_source})",
+        f"a     = {e.a_mm:7.2f} +- {e.a_std_mm:.2f} mm  (start: {e.start_source}"
+        + (", a guess: give --start)" if e.entry_guessed else ")"),
         f"delta = {e.delta_mm:7.2f} +- {e.delta_std_mm:.2f} mm",
         f"theta = {e.theta_deg:7.2f} +- {e.theta_std_deg:.2f} deg, turn {e.turn}",
         f"walls R = {', '.join(f'{w.radius_mm:.1f}' for w in e.walls)} mm, "
