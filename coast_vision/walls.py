@@ -948,7 +948,7 @@ class _ChainEnds:
     """
 
     def __init__(self, xs, ys, lbl, nx, ny, end_px: float = 12.0):
-        self._xs, self._ys, self._lbl, self._nx, self._ny = xs, ys, lbl, nx, ny
+        self._xs, self._ys, self._nx, self._ny = xs, ys, nx, ny
         self._order = np.argsort(lbl, kind="stable")
         self._sorted = lbl[self._order]
         self._end_px = end_px
@@ -1777,9 +1777,10 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                 ext.append(e_pk)
             entry = int(np.argmax(ext))
 
-    def split(ent: int) -> list[_Wall]:
+    def split(ent: int, hint: np.ndarray | None = None) -> list[_Wall]:
         trim = 0.5 * width_px  # a rounded vessel end is as wide as the vessel
-        first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s, exit_trim_px=trim)
+        first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s, center_hint=hint,
+                            exit_trim_px=trim)
         return [first,
                 _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks],
                             ent, s, center_hint=np.array([first.circle.center_x,
@@ -1798,17 +1799,9 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
             # the walls are concentric, and the first was split on its own: on a short arc
             # (a 20 deg bend) its curved part can take in straight points and settle on a
             # larger circle that touches the straights farther out. Split it again around the
-            # second wall's centre, then the second around the new first's
-            trim = 0.5 * width_px
+            # second wall's centre (and the second around the new first's)
             try:
-                first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s,
-                                    center_hint=np.array([fits[1].circle.center_x,
-                                                          fits[1].circle.center_y]),
-                                    exit_trim_px=trim)
-                again = [first, _split_wall(
-                    walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks], ent, s,
-                    center_hint=np.array([first.circle.center_x, first.circle.center_y]),
-                    exit_trim_px=trim)]
+                again = split(ent, np.array([fits[1].circle.center_x, fits[1].circle.center_y]))
             except NoVesselFound:
                 raise exc from None
             return comb(again)
