@@ -1944,6 +1944,20 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         th_w.append(th)
         th_sd.append(sd)
         seen.append(ex)
+    if sum(seen) == 1:
+        # an exit seen on one wall only decides both walls' theta (below). It begins where
+        # that wall's arc ends; the other wall's arc may run past that angle only as far as
+        # the exit's first points stay within the inlier distance t of the circle, sqrt(2 t /
+        # R). An arc that runs on clearly farther (path_stress: 16 deg, on a bend whose
+        # "exit" was 10 edge points where one wall's edges broke off) says the exit is part of
+        # the bend
+        k = seen.index(True)
+        j = 1 - k
+        reach = math.sqrt(2.0 * settings.ransac_threshold_px / max(fits[j].circle.radius, 1.0))
+        if abs(fits[j].arc_end_angle) > abs(fits[k].arc_end_angle) + reach \
+                + math.radians(settings.theta_agreement_deg):
+            fits[k] = replace(fits[k], exit=None, exit_pts=np.zeros((0, 2)))
+            th_w[k], th_sd[k], seen[k] = theta_of(fits[k], us[k])
     exit_seen = all(seen)
     if any(seen) and not exit_seen:
         # one wall's exit straight was seen: the other wall turns by the angle from its own

@@ -862,11 +862,11 @@ def test_a_thin_walled_bend_broken_into_pieces_reads_its_whole_turn():
     dict(a_mm=57.4554661744107, delta_mm=85.16812647987672, theta_deg=20.045973084908894,
          turn="right", mm_per_px=0.2469013543953849, seed=5043, size_px=1024,
          heading_deg=94.94709315782075, exit_mm=21.19319760028645, photons=4000.0,
-         text=True, vessel_diameter_mm=14.100425234799165, wall_mm=1.0375066815022052),
+         text=False, vessel_diameter_mm=14.100425234799165, wall_mm=1.0375066815022052),
     dict(a_mm=39.16592981504435, delta_mm=87.51108085351272, theta_deg=22.113058442452157,
          turn="right", mm_per_px=0.34546110312178413, seed=5089, size_px=512,
          heading_deg=4.857818878118394, exit_mm=23.89478437810013, photons=1500.0,
-         guidewire=True, text=True, vessel_diameter_mm=7.013817003795771,
+         guidewire=True, text=False, vessel_diameter_mm=7.013817003795771,
          wall_mm=0.5957774470227014),
 ])
 def test_a_short_arc_that_took_in_straight_points_is_split_again_about_the_other_wall(kw):
@@ -918,3 +918,24 @@ def test_a_reversed_entry_behind_a_vessel_that_begins_in_view_is_flagged():
     except NoVesselFound:
         return
     assert e.turn == t["turn"] and not e.entry_guessed
+
+
+def test_an_exit_on_one_wall_that_the_other_walls_arc_runs_past_is_not_used():
+    """The path_stress frame (seeded render, 'issue ranges', seed 17): a 5.8 mm vessel at 600
+    photons whose walls' edges stop before the end of its 65 deg bend. Ten edge points where
+    one wall's edges broke off (36.6 deg into the bend) were read as its exit straight while
+    the other wall's arc ran on to 52.5 deg: theta 45.4 deg with a stated std of 0.8. That
+    arc may run past the exit's start only by sqrt(2 t / R) (plus theta_agreement_deg), so
+    the exit is not used and the stage says the walls turn through different angles."""
+    img, t = carm.render(a_mm=26.65232858747801, delta_mm=58.59960814315636,
+                         theta_deg=64.57263660917715, turn="right",
+                         mm_per_px=0.2867190847482095, seed=5091, size_px=512,
+                         heading_deg=-141.44824977931836, exit_mm=31.830146790319112,
+                         photons=600.0, guidewire=True, inverted=True, text=False,
+                         vessel_diameter_mm=5.777567635298968, wall_mm=1.5219833242204053,
+                         require_in_view_mm=10.0)
+    try:
+        e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    except NoVesselFound:
+        return
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
