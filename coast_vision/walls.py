@@ -69,7 +69,8 @@ Steps (one function each, in this order)
    there is no exit straight); a from S to T1; standard errors propagated from the fits
    (radius_std of both arcs, line direction errors, the arc end's ambiguity) and the
    disagreement between the walls. An exit straight that turns through a clearly different
-   angle than its own wall's arc ends at is not used. Walls that bend opposite ways, arcs that
+   angle than its own wall's arc ends at is not used, nor one seen on one wall only when the
+   other wall's arc runs clearly past where it begins. Walls that bend opposite ways, arcs that
    are not concentric, walls that turn through different angles, a bend that runs on (on vessel
    opacity) past its walls' last edges with no exit straight, or along the arc's circle rather
    than the short exit straight read where its edges stop, or a start past T1 are refused
