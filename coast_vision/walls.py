@@ -1954,7 +1954,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         # the bend
         k = seen.index(True)
         j = 1 - k
-        reach = math.sqrt(2.0 * settings.ransac_threshold_px / max(fits[j].circle.radius, 1.0))
+        reach = 2.0 * _arc_end_std(fits[j].circle.radius, settings)  # sqrt(2 t / R)
         if abs(fits[j].arc_end_angle) > abs(fits[k].arc_end_angle) + reach \
                 + math.radians(settings.theta_agreement_deg):
             fits[k] = replace(fits[k], exit=None, exit_pts=np.zeros((0, 2)))
