@@ -2071,6 +2071,16 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         entry_guessed = not ended or float(np.linalg.norm(
             _fov_entry(t2, -u2, valid)[0] - p_end)) <= max(width_px, 10.0)
     s_proj = _foot(sp, p_mid, u1)
+    off_px = float(np.linalg.norm(sp - s_proj))
+    if start_px is not None and off_px > 2.0 * width_px + 5.0:
+        # a start on the vessel's straight lies within half a width of its centreline; one
+        # far off it means the straight found is another one (path_stress: a 141 deg bend
+        # whose entry straight had one wall in the edges, read from a stretch of the arc)
+        raise NoVesselFound(
+            f"the start point lies {off_px * mm_per_px:.1f} mm from the straight part found "
+            f"(the vessel is {width_px * mm_per_px:.1f} mm wide): the straight it is on was not "
+            "found in the edges; check the start point, or give --roi around that straight and "
+            "the bend")
     a_px = float(np.dot(t1 - s_proj, u1))
     if a_px < -2.0 / mm_per_px:
         raise NoVesselFound(f"the start point lies {-a_px * mm_per_px:.1f} mm past the tangent "

@@ -939,3 +939,36 @@ def test_an_exit_on_one_wall_that_the_other_walls_arc_runs_past_is_not_used():
     except NoVesselFound:
         return
     assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
+
+
+def test_a_start_point_far_off_the_straight_found_is_an_error():
+    """A start on the vessel's straight lies within half a width of its centreline. On the
+    seed path (heading straight up the frame, 10 mm = 29 px wide) a start 5 px to the side
+    still reads the path, one 30 mm to the side is refused with what to check."""
+    img, t = _load("seed_path")
+    x, y = t["start_px"]
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=(x + 5.0, y))
+    _check(e, t)
+    with pytest.raises(NoVesselFound, match="start point lies .* mm from the straight part"):
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=(x + 30.0 / t["mm_per_px"], y))
+
+
+def test_a_start_point_on_a_straight_that_was_not_found_is_an_error():
+    """The path_stress frame (seeded render, 'beyond', seed 17): a 141 deg bend at 300 photons
+    whose entry straight had one wall in the edges; the stage read a stretch of the arc near a
+    side branch as the straight and, from the given start 174 mm off it, a = 167 mm for 37 and
+    theta 80.7 for 141 (stated std 2 deg). The start point says that straight is the wrong
+    one."""
+    img, t = carm.render(a_mm=37.33161245249295, delta_mm=163.1881645223891,
+                         theta_deg=141.1938419111444, turn="right",
+                         mm_per_px=0.36968597299405836, seed=5009, size_px=1024,
+                         heading_deg=-27.26991986000428, exit_mm=39.772237716432265,
+                         photons=300.0, branch=True, table_edge=True, text=True,
+                         vessel_diameter_mm=12.022118304008735, wall_mm=0.9903038736925054,
+                         require_in_view_mm=10.0)
+    try:
+        e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    except NoVesselFound:
+        return
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
+    assert e.a_mm == pytest.approx(t["a_mm"], abs=2.5)
