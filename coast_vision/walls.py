@@ -73,11 +73,11 @@ Steps (one function each, in this order)
    other wall's arc runs clearly past where it begins. Walls that bend opposite ways, arcs that
    are not concentric, walls that turn through different angles, a bend that runs on (on vessel
    opacity) past its walls' last edges with no exit straight, or along the arc's circle rather
-   than the short exit straight read where its edges stop, or a start past T1 are refused
-   (``NoVesselFound``). Arcs that are not concentric get one more try first: the first wall
-   (split on its own) is split again about the second's centre, then the second about the new
-   first's (a short arc's first split can take in straight points and settle on a larger
-   circle).
+   than the short exit straight read where its edges stop, or a start past T1 or far off the
+   straight are refused (``NoVesselFound``). Arcs that are not concentric get one more try
+   first: the first wall (split on its own) is split again about the second's centre, then the
+   second about the new first's (a short arc's first split can take in straight points and
+   settle on a larger circle).
 
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std``, half the distance
 between their centres and the edge locator's bias as a short arc magnifies it
