@@ -746,6 +746,21 @@ def test_a_short_exit_before_the_vessel_ends_gives_theta(exit_mm):
     assert np.max(np.abs(errs)) < 1.0, errs
 
 
+def _reads_right_or_raises(img, t, *, with_start=True, theta_tol=1.5, a_tol=None, match=None):
+    """The stage on a rendered frame either says it cannot (NoVesselFound, its message matching
+    ``match`` if given) or reads theta (and a, if ``a_tol``) as rendered."""
+    try:
+        e = extract_path(img, mm_per_px=t["mm_per_px"],
+                         start_px=t["start_px"] if with_start else None)
+    except NoVesselFound as exc:
+        if match is not None:
+            assert match in str(exc)
+        return
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=theta_tol)
+    if a_tol is not None:
+        assert e.a_mm == pytest.approx(t["a_mm"], abs=a_tol)
+
+
 def _chain(x0, y0, ux, uy, n, nx, ny):
     """n points of a straight chain from (x0, y0) along (ux, uy) with outward normal (nx, ny)."""
     s = np.arange(n, dtype=float)
@@ -813,11 +828,7 @@ def test_a_side_branch_is_not_joined_to_the_vessel_by_continuation():
                          photons=1500.0, branch=True, text=False,
                          vessel_diameter_mm=4.801008959747863, wall_mm=1.1225605697123557,
                          require_in_view_mm=10.0)
-    try:
-        e = extract_path(img, mm_per_px=t["mm_per_px"])
-    except NoVesselFound:
-        return
-    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
+    _reads_right_or_raises(img, t, with_start=False)
 
 
 def test_a_few_exit_edges_where_the_bend_breaks_off_give_no_short_theta():
@@ -833,12 +844,7 @@ def test_a_few_exit_edges_where_the_bend_breaks_off_give_no_short_theta():
                          photons=600.0, branch=True, text=True,
                          vessel_diameter_mm=11.562376855949042, wall_mm=1.3303381624864228,
                          require_in_view_mm=10.0)
-    try:
-        e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
-    except NoVesselFound as exc:
-        assert "runs on" in str(exc)
-        return
-    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
+    _reads_right_or_raises(img, t, match="runs on")
 
 
 def test_a_thin_walled_bend_broken_into_pieces_reads_its_whole_turn():
@@ -934,11 +940,7 @@ def test_an_exit_on_one_wall_that_the_other_walls_arc_runs_past_is_not_used():
                          photons=600.0, guidewire=True, inverted=True, text=False,
                          vessel_diameter_mm=5.777567635298968, wall_mm=1.5219833242204053,
                          require_in_view_mm=10.0)
-    try:
-        e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
-    except NoVesselFound:
-        return
-    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
+    _reads_right_or_raises(img, t)
 
 
 def test_a_start_point_far_off_the_straight_found_is_an_error():
@@ -966,9 +968,4 @@ def test_a_start_point_on_a_straight_that_was_not_found_is_an_error():
                          photons=300.0, branch=True, table_edge=True, text=True,
                          vessel_diameter_mm=12.022118304008735, wall_mm=0.9903038736925054,
                          require_in_view_mm=10.0)
-    try:
-        e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
-    except NoVesselFound:
-        return
-    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
-    assert e.a_mm == pytest.approx(t["a_mm"], abs=2.5)
+    _reads_right_or_raises(img, t, a_tol=2.5)
