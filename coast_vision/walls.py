@@ -218,6 +218,11 @@ class WallSettings:
         if not 0 < self.min_width_mm < self.max_width_mm:
             raise SettingsError("WallSettings needs 0 < min_width_mm < max_width_mm")
 
+    @property
+    def soft_probe_px(self) -> float:
+        """How far outward the outer-wall test looks for background on a soft edge (px)."""
+        return self.probe_px * max(1.0, self.soft_probe_factor)
+
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
@@ -673,7 +678,7 @@ def _vessel_box(dev_s, fov_s, inner_s, f, full_shape, *, mm_per_px, settings):
     bx, by, bw, bh = cv2.boundingRect(mask)
     if bw == 0 or bh == 0:
         return full
-    probe = settings.probe_px * max(1.0, settings.soft_probe_factor)
+    probe = settings.soft_probe_px
     mg = (int(math.ceil(settings.max_wall_mm / mm_per_px)) + int(math.ceil(probe))
           + int(math.ceil(3 * settings.blur_sigma_px)) + 2 * f + settings.fov_margin_px + 2)
     x0 = max(0, (bx * f - mg) // f * f)
@@ -842,7 +847,7 @@ def _outer_points(xs, ys, lbl, opac, chain_img, *, mm_per_px, settings):
     gn[gn == 0] = 1.0
     nx, ny = -gx / gn, -gy / gn  # outward: toward lower opacity
     k = settings.probe_px
-    ks = np.array([[k], [-k], [k * max(1.0, settings.soft_probe_factor)]])
+    ks = np.array([[k], [-k], [settings.soft_probe_px]])
     out_v, in_v, far_v = _sample(opac, x + ks * nx, y + ks * ny)  # one gather
     bg = OP_BASE + settings.background_fraction * OP_CORE
     # background outward (at the probe, or a little farther on a soft edge), vessel inward
@@ -1067,8 +1072,8 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
             pin, qin = p in members, q in members
             if (pin != qin) or (
                     not pin and p != q
-                    and (ends.continues(p, members, gap) or ends.continues(q, members, gap))
-                    and abs(pair_width(p, q) - width0) <= 0.25 * width0 + 1.5):
+                    and abs(pair_width(p, q) - width0) <= 0.25 * width0 + 1.5
+                    and (ends.continues(p, members, gap) or ends.continues(q, members, gap))):
                 members |= {p, q}
                 grown = True
         if not grown:
@@ -1482,11 +1487,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     beyond_px = 0.0
     for it in range(max(1, settings.refine_iterations)):
         c = np.array(geom[:2])
-        u = np.array([line.direction_x, line.direction_y])
-        l0 = np.array([line.point_x, line.point_y])
-        f1 = _foot(c, l0, u)  # tangent point: foot of the centre on the line
-        if np.dot(f1 - l0, u) < 0:  # orient u toward the arc
-            u = -u
+        u, _, f1 = _toward(line, c)  # toward the arc; f1 the tangent point
         t_in = (p - f1) @ u
         d_line = np.abs((p - f1) @ np.array([-u[1], u[0]]))
         r0 = f1 - c
@@ -1562,11 +1563,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         # the straight does, and that heading is a tangent of the arc. The wall's points then
         # run on before the fitted straight, turned back from it toward the true entry
         # heading (path_stress: a 27 mm straight read as 48). Split again from theirs
-        u = np.array([line.direction_x, line.direction_y])
-        l0 = np.array([line.point_x, line.point_y])
-        f1 = _foot(np.array(geom[:2]), l0, u)
-        if np.dot(f1 - l0, u) < 0:
-            u = -u
+        u, _, f1 = _toward(line, np.array(geom[:2]))
         t_all = (p - f1) @ u
         up = t_all < float(((line_pts - f1) @ u).min()) - m
         if np.count_nonzero(up) >= max(5, settings.min_line_points // 2):
@@ -1593,11 +1590,22 @@ def _foot(c: np.ndarray, p0: np.ndarray, u: np.ndarray) -> np.ndarray:
     return p0 + np.dot(c - p0, u) * u
 
 
+def _toward(line: LineFit, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A fitted line's direction oriented toward the foot of ``c`` (an arc's centre) on it,
+    its point and that foot (the tangent point): (u, p0, foot)."""
+    u = np.array([line.direction_x, line.direction_y])
+    p0 = np.array([line.point_x, line.point_y])
+    f = _foot(c, p0, u)
+    if np.dot(f - p0, u) < 0:
+        u = -u
+    return u, p0, f
+
+
 def _fov_entry(t1: np.ndarray, u: np.ndarray, valid: np.ndarray, opac: np.ndarray | None = None,
-               level: float = 0.0, gap_px: int = 3) -> tuple[np.ndarray, bool]:
+               level: float = 0.0, gap_px: int = 3) -> tuple[np.ndarray, bool, np.ndarray]:
     """Where the straight centreline, followed back from T1, leaves the field of view (or the
-    vessel: the opacity on it stays below ``level`` for ``gap_px`` samples in a row), and
-    whether it was the vessel that ended first."""
+    vessel: the opacity on it stays below ``level`` for ``gap_px`` samples in a row), whether
+    it was the vessel that ended first, and where the field of view ends on it."""
     h, w = valid.shape
     ts = np.arange(0.0, float(h + w), 1.0)
     px = t1[0] - ts * u[0]
@@ -1614,9 +1622,11 @@ def _fov_entry(t1: np.ndarray, u: np.ndarray, valid: np.ndarray, opac: np.ndarra
             hits = np.nonzero(run >= gap_px)[0]
             if hits.size:
                 j = int(hits[0])
-    # halfway between the last sample on the vessel in view and the first off it
-    t = max(j - 0.5, 0.0) if j < ts.size else float(ts[-1])
-    return np.array([t1[0] - t * u[0], t1[1] - t * u[1]]), j < j_fov
+    def at(k: int) -> np.ndarray:  # halfway between sample k - 1 and sample k
+        t = max(k - 0.5, 0.0) if k < ts.size else float(ts[-1])
+        return np.array([t1[0] - t * u[0], t1[1] - t * u[1]])
+
+    return at(j), j < j_fov, at(j_fov)
 
 
 def extract_path(image: np.ndarray, *, mm_per_px: float,
@@ -1894,10 +1904,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     cs = [np.array([f.circle.center_x, f.circle.center_y]) for f in fits]
     us, ps = [], []
     for f, c in zip(fits, cs, strict=False):
-        u = np.array([f.line.direction_x, f.line.direction_y])
-        p0 = np.array([f.line.point_x, f.line.point_y])
-        if np.dot(_foot(c, p0, u) - p0, u) < 0:
-            u = -u
+        u, p0, _ = _toward(f.line, c)
         us.append(u)
         ps.append(p0)
     u1 = us[0] + us[1]
@@ -1994,6 +2001,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     rot = np.array([[math.cos(sgn * theta), -math.sin(sgn * theta)],
                     [math.sin(sgn * theta), math.cos(sgn * theta)]])
     t2 = c + rot @ (t1 - c)
+    u2 = rot @ u1  # along the exit straight
 
     # sanity: both walls bend the same way about (nearly) the same centre, a vessel apart
     for cc, u, p0 in zip(cs, us, ps, strict=False):
@@ -2039,7 +2047,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         run2 = max(run_px, 2.0 * math.sqrt(delta_px * max(wr, 1.0)))
         on_arc = _runs_on_along_arc(c, t2, delta_px, sgn, run2, valid, opac, lev, from_px=b,
                                     min_in_view=int(run_px))
-        if on_arc >= 0.9 and _runs_on_along_line(t2, rot @ u1, run2, valid, opac, lev,
+        if on_arc >= 0.9 and _runs_on_along_line(t2, u2, run2, valid, opac, lev,
                                                  from_px=b, min_in_view=int(run_px)) < 0.9:
             raise NoVesselFound(
                 f"the wall edges stop {b * mm_per_px:.0f} mm past the bend's arc, where the "
@@ -2053,7 +2061,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         sp = np.array(start_px, float) - off
         source = "given"
     else:
-        sp, ended = _fov_entry(t1, u1, valid, opac, lev)
+        sp, ended, _ = _fov_entry(t1, u1, valid, opac, lev)
         source = "vessel_start" if ended else "fov_entry"
     # without a start point the direction of travel is read from the image: the entry is the
     # straight whose vessel comes in from outside the view. When the vessel leaves the view
@@ -2064,12 +2072,10 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # tangent at T2 (only when the vessel begins inside the view behind the entry)
     entry_guessed = False
     if start_px is None and (exit_seen or source == "vessel_start"):
-        u2 = rot @ u1
-        p_end, ended = _fov_entry(t2, -u2, valid, opac, lev)
+        p_end, ended, p_fov = _fov_entry(t2, -u2, valid, opac, lev)
         # the opacity falls off over the field's dim rim: a vessel that stops within a width
         # of the border is taken to leave the view
-        entry_guessed = not ended or float(np.linalg.norm(
-            _fov_entry(t2, -u2, valid)[0] - p_end)) <= max(width_px, 10.0)
+        entry_guessed = not ended or float(np.linalg.norm(p_fov - p_end)) <= max(width_px, 10.0)
     s_proj = _foot(sp, p_mid, u1)
     off_px = float(np.linalg.norm(sp - s_proj))
     if start_px is not None and off_px > 2.0 * width_px + 5.0:
