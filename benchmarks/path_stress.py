@@ -102,11 +102,15 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
         dth = abs(e.theta_deg - t["theta_deg"])
         da = abs(e.a_mm - t["a_mm"]) if with_start else 0.0
         close = dd <= 9 and dth <= 4.5 and da <= 7.5
+        # the errors in the stage's own standard errors
+        z_d = abs(e.delta_mm - t["delta_mm"]) / max(e.delta_std_mm, 1e-9)
+        z_t = dth / max(e.theta_std_deg, 1e-9)
+        z_a = da / max(e.a_std_mm, 1e-9) if with_start else 0.0
         if e.turn == t["turn"]:  # the stage's standard errors against its actual errors
-            zs["delta"].append(abs(e.delta_mm - t["delta_mm"]) / e.delta_std_mm)
-            zs["theta"].append(dth / e.theta_std_deg)
+            zs["delta"].append(z_d)
+            zs["theta"].append(z_t)
             if with_start:
-                zs["a"].append(da / e.a_std_mm)
+                zs["a"].append(z_a)
         if close and e.turn == t["turn"]:
             out["ok"] += 1
         elif close and not with_start:
@@ -115,9 +119,7 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
             out["silent"] += 1
             # how far off in the stage's own standard errors: a frame it flags as uncertain
             # (|z| < 3) differs from one it reports as precise
-            z = max(abs(e.delta_mm - t["delta_mm"]) / max(e.delta_std_mm, 1e-9),
-                    dth / max(e.theta_std_deg, 1e-9),
-                    da / max(e.a_std_mm, 1e-9) if with_start else 0.0)
+            z = max(z_d, z_t, z_a)
             silent.append((i, dd, dth, da, z, e.turn == t["turn"], with_start, kw))
     total = sum(out.values())
     print(f"{name:13s} {total:4d} frames: {out['ok']:4d} ok  {out['raised']:4d} raised  "
