@@ -13,7 +13,9 @@
    (``--no-overlays``), at each of ``--sizes``: 640 px
    (the bundled samples) and 1024 px (the size of the stage's target above; the issue does not
    say which). The field of view is the same 224 mm at both. The ratio depends on the size:
-   decoding a PNG grows with its pixels, the stage's cost much less.
+   decoding a PNG grows with its pixels, the stage's cost much less. Each mode is also run in
+   one process; that time divided by the workers is the ceiling perfect scaling would reach
+   (printed beside it), which tells a short pool from a stage that is too slow at that size.
 Medians are reported.
 """
 
@@ -82,7 +84,6 @@ def batch_speed(n: int, workers: int, size: int = 640) -> None:
         t_dec = statistics.median(dec)
         print(f"\n{n} PNG frames {size}x{size}, {workers} workers")
         print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
-        t_none = None
         for overlays, fmt in ((True, "png"), (True, "jpg"), (False, "png")):
             ts = []
             for _ in range(2):
@@ -95,15 +96,17 @@ def batch_speed(n: int, workers: int, size: int = 640) -> None:
             print(f"  {label:28s} {tb:8.2f} s  {n / tb:8.1f} frames/s  = {100 * t_dec / tb:5.1f} % "
                   f"of decode-only (target >= 60 %: {'met' if t_dec / tb >= 0.6 else 'NOT met'})"
                   f"  [{ok}/{n} ok]")
-            if not overlays:
-                t_none = tb
-        if workers > 1 and t_none:
-            # how much the extra processes add on this host: the same run in one process
-            ts = [run_batch([d], Path(tmp) / "out", workers=1, mm_per_px=mm,
-                            overlays=False).elapsed_s for _ in range(2)]
-            t1 = statistics.median(ts)
-            print(f"  {'1 worker (no overlays)':28s} {t1:8.2f} s  {n / t1:8.1f} frames/s  = "
-                  f"{100 * t_dec / t1:5.1f} %; {workers} workers run {t1 / t_none:.2f}x as fast")
+            if workers > 1:
+                # the ceiling: the same work in one process, divided by the workers (perfect
+                # scaling, no start-up). Below 60 % the target cannot be met at this size
+                # without a faster stage or cheaper overlays, whatever the pool does
+                t1 = statistics.median(
+                    run_batch([d], Path(tmp) / "out", workers=1, mm_per_px=mm,
+                              overlays=overlays, overlay_format=fmt).elapsed_s
+                    for _ in range(2))
+                print(f"  {'  1 worker':28s} {t1:8.2f} s  {n / t1:8.1f} frames/s; {workers} "
+                      f"workers run {t1 / tb:.2f}x as fast; perfect scaling would give "
+                      f"{100 * t_dec * workers / t1:5.1f} % (the ceiling at this size)")
 
 
 def main(argv=None) -> int:
