@@ -1,6 +1,6 @@
 """The wall stage on the real XA frames IM6.dcm and IM8.dcm (issue 3, section 4, "Real frames").
 
-    python benchmarks/real_frames.py [--real DIR] [--write-docs]
+    python benchmarks/real_frames.py [--real DIR] [--write-docs] [--boxes]
 
 The phantom is static, so every frame of a file shows the same tube under fresh quantum noise:
 delta must agree across the frames. Target: every frame gives a result and the coefficient of
@@ -134,6 +134,9 @@ def main() -> int:
     ap.add_argument("--real", type=Path, default=_default_real_dir())
     ap.add_argument("--write-docs", action="store_true")
     ap.add_argument("--no-neighbourhood", action="store_true")
+    ap.add_argument("--boxes", action="store_true",
+                    help="print every ROI of the neighbourhood: frames with a result, the "
+                         "frames that raised, delta's mean and CV, theta's mean")
     args = ap.parse_args()
     folder = args.real / "xa_phantom_vukicevic2018"
     if not folder.is_dir():
@@ -169,10 +172,17 @@ def main() -> int:
             cvs, full = [], 0
             for dx, dy, gx, gy in itertools.product((-5, 0, 5), repeat=4):
                 r = (roi[0] + dx - gx, roi[1] + dy - gy, roi[2] + dx + gx, roi[3] + dy + gy)
-                nk, nn, _, c = summary(run_file(frames, r, settings))
+                rr = run_file(frames, r, settings)
+                nk, nn, mean_r, c = summary(rr)
                 full += nk == nn
                 if nk == nn:
                     cvs.append(c)
+                if args.boxes:
+                    th = [e.theta_deg for _, e, _ in rr if e is not None]
+                    bad = [i for i, e, _ in rr if e is None]
+                    print(f"    ROI {r}: {nk}/{nn} frames, delta {mean_r:.2f} mm, CV {c:.2f} %, "
+                          f"theta {statistics.fmean(th) if th else float('nan'):.1f} deg"
+                          + (f", raised on frames {bad}" if bad else ""))
             print(
                 f"  neighbourhood (81 ROIs shifted/grown by 5 px): every frame in {full}/81; "
                 f"median CV of those {statistics.median(cvs) if cvs else float('nan'):.2f} %, "
