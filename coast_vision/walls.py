@@ -48,7 +48,7 @@ Steps (one function each, in this order)
 6. :func:`_pair_walls` - rays cast inward from outer points find the facing outer wall across
    the vessel; the pair of chains with the most votes is the vessel (chains of one side split by
    a gap or a branch are merged, and so are facing pairs as wide as the vessel that continue
-   its chains along the wall across gaps of up to two widths: a wall broken into pieces where
+   its chains along the wall across gaps of up to 2.5 widths: a wall broken into pieces where
    its edge is weak); a second, disjoint pair nearly as good is an ambiguity. Wall
    points that do not face the other wall at the vessel's width (a narrower side branch, the
    vessel's rounded end) are dropped, and :func:`_split_sides` assigns the rest to the two
@@ -1058,7 +1058,10 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     members = {pairs[0][0], pairs[0][1]}
     width0 = pair_width(pairs[0][0], pairs[0][1])
     ends = _ChainEnds(xs, ys, lbl, nx, ny)
-    gap = 2.0 * width0  # gaps of up to two vessel widths along a wall
+    # gaps of up to 2.5 vessel widths along a wall (two, then 2.5 and 3 and 4 were compared on
+    # path_stress seeds 7, 11, 13 and 17: 2.5 read five more frames of 1,800 than two, which
+    # had raised; three added a reversed reading, four nothing more; none turned silent)
+    gap = 2.5 * width0
     for _ in range(8):
         # chains that face the vessel's chains belong to it (gaps, branches), and so does a
         # facing pair as wide as the vessel of which one chain continues one of the vessel's:

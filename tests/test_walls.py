@@ -832,11 +832,12 @@ def test_a_side_branch_is_not_joined_to_the_vessel_by_continuation():
 
 
 def test_a_few_exit_edges_where_the_bend_breaks_off_give_no_short_theta():
-    """The path_stress frame (seeded render, 'issue ranges'): a bend whose edges break off 60-70
-    deg into its 88, a few pieces beyond. Joining pieces across gaps of one vessel width
-    (tried first; two are used) left 16 edge points where the bend's edges broke off that
-    read as an exit straight on one wall: theta 67 deg for 88, with a stated std of 0.5 deg.
-    The stage reads the bend or says it cannot."""
+    """The path_stress frame (seeded render, 'issue ranges', seed 11): a bend whose edges break
+    off 60-70 deg into its 88, a few pieces beyond. Joining pieces across gaps of one vessel
+    width (tried first) left 16 edge points where the bend's edges broke off that read as an
+    exit straight on one wall: theta 67 deg for 88, with a stated std of 0.5 deg; across two
+    widths the stage said the bend ran on past its walls; across 2.5 (used) the pieces beyond
+    join and it reads the whole bend."""
     img, t = carm.render(a_mm=43.66237163614922, delta_mm=70.98261122629263,
                          theta_deg=87.77212582169783, turn="right",
                          mm_per_px=0.28288345914618973, seed=5063, size_px=1024,
@@ -844,7 +845,28 @@ def test_a_few_exit_edges_where_the_bend_breaks_off_give_no_short_theta():
                          photons=600.0, branch=True, text=True,
                          vessel_diameter_mm=11.562376855949042, wall_mm=1.3303381624864228,
                          require_in_view_mm=10.0)
-    _reads_right_or_raises(img, t, match="runs on")
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.02)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
+    assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
+
+
+def test_wall_pieces_two_widths_apart_join_the_vessel():
+    """The path_stress frame (seeded render, 'beyond', seed 11): a 6.2 mm vessel with 1.7 mm
+    walls at 300 photons, whose edges break into pieces along the bend with gaps of over two
+    vessel widths. With the pieces joined across two widths the stage said the vessel ran on
+    past its last wall edges; across 2.5 it reads the bend."""
+    img, t = carm.render(a_mm=61.26519536220299, delta_mm=119.41601280627795,
+                         theta_deg=69.4567737595313, turn="right",
+                         mm_per_px=0.41254768944544984, seed=5105, size_px=640,
+                         heading_deg=-156.30717609635678, exit_mm=46.00070492859619,
+                         photons=300.0, branch=True, text=False,
+                         vessel_diameter_mm=6.20145376908588, wall_mm=1.6585757171833235,
+                         require_in_view_mm=10.0)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.02)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
+    assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
 
 
 def test_a_thin_walled_bend_broken_into_pieces_reads_its_whole_turn():
