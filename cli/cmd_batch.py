@@ -32,18 +32,22 @@ from coast_vision.cli._common import echo_json, parse_floats, parse_xy, progress
 @click.option("--overlay-format", type=click.Choice(["png", "jpg"]), default="png",
               show_default=True, help="jpg: about 8x faster to encode and a quarter of the "
                                       "size, with faint ringing around the drawn lines.")
+@click.option("--plot", is_flag=True,
+              help="Also write DIR/summary.png: a, delta and theta of every frame against its "
+                   "index, one row per source, failures and guessed entries marked (about a "
+                   "second more).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 @click.option("--quiet", is_flag=True, help="No per-frame progress on stderr.")
 def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str | None,
             mm_per_px: float | None, start: str | None, roi: str | None,
             settings_file: str | None, no_overlays: bool, overlay_width: int,
-            overlay_format: str, as_json: bool, quiet: bool) -> None:
+            overlay_format: str, plot: bool, as_json: bool, quiet: bool) -> None:
     """Run the wall stage on every frame of every SOURCE (files or folders).
 
     Writes DIR/results.csv (one row per frame: source, frame, a_mm, delta_mm, theta_deg, their
     std, turn, mm_per_px, status, message, overlay), DIR/overlays/ and DIR/summary.json (per
-    source: count, failures, mean and std of each parameter). A frame that fails is a row with
-    status=error; the batch goes on. Progress goes to stderr.
+    source: count, failures, mean and std of each parameter), and with --plot DIR/summary.png.
+    A frame that fails is a row with status=error; the batch goes on. Progress goes to stderr.
     """
     from coast_vision.batch import run_batch
     from coast_vision.settings import load_toml
@@ -66,7 +70,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                     mm_per_px=mm_per_px, settings=settings, start_px=start_xy,
                     roi=tuple(int(round(v)) for v in roi_v) if roi_v else None,
                     overlays=not no_overlays, overlay_max_px=overlay_width,
-                    overlay_format=overlay_format, progress=report)
+                    overlay_format=overlay_format, plot=plot, progress=report)
     if as_json:
         echo_json(res.to_dict())
         return
@@ -79,6 +83,8 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
         click.echo(f"  {src}: {d['count']} frames, {d['failures']} failed; a "
                    f"{_mean_std(d, 'a_mm', ' mm')}, delta {_mean_std(d, 'delta_mm', ' mm')}, "
                    f"theta {_mean_std(d, 'theta_deg', ' deg')}")
+    if plot:
+        click.echo(f"figure: {res.out_dir / 'summary.png'}")
 
 
 def _mean_std(d: dict, key: str, unit: str) -> str:

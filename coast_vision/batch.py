@@ -9,7 +9,11 @@ overlay), and writes into the output folder
   errors, turn, mm_per_px, status ("ok" or "error"), message, overlay;
 * ``overlays/`` - one PNG per frame (the path drawn on it, or the reason it failed);
 * ``summary.json`` - per source: count, failures, mean and std of a, delta and theta (and the
-  coefficient of variation of delta), plus the settings used.
+  coefficient of variation of delta), plus the settings used;
+* ``summary.png`` - with ``plot=True``: a, delta and theta of every frame against its index, one
+  row of panels per source (:func:`coast_vision.plots.batch.plot_batch`).
+
+:func:`read_results` reads a ``results.csv`` back into rows (to plot or compare batches later).
 
 A frame that fails is a row with status "error" and the message of the error; the batch goes
 on. A row with status "ok" carries a message only when its entry is a guess (no start point
@@ -335,6 +339,48 @@ def _csv_text(rows: Sequence[BatchRow]) -> str:
     return buf.getvalue()
 
 
+def read_results(path: str | os.PathLike) -> tuple[BatchRow, ...]:
+    """The rows of a batch's ``results.csv`` (or of the batch folder holding it).
+
+    Parameters
+    ----------
+    path : path-like
+        ``results.csv`` or the folder :func:`run_batch` wrote.
+
+    Returns
+    -------
+    tuple of BatchRow
+        In the file's order; empty numbers read as NaN.
+
+    Raises
+    ------
+    CoastError
+        No such file, or a file whose header is not a batch's (it names the columns missing).
+    """
+    p = Path(path)
+    if p.is_dir():
+        p = p / "results.csv"
+    if not p.is_file():
+        raise CoastError(f"{p}: no such file; give a batch folder or its results.csv")
+    with p.open(newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        missing = [c for c in COLUMNS if c not in (reader.fieldnames or ())]
+        if missing:
+            raise CoastError(f"{p}: not a batch's results.csv (no column {', '.join(missing)})")
+        rows = []
+        for i, rec in enumerate(reader, start=2):
+            try:
+                rows.append(BatchRow(
+                    rec["source"], int(rec["frame"]),
+                    *(float(rec[c]) if rec[c] != "" else math.nan for c in COLUMNS[2:8]),
+                    rec["turn"],
+                    float(rec["mm_per_px"]) if rec["mm_per_px"] != "" else math.nan,
+                    rec["status"], rec["message"], rec["overlay"]))
+            except ValueError as exc:
+                raise CoastError(f"{p}, line {i}: {exc}") from None
+    return tuple(rows)
+
+
 def _prepare_out(out_dir: Path) -> Path:
     out_dir = out_dir.resolve()
     if out_dir.exists():
@@ -425,7 +471,7 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
               settings: Any = None, start_px: tuple[float, float] | None = None,
               roi: tuple[int, int, int, int] | None = None, overlays: bool = True,
               overlay_min_px: int = 0, overlay_max_px: int = 320, overlay_format: str = "png",
-              chunk_frames: int = 4,
+              chunk_frames: int = 4, plot: bool = False,
               progress: Callable[[int, int, BatchRow], None] | None = None) -> BatchResult:
     """Extract the path from every frame of every source; write results, overlays, summary.
 
@@ -456,6 +502,9 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
         Overlay file format (see :data:`OVERLAY_FORMATS`; default "png").
     chunk_frames : int
         Frames of a multi-frame file per task.
+    plot : bool
+        Also write ``summary.png`` (:func:`~coast_vision.plots.batch.plot_batch`; default
+        False: matplotlib adds about a second to a batch).
     progress : callable(done, total, row), optional
         Called in this process after each frame.
 
@@ -541,6 +590,10 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
                    "roi": list(roi) if roi else None}
         write_text_atomic(tmp / "results.csv", _csv_text(rows))
         write_json_atomic(tmp / "summary.json", summary)
+        if plot:
+            from .plots.batch import plot_batch
+
+            plot_batch(rows, tmp / "summary.png")
         _swap(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -12,7 +12,7 @@ import numpy as np
 import pydicom
 import pytest
 
-from coast_vision.batch import COLUMNS, expand_sources, run_batch
+from coast_vision.batch import COLUMNS, BatchRow, expand_sources, read_results, run_batch
 from coast_vision.errors import CoastError, FrameReadError
 from coast_vision.sample_images import sample_path
 from coast_vision.sim.carm import write_dicom
@@ -170,3 +170,72 @@ def test_a_guessed_entry_is_an_ok_row_with_a_message(tmp_path):
     run_batch([d], tmp_path / "out", mm_per_px=t["mm_per_px"], start_px=t["start_px"],
               overlays=False)
     assert [r["message"] for r in _rows(tmp_path / "out")] == ["", ""]
+
+
+def test_read_results_gives_back_the_rows(folder, tmp_path):
+    """results.csv read back: the same rows (numbers to the 6 digits written, NaN where a frame
+    failed), from the folder or the file; a file that is not a batch's names what is missing."""
+    out = tmp_path / "out"
+    res = run_batch([folder], out, mm_per_px=TRUTH["mm_per_px"], overlays=False)
+    back = read_results(out)
+    assert back == read_results(out / "results.csv")
+    assert [(r.source, r.frame, r.status, r.message, r.turn) for r in back] == \
+        [(r.source, r.frame, r.status, r.message, r.turn) for r in res.rows]
+    for a, b in zip(back, res.rows, strict=True):
+        for key in ("a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
+                    "theta_std_deg", "mm_per_px"):
+            x, y = getattr(a, key), getattr(b, key)
+            assert (np.isnan(x) and np.isnan(y)) or x == pytest.approx(y, rel=1e-5), key
+    assert sum(np.isnan(r.delta_mm) for r in back) == 1  # the vessel-less frame
+    bad = tmp_path / "other.csv"
+    bad.write_text("source,frame\nx,1\n")
+    with pytest.raises(CoastError, match="no column a_mm"):
+        read_results(bad)
+    with pytest.raises(CoastError, match="no such file"):
+        read_results(tmp_path / "nothing")
+
+
+def _rows_for_plot(n_bad):
+    """Nine frames of one source: results around delta 12 mm, frame 4 a guessed entry, the last
+    ``n_bad`` failed."""
+    rng = np.random.default_rng(3)
+    rows = []
+    for i in range(9):
+        if i >= 9 - n_bad:
+            rows.append(BatchRow("IM6.dcm", i, *[np.nan] * 6, "", 0.3, "error", "no vessel", ""))
+            continue
+        rows.append(BatchRow("IM6.dcm", i, 6.7 + rng.normal(0, 0.1), 11.8 + rng.normal(0, 0.1),
+                             74 + rng.normal(0, 1), 0.3, 0.2, 5.0, "left", 0.3, "ok",
+                             "a guess" if i == 4 else "", ""))
+    return rows
+
+
+def _red_pixels(png):
+    img = cv2.imread(str(png))
+    b, g, r = (img[:, :, k].astype(int) for k in range(3))
+    return int(np.count_nonzero((r > 180) & (g < 90) & (b < 90)))
+
+
+def test_plot_batch_marks_the_failed_frames(tmp_path):
+    """The batch figure: one row of three panels; failed frames are red crosses (none drawn
+    when every frame gave a result), a source with no result still gets its row."""
+    from coast_vision.plots.batch import plot_batch
+
+    ok = plot_batch(_rows_for_plot(0), tmp_path / "ok.png")
+    two = plot_batch(_rows_for_plot(2), tmp_path / "two.png")
+    assert ok == tmp_path / "ok.png"
+    assert _red_pixels(ok) == 0
+    assert _red_pixels(two) > 50  # two crosses in each of three panels (and the legend's)
+    all_bad = [BatchRow("x.png", 0, *[np.nan] * 6, "", 0.3, "error", "no vessel", "")]
+    img_one = cv2.imread(str(plot_batch(_rows_for_plot(0) + all_bad, tmp_path / "2src.png")))
+    assert img_one.shape[0] > cv2.imread(str(ok)).shape[0]  # a second row of panels
+    with pytest.raises(ValueError, match="no batch rows"):
+        plot_batch([], tmp_path / "none.png")
+
+
+def test_run_batch_writes_the_figure_only_when_asked(folder, tmp_path):
+    run_batch([folder], tmp_path / "a", mm_per_px=TRUTH["mm_per_px"], overlays=False)
+    assert not (tmp_path / "a" / "summary.png").exists()
+    run_batch([folder], tmp_path / "b", mm_per_px=TRUTH["mm_per_px"], overlays=False, plot=True)
+    assert cv2.imread(str(tmp_path / "b" / "summary.png")) is not None
+    assert _red_pixels(tmp_path / "b" / "summary.png") > 0  # the vessel-less frame failed

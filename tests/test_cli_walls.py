@@ -140,6 +140,17 @@ def test_batch_cli_overlay_format_jpg(tmp_path):
     assert r.exit_code == 2
 
 
+def test_batch_cli_plot(tmp_path):
+    import cv2
+
+    out = tmp_path / "out"
+    r = run("batch", SEED, sample_path("carm", "empty_fov.png"), "--out", out,
+            "--mm-per-px", "0.35", "--no-overlays", "--plot", "--quiet")
+    assert r.exit_code == 0, r.output
+    assert cv2.imread(str(out / "summary.png")) is not None
+    assert str(out / "summary.png") in r.stdout
+
+
 def test_batch_cli_errors(tmp_path):
     r = run("batch", "--out", tmp_path / "o")
     assert r.exit_code == 2
