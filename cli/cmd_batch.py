@@ -34,8 +34,8 @@ from coast_vision.cli._common import echo_json, parse_floats, parse_xy, progress
                                       "size, with faint ringing around the drawn lines.")
 @click.option("--plot", is_flag=True,
               help="Also write DIR/summary.png: a, delta and theta of every frame against its "
-                   "index, one row per source, failures and guessed entries marked (about a "
-                   "second more).")
+                   "index, one row per multi-frame file or folder, failures and guessed entries "
+                   "marked (about a second more).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 @click.option("--quiet", is_flag=True, help="No per-frame progress on stderr.")
 def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str | None,

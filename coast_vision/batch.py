@@ -11,7 +11,7 @@ overlay), and writes into the output folder
 * ``summary.json`` - per source: count, failures, mean and std of a, delta and theta (and the
   coefficient of variation of delta), plus the settings used;
 * ``summary.png`` - with ``plot=True``: a, delta and theta of every frame against its index, one
-  row of panels per source (:func:`coast_vision.plots.batch.plot_batch`).
+  row of panels per multi-frame file or folder (:func:`coast_vision.plots.batch.plot_batch`).
 
 :func:`read_results` reads a ``results.csv`` back into rows (to plot or compare batches later).
 

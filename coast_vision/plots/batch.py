@@ -21,10 +21,10 @@ import numpy as np
 
 from ..io import save_figure_atomic
 
-__all__ = ["plot_batch", "MAX_SOURCES"]
+__all__ = ["plot_batch", "MAX_SERIES"]
 
 #: Series drawn (one row of panels each); the title says how many more there are.
-MAX_SOURCES = 8
+MAX_SERIES = 8
 
 _PARAMS = (("a_mm", "a_std_mm", "a (mm)"), ("delta_mm", "delta_std_mm", "delta (mm)"),
            ("theta_deg", "theta_std_deg", "theta (deg)"))
@@ -64,7 +64,7 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
     std of the series' results, and the panel titles give delta's coefficient of variation.
     A multi-frame source is one series (x: frame index); single-frame files are one series per
     folder (x: their order in the rows, which :func:`~coast_vision.batch.run_batch` writes in
-    natural order). At most :data:`MAX_SOURCES` series are drawn.
+    natural order). At most :data:`MAX_SERIES` series are drawn.
     """
     from matplotlib.ticker import MaxNLocator
 
@@ -75,7 +75,7 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
     plt = _mpl()
     series = _series(rows)
     names = list(series)
-    shown = names[:MAX_SOURCES]
+    shown = names[:MAX_SERIES]
     fig, axes = plt.subplots(len(shown), 3, figsize=(13, 2.4 * len(shown) + 1.1), squeeze=False,
                              constrained_layout=True)
     for i, key in enumerate(shown):
@@ -165,4 +165,3 @@ def _short(source: str, width: int = 28) -> str:
     name = (Path(source).name + os.sep if source.endswith(os.sep) else Path(source).name) \
         or str(source)
     return name if len(name) <= width else "..." + name[-(width - 3):]
-
