@@ -1426,7 +1426,8 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     r = _robust_line(p[near_in], thr, settings.min_line_points)
     if r is None:
         raise NoVesselFound(f"a wall has no straight part ({np.count_nonzero(near_in)} points near "
-                            f"its entry heading); the vessel may be all curve in this view")
+                            f"its entry heading); the vessel may be all curve in this view: give "
+                            "--roi that takes in the straight before the bend, or --start on it")
     line, _ = r
     # a second heading peak is an exit straight only at the end of the turn: few headings
     # beyond it (else it is a dense stretch of the arc itself)
@@ -1444,7 +1445,9 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     else:
         far = d_in[np.abs(d_in) > 2 * tol]
         if far.size < settings.min_arc_points:
-            raise NoVesselFound("a wall has no curved part: its edge headings do not turn")
+            raise NoVesselFound("a wall has no curved part: its edge headings do not turn (the "
+                                "vessel found is straight here, or its bend's edges were not "
+                                "found); give --roi around the bend")
         span = float(np.sign(_quantile(far, 50))) * _quantile(np.abs(far), 95)
     sgn = 1.0 if span > 0 else -1.0
     dd = d_in * sgn
@@ -1479,7 +1482,8 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
             rc = None
     if rc is None:
         raise NoVesselFound(f"a wall has no arc: {np.count_nonzero(arc_sel)} points on its "
-                            "curved part do not fit a circle")
+                            "curved part do not fit a circle (noise, or another edge crossing "
+                            "the bend); try --roi around the bend or another frame")
     circ = None  # the reported fit: geometric, made in the last refinement
     geom = (rc[0].center_x, rc[0].center_y, rc[0].radius)  # the circle the pieces are cut by
     # geometric refinement: assign points to the pieces in travel order
@@ -1703,7 +1707,9 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     all_edges = np.column_stack([xs + ox, ys + oy]).astype(np.int32)
     if xs.size == 0:
         raise NoVesselFound(f"no vessel: no edge chain of >= {s.min_chain_px} px in the field "
-                            f"of view (contrast {contrast:.0f} gray levels, {polarity})")
+                            f"of view (contrast {contrast:.0f} gray levels, {polarity}); check "
+                            "--roi, or lower canny_low and canny_high ([walls] settings) for a "
+                            "faint vessel")
     chain_img = np.zeros((h, w), np.uint8)
     chain_img[ys, xs] = 1
 
@@ -1712,7 +1718,8 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     if np.count_nonzero(outer) < 2 * s.min_arc_points:
         raise NoVesselFound(f"no vessel: {n_chains} edge chains but only {np.count_nonzero(outer)} "
                             "edge pixels look like an outer wall (background outside, vessel "
-                            "inside)")
+                            "inside); check mm/px (the wall and vessel sizes are in mm) and "
+                            "--roi")
     xo, yo, lo, nxo, nyo = xs[outer], ys[outer], lbl[outer], nx[outer], ny[outer]
 
     # 6. pair the walls
@@ -1743,7 +1750,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     if min(np.count_nonzero(side), np.count_nonzero(~side)) < s.min_arc_points:
         raise NoVesselFound(f"only one wall: {np.count_nonzero(side)} and "
                             f"{np.count_nonzero(~side)} outer wall pixels on the two sides of "
-                            "the vessel")
+                            "the vessel; widen --roi to take in both walls")
 
     # 7. split and fit each wall
     walls_pts, walls_psi, steps = [], [], []
@@ -1763,7 +1770,8 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                           max(6, int(round(2 * s.min_line_points / max(steps)))))
     if not peaks:
         raise NoVesselFound("no straight part: the wall headings have no end with a straight "
-                            "stretch (the vessel may be all curve in this view)")
+                            "stretch (the vessel may be all curve in this view); give --roi "
+                            "that takes in the straight before the bend, or --start on it")
     # entry: nearest the start point when given, else the straight with more points
     entry = 0
     if len(peaks) > 1:
@@ -2018,10 +2026,11 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     if sep > tol_c or not (0.5 * width_px <= wr <= 1.6 * width_px + 4):
         raise _ArcsDisagree(
             f"the two outer-wall arcs disagree (centres {sep:.0f} px apart, radii differ by "
-            f"{wr:.0f} px for a vessel {width_px:.0f} px wide); the walls are not one vessel's")
+            f"{wr:.0f} px for a vessel {width_px:.0f} px wide); the walls are not one vessel's: "
+            "give --roi around one vessel's bend, or --start on its straight")
     if not (math.radians(2.0) < theta < math.radians(175.0)):
         raise NoVesselFound(f"the vessel turns {math.degrees(theta):.1f} deg: not a bend "
-                            "this stage can read")
+                            "this stage can read (it reads 2-175 deg)")
 
     # without an exit straight theta is the direction at the arcs' last wall points; when the
     # walls stop soon after them but the vessel runs on along the same circle (all in view, on

@@ -64,3 +64,14 @@ def test_im6_every_frame_and_delta_cv_within_one_percent():
     assert np.all(np.abs(d - np.median(d)) < 0.05 * np.median(d))
     assert d.std(ddof=1) / d.mean() <= 0.01
     assert {e.turn for _, e, _ in rows} == {"left"}
+
+
+def test_a_whole_tree_phantom_frame_says_to_give_an_roi():
+    """Without an ROI the frame holds a tree of tubes; the walls paired do not belong to one
+    bend, and the error says what to give (an ROI around one bend, or a start point)."""
+    from coast_vision.errors import NoVesselFound
+    from coast_vision.walls import extract_path
+
+    fr = next(iter(read_frames(FOLDER / "IM8.dcm", frames=[3])))
+    with pytest.raises(NoVesselFound, match=r"give --roi around one vessel's bend"):
+        extract_path(fr.image, mm_per_px=fr.mm_per_px)

@@ -137,6 +137,19 @@ def test_only_one_wall_in_view_is_an_error():
         extract_path(img, mm_per_px=t["mm_per_px"], roi=(x, 420, x + 60, 600))
 
 
+def test_a_straight_vessel_is_an_error_that_says_what_to_do():
+    """A vessel with no bend in view (0.5 deg): no curved part, and the message says to give an
+    ROI around a bend; a wrong pixel size (10x) gives no pair of walls and says to check it."""
+    img, t = carm.render(a_mm=40, delta_mm=150, theta_deg=0.5, turn="left", mm_per_px=0.35,
+                         seed=1, size_px=640)
+    with pytest.raises(NoVesselFound, match=r"no curved part.*give --roi around the bend"):
+        extract_path(img, mm_per_px=0.35)
+    img, t = carm.render(a_mm=40, delta_mm=150, theta_deg=40, turn="left", mm_per_px=0.35,
+                         seed=3, size_px=640)
+    with pytest.raises(NoVesselFound, match=r"one wall.*check mm/px"):
+        extract_path(img, mm_per_px=3.5)
+
+
 def test_two_equally_good_vessels_is_an_error():
     kw = dict(a_mm=30, delta_mm=100, theta_deg=40, turn="left", mm_per_px=0.3, size_px=640,
               heading_deg=-90.0, exit_mm=20.0, text=False)
