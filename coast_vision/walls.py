@@ -49,7 +49,9 @@ Steps (one function each, in this order)
    the vessel; the pair of chains with the most votes is the vessel (chains of one side split by
    a gap or a branch are merged, and so are facing pairs as wide as the vessel that continue
    its chains along the wall across gaps of up to 2.5 widths: a wall broken into pieces where
-   its edge is weak); a second, disjoint pair nearly as good is an ambiguity. Wall
+   its edge is weak; when the best pair is one chain facing itself, a branch's rounded end,
+   vessels grown from the next, clearly wider pairs are weighed against it by their votes); a
+   second, disjoint pair nearly as good is an ambiguity. Wall
    points that do not face the other wall at the vessel's width (a narrower side branch, the
    vessel's rounded end) are dropped, and :func:`_split_sides` assigns the rest to the two
    walls by the direction of their normals.
@@ -1055,32 +1057,59 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     def pair_width(p: int, q: int) -> float:
         return _quantile(jhit[key == p * big + q], 50)
 
-    members = {pairs[0][0], pairs[0][1]}
-    width0 = pair_width(pairs[0][0], pairs[0][1])
     ends = _ChainEnds(xs, ys, lbl, nx, ny)
-    # gaps of up to 2.5 vessel widths along a wall (two, then 2.5 and 3 and 4 were compared on
-    # path_stress seeds 7, 11, 13 and 17: 2.5 read five more frames of 1,800 than two, which
-    # had raised; three added a reversed reading, four nothing more; none turned silent)
-    gap = 2.5 * width0
-    for _ in range(8):
-        # chains that face the vessel's chains belong to it (gaps, branches), and so does a
-        # facing pair as wide as the vessel of which one chain continues one of the vessel's:
-        # a wall broken where its edge is weak comes in pieces that face each other, not the
-        # vessel's chains (a chain that faces itself, around a vessel's rounded end, joins only
-        # by facing)
-        grown = False
-        for p, q, c in pairs:
-            if c < settings.min_votes:
+
+    def grow(seed: tuple[int, int, int]) -> tuple[set[int], int]:
+        """The vessel grown from one pair of chains, and its votes."""
+        members = {seed[0], seed[1]}
+        width0 = pair_width(seed[0], seed[1])
+        # gaps of up to 2.5 vessel widths along a wall (two, then 2.5 and 3 and 4 were
+        # compared on path_stress seeds 7, 11, 13 and 17: 2.5 read five more frames of 1,800
+        # than two, which had raised; three added a reversed reading, four nothing more; none
+        # turned silent)
+        gap = 2.5 * width0
+        for _ in range(8):
+            # chains that face the vessel's chains belong to it (gaps, branches), and so does a
+            # facing pair as wide as the vessel of which one chain continues one of the
+            # vessel's: a wall broken where its edge is weak comes in pieces that face each
+            # other, not the vessel's chains (a chain that faces itself, around a vessel's
+            # rounded end, joins only by facing)
+            grown = False
+            for p, q, c in pairs:
+                if c < settings.min_votes:
+                    break
+                pin, qin = p in members, q in members
+                if (pin != qin) or (
+                        not pin and p != q
+                        and abs(pair_width(p, q) - width0) <= 0.25 * width0 + 1.5
+                        and (ends.continues(p, members, gap) or ends.continues(q, members, gap))):
+                    members |= {p, q}
+                    grown = True
+            if not grown:
                 break
-            pin, qin = p in members, q in members
-            if (pin != qin) or (
-                    not pin and p != q
-                    and abs(pair_width(p, q) - width0) <= 0.25 * width0 + 1.5
-                    and (ends.continues(p, members, gap) or ends.continues(q, members, gap))):
-                members |= {p, q}
-                grown = True
-        if not grown:
-            break
+        return members, sum(c for p, q, c in pairs if p in members and q in members)
+
+    # the vessel is grown from the pair with the most votes. When that pair is one chain facing
+    # itself (around a rounded end) it may be a side branch's end: a large vessel whose walls
+    # Canny broke into many pieces splits its votes over many pairs, each of which the branch
+    # end outvotes (path_stress: a 14.6 mm vessel read from its 7 mm branch, "no curved part").
+    # Then the vessels grown from the next three pairs are weighed too, if they are clearly
+    # wider (a branch is narrower than the vessel it leaves; the width test keeps a small
+    # tube whose own end faces itself, IM6's hook, from losing to the tubes around it), and the
+    # one with the most votes is the vessel
+    members, best = grow(pairs[0])
+    if pairs[0][0] == pairs[0][1]:
+        w_end = pair_width(pairs[0][0], pairs[0][1])
+        tried = [members]
+        for seed in pairs[1:4]:
+            if (seed[2] < settings.min_votes
+                    or any(seed[0] in m and seed[1] in m for m in tried)
+                    or pair_width(seed[0], seed[1]) < 1.5 * w_end + 3.0):
+                continue
+            m, v = grow(seed)
+            tried.append(m)
+            if v > best:
+                members, best = m, v
     votes = sum(c for p, q, c in pairs if p in members and q in members)
     second = 0
     for p, q, c in pairs:

@@ -844,6 +844,27 @@ def test_a_side_branch_is_not_joined_to_the_vessel_by_continuation():
     _reads_right_or_raises(img, t, with_start=False)
 
 
+def test_a_branch_end_facing_itself_does_not_outvote_a_broken_wide_vessel():
+    """The path_stress frame (seeded render, 'issue ranges', seed 7): a 14.6 mm vessel (77 px)
+    with thin walls in an inverted display, whose walls Canny broke into a dozen pieces, and a
+    side branch whose rounded end is one chain facing itself. That chain had the most votes
+    of any pair; grown from it the vessel was the branch (37 px wide) and the stage said "no
+    curved part". Grown from the next, wider pairs it has nearly twice the votes, and the stage
+    reads the bend."""
+    img, t = carm.render(a_mm=37.1513366313423, delta_mm=86.75690695235326,
+                         theta_deg=45.018540219069905, turn="right",
+                         mm_per_px=0.19072480080167123, seed=5135, size_px=1024,
+                         heading_deg=71.79609963737101, exit_mm=39.67559570303857,
+                         photons=1500.0, branch=True, inverted=True, text=True,
+                         vessel_diameter_mm=14.60828532586816, wall_mm=0.8510915571900675,
+                         require_in_view_mm=10.0)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.02)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=2.0)
+    assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
+    assert e.width_mm == pytest.approx(t["vessel_diameter_mm"], rel=0.15)
+
+
 def test_a_few_exit_edges_where_the_bend_breaks_off_give_no_short_theta():
     """The path_stress frame (seeded render, 'issue ranges', seed 11): a bend whose edges break
     off 60-70 deg into its 88, a few pieces beyond. Joining pieces across gaps of one vessel
