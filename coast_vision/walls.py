@@ -1110,7 +1110,7 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
             tried.append(m)
             if v > best:
                 members, best = m, v
-    votes = sum(c for p, q, c in pairs if p in members and q in members)
+    votes = best
     second = 0
     for p, q, c in pairs:
         if p not in members and q not in members:
@@ -1337,6 +1337,10 @@ def _end_headings(psi: np.ndarray, tol_deg: float, min_points: int) -> list[floa
     return [h for _, h in ends]
 
 
+#: What the errors of a wall without a straight part say to do.
+_NO_STRAIGHT_HINT = "give --roi that takes in the straight before the bend, or --start on it"
+
+
 def _angdiff(a, b):
     """a - b wrapped to (-180, 180] degrees."""
     return (np.asarray(a) - b + 180.0) % 360.0 - 180.0
@@ -1455,8 +1459,8 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     r = _robust_line(p[near_in], thr, settings.min_line_points)
     if r is None:
         raise NoVesselFound(f"a wall has no straight part ({np.count_nonzero(near_in)} points near "
-                            f"its entry heading); the vessel may be all curve in this view: give "
-                            "--roi that takes in the straight before the bend, or --start on it")
+                            f"its entry heading); the vessel may be all curve in this view: "
+                            f"{_NO_STRAIGHT_HINT}")
     line, _ = r
     # a second heading peak is an exit straight only at the end of the turn: few headings
     # beyond it (else it is a dense stretch of the arc itself)
@@ -1799,8 +1803,8 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                           max(6, int(round(2 * s.min_line_points / max(steps)))))
     if not peaks:
         raise NoVesselFound("no straight part: the wall headings have no end with a straight "
-                            "stretch (the vessel may be all curve in this view); give --roi "
-                            "that takes in the straight before the bend, or --start on it")
+                            "stretch (the vessel may be all curve in this view); "
+                            f"{_NO_STRAIGHT_HINT}")
     # entry: nearest the start point when given, else the straight with more points
     entry = 0
     if len(peaks) > 1:
