@@ -25,10 +25,10 @@ def _load(name):
     return img, truth
 
 
-def _check(e: PathEstimate, t, *, a_key="a_mm", a_tol=1.0):
+def _check(e: PathEstimate, t, *, a_key="a_mm", a_tol=1.0, delta_rel=0.015, theta_tol=1.0):
     assert e.turn == t["turn"]
-    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.015)
-    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=delta_rel)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=theta_tol)
     assert e.a_mm == pytest.approx(t[a_key], abs=a_tol)
 
 
@@ -859,9 +859,7 @@ def test_a_branch_end_facing_itself_does_not_outvote_a_broken_wide_vessel():
                          vessel_diameter_mm=14.60828532586816, wall_mm=0.8510915571900675,
                          require_in_view_mm=10.0)
     e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
-    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.02)
-    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=2.0)
-    assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
+    _check(e, t, theta_tol=2.0)
     assert e.width_mm == pytest.approx(t["vessel_diameter_mm"], rel=0.15)
 
 
@@ -880,9 +878,7 @@ def test_a_few_exit_edges_where_the_bend_breaks_off_give_no_short_theta():
                          vessel_diameter_mm=11.562376855949042, wall_mm=1.3303381624864228,
                          require_in_view_mm=10.0)
     e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
-    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.02)
-    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
-    assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
+    _check(e, t, theta_tol=1.5)
 
 
 def test_wall_pieces_two_widths_apart_join_the_vessel():
@@ -897,10 +893,7 @@ def test_wall_pieces_two_widths_apart_join_the_vessel():
                          photons=300.0, branch=True, text=False,
                          vessel_diameter_mm=6.20145376908588, wall_mm=1.6585757171833235,
                          require_in_view_mm=10.0)
-    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
-    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.02)
-    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
-    assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
+    _check(extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"]), t)
 
 
 def test_a_thin_walled_bend_broken_into_pieces_reads_its_whole_turn():
