@@ -203,7 +203,30 @@ def main() -> int:
                 write_overlay(
                     docs / f"real_{name.lower()}_overlay.png", frames[first[0]], roi, first[1]
                 )
+    if args.write_docs:
+        write_junction_figure(folder / "IM6.dcm",
+                              Path(__file__).resolve().parents[1] / "docs"
+                              / "real_im6_junction_batch.png")
     return 0 if ok_all else 1
+
+
+#: An IM6 box shifted 5 px right and down, which takes in the junction of the hook with a
+#: thicker tube (docs/real_frames.md): some frames read a second path there.
+JUNCTION_ROI = (35, 135, 165, 255)
+
+
+def write_junction_figure(path_dcm: Path, dest: Path) -> None:
+    """``coast batch --plot`` of IM6 at :data:`JUNCTION_ROI`: the batch figure of a run that
+    reads two different paths."""
+    import shutil
+    import tempfile
+
+    from coast_vision.batch import run_batch
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run_batch([path_dcm], Path(tmp) / "out", settings=TUBE_SETTINGS, roi=JUNCTION_ROI,
+                  overlays=False, plot=True)
+        shutil.copyfile(Path(tmp) / "out" / "summary.png", dest)
 
 
 if __name__ == "__main__":

@@ -95,8 +95,9 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
             if v.size:
                 ax.errorbar(xs, v, yerr=np.where(np.isfinite(sd), sd, 0.0), fmt="none",
                             ecolor=_OK, elinewidth=1.0, alpha=0.6, zorder=2)
-                ax.plot(xs[~guessed], v[~guessed], "o", color=_OK, ms=4, zorder=3,
-                        label="result (+- its std)")
+                if not guessed.all():
+                    ax.plot(xs[~guessed], v[~guessed], "o", color=_OK, ms=4, zorder=3,
+                            label="result (+- its std)")
                 if guessed.any():
                     ax.plot(xs[guessed], v[guessed], "o", mfc="white", mec=_OK, ms=5,
                             zorder=3, label="entry a guess (no start point)")
