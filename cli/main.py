@@ -8,7 +8,6 @@ import sys
 
 import click
 
-from coast_vision import __version__
 from coast_vision.errors import CoastError
 
 
@@ -23,8 +22,20 @@ class CoastGroup(click.Group):
             ctx.exit(1)
 
 
+def _print_version(ctx: click.Context, _param: click.Parameter, value: bool) -> None:
+    # the version is looked up only when asked for (importlib.metadata costs about 25 ms at
+    # every start, and each batch worker imports this module again)
+    if not value or ctx.resilient_parsing:
+        return
+    import coast_vision
+
+    click.echo(f"coast, version {coast_vision.__version__}")
+    ctx.exit()
+
+
 @click.group(cls=CoastGroup, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, prog_name="coast")
+@click.option("--version", is_flag=True, expose_value=False, is_eager=True,
+              callback=_print_version, help="Show the version and exit.")
 def cli() -> None:
     """coast-vision: C-arm frames to follow-the-leader plans for the COAST guidewire robot.
 

@@ -15,15 +15,24 @@ top-left pixel.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
 from .errors import CoastError
 from .fitting import CircleFit, LineFit, fit_circle, fit_circle_ransac, fit_line
 
-try:
-    __version__ = version("coast-vision")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+
+def __getattr__(name: str):
+    # __version__ on first use: importlib.metadata costs about 25 ms, which every process
+    # (the CLI, each batch worker) would pay on import
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            v = version("coast-vision")
+        except PackageNotFoundError:  # running from a source tree that is not installed
+            v = "0.0.0+unknown"
+        globals()["__version__"] = v
+        return v
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "CoastError",
