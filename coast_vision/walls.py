@@ -1484,7 +1484,13 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         span = float(np.sign(_quantile(far, 50))) * _quantile(np.abs(far), 95)
     sgn = 1.0 if span > 0 else -1.0
     dd = d_in * sgn
-    arc_sel = (dd > 1.5 * tol) & (dd < abs(span) - (1.5 * tol if pk_out is not None else 0))
+    # the arc's points are the headings a margin inside the two straights' (whose headings
+    # scatter by about the tolerance). On a gentle bend 1.5 tolerances at each end leave few
+    # of them (a 21 deg bend: 9 of its 21 deg; path_stress raised "arcs disagree" there), so
+    # the margin is at most a quarter of the turn (a third and a fifth were compared on
+    # path_stress seeds 7, 11, 13, 17: a fifth read more frames but added a silent one)
+    mg = min(1.5 * tol, 0.25 * abs(span))
+    arc_sel = (dd > mg) & (dd < abs(span) - (mg if pk_out is not None else 0))
     rc = None
     if center_hint is not None and np.count_nonzero(arc_sel) >= settings.min_arc_points:
         q = p[arc_sel]

@@ -863,6 +863,21 @@ def test_a_branch_end_facing_itself_does_not_outvote_a_broken_wide_vessel():
     assert e.width_mm == pytest.approx(t["vessel_diameter_mm"], rel=0.15)
 
 
+def test_a_gentle_bend_keeps_enough_arc_points():
+    """The path_stress frame (seeded render, 'issue ranges', seed 17): a 21 deg bend of a 6.8 mm
+    vessel. With 6 deg of heading left out at each end of the turn the first arc fit had 9 deg of
+    points and the walls' arcs disagreed; with at most a quarter of the turn left out at each end
+    the stage reads the bend."""
+    img, t = carm.render(a_mm=20.264166188445746, delta_mm=211.08857543998406,
+                         theta_deg=21.356338038631485, turn="left",
+                         mm_per_px=0.31853837792791106, seed=5050, size_px=640,
+                         heading_deg=-175.4166691573732, exit_mm=33.722073702320316,
+                         photons=4000.0, guidewire=True, text=True,
+                         vessel_diameter_mm=6.849059367446332, wall_mm=1.6558710550595064,
+                         require_in_view_mm=10.0)
+    _check(extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"]), t)
+
+
 def test_a_few_exit_edges_where_the_bend_breaks_off_give_no_short_theta():
     """The path_stress frame (seeded render, 'issue ranges', seed 11): a bend whose edges break
     off 60-70 deg into its 88, a few pieces beyond. Joining pieces across gaps of one vessel
