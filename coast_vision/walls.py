@@ -94,6 +94,7 @@ delta, 0.5 for a and 0.6 for theta (0.67 if the stds are right) and a 95th perce
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, NamedTuple
@@ -1054,6 +1055,7 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     pairs = [(int(k // big), int(k % big), int(c))
              for k, c in zip(keys[order], counts[order], strict=True)]
 
+    @functools.cache  # asked again for the same pair by every sweep of grow() and each seed
     def pair_width(p: int, q: int) -> float:
         return _quantile(jhit[key == p * big + q], 50)
 
