@@ -40,7 +40,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -367,15 +367,16 @@ def read_results(path: str | os.PathLike) -> tuple[BatchRow, ...]:
         missing = [c for c in COLUMNS if c not in (reader.fieldnames or ())]
         if missing:
             raise CoastError(f"{p}: not a batch's results.csv (no column {', '.join(missing)})")
+        # each column back to its BatchRow field's type (an empty number is NaN, as written)
+        kinds = {f.name: f.type for f in fields(BatchRow)}
         rows = []
         for i, rec in enumerate(reader, start=2):
             try:
-                rows.append(BatchRow(
-                    rec["source"], int(rec["frame"]),
-                    *(float(rec[c]) if rec[c] != "" else math.nan for c in COLUMNS[2:8]),
-                    rec["turn"],
-                    float(rec["mm_per_px"]) if rec["mm_per_px"] != "" else math.nan,
-                    rec["status"], rec["message"], rec["overlay"]))
+                rows.append(BatchRow(**{
+                    c: (int(rec[c]) if kinds[c] == "int"
+                        else (float(rec[c]) if rec[c] != "" else math.nan)
+                        if kinds[c] == "float" else rec[c])
+                    for c in COLUMNS}))
             except ValueError as exc:
                 raise CoastError(f"{p}, line {i}: {exc}") from None
     return tuple(rows)
