@@ -46,6 +46,9 @@ TUBE_SETTINGS = {
     "fov_margin_px": 3,
     "probe_px": 2.0,
     "blur_sigma_px": 1.5,
+    # no second try at wider blurs: these tubes' edges are sharp, and a frame that fails here
+    # fails for its box (a cut exit, a junction), where a wider blur reads what else is in it
+    "soft_edge_blur_px": [],
     "heading_tolerance_deg": 6.0,
     "ransac_threshold_px": 1.5,
     "theta_agreement_deg": 8.0,

@@ -50,7 +50,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     roi_v = parse_floats(roi, 4, "--roi")
     if roi_v is not None and not (roi_v[0] < roi_v[2] and roi_v[1] < roi_v[3]):
         raise click.BadParameter("expected X0<X1 and Y0<Y1", param_hint="--roi")
-    settings = None
+    settings = WallSettings()
     if settings_file:
         table = load_toml(settings_file)
         table = table.get("walls", table)
@@ -98,6 +98,9 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         rows.append((f"{w.side} wall", f"R {w.radius_mm:.2f} +- {w.radius_std_mm:.2f} mm, rms "
                                        f"{w.rms_px:.2f} px, {w.n_points} arc + "
                                        f"{w.n_line_points} line points"))
+    if est.blur_sigma_px != settings.blur_sigma_px:
+        rows.append(("blur", f"{est.blur_sigma_px:g} px (soft wall edges: not readable at "
+                             f"{settings.blur_sigma_px:g} px)"))
     if overlay:
         rows.append(("overlay", overlay))
     width = max(len(k) for k, _ in rows)

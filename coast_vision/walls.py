@@ -81,6 +81,13 @@ Steps (one function each, in this order)
    second about the new first's (a short arc's first split can take in straight points and
    settle on a larger circle).
 
+When steps 3-8 cannot read the walls, they run again on the opacity blurred at each sigma of
+``soft_edge_blur_px`` in turn (2 and 3 px; the default blur is 1.5): the projected edge of a
+thick wall can be a ramp several pixels wide, across which the gradient is flat and Canny's
+maxima wander, breaking the walls into short chains. The first error is the one raised; a
+frame without contrast is not tried again. ``PathEstimate.blur_sigma_px`` says which blur read
+the frame.
+
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std``, half the distance
 between their centres and the edge locator's bias as a short arc magnifies it
 (``EDGE_SYSTEMATIC_PX``); ``a_std_mm`` the arcs' ``radius_std`` (a stand-in for the centre's
@@ -120,6 +127,13 @@ class WallSettings:
     ----------
     blur_sigma_px : float
         Gaussian sigma applied before Canny.
+    soft_edge_blur_px : tuple of float
+        Wider sigmas tried in turn when the walls cannot be read at ``blur_sigma_px`` (an error
+        after the contrast check). A thick wall's projected edge falls over several pixels as
+        a nearly linear ramp; across it the gradient is flat, Canny's maxima wander from row to
+        row and break the wall into chains shorter than ``min_chain_px`` (or into pieces
+        that no longer make one arc), and a wider blur rounds the ramp's gradient to one peak.
+        Frames read at ``blur_sigma_px`` are not affected. Empty: no second try.
     canny_low, canny_high : float
         Canny hysteresis thresholds (OpenCV Sobel units) on the opacity image, whose vessel core
         is scaled to about 200.
@@ -180,6 +194,7 @@ class WallSettings:
     """
 
     blur_sigma_px: float = 1.5
+    soft_edge_blur_px: tuple[float, ...] = (2.0, 3.0)
     canny_low: float = 20.0
     canny_high: float = 50.0
     polarity: str = "auto"
@@ -215,6 +230,9 @@ class WallSettings:
         if not 0 < self.canny_low <= self.canny_high:
             raise SettingsError("WallSettings needs 0 < canny_low <= canny_high, got "
                                 f"{self.canny_low}, {self.canny_high}")
+        if any(not b > 0 for b in self.soft_edge_blur_px):
+            raise SettingsError("WallSettings.soft_edge_blur_px must hold sigmas > 0, got "
+                                f"{list(self.soft_edge_blur_px)}")
         if self.blur_sigma_px < 0 or self.ransac_threshold_px <= 0:
             raise SettingsError("WallSettings.blur_sigma_px must be >= 0 and "
                                 "ransac_threshold_px > 0")
@@ -308,6 +326,9 @@ class PathEstimate:
         only there (the vessel begins inside the view behind the entry taken, but could not be
         read from the other side). The entry taken may be the exit, which reverses the path
         (turn, a and the start). Give ``start_px`` to choose.
+    blur_sigma_px : float
+        The blur the walls were read at: the settings' ``blur_sigma_px``, or one of their
+        ``soft_edge_blur_px`` when the walls could not be read at it (soft edges).
     edges_px : ndarray, shape (N, 2), int
         All Canny edge pixels after masking (for overlays), (x, y).
     """
@@ -329,6 +350,7 @@ class PathEstimate:
     mm_per_px: float
     exit_seen: bool
     entry_guessed: bool
+    blur_sigma_px: float
     edges_px: np.ndarray = field(repr=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -344,7 +366,7 @@ class PathEstimate:
             "tangent_px": [list(t) for t in self.tangent_px],
             "center_px": list(self.center_px), "heading_deg": self.heading_deg,
             "width_mm": self.width_mm, "exit_seen": self.exit_seen,
-            "entry_guessed": self.entry_guessed,
+            "entry_guessed": self.entry_guessed, "blur_sigma_px": self.blur_sigma_px,
         }
 
 
@@ -691,6 +713,10 @@ def _vessel_box(dev_s, fov_s, inner_s, f, full_shape, *, mm_per_px, settings):
     return (x0, y0, x1, y1)
 
 
+class _LowContrast(NoVesselFound):
+    """Nothing in the field of view has ``min_contrast`` (a wider blur would only lower it)."""
+
+
 def _opacity(gray8, box, bg_s, dev_s, valid, inner_s, f, polarity, settings):
     """The opacity image inside ``box`` (``valid`` is the box's) and the vessel contrast.
 
@@ -721,7 +747,7 @@ def _opacity(gray8, box, bg_s, dev_s, valid, inner_s, f, polarity, settings):
     base, top = _masked_percentiles(grid, inner_s, [50, 99.5])
     contrast = float(top - base)
     if contrast < settings.min_contrast:
-        raise NoVesselFound(
+        raise _LowContrast(
             f"no vessel: the strongest {polarity} structure in the field of view has "
             f"{contrast:.1f} gray levels of contrast (< min_contrast "
             f"{settings.min_contrast:g}); check the frame, the ROI or the polarity")
@@ -1710,8 +1736,6 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     ValueError
         ``mm_per_px`` not positive, or a bad ``roi``.
     """
-    import cv2
-
     s = settings or WallSettings()
     if not (mm_per_px and mm_per_px > 0 and math.isfinite(mm_per_px)):
         raise ValueError(f"mm_per_px must be a positive number, got {mm_per_px!r}")
@@ -1733,10 +1757,35 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     # the full-resolution steps only run in the box around what stands out from the background
     box = _vessel_box(dev_s, fov_s, inner_s, f, gray.shape, mm_per_px=mm_per_px, settings=s)
     fov, valid, inner, _ = _full_masks(gray, fov_s, inner_s, f, box, s)
+    ox, oy = ox + box[0], oy + box[1]
 
+    # 2-8 at the settings' blur; when the walls cannot be read there, at the wider blurs of
+    # soft_edge_blur_px (the first error is the one raised: it is about the user's settings)
+    first: NoVesselFound | None = None
+    for sigma in [s.blur_sigma_px] + [b for b in s.soft_edge_blur_px if b > s.blur_sigma_px]:
+        st = s if sigma == s.blur_sigma_px else replace(s, blur_sigma_px=sigma)
+        try:
+            return _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
+                              (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st)
+        except NoVesselFound as exc:
+            if first is None:
+                first = exc
+            if isinstance(exc, _LowContrast):
+                break  # a wider blur only lowers the contrast
+    assert first is not None
+    raise first
+
+
+def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, offset, *,
+               mm_per_px, start_px, settings) -> PathEstimate:
+    """Steps 2-8 of :func:`extract_path` in ``box`` (at ``offset`` in the frame), at the
+    settings' blur."""
+    import cv2
+
+    s = settings
+    ox, oy = offset
     # 2. contrast
     opac, contrast = _opacity(gray, box, bg_s, dev_s, valid, inner_s, f, polarity, s)
-    ox, oy = ox + box[0], oy + box[1]
     h, w = opac.shape
 
     # 3. Canny
@@ -2193,4 +2242,5 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         delta_std_mm=float(math.sqrt(delta_var) * mm_per_px),
         theta_std_deg=float(math.degrees(math.sqrt(theta_var))),
         width_mm=float(width * mm_per_px), mm_per_px=float(mm_per_px), exit_seen=exit_seen,
-        entry_guessed=entry_guessed, edges_px=edges_px)
+        entry_guessed=entry_guessed, blur_sigma_px=float(settings.blur_sigma_px),
+        edges_px=edges_px)

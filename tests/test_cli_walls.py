@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 
 import numpy as np
 import pytest
@@ -45,6 +46,22 @@ def test_walls_table_and_dicom_spacing():
     assert "PixelSpacing" in r.stdout
     for word in ("delta", "theta", "turn", "left wall", "right wall"):
         assert word in r.stdout
+
+
+def test_walls_table_says_when_soft_edges_took_a_wider_blur(tmp_path, soft_edged_frame):
+    import cv2
+
+    img, t = soft_edged_frame
+    png = tmp_path / "soft.png"
+    cv2.imwrite(str(png), img)
+    args = ("walls", png, "--mm-per-px", t["mm_per_px"], "--start",
+            f"{t['start_px'][0]},{t['start_px'][1]}")
+    r = run(*args)
+    assert r.exit_code == 0, r.output
+    assert re.search(r"^blur +2 px \(soft wall edges: not readable at 1\.5 px\)$", r.stdout,
+                     re.M)
+    assert json.loads(run(*args, "--json").stdout)["blur_sigma_px"] == 2.0
+    assert "blur" not in run("walls", SEED, "--mm-per-px", TRUTH["mm_per_px"]).stdout
 
 
 def test_walls_roi_option():

@@ -176,6 +176,55 @@ def test_settings_from_a_recipe_table():
         extract_path(img, mm_per_px=t["mm_per_px"], settings=WallSettings(min_contrast=250.0))
 
 
+def test_soft_wall_edges_are_read_at_a_wider_blur(soft_edged_frame):
+    img, t = soft_edged_frame
+    kw = dict(mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    with pytest.raises(NoVesselFound, match="no curved part"):
+        extract_path(img, **kw, settings=WallSettings(soft_edge_blur_px=()))
+    e = extract_path(img, **kw)
+    _check(e, t)
+    assert e.blur_sigma_px == 2.0 and e.to_dict()["blur_sigma_px"] == 2.0
+    # the first sigma that reads the walls is taken; sigmas at or below the settings' own are
+    # not tried again
+    assert extract_path(img, **kw, settings=WallSettings(soft_edge_blur_px=(1.0, 3.0))
+                        ).blur_sigma_px == 3.0
+    # a frame readable at the settings' blur is read there
+    img2, t2 = _load("seed_path")
+    assert extract_path(img2, mm_per_px=t2["mm_per_px"]).blur_sigma_px == 1.5
+    with pytest.raises(SettingsError, match="soft_edge_blur_px"):
+        WallSettings(soft_edge_blur_px=(2.0, 0.0))
+    s = settings_from_mapping(WallSettings, {"soft_edge_blur_px": [2, 4.5]})
+    assert s.soft_edge_blur_px == (2.0, 4.5)
+
+
+def test_a_frame_without_contrast_is_not_tried_at_wider_blurs(monkeypatch, soft_edged_frame):
+    import coast_vision.walls as W
+
+    calls = []
+    real = W._opacity
+
+    def counting(*a, **k):
+        calls.append(a[-1].blur_sigma_px)
+        return real(*a, **k)
+
+    monkeypatch.setattr(W, "_opacity", counting)
+    img, t = _load("seed_path")
+    with pytest.raises(NoVesselFound, match="gray levels of contrast"):
+        extract_path(img, mm_per_px=t["mm_per_px"], settings=WallSettings(min_contrast=250.0))
+    assert calls == [1.5]
+    # another error after the contrast check is tried at each wider sigma, and the first
+    # error (about the settings given) is the one raised
+    # (on the soft-edged frame, asking for 300 arc points: 1.5 finds too few outer-wall
+    # pixels, 2 and 3 too few on one arc); a sigma below the settings' own is skipped
+    calls.clear()
+    img, t = soft_edged_frame
+    with pytest.raises(NoVesselFound, match="look like an outer wall"):
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
+                     settings=WallSettings(soft_edge_blur_px=(0.5, 2.0, 3.0),
+                                           min_arc_points=300))
+    assert calls == [1.5, 2.0, 3.0]
+
+
 def test_bad_mm_per_px():
     with pytest.raises(ValueError, match="mm_per_px"):
         extract_path(np.zeros((50, 50), np.uint8), mm_per_px=0.0)
@@ -240,10 +289,13 @@ def test_without_a_start_the_other_straight_is_tried_when_the_first_cannot_be_sp
     assert other.turn == "right"
     assert other.delta_mm == pytest.approx(120, rel=0.015)
     assert other.theta_deg == pytest.approx(60, abs=1.0)
-    # with a start point given the entry is not guessed, and the failure is the answer
+    # with a start point given the entry is not guessed, and the failure is the answer (no
+    # wider blurs here: the second try at one would split the walls, the fault being the test's)
     tried.clear()
     with pytest.raises(NoVesselFound, match="made to fail"):
-        extract_path(img, mm_per_px=0.3, start_px=t["start_px"])
+        extract_path(img, mm_per_px=0.3, start_px=t["start_px"],
+                     settings=WallSettings(soft_edge_blur_px=()))
+    assert tried == [0]
 
 
 def test_downsample_is_the_4x4_block_mean_to_one_gray_level():

@@ -206,7 +206,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         f"delta = {e.delta_mm:7.2f} +- {e.delta_std_mm:.2f} mm",
         f"theta = {e.theta_deg:7.2f} +- {e.theta_std_deg:.2f} deg, turn {e.turn}",
         f"walls R = {', '.join(f'{w.radius_mm:.1f}' for w in e.walls)} mm, "
-        f"width {e.width_mm:.1f} mm, {e.mm_per_px:.4g} mm/px",
+        f"width {e.width_mm:.1f} mm, {e.mm_per_px:.4g} mm/px, blur {e.blur_sigma_px:g} px",
     ]
     _text_block(img, lines, (12, int(30 * sc / 0.8)), sc)
     leg = ["edges", "arc pts", "line pts", "fits", "centreline"]
