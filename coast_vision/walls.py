@@ -1722,10 +1722,13 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         Only this rectangle (pixels, inclusive-exclusive) is analysed; coordinates in the result
         stay in the full frame.
     settings : WallSettings, optional
+        Every threshold. When the walls cannot be read at ``blur_sigma_px``, the frame is tried
+        again at each of ``soft_edge_blur_px`` (see the module docstring).
 
     Returns
     -------
     PathEstimate
+        ``blur_sigma_px`` says which blur read it.
 
     Raises
     ------
