@@ -85,7 +85,7 @@ When steps 3-8 cannot read the walls, they run again on the opacity blurred at e
 ``soft_edge_blur_px`` in turn (2 and 3 px; the default blur is 1.5): the projected edge of a
 thick wall can be a ramp several pixels wide, across which the gradient is flat and Canny's
 maxima wander, breaking the walls into short chains. The first error is the one raised; a
-frame without contrast is not tried again. ``PathEstimate.blur_sigma_px`` says which blur read
+frame without contrast or with two equally good vessels is not tried again. ``PathEstimate.blur_sigma_px`` says which blur read
 the frame.
 
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std``, half the distance
@@ -129,7 +129,7 @@ class WallSettings:
         Gaussian sigma applied before Canny.
     soft_edge_blur_px : tuple of float
         Wider sigmas tried in turn when the walls cannot be read at ``blur_sigma_px`` (an error
-        after the contrast check). A thick wall's projected edge falls over several pixels as
+        after the contrast check, other than two equally good vessels). A thick wall's projected edge falls over several pixels as
         a nearly linear ramp; across it the gradient is flat, Canny's maxima wander from row to
         row and break the wall into chains shorter than ``min_chain_px`` (or into pieces
         that no longer make one arc), and a wider blur rounds the ramp's gradient to one peak.
@@ -715,6 +715,11 @@ def _vessel_box(dev_s, fov_s, inner_s, f, full_shape, *, mm_per_px, settings):
 
 class _LowContrast(NoVesselFound):
     """Nothing in the field of view has ``min_contrast`` (a wider blur would only lower it)."""
+
+
+class _Ambiguous(NoVesselFound):
+    """Two vessels about equally good: what is in the frame, not how its edges came out (a
+    wider blur would only tip the balance at random)."""
 
 
 def _opacity(gray8, box, bg_s, dev_s, valid, inner_s, f, polarity, settings):
@@ -1773,8 +1778,8 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         except NoVesselFound as exc:
             if first is None:
                 first = exc
-            if isinstance(exc, _LowContrast):
-                break  # a wider blur only lowers the contrast
+            if isinstance(exc, (_LowContrast, _Ambiguous)):
+                break  # a wider blur only lowers the contrast, or picks one of two vessels
     assert first is not None
     raise first
 
@@ -1825,7 +1830,7 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
             "rays); widen the ROI or check mm/px")
     members, width_px, votes, second = pr
     if second >= s.ambiguity_ratio * votes:
-        raise NoVesselFound(
+        raise _Ambiguous(
             f"two equally good vessel candidates ({votes} and {second} wall-pair votes); "
             "give --roi around the vessel to follow")
     xo, yo, lo, nxo, nyo = xo[members], yo[members], lo[members], nxo[members], nyo[members]

@@ -150,7 +150,7 @@ def test_a_straight_vessel_is_an_error_that_says_what_to_do():
         extract_path(img, mm_per_px=3.5)
 
 
-def test_two_equally_good_vessels_is_an_error():
+def test_two_equally_good_vessels_is_an_error(monkeypatch):
     kw = dict(a_mm=30, delta_mm=100, theta_deg=40, turn="left", mm_per_px=0.3, size_px=640,
               heading_deg=-90.0, exit_mm=20.0, text=False)
     a, _ = carm.render(**kw, seed=1, start_px=(230, 560))
@@ -158,6 +158,13 @@ def test_two_equally_good_vessels_is_an_error():
     img = np.minimum(a, b)
     with pytest.raises(NoVesselFound, match="two equally good"):
         extract_path(img, mm_per_px=0.3)
+    # what the frame holds, not how its edges came out: not tried again at wider blurs, where
+    # the balance could tip either way
+    sigmas = _record_blurs(monkeypatch)
+    with pytest.raises(NoVesselFound, match="two equally good"):
+        extract_path(img, mm_per_px=0.3)
+    assert sigmas == [1.5]
+    monkeypatch.undo()
     # an ROI around one of them resolves it
     e = extract_path(img, mm_per_px=0.3, roi=(330, 0, 640, 640), start_px=(470, 560))
     assert e.delta_mm == pytest.approx(100, rel=0.02)
@@ -197,10 +204,11 @@ def test_soft_wall_edges_are_read_at_a_wider_blur(soft_edged_frame):
     assert s.soft_edge_blur_px == (2.0, 4.5)
 
 
-def test_a_frame_without_contrast_is_not_tried_at_wider_blurs(monkeypatch, soft_edged_frame):
+def _record_blurs(monkeypatch) -> list[float]:
+    """Patch the stage's opacity step to record the blur of each call; returns the record."""
     import coast_vision.walls as W
 
-    calls = []
+    calls: list[float] = []
     real = W._opacity
 
     def counting(*a, **k):
@@ -208,6 +216,11 @@ def test_a_frame_without_contrast_is_not_tried_at_wider_blurs(monkeypatch, soft_
         return real(*a, **k)
 
     monkeypatch.setattr(W, "_opacity", counting)
+    return calls
+
+
+def test_a_frame_without_contrast_is_not_tried_at_wider_blurs(monkeypatch, soft_edged_frame):
+    calls = _record_blurs(monkeypatch)
     img, t = _load("seed_path")
     with pytest.raises(NoVesselFound, match="gray levels of contrast"):
         extract_path(img, mm_per_px=t["mm_per_px"], settings=WallSettings(min_contrast=250.0))
