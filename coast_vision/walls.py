@@ -75,8 +75,9 @@ Steps (one function each, in this order)
    other wall's arc runs clearly past where it begins. Walls that bend opposite ways, arcs that
    are not concentric, walls that turn through different angles, a bend that runs on (on vessel
    opacity) past its walls' last edges with no exit straight, or along the arc's circle rather
-   than the short exit straight read where its edges stop, or a start past T1 or far off the
-   straight are refused (``NoVesselFound``). Arcs that are not concentric get one more try
+   than the short exit straight read where its edges stop, a start past T1 or far off the
+   straight, or arc points that lie behind T1 (the pieces taken in the wrong order) are
+   refused (``NoVesselFound``). Arcs that are not concentric get one more try
    first: the first wall (split on its own) is split again about the second's centre, then the
    second about the new first's (a short arc's first split can take in straight points and
    settle on a larger circle).
@@ -85,8 +86,8 @@ When steps 3-8 cannot read the walls, they run again on the opacity blurred at e
 ``soft_edge_blur_px`` in turn (2 and 3 px; the default blur is 1.5): the projected edge of a
 thick wall can be a ramp several pixels wide, across which the gradient is flat and Canny's
 maxima wander, breaking the walls into short chains. The first error is the one raised; a
-frame without contrast or with two equally good vessels is not tried again. ``PathEstimate.blur_sigma_px`` says which blur read
-the frame.
+frame without contrast or with two equally good vessels is not tried again.
+``PathEstimate.blur_sigma_px`` says which blur read the frame.
 
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std``, half the distance
 between their centres and the edge locator's bias as a short arc magnifies it
@@ -129,11 +130,12 @@ class WallSettings:
         Gaussian sigma applied before Canny.
     soft_edge_blur_px : tuple of float
         Wider sigmas tried in turn when the walls cannot be read at ``blur_sigma_px`` (an error
-        after the contrast check, other than two equally good vessels). A thick wall's projected edge falls over several pixels as
-        a nearly linear ramp; across it the gradient is flat, Canny's maxima wander from row to
-        row and break the wall into chains shorter than ``min_chain_px`` (or into pieces
-        that no longer make one arc), and a wider blur rounds the ramp's gradient to one peak.
-        Frames read at ``blur_sigma_px`` are not affected. Empty: no second try.
+        after the contrast check, other than two equally good vessels). A thick wall's
+        projected edge falls over several pixels as a nearly linear ramp; across it the
+        gradient is flat, Canny's maxima wander from row to row and break the wall into chains
+        shorter than ``min_chain_px`` (or into pieces that no longer make one arc), and a wider
+        blur rounds the ramp's gradient to one peak. Frames read at ``blur_sigma_px`` are not
+        affected. Empty: no second try.
     canny_low, canny_high : float
         Canny hysteresis thresholds (OpenCV Sobel units) on the opacity image, whose vessel core
         is scaled to about 200.
@@ -1929,12 +1931,16 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
     if start_px is not None or len(peaks) < 2:
         return combine(split(entry), entry)
     # without a start point the longer straight is only a guess at the entry: when the walls
-    # cannot be split from it, the other straight is tried before giving up
+    # cannot be split from it, or their pieces come out in the wrong order, the other straight
+    # is tried before giving up
     try:
         fits = split(entry)
     except NoVesselFound:
         return combine(split(1 - entry), 1 - entry)
-    est = combine(fits, entry)
+    try:
+        est = combine(fits, entry)
+    except _PiecesOutOfOrder:
+        return combine(split(1 - entry), 1 - entry)
     if est.start_source == "vessel_start":
         # the vessel ends inside the view behind that straight, so the wire did not come in
         # there: when the vessel behind the other straight runs out of the view, that one is
@@ -2005,6 +2011,11 @@ class _ArcsDisagree(NoVesselFound):
     """The two walls' arcs are not concentric a vessel apart (see :func:`_combine`)."""
 
 
+class _PiecesOutOfOrder(NoVesselFound):
+    """A wall's arc lies behind its tangent point: the straight taken is a stretch of the bend
+    (see :func:`_combine`); without a start point the other straight is tried."""
+
+
 def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, width_px,
              edges_px, settings) -> PathEstimate:
     ox, oy = offset
@@ -2026,7 +2037,6 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     n_left = np.array([u1[1], -u1[0]])
     turn = "left" if np.dot(c - t1, n_left) > 0 else "right"
     sgn = -1.0 if turn == "left" else 1.0  # image-sense rotation of a left/right turn
-
     # theta per wall and combined
     def theta_of(f: _Wall, u: np.ndarray) -> tuple[float, float, bool]:
         if f.exit is not None:
@@ -2129,6 +2139,18 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     if not (math.radians(2.0) < theta < math.radians(175.0)):
         raise NoVesselFound(f"the vessel turns {math.degrees(theta):.1f} deg: not a bend "
                             "this stage can read (it reads 2-175 deg)")
+    # an arc begins at T1 and turns by less than 180 deg, so its points lie ahead of T1 along
+    # the travel. Arc points mostly behind it mean the pieces were taken in the wrong order
+    # (path_stress: on a 13 deg bend of radius 3,000 px a stretch in the middle of the arc was
+    # read as the straight, the arc and the real entry straight behind it as the arc, and the
+    # exit as the exit: a = 105 mm for 40 with a stated std of 0.6)
+    for f in fits:
+        behind = float(np.median((f.arc_pts - t1) @ u1))
+        if behind < 0:
+            raise _PiecesOutOfOrder(
+                f"a wall's arc lies {-behind * mm_per_px:.0f} mm behind the point where its "
+                "straight part meets it: the straight found is a stretch of the bend (a gentle "
+                f"bend?); {_NO_STRAIGHT_HINT}")
 
     # without an exit straight theta is the direction at the arcs' last wall points; when the
     # walls stop soon after them but the vessel runs on along the same circle (all in view, on

@@ -219,6 +219,58 @@ def _record_blurs(monkeypatch) -> list[float]:
     return calls
 
 
+def test_an_arc_behind_its_tangent_point_is_refused():
+    """The path_stress frame (seeded render, 'beyond', seed 11): a 13 deg bend of radius 364 mm
+    (2,950 px) whose entry straight is mostly outside the frame, the start given there. Read at
+    a 2 px blur (the second try of the default settings) a nearly straight stretch in the middle
+    of the arc was taken for the straight, the arc with the real straight behind it for the arc:
+    a = 105 mm for 40 with a stated std of 0.6 mm. The arc's points then lie behind T1."""
+    img, t = carm.render(a_mm=40.48800478203363, delta_mm=364.5042457485293,
+                         theta_deg=13.291603079967668, turn="right",
+                         mm_per_px=0.12340189058074512, seed=5033, size_px=1024,
+                         heading_deg=9.91466950344477, exit_mm=42.119679574141074,
+                         photons=800.0, branch=True, guidewire=True, text=True,
+                         vessel_diameter_mm=11.29032102566125, wall_mm=1.9926509024484909,
+                         require_in_view_mm=10.0)
+    with pytest.raises(NoVesselFound, match=r"arc lies \d+ mm behind .* give --roi"):
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
+                     settings=WallSettings(blur_sigma_px=2.0, soft_edge_blur_px=()))
+    with pytest.raises(NoVesselFound):  # with the default settings too (first error: 1.5 px)
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+
+
+def test_without_a_start_pieces_out_of_order_send_the_stage_to_the_other_straight(monkeypatch):
+    """The path_stress frame (seeded render, 'thin walls', seed 11), no start point: read from
+    the straight the stage guessed first, a wall's arc lies 41 mm behind T1. That reading is
+    refused and the other straight gives the path (as it did before the check existed: then the
+    first reading began inside the view and the other was preferred for running out of it)."""
+    import coast_vision.walls as W
+
+    img, t = carm.render(a_mm=51.39065918082558, delta_mm=261.3740425916161,
+                         theta_deg=28.16830597675129, turn="right",
+                         mm_per_px=0.18199338403081114, seed=5115, size_px=1024,
+                         heading_deg=42.024426240946696, exit_mm=26.429203073113854,
+                         photons=4000.0, branch=True, guidewire=True, text=False,
+                         vessel_diameter_mm=4.179686489914806, wall_mm=1.1308719579375743,
+                         require_in_view_mm=10.0)
+    raised = []
+    real = W._combine
+
+    def combine(*a, **k):
+        try:
+            return real(*a, **k)
+        except NoVesselFound as exc:
+            raised.append(type(exc).__name__)
+            raise
+
+    monkeypatch.setattr(W, "_combine", combine)
+    e = extract_path(img, mm_per_px=t["mm_per_px"])
+    assert raised == ["_PiecesOutOfOrder"]
+    assert e.turn == t["turn"] and e.blur_sigma_px == 1.5
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.015)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
+
+
 def test_a_frame_without_contrast_is_not_tried_at_wider_blurs(monkeypatch, soft_edged_frame):
     calls = _record_blurs(monkeypatch)
     img, t = _load("seed_path")
