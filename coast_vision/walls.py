@@ -1772,17 +1772,22 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     # 2-8 at the settings' blur; when the walls cannot be read there, at the wider blurs of
     # soft_edge_blur_px (the first error is the one raised: it is about the user's settings)
     first: NoVesselFound | None = None
+    tried: list[float] = []
     for sigma in [s.blur_sigma_px] + [b for b in s.soft_edge_blur_px if b > s.blur_sigma_px]:
         st = s if sigma == s.blur_sigma_px else replace(s, blur_sigma_px=sigma)
         try:
             return _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
                               (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st)
         except NoVesselFound as exc:
+            tried.append(sigma)
             if first is None:
                 first = exc
             if isinstance(exc, (_LowContrast, _Ambiguous)):
                 break  # a wider blur only lowers the contrast, or picks one of two vessels
     assert first is not None
+    if len(tried) > 1:  # say that the wider blurs did not read it either
+        raise type(first)(f"{first} (at blur {tried[0]:g} px; not read at "
+                          f"{', '.join(f'{b:g}' for b in tried[1:])} px either)") from None
     raise first
 
 

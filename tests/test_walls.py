@@ -283,7 +283,8 @@ def test_a_frame_without_contrast_is_not_tried_at_wider_blurs(monkeypatch, soft_
     # pixels, 2 and 3 too few on one arc); a sigma below the settings' own is skipped
     calls.clear()
     img, t = soft_edged_frame
-    with pytest.raises(NoVesselFound, match="look like an outer wall"):
+    with pytest.raises(NoVesselFound, match=r"look like an outer wall.*\(at blur 1\.5 px; not "
+                                             r"read at 2, 3 px either\)$"):
         extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
                      settings=WallSettings(soft_edge_blur_px=(0.5, 2.0, 3.0),
                                            min_arc_points=300))
