@@ -1773,7 +1773,8 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     # soft_edge_blur_px (the first error is the one raised: it is about the user's settings)
     first: NoVesselFound | None = None
     tried: list[float] = []
-    for sigma in [s.blur_sigma_px] + [b for b in s.soft_edge_blur_px if b > s.blur_sigma_px]:
+    wider = dict.fromkeys(b for b in s.soft_edge_blur_px if b > s.blur_sigma_px)  # in order
+    for sigma in [s.blur_sigma_px, *wider]:
         st = s if sigma == s.blur_sigma_px else replace(s, blur_sigma_px=sigma)
         try:
             return _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,

@@ -286,9 +286,9 @@ def test_a_frame_without_contrast_is_not_tried_at_wider_blurs(monkeypatch, soft_
     with pytest.raises(NoVesselFound, match=r"look like an outer wall.*\(at blur 1\.5 px; not "
                                              r"read at 2, 3 px either\)$"):
         extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
-                     settings=WallSettings(soft_edge_blur_px=(0.5, 2.0, 3.0),
+                     settings=WallSettings(soft_edge_blur_px=(0.5, 2.0, 3.0, 2.0),
                                            min_arc_points=300))
-    assert calls == [1.5, 2.0, 3.0]
+    assert calls == [1.5, 2.0, 3.0]  # each sigma once, in the order given
 
 
 def test_bad_mm_per_px():
