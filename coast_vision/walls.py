@@ -75,9 +75,10 @@ Steps (one function each, in this order)
    other wall's arc runs clearly past where it begins. Walls that bend opposite ways, arcs that
    are not concentric, walls that turn through different angles, a bend that runs on (on vessel
    opacity) past its walls' last edges with no exit straight, or along the arc's circle rather
-   than the short exit straight read where its edges stop, a start past T1 or far off the
-   straight, or arc points that lie behind T1 (the pieces taken in the wrong order) are
-   refused (``NoVesselFound``). Arcs that are not concentric get one more try
+   than the short exit straight read where its edges stop, an exit straight the vessel does
+   not leave the bend by (it runs on from T2 clearly more or less turned), a start past T1 or
+   far off the straight, or arc points that lie behind T1 (the pieces taken in the wrong
+   order) are refused (``NoVesselFound``). Arcs that are not concentric get one more try
    first: the first wall (split on its own) is split again about the second's centre, then the
    second about the new first's (a short arc's first split can take in straight points and
    settle on a larger circle).
@@ -2193,6 +2194,35 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
                 f"read there ({math.degrees(theta):.0f} deg into the bend): that exit is "
                 "probably the last of the bend's edges (low contrast or thin walls beyond); "
                 "try --roi around the whole bend, lower Canny thresholds or another frame")
+
+    # the vessel leaves the bend along the exit straight read. Where it does not (off vessel
+    # within a few widths) but runs on in a direction turned clearly more or less from T2, the
+    # "exit" was a few edges of the bend before a gap in its walls (path_stress beyond #41,
+    # seed 11: 13 points past a gap on one wall read as the exit, theta 47 deg for 65)
+    if exit_seen:
+        ln = max(3.0 * wr, 2.0 * math.sqrt(delta_px * max(wr, 1.0)))
+        d_deg = np.arange(-40.0, 41.0, 2.0)
+        ang = math.atan2(u2[1], u2[0]) + np.radians(d_deg) * (1.0 if turn == "right" else -1.0)
+        steps = np.arange(wr, ln, 1.0)
+        runs = np.zeros(d_deg.size)
+        if steps.size >= 5:
+            px = t2[0] + np.cos(ang)[:, None] * steps[None, :]
+            py = t2[1] + np.sin(ang)[:, None] * steps[None, :]
+            hh, ww = opac.shape
+            inside = (px >= 0) & (px <= ww - 1) & (py >= 0) & (py <= hh - 1)
+            on = inside & (_sample(opac, px, py) >= lev) & (_sample(valid, px, py) > 0)
+            first_off = np.where(on.all(axis=1), steps.size, np.argmin(on, axis=1))
+            runs = first_off / steps.size
+        base = float(runs[d_deg == 0.0][0])
+        other = (np.abs(d_deg) > settings.theta_agreement_deg) & (runs >= 0.9)
+        if base < 0.6 and other.any():
+            d_best = float(d_deg[other][np.argmin(np.abs(d_deg[other]))])
+            raise NoVesselFound(
+                f"the vessel leaves the bend {abs(d_best):.0f} deg "
+                f"{'further' if d_best > 0 else 'less'} turned than the exit straight read "
+                f"({math.degrees(theta):.0f} deg into the bend): that exit is probably a few "
+                "edges of the bend before a gap in its walls; try --roi around the whole bend, "
+                "lower Canny thresholds or another frame")
 
     # start point and a
     if start_px is not None:

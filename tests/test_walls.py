@@ -239,6 +239,28 @@ def test_an_arc_behind_its_tangent_point_is_refused():
         extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
 
 
+def test_an_exit_the_vessel_does_not_leave_by_is_refused():
+    """The path_stress frame (seeded render, 'beyond', seed 11): a 65 deg bend at 300 photons
+    whose walls' edges break off for a stretch near its end. Read at a 2 px blur, 13 edge points
+    past the gap on one wall were taken for the exit straight: theta 47 deg with a stated std of
+    1.8. The vessel does not run on along that exit but 8-26 deg further turned: refused. The
+    default settings go on to 3 px, which reads the whole bend."""
+    img, t = carm.render(a_mm=75.14040860505735, delta_mm=58.15673536853113,
+                         theta_deg=65.16863142853813, turn="right",
+                         mm_per_px=0.3167448643922548, seed=5041, size_px=640,
+                         heading_deg=-1.8353052496028113, exit_mm=29.872285266376487,
+                         photons=300.0, branch=True, inverted=True, text=False,
+                         vessel_diameter_mm=6.0189134043782735, wall_mm=1.5911757116826908,
+                         require_in_view_mm=10.0)
+    kw = dict(mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    with pytest.raises(NoVesselFound, match=r"leaves the bend \d+ deg further turned than the "
+                                            r"exit straight read"):
+        extract_path(img, **kw, settings=WallSettings(blur_sigma_px=2.0, soft_edge_blur_px=()))
+    e = extract_path(img, **kw)
+    assert e.blur_sigma_px == 3.0
+    _check(e, t, theta_tol=1.0)
+
+
 def test_without_a_start_pieces_out_of_order_send_the_stage_to_the_other_straight(monkeypatch):
     """The path_stress frame (seeded render, 'thin walls', seed 11), no start point: read from
     the straight the stage guessed first, a wall's arc lies 41 mm behind T1. That reading is
