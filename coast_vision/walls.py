@@ -1995,6 +1995,20 @@ def _runs_on_along_line(t2: np.ndarray, u2: np.ndarray, length_px: float, valid:
     return _on_vessel(t2[0] + s * u2[0], t2[1] + s * u2[1], valid, opac, level, min_in_view)
 
 
+def _run_from(p: np.ndarray, turns: np.ndarray, u: np.ndarray, steps: np.ndarray, sgn: float,
+              opac: np.ndarray, valid: np.ndarray, level: float) -> np.ndarray:
+    """For rays from ``p`` in the direction ``u`` turned by each of ``turns`` (rad, toward the
+    bend's turn for positive: ``sgn`` its image-sense rotation), the share of the positions
+    ``steps`` (px along the ray) before the first one off vessel opacity or out of the view."""
+    ang = math.atan2(u[1], u[0]) + sgn * np.asarray(turns, float)
+    px = p[0] + np.cos(ang)[:, None] * steps[None, :]
+    py = p[1] + np.sin(ang)[:, None] * steps[None, :]
+    h, w = opac.shape
+    on = ((px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
+          & (_sample(opac, px, py) >= level) & (_sample(valid, px, py) > 0))
+    return np.where(on.all(axis=1), steps.size, np.argmin(on, axis=1)) / steps.size
+
+
 def _on_vessel(px: np.ndarray, py: np.ndarray, valid: np.ndarray, opac: np.ndarray,
                level: float, min_in_view: int | None = None) -> float:
     """Fraction of the positions (in order along a curve) on vessel opacity (>= ``level``).
@@ -2199,23 +2213,14 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # within a few widths) but runs on in a direction turned clearly more or less from T2, the
     # "exit" was a few edges of the bend before a gap in its walls (path_stress beyond #41,
     # seed 11: 13 points past a gap on one wall read as the exit, theta 47 deg for 65)
-    if exit_seen:
-        ln = max(3.0 * wr, 2.0 * math.sqrt(delta_px * max(wr, 1.0)))
-        d_deg = np.arange(-40.0, 41.0, 2.0)
-        ang = math.atan2(u2[1], u2[0]) + np.radians(d_deg) * (1.0 if turn == "right" else -1.0)
-        steps = np.arange(wr, ln, 1.0)
-        runs = np.zeros(d_deg.size)
-        if steps.size >= 5:
-            px = t2[0] + np.cos(ang)[:, None] * steps[None, :]
-            py = t2[1] + np.sin(ang)[:, None] * steps[None, :]
-            hh, ww = opac.shape
-            inside = (px >= 0) & (px <= ww - 1) & (py >= 0) & (py <= hh - 1)
-            on = inside & (_sample(opac, px, py) >= lev) & (_sample(valid, px, py) > 0)
-            first_off = np.where(on.all(axis=1), steps.size, np.argmin(on, axis=1))
-            runs = first_off / steps.size
-        base = float(runs[d_deg == 0.0][0])
+    # (every 2 px, every 4 deg: this runs on most frames with an exit, and costs 0.1 ms so)
+    steps = np.arange(wr, max(3.0 * wr, 2.0 * math.sqrt(delta_px * max(wr, 1.0))), 2.0)
+    if exit_seen and steps.size >= 3 and _run_from(t2, np.zeros(1), u2, steps, sgn, opac, valid,
+                                                    lev)[0] < 0.6:
+        d_deg = np.arange(-40.0, 41.0, 4.0)
+        runs = _run_from(t2, np.radians(d_deg), u2, steps, sgn, opac, valid, lev)
         other = (np.abs(d_deg) > settings.theta_agreement_deg) & (runs >= 0.9)
-        if base < 0.6 and other.any():
+        if other.any():
             d_best = float(d_deg[other][np.argmin(np.abs(d_deg[other]))])
             raise NoVesselFound(
                 f"the vessel leaves the bend {abs(d_best):.0f} deg "
