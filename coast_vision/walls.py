@@ -2058,6 +2058,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     n_left = np.array([u1[1], -u1[0]])
     turn = "left" if np.dot(c - t1, n_left) > 0 else "right"
     sgn = -1.0 if turn == "left" else 1.0  # image-sense rotation of a left/right turn
+
     # theta per wall and combined
     def theta_of(f: _Wall, u: np.ndarray) -> tuple[float, float, bool]:
         if f.exit is not None:
