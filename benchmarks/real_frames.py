@@ -31,29 +31,14 @@ import numpy as np
 
 from coast_vision.errors import CoastError
 from coast_vision.frames import read_frames
+from coast_vision.pipeline import load_settings_table
 from coast_vision.settings import settings_from_mapping
 from coast_vision.walls import WallSettings, extract_path
 
-#: The ``[walls]`` table used for both files (a recipe's table; see docs/real_frames.md).
-TUBE_SETTINGS = {
-    "min_width_mm": 0.8,
-    "max_width_mm": 6.0,
-    "max_wall_mm": 0.6,
-    "min_chain_px": 20,
-    "min_votes": 8,
-    "min_line_points": 10,
-    "min_arc_points": 15,
-    "fov_margin_px": 3,
-    "probe_px": 2.0,
-    "blur_sigma_px": 1.5,
-    # no second try at wider blurs: these tubes' edges are sharp, and a frame that fails here
-    # fails for its box (a cut exit, a junction), where a wider blur reads what else is in it
-    "soft_edge_blur_px": [],
-    "heading_tolerance_deg": 6.0,
-    "ransac_threshold_px": 1.5,
-    "theta_agreement_deg": 8.0,
-    "split_margin_px": 2.5,  # the default 4 px cuts 6 deg off each end of a 40 px arc
-}
+#: The ``[walls]`` table used for both files: the installed recipe ``tube_phantom``
+#: (``pipelines/tube_phantom.toml``, which says why each value differs from the default; see
+#: docs/real_frames.md), so that the CLI's ``--settings tube_phantom`` is what is measured here.
+TUBE_SETTINGS = load_settings_table("tube_phantom", "walls")
 
 #: One clearly curved tube per file: ROI (x0, y0, x1, y1) in pixels, y down.
 ROIS = {

@@ -61,3 +61,23 @@ def echo_json(obj: Any) -> None:
 def progress(message: str) -> None:
     """A progress line on stderr (stages never print; the CLI does)."""
     click.echo(message, err=True)
+
+
+def walls_settings_option(func):
+    """``--settings TOML|RECIPE``: the wall stage's settings from a TOML file or an installed
+    recipe's ``[walls]`` table (``coast pipelines`` lists them); the value is the raw spec."""
+    return click.option(
+        "--settings", "settings_spec", default=None, metavar="TOML|RECIPE",
+        help="WallSettings from a TOML file (its [walls] table, or top-level keys) or from an "
+             "installed recipe by name (see `coast pipelines`; tube_phantom: thin phantom "
+             "tubes, docs/real_frames.md).")(func)
+
+
+def walls_settings_table(spec: str | None) -> dict[str, Any] | None:
+    """The ``[walls]`` mapping ``--settings`` names (None without it); a missing file or
+    recipe raises :class:`~coast_vision.errors.SettingsError` (exit 1 with its message)."""
+    if spec is None:
+        return None
+    from coast_vision.pipeline import load_settings_table
+
+    return load_settings_table(spec, "walls")

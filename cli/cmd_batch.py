@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import click
 
-from coast_vision.cli._common import echo_json, parse_floats, parse_xy, progress
+from coast_vision.cli._common import (
+    echo_json,
+    parse_floats,
+    parse_xy,
+    progress,
+    walls_settings_option,
+    walls_settings_table,
+)
 
 
 @click.command("batch")
@@ -23,8 +30,7 @@ from coast_vision.cli._common import echo_json, parse_floats, parse_xy, progress
               help="Start point (pixels) for every frame.")
 @click.option("--roi", "roi", default=None, metavar="X0,Y0,X1,Y1",
               help="Only analyse this rectangle of every frame.")
-@click.option("--settings", "settings_file", type=click.Path(exists=True, dir_okay=False),
-              default=None, metavar="TOML", help="WallSettings from a TOML file ([walls]).")
+@walls_settings_option
 @click.option("--no-overlays", is_flag=True, help="Do not write overlays/.")
 @click.option("--overlay-width", type=click.IntRange(min=0), default=320, show_default=True,
               metavar="PX", help="Overlays are drawn at most this wide (0: at the frame's own "
@@ -40,7 +46,7 @@ from coast_vision.cli._common import echo_json, parse_floats, parse_xy, progress
 @click.option("--quiet", is_flag=True, help="No per-frame progress on stderr.")
 def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str | None,
             mm_per_px: float | None, start: str | None, roi: str | None,
-            settings_file: str | None, no_overlays: bool, overlay_width: int,
+            settings_spec: str | None, no_overlays: bool, overlay_width: int,
             overlay_format: str, plot: bool, as_json: bool, quiet: bool) -> None:
     """Run the wall stage on every frame of every SOURCE (files or folders).
 
@@ -50,14 +56,15 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     A frame that fails is a row with status=error; the batch goes on. Progress goes to stderr.
     """
     from coast_vision.batch import run_batch
-    from coast_vision.settings import load_toml
-
     start_xy = parse_xy(start, "--start")
     roi_v = parse_floats(roi, 4, "--roi")
     settings = None
-    if settings_file:
-        table = load_toml(settings_file)
-        settings = table.get("walls", table)
+    if settings_spec:  # checked here, so that a typo is one error, not one per frame
+        from coast_vision.settings import settings_from_mapping
+        from coast_vision.walls import WallSettings
+
+        settings = settings_from_mapping(WallSettings, walls_settings_table(settings_spec),
+                                         where=f"{settings_spec} [walls]")
 
     def report(done: int, total: int, row) -> None:
         if quiet:

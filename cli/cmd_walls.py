@@ -6,7 +6,13 @@ import warnings
 
 import click
 
-from coast_vision.cli._common import echo_json, parse_floats, parse_xy
+from coast_vision.cli._common import (
+    echo_json,
+    parse_floats,
+    parse_xy,
+    walls_settings_option,
+    walls_settings_table,
+)
 
 
 def _fmt(v: float, nd: int = 2) -> str:
@@ -15,7 +21,7 @@ def _fmt(v: float, nd: int = 2) -> str:
 
 @click.command("walls")
 @click.argument("source")
-@click.option("--frame", "frame", type=click.IntRange(min=None), default=0, show_default=True,
+@click.option("--frame", "frame", type=int, default=0, show_default=True,
               help="Frame index in SOURCE (negative counts from the end).")
 @click.option("--mm-per-px", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="Pixel spacing (mm per pixel); default: from the file (DICOM PixelSpacing).")
@@ -29,12 +35,10 @@ def _fmt(v: float, nd: int = 2) -> str:
 @click.option("--overlay", "overlay", type=click.Path(dir_okay=False), default=None,
               metavar="PNG", help="Write the overlay (edges, walls, fits, centreline, a/delta/"
                                   "theta) to this file.")
-@click.option("--settings", "settings_file", type=click.Path(exists=True, dir_okay=False),
-              default=None, metavar="TOML",
-              help="WallSettings from a TOML file (its [walls] table, or top-level keys).")
+@walls_settings_option
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")
 def command(source: str, frame: int, mm_per_px: float | None, start: str | None, roi: str | None,
-            overlay: str | None, settings_file: str | None, as_json: bool) -> None:
+            overlay: str | None, settings_spec: str | None, as_json: bool) -> None:
     """Extract the path {a, delta, theta} from the two outer walls of the vessel in SOURCE.
 
     SOURCE is an image, a folder, a DICOM file or a video (one frame of it, --frame). The JSON
@@ -43,7 +47,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     """
     from coast_vision.errors import CoastError
     from coast_vision.frames import read_frames
-    from coast_vision.settings import load_toml, settings_from_mapping
+    from coast_vision.settings import settings_from_mapping
     from coast_vision.walls import WallSettings, extract_path
 
     start_xy = parse_xy(start, "--start")
@@ -51,10 +55,9 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     if roi_v is not None and not (roi_v[0] < roi_v[2] and roi_v[1] < roi_v[3]):
         raise click.BadParameter("expected X0<X1 and Y0<Y1", param_hint="--roi")
     settings = WallSettings()
-    if settings_file:
-        table = load_toml(settings_file)
-        table = table.get("walls", table)
-        settings = settings_from_mapping(WallSettings, table, where=f"{settings_file} [walls]")
+    if settings_spec:
+        settings = settings_from_mapping(WallSettings, walls_settings_table(settings_spec),
+                                         where=f"{settings_spec} [walls]")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         fr = next(iter(read_frames(source, frames=frame, mm_per_px=mm_per_px)))

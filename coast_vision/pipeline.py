@@ -49,6 +49,7 @@ __all__ = [
     "OUTPUT_FILES",
     "list_recipes",
     "load_recipe",
+    "load_settings_table",
     "run_recipe",
     "run_demo",
     "demo_inputs",
@@ -265,6 +266,39 @@ def _resolve_recipe_file(recipe: str | os.PathLike) -> FsPath:
         f"no recipe named {str(recipe)!r}; installed recipes: {names} "
         "(or give the path of a recipe .toml file)"
     )
+
+
+def load_settings_table(spec: str | os.PathLike, table: str) -> dict[str, Any]:
+    """One stage's settings table from a TOML file or an installed recipe (``--settings``).
+
+    Parameters
+    ----------
+    spec : str or path-like
+        A TOML file, or the name of an installed recipe (``"tube_phantom"``, see
+        :func:`list_recipes`); resolved as :func:`load_recipe` resolves a recipe.
+    table : str
+        The stage's table, e.g. ``"walls"``.
+
+    Returns
+    -------
+    dict
+        The file's ``[table]`` table, or its top-level keys when it has no such table (a file
+        of one stage's settings). Check the keys with
+        :func:`~coast_vision.settings.settings_from_mapping`.
+
+    Raises
+    ------
+    SettingsError
+        No such file or recipe (the message lists the installed ones), bad TOML, or a
+        ``[table]`` that is not a table.
+    """
+    file = _resolve_recipe_file(spec)
+    data = load_toml(file)
+    if table not in data:
+        return data
+    if not isinstance(data[table], Mapping):
+        raise SettingsError(f"{file}: [{table}] must be a table")
+    return dict(data[table])
 
 
 def load_recipe(recipe: str | os.PathLike) -> Recipe:

@@ -6,6 +6,7 @@ import csv
 import json
 import re
 
+import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -92,6 +93,36 @@ def test_walls_settings_file(tmp_path):
     toml.write_text("[walls]\ncanny_lo = 15.0\n")
     r = run("walls", SEED, "--mm-per-px", "0.35", "--settings", toml)
     assert r.exit_code == 1 and "canny_lo" in r.stderr
+
+
+def test_walls_settings_by_recipe_name(tmp_path):
+    """--settings takes an installed recipe's [walls] table by name: the thin-tube recipe on a
+    rendered 2 mm tube bent at 13 mm (the renderer's truth), and a name that is neither a
+    file nor a recipe is exit 1 with the installed names."""
+    from coast_vision.sim.carm import render
+
+    img, t = render(a_mm=12, delta_mm=13, theta_deg=75, turn="right", mm_per_px=0.3,
+                    size_px=256, seed=1, vessel_diameter_mm=2.0, wall_mm=0.3,
+                    mu_lumen_per_mm=1.5, mu_wall_per_mm=0.3, exit_mm=8, text=False,
+                    require_in_view_mm=5)
+    png = tmp_path / "tube.png"
+    assert cv2.imwrite(str(png), img)
+    start = f"{t['start_px'][0]},{t['start_px'][1]}"
+    r = run("walls", png, "--mm-per-px", "0.3", "--start", start, "--settings", "tube_phantom",
+            "--json")
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["delta_mm"] == pytest.approx(13.0, rel=0.02)
+    assert d["theta_deg"] == pytest.approx(75.0, abs=1.0)
+    r = run("batch", png, "--out", tmp_path / "b", "--mm-per-px", "0.3", "--start", start,
+            "--settings", "tube_phantom", "--quiet")
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "b" / "summary.json").read_text())["settings"][
+        "max_width_mm"] == 6.0
+    for cmd in (("walls", png, "--mm-per-px", "0.3"), ("batch", png, "--out", tmp_path / "c")):
+        r = run(*cmd, "--settings", "tubes")
+        assert r.exit_code == 1 and "no recipe named 'tubes'" in r.stderr
+        assert "tube_phantom" in r.stderr
 
 
 def test_batch_cli(tmp_path):

@@ -24,6 +24,7 @@ from coast_vision.pipeline import (
     estimate_path,
     list_recipes,
     load_recipe,
+    load_settings_table,
     run_demo,
     run_recipe,
 )
@@ -84,6 +85,41 @@ def test_recipe_unknown_key_and_table(tmp_path):
         load_recipe(bad)
     with pytest.raises(SettingsError, match="no recipe named 'nope'.*aorta_to_plan"):
         load_recipe("nope")
+
+
+def test_tube_phantom_recipe_is_the_table_docs_real_frames_shows():
+    """The installed thin-tube recipe loads (every key a WallSettings field), runs the default
+    job's stages, and its [walls] table is the one docs/real_frames.md prints, value for value
+    (the doc's copy cannot drift from what the benchmark and --settings use)."""
+    import re
+    from pathlib import Path
+
+    rec = load_recipe("tube_phantom")
+    assert rec.stages == ("ingest", "walls", "path", "plan")
+    table = load_settings_table("tube_phantom", "walls")
+    assert {k: getattr(rec.walls, k) for k in table} == {
+        k: (tuple(v) if isinstance(v, list) else v) for k, v in table.items()}
+    assert rec.walls.soft_edge_blur_px == () and rec.walls.max_width_mm == 6.0
+    assert rec.path == PathSettings() and rec.plan == PlanSettings()  # not written: defaults
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "real_frames.md").read_text()
+    block = re.search(r"```toml\n(.*?)```", doc, re.S).group(1)
+    assert tomllib.loads(block)["walls"] == table
+
+
+def test_load_settings_table_from_a_file_a_bare_file_or_a_recipe(tmp_path):
+    f = tmp_path / "w.toml"
+    f.write_text("[walls]\ncanny_low = 15.0\n[plan]\nrate_hz = 10.0\n")
+    assert load_settings_table(f, "walls") == {"canny_low": 15.0}
+    f.write_text("canny_low = 12.0\n")  # one stage's keys at the top level
+    assert load_settings_table(f, "walls") == {"canny_low": 12.0}
+    assert load_settings_table("aorta_to_plan", "walls")["canny_low"] == 20.0
+    f.write_text("walls = 3\n")
+    with pytest.raises(SettingsError, match=r"\[walls\] must be a table"):
+        load_settings_table(f, "walls")
+    with pytest.raises(SettingsError, match="no recipe named 'tubes'.*tube_phantom"):
+        load_settings_table("tubes", "walls")
+    with pytest.raises(SettingsError, match="tubes.toml does not exist"):
+        load_settings_table(tmp_path / "tubes.toml", "walls")
 
 
 def test_demo_writes_the_five_files(demo):

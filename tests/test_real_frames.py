@@ -75,3 +75,23 @@ def test_a_whole_tree_phantom_frame_says_to_give_an_roi():
     fr = next(iter(read_frames(FOLDER / "IM8.dcm", frames=[3])))
     with pytest.raises(NoVesselFound, match=r"give --roi around one vessel's bend"):
         extract_path(fr.image, mm_per_px=fr.mm_per_px)
+
+
+def test_the_documented_batch_command_gives_the_im8_figure(tmp_path):
+    """docs/real_frames.md's `coast batch IM8.dcm --roi ... --settings tube_phantom`: every
+    frame ok and the summary's delta CV within 1 % (the benchmark's figure, from the CLI)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from coast_vision.cli.main import cli
+
+    roi = ",".join(str(v) for v in _bench().ROIS["IM8"])
+    r = CliRunner().invoke(cli, ["batch", str(FOLDER / "IM8.dcm"), "--out", str(tmp_path / "o"),
+                                 "--roi", roi, "--settings", "tube_phantom", "--quiet",
+                                 "--no-overlays"])
+    assert r.exit_code == 0, r.output
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    (src,) = s["sources"].values()
+    assert s["ok"] == 8 and s["errors"] == 0
+    assert src["delta_cv_percent"] <= 1.0
