@@ -41,6 +41,17 @@ def parse_floats(
     return out
 
 
+def parse_roi(value: str | None) -> tuple[int, int, int, int] | None:
+    """Parse ``--roi X0,Y0,X1,Y1`` (pixels, y down; rounded to whole pixels) with X0 < X1 and
+    Y0 < Y1; a bad value is a usage error (exit 2)."""
+    v = parse_floats(value, 4, "--roi")
+    if v is None:
+        return None
+    if not (v[0] < v[2] and v[1] < v[3]):
+        raise click.BadParameter("expected X0<X1 and Y0<Y1", param_hint="--roi")
+    return tuple(int(round(x)) for x in v)  # type: ignore[return-value]
+
+
 def _jsonable(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {str(k): _jsonable(v) for k, v in obj.items()}

@@ -6,7 +6,7 @@ import click
 
 from coast_vision.cli._common import (
     echo_json,
-    parse_floats,
+    parse_roi,
     parse_xy,
     progress,
     walls_settings_option,
@@ -57,7 +57,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     """
     from coast_vision.batch import run_batch
     start_xy = parse_xy(start, "--start")
-    roi_v = parse_floats(roi, 4, "--roi")
+    roi_v = parse_roi(roi)
     settings = None
     if settings_spec:  # checked here, so that a typo is one error, not one per frame
         from coast_vision.settings import settings_from_mapping
@@ -75,7 +75,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
 
     res = run_batch(list(sources), out_dir, workers=workers, scheduler=scheduler,
                     mm_per_px=mm_per_px, settings=settings, start_px=start_xy,
-                    roi=tuple(int(round(v)) for v in roi_v) if roi_v else None,
+                    roi=roi_v,
                     overlays=not no_overlays, overlay_max_px=overlay_width,
                     overlay_format=overlay_format, plot=plot, progress=report)
     if as_json:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from coast_vision.cli._common import echo_json, parse_xy, progress
+from coast_vision.cli._common import echo_json, parse_roi, parse_xy, progress
 
 
 @click.command("run")
@@ -25,6 +25,18 @@ from coast_vision.cli._common import echo_json, parse_xy, progress
     help="Pixel spacing (wins over the recipe and the file).",
 )
 @click.option(
+    "--roi",
+    default=None,
+    metavar="X0,Y0,X1,Y1",
+    help="Only analyse this rectangle of the frame [px] (wins over the recipe).",
+)
+@click.option(
+    "--frame",
+    type=int,
+    default=None,
+    help="Frame index in SOURCE, negative from the end (wins over the recipe).",
+)
+@click.option(
     "--mechanism",
     type=click.Path(exists=True, dir_okay=False),
     default=None,
@@ -37,7 +49,8 @@ from coast_vision.cli._common import echo_json, parse_xy, progress
     help="The wire was rolled 180 deg: it bends away from notch_side (wins over the recipe).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print what was done as JSON.")
-def command(recipe, source, out_dir, start, mm_per_px, mechanism, rolled, as_json) -> None:
+def command(recipe, source, out_dir, start, mm_per_px, roi, frame, mechanism, rolled,
+            as_json) -> None:
     """Run RECIPE (an installed name, see `coast pipelines`, or a .toml file) on SOURCE.
 
     For aorta_to_plan: C-arm frame -> walls -> path {a, delta, theta} -> FTL plan. Progress on
@@ -45,12 +58,15 @@ def command(recipe, source, out_dir, start, mm_per_px, mechanism, rolled, as_jso
     """
     from coast_vision.pipeline import run_recipe
 
+    roi_v = parse_roi(roi)
     res = run_recipe(
         recipe,
         source,
         out_dir,
         start_px=parse_xy(start),
         mm_per_px=mm_per_px,
+        roi=roi_v,
+        frame=frame,
         mechanism=mechanism,
         rolled=rolled,
         progress=progress,

@@ -8,7 +8,7 @@ import click
 
 from coast_vision.cli._common import (
     echo_json,
-    parse_floats,
+    parse_roi,
     parse_xy,
     walls_settings_option,
     walls_settings_table,
@@ -51,9 +51,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     from coast_vision.walls import WallSettings, extract_path
 
     start_xy = parse_xy(start, "--start")
-    roi_v = parse_floats(roi, 4, "--roi")
-    if roi_v is not None and not (roi_v[0] < roi_v[2] and roi_v[1] < roi_v[3]):
-        raise click.BadParameter("expected X0<X1 and Y0<Y1", param_hint="--roi")
+    roi_v = parse_roi(roi)
     settings = WallSettings()
     if settings_spec:
         settings = settings_from_mapping(WallSettings, walls_settings_table(settings_spec),
@@ -67,7 +65,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         raise click.UsageError(f"{source} carries no pixel spacing; give --mm-per-px")
     try:
         est = extract_path(fr.image, mm_per_px=fr.mm_per_px, start_px=start_xy,
-                           roi=tuple(int(round(v)) for v in roi_v) if roi_v else None,
+                           roi=roi_v,
                            settings=settings)
     except ValueError as exc:  # bad ROI for this frame
         raise click.BadParameter(str(exc), param_hint="--roi") from exc

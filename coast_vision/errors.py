@@ -49,6 +49,11 @@ class SettingsError(CoastError):
     """A stage's settings (or a pipeline recipe's table) has an unknown key or a bad value."""
 
 
+class RoiError(CoastError, ValueError):
+    """A region of interest that leaves too little of the frame (a ValueError too: a bad
+    argument)."""
+
+
 __all__ = [
     "CoastError",
     "FrameReadError",
@@ -60,4 +65,5 @@ __all__ = [
     "ParamsError",
     "DataError",
     "SettingsError",
+    "RoiError",
 ]

@@ -425,7 +425,7 @@ def estimate_path(
 
     Raises
     ------
-    FrameReadError, SettingsError (no pixel spacing), NoVesselFound
+    FrameReadError, SettingsError (no pixel spacing), RoiError, NoVesselFound
     """
     from .frames import read_frames
     from .walls import extract_path
@@ -475,6 +475,8 @@ def run_recipe(
     *,
     start_px: tuple[float, float] | None = None,
     mm_per_px: float | None = None,
+    roi: tuple[float, float, float, float] | None = None,
+    frame: int | None = None,
     mechanism: str | os.PathLike | Any | None = None,
     rolled: bool | None = None,
     progress: Callable[[str], None] | None = None,
@@ -492,6 +494,11 @@ def run_recipe(
         Path start in pixels (y down); wins over the recipe's ``[ingest] start_px``.
     mm_per_px : float, optional
         Pixel spacing; wins over the recipe and the source.
+    roi : (x0, y0, x1, y1), optional
+        Only analyse this rectangle (pixels); wins over the recipe's ``[ingest] roi``.
+    frame : int, optional
+        Frame index in ``source`` (negative counts from the end); wins over ``[ingest] frame``.
+        Both are written into the recipe's settings that ``plan.json`` records.
     mechanism : path-like or Mechanism, optional
         Mechanism file (model parameters, limits, transmissions, notch side); wins over the
         recipe's ``[recipe] mechanism``; default the packaged file.
@@ -516,6 +523,10 @@ def run_recipe(
 
     say = progress or (lambda _m: None)
     rec = recipe if isinstance(recipe, Recipe) else load_recipe(recipe)
+    if roi is not None or frame is not None:  # what runs is what plan.json records
+        rec = dataclasses.replace(rec, ingest=dataclasses.replace(
+            rec.ingest, roi=tuple(roi) if roi is not None else rec.ingest.roi,
+            frame=int(frame) if frame is not None else rec.ingest.frame))
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}

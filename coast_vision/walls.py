@@ -110,7 +110,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .errors import NoVesselFound, SettingsError
+from .errors import NoVesselFound, RoiError, SettingsError
 from .fitting import CircleFit, LineFit, _hyper_circle, fit_circle, fit_circle_ransac
 
 __all__ = ["WallSettings", "WallFit", "PathEstimate", "extract_path", "field_of_view_mask",
@@ -1744,8 +1744,11 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         No field of view or no contrast, no vessel (no pair of outer walls), only one wall, two
         equally good candidates, or a wall without a straight part or an arc. The message says
         what was seen.
+    RoiError
+        A ``roi`` that leaves less than 16 x 16 pixels of the frame (a ValueError and a
+        CoastError).
     ValueError
-        ``mm_per_px`` not positive, or a bad ``roi``.
+        ``mm_per_px`` not positive.
     """
     s = settings or WallSettings()
     if not (mm_per_px and mm_per_px > 0 and math.isfinite(mm_per_px)):
@@ -1758,7 +1761,8 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         x0, y0 = max(0, x0), max(0, y0)
         x1, y1 = min(W, x1), min(H, y1)
         if x1 - x0 < 16 or y1 - y0 < 16:
-            raise ValueError(f"roi {roi} leaves less than 16x16 pixels of a {W}x{H} frame")
+            raise RoiError(f"roi {roi} leaves less than 16x16 pixels of a {W}x{H} frame; give "
+                           "an ROI (x0, y0, x1, y1 in pixels) inside the frame")
         gray = np.ascontiguousarray(gray[y0:y1, x0:x1])
         ox, oy = x0, y0
     # 1. field of view (on a quarter-resolution copy) and the background

@@ -139,7 +139,7 @@ def test_pipelines_lists_the_recipe():
     r = run("pipelines")
     assert r.exit_code == 0 and r.output.startswith("aorta_to_plan")
     data = json.loads(run("pipelines", "--json").output)
-    assert [d["name"] for d in data] == ["aorta_to_plan"]
+    assert [d["name"] for d in data] == ["aorta_to_plan", "tube_phantom"]
 
 
 def test_run_recipe_by_name(tmp_path):
@@ -163,6 +163,24 @@ def test_run_recipe_by_name(tmp_path):
     assert r.exit_code == 1 and "--mm-per-px" in r.output
     r = run("run", "no_such_recipe", png, "--out", tmp_path / "o3")
     assert r.exit_code == 1 and "installed recipes: aorta_to_plan" in r.output
+
+
+def test_run_roi_and_frame_win_over_the_recipe_and_are_recorded(tmp_path):
+    """--roi and --frame override the recipe's [ingest] and land in plan.json's copy of the
+    recipe settings; an ROI off the frame is exit 1 with what to do, not a traceback."""
+    png, start, mm = demo_inputs()
+    args = ("run", "aorta_to_plan", png, "--start", f"{start[0]},{start[1]}", "--mm-per-px", mm)
+    r = run(*args, "--out", tmp_path / "o", "--roi", "20,20,620,620", "--frame", "-1")
+    assert r.exit_code == 0, r.output
+    side = json.loads((tmp_path / "o" / "plan.json").read_text())
+    ingest = side["inputs"]["recipe"]["settings"]["ingest"]
+    assert ingest["roi"] == [20, 20, 620, 620] and ingest["frame"] == -1
+    assert side["inputs"]["source"]["frame"] == 0  # the one frame of a PNG
+    r = run(*args, "--out", tmp_path / "o2", "--roi", "700,700,900,900")
+    assert r.exit_code == 1 and "inside the frame" in r.output
+    assert not (tmp_path / "o2" / "plan.csv").exists()
+    r = run(*args, "--out", tmp_path / "o3", "--roi", "9,9,3,3")
+    assert r.exit_code == 2 and "X0<X1" in r.output
 
 
 def test_run_right_turn_needs_rolled(tmp_path):
