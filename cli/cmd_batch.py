@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 import click
 
 from coast_vision.cli._common import (
@@ -52,7 +54,8 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
 
     Writes DIR/results.csv (one row per frame: source, frame, a_mm, delta_mm, theta_deg, their
     std, turn, mm_per_px, status, message, overlay), DIR/overlays/ and DIR/summary.json (per
-    source: count, failures, mean and std of each parameter), and with --plot DIR/summary.png.
+    SOURCE, a folder being one: count, failures, mean and std of each parameter, delta's CV),
+    and with --plot DIR/summary.png.
     A frame that fails is a row with status=error; the batch goes on. Progress goes to stderr.
     """
     from coast_vision.batch import run_batch
@@ -81,17 +84,27 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     if as_json:
         echo_json(res.to_dict())
         return
-    click.echo(f"{len(res.rows)} frames, {res.n_ok} ok, {res.n_error} errors in "
-               f"{res.elapsed_s:.1f} s -> {res.out_dir}")
+    click.echo(f"{_count(len(res.rows), 'frame')}, {res.n_ok} ok, {_count(res.n_error, 'error')}"
+               f" in {res.elapsed_s:.1f} s -> {res.out_dir}")
     for src, d in res.summary["sources"].items():
-        if d["delta_mm_mean"] is None:
-            click.echo(f"  {src}: {d['count']} frames, all failed")
+        head = f"  {src}: {_count(d['count'], 'frame')}"
+        if d["delta_mm_mean"] is None:  # what went wrong, so that nobody has to open the CSV
+            msgs = Counter(r.message for r in res.rows if r.source == src and r.status != "ok")
+            top, n = msgs.most_common(1)[0]
+            click.echo(f"{head}, all failed" + ("" if n == d["count"] else f" ({n} with")
+                       + f": {top}" + ("" if n == d["count"] else ")"))
             continue
-        click.echo(f"  {src}: {d['count']} frames, {d['failures']} failed; a "
-                   f"{_mean_std(d, 'a_mm', ' mm')}, delta {_mean_std(d, 'delta_mm', ' mm')}, "
-                   f"theta {_mean_std(d, 'theta_deg', ' deg')}")
+        cv = d.get("delta_cv_percent")
+        click.echo(f"{head}, {d['failures']} failed; a {_mean_std(d, 'a_mm', ' mm')}, delta "
+                   f"{_mean_std(d, 'delta_mm', ' mm')}"
+                   + (f" (CV {cv:.2f} %)" if cv is not None else "")
+                   + f", theta {_mean_std(d, 'theta_deg', ' deg')}")
     if plot:
         click.echo(f"figure: {res.out_dir / 'summary.png'}")
+
+
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
 
 
 def _mean_std(d: dict, key: str, unit: str) -> str:

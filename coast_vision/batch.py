@@ -8,7 +8,8 @@ overlay), and writes into the output folder
 * ``results.csv`` - one row per frame: source, frame, a_mm, delta_mm, theta_deg, their standard
   errors, turn, mm_per_px, status ("ok" or "error"), message, overlay;
 * ``overlays/`` - one PNG per frame (the path drawn on it, or the reason it failed);
-* ``summary.json`` - per source: count, failures, mean and std of a, delta and theta (and the
+* ``summary.json`` - per source as given (a folder of single-frame files is one source, as a
+  multi-frame file is): count, failures, mean and std of a, delta and theta (and the
   coefficient of variation of delta), plus the settings used;
 * ``summary.png`` - with ``plot=True``: a, delta and theta of every frame against its index, one
   row of panels per multi-frame file or folder (:func:`coast_vision.plots.batch.plot_batch`).
@@ -84,12 +85,15 @@ class BatchRow:
 
 @dataclass(frozen=True)
 class Task:
-    """Frames ``frames`` of one file ``source`` (``None`` = all), with their overlay names."""
+    """Frames ``frames`` of one file ``source`` (``None`` = all), with their overlay names;
+    ``label`` is the rows' source, ``series`` the source as given (a folder for its files),
+    which ``summary.json`` summarises over (empty: the label)."""
 
     source: str
     frames: tuple[int, ...] | None
     overlay_names: tuple[str, ...] | None
     label: str
+    series: str = ""
 
 
 @dataclass(frozen=True)
@@ -148,7 +152,7 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
     """
     from .frames import probe
 
-    files: list[tuple[Path, str, bool]] = []  # (path, label, given by name)
+    files: list[tuple[Path, str, bool, str]] = []  # (path, label, given by name, series)
     skipped: list[str] = []
     for src in sources:
         p = Path(src)
@@ -157,16 +161,16 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
                              key=lambda e: _natural_key(e.name))
             for e in entries:
                 if e.suffix.lower() in _IMAGE_SUFFIXES:
-                    files.append((e, str(e), False))
+                    files.append((e, str(e), False, str(p)))
                 else:
                     skipped.append(f"{e}: not an image or DICOM file")
         elif p.exists():
-            files.append((p, str(p), True))
+            files.append((p, str(p), True, str(p)))
         else:
             raise FrameReadError(f"{p}: no such file or folder")
     tasks: list[Task] = []
     stems: dict[str, int] = {}
-    for path, label, named in files:
+    for path, label, named, series in files:
         if path.suffix.lower() in _SINGLE_FRAME_SUFFIXES:
             n = 1
         else:
@@ -182,15 +186,15 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
         stems[stem] = k + 1
         base = stem if k == 0 else f"{stem}-{k}"
         if n is None:  # a video that does not say how long it is: one task, every frame
-            tasks.append(Task(str(path), None, None, label))
+            tasks.append(Task(str(path), None, None, label, series))
             continue
         if n == 1:
-            tasks.append(Task(str(path), (0,), (f"{base}_f0000.png",), label))
+            tasks.append(Task(str(path), (0,), (f"{base}_f0000.png",), label, series))
             continue
         for i0 in range(0, n, max(1, chunk_frames)):
             idx = tuple(range(i0, min(n, i0 + chunk_frames)))
             tasks.append(Task(str(path), idx, tuple(f"{base}_f{i:04d}.png" for i in idx),
-                              label))
+                              label, series))
     return tasks, skipped
 
 
@@ -301,10 +305,14 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
 # summary and output
 
 
-def _summary(rows: Iterable[BatchRow]) -> dict[str, Any]:
+def _summary(rows: Iterable[BatchRow], series: Iterable[str] | None = None) -> dict[str, Any]:
+    """Per source: ``series`` (one key per row; default each row's source) groups the rows, so
+    that a folder of single-frame files is one source, as a multi-frame file is."""
+    rows = list(rows)
+    keys = list(series) if series is not None else [r.source for r in rows]
     by: dict[str, list[BatchRow]] = {}
-    for r in rows:
-        by.setdefault(r.source, []).append(r)
+    for k, r in zip(keys, rows, strict=True):
+        by.setdefault(k, []).append(r)
     out = {}
     for src, rs in by.items():
         ok = [r for r in rs if r.status == "ok"]
@@ -582,7 +590,8 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
                 cv2.setNumThreads(n_threads)
 
         rows = tuple(r for i in range(len(tasks)) for r in results[i])
-        summary = {"sources": _summary(rows), "frames": len(rows),
+        series = [tasks[i].series or tasks[i].label for i in range(len(tasks)) for _ in results[i]]
+        summary = {"sources": _summary(rows, series), "frames": len(rows),
                    "ok": sum(r.status == "ok" for r in rows),
                    "errors": sum(r.status != "ok" for r in rows),
                    "skipped_files": skipped, "mm_per_px": mm_per_px,

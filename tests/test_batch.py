@@ -55,10 +55,13 @@ def test_rows_summary_and_failures(folder, tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["frames"] == 4 and s["errors"] == 1
     assert any("notes.txt" in x for x in s["skipped_files"])
-    per = next(iter(s["sources"].values()))
-    assert per["count"] == 1 and per["failures"] == 0
-    # one result has no spread: the std is null, not 0
-    assert per["delta_mm_std"] is None and "delta_cv_percent" not in per
+    # the folder is one source (a series, as a multi-frame file is), its frames its count
+    assert list(s["sources"]) == [str(folder)]
+    per = s["sources"][str(folder)]
+    assert per["count"] == 4 and per["failures"] == 1
+    assert per["delta_mm_mean"] == pytest.approx(np.mean([float(rows[i]["delta_mm"])
+                                                          for i in (0, 1, 3)]), rel=1e-5)
+    assert per["delta_cv_percent"] < 1.0 and "no vessel" in per["messages"][0]
     assert len(list((out / "overlays").iterdir())) == 4
     assert res.n_ok == 3 and res.n_error == 1
 
@@ -166,7 +169,7 @@ def test_a_guessed_entry_is_an_ok_row_with_a_message(tmp_path):
     assert [r["status"] for r in rows] == ["ok", "ok"]
     assert all("is a guess" in r["message"] and "--start" in r["message"] for r in rows)
     per = json.loads((tmp_path / "out" / "summary.json").read_text())["sources"]
-    assert [v["entry_guessed"] for v in per.values()] == [1, 1]
+    assert [v["entry_guessed"] for v in per.values()] == [2]  # the folder: both its frames
     run_batch([d], tmp_path / "out", mm_per_px=t["mm_per_px"], start_px=t["start_px"],
               overlays=False)
     assert [r["message"] for r in _rows(tmp_path / "out")] == ["", ""]

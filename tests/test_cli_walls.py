@@ -138,7 +138,19 @@ def test_batch_cli(tmp_path):
     assert summary["ok"] == 1 and summary["errors"] == 1
     # one frame per source: a mean without a spread
     line = next(ln for ln in r.stdout.splitlines() if "seed_path.png" in ln)
-    assert "delta 159." in line and "+-" not in line
+    assert "delta 159." in line and "+-" not in line and "CV" not in line
+    # a source whose every frame failed says why on its line
+    line = next(ln for ln in r.stdout.splitlines() if "empty_fov.png" in ln)
+    assert "1 frame, all failed: " in line and "no vessel" in line
+    # a folder of frames: the spread, and delta's coefficient of variation (issue 3's figure)
+    d = tmp_path / "series"
+    d.mkdir()
+    for i in range(2):
+        (d / f"f{i}.png").write_bytes(SEED.read_bytes())
+    r = run("batch", d, "--out", tmp_path / "out2", "--mm-per-px", "0.35", "--quiet")
+    assert r.exit_code == 0, r.output
+    (line,) = [ln for ln in r.stdout.splitlines() if "series" in ln]  # the folder is one
+    assert "2 frames, 0 failed" in line and "+-0.00 mm (CV 0.00 %)" in line
     assert sorted(p.name for p in (out / "overlays").iterdir()) == [
         "empty_fov_f0000.png", "seed_path_f0000.png"]
     r = run("batch", sample_path("carm", "seed_path.png"), "--out", out, "--mm-per-px", "0.35",
