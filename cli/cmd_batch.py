@@ -53,26 +53,29 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     """Run the wall stage on every frame of every SOURCE (files or folders).
 
     Writes DIR/results.csv (one row per frame: source, frame, a_mm, delta_mm, theta_deg, their
-    std, turn, mm_per_px, status, message, overlay), DIR/overlays/ and DIR/summary.json (per
-    SOURCE, a folder being one: count, failures, mean and std of each parameter, delta's CV),
-    and with --plot DIR/summary.png.
+    std, turn, mm_per_px, blur_px, status, message, overlay), DIR/overlays/ and
+    DIR/summary.json (per SOURCE, a folder being one: count, failures, mean and std of each
+    parameter, delta's CV), and with --plot DIR/summary.png.
     A frame that fails is a row with status=error; the batch goes on. Progress goes to stderr.
     """
     from coast_vision.batch import run_batch
+    from coast_vision.settings import settings_from_mapping
+    from coast_vision.walls import WallSettings
+
     start_xy = parse_xy(start, "--start")
     roi_v = parse_roi(roi)
     settings = None
     if settings_spec:  # checked here, so that a typo is one error, not one per frame
-        from coast_vision.settings import settings_from_mapping
-        from coast_vision.walls import WallSettings
-
         settings = settings_from_mapping(WallSettings, walls_settings_table(settings_spec),
                                          where=f"{settings_spec} [walls]")
+    base_blur = (settings or WallSettings()).blur_sigma_px
 
     def report(done: int, total: int, row) -> None:
         if quiet:
             return
         what = (f"delta {row.delta_mm:.2f} mm theta {row.theta_deg:.2f} deg a {row.a_mm:.2f} mm"
+                + (f" (read at blur {row.blur_px:g} px: soft wall edges)"
+                   if row.blur_px != base_blur else "")
                 if row.status == "ok" else f"error: {row.message}")
         progress(f"[{done}/{total}] {row.source} #{row.frame}: {what}")
 

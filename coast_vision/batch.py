@@ -6,7 +6,9 @@ multi-frame file into chunks of frames), runs :func:`process_task` on each (read
 overlay), and writes into the output folder
 
 * ``results.csv`` - one row per frame: source, frame, a_mm, delta_mm, theta_deg, their standard
-  errors, turn, mm_per_px, status ("ok" or "error"), message, overlay;
+  errors, turn, mm_per_px, blur_px (the blur the walls were read at: the settings' unless its
+  edges were too soft, see :attr:`coast_vision.walls.WallSettings.soft_edge_blur_px`), status
+  ("ok" or "error"), message, overlay;
 * ``overlays/`` - one PNG per frame (the path drawn on it, or the reason it failed);
 * ``summary.json`` - per source as given (a folder of single-frame files is one source, as a
   multi-frame file is): count, failures, mean and std of a, delta and theta (and the
@@ -55,7 +57,10 @@ __all__ = ["BatchRow", "BatchResult", "Task", "expand_sources", "process_task", 
 
 #: Columns of ``results.csv``, in order.
 COLUMNS = ("source", "frame", "a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
-           "theta_std_deg", "turn", "mm_per_px", "status", "message", "overlay")
+           "theta_std_deg", "turn", "mm_per_px", "blur_px", "status", "message", "overlay")
+
+#: Columns :func:`read_results` does without (results written before they were added).
+_OPTIONAL_COLUMNS = ("blur_px",)
 
 _SINGLE_FRAME_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".pnm", ".pbm"}
 _IMAGE_SUFFIXES = _SINGLE_FRAME_SUFFIXES | {".tif", ".tiff", ".dcm", ".dicom", ""}
@@ -78,6 +83,7 @@ class BatchRow:
     status: str
     message: str
     overlay: str
+    blur_px: float = math.nan  # the Gaussian sigma the frame was read at (NaN: not read)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -288,7 +294,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                 continue
             rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
                                  est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
-                                 mm, "ok", ENTRY_GUESSED_NOTE if est.entry_guessed else "", ov))
+                                 mm, "ok", ENTRY_GUESSED_NOTE if est.entry_guessed else "", ov,
+                                 est.blur_sigma_px))
             if out_dir:
                 img = render_overlay(fr.image, est, title=title,
                                      min_size_px=int(config.get("overlay_min_px", 0)),
@@ -328,6 +335,9 @@ def _summary(rows: Iterable[BatchRow], series: Iterable[str] | None = None) -> d
         d["turns"] = turns
         d["messages"] = sorted({r.message for r in rs if r.status != "ok"})[:5]
         d["entry_guessed"] = sum(1 for r in ok if r.message)
+        # how many frames each blur read (more than one key: some had soft wall edges)
+        blurs = sorted({r.blur_px for r in ok if math.isfinite(r.blur_px)})
+        d["blur_px"] = {f"{b:g}": sum(1 for r in ok if r.blur_px == b) for b in blurs}
         out[src] = d
     return out
 
@@ -372,7 +382,8 @@ def read_results(path: str | os.PathLike) -> tuple[BatchRow, ...]:
         raise CoastError(f"{p}: no such file; give a batch folder or its results.csv")
     with p.open(newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
-        missing = [c for c in COLUMNS if c not in (reader.fieldnames or ())]
+        have = set(reader.fieldnames or ())
+        missing = [c for c in COLUMNS if c not in have and c not in _OPTIONAL_COLUMNS]
         if missing:
             raise CoastError(f"{p}: not a batch's results.csv (no column {', '.join(missing)})")
         # each column back to its BatchRow field's type (an empty number is NaN, as written)
@@ -384,7 +395,7 @@ def read_results(path: str | os.PathLike) -> tuple[BatchRow, ...]:
                     c: (int(rec[c]) if kinds[c] == "int"
                         else (float(rec[c]) if rec[c] != "" else math.nan)
                         if kinds[c] == "float" else rec[c])
-                    for c in COLUMNS}))
+                    for c in COLUMNS if c in have}))
             except ValueError as exc:
                 raise CoastError(f"{p}, line {i}: {exc}") from None
     return tuple(rows)

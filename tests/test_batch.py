@@ -66,6 +66,34 @@ def test_rows_summary_and_failures(folder, tmp_path):
     assert res.n_ok == 3 and res.n_error == 1
 
 
+def test_rows_say_which_blur_read_the_frame(tmp_path, soft_edged_frame):
+    """A frame with soft wall edges is read at a wider blur: its row and results.csv say which,
+    summary.json counts the frames per blur, and the CLI's progress line says so."""
+    img, t = soft_edged_frame
+    d = tmp_path / "frames"
+    d.mkdir()
+    cv2.imwrite(str(d / "a_soft.png"), img)
+    shutil.copy(sample_path("carm", "seed_path.png"), d / "b_seed.png")
+    rows = []  # one batch per frame: each at its own spacing
+    for name, mm in (("a_soft.png", t["mm_per_px"]), ("b_seed.png", TRUTH["mm_per_px"])):
+        res = run_batch([d / name], tmp_path / name, mm_per_px=mm, overlays=False)
+        rows += res.rows
+        per = next(iter(res.summary["sources"].values()))
+        assert per["blur_px"] == ({"2": 1} if name == "a_soft.png" else {"1.5": 1})
+    assert [r.status for r in rows] == ["ok", "ok"]
+    assert [r.blur_px for r in rows] == [2.0, 1.5]
+    assert rows[0].delta_mm == pytest.approx(t["delta_mm"], rel=0.03)
+    assert _rows(tmp_path / "a_soft.png")[0]["blur_px"] == "2"
+    from click.testing import CliRunner
+
+    from coast_vision.cli.main import cli
+
+    r = CliRunner().invoke(cli, ["batch", str(d / "a_soft.png"), "--out", str(tmp_path / "c"),
+                                 "--mm-per-px", str(t["mm_per_px"]), "--no-overlays"])
+    assert r.exit_code == 0, r.output
+    assert "(read at blur 2 px: soft wall edges)" in r.stderr
+
+
 def test_multiframe_dicom_and_its_spacing(tmp_path):
     img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
     # two frames of a static phantom: the same frame with fresh noise
@@ -186,10 +214,19 @@ def test_read_results_gives_back_the_rows(folder, tmp_path):
         [(r.source, r.frame, r.status, r.message, r.turn) for r in res.rows]
     for a, b in zip(back, res.rows, strict=True):
         for key in ("a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
-                    "theta_std_deg", "mm_per_px"):
+                    "theta_std_deg", "mm_per_px", "blur_px"):
             x, y = getattr(a, key), getattr(b, key)
             assert (np.isnan(x) and np.isnan(y)) or x == pytest.approx(y, rel=1e-5), key
     assert sum(np.isnan(r.delta_mm) for r in back) == 1  # the vessel-less frame
+    # a results.csv written before the blur_px column: read, the blur NaN
+    old = tmp_path / "old.csv"
+    lines = (out / "results.csv").read_text().splitlines()
+    k = lines[0].split(",").index("blur_px")
+    old.write_text("\n".join(",".join(v for i, v in enumerate(ln.split(",")) if i != k)
+                             for ln in lines[:3]) + "\n")  # the first rows have no commas inside
+    b2 = read_results(old)
+    assert [r.delta_mm for r in b2] == [r.delta_mm for r in back[:2]]
+    assert all(np.isnan(r.blur_px) for r in b2)
     bad = tmp_path / "other.csv"
     bad.write_text("source,frame\nx,1\n")
     with pytest.raises(CoastError, match="no column a_mm"):
