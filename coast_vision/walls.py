@@ -1765,6 +1765,16 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                            "an ROI (x0, y0, x1, y1 in pixels) inside the frame")
         gray = np.ascontiguousarray(gray[y0:y1, x0:x1])
         ox, oy = x0, y0
+    # the vessel widths searched, in pixels, must fit the frame (a spacing in the wrong unit,
+    # m or um, would otherwise search rays millions of pixels long)
+    diag = math.hypot(*gray.shape)
+    if s.min_width_mm / mm_per_px > diag or s.max_width_mm / mm_per_px < 3.0:
+        raise NoVesselFound(
+            f"at {mm_per_px:g} mm/px the vessels searched ({s.min_width_mm:g}-"
+            f"{s.max_width_mm:g} mm wide) are {s.min_width_mm / mm_per_px:.3g}-"
+            f"{s.max_width_mm / mm_per_px:.3g} px wide, which cannot be seen in a "
+            f"{gray.shape[1]}x{gray.shape[0]} px frame; check the pixel spacing (millimetres "
+            "per pixel, e.g. 0.1-1 for a C-arm) or min_width_mm / max_width_mm")
     # 1. field of view (on a quarter-resolution copy) and the background
     small, f = _downsample(gray)
     fov_s, inner_s = _small_masks(small, f, s)

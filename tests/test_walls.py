@@ -318,6 +318,19 @@ def test_bad_mm_per_px():
         extract_path(np.zeros((50, 50), np.uint8), mm_per_px=0.0)
 
 
+@pytest.mark.parametrize("mm", [1e-9, 0.35e-3, 50.0])
+def test_a_spacing_in_the_wrong_unit_says_so(mm):
+    """A spacing in metres (or nanometres, or cm) per pixel makes every vessel searched wider
+    than the frame, or narrower than 3 px: a NoVesselFound that says to check it, at once (it
+    searched rays billions of pixels long and ran out of memory); the seed frame reads at the
+    right spacing with the same settings."""
+    img, t = _load("seed_path")
+    with pytest.raises(NoVesselFound, match=r"check the pixel spacing \(millimetres per pixel"):
+        extract_path(img, mm_per_px=mm)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
+
+
 @pytest.mark.parametrize("name, polarity", [("seed_path", "dark"), ("inverted", "bright")])
 def test_masks_and_contrast_normalisation(name, polarity):
     from coast_vision.walls import field_of_view_mask, normalise_contrast
