@@ -1859,8 +1859,10 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
     xo, yo, lo, nxo, nyo = xo[members], yo[members], lo[members], nxo[members], nyo[members]
     # keep wall points that face the other wall at the vessel's width: a side branch is
     # narrower, and the vessel's rounded end faces nothing
-    step = max(1, int(math.ceil(xo.size / (2 * s.max_points_per_wall))))
-    xo, yo, lo, nxo, nyo = xo[::step], yo[::step], lo[::step], nxo[::step], nyo[::step]
+    # (from every point: the points are in raster order, which alternates between the two
+    # walls row by row where they run down the frame, so every second point of it, as this
+    # was on frames of more than 2 max_points_per_wall outer points, is one wall's every point
+    # and none of the other's: a clean 2048 px frame raised. Each wall is thinned below)
     hit_img = _stamp((h, w), xo, yo, 1, np.uint8)
     jmin = max(3, int(0.6 * width_px))
     dist = _facing_distance(xo.astype(float), yo.astype(float), nxo, nyo, hit_img, jmin,

@@ -399,6 +399,23 @@ def test_without_a_start_the_other_straight_is_tried_when_the_first_cannot_be_sp
     assert tried == [0]
 
 
+@pytest.mark.parametrize("size, mm, max_points", [(2048, 0.125, 1500), (1024, 0.25, 1000)])
+def test_walls_with_more_points_than_max_points_per_wall_are_read(size, mm, max_points):
+    """More outer-wall pixels than 2 max_points_per_wall (a 2048 px frame, or a smaller
+    setting): the two walls, which the raster order interleaves row by row, are thinned each on
+    its own. Every second point of the raster order had been one wall's every pixel and none of
+    the other's, and this clean frame raised ("the start point lies 72 mm from the straight")."""
+    img, t = carm.render(a_mm=40, delta_mm=150, theta_deg=45, turn="left", mm_per_px=mm,
+                         size_px=size, seed=3, heading_deg=-80.0, guidewire=True)
+    e = extract_path(img, mm_per_px=mm, start_px=t["start_px"],
+                     settings=WallSettings(max_points_per_wall=max_points))
+    assert e.delta_mm == pytest.approx(150.0, rel=0.005)
+    assert e.theta_deg == pytest.approx(45.0, abs=0.2)
+    assert e.a_mm == pytest.approx(40.0, abs=0.5)
+    # both walls kept points; none holds more than the setting allows
+    assert all(0 < w.n_points + w.n_line_points <= max_points for w in e.walls)
+
+
 def test_downsample_is_the_4x4_block_mean_to_one_gray_level():
     import coast_vision.walls as walls
 
