@@ -1,6 +1,6 @@
 """How the wall stage fails beyond the accuracy benchmark's frames (issue 3; no target).
 
-    python benchmarks/path_stress.py [--n 100] [--seed 7] [--list]
+    python benchmarks/path_stress.py [--n 100] [--seed 7] [--list] [--sets SET ...]
 
 ``path_accuracy.py`` renders the issue's ranges with a 10 mm vessel and the true start point.
 This script varies what it holds fixed and goes past its ranges, and counts for each set how
@@ -19,6 +19,9 @@ those bounds with no error: what a user must not get).
 - "thin walls": the issue's ranges at mm/px 0.15-0.25 on 1024 px frames, with walls of
   0.8-1.2 mm (at most 30 % of the diameter), whose soft projected edges the outer-wall test
   must still take (``soft_probe_factor``).
+- "large frames": the issue's ranges on 1536 and 2048 px frames at mm/px 0.075-0.25, whose
+  walls hold more pixels than ``max_points_per_wall`` (each set draws from its own generator,
+  so adding this one left the others' frames as they were).
 
 For every path with the right turn it also prints how the stage's standard errors compare
 with its actual errors (median and 95th percentile of |error| / std, and the share over 3).
@@ -51,6 +54,11 @@ SETS = {
     "thin walls": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.15, 0.25),
                        photons=(600.0, 1500.0, 4000.0), exit=(20, 40), wall=(0.8, 1.2),
                        sizes=(1024,)),
+    # the issue's ranges on 1536 and 2048 px frames at finer pixels (the same fields of view
+    # as 0.15-0.4 mm at 1024 px, about): walls of more pixels than max_points_per_wall
+    "large frames": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.075, 0.25),
+                         photons=(600.0, 1500.0, 4000.0), exit=(20, 40),
+                         sizes=(1536, 2048)),
 }
 
 
@@ -141,8 +149,10 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=100, help="frames per set")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--list", action="store_true", help="print the silent failures")
+    ap.add_argument("--sets", nargs="+", choices=list(SETS), default=list(SETS),
+                    metavar="SET", help=f"which sets (default all: {', '.join(SETS)})")
     args = ap.parse_args(argv)
-    for name in SETS:
+    for name in args.sets:
         run_set(name, args.n, args.seed, args.list)
     return 0
 
