@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections import Counter
-
 import click
 
 from coast_vision.cli._common import (
@@ -92,10 +90,10 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     for src, d in res.summary["sources"].items():
         head = f"  {src}: {_count(d['count'], 'frame')}"
         if d["delta_mm_mean"] is None:  # what went wrong, so that nobody has to open the CSV
-            msgs = Counter(r.message for r in res.rows if r.source == src and r.status != "ok")
-            top, n = msgs.most_common(1)[0]
-            click.echo(f"{head}, all failed" + ("" if n == d["count"] else f" ({n} with")
-                       + f": {top}" + ("" if n == d["count"] else ")"))
+            msgs = d["messages"]
+            click.echo(f"{head}, all failed: {msgs[0]}" + (
+                f" (the most frequent of {len(msgs)}{'+' if len(msgs) == 5 else ''} messages; "
+                "see results.csv)" if len(msgs) > 1 else ""))
             continue
         cv = d.get("delta_cv_percent")
         click.echo(f"{head}, {d['failures']} failed; a {_mean_std(d, 'a_mm', ' mm')}, delta "

@@ -35,6 +35,7 @@ a Dask distributed cluster (the optional extra ``pip install "coast-vision[dask]
 
 from __future__ import annotations
 
+import collections
 import csv
 import io
 import math
@@ -333,7 +334,9 @@ def _summary(rows: Iterable[BatchRow], series: Iterable[str] | None = None) -> d
             d["delta_cv_percent"] = 100.0 * d["delta_mm_std"] / d["delta_mm_mean"]
         turns = sorted({r.turn for r in ok})
         d["turns"] = turns
-        d["messages"] = sorted({r.message for r in rs if r.status != "ok"})[:5]
+        # the errors' messages, the most frequent first (then alphabetical), at most five
+        errs = collections.Counter(r.message for r in rs if r.status != "ok")
+        d["messages"] = [m for m, _ in sorted(errs.items(), key=lambda kv: (-kv[1], kv[0]))][:5]
         d["entry_guessed"] = sum(1 for r in ok if r.message)
         # how many frames each blur read (more than one key: some had soft wall edges)
         blurs = sorted({r.blur_px for r in ok if math.isfinite(r.blur_px)})

@@ -151,6 +151,17 @@ def test_batch_cli(tmp_path):
     assert r.exit_code == 0, r.output
     (line,) = [ln for ln in r.stdout.splitlines() if "series" in ln]  # the folder is one
     assert "2 frames, 0 failed" in line and "+-0.00 mm (CV 0.00 %)" in line
+    # a folder whose every frame failed: the most frequent message on its line
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for i in range(3):
+        (bad / f"f{i}.png").write_bytes(sample_path("carm", "empty_fov.png").read_bytes())
+    (bad / "f9.png").write_bytes(b"not a png")
+    r = run("batch", bad, "--out", tmp_path / "out3", "--mm-per-px", "0.35", "--quiet")
+    assert r.exit_code == 0, r.output
+    (line,) = [ln for ln in r.stdout.splitlines() if "bad" in ln]
+    assert "4 frames, all failed: " in line and "no vessel" in line
+    assert "the most frequent of 2 messages" in line
     assert sorted(p.name for p in (out / "overlays").iterdir()) == [
         "empty_fov_f0000.png", "seed_path_f0000.png"]
     r = run("batch", sample_path("carm", "seed_path.png"), "--out", out, "--mm-per-px", "0.35",
