@@ -1859,10 +1859,10 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
     xo, yo, lo, nxo, nyo = xo[members], yo[members], lo[members], nxo[members], nyo[members]
     # keep wall points that face the other wall at the vessel's width: a side branch is
     # narrower, and the vessel's rounded end faces nothing
-    # (from every point: the points are in raster order, which alternates between the two
-    # walls row by row where they run down the frame, so every second point of it, as this
-    # was on frames of more than 2 max_points_per_wall outer points, is one wall's every point
-    # and none of the other's: a clean 2048 px frame raised. Each wall is thinned below)
+    # (rays from every point. Thinning them here, as was done beyond 2 max_points_per_wall
+    # outer points, took every second point of the raster order, which alternates between the
+    # two walls row by row where they run down the frame: one wall's every point and none of
+    # the other's, and a clean 2048 px frame raised. Each wall is thinned below, on its own)
     hit_img = _stamp((h, w), xo, yo, 1, np.uint8)
     jmin = max(3, int(0.6 * width_px))
     dist = _facing_distance(xo.astype(float), yo.astype(float), nxo, nyo, hit_img, jmin,
