@@ -99,6 +99,8 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         rows.append((f"{w.side} wall", f"R {w.radius_mm:.2f} +- {w.radius_std_mm:.2f} mm, rms "
                                        f"{w.rms_px:.2f} px, {w.n_points} arc + "
                                        f"{w.n_line_points} line points"))
+    if est.roi_px is not None:
+        rows.append(("roi", ",".join(str(v) for v in est.roi_px) + " px (x0,y0,x1,y1)"))
     if est.blur_sigma_px != settings.blur_sigma_px:
         rows.append(("blur", f"{est.blur_sigma_px:g} px (soft wall edges: not readable at "
                              f"{settings.blur_sigma_px:g} px)"))

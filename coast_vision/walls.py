@@ -334,6 +334,9 @@ class PathEstimate:
         ``soft_edge_blur_px`` when the walls could not be read at it (soft edges).
     edges_px : ndarray, shape (N, 2), int
         All Canny edge pixels after masking (for overlays), (x, y).
+    roi_px : (x0, y0, x1, y1) or None
+        The rectangle analysed (the ``roi`` given, clipped to the frame; x1, y1 exclusive), or
+        None for the whole frame.
     """
 
     a_mm: float
@@ -355,6 +358,7 @@ class PathEstimate:
     entry_guessed: bool
     blur_sigma_px: float
     edges_px: np.ndarray = field(repr=False, compare=False)
+    roi_px: tuple[int, int, int, int] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The CLI's ``--json``: a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, the stds,
@@ -370,6 +374,7 @@ class PathEstimate:
             "center_px": list(self.center_px), "heading_deg": self.heading_deg,
             "width_mm": self.width_mm, "exit_seen": self.exit_seen,
             "entry_guessed": self.entry_guessed, "blur_sigma_px": self.blur_sigma_px,
+            "roi_px": list(self.roi_px) if self.roi_px is not None else None,
         }
 
 
@@ -1756,6 +1761,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     gray = _to_gray8(image)
     H, W = gray.shape
     ox = oy = 0
+    roi_px = None
     if roi is not None:
         x0, y0, x1, y1 = (int(round(v)) for v in roi)
         x0, y0 = max(0, x0), max(0, y0)
@@ -1765,6 +1771,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                            "an ROI (x0, y0, x1, y1 in pixels) inside the frame")
         gray = np.ascontiguousarray(gray[y0:y1, x0:x1])
         ox, oy = x0, y0
+        roi_px = (x0, y0, x1, y1)
     # the vessel widths searched, in pixels, must fit the frame (a spacing in the wrong unit,
     # m or um, would otherwise search rays millions of pixels long)
     diag = math.hypot(*gray.shape)
@@ -1792,8 +1799,9 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     for sigma in [s.blur_sigma_px, *wider]:
         st = s if sigma == s.blur_sigma_px else replace(s, blur_sigma_px=sigma)
         try:
-            return _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
-                              (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st)
+            est = _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
+                             (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st)
+            return est if roi_px is None else replace(est, roi_px=roi_px)
         except NoVesselFound as exc:
             tried.append(sigma)
             if first is None:

@@ -94,6 +94,32 @@ def test_roi_keeps_full_frame_coordinates_and_16_bit_input():
     assert e.delta_mm == pytest.approx(full.delta_mm, rel=0.01)
     assert np.allclose(e.tangent_px[0], full.tangent_px[0], atol=3.0)
     assert np.allclose(e.center_px, full.center_px, rtol=0.02, atol=3.0)
+    # the result says which rectangle was analysed (clipped to the frame), the JSON too
+    assert full.roi_px is None and full.to_dict()["roi_px"] is None
+    assert e.roi_px == roi and e.to_dict()["roi_px"] == list(roi)
+    h, w = img.shape
+    e2 = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
+                      roi=(200, 60, w + 50, h + 9))
+    assert e2.roi_px == (200, 60, w, h)
+
+
+def test_the_overlay_draws_the_roi():
+    """The overlay of a reading with an ROI draws the rectangle on the outer edges of its
+    pixels (and has a legend entry for it); without an ROI nothing is drawn there."""
+    from coast_vision.plots.walls import _ROI, render_overlay
+
+    img, t = _load("seed_path")
+    roi = (200, 60, 560, 630)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"], roi=roi)
+    full = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    ov = render_overlay(img, e, min_size_px=2 * img.shape[1])  # k = 2
+    ov0 = render_overlay(img, full, min_size_px=2 * img.shape[1])
+    # the left edge of the box: overlay column 2 * 200 - 0.5 -> 399/400, rows between its ends
+    col = ov[2 * 300:2 * 500, 399:401].reshape(-1, 3).astype(int)
+    near = np.abs(col - np.array(_ROI)).sum(axis=1) < 60
+    assert near.mean() > 0.8
+    col0 = ov0[2 * 300:2 * 500, 399:401].reshape(-1, 3).astype(int)
+    assert (np.abs(col0 - np.array(_ROI)).sum(axis=1) < 60).mean() < 0.2
 
 
 def random_frame(seed: int, size_px: int = 640):

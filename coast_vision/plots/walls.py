@@ -23,6 +23,7 @@ _LINE_PTS = (0, 215, 255)    # yellow: wall points used for the straight lines
 _EXIT_PTS = (0, 140, 255)    # orange: exit straight
 _FIT = (40, 40, 255)         # red: fitted arcs and lines
 _CENTRE = (255, 0, 255)      # magenta: centreline
+_ROI = (190, 190, 190)       # light gray: the rectangle analysed
 _TEXT_BG = (0, 0, 0)
 
 
@@ -145,6 +146,15 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
 
     img, k = _base(image, min_size_px, max_size_px)
     e = estimate
+    roi = getattr(e, "roi_px", None)
+    if roi is not None:  # the rectangle analysed, on the outer edges of its pixels
+        x0, y0, x1, y1 = (float(v) - 0.5 for v in roi)
+        cv2.polylines(img, [_pts(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]), k)], True,
+                      _ROI, 1, cv2.LINE_AA, shift=4)
+        q = _pts(np.array([[x0, y0]]), k)[0, 0] // 16
+        sc0 = 0.8 * (img.shape[1] / 2200.0 + 0.1)  # the legend's text size
+        cv2.putText(img, "ROI", (int(q[0]) + 3, int(q[1]) + int(26 * sc0)),
+                    cv2.FONT_HERSHEY_SIMPLEX, sc0, _ROI, 1, cv2.LINE_AA)
     _dots(img, e.edges_px, k, _EDGE)
     for w in e.walls:
         _dots(img, w.line_points_px, k, _LINE_PTS)
@@ -209,8 +219,8 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         f"width {e.width_mm:.1f} mm, {e.mm_per_px:.4g} mm/px, blur {e.blur_sigma_px:g} px",
     ]
     _text_block(img, lines, (12, int(30 * sc / 0.8)), sc)
-    leg = ["edges", "arc pts", "line pts", "fits", "centreline"]
-    cols = [_EDGE, _ARC_PTS, _LINE_PTS, _FIT, _CENTRE]
+    leg = ["edges", "arc pts", "line pts", "fits", "centreline"] + (["roi"] if roi else [])
+    cols = [_EDGE, _ARC_PTS, _LINE_PTS, _FIT, _CENTRE] + ([_ROI] if roi else [])
     y = img.shape[0] - int(22 * sc / 0.6) * len(leg)
     x = img.shape[1] - int(150 * sc / 0.6)
     for i, (t, col) in enumerate(zip(leg, cols, strict=False)):
