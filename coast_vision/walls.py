@@ -400,6 +400,16 @@ def _to_gray8(image: np.ndarray) -> np.ndarray:
     if not np.isfinite(f).all():
         f = np.nan_to_num(f)
     lo, hi = float(f.min()), float(f.max())
+    # unless a few pixels lie far above all the others (a hot pixel, an annotation at 65535 on
+    # 12-bit data): the full range would squeeze the image into a few gray levels and the
+    # stage would see no contrast. Then the top is the highest value within twice the range of
+    # the bulk (its 99th percentile, from every 4th pixel: text covers well under 1 % of a
+    # frame), and those few saturate, as text does
+    sub = f[::4, ::4].ravel()
+    k = int(0.99 * (sub.size - 1))
+    q = float(np.partition(sub, k)[k])
+    if q > lo and hi - lo > 2.0 * (q - lo):
+        hi = float(f[f <= lo + 2.0 * (q - lo)].max())
     if hi <= lo:
         hi = lo + 1.0
     return np.clip((f - lo) * (255.0 / (hi - lo)), 0, 255).astype(np.uint8)

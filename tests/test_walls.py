@@ -103,6 +103,30 @@ def test_roi_keeps_full_frame_coordinates_and_16_bit_input():
     assert e2.roi_px == (200, 60, w, h)
 
 
+@pytest.mark.parametrize("spoil", ["hot pixel", "annotation at 65535"])
+def test_a_few_pixels_far_above_a_12_bit_frame_do_not_flatten_it(spoil):
+    """12-bit data in a 16-bit frame with a hot pixel or a burned-in annotation at 65535: the
+    linear map of the full range squeezed the image into 16 gray levels and the stage raised
+    "no vessel ... 1.0 gray levels of contrast". Now those few pixels saturate (as text does)
+    and the frame reads as its 12-bit self; a frame that fills its range maps as before."""
+    from coast_vision.walls import _to_gray8
+
+    img, t = _load("seed_path")
+    u12 = img.astype(np.uint16) * 16
+    spoilt = u12.copy()
+    if spoil == "hot pixel":
+        spoilt[100, 300] = 65535
+    else:
+        spoilt[20:40, 20:200] = 65535  # 0.9 % of the frame
+    ref = extract_path(u12, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    e = extract_path(spoilt, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.delta_mm == pytest.approx(ref.delta_mm, rel=1e-3)
+    assert e.theta_deg == pytest.approx(ref.theta_deg, abs=0.05)
+    assert ref.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
+    assert np.array_equal(_to_gray8(img.astype(np.uint16) * 257), img)
+    assert np.array_equal(_to_gray8(u12), _to_gray8(img.astype(np.uint16) * 257))
+
+
 def test_the_overlay_draws_the_roi():
     """The overlay of a reading with an ROI draws the rectangle on the outer edges of its
     pixels (and has a legend entry for it); without an ROI nothing is drawn there."""
