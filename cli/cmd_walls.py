@@ -101,6 +101,10 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
                                        f"{w.n_line_points} line points"))
     if est.roi_px is not None:
         rows.append(("roi", ",".join(str(v) for v in est.roi_px) + " px (x0,y0,x1,y1)"))
+    if est.vessel_fraction != settings.vessel_fraction:
+        rows.append(("faint", f"walls read with vessel_fraction {est.vessel_fraction:g} (the "
+                              "vessel's contrast fades: not readable at "
+                              f"{settings.vessel_fraction:g})"))
     if est.blur_sigma_px != settings.blur_sigma_px:
         rows.append(("blur", f"{est.blur_sigma_px:g} px (soft wall edges: not readable at "
                              f"{settings.blur_sigma_px:g} px)"))

@@ -168,6 +168,13 @@ class WallSettings:
     vessel_fraction : float
         Inward of an outer wall (and midway across the vessel) the opacity must exceed this
         fraction of the vessel's core.
+    faint_vessel_fraction : float
+        When the walls cannot be read at any blur, they are read once more at the settings'
+        blur with ``vessel_fraction`` lowered to this: contrast that fades along the vessel (a
+        diluted bolus) leaves the far part of the bend below ``vessel_fraction`` of the
+        strongest part's contrast, its walls are not taken for outer walls, and the stage
+        raised "the vessel runs on past the last wall edges". 0 (or not below
+        ``vessel_fraction``): no such try.
     max_wall_mm : float
         Thickest vessel wall: an edge with another edge this close outward is an inner wall.
     min_width_mm, max_width_mm : float
@@ -211,6 +218,7 @@ class WallSettings:
     soft_probe_factor: float = 1.5
     background_fraction: float = 0.3
     vessel_fraction: float = 0.3
+    faint_vessel_fraction: float = 0.15
     max_wall_mm: float = 4.0
     min_width_mm: float = 2.0
     max_width_mm: float = 40.0
@@ -241,6 +249,9 @@ class WallSettings:
                                 "ransac_threshold_px > 0")
         if not 0 < self.min_width_mm < self.max_width_mm:
             raise SettingsError("WallSettings needs 0 < min_width_mm < max_width_mm")
+        if not 0 <= self.faint_vessel_fraction < 1:
+            raise SettingsError("WallSettings.faint_vessel_fraction must be in [0, 1) (0: off), "
+                                f"got {self.faint_vessel_fraction}")
 
     @property
     def soft_probe_px(self) -> float:
@@ -337,6 +348,10 @@ class PathEstimate:
     roi_px : (x0, y0, x1, y1) or None
         The rectangle analysed (the ``roi`` given, clipped to the frame; x1, y1 exclusive), or
         None for the whole frame.
+    vessel_fraction : float
+        The outer-wall test's vessel fraction the walls were read with: the settings'
+        ``vessel_fraction``, or their ``faint_vessel_fraction`` when the vessel's contrast
+        faded too much for it.
     """
 
     a_mm: float
@@ -359,6 +374,7 @@ class PathEstimate:
     blur_sigma_px: float
     edges_px: np.ndarray = field(repr=False, compare=False)
     roi_px: tuple[int, int, int, int] | None = None
+    vessel_fraction: float = 0.3
 
     def to_dict(self) -> dict[str, Any]:
         """The CLI's ``--json``: a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, the stds,
@@ -375,6 +391,7 @@ class PathEstimate:
             "width_mm": self.width_mm, "exit_seen": self.exit_seen,
             "entry_guessed": self.entry_guessed, "blur_sigma_px": self.blur_sigma_px,
             "roi_px": list(self.roi_px) if self.roi_px is not None else None,
+            "vessel_fraction": self.vessel_fraction,
         }
 
 
@@ -1803,25 +1820,35 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
 
     # 2-8 at the settings' blur; when the walls cannot be read there, at the wider blurs of
     # soft_edge_blur_px (the first error is the one raised: it is about the user's settings)
+    # and last, when the far part of a fading vessel is too faint for the outer-wall test, at
+    # the settings' blur with faint_vessel_fraction
     first: NoVesselFound | None = None
-    tried: list[float] = []
+    tried: list[str] = []
     wider = dict.fromkeys(b for b in s.soft_edge_blur_px if b > s.blur_sigma_px)  # in order
-    for sigma in [s.blur_sigma_px, *wider]:
-        st = s if sigma == s.blur_sigma_px else replace(s, blur_sigma_px=sigma)
+    tries = [(s, f"at blur {s.blur_sigma_px:g} px")]
+    tries += [(replace(s, blur_sigma_px=b), f"{b:g} px") for b in wider]
+    if 0 < s.faint_vessel_fraction < s.vessel_fraction:
+        tries.append((replace(s, vessel_fraction=s.faint_vessel_fraction),
+                      f"vessel_fraction {s.faint_vessel_fraction:g}"))
+    for st, label in tries:
         try:
             est = _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
                              (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st)
             return est if roi_px is None else replace(est, roi_px=roi_px)
         except NoVesselFound as exc:
-            tried.append(sigma)
+            tried.append(label)
             if first is None:
                 first = exc
             if isinstance(exc, (_LowContrast, _Ambiguous)):
                 break  # a wider blur only lowers the contrast, or picks one of two vessels
     assert first is not None
-    if len(tried) > 1:  # say that the wider blurs did not read it either
-        raise type(first)(f"{first} (at blur {tried[0]:g} px; not read at "
-                          f"{', '.join(f'{b:g}' for b in tried[1:])} px either)") from None
+    if len(tried) > 1:  # say that the other tries did not read it either
+        blurs = [t for t in tried[1:] if t.endswith(" px")]
+        other = [t for t in tried[1:] if not t.endswith(" px")]
+        also = ([f"at {', '.join(t[:-3] for t in blurs)} px"] if blurs else []) + \
+            [f"with {t}" for t in other]
+        raise type(first)(f"{first} ({tried[0]}; not read {' or '.join(also)} either)") \
+            from None
     raise first
 
 
@@ -2349,4 +2376,4 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         theta_std_deg=float(math.degrees(math.sqrt(theta_var))),
         width_mm=float(width * mm_per_px), mm_per_px=float(mm_per_px), exit_seen=exit_seen,
         entry_guessed=entry_guessed, blur_sigma_px=float(settings.blur_sigma_px),
-        edges_px=edges_px)
+        edges_px=edges_px, vessel_fraction=float(settings.vessel_fraction))

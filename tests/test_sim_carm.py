@@ -90,6 +90,35 @@ def test_options_change_the_image():
     assert t["branch"]["length_mm"] > 0
 
 
+def test_contrast_fades_along_the_vessel():
+    """contrast_fade: the lumen's attenuation falls linearly with the distance from S to the
+    given fraction at the exit's end (the projected attenuation -log(I / I0) along the
+    centreline, noise-free: photons high, no background); 1 changes nothing."""
+    kw = dict(a_mm=30, delta_mm=100, theta_deg=45, turn="right", mm_per_px=0.3, seed=3,
+              size_px=480, heading_deg=20.0, text=False, fov=False, background=0.0,
+              photons=1e9, blur_px=0.0, mu_lumen_per_mm=0.05, mu_wall_per_mm=0.0,
+              exit_mm=20.0)
+    full, t = carm.render(**kw)
+    same, _ = carm.render(**kw, contrast_fade=1.0)
+    faded, tf = carm.render(**kw, contrast_fade=0.4)
+    assert np.array_equal(full, same) and tf["options"]["contrast_fade"] == 0.4
+    bg = float(np.median(full[:20, :20]))
+    s = np.array(t["start_px"])
+    t2 = np.array(t["tangent_px"][1])
+    th = np.radians(t["heading_deg"] + 45.0)  # a right turn of 45 deg, y down
+    end = t2 + 20.0 / 0.3 * np.array([np.cos(th), np.sin(th)])
+    left = 1 - 0.6 * np.linalg.norm(t2 - s) / np.linalg.norm(end - s)
+
+    def att(img, p):
+        x, y = np.rint(p).astype(int)
+        return -np.log(img[y, x] / bg)
+
+    assert att(faded, s) == pytest.approx(att(full, s), rel=0.03)  # at S nothing has faded
+    assert att(faded, t2) / att(full, t2) == pytest.approx(left, rel=0.1)
+    with pytest.raises(ValueError, match="contrast_fade"):
+        carm.render(**kw, contrast_fade=0.0)
+
+
 def test_a_path_that_does_not_fit_is_refused():
     with pytest.raises(ValueError, match="does not fit"):
         carm.render(a_mm=30, delta_mm=400, theta_deg=90, turn="left", mm_per_px=0.2,

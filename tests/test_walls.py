@@ -343,24 +343,76 @@ def test_without_a_start_pieces_out_of_order_send_the_stage_to_the_other_straigh
     assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
 
 
+def _fading(seed: int):
+    """A rendered frame whose vessel's contrast fades along it, as a diluted bolus does: full at
+    the start point, 35 % at the far end (the frame blended with its vessel-free background,
+    the vessel closed away with a 61 px disc)."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    img, t = carm.render(a_mm=float(rng.uniform(25, 55)), delta_mm=float(rng.uniform(60, 300)),
+                         theta_deg=float(rng.uniform(20, 90)), turn=["left", "right"][seed % 2],
+                         mm_per_px=0.3, seed=seed, size_px=800,
+                         heading_deg=float(rng.uniform(-180, 180)), require_in_view_mm=20.0,
+                         text=False, photons=1500.0)
+    bg = cv2.morphologyEx(img, cv2.MORPH_CLOSE,
+                          cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (61, 61))).astype(float)
+    yy, xx = np.mgrid[:img.shape[0], :img.shape[1]]
+    d = np.hypot(xx - t["start_px"][0], yy - t["start_px"][1])
+    alpha = np.clip(1 - 0.65 * d / (0.8 * d[img > 0].max()), 0.35, 1)
+    out = np.clip(bg + (img - bg) * alpha, 0, 255).astype(np.uint8)
+    out[img == 0] = 0
+    return out, t
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_vessel_whose_contrast_fades_is_read_with_the_faint_fraction(seed):
+    """Where the contrast has faded to 35-50 % of the strongest part's, the bend's walls have
+    less than vessel_fraction (0.3) of its opacity inside them and were not outer walls: the
+    stage raised "the vessel runs on ... past the last wall edges". Read again with
+    faint_vessel_fraction (0.15), the path is the renderer's."""
+    img, t = _fading(seed)
+    kw = dict(mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    with pytest.raises(NoVesselFound, match="past the last wall edges"):
+        extract_path(img, **kw, settings=WallSettings(faint_vessel_fraction=0.0))
+    e = extract_path(img, **kw)
+    _check(e, t, theta_tol=0.5)
+    assert e.vessel_fraction == 0.15 and e.to_dict()["vessel_fraction"] == 0.15
+    from coast_vision.plots.walls import _VF, render_overlay  # the overlay says so
+
+    assert _VF == WallSettings().vessel_fraction
+    assert render_overlay(img, e).shape[1] >= 900
+    assert extract_path(*_load("seed_path")[:1], mm_per_px=0.35).vessel_fraction == 0.3
+    with pytest.raises(SettingsError, match="faint_vessel_fraction"):
+        WallSettings(faint_vessel_fraction=1.5)
+
+
 def test_a_frame_without_contrast_is_not_tried_at_wider_blurs(monkeypatch, soft_edged_frame):
     calls = _record_blurs(monkeypatch)
     img, t = _load("seed_path")
     with pytest.raises(NoVesselFound, match="gray levels of contrast"):
         extract_path(img, mm_per_px=t["mm_per_px"], settings=WallSettings(min_contrast=250.0))
     assert calls == [1.5]
-    # another error after the contrast check is tried at each wider sigma, and the first
-    # error (about the settings given) is the one raised
+    # another error after the contrast check is tried at each wider sigma, then at the
+    # settings' blur with faint_vessel_fraction, and the first error (about the settings
+    # given) is the one raised
     # (on the soft-edged frame, asking for 300 arc points: 1.5 finds too few outer-wall
     # pixels, 2 and 3 too few on one arc); a sigma below the settings' own is skipped
     calls.clear()
     img, t = soft_edged_frame
     with pytest.raises(NoVesselFound, match=r"look like an outer wall.*\(at blur 1\.5 px; not "
-                                             r"read at 2, 3 px either\)$"):
+                                             r"read at 2, 3 px or with vessel_fraction 0\.15 "
+                                             r"either\)$"):
         extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
                      settings=WallSettings(soft_edge_blur_px=(0.5, 2.0, 3.0, 2.0),
                                            min_arc_points=300))
-    assert calls == [1.5, 2.0, 3.0]  # each sigma once, in the order given
+    assert calls == [1.5, 2.0, 3.0, 1.5]  # each sigma once, in the order given; then faint
+    calls.clear()
+    with pytest.raises(NoVesselFound, match=r"\(at blur 1\.5 px; not read at 2 px either\)$"):
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
+                     settings=WallSettings(soft_edge_blur_px=(2.0,), min_arc_points=300,
+                                           faint_vessel_fraction=0.0))
+    assert calls == [1.5, 2.0]
 
 
 def test_bad_mm_per_px():
@@ -441,11 +493,11 @@ def test_without_a_start_the_other_straight_is_tried_when_the_first_cannot_be_sp
     assert other.delta_mm == pytest.approx(120, rel=0.015)
     assert other.theta_deg == pytest.approx(60, abs=1.0)
     # with a start point given the entry is not guessed, and the failure is the answer (no
-    # wider blurs here: the second try at one would split the walls, the fault being the test's)
+    # other tries here: a second reading would split the walls, the fault being the test's)
     tried.clear()
     with pytest.raises(NoVesselFound, match="made to fail"):
         extract_path(img, mm_per_px=0.3, start_px=t["start_px"],
-                     settings=WallSettings(soft_edge_blur_px=()))
+                     settings=WallSettings(soft_edge_blur_px=(), faint_vessel_fraction=0.0))
     assert tried == [0]
 
 

@@ -24,6 +24,7 @@ _EXIT_PTS = (0, 140, 255)    # orange: exit straight
 _FIT = (40, 40, 255)         # red: fitted arcs and lines
 _CENTRE = (255, 0, 255)      # magenta: centreline
 _ROI = (190, 190, 190)       # light gray: the rectangle analysed
+_VF = 0.3                    # WallSettings' default vessel_fraction: said on the overlay if not
 _TEXT_BG = (0, 0, 0)
 
 
@@ -216,7 +217,9 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         f"delta = {e.delta_mm:7.2f} +- {e.delta_std_mm:.2f} mm",
         f"theta = {e.theta_deg:7.2f} +- {e.theta_std_deg:.2f} deg, turn {e.turn}",
         f"walls R = {', '.join(f'{w.radius_mm:.1f}' for w in e.walls)} mm, "
-        f"width {e.width_mm:.1f} mm, {e.mm_per_px:.4g} mm/px, blur {e.blur_sigma_px:g} px",
+        f"width {e.width_mm:.1f} mm, {e.mm_per_px:.4g} mm/px, blur {e.blur_sigma_px:g} px"
+        + (f", vessel fraction {e.vessel_fraction:g}"
+           if getattr(e, "vessel_fraction", _VF) != _VF else ""),
     ]
     _text_block(img, lines, (12, int(30 * sc / 0.8)), sc)
     leg = ["edges", "arc pts", "line pts", "fits", "centreline"] + (["roi"] if roi else [])

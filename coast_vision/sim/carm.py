@@ -125,7 +125,7 @@ def _dist_path(px: np.ndarray, py: np.ndarray, g: dict[str, Any], delta_px: floa
     return np.minimum(np.minimum(d1, d3), d2)
 
 
-def _tube_attenuation(d_mm: np.ndarray, r_out: float, r_in: float, mu_lumen: float,
+def _tube_attenuation(d_mm: np.ndarray, r_out: float, r_in: float, mu_lumen: float | np.ndarray,
                       mu_wall: float) -> np.ndarray:
     """Projected attenuation of a contrast-filled tube at distance d from its axis (chords)."""
     co = 2.0 * np.sqrt(np.clip(r_out * r_out - d_mm * d_mm, 0.0, None))
@@ -145,7 +145,8 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
            blur_px: float = 1.0, background: float = 0.25, fov: bool = True,
            fov_radius_frac: float = 0.97, text: bool = True, guidewire: bool = False,
            branch: bool = False, inverted: bool = False, table_edge: bool = False,
-           require_in_view_mm: float = 10.0) -> tuple[np.ndarray, dict[str, Any]]:
+           require_in_view_mm: float = 10.0, contrast_fade: float = 1.0
+           ) -> tuple[np.ndarray, dict[str, Any]]:
     """Render one 8-bit C-arm frame of a vessel along a line-arc-line path, with its truth.
 
     Parameters
@@ -187,6 +188,10 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
         The straight parts this far before T1 and after T2 (and T1, T2 themselves) must lie
         inside the field of view, at least a vessel radius from its border; 0 disables the
         check.
+    contrast_fade : float
+        The fraction of the lumen's contrast (``mu_lumen_per_mm``) left at the end of the exit
+        straight: it falls linearly with the distance from S, as a diluted bolus does (1: none;
+        the wall's attenuation does not fade).
 
     Returns
     -------
@@ -244,7 +249,14 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
     r_o = vessel_diameter_mm / 2.0
     r_i = max(r_o - wall_mm, 0.1)
     d_main = _dist_path(xx, yy, g, delta_px, th, 0.0, lead_px, exit_px) * s
-    att = _tube_attenuation(d_main, r_o, r_i, mu_lumen_per_mm, mu_wall_per_mm)
+    if not 0.0 < contrast_fade <= 1.0:
+        raise ValueError(f"contrast_fade must be in (0, 1], got {contrast_fade}")
+    mu_l: float | np.ndarray = mu_lumen_per_mm
+    if contrast_fade < 1.0:
+        far = float(np.linalg.norm(g["t2"] + exit_px * g["u2"] - start))
+        frac = np.clip(np.hypot(xx - start[0], yy - start[1]) / max(far, 1.0), 0.0, 1.0)
+        mu_l = mu_lumen_per_mm * (1.0 - (1.0 - contrast_fade) * frac)
+    att = _tube_attenuation(d_main, r_o, r_i, mu_l, mu_wall_per_mm)
 
     branch_truth = None
     if branch:
@@ -259,8 +271,7 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
         len_b = 30.0 / s
         db = _dist_segment(xx, yy, p_b, p_b + len_b * dir_b) * s
         rb_o = 0.6 * r_o
-        att_b = _tube_attenuation(db, rb_o, max(rb_o - wall_mm, 0.1), mu_lumen_per_mm,
-                                  mu_wall_per_mm)
+        att_b = _tube_attenuation(db, rb_o, max(rb_o - wall_mm, 0.1), mu_l, mu_wall_per_mm)
         att = np.maximum(att, att_b)
         branch_truth = {"origin_px": p_b.tolist(), "direction": dir_b.tolist(),
                         "length_mm": 30.0, "outer_diameter_mm": 2 * rb_o}
@@ -343,7 +354,8 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
         "exit_mm": exit_mm, "seed": int(seed), "size_px": int(size_px),
         "options": {"photons": photons, "blur_px": blur_px, "background": background,
                     "fov": fov, "text": text, "guidewire": guidewire, "branch": branch,
-                    "inverted": inverted, "table_edge": table_edge},
+                    "inverted": inverted, "table_edge": table_edge,
+                    "contrast_fade": contrast_fade},
         "branch": branch_truth,
     }
     return img, truth
