@@ -1823,32 +1823,30 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     # and last, when the far part of a fading vessel is too faint for the outer-wall test, at
     # the settings' blur with faint_vessel_fraction
     first: NoVesselFound | None = None
-    tried: list[str] = []
     wider = dict.fromkeys(b for b in s.soft_edge_blur_px if b > s.blur_sigma_px)  # in order
-    tries = [(s, f"at blur {s.blur_sigma_px:g} px")]
-    tries += [(replace(s, blur_sigma_px=b), f"{b:g} px") for b in wider]
+    tries = [s] + [replace(s, blur_sigma_px=b) for b in wider]
     if 0 < s.faint_vessel_fraction < s.vessel_fraction:
-        tries.append((replace(s, vessel_fraction=s.faint_vessel_fraction),
-                      f"vessel_fraction {s.faint_vessel_fraction:g}"))
-    for st, label in tries:
+        tries.append(replace(s, vessel_fraction=s.faint_vessel_fraction))
+    tried: list[WallSettings] = []
+    for st in tries:
         try:
             est = _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
                              (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st)
             return est if roi_px is None else replace(est, roi_px=roi_px)
         except NoVesselFound as exc:
-            tried.append(label)
+            tried.append(st)
             if first is None:
                 first = exc
             if isinstance(exc, (_LowContrast, _Ambiguous)):
                 break  # a wider blur only lowers the contrast, or picks one of two vessels
     assert first is not None
     if len(tried) > 1:  # say that the other tries did not read it either
-        blurs = [t for t in tried[1:] if t.endswith(" px")]
-        other = [t for t in tried[1:] if not t.endswith(" px")]
-        also = ([f"at {', '.join(t[:-3] for t in blurs)} px"] if blurs else []) + \
-            [f"with {t}" for t in other]
-        raise type(first)(f"{first} ({tried[0]}; not read {' or '.join(also)} either)") \
-            from None
+        blurs = [f"{t.blur_sigma_px:g}" for t in tried[1:] if t.blur_sigma_px != s.blur_sigma_px]
+        also = ([f"at {', '.join(blurs)} px"] if blurs else []) + \
+            [f"with vessel_fraction {t.vessel_fraction:g}" for t in tried[1:]
+             if t.vessel_fraction != s.vessel_fraction]
+        raise type(first)(f"{first} (at blur {s.blur_sigma_px:g} px; not read "
+                          f"{' or '.join(also)} either)") from None
     raise first
 
 
