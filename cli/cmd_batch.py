@@ -51,7 +51,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     """Run the wall stage on every frame of every SOURCE (files or folders).
 
     Writes DIR/results.csv (one row per frame: source, frame, a_mm, delta_mm, theta_deg, their
-    std, turn, mm_per_px, blur_px, status, message, overlay), DIR/overlays/ and
+    std, turn, mm_per_px, blur_px, vessel_fraction, status, message, overlay), DIR/overlays/ and
     DIR/summary.json (per SOURCE, a folder being one: count, failures, mean and std of each
     parameter, delta's CV), and with --plot DIR/summary.png.
     A frame that fails is a row with status=error; the batch goes on. Progress goes to stderr.
@@ -66,14 +66,16 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     if settings_spec:  # checked here, so that a typo is one error, not one per frame
         settings = settings_from_mapping(WallSettings, walls_settings_table(settings_spec),
                                          where=f"{settings_spec} [walls]")
-    base_blur = (settings or WallSettings()).blur_sigma_px
+    base = settings or WallSettings()
 
     def report(done: int, total: int, row) -> None:
         if quiet:
             return
         what = (f"delta {row.delta_mm:.2f} mm theta {row.theta_deg:.2f} deg a {row.a_mm:.2f} mm"
                 + (f" (read at blur {row.blur_px:g} px: soft wall edges)"
-                   if row.blur_px != base_blur else "")
+                   if row.blur_px != base.blur_sigma_px else "")
+                + (f" (read with vessel_fraction {row.vessel_fraction:g}: faint walls)"
+                   if row.vessel_fraction != base.vessel_fraction else "")
                 if row.status == "ok" else f"error: {row.message}")
         progress(f"[{done}/{total}] {row.source} #{row.frame}: {what}")
 

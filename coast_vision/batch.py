@@ -6,9 +6,10 @@ multi-frame file into chunks of frames), runs :func:`process_task` on each (read
 overlay), and writes into the output folder
 
 * ``results.csv`` - one row per frame: source, frame, a_mm, delta_mm, theta_deg, their standard
-  errors, turn, mm_per_px, blur_px (the blur the walls were read at: the settings' unless its
-  edges were too soft, see :attr:`coast_vision.walls.WallSettings.soft_edge_blur_px`), status
-  ("ok" or "error"), message, overlay;
+  errors, turn, mm_per_px, blur_px and vessel_fraction (the blur and the outer-wall test's
+  vessel fraction the walls were read with: the settings', unless the edges were too soft or
+  the walls too faint, see ``soft_edge_blur_px`` and ``faint_vessel_fraction`` of
+  :class:`coast_vision.walls.WallSettings`), status ("ok" or "error"), message, overlay;
 * ``overlays/`` - one PNG per frame (the path drawn on it, or the reason it failed);
 * ``summary.json`` - per source as given (a folder of single-frame files is one source, as a
   multi-frame file is): count, failures, mean and std of a, delta and theta (and the
@@ -58,10 +59,11 @@ __all__ = ["BatchRow", "BatchResult", "Task", "expand_sources", "process_task", 
 
 #: Columns of ``results.csv``, in order.
 COLUMNS = ("source", "frame", "a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
-           "theta_std_deg", "turn", "mm_per_px", "blur_px", "status", "message", "overlay")
+           "theta_std_deg", "turn", "mm_per_px", "blur_px", "vessel_fraction", "status", "message",
+           "overlay")
 
 #: Columns :func:`read_results` does without (results written before they were added).
-_OPTIONAL_COLUMNS = ("blur_px",)
+_OPTIONAL_COLUMNS = ("blur_px", "vessel_fraction")
 
 _SINGLE_FRAME_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".pnm", ".pbm"}
 _IMAGE_SUFFIXES = _SINGLE_FRAME_SUFFIXES | {".tif", ".tiff", ".dcm", ".dicom", ""}
@@ -85,6 +87,7 @@ class BatchRow:
     message: str
     overlay: str
     blur_px: float = math.nan  # the Gaussian sigma the frame was read at (NaN: not read)
+    vessel_fraction: float = math.nan  # the outer-wall test's vessel fraction (NaN: not read)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -296,7 +299,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
             rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
                                  est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
                                  mm, "ok", ENTRY_GUESSED_NOTE if est.entry_guessed else "", ov,
-                                 est.blur_sigma_px))
+                                 est.blur_sigma_px, est.vessel_fraction))
             if out_dir:
                 img = render_overlay(fr.image, est, title=title,
                                      min_size_px=int(config.get("overlay_min_px", 0)),

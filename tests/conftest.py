@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from coast_vision.sim import carm
@@ -21,3 +22,32 @@ def soft_edged_frame():
                        exit_mm=30.27863905727257, photons=4000.0, guidewire=True, text=True,
                        vessel_diameter_mm=11.929673129779285, wall_mm=1.0258856655686173,
                        require_in_view_mm=10.0)
+
+
+def _fading(seed: int):
+    """A rendered frame whose vessel's contrast fades along it, as a diluted bolus does: full at
+    the start point, 35 % at the far end (the frame blended with its vessel-free background,
+    the vessel closed away with a 61 px disc)."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    img, t = carm.render(a_mm=float(rng.uniform(25, 55)), delta_mm=float(rng.uniform(60, 300)),
+                         theta_deg=float(rng.uniform(20, 90)), turn=["left", "right"][seed % 2],
+                         mm_per_px=0.3, seed=seed, size_px=800,
+                         heading_deg=float(rng.uniform(-180, 180)), require_in_view_mm=20.0,
+                         text=False, photons=1500.0)
+    bg = cv2.morphologyEx(img, cv2.MORPH_CLOSE,
+                          cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (61, 61))).astype(float)
+    yy, xx = np.mgrid[:img.shape[0], :img.shape[1]]
+    d = np.hypot(xx - t["start_px"][0], yy - t["start_px"][1])
+    alpha = np.clip(1 - 0.65 * d / (0.8 * d[img > 0].max()), 0.35, 1)
+    out = np.clip(bg + (img - bg) * alpha, 0, 255).astype(np.uint8)
+    out[img == 0] = 0
+    return out, t
+
+
+@pytest.fixture
+def fading_frame():
+    """The maker of display-faded frames (:func:`_fading`): call it with a seed (1 and 2 fail
+    at the default vessel_fraction and read with the faint one)."""
+    return _fading

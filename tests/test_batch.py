@@ -94,6 +94,34 @@ def test_rows_say_which_blur_read_the_frame(tmp_path, soft_edged_frame):
     assert "(read at blur 2 px: soft wall edges)" in r.stderr
 
 
+def test_rows_say_when_faint_walls_were_read(tmp_path, fading_frame):
+    """A frame whose vessel fades is read with faint_vessel_fraction: its row, results.csv and
+    the CLI's progress line say so; a frame read at the defaults has the settings' 0.3."""
+    img, t = fading_frame(1)
+    d = tmp_path / "frames"
+    d.mkdir()
+    cv2.imwrite(str(d / "faded.png"), img)
+    res = run_batch([d], tmp_path / "out", mm_per_px=t["mm_per_px"], start_px=t["start_px"],
+                    overlays=False)
+    (row,) = res.rows
+    assert row.status == "ok" and row.vessel_fraction == 0.15 and row.blur_px == 1.5
+    assert row.delta_mm == pytest.approx(t["delta_mm"], rel=0.015)
+    assert _rows(tmp_path / "out")[0]["vessel_fraction"] == "0.15"
+    assert read_results(tmp_path / "out")[0].vessel_fraction == 0.15
+    from click.testing import CliRunner
+
+    from coast_vision.cli.main import cli
+
+    r = CliRunner().invoke(cli, ["batch", str(d), "--out", str(tmp_path / "c"), "--mm-per-px",
+                                 str(t["mm_per_px"]), "--start",
+                                 f"{t['start_px'][0]},{t['start_px'][1]}", "--no-overlays"])
+    assert r.exit_code == 0, r.output
+    assert "(read with vessel_fraction 0.15: faint walls)" in r.stderr
+    seed = run_batch([sample_path("carm", "seed_path.png")], tmp_path / "s",
+                     mm_per_px=TRUTH["mm_per_px"], overlays=False)
+    assert seed.rows[0].vessel_fraction == 0.3
+
+
 def test_multiframe_dicom_and_its_spacing(tmp_path):
     img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
     # two frames of a static phantom: the same frame with fresh noise
@@ -214,19 +242,19 @@ def test_read_results_gives_back_the_rows(folder, tmp_path):
         [(r.source, r.frame, r.status, r.message, r.turn) for r in res.rows]
     for a, b in zip(back, res.rows, strict=True):
         for key in ("a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
-                    "theta_std_deg", "mm_per_px", "blur_px"):
+                    "theta_std_deg", "mm_per_px", "blur_px", "vessel_fraction"):
             x, y = getattr(a, key), getattr(b, key)
             assert (np.isnan(x) and np.isnan(y)) or x == pytest.approx(y, rel=1e-5), key
     assert sum(np.isnan(r.delta_mm) for r in back) == 1  # the vessel-less frame
     # a results.csv written before the blur_px column: read, the blur NaN
     old = tmp_path / "old.csv"
     lines = (out / "results.csv").read_text().splitlines()
-    k = lines[0].split(",").index("blur_px")
-    old.write_text("\n".join(",".join(v for i, v in enumerate(ln.split(",")) if i != k)
+    ks = {lines[0].split(",").index(c) for c in ("blur_px", "vessel_fraction")}
+    old.write_text("\n".join(",".join(v for i, v in enumerate(ln.split(",")) if i not in ks)
                              for ln in lines[:3]) + "\n")  # the first rows have no commas inside
     b2 = read_results(old)
     assert [r.delta_mm for r in b2] == [r.delta_mm for r in back[:2]]
-    assert all(np.isnan(r.blur_px) for r in b2)
+    assert all(np.isnan(r.blur_px) and np.isnan(r.vessel_fraction) for r in b2)
     bad = tmp_path / "other.csv"
     bad.write_text("source,frame\nx,1\n")
     with pytest.raises(CoastError, match="no column a_mm"):

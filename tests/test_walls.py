@@ -343,35 +343,13 @@ def test_without_a_start_pieces_out_of_order_send_the_stage_to_the_other_straigh
     assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.0)
 
 
-def _fading(seed: int):
-    """A rendered frame whose vessel's contrast fades along it, as a diluted bolus does: full at
-    the start point, 35 % at the far end (the frame blended with its vessel-free background,
-    the vessel closed away with a 61 px disc)."""
-    import cv2
-
-    rng = np.random.default_rng(seed)
-    img, t = carm.render(a_mm=float(rng.uniform(25, 55)), delta_mm=float(rng.uniform(60, 300)),
-                         theta_deg=float(rng.uniform(20, 90)), turn=["left", "right"][seed % 2],
-                         mm_per_px=0.3, seed=seed, size_px=800,
-                         heading_deg=float(rng.uniform(-180, 180)), require_in_view_mm=20.0,
-                         text=False, photons=1500.0)
-    bg = cv2.morphologyEx(img, cv2.MORPH_CLOSE,
-                          cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (61, 61))).astype(float)
-    yy, xx = np.mgrid[:img.shape[0], :img.shape[1]]
-    d = np.hypot(xx - t["start_px"][0], yy - t["start_px"][1])
-    alpha = np.clip(1 - 0.65 * d / (0.8 * d[img > 0].max()), 0.35, 1)
-    out = np.clip(bg + (img - bg) * alpha, 0, 255).astype(np.uint8)
-    out[img == 0] = 0
-    return out, t
-
-
 @pytest.mark.parametrize("seed", [1, 2])
-def test_a_vessel_whose_contrast_fades_is_read_with_the_faint_fraction(seed):
+def test_a_vessel_whose_contrast_fades_is_read_with_the_faint_fraction(seed, fading_frame):
     """Where the contrast has faded to 35-50 % of the strongest part's, the bend's walls have
     less than vessel_fraction (0.3) of its opacity inside them and were not outer walls: the
     stage raised "the vessel runs on ... past the last wall edges". Read again with
     faint_vessel_fraction (0.15), the path is the renderer's."""
-    img, t = _fading(seed)
+    img, t = fading_frame(seed)
     kw = dict(mm_per_px=t["mm_per_px"], start_px=t["start_px"])
     with pytest.raises(NoVesselFound, match="past the last wall edges"):
         extract_path(img, **kw, settings=WallSettings(faint_vessel_fraction=0.0))
