@@ -84,11 +84,15 @@ def walls_settings_option(func):
              "tubes, docs/real_frames.md).")(func)
 
 
-def walls_settings_table(spec: str | None) -> dict[str, Any] | None:
-    """The ``[walls]`` mapping ``--settings`` names (None without it); a missing file or
-    recipe raises :class:`~coast_vision.errors.SettingsError` (exit 1 with its message)."""
+def walls_settings(spec: str | None):
+    """The :class:`~coast_vision.walls.WallSettings` that ``--settings`` names (None without
+    it), keys checked once, the file named in the error; a missing file or recipe, or an
+    unknown key, raises :class:`~coast_vision.errors.SettingsError` (exit 1 with its message)."""
     if spec is None:
         return None
     from coast_vision.pipeline import load_settings_table
+    from coast_vision.settings import settings_from_mapping
+    from coast_vision.walls import WallSettings
 
-    return load_settings_table(spec, "walls")
+    return settings_from_mapping(WallSettings, load_settings_table(spec, "walls"),
+                                 where=f"{spec} [walls]")

@@ -9,8 +9,8 @@ from coast_vision.cli._common import (
     parse_roi,
     parse_xy,
     progress,
+    walls_settings,
     walls_settings_option,
-    walls_settings_table,
 )
 
 
@@ -57,15 +57,12 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     A frame that fails is a row with status=error; the batch goes on. Progress goes to stderr.
     """
     from coast_vision.batch import run_batch
-    from coast_vision.settings import settings_from_mapping
     from coast_vision.walls import WallSettings
 
     start_xy = parse_xy(start, "--start")
     roi_v = parse_roi(roi)
-    settings = None
-    if settings_spec:  # checked here, so that a typo is one error, not one per frame
-        settings = settings_from_mapping(WallSettings, walls_settings_table(settings_spec),
-                                         where=f"{settings_spec} [walls]")
+    # checked here, so that a typo is one error, not one per frame
+    settings = walls_settings(settings_spec)
     base = settings or WallSettings()
 
     def report(done: int, total: int, row) -> None:

@@ -10,8 +10,8 @@ from coast_vision.cli._common import (
     echo_json,
     parse_roi,
     parse_xy,
+    walls_settings,
     walls_settings_option,
-    walls_settings_table,
 )
 
 
@@ -47,15 +47,11 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     """
     from coast_vision.errors import CoastError
     from coast_vision.frames import read_frames
-    from coast_vision.settings import settings_from_mapping
     from coast_vision.walls import WallSettings, extract_path
 
     start_xy = parse_xy(start, "--start")
     roi_v = parse_roi(roi)
-    settings = WallSettings()
-    if settings_spec:
-        settings = settings_from_mapping(WallSettings, walls_settings_table(settings_spec),
-                                         where=f"{settings_spec} [walls]")
+    settings = walls_settings(settings_spec) or WallSettings()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         fr = next(iter(read_frames(source, frames=frame, mm_per_px=mm_per_px)))
