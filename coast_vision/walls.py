@@ -374,7 +374,7 @@ class PathEstimate:
     blur_sigma_px: float
     edges_px: np.ndarray = field(repr=False, compare=False)
     roi_px: tuple[int, int, int, int] | None = None
-    vessel_fraction: float = 0.3
+    vessel_fraction: float = WallSettings.vessel_fraction
 
     def to_dict(self) -> dict[str, Any]:
         """The CLI's ``--json``: a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, the stds,

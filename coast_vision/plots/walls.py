@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import write_image_atomic
+from ..walls import WallSettings
 
 __all__ = ["render_overlay", "render_failure", "save_overlay"]
 
@@ -24,7 +25,7 @@ _EXIT_PTS = (0, 140, 255)    # orange: exit straight
 _FIT = (40, 40, 255)         # red: fitted arcs and lines
 _CENTRE = (255, 0, 255)      # magenta: centreline
 _ROI = (190, 190, 190)       # light gray: the rectangle analysed
-_VF = 0.3                    # WallSettings' default vessel_fraction: said on the overlay if not
+_VF = WallSettings.vessel_fraction  # the default: the overlay says so when another read it
 _TEXT_BG = (0, 0, 0)
 
 
@@ -57,6 +58,11 @@ def _base(image: np.ndarray, min_size_px: int, max_size_px: int = 0) -> tuple[np
         img = cv2.resize(img, (w * k, h * k), interpolation=cv2.INTER_NEAREST)
     # dim the frame so the drawing stands out (on the gray image: a third of the work)
     return cv2.cvtColor(cv2.convertScaleAbs(img, alpha=0.75), cv2.COLOR_GRAY2BGR), k
+
+
+def _text_scale(img: np.ndarray) -> float:
+    """The OpenCV font scale of the overlay's text block for its width (the legend: 0.8 of it)."""
+    return img.shape[1] / 2200.0 + 0.1
 
 
 def _pts(p: np.ndarray, k: int) -> np.ndarray:
@@ -146,6 +152,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     import cv2
 
     img, k = _base(image, min_size_px, max_size_px)
+    sc = _text_scale(img)
     e = estimate
     roi = getattr(e, "roi_px", None)
     if roi is not None:  # the rectangle analysed, on the outer edges of its pixels
@@ -153,9 +160,8 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         cv2.polylines(img, [_pts(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]), k)], True,
                       _ROI, 1, cv2.LINE_AA, shift=4)
         q = _pts(np.array([[x0, y0]]), k)[0, 0] // 16
-        sc0 = 0.8 * (img.shape[1] / 2200.0 + 0.1)  # the legend's text size
-        cv2.putText(img, "ROI", (int(q[0]) + 3, int(q[1]) + int(26 * sc0)),
-                    cv2.FONT_HERSHEY_SIMPLEX, sc0, _ROI, 1, cv2.LINE_AA)
+        cv2.putText(img, "ROI", (int(q[0]) + 3, int(q[1]) + int(26 * 0.8 * sc)),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, _ROI, 1, cv2.LINE_AA)  # legend size
     _dots(img, e.edges_px, k, _EDGE)
     for w in e.walls:
         _dots(img, w.line_points_px, k, _LINE_PTS)
@@ -209,7 +215,6 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         cv2.circle(img, q, rad, col, 2, cv2.LINE_AA)
         cv2.putText(img, lab, (q[0] + 4 + rad, q[1] - 6), cv2.FONT_HERSHEY_SIMPLEX,
                     0.6, col, 2, cv2.LINE_AA)
-    sc = img.shape[1] / 2200.0 + 0.1
     lines = [] if title is None else [title]
     lines += [
         f"a     = {e.a_mm:7.2f} +- {e.a_std_mm:.2f} mm  (start: {e.start_source}"
@@ -238,7 +243,7 @@ def render_failure(image: np.ndarray, message: str, *, title: str | None = None,
                    min_size_px: int = 900, max_size_px: int = 0) -> np.ndarray:
     """The frame with the reason the stage gave up written on it (for batch overlays)."""
     img, _ = _base(image, min_size_px, max_size_px)
-    sc = img.shape[1] / 2200.0 + 0.1
+    sc = _text_scale(img)
     words, lines, cur = message.split(), [], ""
     for wd in words:
         if len(cur) + len(wd) > 60:
