@@ -86,9 +86,11 @@ Steps (one function each, in this order)
 When steps 3-8 cannot read the walls, they run again on the opacity blurred at each sigma of
 ``soft_edge_blur_px`` in turn (2 and 3 px; the default blur is 1.5): the projected edge of a
 thick wall can be a ramp several pixels wide, across which the gradient is flat and Canny's
-maxima wander, breaking the walls into short chains. The first error is the one raised; a
-frame without contrast or with two equally good vessels is not tried again.
-``PathEstimate.blur_sigma_px`` says which blur read the frame.
+maxima wander, breaking the walls into short chains. Last, they run once more at the
+settings' blur with ``vessel_fraction`` lowered to ``faint_vessel_fraction`` (walls too faint
+for the outer-wall test where the contrast fades along the vessel). The first error is the one
+raised; a frame without contrast or with two equally good vessels is not tried again.
+``PathEstimate.blur_sigma_px`` and ``PathEstimate.vessel_fraction`` say which reading read it.
 
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std``, half the distance
 between their centres and the edge locator's bias as a short arc magnifies it
@@ -1763,12 +1765,13 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         stay in the full frame.
     settings : WallSettings, optional
         Every threshold. When the walls cannot be read at ``blur_sigma_px``, the frame is tried
-        again at each of ``soft_edge_blur_px`` (see the module docstring).
+        again at each of ``soft_edge_blur_px``, then with ``faint_vessel_fraction`` (see the
+        module docstring).
 
     Returns
     -------
     PathEstimate
-        ``blur_sigma_px`` says which blur read it.
+        ``blur_sigma_px`` and ``vessel_fraction`` say which reading read it.
 
     Raises
     ------
