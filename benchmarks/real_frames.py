@@ -77,7 +77,7 @@ def write_overlay(path: Path, frame, roi, estimate) -> None:
 
     from coast_vision.frames import to_uint8
     from coast_vision.io import write_image_atomic
-    from coast_vision.plots.walls import render_overlay
+    from coast_vision.plots.walls import _text_block, render_overlay
 
     g = to_uint8(frame.image)
     left = cv2.cvtColor(g, cv2.COLOR_GRAY2BGR)
@@ -94,8 +94,11 @@ def write_overlay(path: Path, frame, roi, estimate) -> None:
     )
     x0, y0, x1, y1 = roi
     crop = frame.image[y0:y1, x0:x1]
-    # the estimate is in full-frame coordinates: draw it on the full frame (x4), then crop
-    full = render_overlay(frame.image, estimate, min_size_px=4 * frame.image.shape[1])
+    # the estimate is in full-frame coordinates: draw it on the full frame (x4), then crop; the
+    # crop is the ROI, so its rectangle (on the crop's border, its label over the text) is left
+    # to the left panel
+    full = render_overlay(frame.image, dataclasses.replace(estimate, roi_px=None),
+                          min_size_px=4 * frame.image.shape[1])
     k = full.shape[1] // frame.image.shape[1]
     right = np.ascontiguousarray(full[y0 * k : y1 * k, x0 * k : x1 * k])
     right = cv2.resize(
@@ -108,10 +111,9 @@ def write_overlay(path: Path, frame, roi, estimate) -> None:
         f"theta = {e.theta_deg:.1f} +- {e.theta_std_deg:.1f} deg, {e.turn}",
         f"a = {e.a_mm:.2f} +- {e.a_std_mm:.2f} mm",
     ]
-    for j, t in enumerate(lines):
-        org = (8, 20 + 20 * j)
-        cv2.putText(right, t, org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(right, t, org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    # the overlay's own translucent backing (a thick black copy of the text under it is wider
+    # than the text in OpenCV 5's font, whose advance grows with the thickness)
+    _text_block(right, lines, (8, 20), 0.5)
     h = max(left.shape[0], right.shape[0])
     pad = lambda im: cv2.copyMakeBorder(im, 0, h - im.shape[0], 0, 0, cv2.BORDER_CONSTANT)  # noqa: E731
     write_image_atomic(path, np.hstack([pad(left), pad(right)]))
