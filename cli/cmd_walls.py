@@ -45,7 +45,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     has a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, a_std_mm, delta_std_mm,
     theta_std_deg and walls (a list of {radius_mm, center_px, rms_px, n_points, ...}).
     """
-    from coast_vision.errors import CoastError
+    from coast_vision.errors import CoastError, RoiError, StartPointError
     from coast_vision.frames import read_frames
     from coast_vision.walls import WallSettings, extract_path
 
@@ -63,8 +63,9 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         est = extract_path(fr.image, mm_per_px=fr.mm_per_px, start_px=start_xy,
                            roi=roi_v,
                            settings=settings)
-    except ValueError as exc:  # bad ROI for this frame
-        raise click.BadParameter(str(exc), param_hint="--roi") from exc
+    except (RoiError, StartPointError) as exc:  # an ROI or a start that misses this frame
+        hint = "--roi" if isinstance(exc, RoiError) else "--start"
+        raise click.BadParameter(str(exc), param_hint=hint) from exc
     if overlay:
         from coast_vision.plots.walls import save_overlay
 

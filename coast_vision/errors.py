@@ -54,6 +54,11 @@ class RoiError(CoastError, ValueError):
     argument)."""
 
 
+class StartPointError(CoastError, ValueError):
+    """A start point that is not a finite pixel position inside the frame (a ValueError too:
+    a bad argument)."""
+
+
 __all__ = [
     "CoastError",
     "FrameReadError",
@@ -66,4 +71,5 @@ __all__ = [
     "DataError",
     "SettingsError",
     "RoiError",
+    "StartPointError",
 ]

@@ -112,7 +112,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .errors import NoVesselFound, RoiError, SettingsError
+from .errors import NoVesselFound, RoiError, SettingsError, StartPointError
 from .fitting import CircleFit, LineFit, _hyper_circle, fit_circle, fit_circle_ransac
 
 __all__ = ["WallSettings", "WallFit", "PathEstimate", "extract_path", "field_of_view_mask",
@@ -1782,6 +1782,9 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     RoiError
         A ``roi`` that leaves less than 16 x 16 pixels of the frame (a ValueError and a
         CoastError).
+    StartPointError
+        A ``start_px`` not finite, or farther outside the frame than its diagonal (a
+        ValueError and a CoastError).
     ValueError
         ``mm_per_px`` not positive.
     """
@@ -1790,6 +1793,19 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         raise ValueError(f"mm_per_px must be a positive number, got {mm_per_px!r}")
     gray = _to_gray8(image)
     H, W = gray.shape
+    if start_px is not None:
+        # a start outside the ROI or the view is taken (the straight is followed back to it:
+        # the wire may start before the field, as the renderer's S may), but one farther off
+        # the frame than the frame's own size is a slip (a mistyped coordinate, or one of
+        # another image), which the search would only report, three blurs later, as no
+        # straight passing near it
+        sx, sy = (float(v) for v in start_px)
+        off = math.hypot(max(-sx, sx - W, 0.0), max(-sy, sy - H, 0.0))
+        if not (math.isfinite(sx) and math.isfinite(sy)) or off > math.hypot(W, H):
+            raise StartPointError(
+                f"start point ({sx:g}, {sy:g}) lies {off:.0f} px outside the {W}x{H} px frame, "
+                "farther than the frame is wide; give the start as X,Y in pixels of this frame "
+                "(x right, y down, 0,0 the top left pixel)")
     ox = oy = 0
     roi_px = None
     if roi is not None:

@@ -9,7 +9,7 @@ import numpy as np
 import pydicom
 import pytest
 
-from coast_vision.errors import NoVesselFound, SettingsError
+from coast_vision.errors import CoastError, NoVesselFound, SettingsError, StartPointError
 from coast_vision.sample_images import sample_path
 from coast_vision.settings import settings_from_mapping
 from coast_vision.sim import carm
@@ -1267,6 +1267,32 @@ def test_a_start_point_far_off_the_straight_found_is_an_error():
     _check(e, t)
     with pytest.raises(NoVesselFound, match="start point lies .* mm from the straight part"):
         extract_path(img, mm_per_px=t["mm_per_px"], start_px=(x + 30.0 / t["mm_per_px"], y))
+
+
+@pytest.mark.parametrize("start", [(99999.0, 5.0), (-1000.0, 100.0), (100.0, 1600.0),
+                                   (float("nan"), 100.0)])
+def test_a_start_point_far_off_the_frame_is_refused_before_the_search(start):
+    """A start farther off the 640 px frame than its diagonal (905 px: a mistyped coordinate,
+    or one of another image) is a StartPointError (a CoastError and a ValueError) naming the
+    frame's size; it used to run three readings and then say no straight passes near it. A
+    start outside the ROI, or just outside the frame on the straight's line (the wire may
+    start before the view), is kept."""
+    img, t = _load("seed_path")
+    with pytest.raises(StartPointError, match=r"outside the 640x640 px frame") as ei:
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=start)
+    assert isinstance(ei.value, CoastError) and isinstance(ei.value, ValueError)
+    x, y = t["start_px"]
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=(x, y),
+                     roi=(200, 60, 560, int(y) - 20))
+    assert e.start_source == "given" and e.start_px[1] == pytest.approx(y, abs=15)
+    # 100 px below the frame, back along the entry straight (heading up the frame)
+    u = np.subtract(t["tangent_px"][0], t["start_px"])
+    u /= np.linalg.norm(u)
+    s_out = np.array([x, y]) - u * (100.0 + 640.0 - y) / abs(u[1])
+    assert s_out[1] > 640
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=tuple(s_out))
+    assert e.a_mm == pytest.approx(t["a_mm"] + np.linalg.norm(s_out - [x, y]) * t["mm_per_px"],
+                                   abs=1.0)
 
 
 def test_a_start_point_on_a_straight_that_was_not_found_is_an_error():
