@@ -54,7 +54,8 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     std, turn, mm_per_px, blur_px, vessel_fraction, status, message, overlay), DIR/overlays/ and
     DIR/summary.json (per SOURCE, a folder being one: count, failures, mean and std of each
     parameter, delta's CV), and with --plot DIR/summary.png.
-    A frame that fails is a row with status=error; the batch goes on. Progress goes to stderr.
+    A frame that fails is a row with status=error; the batch goes on. Exit 1 (after writing
+    everything) when no frame gave a path. Progress goes to stderr.
     """
     from coast_vision.batch import run_batch
     from coast_vision.walls import WallSettings
@@ -83,6 +84,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                     overlay_format=overlay_format, plot=plot, progress=report)
     if as_json:
         echo_json(res.to_dict())
+        _fail_if_nothing_read(res)
         return
     click.echo(f"{_count(len(res.rows), 'frame')}, {res.n_ok} ok, {_count(res.n_error, 'error')}"
                f" in {res.elapsed_s:.1f} s -> {res.out_dir}")
@@ -101,6 +103,21 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                    + f", theta {_mean_std(d, 'theta_deg', ' deg')}")
     if plot:
         click.echo(f"figure: {res.out_dir / 'summary.png'}")
+    _fail_if_nothing_read(res)
+
+
+def _fail_if_nothing_read(res) -> None:
+    """Exit 1 (after the files and the summary are written) when no frame gave a path: a
+    script's ``coast batch ... && next-step`` should not go on from a run whose every frame
+    failed (a wrong spacing, start, ROI or settings, most often). A run in which some frames
+    fail (before the contrast arrives, say) exits 0."""
+    from coast_vision.errors import CoastError
+
+    if res.rows and res.n_ok == 0:
+        msgs = [m for d in res.summary["sources"].values() for m in d["messages"]]
+        raise CoastError(f"no frame gave a path ({_count(len(res.rows), 'frame')}; "
+                         f"{msgs[0] if msgs else 'see results.csv'}); the rows, overlays and "
+                         f"summary are in {res.out_dir}")
 
 
 def _count(n: int, word: str) -> str:

@@ -81,6 +81,10 @@ def test_walls_errors():
     assert r.exit_code == 2
     r = run("walls", SEED, "--mm-per-px", "0.35", "--roi", "1,2,3")
     assert r.exit_code == 2
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--start", "99999,5")  # off the frame
+    assert r.exit_code == 2 and "--start" in r.output and "outside the 640x640 px frame" in r.output
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--roi", "700,700,900,900")
+    assert r.exit_code == 2 and "--roi" in r.output and "16x16" in r.output
     r = run("walls", "/nonexistent/frame.png", "--mm-per-px", "0.35")
     assert r.exit_code == 1 and "error:" in r.stderr
 
@@ -157,11 +161,17 @@ def test_batch_cli(tmp_path):
     for i in range(3):
         (bad / f"f{i}.png").write_bytes(sample_path("carm", "empty_fov.png").read_bytes())
     (bad / "f9.png").write_bytes(b"not a png")
+    # (no frame of the run gave a path: exit 1 after the files and the summary are written,
+    # so that `coast batch ... && next-step` stops; a run with some frames read exits 0, above)
     r = run("batch", bad, "--out", tmp_path / "out3", "--mm-per-px", "0.35", "--quiet")
-    assert r.exit_code == 0, r.output
+    assert r.exit_code == 1, r.output
     (line,) = [ln for ln in r.stdout.splitlines() if "bad" in ln]
     assert "4 frames, all failed: " in line and "no vessel" in line
     assert "the most frequent of 2 messages" in line
+    assert r.stderr.startswith("error: no frame gave a path (4 frames; no vessel")
+    assert "Traceback" not in r.output and (tmp_path / "out3" / "results.csv").is_file()
+    r = run("batch", bad, "--out", tmp_path / "out3", "--mm-per-px", "0.35", "--json")
+    assert r.exit_code == 1 and json.loads(r.stdout)["ok"] == 0
     assert sorted(p.name for p in (out / "overlays").iterdir()) == [
         "empty_fov_f0000.png", "seed_path_f0000.png"]
     r = run("batch", sample_path("carm", "seed_path.png"), "--out", out, "--mm-per-px", "0.35",
