@@ -34,7 +34,8 @@ def _fmt(v: float, nd: int = 2) -> str:
               help="Only analyse this rectangle (pixels).")
 @click.option("--overlay", "overlay", type=click.Path(dir_okay=False), default=None,
               metavar="PNG", help="Write the overlay (edges, walls, fits, centreline, a/delta/"
-                                  "theta) to this file.")
+                                  "theta) to this file; when no path is found, the reason and "
+                                  "what the stage had found.")
 @walls_settings_option
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")
 def command(source: str, frame: int, mm_per_px: float | None, start: str | None, roi: str | None,
@@ -45,7 +46,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     has a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, a_std_mm, delta_std_mm,
     theta_std_deg and walls (a list of {radius_mm, center_px, rms_px, n_points, ...}).
     """
-    from coast_vision.errors import CoastError, RoiError, StartPointError
+    from coast_vision.errors import CoastError, NoVesselFound, RoiError, StartPointError
     from coast_vision.frames import read_frames
     from coast_vision.walls import WallSettings, extract_path
 
@@ -66,6 +67,17 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     except (RoiError, StartPointError) as exc:  # an ROI or a start that misses this frame
         hint = "--roi" if isinstance(exc, RoiError) else "--start"
         raise click.BadParameter(str(exc), param_hint=hint) from exc
+    except NoVesselFound as exc:
+        if not overlay:
+            raise
+        from coast_vision.plots.walls import save_failure_overlay
+
+        try:  # what the stage had found, so that the user can see why
+            save_failure_overlay(overlay, fr.image, exc, title=f"{fr.source} #{fr.index}")
+        except (OSError, ValueError) as wexc:
+            raise CoastError(f"{exc} (and the overlay {overlay} could not be written: "
+                             f"{wexc})") from exc
+        raise CoastError(f"{exc}; what the stage found is drawn in {overlay}") from exc
     if overlay:
         from coast_vision.plots.walls import save_overlay
 

@@ -10,7 +10,8 @@ overlay), and writes into the output folder
   vessel fraction the walls were read with: the settings', unless the edges were too soft or
   the walls too faint, see ``soft_edge_blur_px`` and ``faint_vessel_fraction`` of
   :class:`coast_vision.walls.WallSettings`), status ("ok" or "error"), message, overlay;
-* ``overlays/`` - one PNG per frame (the path drawn on it, or the reason it failed);
+* ``overlays/`` - one PNG per frame (the path drawn on it, or the reason it failed with what the
+  stage had found: edges, outer-wall points, the walls chosen, their arcs);
 * ``summary.json`` - per source as given (a folder of single-frame files is one source, as a
   multi-frame file is): count, failures, mean and std of a, delta and theta (and the
   coefficient of variation of delta), plus the settings used;
@@ -294,6 +295,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                 if out_dir:
                     _write_overlay(Path(out_dir) / name,
                                    render_failure(fr.image, str(exc), title=title,
+                                                  seen=getattr(exc, "seen", None),
                                                   min_size_px=0, max_size_px=max_px))
                 continue
             rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,

@@ -22,7 +22,15 @@ class DecoderMissingError(FrameReadError):
 
 
 class NoVesselFound(CoastError):
-    """The wall stage found no vessel, only one wall, or two equally good candidates."""
+    """The wall stage found no vessel, only one wall, or two equally good candidates.
+
+    ``seen``: what :func:`coast_vision.walls.extract_path` had found when it gave up (a
+    :class:`coast_vision.walls.WallsSeen`: edges, outer-wall points, the walls chosen, their
+    arcs, the rectangle analysed), for a failure overlay; None when it stopped before reading
+    the frame (a pixel spacing that cannot be right, no field of view).
+    """
+
+    seen = None
 
 
 class NoWireFound(CoastError):

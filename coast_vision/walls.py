@@ -115,8 +115,8 @@ import numpy as np
 from .errors import NoVesselFound, RoiError, SettingsError, StartPointError
 from .fitting import CircleFit, LineFit, _hyper_circle, fit_circle, fit_circle_ransac
 
-__all__ = ["WallSettings", "WallFit", "PathEstimate", "extract_path", "field_of_view_mask",
-           "normalise_contrast"]
+__all__ = ["WallSettings", "WallFit", "PathEstimate", "WallsSeen", "extract_path",
+           "field_of_view_mask", "normalise_contrast"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -303,6 +303,31 @@ class WallFit:
 ENTRY_GUESSED_NOTE = ("no start point given and the vessel runs out of the view along the "
                       "exit straight: which end the wire comes in at is a guess (the path may "
                       "be reversed); give --start X,Y on the straight it comes in by")
+
+
+@dataclass(frozen=True)
+class WallsSeen:
+    """What the stage had found when it gave up: attached to the :class:`NoVesselFound` that
+    :func:`extract_path` raises, as ``exc.seen``, for a failure overlay
+    (:func:`coast_vision.plots.walls.render_failure`). Pixel coordinates (x, y), y down, in the
+    full frame; each field is empty where the reading stopped before that step.
+
+    ``edges_px``: the Canny edge pixels of the chains kept; ``outer_px``: those that passed the
+    outer-wall test (background outside, vessel inside, no other edge just outside);
+    ``walls_px``: the two walls of the vessel chosen (its facing points, one array per side);
+    ``arcs_px``: the circles (cx, cy, r) last fitted to the walls' curved parts; ``box_px``: the
+    rectangle analysed (x0, y0, x1, y1); ``blur_sigma_px``: the reading's blur (the first, whose
+    error is the one raised).
+    """
+
+    box_px: tuple[int, int, int, int]
+    blur_sigma_px: float
+    edges_px: np.ndarray = field(repr=False, compare=False,
+                                 default_factory=lambda: np.zeros((0, 2), np.int32))
+    outer_px: np.ndarray = field(repr=False, compare=False,
+                                 default_factory=lambda: np.zeros((0, 2), np.int32))
+    walls_px: tuple[np.ndarray, ...] = field(repr=False, compare=False, default=())
+    arcs_px: tuple[tuple[float, float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -1847,36 +1872,66 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     if 0 < s.faint_vessel_fraction < s.vessel_fraction:
         tries.append(replace(s, vessel_fraction=s.faint_vessel_fraction))
     tried: list[WallSettings] = []
+    first_seen: dict = {}
     for st in tries:
+        seen: dict = {}
         try:
             est = _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
-                             (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st)
+                             (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st,
+                             seen=seen)
             return est if roi_px is None else replace(est, roi_px=roi_px)
         except NoVesselFound as exc:
             tried.append(st)
             if first is None:
-                first = exc
+                first, first_seen = exc, seen
             if isinstance(exc, (_LowContrast, _Ambiguous)):
                 break  # a wider blur only lowers the contrast, or picks one of two vessels
     assert first is not None
+    err = first
     if len(tried) > 1:  # say that the other tries did not read it either
         blurs = [f"{t.blur_sigma_px:g}" for t in tried[1:] if t.blur_sigma_px != s.blur_sigma_px]
         also = ([f"at {', '.join(blurs)} px"] if blurs else []) + \
             [f"with vessel_fraction {t.vessel_fraction:g}" for t in tried[1:]
              if t.vessel_fraction != s.vessel_fraction]
-        raise type(first)(f"{first} (at blur {s.blur_sigma_px:g} px; not read "
-                          f"{' or '.join(also)} either)") from None
-    raise first
+        err = type(first)(f"{first} (at blur {s.blur_sigma_px:g} px; not read "
+                          f"{' or '.join(also)} either)")
+    # what the first reading had found, for the failure overlay
+    err.seen = _walls_seen(first_seen, (ox, oy, ox + box[2] - box[0], oy + box[3] - box[1]),
+                           s.blur_sigma_px)
+    if err is first:
+        raise err
+    raise err from None
+
+
+def _walls_seen(raw: dict, box_px: tuple[int, int, int, int], blur: float) -> WallsSeen:
+    """A :class:`WallsSeen` from what :func:`_read_path` left in its ``seen`` dict."""
+    kw: dict[str, Any] = {}
+    edges = raw.get("edges_px")
+    if edges is not None:
+        kw["edges_px"] = edges
+        if "outer" in raw:
+            kw["outer_px"] = edges[raw["outer"]]
+    if "sides" in raw:
+        xo, yo, side, ox, oy = raw["sides"]
+        kw["walls_px"] = tuple(np.column_stack([xo[m] + ox, yo[m] + oy]).astype(np.int32)
+                               for m in (side, ~side))
+    if "fits" in raw:
+        fits, ox, oy = raw["fits"]
+        kw["arcs_px"] = tuple((w.circle.center_x + ox, w.circle.center_y + oy, w.circle.radius)
+                              for w in fits)
+    return WallsSeen(box_px=tuple(int(v) for v in box_px), blur_sigma_px=blur, **kw)
 
 
 def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, offset, *,
-               mm_per_px, start_px, settings) -> PathEstimate:
+               mm_per_px, start_px, settings, seen: dict | None = None) -> PathEstimate:
     """Steps 2-8 of :func:`extract_path` in ``box`` (at ``offset`` in the frame), at the
-    settings' blur."""
+    settings' blur. ``seen`` (a dict) receives what each step found, for the failure overlay
+    (see :func:`_walls_seen`)."""
     import cv2
 
     s = settings
     ox, oy = offset
+    seen = {} if seen is None else seen
     # 2. contrast
     opac, contrast = _opacity(gray, box, bg_s, dev_s, valid, inner_s, f, polarity, s)
     h, w = opac.shape
@@ -1888,6 +1943,7 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
     # 4. chains
     xs, ys, lbl, n_chains, lab = _edge_chains(edges, s)
     all_edges = np.column_stack([xs + ox, ys + oy]).astype(np.int32)
+    seen["edges_px"] = all_edges
     if xs.size == 0:
         raise NoVesselFound(f"no vessel: no edge chain of >= {s.min_chain_px} px in the field "
                             f"of view (contrast {contrast:.0f} gray levels, {polarity}); check "
@@ -1904,6 +1960,7 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
                             "inside); check mm/px (the wall and vessel sizes are in mm) and "
                             "--roi")
     xo, yo, lo, nxo, nyo = xs[outer], ys[outer], lbl[outer], nx[outer], ny[outer]
+    seen["outer"] = outer  # (arrays for the failure overlay are made only on a failure)
 
     # 6. pair the walls
     pr = _pair_walls(xo, yo, lo, nxo, nyo, opac, (h, w), mm_per_px=mm_per_px, settings=s)
@@ -1932,6 +1989,7 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
     consistent = np.abs(dist - width_px) <= 0.25 * width_px + 1.5
     xo, yo, lo, nxo, nyo = (v[consistent] for v in (xo, yo, lo, nxo, nyo))
     side = _split_sides(nxo, nyo)
+    seen["sides"] = (xo, yo, side, ox, oy)
     if min(np.count_nonzero(side), np.count_nonzero(~side)) < s.min_arc_points:
         raise NoVesselFound(f"only one wall: {np.count_nonzero(side)} and "
                             f"{np.count_nonzero(~side)} outer wall pixels on the two sides of "
@@ -1988,11 +2046,13 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
         trim = 0.5 * width_px  # a rounded vessel end is as wide as the vessel
         first = _split_wall(walls_pts[0], walls_psi[0], peaks, ent, s, center_hint=hint,
                             exit_trim_px=trim)
-        return [first,
+        fits = [first,
                 _split_wall(walls_pts[1], walls_psi[1], [(pk + 180.0) % 360.0 for pk in peaks],
                             ent, s, center_hint=np.array([first.circle.center_x,
                                                           first.circle.center_y]),
                             exit_trim_px=trim)]
+        seen["fits"] = (fits, ox, oy)
+        return fits
 
     def combine(fits: list[_Wall], ent: int) -> PathEstimate:
         def comb(f: list[_Wall]) -> PathEstimate:

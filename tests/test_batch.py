@@ -122,6 +122,28 @@ def test_rows_say_when_faint_walls_were_read(tmp_path, fading_frame):
     assert seed.rows[0].vessel_fraction == 0.3
 
 
+def test_a_failed_frame_overlay_draws_what_the_stage_had_found(tmp_path):
+    """The overlay of a frame that raised draws the exception's ``seen`` (here the two walls of
+    the straight an ROI left, in green), not only the message."""
+    from coast_vision.errors import NoVesselFound
+    from coast_vision.plots.walls import _ARC_PTS
+    from coast_vision.walls import extract_path
+
+    src = sample_path("carm", "seed_path.png")
+    roi = (200, 60, 330, 630)
+    run_batch([src], tmp_path / "out", mm_per_px=0.35, roi=roi, overlay_max_px=0)
+    (row,) = _rows(tmp_path / "out")
+    assert row["status"] == "error" and "no curved part" in row["message"]
+    ov = cv2.imread(str(tmp_path / "out" / row["overlay"]))
+    with pytest.raises(NoVesselFound) as ei:
+        extract_path(cv2.imread(str(src), cv2.IMREAD_UNCHANGED), mm_per_px=0.35, roi=roi)
+    w = ei.value.seen.walls_px[1]
+    w = w[w[:, 1] > 110]  # below the message (its backing dims what is under it)
+    assert len(w) > 20
+    green = np.abs(ov[w[:, 1], w[:, 0]].astype(int) - _ARC_PTS).sum(axis=1) < 30
+    assert ov.shape[:2] == (640, 640) and green.mean() > 0.9
+
+
 def test_multiframe_dicom_and_its_spacing(tmp_path):
     img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
     # two frames of a static phantom: the same frame with fresh noise

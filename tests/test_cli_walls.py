@@ -89,6 +89,17 @@ def test_walls_errors():
     assert r.exit_code == 1 and "error:" in r.stderr
 
 
+def test_walls_overlay_of_a_failure(tmp_path):
+    """With --overlay, a frame that gives no path still writes the overlay (the reason and what
+    the stage had found) and says so; exit 1."""
+    ov = tmp_path / "fail.png"
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--roi", "200,60,330,630", "--overlay", ov)
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert "no curved part" in r.stderr and f"what the stage found is drawn in {ov}" in r.stderr
+    img = cv2.imread(str(ov))
+    assert img is not None and img.shape[1] >= 900
+
+
 def test_walls_settings_file(tmp_path):
     toml = tmp_path / "recipe.toml"
     toml.write_text("[walls]\ncanny_low = 15.0\nransac_threshold_px = 2.5\n")

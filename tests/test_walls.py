@@ -146,6 +146,74 @@ def test_the_overlay_draws_the_roi():
     assert (np.abs(col0 - np.array(_ROI)).sum(axis=1) < 60).mean() < 0.2
 
 
+def test_a_failure_carries_what_the_stage_had_found_and_the_overlay_draws_it():
+    """NoVesselFound.seen: an ROI that cuts the seed path's bend off stops at "no curved part"
+    with both walls of its exit straight chosen (on the full reading's wall points, inside the
+    box analysed) and no arc yet; the failure overlay draws the
+    chosen walls (green, at k = 2) and the text. A frame without contrast has only the box, and a
+    spacing that cannot be right stops before any reading (seen None)."""
+    from coast_vision.plots.walls import _ARC_PTS, render_failure
+
+    img, t = _load("seed_path")
+    roi = (200, 60, 330, 630)
+    with pytest.raises(NoVesselFound, match="no curved part") as ei:
+        extract_path(img, mm_per_px=t["mm_per_px"], roi=roi)
+    seen = ei.value.seen
+    x0, y0, x1, y1 = seen.box_px
+    assert roi[0] <= x0 < x1 <= roi[2] and roi[1] <= y0 < y1 <= roi[3]
+    assert seen.blur_sigma_px == 1.5 and seen.arcs_px == ()
+    assert len(seen.edges_px) >= len(seen.outer_px) > 0 and len(seen.walls_px) == 2
+    full = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    on_walls = np.concatenate([q for f in full.walls
+                               for q in (f.line_points_px, f.arc_points_px, f.exit_points_px)])
+    for w in seen.walls_px:
+        assert len(w) >= 50
+        assert (w[:, 0] >= x0).all() and (w[:, 0] < x1).all()
+        d = np.hypot(*(w[:, None, :] - on_walls[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+        assert np.median(d) < 1.0
+    ov = render_failure(img, str(ei.value), seen=seen, min_size_px=2 * img.shape[1])
+    bare = render_failure(img, str(ei.value), min_size_px=2 * img.shape[1])
+    p = seen.walls_px[0][len(seen.walls_px[0]) // 2]
+    assert np.abs(ov[2 * p[1], 2 * p[0]].astype(int) - _ARC_PTS).sum() < 30
+    assert np.abs(bare[2 * p[1], 2 * p[0]].astype(int) - _ARC_PTS).sum() > 100
+
+    empty = cv2.imread(str(sample_path("carm", "empty_fov.png")), cv2.IMREAD_UNCHANGED)
+    with pytest.raises(NoVesselFound) as ei:
+        extract_path(empty, mm_per_px=0.3)
+    assert ei.value.seen.box_px == (0, 0) + empty.shape[::-1] and len(ei.value.seen.edges_px) == 0
+    with pytest.raises(NoVesselFound, match="check the pixel spacing") as ei:
+        extract_path(img, mm_per_px=1e-9)
+    assert ei.value.seen is None
+
+
+def test_a_failure_after_the_arcs_were_fitted_carries_them():
+    """A path_stress frame ('issue ranges', seed 7, #147: a 4 mm vessel at 0.29 mm/px whose two
+    arcs disagree): the circles last fitted to both walls are in seen.arcs_px, about the
+    renderer's centre, and the overlay draws them in red."""
+    from coast_vision.plots.walls import _FIT, render_failure
+
+    img, t = carm.render(a_mm=39.00701207858619, delta_mm=170.11259994667694,
+                         theta_deg=29.90254267498564, turn="right",
+                         mm_per_px=0.2858985757076479, seed=5147, size_px=512,
+                         heading_deg=83.89500064012782, exit_mm=24.486906298743474,
+                         photons=4000.0, guidewire=True, text=False,
+                         vessel_diameter_mm=4.1607070807709245, require_in_view_mm=10.0,
+                         wall_mm=1.2482121242312774)
+    with pytest.raises(NoVesselFound, match="arcs disagree") as ei:
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    arcs = ei.value.seen.arcs_px
+    assert len(arcs) == 2
+    for cx, cy, r in arcs:
+        assert np.hypot(cx - t["center_px"][0], cy - t["center_px"][1]) < 0.1 * r
+        assert r == pytest.approx(t["delta_mm"] / t["mm_per_px"], rel=0.15)
+    ov = render_failure(img, str(ei.value), seen=ei.value.seen, min_size_px=2 * img.shape[1])
+    cx, cy, r = arcs[0]
+    a = np.arctan2(256 - cy, 256 - cx)  # the circle where it crosses the frame's middle row
+    q = np.rint(2 * (np.array([cx, cy]) + r * np.array([np.cos(a), np.sin(a)])) + 0.5).astype(int)
+    patch = ov[q[1] - 3:q[1] + 4, q[0] - 3:q[0] + 4].reshape(-1, 3).astype(int)
+    assert (np.abs(patch - _FIT).sum(axis=1) < 60).any()
+
+
 def random_frame(seed: int, size_px: int = 640):
     """A seeded random path that fits the frame (re-drawn until it does)."""
     rng = np.random.default_rng(100 + seed)

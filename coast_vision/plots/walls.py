@@ -16,7 +16,7 @@ import numpy as np
 from ..io import write_image_atomic
 from ..walls import WallSettings
 
-__all__ = ["render_overlay", "render_failure", "save_overlay"]
+__all__ = ["render_overlay", "render_failure", "save_overlay", "save_failure_overlay"]
 
 _EDGE = (160, 110, 40)       # dim blue: all Canny edges
 _ARC_PTS = (60, 220, 60)     # green: wall points used for the arcs
@@ -25,6 +25,7 @@ _EXIT_PTS = (0, 140, 255)    # orange: exit straight
 _FIT = (40, 40, 255)         # red: fitted arcs and lines
 _CENTRE = (255, 0, 255)      # magenta: centreline
 _ROI = (190, 190, 190)       # light gray: the rectangle analysed
+_OUTER = (230, 220, 0)       # cyan: edge points that passed the outer-wall test (failures)
 _VF = WallSettings.vessel_fraction  # the default: the overlay says so when another read it
 _TEXT_BG = (0, 0, 0)
 
@@ -156,10 +157,8 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     e = estimate
     roi = getattr(e, "roi_px", None)
     if roi is not None:  # the rectangle analysed, on the outer edges of its pixels
-        x0, y0, x1, y1 = (float(v) - 0.5 for v in roi)
-        cv2.polylines(img, [_pts(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]), k)], True,
-                      _ROI, 1, cv2.LINE_AA, shift=4)
-        q = _pts(np.array([[x0, y0]]), k)[0, 0] // 16
+        _box(img, roi, k)
+        q = _pts(np.array([[roi[0] - 0.5, roi[1] - 0.5]]), k)[0, 0] // 16
         cv2.putText(img, "ROI", (int(q[0]) + 3, int(q[1]) + int(26 * 0.8 * sc)),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, _ROI, 1, cv2.LINE_AA)  # legend size
     _dots(img, e.edges_px, k, _EDGE)
@@ -227,23 +226,78 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
            if getattr(e, "vessel_fraction", _VF) != _VF else ""),
     ]
     _text_block(img, lines, (12, int(30 * sc / 0.8)), sc)
-    leg = ["edges", "arc pts", "line pts", "fits", "centreline"] + (["roi"] if roi else [])
-    cols = [_EDGE, _ARC_PTS, _LINE_PTS, _FIT, _CENTRE] + ([_ROI] if roi else [])
-    y = img.shape[0] - int(22 * sc / 0.6) * len(leg)
+    _legend(img, ["edges", "arc pts", "line pts", "fits", "centreline"] + (["roi"] if roi else []),
+            [_EDGE, _ARC_PTS, _LINE_PTS, _FIT, _CENTRE] + ([_ROI] if roi else []), sc)
+    return img
+
+
+def _legend(img: np.ndarray, labels: list[str], colors: list, sc: float) -> None:
+    """A colour key in the bottom right corner."""
+    import cv2
+
+    y = img.shape[0] - int(22 * sc / 0.6) * len(labels)
     x = img.shape[1] - int(150 * sc / 0.6)
-    for i, (t, col) in enumerate(zip(leg, cols, strict=False)):
+    for i, (t, col) in enumerate(zip(labels, colors, strict=True)):
         yy = y + i * int(22 * sc / 0.6)
         cv2.line(img, (x, yy - 5), (x + 28, yy - 5), col, 3)
         cv2.putText(img, t, (x + 34, yy), cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, (255, 255, 255),
                     1, cv2.LINE_AA)
-    return img
 
 
-def render_failure(image: np.ndarray, message: str, *, title: str | None = None,
+def _box(img: np.ndarray, box, k: float) -> None:
+    """The rectangle (x0, y0, x1, y1) of frame pixels, on their outer edges."""
+    import cv2
+
+    x0, y0, x1, y1 = (float(v) - 0.5 for v in box)
+    cv2.polylines(img, [_pts(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]), k)], True,
+                  _ROI, 1, cv2.LINE_AA, shift=4)
+
+
+def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | None = None,
                    min_size_px: int = 900, max_size_px: int = 0) -> np.ndarray:
-    """The frame with the reason the stage gave up written on it (for batch overlays)."""
-    img, _ = _base(image, min_size_px, max_size_px)
+    """The frame with the reason the stage gave up written on it, and what it had found.
+
+    Parameters
+    ----------
+    image : ndarray
+        The frame.
+    message : str
+        The error's message.
+    seen : WallsSeen, optional
+        ``exc.seen`` of the :class:`~coast_vision.errors.NoVesselFound` raised: the Canny
+        edges (blue), the points that passed the outer-wall test (cyan), the two walls of the
+        vessel chosen (green), the circles last fitted to their curved parts (red) and the
+        rectangle analysed (gray) are drawn, as far as the reading got.
+    title : str, optional
+        A first line of text.
+    min_size_px, max_size_px : int
+        As :func:`render_overlay`.
+
+    Returns
+    -------
+    overlay : (H', W', 3) uint8 BGR
+    """
+    import cv2
+
+    img, k = _base(image, min_size_px, max_size_px)
     sc = _text_scale(img)
+    if seen is not None:
+        _dots(img, seen.edges_px, k, _EDGE)
+        _dots(img, seen.outer_px, k, _OUTER)
+        for w in seen.walls_px:
+            _dots(img, w, k, _ARC_PTS)
+        lw = max(1, int(round(k)))
+        for cx, cy, r in seen.arcs_px:
+            if math.isfinite(r) and r * k < 1e5:
+                pts = _arc_points(np.array([cx, cy]), r, 0.0, 2.0 * math.pi, n=360)
+                cv2.polylines(img, [_pts(pts, k)], True, _FIT, lw, cv2.LINE_AA, shift=4)
+        _box(img, seen.box_px, k)
+        have = [(t, c) for t, c, on in (
+            ("edges", _EDGE, len(seen.edges_px)), ("outer-wall test", _OUTER, len(seen.outer_px)),
+            ("walls chosen", _ARC_PTS, len(seen.walls_px)), ("arcs fitted", _FIT,
+                                                             len(seen.arcs_px)),
+            ("box analysed", _ROI, True)) if on]
+        _legend(img, [t for t, _ in have], [c for _, c in have], sc)
     words, lines, cur = message.split(), [], ""
     for wd in words:
         if len(cur) + len(wd) > 60:
@@ -261,3 +315,11 @@ def save_overlay(path: str | Path, image: np.ndarray, estimate, *,
                  title: str | None = None) -> None:
     """Render the overlay and write it atomically as PNG (or any OpenCV format by suffix)."""
     write_image_atomic(path, render_overlay(image, estimate, title=title))
+
+
+def save_failure_overlay(path: str | Path, image: np.ndarray, error: Exception, *,
+                         title: str | None = None) -> None:
+    """:func:`render_failure` of ``error`` (its message, and its ``seen`` when it has one),
+    written atomically."""
+    write_image_atomic(path, render_failure(image, str(error), seen=getattr(error, "seen", None),
+                                            title=title))
