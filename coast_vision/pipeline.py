@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import FrameReadError, PlanError, SettingsError
+from .errors import CoastError, FrameReadError, NoVesselFound, PlanError, SettingsError
 from .io import write_json_atomic
 from .settings import load_toml, settings_from_mapping
 
@@ -400,6 +400,7 @@ def estimate_path(
     settings: Any = None,
     progress: Callable[[str], None] | None = None,
     timings: dict[str, float] | None = None,
+    failure_overlay: str | os.PathLike | None = None,
 ) -> tuple[Any, Any]:
     """Ingest and walls stages: read frame ``frame`` of ``source`` and extract its path.
 
@@ -418,6 +419,10 @@ def estimate_path(
     progress : callable, optional
     timings : dict, optional
         Receives "ingest" and "walls" wall-clock seconds.
+    failure_overlay : path-like, optional
+        When the wall stage finds no path, the frame with the reason and what the stage had
+        found (:func:`coast_vision.plots.walls.render_failure`) is written here, and the
+        error's message says so.
 
     Returns
     -------
@@ -452,7 +457,18 @@ def estimate_path(
         f"ingest: frame {fr.index} of {source} ({fr.width}x{fr.height}, "
         f"{mm:g} mm/px from {fr.mm_per_px_source})"
     )
-    est = extract_path(fr.image, mm_per_px=mm, start_px=start_px, roi=roi, settings=settings)
+    try:
+        est = extract_path(fr.image, mm_per_px=mm, start_px=start_px, roi=roi, settings=settings)
+    except NoVesselFound as exc:
+        if failure_overlay is None:
+            raise
+        from .plots.walls import save_failure_overlay
+
+        save_failure_overlay(failure_overlay, fr.image, exc,
+                             title=f"{FsPath(str(fr.source)).name} frame {fr.index}")
+        err = type(exc)(f"{exc}; {failure_overlay} shows what the wall stage found")
+        err.seen = exc.seen
+        raise err from None
     t2 = time.perf_counter()
     say(
         f"walls: a = {est.a_mm:.2f} mm, delta = {est.delta_mm:.2f} mm, "
@@ -515,12 +531,11 @@ def run_recipe(
     ------
     CoastError
         From any stage: FrameReadError (source), SettingsError (recipe, no pixel spacing),
-        NoVesselFound (walls), PlanError (planner).
+        NoVesselFound (walls), PlanError (planner). After a NoVesselFound, OUT holds only
+        overlay.png (the reason and what the wall stage found); after a later error, path.json
+        and overlay.png (the walls, no plan). An earlier run's files there are removed, so
+        that its plan cannot be taken for this run's.
     """
-    from . import model
-    from .planner import Path, Straight, plan_ftl, simulate_plan
-    from .plots.planner import draw_plan_on_frame, plot_plan
-
     say = progress or (lambda _m: None)
     rec = recipe if isinstance(recipe, Recipe) else load_recipe(recipe)
     if roi is not None or frame is not None:  # what runs is what plan.json records
@@ -532,17 +547,60 @@ def run_recipe(
     timings: dict[str, float] = {}
 
     # ---- ingest + walls ---------------------------------------------------------------------
-    frame, est = estimate_path(
-        source,
-        frame=rec.ingest.frame,
-        start_px=start_px if start_px is not None else (tuple(rec.ingest.start_px) or None),
-        mm_per_px=mm_per_px if mm_per_px is not None else (rec.ingest.mm_per_px or None),
-        roi=tuple(rec.ingest.roi) or None,
-        settings=rec.walls,
-        progress=say,
-        timings=timings,
-    )
+    # a run that fails leaves in OUT only what it made (overlay.png, and path.json when the
+    # walls were read), not an earlier run's plan beside them
+    try:
+        frame, est = estimate_path(
+            source,
+            frame=rec.ingest.frame,
+            start_px=start_px if start_px is not None else (tuple(rec.ingest.start_px) or None),
+            mm_per_px=mm_per_px if mm_per_px is not None else (rec.ingest.mm_per_px or None),
+            roi=tuple(rec.ingest.roi) or None,
+            settings=rec.walls,
+            progress=say,
+            timings=timings,
+            failure_overlay=out / "overlay.png",
+        )
+    except NoVesselFound:  # estimate_path wrote overlay.png (what the stage found)
+        _remove_outputs(out, keep=("overlay.png",))
+        raise
     mm = float(est.mm_per_px)
+    try:
+        return _plan_and_write(rec, frame, est, mm, out, timings, say, mechanism, rolled)
+    except CoastError as exc:  # the walls were read, the plan not: show the walls
+        _remove_outputs(out, keep=())
+        _write_walls_only(frame, est, mm, out)
+        err = type(exc)(f"{exc} (no plan written; the walls' path.json and overlay.png are "
+                        f"in {out})")
+        raise err from None
+
+
+def _remove_outputs(out: FsPath, keep: tuple[str, ...]) -> None:
+    """Remove the run files (:data:`OUTPUT_FILES`) an earlier run left in ``out``."""
+    for name in OUTPUT_FILES:
+        if name not in keep:
+            try:
+                (out / name).unlink()
+            except FileNotFoundError:
+                pass
+
+
+def _write_walls_only(frame, est, mm: float, out: FsPath) -> None:
+    """path.json (the estimate) and overlay.png (the walls) of a run whose plan failed."""
+    from .plots.walls import save_overlay
+
+    write_json_atomic(out / "path.json", _jsonable({
+        **est.to_dict(), "mm_per_px": mm, "mm_per_px_source": frame.mm_per_px_source,
+        "source": str(frame.source), "frame": frame.index, "planner_path": None}))
+    save_overlay(out / "overlay.png", frame.image, est,
+                 title=f"{FsPath(str(frame.source)).name} frame {frame.index}")
+
+
+def _plan_and_write(rec, frame, est, mm, out, timings, say, mechanism, rolled):
+    """The path, plan and write stages of :func:`run_recipe`."""
+    from . import model
+    from .planner import Path, Straight, plan_ftl, simulate_plan
+    from .plots.planner import draw_plan_on_frame, plot_plan
 
     # ---- path --------------------------------------------------------------------------------
     t0 = time.perf_counter()

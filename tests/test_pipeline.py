@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from coast_vision import __version__, model
-from coast_vision.errors import PlanError, SettingsError
+from coast_vision.errors import NoVesselFound, PlanError, SettingsError
 from coast_vision.pipeline import (
     OUTPUT_FILES,
     ExportSettings,
@@ -174,6 +174,47 @@ def test_no_pixel_spacing_is_an_error(tmp_path):
     png = sample_path("carm", "seed_path.png")
     with pytest.raises(SettingsError, match="--mm-per-px"):
         run_recipe("aorta_to_plan", png, tmp_path)
+
+
+def _stale_run(out):
+    """An earlier run's five files (and a user's own) in ``out``."""
+    out.mkdir()
+    for name in OUTPUT_FILES + ("notes.txt",):
+        (out / name).write_text("an earlier run")
+
+
+def test_a_run_whose_walls_fail_leaves_the_overlay_of_why(tmp_path):
+    """No path in the frame (an ROI that cuts the bend off): OUT holds the failure overlay
+    (a new PNG) and no earlier run's path or plan, which could be taken for this run's; the
+    user's own file stays, and the message names the overlay."""
+    out = tmp_path / "run"
+    _stale_run(out)
+    truth = json.loads(sample_path("carm", "seed_path.json").read_text())
+    with pytest.raises(NoVesselFound, match=r"no curved part.*overlay\.png shows what the "
+                                            r"wall stage found") as ei:
+        run_recipe("aorta_to_plan", sample_path("carm", "seed_path.png"), out,
+                   mm_per_px=truth["mm_per_px"], roi=(200, 60, 330, 630))
+    assert ei.value.seen is not None and len(ei.value.seen.walls_px) == 2
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "overlay.png"]
+    assert cv2.imread(str(out / "overlay.png")) is not None
+
+
+def test_a_run_whose_plan_fails_leaves_the_walls(tmp_path):
+    """The walls read but the plan refused (the seed path turns left, the wire rolled bends
+    right): OUT holds this run's path.json and walls overlay, no plan files."""
+    out = tmp_path / "run"
+    _stale_run(out)
+    truth = json.loads(sample_path("carm", "seed_path.json").read_text())
+    with pytest.raises(PlanError, match=r"rolled.*\(no plan written; the walls' path\.json "
+                                        r"and overlay\.png are in"):
+        run_recipe("aorta_to_plan", sample_path("carm", "seed_path.png"), out,
+                   mm_per_px=truth["mm_per_px"], start_px=tuple(truth["start_px"]),
+                   rolled=True)
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "overlay.png", "path.json"]
+    d = json.loads((out / "path.json").read_text())
+    assert d["delta_mm"] == pytest.approx(truth["delta_mm"], rel=0.01)
+    assert d["planner_path"] is None
+    assert cv2.imread(str(out / "overlay.png")) is not None
 
 
 def test_recipe_mechanism_is_relative_to_the_recipe(tmp_path):
