@@ -84,7 +84,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                     overlay_format=overlay_format, plot=plot, progress=report)
     if as_json:
         echo_json(res.to_dict())
-        _fail_if_nothing_read(res)
+        _fail_if_nothing_read(res, with_reason=True)
         return
     click.echo(f"{_count(len(res.rows), 'frame')}, {res.n_ok} ok, {_count(res.n_error, 'error')}"
                f" in {res.elapsed_s:.1f} s -> {res.out_dir}")
@@ -106,18 +106,20 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     _fail_if_nothing_read(res)
 
 
-def _fail_if_nothing_read(res) -> None:
+def _fail_if_nothing_read(res, with_reason: bool = False) -> None:
     """Exit 1 (after the files and the summary are written) when no frame gave a path: a
     script's ``coast batch ... && next-step`` should not go on from a run whose every frame
     failed (a wrong spacing, start, ROI or settings, most often). A run in which some frames
-    fail (before the contrast arrives, say) exits 0."""
+    fail (before the contrast arrives, say) exits 0. ``with_reason``: add the most frequent
+    message (with --json, where no line per source is printed)."""
     from coast_vision.errors import CoastError
 
     if res.rows and res.n_ok == 0:
         msgs = [m for d in res.summary["sources"].values() for m in d["messages"]]
-        raise CoastError(f"no frame gave a path ({_count(len(res.rows), 'frame')}; "
-                         f"{msgs[0] if msgs else 'see results.csv'}); the rows, overlays and "
-                         f"summary are in {res.out_dir}")
+        why = f": {msgs[0]}" if with_reason and msgs else ""
+        raise CoastError(f"no frame gave a path ({_count(len(res.rows), 'frame')}); the "
+                         f"reasons are in results.csv and drawn in overlays/ in {res.out_dir}"
+                         + why)
 
 
 def _count(n: int, word: str) -> str:

@@ -179,10 +179,13 @@ def test_batch_cli(tmp_path):
     (line,) = [ln for ln in r.stdout.splitlines() if "bad" in ln]
     assert "4 frames, all failed: " in line and "no vessel" in line
     assert "the most frequent of 2 messages" in line
-    assert r.stderr.startswith("error: no frame gave a path (4 frames; no vessel")
+    assert r.stderr.startswith("error: no frame gave a path (4 frames); the reasons are in "
+                               "results.csv and drawn in overlays/ in ")
     assert "Traceback" not in r.output and (tmp_path / "out3" / "results.csv").is_file()
-    r = run("batch", bad, "--out", tmp_path / "out3", "--mm-per-px", "0.35", "--json")
+    r = run("batch", bad, "--out", tmp_path / "out3", "--mm-per-px", "0.35", "--json",
+            "--quiet")
     assert r.exit_code == 1 and json.loads(r.stdout)["ok"] == 0
+    assert "out3: no vessel" in r.stderr  # no line per source: the reason in the error
     assert sorted(p.name for p in (out / "overlays").iterdir()) == [
         "empty_fov_f0000.png", "seed_path_f0000.png"]
     r = run("batch", sample_path("carm", "seed_path.png"), "--out", out, "--mm-per-px", "0.35",
