@@ -1828,9 +1828,9 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         off = math.hypot(max(-sx, sx - W, 0.0), max(-sy, sy - H, 0.0))
         if not (math.isfinite(sx) and math.isfinite(sy)) or off > math.hypot(W, H):
             raise StartPointError(
-                f"start point ({sx:g}, {sy:g}) lies {off:.0f} px outside the {W}x{H} px frame, "
-                "farther than the frame is wide; give the start as X,Y in pixels of this frame "
-                "(x right, y down, 0,0 the top left pixel)")
+                f"start point ({sx:g}, {sy:g}) lies {off:.0f} px outside the {W}x{H} px frame "
+                "(more than its diagonal); give the start as X,Y in pixels of this frame (x "
+                "right, y down, 0,0 the top left pixel)")
     ox = oy = 0
     roi_px = None
     if roi is not None:
