@@ -20,9 +20,10 @@ overlay), and writes into the output folder
 
 :func:`read_results` reads a ``results.csv`` back into rows (to plot or compare batches later).
 
-A frame that fails is a row with status "error" and the message of the error; the batch goes
-on. A row with status "ok" carries a message only when its entry is a guess (no start point
-and the vessel runs out of the view along the exit straight; see
+A frame that fails is a row with status "error" and the message of the error, and so is a file
+that cannot be read (corrupt, truncated, no decoder; one row); the batch goes on. A row with
+status "ok" carries a message only when its entry is a guess (no start point and the vessel
+runs out of the view along the exit straight; see
 :attr:`coast_vision.walls.PathEstimate.entry_guessed`), and ``summary.json`` counts those rows
 per source (``entry_guessed``).
 
@@ -154,16 +155,19 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
     -------
     tasks : list of Task
     skipped : list of str
-        Files in folders that are not frames (with the reason), as the frames module skips them.
+        Files in folders that are not frames by their suffix (with the reason).
+
+    A file that cannot be opened (corrupt, truncated, no decoder) is one task of one frame,
+    which :func:`process_task` turns into an error row with the reason: the batch goes on.
 
     Raises
     ------
     FrameReadError
-        A source that does not exist, or a file given by name that cannot be read.
+        A source that does not exist (a typo in a name is better said before any work).
     """
     from .frames import probe
 
-    files: list[tuple[Path, str, bool, str]] = []  # (path, label, given by name, series)
+    files: list[tuple[Path, str, str]] = []  # (path, label, series)
     skipped: list[str] = []
     for src in sources:
         p = Path(src)
@@ -172,26 +176,23 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
                              key=lambda e: _natural_key(e.name))
             for e in entries:
                 if e.suffix.lower() in _IMAGE_SUFFIXES:
-                    files.append((e, str(e), False, str(p)))
+                    files.append((e, str(e), str(p)))
                 else:
                     skipped.append(f"{e}: not an image or DICOM file")
         elif p.exists():
-            files.append((p, str(p), True, str(p)))
+            files.append((p, str(p), str(p)))
         else:
             raise FrameReadError(f"{p}: no such file or folder")
     tasks: list[Task] = []
     stems: dict[str, int] = {}
-    for path, label, named, series in files:
+    for path, label, series in files:
         if path.suffix.lower() in _SINGLE_FRAME_SUFFIXES:
             n = 1
         else:
             try:
                 n = probe(path).frames
-            except CoastError as exc:
-                if named:
-                    raise
-                skipped.append(f"{path}: {exc}")
-                continue
+            except CoastError:  # read again in its task, whose row then says why
+                n = 1
         stem = path.stem or path.name
         k = stems.get(stem, 0)
         stems[stem] = k + 1

@@ -196,6 +196,26 @@ def test_refuses_to_replace_a_foreign_folder(folder, tmp_path):
         run_batch([empty], tmp_path / "o3")
 
 
+def test_an_unreadable_file_is_an_error_row_and_the_batch_goes_on(tmp_path):
+    """A truncated DICOM, given by name or inside a folder, is a row with status=error and the
+    reader's message (it stopped the whole batch, or was left out of a folder as 'skipped');
+    the other sources are read."""
+    good = sample_path("carm", "dicom_path.dcm")
+    bad = tmp_path / "trunc.dcm"
+    bad.write_bytes(good.read_bytes()[:3000])
+    d = tmp_path / "series"
+    d.mkdir()
+    shutil.copy(good, d / "a.dcm")
+    shutil.copy(bad, d / "b.dcm")
+    res = run_batch([bad, good, d], tmp_path / "out", overlays=False)
+    rows = _rows(tmp_path / "out")
+    assert [(r["source"].rsplit("/", 1)[-1], r["status"]) for r in rows] == [
+        ("trunc.dcm", "error"), ("dicom_path.dcm", "ok"), ("a.dcm", "ok"), ("b.dcm", "error")]
+    assert all("truncated" in rows[i]["message"] for i in (0, 3))
+    assert res.n_ok == 2 and res.summary["skipped_files"] == []
+    assert res.summary["sources"][str(d)]["failures"] == 1
+
+
 def test_process_pool_gives_the_same_rows(folder, tmp_path):
     a = run_batch([folder], tmp_path / "a", mm_per_px=0.35, overlays=False)
     b = run_batch([folder], tmp_path / "b", mm_per_px=0.35, workers=2, overlays=False)
