@@ -585,13 +585,18 @@ def _remove_outputs(out: FsPath, keep: tuple[str, ...]) -> None:
                 pass
 
 
+def _write_path_json(dest, frame, est, mm: float, planner_path: dict | None) -> None:
+    """path.json: the wall stage's estimate, where it came from, and the planner's path."""
+    write_json_atomic(dest, _jsonable({
+        **est.to_dict(), "mm_per_px": mm, "mm_per_px_source": frame.mm_per_px_source,
+        "source": str(frame.source), "frame": frame.index, "planner_path": planner_path}))
+
+
 def _write_walls_only(frame, est, mm: float, out: FsPath) -> None:
     """path.json (the estimate) and overlay.png (the walls) of a run whose plan failed."""
     from .plots.walls import save_overlay
 
-    write_json_atomic(out / "path.json", _jsonable({
-        **est.to_dict(), "mm_per_px": mm, "mm_per_px_source": frame.mm_per_px_source,
-        "source": str(frame.source), "frame": frame.index, "planner_path": None}))
+    _write_path_json(out / "path.json", frame, est, mm, None)
     save_overlay(out / "overlay.png", frame.image, est,
                  title=f"{FsPath(str(frame.source)).name} frame {frame.index}")
 
@@ -636,19 +641,7 @@ def _plan_and_write(rec, frame, est, mm, out, timings, say, mechanism, rolled):
     t0 = time.perf_counter()
     files_out = {name: str(out / name) for name in OUTPUT_FILES}
     est_d = est.to_dict()
-    write_json_atomic(
-        files_out["path.json"],
-        _jsonable(
-            {
-                **est_d,
-                "mm_per_px": mm,
-                "mm_per_px_source": frame.mm_per_px_source,
-                "source": str(frame.source),
-                "frame": frame.index,
-                "planner_path": path.to_dict(),
-            }
-        ),
-    )
+    _write_path_json(files_out["path.json"], frame, est, mm, path.to_dict())
     sims = {b: simulate_plan(plan, body=b) for b in ("conforming", "free")}
     direction = _start_direction(est)
     _write_overlay(
