@@ -69,7 +69,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         raise click.BadParameter(str(exc), param_hint=hint) from exc
     except NoVesselFound as exc:
         if not overlay:
-            raise
+            raise CoastError(f"{exc}; --overlay PNG draws what the stage found") from exc
         from coast_vision.plots.walls import save_failure_overlay
 
         try:  # what the stage had found, so that the user can see why

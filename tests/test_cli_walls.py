@@ -75,6 +75,7 @@ def test_walls_errors():
     r = run("walls", sample_path("carm", "empty_fov.png"), "--mm-per-px", "0.3")
     assert r.exit_code == 1
     assert "error: no vessel" in r.stderr and "Traceback" not in r.output
+    assert r.stderr.rstrip().endswith("; --overlay PNG draws what the stage found")
     r = run("walls", SEED)  # a PNG has no pixel spacing
     assert r.exit_code == 2 and "--mm-per-px" in r.output
     r = run("walls", SEED, "--mm-per-px", "0.35", "--start", "12")
