@@ -63,8 +63,8 @@ class RoiError(CoastError, ValueError):
 
 
 class StartPointError(CoastError, ValueError):
-    """A start point that is not a finite pixel position inside the frame (a ValueError too:
-    a bad argument)."""
+    """A start point that is not finite, or farther off the frame than its diagonal (a slip;
+    a ValueError too: a bad argument)."""
 
 
 __all__ = [
