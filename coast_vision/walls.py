@@ -88,8 +88,15 @@ When steps 3-8 cannot read the walls, they run again on the opacity blurred at e
 thick wall can be a ramp several pixels wide, across which the gradient is flat and Canny's
 maxima wander, breaking the walls into short chains. Last, they run once more at the
 settings' blur with ``vessel_fraction`` lowered to ``faint_vessel_fraction`` (walls too faint
-for the outer-wall test where the contrast fades along the vessel). The first error is the one
-raised; a frame without contrast or with two equally good vessels is not tried again.
+for the outer-wall test where the contrast fades along the vessel). When every try failed and
+some because their walls' arcs were not concentric, those run once more, in order, with the two
+walls' arc points refitted as one pair of concentric circles (one centre, two radii): on a bend
+of 20-30 deg each wall's own circle is ill-determined, and two of them can disagree by several
+widths where the points fit concentric circles as closely as their own. The refit is used only
+when its RMS is within 1.25 times the walls' own (+0.05 px), the result then passes every
+check and turns through at least ``CONCENTRIC_MIN_THETA_DEG`` (20 deg; below it the arc points
+of a short bend do not pin a radius). The first error is the one raised; a frame without
+contrast or with two equally good vessels is not tried again.
 ``PathEstimate.blur_sigma_px`` and ``PathEstimate.vessel_fraction`` say which reading read it.
 
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std``, half the distance
@@ -1727,6 +1734,71 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
 # step 8: combine the two walls
 
 
+#: The concentric refit (:func:`_concentric`) is taken for bends of at least this many degrees
+#: (the issue's range begins there). On path_stress's bends of 10-16 deg the refit agreed with
+#: arc points that were not on the bend's circle (delta 17-144 % off at 13-34 of its standard
+#: errors), on 4 of 14 frames it read; above 20 deg it read 11 frames within the bounds.
+CONCENTRIC_MIN_THETA_DEG = 20.0
+
+
+def _concentric(fits: list[_Wall]) -> list[_Wall] | None:
+    """The walls with their arcs refitted as two concentric circles (one centre, a radius
+    each; geometric least squares started from the mean of the two centres), or None when
+    that fit is clearly worse than the walls' own (RMS above 1.25 times theirs + 0.05 px: the
+    walls are then not one vessel's). Standard errors from the joint fit's covariance, with
+    half the distance between the walls' own centres added (their disagreement is what the
+    refit resolves, not a measurement it makes better)."""
+    from scipy.optimize import least_squares
+
+    a, b = fits[0].arc_pts, fits[1].arc_pts
+    na = a.shape[0]
+    if na < 3 or b.shape[0] < 3:
+        return None
+    p = np.vstack([a, b])
+    c0 = 0.5 * np.array([fits[0].circle.center_x + fits[1].circle.center_x,
+                         fits[0].circle.center_y + fits[1].circle.center_y])
+    if not np.isfinite(c0).all():
+        return None
+    d0 = np.hypot(p[:, 0] - c0[0], p[:, 1] - c0[1])
+    x0 = np.array([c0[0], c0[1], d0[:na].mean(), d0[na:].mean()])
+    on_a = np.arange(p.shape[0]) < na
+
+    def fun(x):
+        d = np.hypot(p[:, 0] - x[0], p[:, 1] - x[1])
+        return d - np.where(on_a, x[2], x[3])
+
+    def jac(x):
+        dx, dy = p[:, 0] - x[0], p[:, 1] - x[1]
+        d = np.maximum(np.hypot(dx, dy), 1e-12)
+        return np.column_stack([-dx / d, -dy / d, -on_a.astype(float), -(~on_a).astype(float)])
+
+    r = least_squares(fun, x0, jac=jac, method="lm")
+    if not (r.success and np.isfinite(r.x).all() and r.x[2] > 0 and r.x[3] > 0):
+        return None
+    res = r.fun
+    rms = (math.sqrt(float(np.mean(res[:na] ** 2))), math.sqrt(float(np.mean(res[na:] ** 2))))
+    if any(q > 1.25 * f.circle.rms + 0.05 for q, f in zip(rms, fits, strict=True)):
+        return None
+    try:
+        cov = (float(res @ res) / max(p.shape[0] - 4, 1)) * np.linalg.inv(r.jac.T @ r.jac)
+    except np.linalg.LinAlgError:
+        return None
+    cx, cy = float(r.x[0]), float(r.x[1])
+    half_sep = 0.5 * math.hypot(fits[0].circle.center_x - fits[1].circle.center_x,
+                                fits[0].circle.center_y - fits[1].circle.center_y)
+    out = []
+    for k, (f, q, n) in enumerate(zip(fits, (a, b), rms, strict=True)):
+        radius = float(r.x[2 + k])
+        sd = math.hypot(math.sqrt(max(float(cov[2 + k, 2 + k]), 0.0)), half_sep)
+        ang = np.sort(np.arctan2(q[:, 1] - cy, q[:, 0] - cx))
+        gap = max(float(np.diff(ang).max()) if ang.size > 1 else 0.0,
+                  float(ang[0] + 2 * math.pi - ang[-1]))
+        circ = CircleFit(cx, cy, radius, n, int(q.shape[0]), math.degrees(2 * math.pi - gap),
+                         sd, sd / radius ** 2, "concentric", bool(r.status > 0))
+        out.append(replace(f, circle=circ))
+    return out
+
+
 def _foot(c: np.ndarray, p0: np.ndarray, u: np.ndarray) -> np.ndarray:
     return p0 + np.dot(c - p0, u) * u
 
@@ -1873,6 +1945,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         tries.append(replace(s, vessel_fraction=s.faint_vessel_fraction))
     tried: list[WallSettings] = []
     first_seen: dict = {}
+    disagree: list[WallSettings] = []  # the tries whose walls' arcs disagreed
     for st in tries:
         seen: dict = {}
         try:
@@ -1884,8 +1957,20 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
             tried.append(st)
             if first is None:
                 first, first_seen = exc, seen
+            if isinstance(exc, _ArcsDisagree):
+                disagree.append(st)
             if isinstance(exc, (_LowContrast, _Ambiguous)):
                 break  # a wider blur only lowers the contrast, or picks one of two vessels
+    for st in disagree:
+        # last, those tries again (in order) with the walls' arcs refitted as concentric
+        # circles (only now: a frame another try reads without it is that try's)
+        try:
+            est = _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
+                             (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st,
+                             concentric=True)
+            return est if roi_px is None else replace(est, roi_px=roi_px)
+        except NoVesselFound:
+            pass
     assert first is not None
     err = first
     if len(tried) > 1:  # say that the other tries did not read it either
@@ -1923,10 +2008,12 @@ def _walls_seen(raw: dict, box_px: tuple[int, int, int, int], blur: float) -> Wa
 
 
 def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, offset, *,
-               mm_per_px, start_px, settings, seen: dict | None = None) -> PathEstimate:
+               mm_per_px, start_px, settings, seen: dict | None = None,
+               concentric: bool = False) -> PathEstimate:
     """Steps 2-8 of :func:`extract_path` in ``box`` (at ``offset`` in the frame), at the
     settings' blur. ``seen`` (a dict) receives what each step found, for the failure overlay
-    (see :func:`_walls_seen`)."""
+    (see :func:`_walls_seen`). ``concentric``: walls whose arcs disagree are refitted as
+    concentric circles (:func:`_concentric`) before the reading gives up."""
     import cv2
 
     s = settings
@@ -2070,8 +2157,30 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
             try:
                 again = split(ent, np.array([fits[1].circle.center_x, fits[1].circle.center_y]))
             except NoVesselFound:
+                again = None
+            if again is not None:
+                try:
+                    return comb(again)
+                except _ArcsDisagree:
+                    if not concentric:
+                        raise  # the second split's disagreement, as before the refit
+            elif not concentric:
                 raise exc from None
-            return comb(again)
+            # when asked (extract_path's last try), the two walls' arc points as one pair of
+            # concentric circles: on a bend of 20-30 deg each wall's own circle is
+            # ill-determined (its radius trades against its centre), and two such circles can
+            # disagree by 2-4 widths when the points fit concentric circles a width apart as
+            # closely as their own
+            joint = _concentric(fits)
+            if joint is None:
+                raise exc from None
+            try:
+                est = comb(joint)
+            except _ArcsDisagree:
+                raise exc from None
+            if est.theta_deg < CONCENTRIC_MIN_THETA_DEG:
+                raise exc from None
+            return est
 
     if start_px is not None or len(peaks) < 2:
         return combine(split(entry), entry)

@@ -187,11 +187,112 @@ def test_a_failure_carries_what_the_stage_had_found_and_the_overlay_draws_it():
 
 
 def test_a_failure_after_the_arcs_were_fitted_carries_them():
-    """A path_stress frame ('issue ranges', seed 7, #147: a 4 mm vessel at 0.29 mm/px whose two
-    arcs disagree): the circles last fitted to both walls are in seen.arcs_px, about the
-    renderer's centre, and the overlay draws them in red."""
+    """An ROI that keeps the seed path's bend but cuts its entry straight off (x from 300 px)
+    fails after the walls were split ("bend opposite ways"): the circles fitted to both walls
+    are in seen.arcs_px, about the renderer's centre a vessel width apart, and the overlay
+    draws them in red."""
     from coast_vision.plots.walls import _FIT, render_failure
 
+    img, t = _load("seed_path")
+    with pytest.raises(NoVesselFound, match="bend opposite ways") as ei:
+        extract_path(img, mm_per_px=t["mm_per_px"], roi=(300, 0, 640, 440))
+    arcs = ei.value.seen.arcs_px
+    r_true = t["delta_mm"] / t["mm_per_px"]
+    assert len(arcs) == 2
+    for cx, cy, r in arcs:
+        assert np.hypot(cx - t["center_px"][0], cy - t["center_px"][1]) < 5.0
+        assert abs(r - r_true) < 20.0
+    ov = render_failure(img, str(ei.value), seen=ei.value.seen, min_size_px=2 * img.shape[1])
+    cx, cy, r = arcs[0]
+    a = np.arctan2(320 - cy, 450 - cx)  # where the circle crosses the frame's middle row
+    q = np.rint(2 * (np.array([cx, cy]) + r * np.array([np.cos(a), np.sin(a)])) + 0.5).astype(int)
+    patch = ov[q[1] - 3:q[1] + 4, q[0] - 3:q[0] + 4].reshape(-1, 3).astype(int)
+    assert (np.abs(patch - _FIT).sum(axis=1) < 60).any()
+
+
+def _short_bend_walls(rng, centre, radii, span_deg=25.0, noise_px=0.3, n=150):
+    """Two walls of a short bend: arc points (seeded noise) with their own geometric circles,
+    as the wall split gives them to the concentric refit."""
+    from coast_vision.fitting import LineFit, fit_circle
+    from coast_vision.walls import _Wall
+
+    walls_ = []
+    for c, r in zip(centre, radii, strict=True):
+        ang = np.radians(np.linspace(10.0, 10.0 + span_deg, n))
+        p = np.column_stack([c[0] + r * np.cos(ang), c[1] + r * np.sin(ang)])
+        p += rng.normal(0.0, noise_px, p.shape)
+        line = LineFit(float(p[0, 0]), float(p[0, 1]), 0.0, 1.0, 0.1, 10)
+        walls_.append(_Wall(line, p[:5], fit_circle(p), p, None, np.zeros((0, 2)), 0.0, 0.0))
+    return walls_
+
+
+def test_two_walls_of_a_short_bend_refit_as_concentric_circles():
+    """25 deg arcs of two concentric circles (R 300 and 320 px, 0.3 px noise, seeded): the
+    walls' own circles are ill-determined (their radii trade against their centres); the
+    concentric refit has one centre, radii within a pixel or two and standard errors that
+    cover them. Arcs of circles 60 px apart are not refitted (the joint RMS is far worse)."""
+    from coast_vision.walls import _concentric
+
+    rng = np.random.default_rng(5)
+    fits = _short_bend_walls(rng, [(0.0, 0.0), (0.0, 0.0)], (300.0, 320.0))
+    joint = _concentric(fits)
+    assert joint is not None
+    c = [(w.circle.center_x, w.circle.center_y) for w in joint]
+    assert c[0] == c[1] and np.hypot(*c[0]) < 15.0
+    for w, r in zip(joint, (300.0, 320.0), strict=True):
+        assert w.circle.method == "concentric" and w.circle.n_points == 150
+        assert abs(w.circle.radius - r) < max(2.0, 3 * w.circle.radius_std)
+        assert w.circle.arc_span_deg == pytest.approx(25.0, abs=1.0)
+    assert abs((joint[1].circle.radius - joint[0].circle.radius) - 20.0) < 1.0
+    assert _concentric(_short_bend_walls(rng, [(0.0, 0.0), (60.0, 0.0)], (300.0, 320.0))) is None
+
+
+def test_a_bend_under_20_deg_whose_arcs_disagree_still_raises():
+    """A path_stress frame ('beyond', seed 17, #12: a 13.6 deg bend, no start point): its
+    walls' arcs disagree at every blur; the concentric refit would read it 70 % off in delta
+    at 29 of its standard errors (its arc points are off the bend's circle), so under
+    CONCENTRIC_MIN_THETA_DEG it is refused as before."""
+    from coast_vision.walls import CONCENTRIC_MIN_THETA_DEG
+
+    assert CONCENTRIC_MIN_THETA_DEG == 20.0
+    img, t = carm.render(a_mm=78.11914449957037, delta_mm=69.18180514525655,
+                         theta_deg=13.629864409211219, turn="left",
+                         mm_per_px=0.29461976770496756, seed=5012, size_px=640,
+                         heading_deg=42.86077989490971, exit_mm=27.971172771135528,
+                         photons=3000.0, guidewire=True, table_edge=True, text=False,
+                         vessel_diameter_mm=6.94263387795239, require_in_view_mm=10.0,
+                         wall_mm=1.3400473564235726)
+    with pytest.raises(NoVesselFound, match="arcs disagree"):
+        extract_path(img, mm_per_px=t["mm_per_px"])
+
+
+def test_the_concentric_refit_waits_for_every_other_try(monkeypatch):
+    """A path_stress frame ('issue ranges', seed 7, #100: 600 photons, a guidewire) whose
+    walls' arcs disagree at the default blur and which the 2 px blur reads: it is read as
+    before, without the concentric refit (which runs only when every try has failed)."""
+    import coast_vision.walls as walls
+
+    def no_refit(fits):
+        raise AssertionError("the concentric refit ran")
+
+    monkeypatch.setattr(walls, "_concentric", no_refit)
+    img, t = carm.render(a_mm=22.807733504053548, delta_mm=120.83031143033926,
+                         theta_deg=36.1077908527035, turn="left",
+                         mm_per_px=0.3654436645706527, seed=5100, size_px=1024,
+                         heading_deg=-42.93866087635061, exit_mm=36.04058635872034,
+                         photons=600.0, guidewire=True, table_edge=True, text=True,
+                         vessel_diameter_mm=6.97974948327407, require_in_view_mm=10.0,
+                         wall_mm=1.4344018215366399)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.blur_sigma_px == 2.0
+    _check(e, t, a_tol=2.5)
+
+
+def test_walls_whose_arcs_disagree_on_a_short_bend_are_read_as_concentric():
+    """A path_stress frame ('issue ranges', seed 7, #147: a 30 deg bend of a thin lumen in
+    thick walls, 0.29 mm/px): the two walls' own circles came out 25 px apart in radius for a
+    lumen 6 px wide and the stage raised "arcs disagree"; refitted as concentric circles the
+    path reads within 0.5 % of delta and 0.2 deg of theta."""
     img, t = carm.render(a_mm=39.00701207858619, delta_mm=170.11259994667694,
                          theta_deg=29.90254267498564, turn="right",
                          mm_per_px=0.2858985757076479, seed=5147, size_px=512,
@@ -199,19 +300,11 @@ def test_a_failure_after_the_arcs_were_fitted_carries_them():
                          photons=4000.0, guidewire=True, text=False,
                          vessel_diameter_mm=4.1607070807709245, require_in_view_mm=10.0,
                          wall_mm=1.2482121242312774)
-    with pytest.raises(NoVesselFound, match="arcs disagree") as ei:
-        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
-    arcs = ei.value.seen.arcs_px
-    assert len(arcs) == 2
-    for cx, cy, r in arcs:
-        assert np.hypot(cx - t["center_px"][0], cy - t["center_px"][1]) < 0.1 * r
-        assert r == pytest.approx(t["delta_mm"] / t["mm_per_px"], rel=0.15)
-    ov = render_failure(img, str(ei.value), seen=ei.value.seen, min_size_px=2 * img.shape[1])
-    cx, cy, r = arcs[0]
-    a = np.arctan2(256 - cy, 256 - cx)  # the circle where it crosses the frame's middle row
-    q = np.rint(2 * (np.array([cx, cy]) + r * np.array([np.cos(a), np.sin(a)])) + 0.5).astype(int)
-    patch = ov[q[1] - 3:q[1] + 4, q[0] - 3:q[0] + 4].reshape(-1, 3).astype(int)
-    assert (np.abs(patch - _FIT).sum(axis=1) < 60).any()
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.005)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.2)
+    assert e.a_mm == pytest.approx(t["a_mm"], abs=0.5) and e.turn == t["turn"]
+    assert e.walls[0].center_px == e.walls[1].center_px  # one centre
 
 
 def random_frame(seed: int, size_px: int = 640):
