@@ -424,7 +424,8 @@ def circle_distances(points, center_x: float, center_y: float, radius: float) ->
 
 
 def _arc_span_deg(x: np.ndarray, y: np.ndarray, cx: float, cy: float) -> float:
-    """Angular extent of normalised points about the normalised centre (cx, cy)."""
+    """Angular extent (deg) of points about the centre (cx, cy), in any one unit (the circle
+    fits pass normalised points; the angles do not depend on the scale)."""
     if not (math.isfinite(cx) and math.isfinite(cy)):
         return 0.0
     ang = np.arctan2(y - cy, x - cx)

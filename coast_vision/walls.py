@@ -120,7 +120,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .errors import NoVesselFound, RoiError, SettingsError, StartPointError
-from .fitting import CircleFit, LineFit, _hyper_circle, fit_circle, fit_circle_ransac
+from .fitting import CircleFit, LineFit, _arc_span_deg, _hyper_circle, fit_circle, fit_circle_ransac
 
 __all__ = ["WallSettings", "WallFit", "PathEstimate", "WallsSeen", "extract_path",
            "field_of_view_mask", "normalise_contrast"]
@@ -1790,11 +1790,9 @@ def _concentric(fits: list[_Wall]) -> list[_Wall] | None:
     for k, (f, q, n) in enumerate(zip(fits, (a, b), rms, strict=True)):
         radius = float(r.x[2 + k])
         sd = math.hypot(math.sqrt(max(float(cov[2 + k, 2 + k]), 0.0)), half_sep)
-        ang = np.sort(np.arctan2(q[:, 1] - cy, q[:, 0] - cx))
-        gap = max(float(np.diff(ang).max()) if ang.size > 1 else 0.0,
-                  float(ang[0] + 2 * math.pi - ang[-1]))
-        circ = CircleFit(cx, cy, radius, n, int(q.shape[0]), math.degrees(2 * math.pi - gap),
-                         sd, sd / radius ** 2, "concentric", bool(r.status > 0))
+        circ = CircleFit(cx, cy, radius, n, int(q.shape[0]),
+                         _arc_span_deg(q[:, 0], q[:, 1], cx, cy), sd, sd / radius ** 2,
+                         "concentric", bool(r.status > 0))
         out.append(replace(f, circle=circ))
     return out
 
