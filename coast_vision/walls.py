@@ -1941,16 +1941,18 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     tries = [s] + [replace(s, blur_sigma_px=b) for b in wider]
     if 0 < s.faint_vessel_fraction < s.vessel_fraction:
         tries.append(replace(s, vessel_fraction=s.faint_vessel_fraction))
+    def read(st: WallSettings, **kw) -> PathEstimate:
+        est = _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
+                         (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st, **kw)
+        return est if roi_px is None else replace(est, roi_px=roi_px)
+
     tried: list[WallSettings] = []
     first_seen: dict = {}
     disagree: list[WallSettings] = []  # the tries whose walls' arcs disagreed
     for st in tries:
         seen: dict = {}
         try:
-            est = _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
-                             (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st,
-                             seen=seen)
-            return est if roi_px is None else replace(est, roi_px=roi_px)
+            return read(st, seen=seen)
         except NoVesselFound as exc:
             tried.append(st)
             if first is None:
@@ -1963,10 +1965,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         # last, those tries again (in order) with the walls' arcs refitted as concentric
         # circles (only now: a frame another try reads without it is that try's)
         try:
-            est = _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
-                             (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st,
-                             concentric=True)
-            return est if roi_px is None else replace(est, roi_px=roi_px)
+            return read(st, concentric=True)
         except NoVesselFound:
             pass
     assert first is not None
