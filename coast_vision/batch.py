@@ -167,7 +167,7 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
     """
     from .frames import probe
 
-    files: list[tuple[Path, str, str]] = []  # (path, label, series)
+    files: list[tuple[Path, str]] = []  # (path, the source given: a folder for its files)
     skipped: list[str] = []
     for src in sources:
         p = Path(src)
@@ -176,16 +176,17 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
                              key=lambda e: _natural_key(e.name))
             for e in entries:
                 if e.suffix.lower() in _IMAGE_SUFFIXES:
-                    files.append((e, str(e), str(p)))
+                    files.append((e, str(p)))
                 else:
                     skipped.append(f"{e}: not an image or DICOM file")
         elif p.exists():
-            files.append((p, str(p), str(p)))
+            files.append((p, str(p)))
         else:
             raise FrameReadError(f"{p}: no such file or folder")
     tasks: list[Task] = []
     stems: dict[str, int] = {}
-    for path, label, series in files:
+    for path, series in files:
+        label = str(path)
         if path.suffix.lower() in _SINGLE_FRAME_SUFFIXES:
             n = 1
         else:
