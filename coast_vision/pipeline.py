@@ -465,7 +465,7 @@ def estimate_path(
         from .plots.walls import save_failure_overlay
 
         save_failure_overlay(failure_overlay, fr.image, exc,
-                             title=f"{FsPath(str(fr.source)).name} frame {fr.index}")
+                             title=_frame_title(fr))
         err = type(exc)(f"{exc}; {failure_overlay} shows what the wall stage found")
         err.seen = exc.seen
         raise err from None
@@ -575,6 +575,11 @@ def run_recipe(
         raise err from None
 
 
+def _frame_title(frame) -> str:
+    """The figures' name for a frame: its file's name and index."""
+    return f"{FsPath(str(frame.source)).name} frame {frame.index}"
+
+
 def _remove_outputs(out: FsPath, keep: tuple[str, ...]) -> None:
     """Remove the run files (:data:`OUTPUT_FILES`) an earlier run left in ``out``."""
     for name in OUTPUT_FILES:
@@ -598,7 +603,7 @@ def _write_walls_only(frame, est, mm: float, out: FsPath) -> None:
 
     _write_path_json(out / "path.json", frame, est, mm, None)
     save_overlay(out / "overlay.png", frame.image, est,
-                 title=f"{FsPath(str(frame.source)).name} frame {frame.index}")
+                 title=_frame_title(frame))
 
 
 def _plan_and_write(rec, frame, est, mm, out, timings, say, mechanism, rolled):
@@ -681,7 +686,7 @@ def _plan_and_write(rec, frame, est, mm, out, timings, say, mechanism, rolled):
         plan,
         files_out["plan.png"],
         sims=sims,
-        title=f"{rec.name}: {FsPath(str(frame.source)).name} frame {frame.index} -> "
+        title=f"{rec.name}: {_frame_title(frame)} -> "
         f"{plan.n} rows, {plan.duration_s:.1f} s",
     )
     timings["write"] = time.perf_counter() - t0
@@ -702,7 +707,7 @@ def _write_overlay(frame, est, plan, sims, direction, mm, dest, draw_plan_on_fra
         render_overlay = None
     scale = 1
     if render_overlay is not None:
-        title = f"{FsPath(str(frame.source)).name} frame {frame.index}"
+        title = _frame_title(frame)
         base = render_overlay(frame.image, est, title=title)
         scale = max(1, int(round(base.shape[1] / frame.width)))
     else:
