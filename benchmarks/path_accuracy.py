@@ -77,7 +77,7 @@ def main(argv=None) -> int:
             recs.append(dict(ok=True, da=da, dd=dd, dth=dth, turn_ok=e.turn == t["turn"], t=t,
                              za=da / max(e.a_std_mm, 1e-9),
                              zd=(e.delta_mm - t["delta_mm"]) / max(e.delta_std_mm, 1e-9),
-                             zt=dth / max(e.theta_std_deg, 1e-9)))
+                             zt=dth / max(e.theta_std_deg, 1e-9), cut=e.bend_cut))
         except NoVesselFound as exc:
             dt = (time.perf_counter() - t0) * 1e3
             da = dd = dth = math.nan
@@ -119,7 +119,8 @@ def main(argv=None) -> int:
     print(f"silent failures (a result beyond 3x the p95 bounds or the wrong turn): {len(silent)}"
           + (f" frames {silent}" if silent else ""))
     all_ok &= not silent
-    print(f"raised (said it could not): {n_raise} of {len(recs)}")
+    print(f"raised (said it could not): {n_raise} of {len(recs)}; theta said to be a lower bound "
+          f"(bend_cut: the bend runs off the view): {sum(r['cut'] for r in ok)}")
     if args.csv:
         import csv
 

@@ -7,8 +7,10 @@ This script varies what it holds fixed and goes past its ranges, and counts for 
 the frames end: a path within 3x the accuracy p95 bounds (delta 9 %, theta 4.5 deg, a 7.5 mm
 when the start was given), an error raised (the stage said it could not), a reversed path
 (without a start point the stage took the exit straight for the entry: delta and theta right,
-the turn the other way, which the image alone cannot tell), or a silent failure (a path outside
-those bounds with no error: what a user must not get).
+the turn the other way, which the image alone cannot tell), a bend cut by the view (the path
+says ``bend_cut``: delta and a within the bounds, theta no more than 4.5 deg over the truth, a
+lower bound), or a silent failure (a path outside those bounds with no error: what a user must
+not get).
 
 - "issue ranges": delta 50-400 mm, theta 20-90 deg, a 20-60 mm, mm/px 0.15-0.4, 600-4000
   photons, as in path_accuracy; plus vessel diameters 4-16 mm with walls of 0.5-2 mm (at most
@@ -22,6 +24,9 @@ those bounds with no error: what a user must not get).
 - "large frames": the issue's ranges on 1536 and 2048 px frames at mm/px 0.075-0.25, whose
   walls hold more pixels than ``max_points_per_wall`` (each set draws from its own generator,
   so adding this one left the others' frames as they were).
+- "small field": the issue's ranges in a field of view of 45-80 % of the frame's width that
+  need not hold any of the path: bends cut by the field's edge before their exit straight,
+  whose theta the frame does not show (the stage must raise), and entry straights cut short.
 
 For every path with the right turn it also prints how the stage's standard errors compare
 with its actual errors (median and 95th percentile of |error| / std, and the share over 3).
@@ -59,6 +64,12 @@ SETS = {
     "large frames": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.075, 0.25),
                          photons=(600.0, 1500.0, 4000.0), exit=(20, 40),
                          sizes=(1536, 2048)),
+    # the issue's ranges in a field of view of 45-80 % of the frame, with no part of the path
+    # required in it: bends that run off the field before their exit straight (or whose
+    # entry straight is cut), which must raise or read the whole bend
+    "small field": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.15, 0.4),
+                        photons=(600.0, 1500.0, 4000.0), exit=(20, 40), fov=(0.45, 0.8),
+                        in_view_mm=0.0),
 }
 
 
@@ -75,12 +86,15 @@ def _draw(i: int, rng: np.random.Generator, r: dict):
                   photons=float(rng.choice(r["photons"])), branch=bool(rng.random() < 0.4),
                   guidewire=bool(rng.random() < 0.5), table_edge=bool(rng.random() < 0.3),
                   inverted=bool(rng.random() < 0.2), text=bool(rng.random() < 0.7),
-                  vessel_diameter_mm=float(rng.uniform(4, 16)), require_in_view_mm=10.0)
+                  vessel_diameter_mm=float(rng.uniform(4, 16)),
+                  require_in_view_mm=r.get("in_view_mm", 10.0))
         # tube walls of 0.5-2 mm (the renderer's default is 2 mm on 10 mm), at most 30 % of the
         # diameter: a fixed 2 mm would leave a 4 mm vessel a 0.4 mm lumen, narrower than the
         # guidewire
         kw["wall_mm"] = float(min(rng.uniform(*r.get("wall", (0.5, 2.0))),
                                   0.3 * kw["vessel_diameter_mm"]))
+        if "fov" in r:  # (drawn last: the other sets' frames stay as they were)
+            kw["fov_radius_frac"] = float(rng.uniform(*r["fov"]))
         try:
             img, truth = render(**kw)
             return img, truth, kw
@@ -119,10 +133,15 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
             zs["theta"].append(z_t)
             if with_start:
                 zs["a"].append(z_a)
+        # a bend that runs off the view, said so (bend_cut): delta and a must be right, theta
+        # only a lower bound
+        low = e.bend_cut and dd <= 9 and da <= 7.5 and e.theta_deg <= t["theta_deg"] + 4.5
         if close and e.turn == t["turn"]:
             out["ok"] += 1
         elif close and not with_start:
             out["reversed"] += 1
+        elif low and (e.turn == t["turn"] or not with_start):
+            out["cut"] += 1
         else:
             out["silent"] += 1
             # how far off in the stage's own standard errors: a frame it flags as uncertain
@@ -131,7 +150,8 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
             silent.append((i, dd, dth, da, z, e.turn == t["turn"], with_start, kw))
     total = sum(out.values())
     print(f"{name:13s} {total:4d} frames: {out['ok']:4d} ok  {out['raised']:4d} raised  "
-          f"{out['reversed']:4d} reversed (no start)  {out['silent']:4d} silent")
+          f"{out['reversed']:4d} reversed (no start)  {out['cut']:4d} cut (theta said to be a "
+          f"lower bound)  {out['silent']:4d} silent")
     cal = [f"{k} {np.median(v):.2f} / {np.percentile(v, 95):.2f} "
            f"({100 * np.mean(np.array(v) > 3):.1f} % over 3)" for k, v in zs.items() if v]
     print("    |error| / stated std (about 0.67 median and 2 p95 if right): " + ", ".join(cal))

@@ -108,7 +108,8 @@ def write_overlay(path: Path, frame, roi, estimate) -> None:
     lines = [
         f"{Path(frame.source).stem} frame {frame.index}, ROI {roi}",
         f"delta = {e.delta_mm:.2f} +- {e.delta_std_mm:.2f} mm",
-        f"theta = {e.theta_deg:.1f} +- {e.theta_std_deg:.1f} deg, {e.turn}",
+        f"theta {'>' if e.bend_cut else '='} {e.theta_deg:.1f} +- {e.theta_std_deg:.1f} deg, "
+        f"{e.turn}" + (" (runs off the ROI)" if e.bend_cut else ""),
         f"a = {e.a_mm:.2f} +- {e.a_std_mm:.2f} mm",
     ]
     # the overlay's own translucent backing (a thick black copy of the text under it is wider
@@ -142,14 +143,15 @@ def main() -> int:
             f"\n{name}.dcm: {len(frames)} frames, {frames[0].mm_per_px:.4f} mm/px "
             f"({frames[0].mm_per_px_source}), ROI {roi}"
         )
-        print(f"{'frame':>5} {'delta_mm':>9} {'+-std':>6} {'theta_deg':>9} {'a_mm':>6} turn")
+        print(f"{'frame':>5} {'delta_mm':>9} {'+-std':>6} {'theta_deg':>9} {'a_mm':>6} turn "
+              "(theta >: the bend runs off the ROI, a lower bound)")
         for i, e, err in rows:
             if e is None:
                 print(f"{i:>5}  error: {err}")
             else:
                 print(
-                    f"{i:>5} {e.delta_mm:9.3f} {e.delta_std_mm:6.3f} {e.theta_deg:9.2f} "
-                    f"{e.a_mm:6.2f} {e.turn}"
+                    f"{i:>5} {e.delta_mm:9.3f} {e.delta_std_mm:6.3f} "
+                    f"{'>' if e.bend_cut else ' '}{e.theta_deg:8.2f} {e.a_mm:6.2f} {e.turn}"
                 )
         n_ok, n, mean, cv = summary(rows)
         met = n_ok == n and cv <= 1.0

@@ -85,10 +85,10 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
             save_overlay(overlay, fr.image, est, title=f"{fr.source} #{fr.index}")
         except (OSError, ValueError) as exc:
             raise CoastError(f"cannot write the overlay {overlay}: {exc}") from exc
-    if est.entry_guessed:
-        from coast_vision.walls import ENTRY_GUESSED_NOTE
+    from coast_vision.walls import estimate_notes
 
-        click.echo(f"warning: {ENTRY_GUESSED_NOTE}", err=True)
+    for note in estimate_notes(est):
+        click.echo(f"warning: {note}", err=True)
     if as_json:
         d = est.to_dict()
         d.update(source=fr.source, frame=fr.index, mm_per_px_source=fr.mm_per_px_source)
@@ -100,7 +100,8 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         ("a", f"{_fmt(est.a_mm)} +- {_fmt(est.a_std_mm)} mm  (start {est.start_source} at "
               f"{est.start_px[0]:.1f},{est.start_px[1]:.1f} px)"),
         ("delta", f"{_fmt(est.delta_mm)} +- {_fmt(est.delta_std_mm)} mm"),
-        ("theta", f"{_fmt(est.theta_deg)} +- {_fmt(est.theta_std_deg)} deg"),
+        ("theta", f"{_fmt(est.theta_deg)} +- {_fmt(est.theta_std_deg)} deg"
+                  + ("  (at least: the bend runs off the view)" if est.bend_cut else "")),
         ("turn", est.turn),
         ("tangents", "  ".join(f"{x:.1f},{y:.1f}" for x, y in est.tangent_px) + " px"),
     ]

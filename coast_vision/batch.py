@@ -22,10 +22,12 @@ overlay), and writes into the output folder
 
 A frame that fails is a row with status "error" and the message of the error, and so is a file
 that cannot be read (corrupt, truncated, no decoder; one row); the batch goes on. A row with
-status "ok" carries a message only when its entry is a guess (no start point and the vessel
-runs out of the view along the exit straight; see
-:attr:`coast_vision.walls.PathEstimate.entry_guessed`), and ``summary.json`` counts those rows
-per source (``entry_guessed``).
+status "ok" carries a message only when its reading carries a warning
+(:func:`coast_vision.walls.estimate_notes`, joined by "; "): its entry is a guess (no start
+point and the vessel runs out of the view along the exit straight;
+:attr:`~coast_vision.walls.PathEstimate.entry_guessed`) or its bend runs off the view, so that
+theta is a lower bound (:attr:`~coast_vision.walls.PathEstimate.bend_cut`); ``summary.json``
+counts those rows per source (``entry_guessed``, ``bend_cut``).
 
 Everything is written into a temporary folder beside the output folder, which then replaces
 it, so a re-run into the same folder never leaves a mix of old and new results (an existing
@@ -266,7 +268,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     from .frames import read_frames
     from .plots.walls import render_failure, render_overlay
     from .settings import settings_from_mapping
-    from .walls import ENTRY_GUESSED_NOTE, WallSettings, extract_path
+    from .walls import WallSettings, estimate_notes, extract_path
 
     cv2.setNumThreads(int(config.get("cv2_threads", 1)))
     settings = settings_from_mapping(WallSettings, config.get("settings") or {})
@@ -302,7 +304,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                 continue
             rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
                                  est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
-                                 mm, "ok", ENTRY_GUESSED_NOTE if est.entry_guessed else "", ov,
+                                 mm, "ok", "; ".join(estimate_notes(est)), ov,
                                  est.blur_sigma_px, est.vessel_fraction))
             if out_dir:
                 img = render_overlay(fr.image, est, title=title,
@@ -323,6 +325,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
 def _summary(rows: Iterable[BatchRow], series: Iterable[str] | None = None) -> dict[str, Any]:
     """Per source: ``series`` (one key per row; default each row's source) groups the rows, so
     that a folder of single-frame files is one source, as a multi-frame file is."""
+    from .walls import BEND_CUT_NOTE, ENTRY_GUESSED_NOTE
+
     rows = list(rows)
     keys = list(series) if series is not None else [r.source for r in rows]
     by: dict[str, list[BatchRow]] = {}
@@ -344,7 +348,8 @@ def _summary(rows: Iterable[BatchRow], series: Iterable[str] | None = None) -> d
         # the errors' messages, the most frequent first (then alphabetical), at most five
         errs = collections.Counter(r.message for r in rs if r.status != "ok")
         d["messages"] = [m for m, _ in sorted(errs.items(), key=lambda kv: (-kv[1], kv[0]))][:5]
-        d["entry_guessed"] = sum(1 for r in ok if r.message)
+        d["entry_guessed"] = sum(1 for r in ok if ENTRY_GUESSED_NOTE in r.message)
+        d["bend_cut"] = sum(1 for r in ok if BEND_CUT_NOTE in r.message)
         # how many frames each blur read (more than one key: some had soft wall edges)
         blurs = sorted({r.blur_px for r in ok if math.isfinite(r.blur_px)})
         d["blur_px"] = {f"{b:g}": sum(1 for r in ok if r.blur_px == b) for b in blurs}

@@ -474,10 +474,10 @@ def estimate_path(
         f"walls: a = {est.a_mm:.2f} mm, delta = {est.delta_mm:.2f} mm, "
         f"theta = {est.theta_deg:.2f} deg, turn {est.turn}"
     )
-    if est.entry_guessed:
-        from .walls import ENTRY_GUESSED_NOTE
+    from .walls import estimate_notes
 
-        say(f"walls: warning: {ENTRY_GUESSED_NOTE}")
+    for note in estimate_notes(est):
+        say(f"walls: warning: {note}")
     if timings is not None:
         timings["ingest"] = t1 - t0
         timings["walls"] = t2 - t1

@@ -81,7 +81,10 @@ Steps (one function each, in this order)
    order) are refused (``NoVesselFound``). Arcs that are not concentric get one more try
    first: the first wall (split on its own) is split again about the second's centre, then the
    second about the new first's (a short arc's first split can take in straight points and
-   settle on a larger circle).
+   settle on a larger circle). A bend whose walls' arcs end at the edge of the view (the
+   frame, the ROI or the field of view) on the vessel, with no exit straight or only exits too
+   short for a straight that run into that edge, is read but flagged ``bend_cut``: its theta is
+   where the view cuts it, a lower bound.
 
 When steps 3-8 cannot read the walls, they run again on the opacity blurred at each sigma of
 ``soft_edge_blur_px`` in turn (2 and 3 px; the default blur is 1.5): the projected edge of a
@@ -312,6 +315,13 @@ ENTRY_GUESSED_NOTE = ("no start point given and the vessel runs out of the view 
                       "be reversed); give --start X,Y on the straight it comes in by")
 
 
+#: What the CLI, the batch and the pipeline say when :attr:`PathEstimate.bend_cut`.
+BEND_CUT_NOTE = ("the bend runs off the edge of the view (the frame, the ROI or the field of "
+                 "view) before any exit straight: theta is only a lower bound (delta and a are "
+                 "read as usual); widen --roi, if one was given, to take in the whole bend and "
+                 "some of the straight after it")
+
+
 @dataclass(frozen=True)
 class WallsSeen:
     """What the stage had found when it gave up: attached to the :class:`NoVesselFound` that
@@ -386,6 +396,12 @@ class PathEstimate:
         The outer-wall test's vessel fraction the walls were read with: the settings'
         ``vessel_fraction``, or their ``faint_vessel_fraction`` when the vessel's contrast
         faded too much for it.
+    bend_cut : bool
+        True when the bend runs off the view (the frame, the ROI or the field of view) where its
+        walls' arcs end, on the vessel, with no exit straight seen (or only exits of fewer
+        points than a straight needs, which run into that edge): the turn may go on out of
+        view, so ``theta_deg`` (and T2) are where the view cuts it, a lower bound; delta and a
+        are read as usual (see :data:`BEND_CUT_NOTE`).
     """
 
     a_mm: float
@@ -409,6 +425,7 @@ class PathEstimate:
     edges_px: np.ndarray = field(repr=False, compare=False)
     roi_px: tuple[int, int, int, int] | None = None
     vessel_fraction: float = WallSettings.vessel_fraction
+    bend_cut: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """The CLI's ``--json``: a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, the stds,
@@ -425,8 +442,15 @@ class PathEstimate:
             "width_mm": self.width_mm, "exit_seen": self.exit_seen,
             "entry_guessed": self.entry_guessed, "blur_sigma_px": self.blur_sigma_px,
             "roi_px": list(self.roi_px) if self.roi_px is not None else None,
-            "vessel_fraction": self.vessel_fraction,
+            "vessel_fraction": self.vessel_fraction, "bend_cut": self.bend_cut,
         }
+
+
+def estimate_notes(est: PathEstimate) -> list[str]:
+    """The warnings a reading carries (:data:`ENTRY_GUESSED_NOTE`, :data:`BEND_CUT_NOTE`), in
+    that order: what the CLI prints, the pipeline says and a batch row's message holds."""
+    return ([ENTRY_GUESSED_NOTE] if est.entry_guessed else []) + \
+        ([BEND_CUT_NOTE] if est.bend_cut else [])
 
 
 # --------------------------------------------------------------------------------------------
@@ -2223,12 +2247,59 @@ def _runs_on_along_arc(c: np.ndarray, t2: np.ndarray, radius_px: float, sgn: flo
     """Fraction of the centreline circle's continuation past T2 (one sample per pixel of arc
     length, from ``from_px`` past T2 for ``length_px``, turning on in the sense ``sgn``) that
     lies on vessel opacity (>= ``level``); out of the view as :func:`_on_vessel` says."""
-    s = from_px + np.arange(1.0, max(length_px, 2.0), 1.0)
-    phis = sgn * s / max(radius_px, 1.0)
-    vx, vy = t2[0] - c[0], t2[1] - c[1]
-    px = c[0] + np.cos(phis) * vx - np.sin(phis) * vy
-    py = c[1] + np.sin(phis) * vx + np.cos(phis) * vy
+    px, py = _circle_walk(c, t2, sgn, from_px + np.arange(1.0, max(length_px, 2.0), 1.0),
+                          radius_px)
     return _on_vessel(px, py, valid, opac, level, min_in_view)
+
+
+def _circle_walk(c: np.ndarray, p0: np.ndarray, sgn: float, s: np.ndarray,
+                 radius_px: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Positions at the arc lengths ``s`` (px) along the circle about ``c`` through ``p0``,
+    turning in the image sense ``sgn``; the angles are ``s / radius_px`` (default: the
+    distance from ``c`` to ``p0``)."""
+    vx, vy = p0[0] - c[0], p0[1] - c[1]
+    r = math.hypot(vx, vy) if radius_px is None else radius_px
+    phis = sgn * s / max(r, 1.0)
+    return (c[0] + np.cos(phis) * vx - np.sin(phis) * vy,
+            c[1] + np.sin(phis) * vx + np.cos(phis) * vy)
+
+
+def _in_view_run(px: np.ndarray, py: np.ndarray, valid: np.ndarray) -> int:
+    """How many of the positions (in order) lie in the view (the array analysed, then
+    ``valid``) before the first that does not."""
+    h, w = valid.shape
+    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
+    n = int(np.argmin(inside)) if not inside.all() else inside.size
+    inv = _sample(valid, px[:n], py[:n]) > 0
+    return int(np.argmin(inv)) if not inv.all() else n
+
+
+def _view_cuts_bend(fits: list[_Wall], cs: list[np.ndarray], t1s: list[np.ndarray],
+                    c: np.ndarray, t2: np.ndarray, sgn: float, near_px: float, rim_px: float,
+                    valid: np.ndarray, opac: np.ndarray, level: float,
+                    settings: WallSettings) -> bool:
+    """Whether the view cuts a bend read without an exit straight: each wall's arc, followed
+    on its own circle from its end, leaves the view (the frame, the ROI or the field of view)
+    within ``near_px`` plus the uncertainty of that end (:func:`_arc_end_std`, as arc length:
+    its edges stopped because the view does, not because the bend did), and the centreline
+    circle past T2 is on vessel opacity (>= ``level``, nine tenths of it) as far as it is in
+    view, but for the last ``rim_px`` before its edge."""
+    reach = []
+    for f, cc, t1 in zip(fits, cs, t1s, strict=True):
+        r = f.circle.radius
+        steps = np.arange(1.0, max(near_px + r * _arc_end_std(r, settings), 2.0), 1.0)
+        a = f.arc_end_angle
+        rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+        end = cc + rot @ (t1 - cc)  # the wall's point at its arc's end
+        px, py = _circle_walk(cc, end, 1.0 if a >= 0 else -1.0, steps)
+        if _in_view_run(px, py, valid) == steps.size:
+            return False  # this wall's circle stays in view: the bend ended in view
+        reach.append(steps[-1])
+    px, py = _circle_walk(c, t2, sgn, np.arange(1.0, max(reach) + 1.0, 1.0))
+    # (False when the vessel itself ends there; the last rim_px before the view's edge are not
+    # asked, where the field's dim rim takes the opacity below the level, as in _fov_entry)
+    n = _in_view_run(px, py, valid) - int(rim_px)
+    return n <= 0 or bool(np.mean(_sample(opac, px[:n], py[:n]) >= level) >= 0.9)
 
 
 def _runs_on_along_line(t2: np.ndarray, u2: np.ndarray, length_px: float, valid: np.ndarray,
@@ -2433,6 +2504,34 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
                 "straight was seen: the end of the bend is not in the edges (low contrast "
                 "there?); try --roi around the whole bend, lower Canny thresholds or another "
                 "frame")
+    # the view may end on the vessel before the bend does: the bend runs off the frame, the
+    # field of view or the ROI before its exit straight, and its last wall points in view give
+    # only a lower bound of theta (the seed path with ROI 200,60,640,420 read 34.1 +- 2.1 deg
+    # for 40.45; a 90 deg bend that the field cuts read 60.1 +- 2.0). Said, not refused: delta
+    # and a are read as well as ever (IM6's hook runs off its ROI so)
+    bend_cut = False
+    if not exit_seen:
+        # near: the walls' arcs end about half a width plus the field's margin before the
+        # view's edge (14-48 px on 28.6 px wide vessels cut by the field or an ROI, 5-11 px on
+        # IM6's 8 px tube); a bend that ended in view with no exit straight found (thin walls,
+        # radius 1,216 px) had 3.5 widths there, 3 of its arc end's standard errors
+        bend_cut = _view_cuts_bend(
+            fits, cs, [_foot(cc, p0, u) for cc, p0, u in zip(cs, ps, us, strict=True)], c, t2,
+            sgn, 1.5 * width_px + 2.0 * settings.fov_margin_px, max(width_px, 10.0), valid,
+            opac, lev, settings)
+    elif all(f.exit is None or f.exit.n_points < settings.min_line_points for f in fits):
+        # exits of fewer points than a straight needs (the short-exit reading of _split_wall)
+        # that run into the view's edge: the bend's last few edges before it, as likely as an
+        # exit (IM6 frame 8: exits of 5 and 9 points at the ROI's edge gave theta 69 where
+        # the other frames' arcs end at 73-78 deg)
+        near = 1.5 * width_px + 2.0 * settings.fov_margin_px
+        steps = np.arange(1.0, max(near, 2.0), 1.0)
+        bend_cut = True
+        for f in fits:
+            if f.exit is not None:
+                last = f.exit_pts[int(np.argmax(f.exit_pts @ u2))]
+                bend_cut &= _in_view_run(last[0] + steps * u2[0], last[1] + steps * u2[1],
+                                         valid) < steps.size
 
     # with an exit straight seen, the same question where the wall points end: a short "exit"
     # at the end of a bend's wall edges fits a line as well as the arc (over the sqrt(2 R t)
@@ -2559,4 +2658,4 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         theta_std_deg=float(math.degrees(math.sqrt(theta_var))),
         width_mm=float(width * mm_per_px), mm_per_px=float(mm_per_px), exit_seen=exit_seen,
         entry_guessed=entry_guessed, blur_sigma_px=float(settings.blur_sigma_px),
-        edges_px=edges_px, vessel_fraction=float(settings.vessel_fraction))
+        edges_px=edges_px, vessel_fraction=float(settings.vessel_fraction), bend_cut=bend_cut)

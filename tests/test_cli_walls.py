@@ -254,6 +254,29 @@ def test_batch_cli_errors(tmp_path):
     assert r.exit_code == 1 and "no such file" in r.stderr
 
 
+def test_walls_says_when_theta_is_a_lower_bound(tmp_path):
+    """A bend that runs off the field of view: the table marks theta as a lower bound, stderr
+    warns, the JSON has bend_cut; the whole seed path does not."""
+    from coast_vision.sim.carm import render
+
+    img, t = render(a_mm=40, delta_mm=150, theta_deg=90, turn="right", mm_per_px=0.35,
+                    size_px=640, seed=4, heading_deg=-90.0, start_px=(320, 600),
+                    require_in_view_mm=0)
+    frame = tmp_path / "cut.png"
+    cv2.imwrite(str(frame), img)
+    start = f"{t['start_px'][0]},{t['start_px'][1]}"
+    r = run("walls", frame, "--mm-per-px", 0.35, "--start", start)
+    assert r.exit_code == 0
+    assert re.search(r"theta .* deg  \(at least: the bend runs off the view\)", r.stdout)
+    assert "warning: the bend runs off the edge of the view" in r.stderr
+    r = run("walls", frame, "--mm-per-px", 0.35, "--start", start, "--json")
+    assert json.loads(r.stdout)["bend_cut"] is True
+    seed = sample_path("carm", "seed_path.png")
+    r = run("walls", seed, "--mm-per-px", 0.35, "--json")
+    assert r.exit_code == 0 and json.loads(r.stdout)["bend_cut"] is False
+    assert "runs off" not in r.stderr
+
+
 def test_walls_warns_when_the_entry_is_a_guess():
     """right_wire's vessel runs out of the view at both straights: without --start the CLI
     says the direction of travel is a guess (on stderr), with it nothing."""

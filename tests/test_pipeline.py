@@ -247,6 +247,20 @@ def test_start_direction_from_heading():
     np.testing.assert_allclose(_start_direction(E()), [0.0, -1.0], atol=1e-12)
 
 
+def test_estimate_path_says_when_theta_is_a_lower_bound(tmp_path):
+    """The seed path with an ROI that cuts its bend: the progress line warns that theta is a
+    lower bound; the whole frame does not."""
+    src = sample_path("carm", "seed_path.png")
+    said = []
+    _, est = estimate_path(src, mm_per_px=0.35, roi=(0, 0, 640, 380), progress=said.append)
+    assert est.bend_cut
+    assert any(m.startswith("walls: warning: the bend runs off the edge of the view")
+               for m in said)
+    said.clear()
+    _, est = estimate_path(src, mm_per_px=0.35, progress=said.append)
+    assert not est.bend_cut and not any("runs off" in m for m in said)
+
+
 def test_estimate_path_says_when_the_entry_is_a_guess():
     """right_wire's vessel leaves the view at both straights: without a start point the stage's
     progress line warns that the direction of travel may be reversed; with one it does not."""

@@ -50,6 +50,8 @@ def test_im8_every_frame_and_delta_cv_within_one_percent():
     assert {e.turn for _, e, _ in rows} == {"right"}
     th = np.array([e.theta_deg for _, e, _ in rows])
     assert th.std(ddof=1) < 3.0
+    # the tube leaves its bend along an exit straight inside the ROI: theta is read there
+    assert not any(e.bend_cut for _, e, _ in rows)
 
 
 def test_im6_every_frame_and_delta_cv_within_one_percent():
@@ -64,6 +66,9 @@ def test_im6_every_frame_and_delta_cv_within_one_percent():
     assert np.all(np.abs(d - np.median(d)) < 0.05 * np.median(d))
     assert d.std(ddof=1) / d.mean() <= 0.01
     assert {e.turn for _, e, _ in rows} == {"left"}
+    # the hook runs off the ROI's lower edge before it straightens out: theta is a lower bound,
+    # and every frame says so (frame 8 through its exits of 5 and 9 points at that edge)
+    assert all(e.bend_cut for _, e, _ in rows)
 
 
 def test_a_whole_tree_phantom_frame_says_to_give_an_roi():

@@ -952,6 +952,74 @@ def test_a_short_exit_where_the_walls_stop_mid_bend_is_an_error(monkeypatch):
     assert orig(fits, **kw).theta_deg == pytest.approx(60, abs=1.0)
 
 
+@pytest.mark.parametrize("delta_mm, theta_deg, cut_deg", [(150.0, 90.0, 60.1),
+                                                          (200.0, 70.0, 45.0),
+                                                          (120.0, 80.0, 72.9)])
+def test_a_bend_that_runs_out_of_the_field_of_view_says_theta_is_a_lower_bound(
+        delta_mm, theta_deg, cut_deg):
+    """A bend that leaves the image intensifier's circle before its exit straight: the wall
+    points in view end where the field does, and theta read there is only a lower bound (60.1
+    +- 2.0 deg for 90, 45.0 +- 1.7 for 70, with nothing said). The reading says so; delta and
+    a are read as usual."""
+    img, t = carm.render(a_mm=40, delta_mm=delta_mm, theta_deg=theta_deg, turn="right",
+                         mm_per_px=0.35, size_px=640, seed=4, heading_deg=-90.0,
+                         start_px=(320, 600), require_in_view_mm=0)
+    e = extract_path(img, mm_per_px=0.35, start_px=t["start_px"])
+    assert e.bend_cut and not e.exit_seen and e.to_dict()["bend_cut"] is True
+    assert e.theta_deg == pytest.approx(cut_deg, abs=1.0) and e.theta_deg < theta_deg
+    assert e.delta_mm == pytest.approx(delta_mm, rel=0.01)
+    assert e.a_mm == pytest.approx(40, abs=1.0) and e.turn == "right"
+    assert extract_path(img, mm_per_px=0.35).bend_cut  # without the start point too
+    # the same bend drawn at 0.5 mm/px, where it fits in the field, reads as rendered
+    img, t = carm.render(a_mm=40, delta_mm=delta_mm, theta_deg=theta_deg, turn="right",
+                         mm_per_px=0.5, size_px=640, seed=4, heading_deg=-90.0)
+    e = extract_path(img, mm_per_px=0.5, start_px=t["start_px"])
+    assert not e.bend_cut and e.exit_seen
+    assert e.theta_deg == pytest.approx(theta_deg, abs=0.5)
+
+
+@pytest.mark.parametrize("roi", [(200, 60, 640, 420), (0, 0, 640, 380)])
+def test_a_bend_cut_by_the_roi_says_theta_is_a_lower_bound(roi):
+    """The seed path with an ROI that cuts its bend (and its entry straight) read theta 34.1
+    +- 2.1 deg for 40.45 with nothing said (the walls from the exit side, the bend running off
+    the ROI's lower edge); an ROI that ends past the bend's exit reads the bend as before."""
+    img, t = _load("seed_path")
+    e = extract_path(img, mm_per_px=t["mm_per_px"], roi=roi)
+    assert e.bend_cut and e.theta_deg < t["theta_deg"] - 5
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], roi=(0, 0, 450, 640))
+    assert e.exit_seen and not e.bend_cut
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.5)
+
+
+def test_short_exits_at_the_view_edge_say_theta_is_a_lower_bound():
+    """A bend that runs off the field of view, whose last edges before the edge were read as
+    short exit straights (12 and 10 points, fewer than a straight needs): theta 58.3 deg for
+    83.3, which the exits' directions gave with nothing said. Exits that run into the view's
+    edge prove no end of the bend: the reading says theta is a lower bound. (A seeded scan of
+    such frames; the draw to the last digit, rounded it reads no exit.)"""
+    d = 4.963912052650761
+    img, t = carm.render(a_mm=30, delta_mm=197.7100887469714, theta_deg=83.29814844379473,
+                         turn="right", mm_per_px=0.3954888119824199, size_px=640, seed=5,
+                         heading_deg=-90.0, start_px=(266.453888970889, 600),
+                         require_in_view_mm=0, vessel_diameter_mm=d, wall_mm=0.3 * d)
+    e = extract_path(img, mm_per_px=0.3954888119824199, start_px=t["start_px"])
+    assert e.exit_seen and 0 < max(w.n_exit_points for w in e.walls) < 20
+    assert e.bend_cut and e.theta_deg < t["theta_deg"] - 10
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
+
+
+def test_a_vessel_that_ends_where_its_bend_does_reads_theta_at_the_arcs_end():
+    """No exit straight (2 mm of it, too short to fit), but the vessel's rounded end is in
+    view: the view does not cut the bend, and theta comes from the arcs' last wall points as
+    before."""
+    img, t = carm.render(a_mm=40, delta_mm=120, theta_deg=60, turn="left", mm_per_px=0.35,
+                         size_px=640, seed=2, heading_deg=-90.0, exit_mm=2.0)
+    e = extract_path(img, mm_per_px=0.35, start_px=t["start_px"])
+    assert not e.exit_seen and not e.bend_cut
+    assert e.theta_deg == pytest.approx(60, abs=3 * e.theta_std_deg + 1.0)
+
+
 def test_thin_walls_that_break_up_mid_bend_give_no_short_theta():
     """The path_stress frame that found the case above (seeded render, thin 1.2 mm walls, a
     table edge): the stage either reads the bend as rendered or says it cannot."""

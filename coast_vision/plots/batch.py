@@ -1,5 +1,6 @@
 """Figure of a batch: a, delta and theta of every frame of every source, with their standard
-errors, the frames that failed and the readings whose entry was a guess.
+errors, the frames that failed, the readings whose entry was a guess and the thetas that are
+only lower bounds.
 
 One row of panels per series, the frame index on the x axis: a multi-frame file (a static
 phantom's run, a sequence of one patient) is a series, and so is a folder of single-frame
@@ -58,8 +59,10 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
     Notes
     -----
     Results are filled dots with error bars of +- one standard error (the stage's own); a
-    result whose entry was a guess (status ok with a message, see
-    :data:`~coast_vision.walls.ENTRY_GUESSED_NOTE`) is a hollow dot; a frame that failed is a
+    result whose entry was a guess (its message holds
+    :data:`~coast_vision.walls.ENTRY_GUESSED_NOTE`) is a hollow dot, the theta of a bend that
+    runs off the view (:data:`~coast_vision.walls.BEND_CUT_NOTE`: a lower bound) a triangle
+    pointing up; a frame that failed is a
     red cross on the bottom edge of each of its series' panels. The grey band is the mean +-
     std of the series' results, and the panel titles give delta's coefficient of variation.
     A multi-frame source is one series (x: frame index); single-frame files are one series per
@@ -68,6 +71,7 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
     """
     from matplotlib.ticker import MaxNLocator
 
+    from ..walls import BEND_CUT_NOTE, ENTRY_GUESSED_NOTE
     from .model import _mpl
 
     if not rows:
@@ -83,7 +87,8 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
         ok = [(x, r) for x, r in pts if r.status == "ok"]
         bad = [x for x, r in pts if r.status != "ok"]
         xs = np.array([x for x, _ in ok], float)
-        guessed = np.array([bool(r.message) for _, r in ok], bool)
+        guessed = np.array([ENTRY_GUESSED_NOTE in r.message for _, r in ok], bool)
+        cut = np.array([BEND_CUT_NOTE in r.message for _, r in ok], bool)
         for j, (attr, std_attr, label) in enumerate(_PARAMS):
             ax = axes[i, j]
             v = np.array([getattr(r, attr) for _, r in ok], float)
@@ -95,12 +100,18 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
             if v.size:
                 ax.errorbar(xs, v, yerr=np.where(np.isfinite(sd), sd, 0.0), fmt="none",
                             ecolor=_OK, elinewidth=1.0, alpha=0.6, zorder=2)
-                if not guessed.all():
-                    ax.plot(xs[~guessed], v[~guessed], "o", color=_OK, ms=4, zorder=3,
+                # theta of a bend that runs off the view is a lower bound: a triangle
+                low = cut if attr == "theta_deg" else np.zeros_like(cut)
+                plain, hollow = ~guessed & ~low, guessed & ~low
+                if plain.any():
+                    ax.plot(xs[plain], v[plain], "o", color=_OK, ms=4, zorder=3,
                             label="result (+- its std)")
-                if guessed.any():
-                    ax.plot(xs[guessed], v[guessed], "o", mfc="white", mec=_OK, ms=5,
+                if hollow.any():
+                    ax.plot(xs[hollow], v[hollow], "o", mfc="white", mec=_OK, ms=5,
                             zorder=3, label="entry a guess (no start point)")
+                if low.any():
+                    ax.plot(xs[low], v[low], "^", color=_OK, ms=6, zorder=3,
+                            label="at least (the bend runs off the view)")
             else:
                 ax.set_yticks([])
                 ax.text(0.5, 0.5, "no result", transform=ax.transAxes, ha="center",
