@@ -62,7 +62,7 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
     result whose entry was a guess (its message holds
     :data:`~coast_vision.walls.ENTRY_GUESSED_NOTE`) is a hollow dot, the theta of a bend that
     runs off the view (:data:`~coast_vision.walls.BEND_CUT_NOTE`: a lower bound) a triangle
-    pointing up; a frame that failed is a
+    pointing up (hollow too when the entry was a guess); a frame that failed is a
     red cross on the bottom edge of each of its series' panels. The grey band is the mean +-
     std of the series' results, and the panel titles give delta's coefficient of variation.
     A multi-frame source is one series (x: frame index); single-frame files are one series per
@@ -109,9 +109,12 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
                 if hollow.any():
                     ax.plot(xs[hollow], v[hollow], "o", mfc="white", mec=_OK, ms=5,
                             zorder=3, label="entry a guess (no start point)")
-                if low.any():
-                    ax.plot(xs[low], v[low], "^", color=_OK, ms=6, zorder=3,
-                            label="at least (the bend runs off the view)")
+                for sel, mfc, lab in ((low & ~guessed, _OK, "at least (the bend runs off "
+                                                           "the view)"),
+                                      (low & guessed, "white", "at least, entry a guess")):
+                    if sel.any():
+                        ax.plot(xs[sel], v[sel], "^", mfc=mfc, mec=_OK, ms=6, zorder=3,
+                                label=lab)
             else:
                 ax.set_yticks([])
                 ax.text(0.5, 0.5, "no result", transform=ax.transAxes, ha="center",
