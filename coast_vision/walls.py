@@ -2331,13 +2331,8 @@ def _on_vessel(px: np.ndarray, py: np.ndarray, valid: np.ndarray, opac: np.ndarr
     The positions up to the first one out of the view (the image, then ``valid``) count, and
     at least ``min_in_view`` of them must be in it (else 0); None: all of them.
     """
-    h, w = valid.shape
     need = px.size if min_in_view is None else max(min_in_view, 1)
-    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
-    n = int(np.argmin(inside)) if not inside.all() else inside.size
-    px, py = px[:n], py[:n]
-    inv = _sample(valid, px, py) > 0
-    n = int(np.argmin(inv)) if not inv.all() else inv.size
+    n = _in_view_run(px, py, valid)
     if n < need:
         return 0.0
     return float(np.mean(_sample(opac, px[:n], py[:n]) >= level))
@@ -2510,6 +2505,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # for 40.45; a 90 deg bend that the field cuts read 60.1 +- 2.0). Said, not refused: delta
     # and a are read as well as ever (IM6's hook runs off its ROI so)
     bend_cut = False
+    near_px = 1.5 * width_px + 2.0 * settings.fov_margin_px
     if not exit_seen:
         # near: the walls' arcs end about half a width plus the field's margin before the
         # view's edge (14-48 px on 28.6 px wide vessels cut by the field or an ROI, 5-11 px on
@@ -2517,15 +2513,13 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         # radius 1,216 px) had 3.5 widths there, 3 of its arc end's standard errors
         bend_cut = _view_cuts_bend(
             fits, cs, [_foot(cc, p0, u) for cc, p0, u in zip(cs, ps, us, strict=True)], c, t2,
-            sgn, 1.5 * width_px + 2.0 * settings.fov_margin_px, max(width_px, 10.0), valid,
-            opac, lev, settings)
+            sgn, near_px, max(width_px, 10.0), valid, opac, lev, settings)
     elif all(f.exit is None or f.exit.n_points < settings.min_line_points for f in fits):
         # exits of fewer points than a straight needs (the short-exit reading of _split_wall)
         # that run into the view's edge: the bend's last few edges before it, as likely as an
         # exit (IM6 frame 8: exits of 5 and 9 points at the ROI's edge gave theta 69 where
         # the other frames' arcs end at 73-78 deg)
-        near = 1.5 * width_px + 2.0 * settings.fov_margin_px
-        steps = np.arange(1.0, max(near, 2.0), 1.0)
+        steps = np.arange(1.0, max(near_px, 2.0), 1.0)
         bend_cut = True
         for f in fits:
             if f.exit is not None:
