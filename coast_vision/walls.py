@@ -2483,6 +2483,20 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
                 f"a wall's arc lies {-behind * mm_per_px:.0f} mm behind the point where its "
                 "straight part meets it: the straight found is a stretch of the bend (a gentle "
                 f"bend?); {_NO_STRAIGHT_HINT}")
+    # and a straight is straight: entry points that lie on their wall's circle as closely as on
+    # their line are a stretch of the bend, the real straight being out of view (path_stress
+    # "small field": the field cut it off, and a read 8-35 mm off at 5-36 stated stds; their
+    # ratio of the two rms 0.76-1.21 on at least one wall, against 1.6-50 on 77 frames with a
+    # real straight)
+    for f in fits:
+        q = f.line_pts
+        on_circle = np.hypot(q[:, 0] - f.circle.center_x, q[:, 1] - f.circle.center_y) \
+            - f.circle.radius
+        if math.sqrt(float(np.mean(on_circle ** 2))) < 1.3 * f.line.rms:
+            raise _PiecesOutOfOrder(
+                "the straight part found before the bend lies on the bend's circle as closely "
+                "as on a line: it is a stretch of the bend (the straight it comes in by is out "
+                f"of view, or its edges were not found); {_NO_STRAIGHT_HINT}")
 
     # without an exit straight theta is the direction at the arcs' last wall points; when the
     # walls stop soon after them but the vessel runs on along the same circle (all in view, on

@@ -1009,6 +1009,23 @@ def test_short_exits_at_the_view_edge_say_theta_is_a_lower_bound():
     assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
 
 
+def test_a_straight_that_lies_on_the_bends_circle_is_a_stretch_of_the_bend():
+    """A small field that cuts the entry straight off: the first stretch of the bend in view
+    was taken for the straight, and with the start point given a read 72.9 mm for 37.4 (36
+    stated stds), theta 16.1 for 37.0 (flagged as cut, but a was not). Points that lie on their
+    wall's circle as closely as on their line are not a straight: the stage says so. (A
+    path_stress "small field" frame, seed 11, #130, to the last digit.)"""
+    img, t = carm.render(a_mm=37.39101421423163, delta_mm=224.651971233326,
+                         theta_deg=36.968624263571144, turn="left",
+                         mm_per_px=0.24998782946170295, seed=5130, size_px=640,
+                         heading_deg=24.032291601908014, exit_mm=28.747591431147278,
+                         photons=600.0, branch=True, guidewire=True, text=True,
+                         vessel_diameter_mm=11.432190693150233, require_in_view_mm=0.0,
+                         wall_mm=1.7265270299530084, fov_radius_frac=0.5664983776109892)
+    with pytest.raises(NoVesselFound, match="lies on the bend's circle as closely as on a line"):
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+
+
 def test_a_vessel_that_ends_where_its_bend_does_reads_theta_at_the_arcs_end():
     """No exit straight (2 mm of it, too short to fit), but the vessel's rounded end is in
     view: the view does not cut the bend, and theta comes from the arcs' last wall points as
@@ -1164,10 +1181,16 @@ def test_a_soft_edge_of_a_thin_walled_vessel_is_an_outer_wall():
     e = extract_path(img, mm_per_px=0.2, start_px=t["start_px"])
     _check(e, t, a_tol=1.0)
     assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.5)
-    # the old test alone, for comparison: the straight is lost
-    old = extract_path(img, mm_per_px=0.2, start_px=t["start_px"],
-                       settings=WallSettings(soft_probe_factor=1.0))
-    assert abs(old.a_mm - t["a_mm"]) > 5.0
+    # the old test alone, for comparison: the straight is lost, and what is left of it lies on
+    # the bend's circle, which the stage refuses as a straight (before 2026-12-15 #10 it read
+    # a 14 mm off); the wider blur's reading then finds the straight
+    old = WallSettings(soft_probe_factor=1.0, soft_edge_blur_px=(), faint_vessel_fraction=0.0)
+    with pytest.raises(NoVesselFound, match="lies on the bend's circle as closely as on a line"):
+        extract_path(img, mm_per_px=0.2, start_px=t["start_px"], settings=old)
+    e = extract_path(img, mm_per_px=0.2, start_px=t["start_px"],
+                     settings=WallSettings(soft_probe_factor=1.0))
+    assert e.blur_sigma_px > 1.5
+    _check(e, t, a_tol=1.0)
 
 
 def test_the_soft_edge_probe_still_rejects_inner_walls(monkeypatch):
