@@ -77,8 +77,9 @@ Steps (one function each, in this order)
    opacity) past its walls' last edges with no exit straight, or along the arc's circle rather
    than the short exit straight read where its edges stop, an exit straight the vessel does
    not leave the bend by (it runs on from T2 clearly more or less turned), a start past T1 or
-   far off the straight, or arc points that lie behind T1 (the pieces taken in the wrong
-   order) are refused (``NoVesselFound``). Arcs that are not concentric get one more try
+   far off the straight, arc points that lie behind T1 or an entry straight whose points lie on
+   their wall's circle as closely as on their line (the pieces taken in the wrong order: a
+   stretch of the bend read as the straight) are refused (``NoVesselFound``). Arcs that are not concentric get one more try
    first: the first wall (split on its own) is split again about the second's centre, then the
    second about the new first's (a short arc's first split can take in straight points and
    settle on a larger circle). A bend whose walls' arcs end at the edge of the view (the
