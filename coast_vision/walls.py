@@ -79,13 +79,13 @@ Steps (one function each, in this order)
    not leave the bend by (it runs on from T2 clearly more or less turned), a start past T1 or
    far off the straight, arc points that lie behind T1 or an entry straight whose points lie on
    their wall's circle as closely as on their line (the pieces taken in the wrong order: a
-   stretch of the bend read as the straight) are refused (``NoVesselFound``). Arcs that are not concentric get one more try
-   first: the first wall (split on its own) is split again about the second's centre, then the
-   second about the new first's (a short arc's first split can take in straight points and
-   settle on a larger circle). A bend whose walls' arcs end at the edge of the view (the
-   frame, the ROI or the field of view) on the vessel, with no exit straight or only exits too
-   short for a straight that run into that edge, is read but flagged ``bend_cut``: its theta is
-   where the view cuts it, a lower bound.
+   stretch of the bend read as the straight) are refused (``NoVesselFound``). Arcs that are not
+   concentric get one more try first: the first wall (split on its own) is split again about
+   the second's centre, then the second about the new first's (a short arc's first split can
+   take in straight points and settle on a larger circle). A bend whose walls' arcs end at the
+   edge of the view (the frame, the ROI or the field of view) on the vessel, with no exit
+   straight or only exits too short for a straight that run into that edge, is read but
+   flagged ``bend_cut``: its theta is where the view cuts it, a lower bound.
 
 When steps 3-8 cannot read the walls, they run again on the opacity blurred at each sigma of
 ``soft_edge_blur_px`` in turn (2 and 3 px; the default blur is 1.5): the projected edge of a
