@@ -60,6 +60,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         click.echo(f"warning: {w.message}", err=True)
     if not fr.mm_per_px:
         raise click.UsageError(f"{source} carries no pixel spacing; give --mm-per-px")
+    title = f"{fr.source} #{fr.index}"  # of the overlay
     try:
         est = extract_path(fr.image, mm_per_px=fr.mm_per_px, start_px=start_xy,
                            roi=roi_v,
@@ -73,7 +74,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         from coast_vision.plots.walls import save_failure_overlay
 
         try:  # what the stage had found, so that the user can see why
-            save_failure_overlay(overlay, fr.image, exc, title=f"{fr.source} #{fr.index}")
+            save_failure_overlay(overlay, fr.image, exc, title=title)
         except (OSError, ValueError) as wexc:
             raise CoastError(f"{exc} (and the overlay {overlay} could not be written: "
                              f"{wexc})") from exc
@@ -82,7 +83,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         from coast_vision.plots.walls import save_overlay
 
         try:
-            save_overlay(overlay, fr.image, est, title=f"{fr.source} #{fr.index}")
+            save_overlay(overlay, fr.image, est, title=title)
         except (OSError, ValueError) as exc:
             raise CoastError(f"cannot write the overlay {overlay}: {exc}") from exc
     from coast_vision.walls import estimate_notes

@@ -124,7 +124,15 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .errors import NoVesselFound, RoiError, SettingsError, StartPointError
-from .fitting import CircleFit, LineFit, _arc_span_deg, _hyper_circle, fit_circle, fit_circle_ransac
+from .fitting import (
+    CircleFit,
+    LineFit,
+    _arc_span_deg,
+    _hyper_circle,
+    circle_distances,
+    fit_circle,
+    fit_circle_ransac,
+)
 
 __all__ = ["WallSettings", "WallFit", "PathEstimate", "WallsSeen", "extract_path",
            "field_of_view_mask", "normalise_contrast"]
@@ -2289,10 +2297,9 @@ def _view_cuts_bend(fits: list[_Wall], cs: list[np.ndarray], t1s: list[np.ndarra
     for f, cc, t1 in zip(fits, cs, t1s, strict=True):
         r = f.circle.radius
         steps = np.arange(1.0, max(near_px + r * _arc_end_std(r, settings), 2.0), 1.0)
-        a = f.arc_end_angle
-        rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-        end = cc + rot @ (t1 - cc)  # the wall's point at its arc's end
-        px, py = _circle_walk(cc, end, 1.0 if a >= 0 else -1.0, steps)
+        a = f.arc_end_angle  # the circle through T1 on from the arc's end (a from T1)
+        px, py = _circle_walk(cc, t1, 1.0 if a >= 0 else -1.0,
+                              abs(a) * math.hypot(*(t1 - cc)) + steps)
         if _in_view_run(px, py, valid) == steps.size:
             return False  # this wall's circle stays in view: the bend ended in view
         reach.append(steps[-1])
@@ -2490,9 +2497,8 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # ratio of the two rms 0.76-1.21 on at least one wall, against 1.6-50 on 77 frames with a
     # real straight)
     for f in fits:
-        q = f.line_pts
-        on_circle = np.hypot(q[:, 0] - f.circle.center_x, q[:, 1] - f.circle.center_y) \
-            - f.circle.radius
+        on_circle = circle_distances(f.line_pts, f.circle.center_x, f.circle.center_y,
+                                     f.circle.radius)
         if math.sqrt(float(np.mean(on_circle ** 2))) < 1.3 * f.line.rms:
             raise _PiecesOutOfOrder(
                 "the straight part found before the bend lies on the bend's circle as closely "

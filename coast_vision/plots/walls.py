@@ -214,14 +214,14 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         cv2.circle(img, q, rad, col, 2, cv2.LINE_AA)
         cv2.putText(img, lab, (q[0] + 4 + rad, q[1] - 6), cv2.FONT_HERSHEY_SIMPLEX,
                     0.6, col, 2, cv2.LINE_AA)
+    cut = getattr(e, "bend_cut", False)  # theta a lower bound
     lines = [] if title is None else [title]
     lines += [
         f"a     = {e.a_mm:7.2f} +- {e.a_std_mm:.2f} mm  (start: {e.start_source}"
         + (", a guess: give --start)" if e.entry_guessed else ")"),
         f"delta = {e.delta_mm:7.2f} +- {e.delta_std_mm:.2f} mm",
-        f"theta {'>' if getattr(e, 'bend_cut', False) else '='} {e.theta_deg:7.2f} +- "
-        f"{e.theta_std_deg:.2f} deg, turn {e.turn}"
-        + ("  (the bend runs off the view)" if getattr(e, "bend_cut", False) else ""),
+        f"theta {'>' if cut else '='} {e.theta_deg:7.2f} +- {e.theta_std_deg:.2f} deg, "
+        f"turn {e.turn}" + ("  (the bend runs off the view)" if cut else ""),
         f"walls R = {', '.join(f'{w.radius_mm:.1f}' for w in e.walls)} mm, "
         f"width {e.width_mm:.1f} mm, {e.mm_per_px:.4g} mm/px, blur {e.blur_sigma_px:g} px"
         + (f", vessel fraction {e.vessel_fraction:g}"
