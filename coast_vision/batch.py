@@ -459,14 +459,35 @@ def _dask_client(scheduler: Any):
         raise CoastError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from exc
 
 
+def task_groups(n: int, workers: int, *, max_size: int = 8) -> list[list[int]]:
+    """Task indices ``0..n-1`` in consecutive groups, one round trip to a worker each.
+
+    Groups shrink as the run nears its end (guided scheduling): a group holds a
+    ``4 * workers``-th of the tasks still to hand out, at most ``max_size`` and at least one.
+    Large groups early keep the round trips few; small ones at the end leave little queued at a
+    child when this process runs out of work (with equal groups of 8, 200 frames of 1024 px
+    ended with this process idle for 0.1-0.33 s of a 2.6 s run, waiting for a child's two
+    queued groups).
+    """
+    if n < 0 or workers < 1:
+        raise ValueError(f"task_groups needs n >= 0 and workers >= 1 (got {n}, {workers})")
+    groups: list[list[int]] = []
+    i = 0
+    while i < n:
+        size = max(1, min(max_size, math.ceil((n - i) / (4 * workers))))
+        groups.append(list(range(i, min(n, i + size))))
+        i += size
+    return groups
+
+
 def _run_local_pool(tasks: Sequence[Task], config: dict[str, Any], workers: int,
                     collect: Callable[[int, list[BatchRow]], None]) -> None:
     """Run the tasks in this process and ``workers - 1`` spawned child processes.
 
-    Tasks go out in groups (one round trip per group, a few groups per process and run); each
-    child has at most two groups queued, and this process takes the next group itself
-    whenever it is free, so the children's start-up (importing numpy and OpenCV) overlaps
-    useful work and nothing waits at the end for a long queue.
+    Tasks go out in groups (one round trip per group, see :func:`task_groups`: up to 8 tasks,
+    single ones at the end); each child has at most two groups queued, and this process takes
+    the next group itself whenever it is free, so the children's start-up (importing numpy and
+    OpenCV) overlaps useful work and nothing waits at the end for a long queue.
     """
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -474,8 +495,7 @@ def _run_local_pool(tasks: Sequence[Task], config: dict[str, Any], workers: int,
     import cv2
 
     n_child = workers - 1
-    size = max(1, min(8, math.ceil(len(tasks) / (10 * workers))))
-    groups = [list(range(i, min(len(tasks), i + size))) for i in range(0, len(tasks), size)]
+    groups = task_groups(len(tasks), workers)
     n_threads = cv2.getNumThreads()
     ctx = mp.get_context("spawn")
     try:

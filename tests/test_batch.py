@@ -12,7 +12,14 @@ import numpy as np
 import pydicom
 import pytest
 
-from coast_vision.batch import COLUMNS, BatchRow, expand_sources, read_results, run_batch
+from coast_vision.batch import (
+    COLUMNS,
+    BatchRow,
+    expand_sources,
+    read_results,
+    run_batch,
+    task_groups,
+)
 from coast_vision.errors import CoastError, FrameReadError
 from coast_vision.sample_images import sample_path
 from coast_vision.sim.carm import write_dicom
@@ -225,6 +232,25 @@ def test_process_pool_gives_the_same_rows(folder, tmp_path):
         if ra.status == "ok":
             assert ra.delta_mm == pytest.approx(rb.delta_mm, rel=1e-9)
             assert ra.theta_deg == pytest.approx(rb.theta_deg, rel=1e-9)
+
+
+@pytest.mark.parametrize("n, workers", [(0, 2), (1, 2), (7, 3), (200, 2), (1000, 4)])
+def test_task_groups_cover_every_task_once_and_shrink_toward_the_end(n, workers):
+    groups = task_groups(n, workers)
+    assert [i for g in groups for i in g] == list(range(n))
+    sizes = [len(g) for g in groups]
+    assert all(1 <= s <= 8 for s in sizes)
+    assert sizes == sorted(sizes, reverse=True)
+    if n >= 8 * 4 * workers:  # a long run starts with full groups (few round trips)
+        assert sizes[0] == 8
+    # and ends with single tasks: what a child still has queued when this process runs out
+    # of work is a task or two, not two full groups
+    assert sizes[-3:] == [1] * min(n, 3)
+
+
+def test_task_groups_refuse_nonsense():
+    with pytest.raises(ValueError, match="workers >= 1"):
+        task_groups(10, 0)
 
 
 def test_dask_local_cluster(folder, tmp_path):
