@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import click
 
@@ -46,39 +47,37 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     has a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, a_std_mm, delta_std_mm,
     theta_std_deg and walls (a list of {radius_mm, center_px, rms_px, n_points, ...}).
     """
-    from coast_vision.errors import CoastError, NoVesselFound, RoiError, StartPointError
-    from coast_vision.frames import read_frames
-    from coast_vision.walls import WallSettings, extract_path
+    from coast_vision.errors import (
+        CoastError,
+        NoVesselFound,
+        RoiError,
+        SettingsError,
+        StartPointError,
+    )
+    from coast_vision.pipeline import estimate_path
+    from coast_vision.walls import WallSettings
 
     start_xy = parse_xy(start, "--start")
     roi_v = parse_roi(roi)
     settings = walls_settings(settings_spec) or WallSettings()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        fr = next(iter(read_frames(source, frames=frame, mm_per_px=mm_per_px)))
-    for w in caught:
-        click.echo(f"warning: {w.message}", err=True)
-    if not fr.mm_per_px:
-        raise click.UsageError(f"{source} carries no pixel spacing; give --mm-per-px")
-    title = f"{fr.source} #{fr.index}"  # of the overlay
-    try:
-        est = extract_path(fr.image, mm_per_px=fr.mm_per_px, start_px=start_xy,
-                           roi=roi_v,
-                           settings=settings)
-    except (RoiError, StartPointError) as exc:  # an ROI or a start that misses this frame
-        hint = "--roi" if isinstance(exc, RoiError) else "--start"
-        raise click.BadParameter(str(exc), param_hint=hint) from exc
-    except NoVesselFound as exc:
-        if not overlay:
+        try:
+            fr, est = estimate_path(source, frame=frame, start_px=start_xy, mm_per_px=mm_per_px,
+                                    roi=roi_v, settings=settings, failure_overlay=overlay)
+        except SettingsError as exc:  # the frame carries no pixel spacing
+            raise click.UsageError(str(exc)) from exc
+        except (RoiError, StartPointError) as exc:  # an ROI or a start that misses this frame
+            hint = "--roi" if isinstance(exc, RoiError) else "--start"
+            raise click.BadParameter(str(exc), param_hint=hint) from exc
+        except NoVesselFound as exc:
+            if overlay:  # estimate_path drew what the stage found, and its message says so
+                raise
             raise CoastError(f"{exc}; --overlay PNG draws what the stage found") from exc
-        from coast_vision.plots.walls import save_failure_overlay
-
-        try:  # what the stage had found, so that the user can see why
-            save_failure_overlay(overlay, fr.image, exc, title=title)
-        except (OSError, ValueError) as wexc:
-            raise CoastError(f"{exc} (and the overlay {overlay} could not be written: "
-                             f"{wexc})") from exc
-        raise CoastError(f"{exc}; what the stage found is drawn in {overlay}") from exc
+        finally:
+            for w in caught:
+                click.echo(f"warning: {w.message}", err=True)
+    title = f"{Path(fr.source).name} frame {fr.index}"  # of the overlay, as estimate_path's
     if overlay:
         from coast_vision.plots.walls import save_overlay
 

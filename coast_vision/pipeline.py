@@ -422,7 +422,7 @@ def estimate_path(
     failure_overlay : path-like, optional
         When the wall stage finds no path, the frame with the reason and what the stage had
         found (:func:`coast_vision.plots.walls.render_failure`) is written here, and the
-        error's message says so.
+        error's message says so (or that the file could not be written).
 
     Returns
     -------
@@ -464,9 +464,12 @@ def estimate_path(
             raise
         from .plots.walls import save_failure_overlay
 
-        save_failure_overlay(failure_overlay, fr.image, exc,
-                             title=_frame_title(fr))
-        err = type(exc)(f"{exc}; {failure_overlay} shows what the wall stage found")
+        try:  # what the stage had found, so that the user can see why
+            save_failure_overlay(failure_overlay, fr.image, exc, title=_frame_title(fr))
+            said = f"{exc}; {failure_overlay} shows what the wall stage found"
+        except (OSError, ValueError) as wexc:
+            said = f"{exc} (and the overlay {failure_overlay} could not be written: {wexc})"
+        err = type(exc)(said)
         err.seen = exc.seen
         raise err from None
     t2 = time.perf_counter()

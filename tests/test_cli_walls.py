@@ -96,7 +96,7 @@ def test_walls_overlay_of_a_failure(tmp_path):
     ov = tmp_path / "fail.png"
     r = run("walls", SEED, "--mm-per-px", "0.35", "--roi", "200,60,330,630", "--overlay", ov)
     assert r.exit_code == 1 and "Traceback" not in r.output
-    assert "no curved part" in r.stderr and f"what the stage found is drawn in {ov}" in r.stderr
+    assert "no curved part" in r.stderr and f"{ov} shows what the wall stage found" in r.stderr
     img = cv2.imread(str(ov))
     assert img is not None and img.shape[1] >= 900
 

@@ -183,6 +183,19 @@ def _stale_run(out):
         (out / name).write_text("an earlier run")
 
 
+def test_a_failure_overlay_that_cannot_be_written_is_said_in_the_error(tmp_path):
+    """The wall stage's reason stays the error, with what went wrong with its overlay added
+    (not an OSError that hides it); what the stage found is still on the error."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    truth = json.loads(sample_path("carm", "seed_path.json").read_text())
+    with pytest.raises(NoVesselFound, match=r"no curved part.*\(and the overlay .*a_file.* could "
+                                            r"not be written: ") as ei:
+        estimate_path(sample_path("carm", "seed_path.png"), mm_per_px=truth["mm_per_px"],
+                      roi=(200, 60, 330, 630), failure_overlay=blocker / "overlay.png")
+    assert ei.value.seen is not None and len(ei.value.seen.walls_px) == 2
+
+
 def test_a_run_whose_walls_fail_leaves_the_overlay_of_why(tmp_path):
     """No path in the frame (an ROI that cuts the bend off): OUT holds the failure overlay
     (a new PNG) and no earlier run's path or plan, which could be taken for this run's; the
