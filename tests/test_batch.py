@@ -253,6 +253,23 @@ def test_task_groups_refuse_nonsense():
         task_groups(10, 0)
 
 
+def test_overlay_files_give_back_the_drawn_image(tmp_path):
+    """A PNG overlay is written at the batch's fast settings and reads back pixel for pixel; a
+    JPEG one (quality 92) within a few levels but for the drawn lines' edges."""
+    from coast_vision.batch import _write_overlay
+    from coast_vision.plots.walls import render_overlay
+    from coast_vision.walls import extract_path
+
+    img = cv2.imread(str(sample_path("carm", "seed_path.png")), cv2.IMREAD_UNCHANGED)
+    est = extract_path(img, mm_per_px=0.35)
+    ov = render_overlay(img, est, title="seed", min_size_px=0, max_size_px=320)
+    _write_overlay(tmp_path / "o.png", ov)
+    assert np.array_equal(cv2.imread(str(tmp_path / "o.png"), cv2.IMREAD_UNCHANGED), ov)
+    _write_overlay(tmp_path / "o.jpg", ov)
+    back = cv2.imread(str(tmp_path / "o.jpg"), cv2.IMREAD_UNCHANGED).astype(int)
+    assert back.shape == ov.shape and np.median(np.abs(back - ov)) <= 2
+
+
 def test_dask_local_cluster(folder, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
