@@ -235,8 +235,8 @@ def _overlay_params(suffix: str) -> list[int] | None:
     PNG: zlib level 1 and no row filter. On the 320 px overlays (a dimmed gray frame with a few
     coloured lines) that encodes faster and smaller than OpenCV's default (level 1 with the Sub
     filter): ten overlays of 1024 px frames 2.29 ms and 70 kB against 2.49 ms and 107 kB, of
-    640 px frames 2.83 ms and 77 kB against 3.15 ms and 121 kB (OpenCV 5.1, medians). OpenCV
-    before 4.11 has no filter flag and keeps its default.
+    640 px frames 2.83 ms and 77 kB against 3.15 ms and 121 kB (OpenCV 5.1, medians). An older
+    OpenCV without the filter flag (``cv2.IMWRITE_PNG_FILTER``) keeps its default.
     """
     import cv2
 
