@@ -1,6 +1,7 @@
 """Speed of the wall stage and of ``coast batch`` (issue 3, section 4).
 
-    python benchmarks/path_speed.py [--reps 60] [--frames 200] [--workers 2] [--sizes 640 1024]
+    python benchmarks/path_speed.py [--reps 60] [--frames 200] [--workers 2] [--batch-reps 3]
+                                    [--sizes 640 1024]
 
 1. ``extract_path`` on an in-memory 1024x1024 rendered frame against ``cv2.GaussianBlur`` +
    ``cv2.Canny`` (sigma 1.5, thresholds 20/50, as the stage uses) on the same frame, interleaved
@@ -16,6 +17,8 @@
    decoding a PNG grows with its pixels, the stage's cost much less. Each mode is also run in
    one process; that time divided by the workers is the ceiling perfect scaling would reach
    (printed beside it), which tells a short pool from a stage that is too slow at that size.
+   The loop and the modes run in ``--batch-reps`` rounds; each figure is the median over the
+   rounds of its ratio to the same round's decode loop.
 Medians are reported.
 """
 
@@ -61,8 +64,9 @@ def stage_speed(reps: int) -> float:
     return ratio
 
 
-def batch_speed(n: int, workers: int, size: int = 640) -> None:
+def batch_speed(n: int, workers: int, size: int = 640, reps: int = 3) -> None:
     mm = 0.35 * 640 / size  # the same field of view (224 mm) at every frame size
+    modes = ((True, "png"), (True, "jpg"), (False, "png"))
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp) / "frames"
         d.mkdir()
@@ -75,38 +79,51 @@ def batch_speed(n: int, workers: int, size: int = 640) -> None:
         for i in range(n):
             write_image_atomic(d / f"f{i:04d}.png", distinct[i % 10])
         files = sorted(d.iterdir())
-        dec = []
-        for _ in range(3):
+
+        def decode_loop() -> float:
             t0 = time.perf_counter()
             for p in files:
                 cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-            dec.append(time.perf_counter() - t0)
+            return time.perf_counter() - t0
+
+        def batch(w: int, overlays: bool, fmt: str) -> tuple[float, int]:
+            res = run_batch([d], Path(tmp) / "out", workers=w, mm_per_px=mm,
+                            overlays=overlays, overlay_format=fmt)
+            return res.elapsed_s, res.n_ok
+
+        # each round: the decode-only loop, then every mode with the workers and in one
+        # process; a mode's figure is the median over the rounds of its time against the decode
+        # loop of the same round (a slow spell of the shared machine then slows both sides of a
+        # ratio instead of moving one median)
+        dec, tb, t1, ok = [], {m: [] for m in modes}, {m: [] for m in modes}, {}
+        for _ in range(reps):
+            dec.append(decode_loop())
+            for m in modes:
+                t, ok[m] = batch(workers, *m)
+                tb[m].append(t)
+                if workers > 1:
+                    t1[m].append(batch(1, *m)[0])
         t_dec = statistics.median(dec)
-        print(f"\n{n} PNG frames {size}x{size}, {workers} workers")
+        print(f"\n{n} PNG frames {size}x{size}, {workers} workers, {reps} rounds (medians)")
         print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
-        for overlays, fmt in ((True, "png"), (True, "jpg"), (False, "png")):
-            ts = []
-            for _ in range(2):
-                res = run_batch([d], Path(tmp) / "out", workers=workers, mm_per_px=mm,
-                                overlays=overlays, overlay_format=fmt)
-                ts.append(res.elapsed_s)
-            tb = statistics.median(ts)
-            ok = res.n_ok
+        for m in modes:
+            overlays, fmt = m
+            share = statistics.median(d_ / b_ for d_, b_ in zip(dec, tb[m], strict=True))
+            t = statistics.median(tb[m])
             label = f"coast batch ({fmt + ' overlays' if overlays else 'no overlays'})"
-            print(f"  {label:28s} {tb:8.2f} s  {n / tb:8.1f} frames/s  = {100 * t_dec / tb:5.1f} % "
-                  f"of decode-only (target >= 60 %: {'met' if t_dec / tb >= 0.6 else 'NOT met'})"
-                  f"  [{ok}/{n} ok]")
+            print(f"  {label:28s} {t:8.2f} s  {n / t:8.1f} frames/s  = {100 * share:5.1f} % "
+                  f"of decode-only (target >= 60 %: {'met' if share >= 0.6 else 'NOT met'})"
+                  f"  [{ok[m]}/{n} ok]")
             if workers > 1:
                 # the ceiling: the same work in one process, divided by the workers (perfect
                 # scaling, no start-up). Below 60 % the target cannot be met at this size
                 # without a faster stage or cheaper overlays, whatever the pool does
-                t1 = statistics.median(
-                    run_batch([d], Path(tmp) / "out", workers=1, mm_per_px=mm,
-                              overlays=overlays, overlay_format=fmt).elapsed_s
-                    for _ in range(2))
-                print(f"  {'  1 worker':28s} {t1:8.2f} s  {n / t1:8.1f} frames/s; {workers} "
-                      f"workers run {t1 / tb:.2f}x as fast; perfect scaling would give "
-                      f"{100 * t_dec * workers / t1:5.1f} % (the ceiling at this size)")
+                ceil = statistics.median(workers * d_ / s_ for d_, s_ in zip(dec, t1[m],
+                                                                              strict=True))
+                s1 = statistics.median(t1[m])
+                print(f"  {'  1 worker':28s} {s1:8.2f} s  {n / s1:8.1f} frames/s; {workers} "
+                      f"workers run {s1 / t:.2f}x as fast; perfect scaling would give "
+                      f"{100 * ceil:5.1f} % (the ceiling at this size)")
 
 
 def main(argv=None) -> int:
@@ -114,6 +131,8 @@ def main(argv=None) -> int:
     ap.add_argument("--reps", type=int, default=60)
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--batch-reps", type=int, default=3,
+                    help="rounds of the batch comparison (each: the decode loop, then every mode)")
     ap.add_argument("--sizes", type=int, nargs="*", default=[640, 1024],
                     help="frame sizes of the batch runs (px; the samples are 640, the stage's "
                          "speed target is at 1024)")
@@ -131,7 +150,7 @@ def main(argv=None) -> int:
         finally:
             cv2.setNumThreads(n_threads)
     for size in args.sizes:
-        batch_speed(args.frames, args.workers, size)
+        batch_speed(args.frames, args.workers, size, args.batch_reps)
     return 0
 
 
