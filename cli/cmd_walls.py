@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import click
 
@@ -54,7 +53,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         SettingsError,
         StartPointError,
     )
-    from coast_vision.pipeline import estimate_path
+    from coast_vision.pipeline import _frame_title, estimate_path
     from coast_vision.walls import WallSettings
 
     start_xy = parse_xy(start, "--start")
@@ -77,7 +76,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
         finally:
             for w in caught:
                 click.echo(f"warning: {w.message}", err=True)
-    title = f"{Path(fr.source).name} frame {fr.index}"  # of the overlay, as estimate_path's
+    title = _frame_title(fr)  # of the overlay, as estimate_path's failure overlay
     if overlay:
         from coast_vision.plots.walls import save_overlay
 

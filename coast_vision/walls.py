@@ -2463,8 +2463,8 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     u2 = rot @ u1  # along the exit straight
 
     # sanity: both walls bend the same way about (nearly) the same centre, a vessel apart
-    for cc, u, p0 in zip(cs, us, ps, strict=False):
-        ft = _foot(cc, p0, u)
+    t1_walls = [_foot(cc, p0, u) for cc, p0, u in zip(cs, ps, us, strict=True)]  # each one's T1
+    for cc, ft in zip(cs, t1_walls, strict=True):
         if (np.dot(cc - ft, n_left) > 0) != (turn == "left"):
             raise NoVesselFound("the two outer walls bend opposite ways; the straight part or "
                                 "the arc is not fully in view (try --roi or another frame)")
@@ -2532,9 +2532,8 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         # view's edge (14-48 px on 28.6 px wide vessels cut by the field or an ROI, 5-11 px on
         # IM6's 8 px tube); a bend that ended in view with no exit straight found (thin walls,
         # radius 1,216 px) had 3.5 widths there, 3 of its arc end's standard errors
-        bend_cut = _view_cuts_bend(
-            fits, cs, [_foot(cc, p0, u) for cc, p0, u in zip(cs, ps, us, strict=True)], c, t2,
-            sgn, near_px, max(width_px, 10.0), valid, opac, lev, settings)
+        bend_cut = _view_cuts_bend(fits, cs, t1_walls, c, t2, sgn, near_px, max(width_px, 10.0),
+                                   valid, opac, lev, settings)
     elif all(f.exit is None or f.exit.n_points < settings.min_line_points for f in fits):
         # exits of fewer points than a straight needs (the short-exit reading of _split_wall)
         # that run into the view's edge: the bend's last few edges before it, as likely as an

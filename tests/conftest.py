@@ -24,6 +24,15 @@ def soft_edged_frame():
                        require_in_view_mm=10.0)
 
 
+@pytest.fixture(scope="session")
+def fov_cut_frame():
+    """A 90 deg bend at 0.35 mm/px that the field of view cuts at about 60 deg, before its exit
+    straight (test_walls reads it: ``bend_cut``). Returns (image, truth); read-only."""
+    return carm.render(a_mm=40, delta_mm=150, theta_deg=90, turn="right", mm_per_px=0.35,
+                       size_px=640, seed=4, heading_deg=-90.0, start_px=(320, 600),
+                       require_in_view_mm=0)
+
+
 def _fading(seed: int):
     """A rendered frame whose vessel's contrast fades along it, as a diluted bolus does: full at
     the start point, 35 % at the far end (the frame blended with its vessel-free background,

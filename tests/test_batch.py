@@ -316,16 +316,8 @@ def test_a_guessed_entry_is_an_ok_row_with_a_message(tmp_path):
     assert [r["message"] for r in _rows(tmp_path / "out")] == ["", ""]
 
 
-def _fov_cut_frame():
-    """A 90 deg bend that the field of view cuts at 60 deg (see test_walls)."""
-    from coast_vision.sim.carm import render
-
-    return render(a_mm=40, delta_mm=150, theta_deg=90, turn="right", mm_per_px=0.35,
-                  size_px=640, seed=4, heading_deg=-90.0, start_px=(320, 600),
-                  require_in_view_mm=0)
-
-
-def test_a_bend_cut_by_the_view_is_an_ok_row_that_says_theta_is_a_lower_bound(tmp_path):
+def test_a_bend_cut_by_the_view_is_an_ok_row_that_says_theta_is_a_lower_bound(tmp_path,
+                                                                             fov_cut_frame):
     """The row of a frame whose bend runs off the field of view: status ok, delta read, the
     message says theta is a lower bound, and summary.json counts it apart from guessed
     entries; the whole seed path beside it carries no message. The figure draws it."""
@@ -333,7 +325,7 @@ def test_a_bend_cut_by_the_view_is_an_ok_row_that_says_theta_is_a_lower_bound(tm
 
     d = tmp_path / "frames"
     d.mkdir()
-    img, t = _fov_cut_frame()
+    img, t = fov_cut_frame
     cv2.imwrite(str(d / "a_cut.png"), img)
     shutil.copy(sample_path("carm", "seed_path.png"), d / "b_seed.png")
     run_batch([d], tmp_path / "out", mm_per_px=0.35, overlays=False, plot=True)

@@ -254,14 +254,10 @@ def test_batch_cli_errors(tmp_path):
     assert r.exit_code == 1 and "no such file" in r.stderr
 
 
-def test_walls_says_when_theta_is_a_lower_bound(tmp_path):
+def test_walls_says_when_theta_is_a_lower_bound(tmp_path, fov_cut_frame):
     """A bend that runs off the field of view: the table marks theta as a lower bound, stderr
     warns, the JSON has bend_cut; the whole seed path does not."""
-    from coast_vision.sim.carm import render
-
-    img, t = render(a_mm=40, delta_mm=150, theta_deg=90, turn="right", mm_per_px=0.35,
-                    size_px=640, seed=4, heading_deg=-90.0, start_px=(320, 600),
-                    require_in_view_mm=0)
+    img, t = fov_cut_frame
     frame = tmp_path / "cut.png"
     cv2.imwrite(str(frame), img)
     start = f"{t['start_px'][0]},{t['start_px'][1]}"

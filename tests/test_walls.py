@@ -301,9 +301,7 @@ def test_walls_whose_arcs_disagree_on_a_short_bend_are_read_as_concentric():
                          vessel_diameter_mm=4.1607070807709245, require_in_view_mm=10.0,
                          wall_mm=1.2482121242312774)
     e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
-    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.005)
-    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.2)
-    assert e.a_mm == pytest.approx(t["a_mm"], abs=0.5) and e.turn == t["turn"]
+    _check(e, t, delta_rel=0.005, theta_tol=0.2, a_tol=0.5)
     assert e.walls[0].center_px == e.walls[1].center_px  # one centre
 
 
