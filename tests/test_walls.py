@@ -146,6 +146,37 @@ def test_the_overlay_draws_the_roi():
     assert (np.abs(col0 - np.array(_ROI)).sum(axis=1) < 60).mean() < 0.2
 
 
+def test_overlay_dots_are_frame_pixels_drawn_layer_over_layer():
+    """_dot_layers against a point-by-point reference: each frame point (x, y) is the k x k
+    block of overlay pixels around round((x + 0.5) k - 0.5) (one pixel when k < 1), cut at the
+    overlay's border, points off it dropped, and a later layer's colour over an earlier one's
+    where they meet, for integer and fractional scales and float and int32 points."""
+    from coast_vision.plots.walls import _dot_layers
+
+    rng = np.random.default_rng(5)
+    for k, shape in ((1, (40, 50)), (2, (80, 100)), (3, (120, 150)), (0.3125, (13, 16))):
+        layers = [(rng.uniform(-3, 53, (300, 2)), (10, 20, 30)),
+                  (rng.integers(-2, 52, (200, 2)).astype(np.int32), (200, 100, 0)),
+                  (np.zeros((0, 2)), (1, 2, 3)),
+                  (rng.uniform(0, 40, (100, 2)), (0, 255, 0))]
+        ref = np.zeros(shape + (3,), np.uint8)
+        h, w = shape
+        n = max(1, int(k))
+        for pts, col in layers:
+            for x, y in np.asarray(pts, float):
+                cx, cy = int(np.rint((x + 0.5) * k - 0.5)), int(np.rint((y + 0.5) * k - 0.5))
+                if not (0 <= cx < w and 0 <= cy < h):
+                    continue
+                for dy in range(-(n // 2), n - n // 2):
+                    for dx in range(-(n // 2), n - n // 2):
+                        ref[min(max(cy + dy, 0), h - 1), min(max(cx + dx, 0), w - 1)] = col
+        got = np.zeros_like(ref)
+        _dot_layers(got, layers, k)
+        assert np.array_equal(got, ref), k
+        assert (got == (0, 255, 0)).all(axis=2).any()  # the last layer shows
+    _dot_layers(got, [(None, (1, 1, 1)), (np.zeros((0, 2)), (1, 1, 1))], 1)  # nothing to draw
+
+
 def test_a_failure_carries_what_the_stage_had_found_and_the_overlay_draws_it():
     """NoVesselFound.seen: an ROI that cuts the seed path's bend off stops at "no curved part"
     with both walls of its exit straight chosen (on the full reading's wall points, inside the

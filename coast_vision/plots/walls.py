@@ -72,18 +72,39 @@ def _pts(p: np.ndarray, k: int) -> np.ndarray:
     return np.rint(q * 16).astype(np.int32).reshape(-1, 1, 2)
 
 
-def _dots(img: np.ndarray, p: np.ndarray, k: int, color) -> None:
-    if p is None or len(p) == 0:
+def _dot_layers(img: np.ndarray, layers, k: float) -> None:
+    """Several sets of frame points as dots, each ``(points (N, 2), colour)``, later ones over
+    earlier ones; every dot is a frame pixel's size in the overlay (k x k, at least 1 px).
+
+    The points' overlay pixels are computed in one pass over all the layers (the edges and
+    each wall's line, arc and exit points: seven sets, whose separate passes cost twice as
+    much on a batch overlay), then each layer's pixels are set in order.
+    """
+    layers = [(p, c) for p, c in layers if p is not None and len(p)]
+    if not layers:
         return
-    q = np.rint((np.asarray(p, float) + 0.5) * k - 0.5).astype(np.intp)
+    pts = np.concatenate([np.asarray(p, float) for p, _ in layers])
+    q = pts + 0.5
+    q *= k
+    q -= 0.5
+    np.rint(q, out=q)
+    q = q.astype(np.intp)
     h, w = img.shape[:2]
-    ok = (q[:, 0] >= 0) & (q[:, 0] < w) & (q[:, 1] >= 0) & (q[:, 1] < h)
-    q = q[ok]
+    qx, qy = q[:, 0], q[:, 1]
+    ok = (qx >= 0) & (qx < w) & (qy >= 0) & (qy < h)
     n = max(1, int(k))  # a frame pixel's size in the overlay
     flat = img.reshape(-1, img.shape[2]) if img.flags.c_contiguous else None
-    for dy in range(-(n // 2), n - n // 2):
-        for dx in range(-(n // 2), n - n // 2):
-            yy, xx = np.clip(q[:, 1] + dy, 0, h - 1), np.clip(q[:, 0] + dx, 0, w - 1)
+    bounds = np.cumsum([0] + [len(p) for p, _ in layers])
+    offsets = [(dy, dx) for dy in range(-(n // 2), n - n // 2)
+               for dx in range(-(n // 2), n - n // 2)]
+    for (_, color), a, b in zip(layers, bounds[:-1], bounds[1:], strict=True):
+        sel = ok[a:b]
+        xs, ys = qx[a:b][sel], qy[a:b][sel]
+        for dy, dx in offsets:
+            if n > 1:
+                yy, xx = np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)
+            else:
+                yy, xx = ys, xs
             if flat is not None:  # one flat scatter instead of a 2-D fancy index
                 flat[yy * w + xx] = color
             else:
@@ -161,11 +182,10 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         q = _pts(np.array([[roi[0] - 0.5, roi[1] - 0.5]]), k)[0, 0] // 16
         cv2.putText(img, "ROI", (int(q[0]) + 3, int(q[1]) + int(26 * 0.8 * sc)),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, _ROI, 1, cv2.LINE_AA)  # legend size
-    _dots(img, e.edges_px, k, _EDGE)
-    for w in e.walls:
-        _dots(img, w.line_points_px, k, _LINE_PTS)
-        _dots(img, w.arc_points_px, k, _ARC_PTS)
-        _dots(img, w.exit_points_px, k, _EXIT_PTS)
+    _dot_layers(img, [(e.edges_px, _EDGE)]
+                + [(p, c) for w in e.walls for p, c in ((w.line_points_px, _LINE_PTS),
+                                                        (w.arc_points_px, _ARC_PTS),
+                                                        (w.exit_points_px, _EXIT_PTS))], k)
     lw = 1
     s = e.mm_per_px
     t1, t2 = np.array(e.tangent_px[0]), np.array(e.tangent_px[1])
@@ -284,10 +304,8 @@ def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | N
     img, k = _base(image, min_size_px, max_size_px)
     sc = _text_scale(img)
     if seen is not None:
-        _dots(img, seen.edges_px, k, _EDGE)
-        _dots(img, seen.outer_px, k, _OUTER)
-        for w in seen.walls_px:
-            _dots(img, w, k, _ARC_PTS)
+        _dot_layers(img, [(seen.edges_px, _EDGE), (seen.outer_px, _OUTER)]
+                    + [(w, _ARC_PTS) for w in seen.walls_px], k)
         lw = max(1, int(round(k)))
         for cx, cy, r in seen.arcs_px:
             if math.isfinite(r) and r * k < 1e5:
