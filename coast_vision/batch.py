@@ -229,6 +229,14 @@ def _nan_row(source: str, frame: int, mm: float | None, message: str, overlay: s
 OVERLAY_FORMATS = ("png", "jpg")
 
 
+#: Gray levels of the dimmed frame in the batch's overlays (the drawing keeps its colours).
+#: 64 instead of 256: on the 320 px quick looks no difference shows (the dimmed frame's levels
+#: 0-191 in steps of 4, at most 2 levels off), and their PNG encodes a third faster (ten
+#: overlays of 1024 px frames 2.19 -> 1.52 ms, 65 -> 42 kB; 32 levels, 1.14 ms, showed
+#: contours in a smooth background). ``coast walls --overlay`` and ``coast run`` keep all 256.
+OVERLAY_LEVELS = 64
+
+
 def _overlay_params(suffix: str) -> list[int] | None:
     """OpenCV encoder flags of a batch overlay file.
 
@@ -315,7 +323,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                     _write_overlay(Path(out_dir) / name,
                                    render_failure(fr.image, str(exc), title=title,
                                                   seen=getattr(exc, "seen", None),
-                                                  min_size_px=0, max_size_px=max_px))
+                                                  min_size_px=0, max_size_px=max_px,
+                                                  levels=OVERLAY_LEVELS))
                 continue
             rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
                                  est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
@@ -324,7 +333,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
             if out_dir:
                 img = render_overlay(fr.image, est, title=title,
                                      min_size_px=int(config.get("overlay_min_px", 0)),
-                                     max_size_px=max_px)
+                                     max_size_px=max_px, levels=OVERLAY_LEVELS)
                 _write_overlay(Path(out_dir) / name, img)
     except CoastError as exc:  # the file itself could not be read
         for i in task.frames or (0,):

@@ -270,6 +270,37 @@ def test_overlay_files_give_back_the_drawn_image(tmp_path):
     assert back.shape == ov.shape and np.median(np.abs(back - ov)) <= 2
 
 
+def test_batch_overlays_draw_on_a_frame_of_fewer_gray_levels(folder, tmp_path):
+    """The batch's overlays: the dimmed frame in OVERLAY_LEVELS (64) levels, the middles of
+    bins of 4 of the 256-level overlay's (at most 2 levels off it), the drawing the same
+    colours; the overlay render_overlay gives by default keeps every level."""
+    from coast_vision.batch import OVERLAY_LEVELS
+    from coast_vision.plots.walls import _EDGE, _base, _dim_lut, render_overlay
+    from coast_vision.walls import extract_path
+
+    assert OVERLAY_LEVELS == 64
+    ramp = np.arange(256, dtype=np.uint8)
+    assert np.array_equal(_dim_lut(256), cv2.convertScaleAbs(ramp, alpha=0.75).ravel())
+    lut = _dim_lut(64).astype(int)
+    assert set(np.unique(lut) % 4) == {2} and np.abs(lut - _dim_lut(256)).max() <= 2
+    run_batch([folder], tmp_path / "b", mm_per_px=0.35, start_px=TRUTH["start_px"])
+    ov = cv2.imread(str(tmp_path / "b" / "overlays" / "f1_f0000.png"), cv2.IMREAD_UNCHANGED)
+    img = cv2.imread(str(folder / "f1.png"), cv2.IMREAD_UNCHANGED)
+    est = extract_path(img, mm_per_px=0.35, start_px=TRUTH["start_px"])
+    full = render_overlay(img, est, title="f1.png #0", min_size_px=0, max_size_px=320)
+    assert ov.shape == full.shape
+    b256, b64 = (_base(img, 0, 320, lv)[0] for lv in (256, 64))
+    assert set(np.unique(b64) % 4) == {2} and np.abs(b64.astype(int) - b256).max() <= 2
+    assert len(np.unique(b256 % 4)) == 4
+    # where nothing is drawn on the dimmed frame (but for the black the text's translucent
+    # backing leaves black: 2 levels darken to 1 in the batch's)
+    frame = (full == b256).all(axis=2) & (b256[..., 0] > 2)
+    assert frame.mean() > 0.5
+    assert (ov[frame] == b64[frame]).all(axis=1).mean() > 0.99
+    edge = (full == _EDGE).all(axis=2)  # a drawn colour stays as drawn
+    assert edge.sum() > 50 and (ov[edge] == _EDGE).all()
+
+
 def test_dask_local_cluster(folder, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,

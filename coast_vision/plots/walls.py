@@ -30,10 +30,25 @@ _VF = WallSettings.vessel_fraction  # the default: the overlay says so when anot
 _TEXT_BG = (0, 0, 0)
 
 
-def _base(image: np.ndarray, min_size_px: int, max_size_px: int = 0) -> tuple[np.ndarray, float]:
+_DIM = 0.75  # the frame's brightness under the drawing
+
+
+def _dim_lut(levels: int) -> np.ndarray:
+    """Gray level -> dimmed level (x 0.75, rounded as cv2.convertScaleAbs does), then, below
+    256 ``levels``, the middle of its bin of ``256 // levels`` dimmed levels."""
+    d = np.rint(np.arange(256) * _DIM)
+    step = 256 // max(1, min(256, int(levels)))
+    if step > 1:
+        d = d - d % step + step // 2
+    return np.clip(d, 0, 255).astype(np.uint8)
+
+
+def _base(image: np.ndarray, min_size_px: int, max_size_px: int = 0,
+          levels: int = 256) -> tuple[np.ndarray, float]:
     """The dimmed BGR frame to draw on and its scale factor k (overlay px per frame px): an
     integer >= 1 so that it is at least ``min_size_px`` wide, or below 1 when the frame is
-    wider than ``max_size_px`` (> 0)."""
+    wider than ``max_size_px`` (> 0). ``levels``: the dimmed frame's gray levels (see
+    :func:`render_overlay`)."""
     import cv2
 
     img = np.asarray(image)
@@ -58,7 +73,11 @@ def _base(image: np.ndarray, min_size_px: int, max_size_px: int = 0) -> tuple[np
     elif k > 1:
         img = cv2.resize(img, (w * k, h * k), interpolation=cv2.INTER_NEAREST)
     # dim the frame so the drawing stands out (on the gray image: a third of the work)
-    return cv2.cvtColor(cv2.convertScaleAbs(img, alpha=0.75), cv2.COLOR_GRAY2BGR), k
+    if levels >= 256:
+        img = cv2.convertScaleAbs(img, alpha=_DIM)
+    else:
+        img = cv2.LUT(img, _dim_lut(levels))
+    return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), k
 
 
 def _text_scale(img: np.ndarray) -> float:
@@ -151,7 +170,8 @@ def _sweep(c, p0, p1, turn: str) -> tuple[float, float]:
 
 
 def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
-                   min_size_px: int = 900, max_size_px: int = 0) -> np.ndarray:
+                   min_size_px: int = 900, max_size_px: int = 0,
+                   levels: int = 256) -> np.ndarray:
     """Draw a :class:`~coast_vision.walls.PathEstimate` on its frame.
 
     Parameters
@@ -166,6 +186,11 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     max_size_px : int
         When > 0 and the frame is wider, it is scaled down to this width (batch overlays:
         a quarter of the pixels to encode at half the size).
+    levels : int
+        Gray levels of the dimmed frame under the drawing (default 256, all of them; the
+        drawing itself is never reduced). The batch's quick looks use 64 (see
+        :data:`coast_vision.batch.OVERLAY_LEVELS`): no difference to see at their size, a
+        third faster to encode as PNG and a third smaller.
 
     Returns
     -------
@@ -173,7 +198,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     """
     import cv2
 
-    img, k = _base(image, min_size_px, max_size_px)
+    img, k = _base(image, min_size_px, max_size_px, levels)
     sc = _text_scale(img)
     e = estimate
     roi = getattr(e, "roi_px", None)
@@ -276,7 +301,8 @@ def _box(img: np.ndarray, box, k: float) -> None:
 
 
 def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | None = None,
-                   min_size_px: int = 900, max_size_px: int = 0) -> np.ndarray:
+                   min_size_px: int = 900, max_size_px: int = 0,
+                   levels: int = 256) -> np.ndarray:
     """The frame with the reason the stage gave up written on it, and what it had found.
 
     Parameters
@@ -292,7 +318,7 @@ def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | N
         rectangle analysed (gray) are drawn, as far as the reading got.
     title : str, optional
         A first line of text.
-    min_size_px, max_size_px : int
+    min_size_px, max_size_px, levels : int
         As :func:`render_overlay`.
 
     Returns
@@ -301,7 +327,7 @@ def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | N
     """
     import cv2
 
-    img, k = _base(image, min_size_px, max_size_px)
+    img, k = _base(image, min_size_px, max_size_px, levels)
     sc = _text_scale(img)
     if seen is not None:
         _dot_layers(img, [(seen.edges_px, _EDGE), (seen.outer_px, _OUTER)]
