@@ -621,6 +621,27 @@ def test_masks_and_contrast_normalisation(name, polarity):
     assert opac[off[1], off[0]] < 60  # background beside the vessel
 
 
+def test_the_field_of_view_is_the_largest_bright_region_with_its_holes_filled():
+    """Two bright discs on black: the field is the larger one, not the smaller (however close
+    in area), and a dark blob inside it is filled; at the quarter resolution the mask is
+    made at, its edge is within a few pixels of the disc's."""
+    from coast_vision.walls import field_of_view_mask
+
+    img = np.zeros((400, 520), np.uint8)
+    cv2.circle(img, (150, 200), 120, 150, -1)
+    cv2.circle(img, (410, 200), 108, 150, -1)  # 81 % of the larger one's area
+    cv2.circle(img, (150, 200), 30, 0, -1)  # a dark structure inside the field
+    fov, _ = field_of_view_mask(img, WallSettings())
+    assert fov[200, 150] and not fov[200, 410] and not fov[0, 0]
+    yy, xx = np.mgrid[:400, :520]
+    r = np.hypot(xx - 150, yy - 200)
+    assert fov[r < 115].all() and not fov[r > 126].any()
+    img2 = img.copy()
+    cv2.circle(img2, (410, 200), 125, 150, -1)  # now the right one is larger
+    fov2, _ = field_of_view_mask(img2, WallSettings())
+    assert fov2[200, 410] and not fov2[200, 150]
+
+
 def test_default_start_where_the_vessel_begins_inside_the_view():
     # the vessel starts 10 mm before S, well inside the field of view; its rounded end adds
     # up to one outer radius (5 mm)
