@@ -621,6 +621,23 @@ def test_masks_and_contrast_normalisation(name, polarity):
     assert opac[off[1], off[0]] < 60  # background beside the vessel
 
 
+def test_edge_chains_with_more_chains_than_16_bit_labels_hold():
+    """_edge_chains labels with 16 bits and falls back to 32 when a frame has more than
+    65535 chains: over 100,000 single-pixel specks and one 300 px line give the line alone,
+    as a frame with a few hundred specks does."""
+    from coast_vision.walls import _edge_chains
+
+    s = WallSettings()
+    for step in (3, 40):  # 116,964 specks; 676
+        e = np.zeros((1024, 1024), np.uint8)
+        e[::step, ::step] = 255
+        e[495:506] = 0
+        e[500, 100:400] = 255
+        xs, ys, lbl, n, _ = _edge_chains(e, s)
+        assert n == 1 and set(ys.tolist()) == {500} and np.unique(lbl).size == 1
+        assert xs.min() == 100 and xs.max() == 399 and xs.size == 300
+
+
 def test_the_field_of_view_is_the_largest_bright_region_with_its_holes_filled():
     """Two bright discs on black: the field is the larger one, not the smaller (however close
     in area), and a dark blob inside it is filled; at the quarter resolution the mask is
