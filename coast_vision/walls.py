@@ -118,7 +118,9 @@ delta, 0.5 for a and 0.6 for theta (0.67 if the stds are right) and a 95th perce
 from __future__ import annotations
 
 import functools
+import itertools
 import math
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, NamedTuple
 
@@ -1979,9 +1981,17 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     # the settings' blur with faint_vessel_fraction
     first: NoVesselFound | None = None
     wider = dict.fromkeys(b for b in s.soft_edge_blur_px if b > s.blur_sigma_px)  # in order
-    tries = [s] + [replace(s, blur_sigma_px=b) for b in wider]
-    if 0 < s.faint_vessel_fraction < s.vessel_fraction:
-        tries.append(replace(s, vessel_fraction=s.faint_vessel_fraction))
+
+    def retries() -> Iterator[WallSettings]:
+        # made only when the first try fails (each replace() validates a WallSettings: 0.1 ms
+        # a frame that the first try reads would spend on settings it never uses)
+        for b in wider:
+            yield replace(s, blur_sigma_px=b)
+        if 0 < s.faint_vessel_fraction < s.vessel_fraction:
+            yield replace(s, vessel_fraction=s.faint_vessel_fraction)
+
+    tries = itertools.chain([s], retries())
+
     def read(st: WallSettings, **kw) -> PathEstimate:
         est = _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity,
                          (ox, oy), mm_per_px=mm_per_px, start_px=start_px, settings=st, **kw)
