@@ -1338,6 +1338,18 @@ def _quantile(x: np.ndarray, q: float) -> float:
     return float(np.partition(x, k)[k])
 
 
+def _median(x: np.ndarray) -> float:
+    """``np.median`` of a 1-D float array, to the last bit (the mean of the two middle values
+    of an even count, as it takes it), without its NaN check, which imports ``numpy.ma``
+    (10-20 ms at the first call in every process: a batch worker's first frame)."""
+    n = x.size
+    k = n // 2
+    if n % 2:
+        return float(np.partition(x, k)[k])
+    part = np.partition(x, (k - 1, k))
+    return float((part[k - 1] + part[k]) / 2.0)
+
+
 def _robust_line(p: np.ndarray, thr: float, min_pts: int) -> tuple[LineFit, np.ndarray] | None:
     if p.shape[0] < min_pts:
         return None
@@ -2503,7 +2515,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # read as the straight, the arc and the real entry straight behind it as the arc, and the
     # exit as the exit: a = 105 mm for 40 with a stated std of 0.6)
     for f in fits:
-        behind = float(np.median((f.arc_pts - t1) @ u1))
+        behind = _median((f.arc_pts - t1) @ u1)
         if behind < 0:
             raise _PiecesOutOfOrder(
                 f"a wall's arc lies {-behind * mm_per_px:.0f} mm behind the point where its "

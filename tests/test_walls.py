@@ -621,6 +621,19 @@ def test_masks_and_contrast_normalisation(name, polarity):
     assert opac[off[1], off[0]] < 60  # background beside the vessel
 
 
+def test_median_is_numpys_to_the_last_bit():
+    """walls._median (np.median without its numpy.ma import) on odd and even counts, ties
+    and wide ranges of magnitude."""
+    from coast_vision.walls import _median
+
+    rng = np.random.default_rng(11)
+    for i in range(2000):
+        x = rng.normal(size=int(rng.integers(1, 300))) * 10.0 ** rng.uniform(-3, 3)
+        if i % 3 == 0:
+            x = np.round(x, 1)  # ties
+        assert _median(x) == float(np.median(x))
+
+
 def test_edge_chains_with_more_chains_than_16_bit_labels_hold():
     """_edge_chains labels with 16 bits and falls back to 32 when a frame has more than
     65535 chains: over 100,000 single-pixel specks and one 300 px line give the line alone,
