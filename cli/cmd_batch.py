@@ -36,7 +36,7 @@ from coast_vision.cli._common import (
               metavar="PX", help="Overlays are drawn at most this wide (0: at the frame's own "
                                  "size; larger costs time per frame).")
 @click.option("--overlay-format", type=click.Choice(["png", "jpg"]), default="png",
-              show_default=True, help="jpg: 6-9x faster to encode and a third of the "
+              show_default=True, help="jpg: about 5x faster to encode and half the "
                                       "size, with faint ringing around the drawn lines.")
 @click.option("--plot", is_flag=True,
               help="Also write DIR/summary.png: a, delta and theta of every frame against its "

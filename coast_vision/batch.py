@@ -224,12 +224,14 @@ def _nan_row(source: str, frame: int, mm: float | None, message: str, overlay: s
 
 
 #: Overlay formats of ``coast batch``. PNG at zlib level 1 without row filters (see
-#: :func:`_overlay_params`). JPEG (quality 92) encodes 6-9x faster and is a third of the
-#: size, at the price of faint ringing around the drawn lines: for quick looks over many frames.
+#: :func:`_overlay_params`), on a frame of :data:`OVERLAY_LEVELS` gray levels. JPEG (quality
+#: 92) encodes about 5x faster and is half the size (0.30 against 1.57 ms, 23 against 42 kB
+#: for ten overlays of 1024 px frames), at the price of faint ringing around the drawn lines.
 OVERLAY_FORMATS = ("png", "jpg")
 
 
-#: Gray levels of the dimmed frame in the batch's overlays (the drawing keeps its colours).
+#: Gray levels of the dimmed frame in the batch's overlays (the drawing keeps its colours; the
+#: measurements in :func:`_overlay_params` are of overlays with all 256).
 #: 64 instead of 256: on the 320 px quick looks no difference shows (the dimmed frame's levels
 #: 0-191 in steps of 4, at most 2 levels off), and their PNG encodes a third faster (ten
 #: overlays of 1024 px frames 2.19 -> 1.52 ms, 65 -> 42 kB; 32 levels, 1.14 ms, showed
