@@ -1,6 +1,6 @@
 """Speed of the wall stage and of ``coast batch`` (issue 3, section 4).
 
-    python benchmarks/path_speed.py [--reps 60] [--frames 200] [--workers 2] [--batch-reps 3]
+    python benchmarks/path_speed.py [--reps 60] [--frames 200] [--workers 2] [--batch-reps 5]
                                     [--sizes 640 1024]
 
 1. ``extract_path`` on an in-memory 1024x1024 rendered frame against ``cv2.GaussianBlur`` +
@@ -64,7 +64,7 @@ def stage_speed(reps: int) -> float:
     return ratio
 
 
-def batch_speed(n: int, workers: int, size: int = 640, reps: int = 3) -> None:
+def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
     mm = 0.35 * 640 / size  # the same field of view (224 mm) at every frame size
     modes = ((True, "png"), (True, "jpg"), (False, "png"))
     with tempfile.TemporaryDirectory() as tmp:
@@ -108,12 +108,13 @@ def batch_speed(n: int, workers: int, size: int = 640, reps: int = 3) -> None:
         print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
         for m in modes:
             overlays, fmt = m
-            share = statistics.median(d_ / b_ for d_, b_ in zip(dec, tb[m], strict=True))
+            shares = [d_ / b_ for d_, b_ in zip(dec, tb[m], strict=True)]
+            share = statistics.median(shares)
             t = statistics.median(tb[m])
             label = f"coast batch ({fmt + ' overlays' if overlays else 'no overlays'})"
             print(f"  {label:28s} {t:8.2f} s  {n / t:8.1f} frames/s  = {100 * share:5.1f} % "
                   f"of decode-only (target >= 60 %: {'met' if share >= 0.6 else 'NOT met'})"
-                  f"  [{ok[m]}/{n} ok]")
+                  f"  [{ok[m]}/{n} ok; rounds {100 * min(shares):.1f}-{100 * max(shares):.1f} %]")
             if workers > 1:
                 # the ceiling: the same work in one process, divided by the workers (perfect
                 # scaling, no start-up). Below 60 % the target cannot be met at this size
@@ -131,7 +132,7 @@ def main(argv=None) -> int:
     ap.add_argument("--reps", type=int, default=60)
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--batch-reps", type=int, default=3,
+    ap.add_argument("--batch-reps", type=int, default=5,
                     help="rounds of the batch comparison (each: the decode loop, then every mode)")
     ap.add_argument("--sizes", type=int, nargs="*", default=[640, 1024],
                     help="frame sizes of the batch runs (px; the samples are 640, the stage's "
