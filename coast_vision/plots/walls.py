@@ -8,6 +8,7 @@ with y down; the overlay is the frame scaled by an integer factor so that it is 
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -33,14 +34,17 @@ _TEXT_BG = (0, 0, 0)
 _DIM = 0.75  # the frame's brightness under the drawing
 
 
+@functools.lru_cache(maxsize=8)
 def _dim_lut(levels: int) -> np.ndarray:
     """Gray level -> dimmed level (x 0.75, rounded as cv2.convertScaleAbs does), then, below
-    256 ``levels``, the middle of its bin of ``256 // levels`` dimmed levels."""
+    256 ``levels``, the middle of its bin of ``256 // levels`` dimmed levels (read-only)."""
     d = np.rint(np.arange(256) * _DIM)
     step = 256 // max(1, min(256, int(levels)))
     if step > 1:
         d = d - d % step + step // 2
-    return np.clip(d, 0, 255).astype(np.uint8)
+    lut = np.clip(d, 0, 255).astype(np.uint8)
+    lut.flags.writeable = False
+    return lut
 
 
 def _base(image: np.ndarray, min_size_px: int, max_size_px: int = 0,
