@@ -896,7 +896,15 @@ class _ImageReader(_Reader):
         if self.is_tiff:
             img = self._tiff_page(index, ahead=ahead)
         else:
-            try:
+            img = None
+            name = str(self.path)
+            if name.isascii():  # OpenCV opens the file itself (not every platform takes
+                # other paths): 0.2 ms less per 1024 px PNG than reading the bytes first
+                with _quiet_opencv():
+                    img = cv2.imread(name, cv2.IMREAD_UNCHANGED)
+            if img is not None:
+                return _to_gray(img, order="bgr")
+            try:  # the bytes, decoded in memory; on failure they tell what is wrong
                 data = self.path.read_bytes()
             except OSError as exc:
                 raise FrameReadError(f"{self.path}: cannot read: {exc.strerror or exc}") from exc

@@ -509,6 +509,27 @@ def test_jpeg_and_colour_png_become_gray(tmp_path):
     assert np.abs(j.image.astype(int) - ref).mean() < 3
 
 
+@pytest.mark.parametrize("ext", [".png", ".jpg", ".bmp", ".pgm"])
+def test_an_image_reads_the_same_by_path_and_from_its_bytes(tmp_path, ext):
+    """An ASCII path is opened by OpenCV itself; any other one (which OpenCV does not open on
+    every platform) is read as bytes and decoded in memory: the same pixels either way."""
+    rng = np.random.default_rng(8)
+    px = cv2.GaussianBlur(rng.integers(0, 256, (48, 64, 3), dtype=np.uint8), (0, 0), 2)
+    if ext == ".pgm":
+        px = px[:, :, 0].copy()
+    plain, other = tmp_path / f"plain{ext}", tmp_path / f"réseau_血管{ext}"
+    assert cv2.imwrite(str(plain), px)
+    other.write_bytes(plain.read_bytes())
+    (a,) = read_frames(plain)
+    (b,) = read_frames(other)
+    want = cv2.imdecode(np.frombuffer(plain.read_bytes(), np.uint8), cv2.IMREAD_UNCHANGED)
+    if want.ndim == 3:
+        want = cv2.cvtColor(want, cv2.COLOR_BGR2GRAY)
+    np.testing.assert_array_equal(a.image, want)
+    np.testing.assert_array_equal(a.image, b.image)
+    assert b.source == str(other)
+
+
 @pytest.mark.parametrize("ext", [".png", ".pgm", ".tif"])
 def test_16bit_images_stay_16bit(tmp_path, ext):
     px = stack(1, bits=16)[0]
