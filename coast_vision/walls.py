@@ -971,7 +971,8 @@ def _subpixel(x: np.ndarray, y: np.ndarray, nx: np.ndarray, ny: np.ndarray,
     den = g_m - 2 * g_0 + g_p
     with np.errstate(divide="ignore", invalid="ignore"):
         off = np.where(np.abs(den) > 1e-9, 0.5 * (g_m - g_p) / den, 0.0)
-    off = np.clip(np.nan_to_num(off), -0.5, 0.5)
+    # finite: the samples are of an 8-bit image, and where den is near 0 the offset is 0
+    off = np.clip(off, -0.5, 0.5)
     return np.column_stack([xf + off * nx, yf + off * ny])
 
 
