@@ -1559,7 +1559,8 @@ def _arc_end_search(rho: np.ndarray, ang_t: np.ndarray, R: float, mr: float,
             res = r[rows, None] * np.cos(np.clip(ar - phis[None, :], 0.0, 0.5 * math.pi)) - R
         res *= res
         np.minimum(res, t2, out=res)
-        return np.where(ar <= phis[None, :], ra, res).sum(axis=0)
+        np.copyto(res, ra, where=ar <= phis[None, :])  # the arc's residual up to phi
+        return res.sum(axis=0)
 
     lo = _quantile(a, 5)
     coarse = _grid(lo, amax, 48)
