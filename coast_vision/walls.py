@@ -1717,21 +1717,22 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         if (np.count_nonzero(in_line) < settings.min_line_points
                 or np.count_nonzero(in_arc) < settings.min_arc_points):
             break
-        line = _line_fit(p[in_line])
+        lp, ap = p[in_line], p[in_arc]
+        line = _line_fit(lp)
         last = it == max(1, settings.refine_iterations) - 1
         if last:  # the reported fit: geometric, with its standard errors
             try:
-                circ = fit_circle(p[in_arc], method="geometric")
+                circ = fit_circle(ap, method="geometric")
             except ValueError:
                 break
             geom = (circ.center_x, circ.center_y, circ.radius)
         else:  # an intermediate Hyper refit: centre and radius only
-            g = _hyper_circle(p[in_arc])
+            g = _hyper_circle(ap)
             if g is None:
                 break
             geom, circ = g, None
         arc_sel = in_arc
-        line_pts, arc_pts = p[in_line], p[in_arc]
+        line_pts, arc_pts = lp, ap
         arc_end = s_ang * phi2
         past = ang_t[ang_t > phi2]
         beyond_px = float(past.max() - phi2) * R if past.size else 0.0
@@ -1740,8 +1741,8 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
             along = rho[ie] * np.sin(ang_t[ie] - phi2)  # distance along the exit from T2
             in_exit[ie[along > float(along.max()) - exit_trim_px]] = False
         if np.count_nonzero(in_exit) >= settings.min_line_points:
-            exit_line = _line_fit(p[in_exit])
             exit_pts = p[in_exit]
+            exit_line = _line_fit(exit_pts)
         else:
             exit_line, exit_pts = None, np.zeros((0, 2))
     if exit_line is None and pk_out is not None and arc_pts.shape[0] > 0:
