@@ -1021,8 +1021,11 @@ def _ray_sample(img: np.ndarray, x, y, nx, ny, js, *, outside_zero: bool = False
 
     h, w = img.shape
     js32 = np.asarray(js, np.float32)
-    px = np.asarray(x, np.float32)[:, None] - js32 * np.asarray(nx, np.float32)[:, None]
-    py = np.asarray(y, np.float32)[:, None] - js32 * np.asarray(ny, np.float32)[:, None]
+    # x - j nx, with the product's array reused for the difference (the same float32 values)
+    px = np.multiply(np.asarray(nx, np.float32)[:, None], js32)
+    np.subtract(np.asarray(x, np.float32)[:, None], px, out=px)
+    py = np.multiply(np.asarray(ny, np.float32)[:, None], js32)
+    np.subtract(np.asarray(y, np.float32)[:, None], py, out=py)
     check = outside_zero and (img[0].any() or img[-1].any() or img[:, 0].any()
                               or img[:, -1].any())
     if not check and img.dtype in (np.uint8, np.uint16) and px.size and max(px.shape) < 32767:
