@@ -17,8 +17,9 @@
    decoding a PNG grows with its pixels, the stage's cost much less. Each mode is also run in
    one process; that time divided by the workers is the ceiling perfect scaling would reach
    (printed beside it), which tells a short pool from a stage that is too slow at that size.
-   The loop and the modes run in ``--batch-reps`` rounds; each figure is the median over the
-   rounds of its ratio to the same round's decode loop.
+   The loop and the modes run in ``--batch-reps`` rounds (the modes' order rotated from round to
+   round); each figure is the median over the rounds of its ratio to the same round's decode
+   loop.
 Medians are reported.
 """
 
@@ -96,9 +97,13 @@ def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
         # loop of the same round (a slow spell of the shared machine then slows both sides of a
         # ratio instead of moving one median)
         dec, tb, t1, ok = [], {m: [] for m in modes}, {m: [] for m in modes}, {}
-        for _ in range(reps):
+        for r in range(reps):
             dec.append(decode_loop())
-            for m in modes:
+            # the modes in a rotated order, so that no mode always runs first after the
+            # one-core decode loop (one pair of runs back to back suggested that place costs:
+            # PNG overlays at 1024 px 57.4 % first, 61.7 % second; a second pair did not
+            # show it beyond the noise: PNG 55.4 and 58.7 %, JPEG 64.2 first and 60.2 second)
+            for m in modes[r % len(modes):] + modes[:r % len(modes)]:
                 t, ok[m] = batch(workers, *m)
                 tb[m].append(t)
                 if workers > 1:
