@@ -560,7 +560,7 @@ def _small_masks(small: np.ndarray, f: int, settings: WallSettings):
     m = (small > settings.fov_threshold).astype(np.uint8)
     m = cv2.morphologyEx(m, cv2.MORPH_OPEN, _ones(3))
     # the largest bright component: its labels, and the areas counted from them (OpenCV's
-    # statistics cost 0.42 ms on a 256 px mask, the labels 0.1 and the count 0.05)
+    # statistics cost 0.28-0.42 ms on a 256 px mask, the labels 0.06 and the count 0.16)
     n, lab = cv2.connectedComponentsWithAlgorithm(m, 8, cv2.CV_32S, cv2.CCL_DEFAULT)
     if n > 1:
         k = 1 + int(np.argmax(np.bincount(lab.ravel(), minlength=n)[1:]))
