@@ -17,6 +17,9 @@
    decoding a PNG grows with its pixels, the stage's cost much less. Each mode is also run in
    one process; that time divided by the workers is the ceiling perfect scaling would reach
    (printed beside it), which tells a short pool from a stage that is too slow at that size.
+   After the rounds, one worker's work on one frame is timed part by part (decode,
+   ``extract_path``, overlay drawing, overlay encoding and writing; one process, one OpenCV
+   thread), and the ceiling those parts give is printed: where the time goes, on this host.
    The loop and the modes run in ``--batch-reps`` rounds (the modes' order rotated from round to
    round); each figure is the median over the rounds of its ratio to the same round's decode
    loop.
@@ -26,6 +29,7 @@ Medians are reported.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -34,8 +38,9 @@ from pathlib import Path
 
 import cv2
 
-from coast_vision.batch import run_batch
+from coast_vision.batch import OVERLAY_LEVELS, _write_overlay, run_batch
 from coast_vision.io import write_image_atomic
+from coast_vision.plots.walls import render_overlay
 from coast_vision.sim.carm import render
 from coast_vision.walls import extract_path
 
@@ -63,6 +68,61 @@ def stage_speed(reps: int) -> float:
     print(f"  ratio {ratio:.1f}x (median of the {reps} pairs' ratios; of the medians "
           f"{ms / mb:.1f}x)  (target <= 5x: {'met' if ratio <= 5 else 'NOT met'})")
     return ratio
+
+
+def cpu_model() -> str:
+    """The processor's name as Linux reports it (the figures move with the host: the same code
+    gave 60 % on one 2-core machine and 47-49 % on another)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+
+    return platform.processor() or "unknown"
+
+
+def frame_costs(files: list[Path], mm: float, workers: int, reps: int = 3) -> float:
+    """One worker's work on one frame, part by part (one process, one OpenCV thread, as a
+    batch worker runs): decode, ``extract_path``, drawing the overlay, encoding and writing it.
+    Prints the medians and the ceiling they give: ``workers`` x decode / the sum, what
+    ``workers`` perfect processes would reach against the decode-only loop. Returns it."""
+    parts = {"decode (cv2.imread)": [], "extract_path": [], "overlay drawing": [],
+             "overlay PNG encode + write": []}
+    n_threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "ov.png"
+            for rep in range(reps + 1):
+                for p in files:
+                    t0 = time.perf_counter()
+                    img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+                    t1 = time.perf_counter()
+                    est = extract_path(img, mm_per_px=mm)
+                    t2 = time.perf_counter()
+                    ov = render_overlay(img, est, title=p.name, max_size_px=320,
+                                        levels=OVERLAY_LEVELS)
+                    t3 = time.perf_counter()
+                    _write_overlay(out, ov)  # what a batch worker does with it
+                    t4 = time.perf_counter()
+                    if rep:  # the first pass warms the caches and the lazy imports
+                        for k, a, b in zip(parts, (t0, t1, t2, t3), (t1, t2, t3, t4),
+                                           strict=True):
+                            parts[k].append(b - a)
+    finally:
+        cv2.setNumThreads(n_threads)
+    med = {k: 1e3 * statistics.median(v) for k, v in parts.items()}
+    total = sum(med.values())
+    print(f"  one frame in one worker (1 OpenCV thread, medians of {reps} x {len(files)}):")
+    for k, v in med.items():
+        print(f"    {k:28s} {v:6.2f} ms  {100 * v / total:4.0f} %")
+    ceil = workers * med["decode (cv2.imread)"] / total
+    print(f"    {'sum':28s} {total:6.2f} ms; {workers} perfect workers: {100 * ceil:.1f} % of "
+          f"the decode-only loop")
+    return ceil
 
 
 def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
@@ -110,6 +170,7 @@ def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
                     t1[m].append(batch(1, *m)[0])
         t_dec = statistics.median(dec)
         print(f"\n{n} PNG frames {size}x{size}, {workers} workers, {reps} rounds (medians)")
+        frame_costs(files[:10], mm, workers)
         print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
         for m in modes:
             overlays, fmt = m
@@ -144,7 +205,8 @@ def main(argv=None) -> int:
                          "speed target is at 1024)")
     args = ap.parse_args(argv)
     n_threads = cv2.getNumThreads()
-    print(f"OpenCV threads: {n_threads}  (batch workers run with 1 each)")
+    print(f"OpenCV threads: {n_threads}  (batch workers run with 1 each); CPU: {cpu_model()}, "
+          f"{os.cpu_count()} logical")
     stage_speed(args.reps)
     # the same comparison with one OpenCV thread on both sides: the stage is mostly
     # single-threaded Python, so the ratio at the default setting moves with how free the
