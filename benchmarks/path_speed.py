@@ -84,45 +84,44 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-def frame_costs(files: list[Path], mm: float, workers: int, reps: int = 3) -> float:
-    """One worker's work on one frame, part by part (one process, one OpenCV thread, as a
-    batch worker runs): decode, ``extract_path``, drawing the overlay, encoding and writing it.
-    Prints the medians and the ceiling they give: ``workers`` x decode / the sum, what
-    ``workers`` perfect processes would reach against the decode-only loop. Returns it."""
-    parts = {"decode (cv2.imread)": [], "extract_path": [], "overlay drawing": [],
-             "overlay PNG encode + write": []}
+PARTS = ("decode (cv2.imread)", "extract_path", "overlay drawing", "overlay PNG encode + write")
+
+
+def frame_costs(files: list[Path], mm: float, out: Path, parts: dict[str, list[float]]) -> None:
+    """One worker's work on each of ``files``, part by part (one OpenCV thread, as a batch
+    worker runs): decode, ``extract_path``, drawing the overlay, encoding it as PNG and writing
+    it to ``out``. The seconds are appended to ``parts`` (keys :data:`PARTS`)."""
     n_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
-        with tempfile.TemporaryDirectory() as tmp:
-            out = Path(tmp) / "ov.png"
-            for rep in range(reps + 1):
-                for p in files:
-                    t0 = time.perf_counter()
-                    img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-                    t1 = time.perf_counter()
-                    est = extract_path(img, mm_per_px=mm)
-                    t2 = time.perf_counter()
-                    ov = render_overlay(img, est, title=p.name, max_size_px=320,
-                                        levels=OVERLAY_LEVELS)
-                    t3 = time.perf_counter()
-                    _write_overlay(out, ov)  # what a batch worker does with it
-                    t4 = time.perf_counter()
-                    if rep:  # the first pass warms the caches and the lazy imports
-                        for k, a, b in zip(parts, (t0, t1, t2, t3), (t1, t2, t3, t4),
-                                           strict=True):
-                            parts[k].append(b - a)
+        for p in files:
+            t0 = time.perf_counter()
+            img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+            t1 = time.perf_counter()
+            est = extract_path(img, mm_per_px=mm)
+            t2 = time.perf_counter()
+            ov = render_overlay(img, est, title=p.name, max_size_px=320, levels=OVERLAY_LEVELS)
+            t3 = time.perf_counter()
+            _write_overlay(out, ov)  # what a batch worker does with it
+            t4 = time.perf_counter()
+            for k, a, b in zip(PARTS, (t0, t1, t2, t3), (t1, t2, t3, t4), strict=True):
+                parts[k].append(b - a)
     finally:
         cv2.setNumThreads(n_threads)
+
+
+def print_costs(parts: dict[str, list[float]], workers: int, rounds: int, n: int) -> None:
+    """The parts' medians and the ceiling they give: ``workers`` x decode / their sum, what
+    ``workers`` perfect processes would reach against the decode-only loop."""
     med = {k: 1e3 * statistics.median(v) for k, v in parts.items()}
     total = sum(med.values())
-    print(f"  one frame in one worker (1 OpenCV thread, medians of {reps} x {len(files)}):")
+    print(f"  one frame in one worker, part by part (1 OpenCV thread; medians of {rounds} rounds "
+          f"x {n} frames):")
     for k, v in med.items():
         print(f"    {k:28s} {v:6.2f} ms  {100 * v / total:4.0f} %")
-    ceil = workers * med["decode (cv2.imread)"] / total
+    ceil = workers * med[PARTS[0]] / total
     print(f"    {'sum':28s} {total:6.2f} ms; {workers} perfect workers: {100 * ceil:.1f} % of "
           f"the decode-only loop")
-    return ceil
 
 
 def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
@@ -157,8 +156,13 @@ def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
         # loop of the same round (a slow spell of the shared machine then slows both sides of a
         # ratio instead of moving one median)
         dec, tb, t1, ok = [], {m: [] for m in modes}, {m: [] for m in modes}, {}
+        parts: dict[str, list[float]] = {k: [] for k in PARTS}
+        costs_out = Path(tmp) / "parts.png"
+        frame_costs(files[:10], mm, costs_out, {k: [] for k in PARTS})  # warm: lazy imports
         for r in range(reps):
             dec.append(decode_loop())
+            # one worker's frame part by part, once a round: in the same spells as the runs
+            frame_costs(files[:10], mm, costs_out, parts)
             # the modes in a rotated order, so that no mode always runs first after the
             # one-core decode loop (one pair of runs back to back suggested that place costs:
             # PNG overlays at 1024 px 57.4 % first, 61.7 % second; a second pair did not
@@ -170,7 +174,7 @@ def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
                     t1[m].append(batch(1, *m)[0])
         t_dec = statistics.median(dec)
         print(f"\n{n} PNG frames {size}x{size}, {workers} workers, {reps} rounds (medians)")
-        frame_costs(files[:10], mm, workers)
+        print_costs(parts, workers, reps, min(10, len(files)))
         print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
         for m in modes:
             overlays, fmt = m
