@@ -627,11 +627,18 @@ def fit_circle_ransac(
         ux, uy, r = _circles_through_triplets(p, idx)
         ok = np.isfinite(r)
         if ok.any():
-            dist = np.abs(
-                np.hypot(p[None, :, 0] - ux[ok, None], p[None, :, 1] - uy[ok, None]) - r[ok, None]
-            )
-            masks = dist < threshold
-            counts = masks.sum(axis=1)
+            # |d - r| < threshold as r - threshold < d < r + threshold on squared distances
+            # (np.hypot is most of the cost otherwise: 0.99 -> 0.30 ms for 64 circles and
+            # 1,000 points). The same masks but for a point within rounding of the band's edge
+            rk = r[ok]
+            d2 = np.subtract(p[:, 0], ux[ok, None])
+            d2 *= d2
+            dy2 = np.subtract(p[:, 1], uy[ok, None])
+            dy2 *= dy2
+            d2 += dy2
+            masks = d2 < ((rk + threshold) ** 2)[:, None]
+            masks &= d2 > np.where(rk >= threshold, (rk - threshold) ** 2, -1.0)[:, None]
+            counts = np.count_nonzero(masks, axis=1)
             k = int(np.argmax(counts))
             if counts[k] > best_count:
                 best_count, best_mask = int(counts[k]), masks[k]
