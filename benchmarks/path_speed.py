@@ -17,7 +17,9 @@
    decoding a PNG grows with its pixels, the stage's cost much less. Each mode is also run in
    one process; that time divided by the workers is the ceiling perfect scaling would reach
    (printed beside it), which tells a short pool from a stage that is too slow at that size.
-   After the rounds, one worker's work on one frame is timed part by part (decode,
+   First, ``--workers`` decode loops run at once against one alone: the host's own scaling,
+   the most any pool can gain (two cores that share caches and a hypervisor give less than 2).
+   In every round, one worker's work on one frame is timed part by part (decode,
    ``extract_path``, overlay drawing, overlay encoding and writing; one process, one OpenCV
    thread), and the ceiling those parts give is printed: where the time goes, on this host.
    The loop and the modes run in ``--batch-reps`` rounds (the modes' order rotated from round to
@@ -124,6 +126,35 @@ def print_costs(parts: dict[str, list[float]], workers: int, rounds: int, n: int
           f"the decode-only loop")
 
 
+def _decode_all(paths: list[str]) -> float:
+    """Seconds to decode ``paths`` with cv2.imread at one OpenCV thread (run in a child)."""
+    cv2.setNumThreads(1)
+    t0 = time.perf_counter()
+    for p in paths:
+        cv2.imread(p, cv2.IMREAD_UNCHANGED)
+    return time.perf_counter() - t0
+
+
+def host_scaling(files: list[Path], workers: int, reps: int = 3) -> float:
+    """How much faster ``workers`` decode loops run at once than one alone, on this host: the
+    most any pool of ``workers`` processes can gain over one (caches, memory and the
+    hypervisor are shared; 1.76-1.86 for two on 2026-12-18's host). Prints and returns it."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    paths = [str(p) for p in files]
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+        list(ex.map(_decode_all, [paths[:1]] * workers))  # started
+        one, many = [], []
+        for _ in range(reps):
+            one.append(next(ex.map(_decode_all, [paths])))
+            many.append(max(ex.map(_decode_all, [paths] * workers)))
+    scaling = workers * statistics.median(one) / statistics.median(many)
+    print(f"  host: {workers} decode loops at once run {scaling:.2f}x as fast as one (medians of "
+          f"{reps}; {workers} is the most a pool of {workers} can gain)")
+    return scaling
+
+
 def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
     mm = 0.35 * 640 / size  # the same field of view (224 mm) at every frame size
     modes = ((True, "png"), (True, "jpg"), (False, "png"))
@@ -174,6 +205,8 @@ def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
                     t1[m].append(batch(1, *m)[0])
         t_dec = statistics.median(dec)
         print(f"\n{n} PNG frames {size}x{size}, {workers} workers, {reps} rounds (medians)")
+        if workers > 1:
+            host_scaling(files, workers)
         print_costs(parts, workers, reps, min(10, len(files)))
         print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
         for m in modes:
