@@ -571,6 +571,23 @@ def _draw_triplets(gen: np.random.Generator, n: int, m: int) -> np.ndarray:
         idx[bad] = gen.integers(0, n, size=(nb, 3))
 
 
+def _band_masks(p: np.ndarray, cx: np.ndarray, cy: np.ndarray, r: np.ndarray,
+                threshold: float) -> np.ndarray:
+    """(M, N) bool: point n lies within ``threshold`` of circle m, ``|d - r| < threshold``.
+
+    Tested as ``r - threshold < d < r + threshold`` on squared distances: np.hypot is most of
+    the cost otherwise (0.99 -> 0.30 ms for 64 circles and 1,000 points). The same masks but
+    for a point within rounding of the band's edge."""
+    d2 = np.subtract(p[:, 0], cx[:, None])
+    d2 *= d2
+    dy2 = np.subtract(p[:, 1], cy[:, None])
+    dy2 *= dy2
+    d2 += dy2
+    masks = d2 < ((r + threshold) ** 2)[:, None]
+    masks &= d2 > np.where(r >= threshold, (r - threshold) ** 2, -1.0)[:, None]
+    return masks
+
+
 def fit_circle_ransac(
     points,
     *,
@@ -627,17 +644,7 @@ def fit_circle_ransac(
         ux, uy, r = _circles_through_triplets(p, idx)
         ok = np.isfinite(r)
         if ok.any():
-            # |d - r| < threshold as r - threshold < d < r + threshold on squared distances
-            # (np.hypot is most of the cost otherwise: 0.99 -> 0.30 ms for 64 circles and
-            # 1,000 points). The same masks but for a point within rounding of the band's edge
-            rk = r[ok]
-            d2 = np.subtract(p[:, 0], ux[ok, None])
-            d2 *= d2
-            dy2 = np.subtract(p[:, 1], uy[ok, None])
-            dy2 *= dy2
-            d2 += dy2
-            masks = d2 < ((rk + threshold) ** 2)[:, None]
-            masks &= d2 > np.where(rk >= threshold, (rk - threshold) ** 2, -1.0)[:, None]
+            masks = _band_masks(p, ux[ok], uy[ok], r[ok], threshold)
             counts = np.count_nonzero(masks, axis=1)
             k = int(np.argmax(counts))
             if counts[k] > best_count:

@@ -170,6 +170,26 @@ def test_ransac_with_30_percent_outliers():
     assert fit2 == fit and np.array_equal(mask, mask2)
 
 
+def test_ransac_band_masks_equal_the_distance_definition():
+    """RANSAC's squared-distance band test is |hypot - r| < threshold, circles smaller than the
+    threshold (no inner edge) and a point at a circle's centre included."""
+    from coast_vision.fitting import _band_masks
+
+    rng = np.random.default_rng(11)
+    p = rng.uniform(-50, 50, (2000, 2))
+    p[0] = (3.0, -4.0)  # the centre of the last circle below
+    cx = np.r_[rng.uniform(-20, 20, 40), 3.0]
+    cy = np.r_[rng.uniform(-20, 20, 40), -4.0]
+    r = np.r_[rng.uniform(0.5, 60, 36), 1.0, 2.0, 2.5, 0.1, 2.0]  # some below threshold 2
+    want = np.abs(np.hypot(p[None, :, 0] - cx[:, None], p[None, :, 1] - cy[:, None])
+                  - r[:, None]) < 2.0
+    got = _band_masks(p, cx, cy, r, 2.0)
+    assert got.shape == (41, 2000) and got.dtype == bool
+    np.testing.assert_array_equal(got, want)
+    assert not got[-1, 0]  # |0 - 2| < 2 is false: the centre of a circle of radius 2
+    assert got[-1].sum() >= 3  # the other points within 4 of that centre
+
+
 def test_ransac_rejects_bad_threshold():
     with pytest.raises(ValueError, match="threshold"):
         fit_circle_ransac(GANDER, threshold=0)
