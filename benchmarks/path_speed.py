@@ -138,7 +138,7 @@ def _decode_all(paths: list[str]) -> float:
 def host_scaling(files: list[Path], workers: int, reps: int = 3) -> float:
     """How much faster ``workers`` decode loops run at once than one alone, on this host: the
     most any pool of ``workers`` processes can gain over one (caches, memory and the
-    hypervisor are shared; 1.76-1.86 for two on 2026-12-18's host). Prints and returns it."""
+    hypervisor are shared; 1.76-1.93 for two on 2026-12-18's host). Prints and returns it."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
