@@ -31,6 +31,7 @@ Medians are reported.
 from __future__ import annotations
 
 import argparse
+import inspect
 import os
 import statistics
 import sys
@@ -87,6 +88,8 @@ def cpu_model() -> str:
 
 
 PARTS = ("decode (cv2.imread)", "extract_path", "overlay drawing", "overlay PNG encode + write")
+#: the overlay width a batch draws by default (run_batch's own default, not a copy of it)
+OVERLAY_MAX_PX = inspect.signature(run_batch).parameters["overlay_max_px"].default
 
 
 def frame_costs(files: list[Path], mm: float, out: Path, parts: dict[str, list[float]]) -> None:
@@ -102,7 +105,8 @@ def frame_costs(files: list[Path], mm: float, out: Path, parts: dict[str, list[f
             t1 = time.perf_counter()
             est = extract_path(img, mm_per_px=mm)
             t2 = time.perf_counter()
-            ov = render_overlay(img, est, title=p.name, max_size_px=320, levels=OVERLAY_LEVELS)
+            ov = render_overlay(img, est, title=p.name, max_size_px=OVERLAY_MAX_PX,
+                                levels=OVERLAY_LEVELS)
             t3 = time.perf_counter()
             _write_overlay(out, ov)  # what a batch worker does with it
             t4 = time.perf_counter()
@@ -126,13 +130,18 @@ def print_costs(parts: dict[str, list[float]], workers: int, rounds: int, n: int
           f"the decode-only loop")
 
 
-def _decode_all(paths: list[str]) -> float:
-    """Seconds to decode ``paths`` with cv2.imread at one OpenCV thread (run in a child)."""
-    cv2.setNumThreads(1)
+def decode_seconds(files: list[Path]) -> float:
+    """Seconds to decode ``files`` with cv2.imread: the decode-only loop of the batch target."""
     t0 = time.perf_counter()
-    for p in paths:
-        cv2.imread(p, cv2.IMREAD_UNCHANGED)
+    for p in files:
+        cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
     return time.perf_counter() - t0
+
+
+def _decode_in_child(files: list[Path]) -> float:
+    """:func:`decode_seconds` at one OpenCV thread, as a batch worker runs (in a child)."""
+    cv2.setNumThreads(1)
+    return decode_seconds(files)
 
 
 def host_scaling(files: list[Path], workers: int, reps: int = 3) -> float:
@@ -142,13 +151,12 @@ def host_scaling(files: list[Path], workers: int, reps: int = 3) -> float:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    paths = [str(p) for p in files]
     with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-        list(ex.map(_decode_all, [paths[:1]] * workers))  # started
+        list(ex.map(_decode_in_child, [files[:1]] * workers))  # started
         one, many = [], []
         for _ in range(reps):
-            one.append(next(ex.map(_decode_all, [paths])))
-            many.append(max(ex.map(_decode_all, [paths] * workers)))
+            one.append(next(ex.map(_decode_in_child, [files])))
+            many.append(max(ex.map(_decode_in_child, [files] * workers)))
     scaling = workers * statistics.median(one) / statistics.median(many)
     print(f"  host: {workers} decode loops at once run {scaling:.2f}x as fast as one (medians of "
           f"{reps}; {workers} is the most a pool of {workers} can gain)")
@@ -171,12 +179,6 @@ def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
             write_image_atomic(d / f"f{i:04d}.png", distinct[i % 10])
         files = sorted(d.iterdir())
 
-        def decode_loop() -> float:
-            t0 = time.perf_counter()
-            for p in files:
-                cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-            return time.perf_counter() - t0
-
         def batch(w: int, overlays: bool, fmt: str) -> tuple[float, int]:
             res = run_batch([d], Path(tmp) / "out", workers=w, mm_per_px=mm,
                             overlays=overlays, overlay_format=fmt)
@@ -189,11 +191,12 @@ def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
         dec, tb, t1, ok = [], {m: [] for m in modes}, {m: [] for m in modes}, {}
         parts: dict[str, list[float]] = {k: [] for k in PARTS}
         costs_out = Path(tmp) / "parts.png"
-        frame_costs(files[:10], mm, costs_out, {k: [] for k in PARTS})  # warm: lazy imports
+        sample = files[:10]  # the distinct frames
+        frame_costs(sample, mm, costs_out, {k: [] for k in PARTS})  # warm: lazy imports
         for r in range(reps):
-            dec.append(decode_loop())
+            dec.append(decode_seconds(files))
             # one worker's frame part by part, once a round: in the same spells as the runs
-            frame_costs(files[:10], mm, costs_out, parts)
+            frame_costs(sample, mm, costs_out, parts)
             # the modes in a rotated order, so that no mode always runs first after the
             # one-core decode loop (one pair of runs back to back suggested that place costs:
             # PNG overlays at 1024 px 57.4 % first, 61.7 % second; a second pair did not
@@ -207,7 +210,7 @@ def batch_speed(n: int, workers: int, size: int = 640, reps: int = 5) -> None:
         print(f"\n{n} PNG frames {size}x{size}, {workers} workers, {reps} rounds (medians)")
         if workers > 1:
             host_scaling(files, workers)
-        print_costs(parts, workers, reps, min(10, len(files)))
+        print_costs(parts, workers, reps, len(sample))
         print(f"  {'decode-only loop':28s} {t_dec:8.2f} s  {n / t_dec:8.1f} frames/s")
         for m in modes:
             overlays, fmt = m
