@@ -87,6 +87,30 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
+def bytecode_state() -> str:
+    """Whether this package's modules have fresh bytecode in ``__pycache__``.
+
+    The batch's child processes import the package as they start. ``pip install .`` compiles it;
+    ``pip install -e .`` leaves it to the first import, which writes nothing when
+    PYTHONDONTWRITEBYTECODE is set (these machines set it). Without bytecode each child compiles
+    the modules it imports (about 0.1 s at its start and in its first frame here), which cost
+    the batch figure 2.4 points in six alternating runs on 2026-12-18."""
+    import importlib.util
+
+    import coast_vision
+
+    src = sorted(Path(coast_vision.__file__).parent.rglob("*.py"))
+    fresh = 0
+    for f in src:
+        pyc = Path(importlib.util.cache_from_source(str(f)))
+        fresh += pyc.exists() and pyc.stat().st_mtime >= f.stat().st_mtime
+    if fresh == len(src):
+        return "present"
+    env = " (PYTHONDONTWRITEBYTECODE is set)" if os.environ.get("PYTHONDONTWRITEBYTECODE") else ""
+    return (f"{len(src) - fresh} of {len(src)} modules without it{env}: the workers compile "
+            "them as they start; `python -m compileall coast_vision` or `pip install .` adds it")
+
+
 PARTS = ("decode (cv2.imread)", "extract_path", "overlay drawing", "overlay PNG encode + write")
 #: the overlay width a batch draws by default (run_batch's own default, not a copy of it)
 OVERLAY_MAX_PX = inspect.signature(run_batch).parameters["overlay_max_px"].default
@@ -247,6 +271,7 @@ def main(argv=None) -> int:
     n_threads = cv2.getNumThreads()
     print(f"OpenCV threads: {n_threads}  (batch workers run with 1 each); CPU: {cpu_model()}, "
           f"{os.cpu_count()} logical")
+    print(f"bytecode of coast_vision: {bytecode_state()}")
     stage_speed(args.reps)
     # the same comparison with one OpenCV thread on both sides: the stage is mostly
     # single-threaded Python, so the ratio at the default setting moves with how free the
