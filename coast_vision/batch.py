@@ -108,6 +108,9 @@ class Task:
     overlay_names: tuple[str, ...] | None
     label: str
     series: str = ""
+    #: the overlay names' stem for frames not in ``overlay_names`` (``frames`` None); empty:
+    #: the file's stem
+    overlay_base: str = ""
 
 
 @dataclass(frozen=True)
@@ -159,8 +162,11 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
     skipped : list of str
         Files in folders that are not frames by their suffix (with the reason).
 
-    A file that cannot be opened (corrupt, truncated, no decoder) is one task of one frame,
-    which :func:`process_task` turns into an error row with the reason: the batch goes on.
+    A file whose frames cannot be counted (corrupt, truncated, no decoder) is one task of all
+    its frames: :func:`process_task` reads what it can and turns the first frame it cannot read
+    (frame 0 of a file that does not open) into an error row with the reason; the batch goes
+    on. Overlay names are unique over the whole batch (``a_f0000.png``, then ``a-1_f0000.png``
+    for the next file with the stem ``a``, skipping names another file's stem already takes).
 
     Raises
     ------
@@ -186,7 +192,7 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
         else:
             raise FrameReadError(f"{p}: no such file or folder")
     tasks: list[Task] = []
-    stems: dict[str, int] = {}
+    used: set[str] = set()  # overlay stems taken (a.png and a.tif; a-1.png after them)
     for path, series in files:
         label = str(path)
         if path.suffix.lower() in _SINGLE_FRAME_SUFFIXES:
@@ -194,14 +200,16 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
         else:
             try:
                 n = probe(path).frames
-            except CoastError:  # read again in its task, whose row then says why
-                n = 1
+            except CoastError:  # read in its task as far as it goes; its rows then say why
+                n = None
         stem = path.stem or path.name
-        k = stems.get(stem, 0)
-        stems[stem] = k + 1
-        base = stem if k == 0 else f"{stem}-{k}"
-        if n is None:  # a video that does not say how long it is: one task, every frame
-            tasks.append(Task(str(path), None, None, label, series))
+        base, k = stem, 0
+        while base in used:
+            k += 1
+            base = f"{stem}-{k}"
+        used.add(base)
+        if n is None:  # a video that does not say how long it is, or a file that did not open
+            tasks.append(Task(str(path), None, None, label, series, base))
             continue
         if n == 1:
             tasks.append(Task(str(path), (0,), (f"{base}_f0000.png",), label, series))
@@ -308,7 +316,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                                   mm_per_px=config.get("mm_per_px"))
         for fr in frames_iter:
             done.add(fr.index)
-            name = str(Path(names.get(fr.index, f"{Path(task.source).stem}_f{fr.index:04d}.png"))
+            stem = task.overlay_base or Path(task.source).stem
+            name = str(Path(names.get(fr.index, f"{stem}_f{fr.index:04d}.png"))
                        .with_suffix(suffix))
             ov = f"overlays/{name}" if out_dir else ""
             title = f"{Path(fr.source).name} #{fr.index}"
@@ -337,10 +346,11 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                                      min_size_px=int(config.get("overlay_min_px", 0)),
                                      max_size_px=max_px, levels=OVERLAY_LEVELS)
                 _write_overlay(Path(out_dir) / name, img)
-    except CoastError as exc:  # the file itself could not be read
-        for i in task.frames or (0,):
-            if i not in done:
-                rows.append(_nan_row(task.label, i, config.get("mm_per_px"), str(exc), ""))
+    except CoastError as exc:  # the file (or, of all its frames, the next one) could not be read
+        missing = ([i for i in task.frames if i not in done] if task.frames
+                   else [max(done) + 1 if done else 0])
+        for i in missing:
+            rows.append(_nan_row(task.label, i, config.get("mm_per_px"), str(exc), ""))
     return rows
 
 
@@ -442,17 +452,63 @@ def read_results(path: str | os.PathLike) -> tuple[BatchRow, ...]:
     return tuple(rows)
 
 
-def _prepare_out(out_dir: Path) -> Path:
+#: what a batch's folder holds; a folder with anything else is not replaced
+BATCH_ENTRIES = frozenset({"results.csv", "summary.json", "summary.png", "overlays"})
+
+
+def _is_batch_folder(out_dir: Path) -> str | None:
+    """None if ``out_dir`` holds only what a batch writes (its results.csv starting with this
+    module's columns, its summary.json, overlays/ of files), else what does not fit."""
+    names = {p.name for p in out_dir.iterdir()}
+    foreign = sorted(names - BATCH_ENTRIES)
+    if foreign:
+        more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+        return f"it holds {', '.join(foreign[:3])}{more}, which a batch does not write"
+    if not {"results.csv", "summary.json"} <= names:
+        return "it lacks a batch's results.csv and summary.json"
+    try:
+        with open(out_dir / "results.csv", encoding="utf-8") as f:
+            head = f.readline().strip().split(",")
+    except (OSError, UnicodeDecodeError):
+        head = []
+    if head[:2] != list(COLUMNS[:2]):
+        return "its results.csv is not a batch's (another header)"
+    ov = out_dir / "overlays"
+    if ov.exists() and (not ov.is_dir() or any(e.is_dir() for e in ov.iterdir())):
+        return "its overlays/ is not a batch's (a file, or it holds folders)"
+    return None
+
+
+def _prepare_out(out_dir: Path, sources: Sequence[str | os.PathLike] = ()) -> Path:
+    """A new temporary folder beside ``out_dir``, after checking that ``out_dir`` may be
+    replaced: it does not exist, is empty, or holds only a previous batch's files; and no
+    source lies in it (replacing it would delete them)."""
     out_dir = out_dir.resolve()
+    for src in sources:
+        sp = Path(src).resolve()
+        if sp == out_dir or out_dir in sp.parents:
+            raise CoastError(f"--out {out_dir} holds the source {src}; the batch replaces its "
+                             "folder as a whole, which would delete the frames: choose a folder "
+                             "outside the sources")
     if out_dir.exists():
         if not out_dir.is_dir():
             raise CoastError(f"--out {out_dir} is a file; give a folder")
-        names = {p.name for p in out_dir.iterdir()}
-        if names and not names & {"results.csv", "summary.json"}:
-            raise CoastError(f"--out {out_dir} exists and does not hold batch results; refusing "
-                             "to replace it, choose another folder")
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
+        if any(out_dir.iterdir()):
+            why = _is_batch_folder(out_dir)
+            if why is not None:
+                raise CoastError(f"--out {out_dir} exists and is not a batch's folder ({why}); "
+                                 "refusing to replace it: choose another folder or empty it")
+    bad = next((q for q in [out_dir.parent, *out_dir.parent.parents]
+                if q.exists() and not q.is_dir()), None)
+    if bad is not None:
+        raise CoastError(f"--out {out_dir}: {bad} is a file, not a folder; choose another place")
+    try:
+        out_dir.parent.mkdir(parents=True, exist_ok=True)
+        return Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp",
+                                     dir=out_dir.parent))
+    except OSError as exc:
+        raise CoastError(f"--out {out_dir}: cannot create a folder in {out_dir.parent} "
+                         f"({exc.strerror or exc}); choose a writable place") from None
 
 
 def _swap(tmp: Path, out_dir: Path) -> None:
@@ -481,7 +537,7 @@ def _dask_client(scheduler: Any):
         return scheduler, False
     try:
         return Client(scheduler, timeout="10s"), True
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:  # ValueError: a bad address
         raise CoastError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from exc
 
 
@@ -610,6 +666,9 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
     from .walls import WallSettings
 
     t0 = time.perf_counter()
+    if mm_per_px is not None and not (math.isfinite(mm_per_px) and mm_per_px > 0):
+        raise CoastError(f"mm_per_px must be a positive number (got {mm_per_px}); give "
+                         "--mm-per-px F, or leave it out to use each frame's own spacing")
     if overlay_format not in OVERLAY_FORMATS:
         raise CoastError(f"unknown overlay format {overlay_format!r}; choose one of "
                          f"{', '.join(OVERLAY_FORMATS)}")
@@ -625,9 +684,10 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
                          + (f" ({len(skipped)} files skipped)" if skipped else ""))
     total = sum(len(t.frames) if t.frames else 1 for t in tasks)
     out = Path(out_dir)
-    tmp = _prepare_out(out)
+    tmp = _prepare_out(out, sources)
     try:
-        (tmp / "overlays").mkdir()
+        if overlays:
+            (tmp / "overlays").mkdir()
         config = {"mm_per_px": mm_per_px, "settings": smap,
                   "start_px": tuple(start_px) if start_px else None,
                   "roi": tuple(roi) if roi else None,
@@ -642,8 +702,8 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
             results[i] = rows
             for r in rows:
                 done += 1
-                if progress is not None:
-                    progress(done, total, r)
+                if progress is not None:  # a file of uncounted frames may give more rows
+                    progress(done, max(total, done), r)
 
         if scheduler is not None:
             client, own = _dask_client(scheduler)

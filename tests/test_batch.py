@@ -192,15 +192,81 @@ def test_refuses_to_replace_a_foreign_folder(folder, tmp_path):
     other = tmp_path / "precious"
     other.mkdir()
     (other / "thesis.tex").write_text("keep me")
-    with pytest.raises(CoastError, match="does not hold batch results"):
+    with pytest.raises(CoastError, match="not a batch's folder.*thesis.tex"):
         run_batch([folder], other, mm_per_px=0.35)
     assert (other / "thesis.tex").read_text() == "keep me"
+    # a file named like a batch's is not enough: everything in it must be a batch's
+    (other / "results.csv").write_text("x,y\n")
+    with pytest.raises(CoastError, match="thesis.tex, which a batch does not write"):
+        run_batch([folder], other, mm_per_px=0.35)
+    (other / "thesis.tex").unlink()
+    (other / "summary.json").write_text("{}")
+    with pytest.raises(CoastError, match="results.csv is not a batch's"):
+        run_batch([folder], other, mm_per_px=0.35)
+    assert sorted(q.name for q in other.iterdir()) == ["results.csv", "summary.json"]
     with pytest.raises(FrameReadError, match="no such file"):
         run_batch([tmp_path / "nope"], tmp_path / "o2")
     with pytest.raises(CoastError, match="no frames"):
         empty = tmp_path / "empty"
         empty.mkdir()
         run_batch([empty], tmp_path / "o3")
+
+
+def test_refuses_an_out_folder_that_holds_a_source(folder, tmp_path):
+    """Replacing --out as a whole would delete the frames in it: the folder of the sources,
+    or one above them, even one that already holds a batch's files, is refused."""
+    before = sorted(q.name for q in folder.iterdir())
+    for out in (folder, tmp_path):
+        with pytest.raises(CoastError, match="holds the source .*choose a folder outside"):
+            run_batch([folder], out, mm_per_px=0.35)
+        with pytest.raises(CoastError, match="holds the source"):
+            run_batch([folder / "f2.png"], out, mm_per_px=0.35)
+    assert sorted(q.name for q in folder.iterdir()) == before
+    # an --out below a regular file, or where nothing can be created: a message, no traceback
+    (tmp_path / "reg").write_text("")
+    with pytest.raises(CoastError, match="reg is a file, not a folder"):
+        run_batch([folder], tmp_path / "reg" / "sub", mm_per_px=0.35)
+    with pytest.raises(CoastError, match="mm_per_px must be a positive number"):
+        run_batch([folder], tmp_path / "o", mm_per_px=float("nan"))
+
+
+def test_overlay_names_are_unique_and_no_overlays_writes_no_folder(tmp_path):
+    """a.png, a.tif and a-1.png: three overlays (a-1.png's own name is taken first by the
+    second 'a', so it gets the next free one); --no-overlays leaves no overlays/ behind."""
+    d = tmp_path / "coll"
+    d.mkdir()
+    img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
+    for name in ("a.png", "a.tif", "a-1.png"):
+        cv2.imwrite(str(d / name), img)
+    run_batch([d], tmp_path / "out", mm_per_px=0.35)
+    rows = _rows(tmp_path / "out")
+    names = [r["overlay"] for r in rows]
+    assert len(set(names)) == 3
+    assert sorted(q.name for q in (tmp_path / "out" / "overlays").iterdir()) == sorted(
+        n.split("/")[1] for n in names)
+    run_batch([d], tmp_path / "out", mm_per_px=0.35, overlays=False)
+    assert sorted(q.name for q in (tmp_path / "out").iterdir()) == ["results.csv",
+                                                                   "summary.json"]
+    assert all(r["overlay"] == "" for r in _rows(tmp_path / "out"))
+
+
+def test_a_truncated_multiframe_file_gives_its_frames_and_an_error_row(tmp_path):
+    """A cine cut after two of its four frames: rows for the two and an error row for the
+    third saying how much is there (it was one row for frame 0 and nothing else)."""
+    img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
+    p = tmp_path / "cine.dcm"
+    write_dicom(p, img, mm_per_px=TRUTH["mm_per_px"])
+    ds = pydicom.dcmread(p)
+    ds.NumberOfFrames = 4
+    ds.PixelData = np.stack([img] * 4).tobytes()
+    ds.save_as(p)
+    data = p.read_bytes()
+    p.write_bytes(data[:len(data) - 2 * img.size])  # the last two frames cut off
+    res = run_batch([p], tmp_path / "out", start_px=TRUTH["start_px"])
+    assert [(r.frame, r.status) for r in res.rows] == [(0, "ok"), (1, "ok"), (2, "error")]
+    assert "truncated" in res.rows[2].message and "(2 complete)" in res.rows[2].message
+    assert [r.overlay for r in res.rows[:2]] == ["overlays/cine_f0000.png",
+                                                 "overlays/cine_f0001.png"]
 
 
 def test_an_unreadable_file_is_an_error_row_and_the_batch_goes_on(tmp_path):
