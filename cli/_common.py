@@ -9,6 +9,36 @@ from typing import Any
 import click
 
 
+class FiniteFloatRange(click.FloatRange):
+    """``click.FloatRange`` that also refuses nan and inf (which pass its bounds: every
+    comparison with nan is false), so that ``--mm-per-px nan`` is a usage error (exit 2), not
+    a run in which every frame fails."""
+
+    def convert(self, value, param, ctx):
+        rv = super().convert(value, param, ctx)
+        if not math.isfinite(rv):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return rv
+
+
+def check_image_path(ctx, param, value: str | None) -> str | None:
+    """A click callback for an output image option (``--overlay``): refused before any work
+    when OpenCV has no encoder for its suffix (a file without a suffix is written as PNG)."""
+    if value is None:
+        return None
+    if not value.strip():
+        raise click.BadParameter("an empty file name; give e.g. overlay.png", ctx, param)
+    import os
+
+    import cv2
+
+    suffix = os.path.splitext(value)[1]
+    if not cv2.haveImageWriter(value if suffix else value + ".png"):
+        raise click.BadParameter(f"OpenCV cannot write {suffix!r} files; give a .png (or .jpg, "
+                                 ".tif, .webp) name", ctx, param)
+    return value
+
+
 def parse_xy(value: str | None, name: str = "--start") -> tuple[float, float] | None:
     """Parse ``"X,Y"`` (pixels, y down) into a tuple; a bad value is a usage error (exit 2)."""
     if value is None:
@@ -19,6 +49,8 @@ def parse_xy(value: str | None, name: str = "--start") -> tuple[float, float] | 
         raise click.BadParameter(
             f"expected X,Y in pixels, got {value!r}", param_hint=name
         ) from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise click.BadParameter(f"expected finite X,Y in pixels, got {value!r}", param_hint=name)
     return (x, y)
 
 
@@ -34,6 +66,8 @@ def parse_floats(
         raise click.BadParameter(
             f"expected comma-separated numbers, got {value!r}", param_hint=name
         ) from None
+    if not all(math.isfinite(v) for v in out):
+        raise click.BadParameter(f"expected finite numbers, got {value!r}", param_hint=name)
     if n is not None and len(out) != n:
         raise click.BadParameter(
             f"expected {n} comma-separated numbers, got {value!r}", param_hint=name

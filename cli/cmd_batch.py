@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from coast_vision.cli._common import (
+    FiniteFloatRange,
     echo_json,
     parse_roi,
     parse_xy,
@@ -24,7 +25,7 @@ from coast_vision.cli._common import (
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="Run on a Dask distributed cluster (e.g. tcp://host:8786); needs the "
                    "optional extra coast-vision[dask].")
-@click.option("--mm-per-px", type=click.FloatRange(min=0.0, min_open=True), default=None,
+@click.option("--mm-per-px", type=FiniteFloatRange(min=0.0, min_open=True), default=None,
               help="Pixel spacing for every frame; default: each frame's own (DICOM).")
 @click.option("--start", "start", default=None, metavar="X,Y",
               help="Start point (pixels) for every frame.")
@@ -117,9 +118,9 @@ def _fail_if_nothing_read(res, with_reason: bool = False) -> None:
     if res.rows and res.n_ok == 0:
         msgs = [m for d in res.summary["sources"].values() for m in d["messages"]]
         why = f": {msgs[0]}" if with_reason and msgs else ""
+        drawn = " and drawn in overlays/" if any(r.overlay for r in res.rows) else ""
         raise CoastError(f"no frame gave a path ({_count(len(res.rows), 'frame')}); the "
-                         f"reasons are in results.csv and drawn in overlays/ in {res.out_dir}"
-                         + why)
+                         f"reasons are in results.csv{drawn} in {res.out_dir}" + why)
 
 
 def _count(n: int, word: str) -> str:

@@ -6,7 +6,7 @@ import warnings
 
 import click
 
-from coast_vision.cli._common import echo_json, progress
+from coast_vision.cli._common import FiniteFloatRange, echo_json, progress
 
 
 def _parse_pattern(value: str) -> tuple[int, int]:
@@ -32,7 +32,7 @@ def command() -> None:
 @click.argument("images", nargs=-1, required=True)
 @click.option(
     "--square-mm",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     required=True,
     help="Side of one checkerboard square (mm).",
 )

@@ -6,7 +6,7 @@ import warnings
 
 import click
 
-from coast_vision.cli._common import echo_json, progress
+from coast_vision.cli._common import FiniteFloatRange, echo_json, progress
 
 
 def _names(value: str | None, what: str) -> tuple[str, ...] | None:
@@ -28,7 +28,7 @@ def _names(value: str | None, what: str) -> tuple[str, ...] | None:
 )
 @click.option(
     "--noise-per-m",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     default=None,
     help="Curvature noise level [1/m]; wins over the data's own (replicate trials, a "
     "kappa_std_per_m column, the scatter within sweeps).",
@@ -53,7 +53,7 @@ def _names(value: str | None, what: str) -> tuple[str, ...] | None:
 )
 @click.option(
     "--mm-per-px",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     default=None,
     help="Pixel spacing of the camera frames (mm per pixel).",
 )

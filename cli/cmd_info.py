@@ -6,7 +6,7 @@ import warnings
 
 import click
 
-from coast_vision.cli._common import echo_json
+from coast_vision.cli._common import FiniteFloatRange, echo_json
 from coast_vision.frames import probe
 
 
@@ -27,7 +27,7 @@ def _fmt_time(frame_time_s: float | None) -> str:
 @click.option("--json", "as_json", is_flag=True, help="Print the facts as JSON on stdout.")
 @click.option(
     "--mm-per-px",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     default=None,
     help="Pixel spacing to use instead of the file's (mm per pixel).",
 )

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from coast_vision.cli._common import echo_json, parse_floats, progress
+from coast_vision.cli._common import FiniteFloatRange, echo_json, parse_floats, progress
 
 _PARAMS_HELP = (
     "Model parameters: a TOML file with a [model] table (mechanism file) or the keys at top level "
@@ -270,7 +270,7 @@ def table_cmd(in_file, out_file, params_file, sets) -> None:
 @click.option(
     "--kappa-end",
     "kappa_end",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     default=30.0,
     show_default=True,
     help="Curves run to the stroke giving this [1/m].",

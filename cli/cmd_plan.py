@@ -6,22 +6,22 @@ from pathlib import Path as FsPath
 
 import click
 
-from coast_vision.cli._common import echo_json, parse_xy, progress
+from coast_vision.cli._common import FiniteFloatRange, echo_json, parse_xy, progress
 from coast_vision.planner import STRATEGIES
 
 
 @click.command("plan")
-@click.option("--a", "a_mm", type=click.FloatRange(min=0.0), help="Straight length a [mm].")
+@click.option("--a", "a_mm", type=FiniteFloatRange(min=0.0), help="Straight length a [mm].")
 @click.option(
     "--delta",
     "delta_mm",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     help="Arc radius delta [mm].",
 )
 @click.option(
     "--theta",
     "theta_deg",
-    type=click.FloatRange(0.0, 360.0, min_open=True, max_open=True),
+    type=FiniteFloatRange(0.0, 360.0, min_open=True, max_open=True),
     help="Arc angle theta [deg].",
 )
 @click.option(
@@ -44,7 +44,7 @@ from coast_vision.planner import STRATEGIES
 @click.option("--start", "start", default=None, help="With --from-image: path start X,Y [px].")
 @click.option(
     "--mm-per-px",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     default=None,
     help="With --from-image: pixel spacing (wins over the file's).",
 )
@@ -71,14 +71,14 @@ from coast_vision.planner import STRATEGIES
 )
 @click.option(
     "--rate-hz",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     default=None,
     help="Rows per second [default 20].",
 )
 @click.option(
     "--x-d-start",
     "x_d_start_mm",
-    type=click.FloatRange(min=0.0),
+    type=FiniteFloatRange(min=0.0),
     default=None,
     help="X_d [mm] with the tip at the path's start [default 0].",
 )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from coast_vision.cli._common import echo_json, parse_roi, parse_xy, progress
+from coast_vision.cli._common import FiniteFloatRange, echo_json, parse_roi, parse_xy, progress
 
 
 @click.command("run")
@@ -20,7 +20,7 @@ from coast_vision.cli._common import echo_json, parse_roi, parse_xy, progress
 @click.option("--start", default=None, help="Path start X,Y [px] (wins over the recipe).")
 @click.option(
     "--mm-per-px",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     default=None,
     help="Pixel spacing (wins over the recipe and the file).",
 )

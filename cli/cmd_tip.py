@@ -10,7 +10,7 @@ from collections.abc import Iterator
 
 import click
 
-from coast_vision.cli._common import echo_json, progress
+from coast_vision.cli._common import FiniteFloatRange, echo_json, progress
 from coast_vision.errors import CoastError, NoWireFound
 from coast_vision.io import atomic_write
 
@@ -120,7 +120,7 @@ def _csv_row(row) -> dict:
 )
 @click.option(
     "--mm-per-px",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     default=None,
     help="Pixel spacing in the wire's plane (mm per pixel).",
 )
@@ -133,7 +133,7 @@ def _csv_row(row) -> dict:
 @click.option(
     "--bending-length",
     "bending_length",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=0.0, min_open=True),
     default=None,
     help="Known bending length X_b (mm); default: found from the data.",
 )

@@ -7,6 +7,8 @@ import warnings
 import click
 
 from coast_vision.cli._common import (
+    FiniteFloatRange,
+    check_image_path,
     echo_json,
     parse_roi,
     parse_xy,
@@ -23,7 +25,7 @@ def _fmt(v: float, nd: int = 2) -> str:
 @click.argument("source")
 @click.option("--frame", "frame", type=int, default=0, show_default=True,
               help="Frame index in SOURCE (negative counts from the end).")
-@click.option("--mm-per-px", type=click.FloatRange(min=0.0, min_open=True), default=None,
+@click.option("--mm-per-px", type=FiniteFloatRange(min=0.0, min_open=True), default=None,
               help="Pixel spacing (mm per pixel); default: from the file (DICOM PixelSpacing).")
 @click.option("--start", "start", default=None, metavar="X,Y",
               help="Start point in pixels (y down); default: where the vessel enters the field "
@@ -33,9 +35,9 @@ def _fmt(v: float, nd: int = 2) -> str:
 @click.option("--roi", "roi", default=None, metavar="X0,Y0,X1,Y1",
               help="Only analyse this rectangle (pixels).")
 @click.option("--overlay", "overlay", type=click.Path(dir_okay=False), default=None,
-              metavar="PNG", help="Write the overlay (edges, walls, fits, centreline, a/delta/"
-                                  "theta) to this file; when no path is found, the reason and "
-                                  "what the stage had found.")
+              callback=check_image_path, metavar="PNG",
+              help="Write the overlay (edges, walls, fits, centreline, a/delta/theta) to this "
+                   "file; when no path is found, the reason and what the stage had found.")
 @walls_settings_option
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")
 def command(source: str, frame: int, mm_per_px: float | None, start: str | None, roi: str | None,

@@ -93,7 +93,11 @@ def write_image_atomic(path: str | os.PathLike, image: Any, *, params: Any = Non
     import cv2
 
     ext = Path(path).suffix or ".png"
-    ok, buf = cv2.imencode(ext, image, list(params) if params else [])
+    try:
+        ok, buf = cv2.imencode(ext, image, list(params) if params else [])
+    except cv2.error:  # no encoder for the suffix
+        raise ValueError(f"OpenCV cannot write {ext!r} files; give a .png (or .jpg, .tif, "
+                         ".webp) name") from None
     if not ok:
         raise ValueError(f"OpenCV could not encode an image as {ext!r}")
     with atomic_write(path, "wb", fsync=fsync) as fh:

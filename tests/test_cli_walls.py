@@ -88,6 +88,28 @@ def test_walls_errors():
     assert r.exit_code == 2 and "--roi" in r.output and "16x16" in r.output
     r = run("walls", "/nonexistent/frame.png", "--mm-per-px", "0.35")
     assert r.exit_code == 1 and "error:" in r.stderr
+    # nan and inf pass a range check (every comparison with nan is false): refused by name
+    for bad in ("nan", "inf"):
+        r = run("walls", SEED, "--mm-per-px", bad)
+        assert r.exit_code == 2 and f"'{bad}' is not a finite number" in r.output
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--start", "nan,nan")
+    assert r.exit_code == 2 and "expected finite X,Y" in r.output
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--roi", "nan,0,640,640")
+    assert r.exit_code == 2 and "expected finite numbers" in r.output
+
+
+def test_walls_overlay_name_is_checked_before_the_work(tmp_path):
+    """An overlay suffix OpenCV cannot write was a cv2.error traceback after the work, with
+    the result lost; an empty name wrote nothing and said nothing."""
+    for name, said in (("ov.txt", "OpenCV cannot write '.txt' files"),
+                       ("", "an empty file name")):
+        r = run("walls", SEED, "--mm-per-px", "0.35", "--overlay", str(tmp_path / name)
+                if name else "")
+        assert r.exit_code == 2 and said in r.output and "Traceback" not in r.output
+    assert list(tmp_path.iterdir()) == []
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--start", START, "--overlay",
+            tmp_path / "ov")  # no suffix: PNG
+    assert r.exit_code == 0 and (tmp_path / "ov").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_walls_overlay_of_a_failure(tmp_path):
@@ -252,6 +274,17 @@ def test_batch_cli_errors(tmp_path):
     assert r.exit_code == 2
     r = run("batch", tmp_path / "missing", "--out", tmp_path / "o")
     assert r.exit_code == 1 and "no such file" in r.stderr
+    r = run("batch", SEED, "--mm-per-px", "nan", "--out", tmp_path / "o")
+    assert r.exit_code == 2 and "not a finite number" in r.output
+    assert not (tmp_path / "o").exists()
+    r = run("batch", SEED, "--mm-per-px", "0.35", "--out", tmp_path / "o", "--scheduler",
+            "garbage")
+    assert r.exit_code == 1 and "cannot reach the Dask scheduler" in r.stderr
+    # every frame failing without overlays: the message does not point at overlays/
+    r = run("batch", sample_path("carm", "empty_fov.png"), "--mm-per-px", "0.3", "--out",
+            tmp_path / "o", "--no-overlays", "--quiet")
+    assert r.exit_code == 1 and "reasons are in results.csv in" in r.stderr
+    assert not (tmp_path / "o" / "overlays").exists()
 
 
 def test_walls_says_when_theta_is_a_lower_bound(tmp_path, fov_cut_frame):
