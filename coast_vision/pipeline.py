@@ -390,6 +390,24 @@ def _start_direction(estimate: Any) -> np.ndarray:
     return d / np.hypot(*d)
 
 
+def _count_hint(source) -> str:
+    """'; it holds N frames (...)' for a message about a frame that gave nothing, or ''."""
+    import warnings
+
+    from .frames import probe
+
+    try:
+        with warnings.catch_warnings():  # the read just warned about the same files
+            warnings.simplefilter("ignore")
+            n = probe(source).frames
+    except CoastError:
+        return ""
+    if not n:
+        return ""
+    return (f"; it holds {n} frame{'s' if n != 1 else ''}: give --frame 0 to {n - 1} (-1 the "
+            "last) for another")
+
+
 def estimate_path(
     source: str | os.PathLike,
     *,
@@ -440,8 +458,10 @@ def estimate_path(
     frames = read_frames(source, frames=frame, mm_per_px=mm_per_px)
     try:
         fr = next(iter(frames))
-    except StopIteration:
-        raise FrameReadError(f"{source}: no frame {frame}") from None
+    except StopIteration:  # a folder's file that was skipped (the reader warned why)
+        raise FrameReadError(f"{source}: frame {frame} gave no image (a file that cannot be "
+                             f"read is skipped, with a warning that says why){_count_hint(source)}"
+                             ) from None
     finally:
         close = getattr(frames, "close", None)
         if close is not None:

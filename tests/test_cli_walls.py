@@ -98,6 +98,23 @@ def test_walls_errors():
     assert r.exit_code == 2 and "expected finite numbers" in r.output
 
 
+def test_walls_on_a_folder_whose_frame_is_unreadable_says_which_and_what_else(tmp_path):
+    """Frame 0 of a folder is a text file named .png: the warning names it, the error says the
+    frame gave no image and which --frame values there are (it said only 'no frame 0')."""
+    d = tmp_path / "mix"
+    d.mkdir()
+    (d / "a.png").write_text("not a png")
+    for name in ("b.png", "c.png"):
+        (d / name).write_bytes(SEED.read_bytes())
+    r = run("walls", d, "--mm-per-px", "0.35")
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert "a.png: skipped, cannot be read" in r.stderr
+    assert "frame 0 gave no image" in r.stderr and "give --frame 0 to 2" in r.stderr
+    assert r.stderr.count("a.png: skipped") == 1
+    r = run("walls", d, "--mm-per-px", "0.35", "--frame", "1", "--start", START, "--json")
+    assert r.exit_code == 0 and json.loads(r.stdout)["delta_mm"] == pytest.approx(159.6, rel=0.01)
+
+
 def test_walls_overlay_name_is_checked_before_the_work(tmp_path):
     """An overlay suffix OpenCV cannot write was a cv2.error traceback after the work, with
     the result lost; an empty name wrote nothing and said nothing."""
