@@ -419,6 +419,7 @@ def estimate_path(
     progress: Callable[[str], None] | None = None,
     timings: dict[str, float] | None = None,
     failure_overlay: str | os.PathLike | None = None,
+    spacing_hint: str = "pass --mm-per-px",
 ) -> tuple[Any, Any]:
     """Ingest and walls stages: read frame ``frame`` of ``source`` and extract its path.
 
@@ -441,6 +442,9 @@ def estimate_path(
         When the wall stage finds no path, the frame with the reason and what the stage had
         found (:func:`coast_vision.plots.walls.render_failure`) is written here, and the
         error's message says so (or that the file could not be written).
+    spacing_hint : str
+        What the error of a frame without pixel spacing tells the user to do (the caller's
+        ways to give it: ``coast run`` has a recipe's ``[ingest] mm_per_px`` too).
 
     Returns
     -------
@@ -469,8 +473,7 @@ def estimate_path(
     mm = fr.mm_per_px
     if mm is None:
         raise SettingsError(
-            f"{source}: the frame carries no pixel spacing; pass --mm-per-px (or set [ingest] "
-            "mm_per_px in the recipe)"
+            f"{source}: the frame carries no pixel spacing; {spacing_hint}"
         )
     t1 = time.perf_counter()
     say(
@@ -583,6 +586,7 @@ def run_recipe(
             progress=say,
             timings=timings,
             failure_overlay=out / "overlay.png",
+            spacing_hint="pass --mm-per-px or set [ingest] mm_per_px in the recipe",
         )
     except NoVesselFound:  # estimate_path wrote overlay.png (what the stage found)
         _remove_outputs(out, keep=("overlay.png",))

@@ -172,8 +172,12 @@ def test_demo_plan_files_trace_back(demo):
 
 def test_no_pixel_spacing_is_an_error(tmp_path):
     png = sample_path("carm", "seed_path.png")
-    with pytest.raises(SettingsError, match="--mm-per-px"):
+    # a recipe run has two ways to give it; `coast walls` (estimate_path's default) only one,
+    # and its --settings reads no [ingest] table
+    with pytest.raises(SettingsError, match=r"--mm-per-px or set \[ingest\] mm_per_px"):
         run_recipe("aorta_to_plan", png, tmp_path)
+    with pytest.raises(SettingsError, match=r"carries no pixel spacing; pass --mm-per-px$"):
+        estimate_path(png)
 
 
 def _stale_run(out):
