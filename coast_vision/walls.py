@@ -1901,6 +1901,41 @@ def _fov_entry(t1: np.ndarray, u: np.ndarray, valid: np.ndarray, opac: np.ndarra
     return at(j), j < j_fov, at(j_fov)
 
 
+def _fov_rim(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
+             threshold: float) -> np.ndarray | None:
+    """Where the field of view's rim crosses the line through ``p`` along ``u`` (``u`` points
+    into the view), to a fraction of a pixel; None when the line there does not cross a rim.
+
+    ``p`` is where the field-of-view mask ends on the line: the mask is made on the f x f block
+    means, so its edge lies on that grid and at the ``threshold`` level, up to a block and a
+    few pixels from the rim (noisy_table read a 1.6 mm short, 4 px inside). The rim is taken
+    where the gray level, the mean of 5 samples across the line (the vessel's core), is halfway
+    between the black outside and the field just inside (the middle of the rim's blurred step).
+    No black outside (an ROI's or the frame's edge), no clear step, or a window that leaves the
+    frame: None, and the mask's edge stands.
+    """
+    half = 3.0 * max(f, 2)
+    ts = np.arange(-half, half + 0.25, 0.5)  # along u, negative outside
+    across = np.arange(-2.0, 2.5, 1.0)
+    nx, ny = -u[1], u[0]
+    x = p[0] + ts[:, None] * u[0] + across[None, :] * nx
+    y = p[1] + ts[:, None] * u[1] + across[None, :] * ny
+    h, w = gray.shape
+    if x.min() < 0 or y.min() < 0 or x.max() > w - 1.001 or y.max() > h - 1.001:
+        return None
+    prof = _bilinear(gray, x.ravel(), y.ravel()).reshape(x.shape).mean(axis=1)
+    out_lv = _median(prof[ts <= -half + max(f, 2)])
+    in_lv = _median(prof[ts >= half - max(f, 2)])
+    if not (out_lv <= threshold and in_lv >= out_lv + 2.0 * threshold):
+        return None
+    mid = 0.5 * (out_lv + in_lv)
+    k = int(np.argmax(prof >= mid))  # the first sample from outside at the halfway level
+    if k == 0 or prof[k] < mid:
+        return None
+    t = ts[k - 1] + 0.5 * (mid - prof[k - 1]) / (prof[k] - prof[k - 1])
+    return np.array([p[0] + t * u[0], p[1] + t * u[1]])
+
+
 def extract_path(image: np.ndarray, *, mm_per_px: float,
                  start_px: tuple[float, float] | None = None,
                  roi: tuple[int, int, int, int] | None = None,
@@ -2208,10 +2243,11 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
         return fits
 
     def combine(fits: list[_Wall], ent: int) -> PathEstimate:
-        def comb(f: list[_Wall]) -> PathEstimate:
-            return _combine(f, opac=opac, valid=fov, offset=(ox, oy), mm_per_px=mm_per_px,
+        def comb(fs: list[_Wall]) -> PathEstimate:
+            return _combine(fs, opac=opac, valid=fov, offset=(ox, oy), mm_per_px=mm_per_px,
                             start_px=start_px, width_px=width_px, edges_px=all_edges,
-                            settings=s)
+                            settings=s, gray=gray, gray_offset=(box[0], box[1]),
+                            fov_block=f)
 
         try:
             return comb(fits)
@@ -2392,7 +2428,11 @@ class _PiecesOutOfOrder(NoVesselFound):
 
 
 def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, width_px,
-             edges_px, settings) -> PathEstimate:
+             edges_px, settings, gray: np.ndarray | None = None,
+             gray_offset: tuple[int, int] = (0, 0), fov_block: int = 4) -> PathEstimate:
+    """The path from the two walls' fits. ``gray`` (optional): the frame (or the ROI) the box
+    was cut from, the box at ``gray_offset`` in it, for the field-of-view rim at the entry
+    (:func:`_fov_rim`); ``fov_block`` the block size the field-of-view mask was made on."""
     ox, oy = offset
     off = np.array([ox, oy], float)
     # common direction of travel, oriented from the straight toward the arc
@@ -2630,6 +2670,11 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     else:
         sp, ended, _ = _fov_entry(t1, u1, valid, opac, lev)
         source = "vessel_start" if ended else "fov_entry"
+        if not ended and gray is not None:
+            g_off = np.array(gray_offset, float)
+            rim = _fov_rim(gray, sp + g_off, u1, fov_block, settings.fov_threshold)
+            if rim is not None:
+                sp = rim - g_off
     # without a start point the direction of travel is read from the image: the entry is the
     # straight whose vessel comes in from outside the view. When the vessel leaves the view
     # along the exit straight too, nothing in the frame tells the two ends apart; when only

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import cv2
 import numpy as np
@@ -64,13 +65,44 @@ def test_seed_path_is_the_seeds_path():
     json.dumps(d)  # plain types only
 
 
-@pytest.mark.parametrize("name", ["seed_path", "branch", "inverted"])
+@pytest.mark.parametrize("name", ["seed_path", "branch", "inverted", "noisy_table"])
 def test_default_start_is_where_the_centreline_enters_the_fov(name):
+    """The entry at the middle of the field of view's rim, to a fraction of a pixel (it was the
+    field mask's edge, on its 4 px grid: 1-4 px off, noisy_table's a 1.6 mm short against a
+    stated 0.1 mm), and a within its stated error."""
     img, t = _load(name)
     e = extract_path(img, mm_per_px=t["mm_per_px"])
     assert e.start_source == "fov_entry"
-    assert np.linalg.norm(np.array(e.start_px) - t["fov_entry_px"]) < 5.0
-    _check(e, t, a_key="a_from_fov_entry_mm", a_tol=2.0)
+    assert np.linalg.norm(np.array(e.start_px) - t["fov_entry_px"]) < 0.5
+    _check(e, t, a_key="a_from_fov_entry_mm", a_tol=0.3)
+    assert abs(e.a_mm - t["a_from_fov_entry_mm"]) < 3.0 * e.a_std_mm
+
+
+def test_fov_rim_is_the_middle_of_the_ramp_and_none_without_one():
+    """_fov_rim on a synthetic field: black beyond radius R, a linear ramp over 3 px inside it,
+    noise; the crossing is found at R - 1.5 along a line at any angle to the rim. A line that
+    ends at a crop's edge inside the field (no black outside) gives None."""
+    from coast_vision.walls import _fov_rim
+
+    rng = np.random.default_rng(5)
+    yy, xx = np.mgrid[0:400, 0:400].astype(float)
+    R, c = 150.0, np.array([200.0, 200.0])
+    rad = np.hypot(xx - c[0], yy - c[1])
+    img = (120.0 * np.clip((R - rad) / 3.0, 0, 1) + rng.normal(0, 2.0, rad.shape)).clip(0, 254)
+    img = img.astype(np.uint8)
+    for ang in (10.0, 100.0, 200.0):
+        a = math.radians(ang)
+        p_true = c + (R - 1.5) * np.array([math.cos(a), math.sin(a)])  # the ramp's middle
+        for tilt in (0.0, 30.0):  # the line's angle to the radius
+            b = a + math.radians(tilt)
+            u = -np.array([math.cos(b), math.sin(b)])  # into the view
+            # the mask's edge 2.7 px inside the rim on that line (its 4 px grid)
+            got = _fov_rim(img, p_true + 2.7 * u, u, 4, 8.0)
+            assert got is not None
+            assert float(np.linalg.norm(got - p_true)) < 0.15, (ang, tilt, got, p_true)
+    # a crop inside the field: bright on both sides of the line's window
+    inside = img[100:300, 100:300].copy()
+    assert _fov_rim(inside, np.array([100.0, 100.0]), np.array([1.0, 0.0]), 4, 8.0) is None
 
 
 @pytest.mark.parametrize("name", ["seed_path", "right_wire"])

@@ -48,7 +48,12 @@ import numpy as np
 
 from ..io import write_image_atomic, write_json_atomic
 
-__all__ = ["render", "path_points", "write_samples", "write_dicom", "SAMPLES"]
+__all__ = ["render", "path_points", "write_samples", "write_dicom", "SAMPLES", "FOV_RIM_PX"]
+
+#: Width of the field of view's rim: the image fades linearly to black over this many pixels
+#: inside ``fov_radius_px``. ``fov_entry_px`` lies at the rim's middle (half a rim inside the
+#: radius), where the wall stage finds it (an edge's 50 % point).
+FOV_RIM_PX = 3.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -180,7 +185,8 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
     background : float
         Relative amplitude of the low-frequency background.
     fov, fov_radius_frac : bool, float
-        Circular field of view of radius ``fov_radius_frac * size_px / 2``, black outside.
+        Circular field of view of radius ``fov_radius_frac * size_px / 2``, black outside,
+        fading to black over :data:`FOV_RIM_PX` inside that radius.
     text, guidewire, branch, inverted, table_edge : bool
         Burned-in text; a guidewire in the lumen; a side branch off the outside of the bend;
         bright vessels on a dark background; a straight attenuation step across the field.
@@ -199,7 +205,8 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
     truth : dict
         a_mm, delta_mm, theta_deg, turn, mm_per_px, heading_deg, start_px, tangent_px [T1, T2],
         center_px, outer_wall_radii_mm, fov_center_px, fov_radius_px, fov_entry_px (where the
-        centreline enters the field of view before S, or None), a_from_fov_entry_mm, the options.
+        centreline crosses the middle of the field of view's rim before S, or None),
+        a_from_fov_entry_mm, the options.
 
     Raises
     ------
@@ -314,7 +321,7 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
 
     if fov:
         rad = np.hypot(xx - fc[0], yy - fc[1])
-        vign = np.clip((fr - rad) / 3.0, 0.0, 1.0)
+        vign = np.clip((fr - rad) / FOV_RIM_PX, 0.0, 1.0)
         img = (img * vign).astype(np.uint8)
     if text:
         font = cv2.FONT_HERSHEY_SIMPLEX
@@ -327,13 +334,15 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
         cv2.putText(img, "L", (size_px - int(60 * sc), int(140 * sc)), font, 1.4 * sc, 255,
                     max(1, int(3 * sc)), cv2.LINE_AA)
 
-    # where the centreline enters the field of view before S (the stage's default start)
+    # where the centreline enters the field of view before S (the stage's default start): the
+    # middle of the rim, halfway up its ramp
     entry = None
     if fov:
         u1 = g["u1"]
         w = start - fc
         bq = float(w @ u1)
-        cq = float(w @ w) - fr * fr
+        r_mid = fr - 0.5 * FOV_RIM_PX
+        cq = float(w @ w) - r_mid * r_mid
         disc = bq * bq - cq
         if disc > 0 and cq < 0:
             tneg = -bq - math.sqrt(disc)  # backward from S
