@@ -24,7 +24,7 @@ A frame that fails is a row with status "error" and the message of the error, an
 that cannot be read (corrupt, truncated, no decoder; one row); the batch goes on. A row with
 status "ok" carries a message only when its reading carries a warning
 (:func:`coast_vision.walls.estimate_notes`, joined by "; "): its entry is a guess (no start
-point and the vessel runs out of the view along the exit straight;
+point and the vessel runs out of the view past the bend;
 :attr:`~coast_vision.walls.PathEstimate.entry_guessed`) or its bend runs off the view, so that
 theta is a lower bound (:attr:`~coast_vision.walls.PathEstimate.bend_cut`); ``summary.json``
 counts those rows per source (``entry_guessed``, ``bend_cut``).

@@ -85,7 +85,8 @@ Steps (one function each, in this order)
    the second's centre, then the second about the new first's (a short arc's first split can
    take in straight points and settle on a larger circle). A bend whose walls' arcs end at the
    edge of the view (the frame, the ROI or the field of view) on the vessel, with no exit
-   straight or only exits too short for a straight that run into that edge, is read but
+   straight or only exits too short for a straight that run into that edge (their points on
+   the walls' circles are then read as the bend's last, and no exit is seen), is read but
    flagged ``bend_cut``: its theta is where the view cuts it, a lower bound.
 
 When steps 3-8 cannot read the walls, they run again on the opacity blurred at each sigma of
@@ -322,9 +323,10 @@ class WallFit:
 
 
 #: What the CLI, the batch and the pipeline say when :attr:`PathEstimate.entry_guessed`.
-ENTRY_GUESSED_NOTE = ("no start point given and the vessel runs out of the view along the "
-                      "exit straight: which end the wire comes in at is a guess (the path may "
-                      "be reversed); give --start X,Y on the straight it comes in by")
+ENTRY_GUESSED_NOTE = ("no start point given and the vessel runs out of the view past the bend "
+                      "(along its exit straight, or in the bend itself when that runs off the "
+                      "view): which end the wire comes in at is a guess (the path may be "
+                      "reversed); give --start X,Y on the straight it comes in by")
 
 
 #: What the CLI, the batch and the pipeline say when :attr:`PathEstimate.bend_cut`.
@@ -391,11 +393,13 @@ class PathEstimate:
     exit_seen : bool
         True when theta came from an exit straight, False when from the arc's last point.
     entry_guessed : bool
-        True when no start point was given and the vessel runs out of the view along the exit
-        straight: at both straights (the frame cannot tell which end the wire comes in at), or
-        only there (the vessel begins inside the view behind the entry taken, but could not be
-        read from the other side). The entry taken may be the exit, which reverses the path
-        (turn, a and the start). Give ``start_px`` to choose.
+        True when no start point was given and the vessel runs out of the view beyond the bend
+        (along the exit straight, or along T2's tangent when no exit straight is seen, e.g. a
+        bend that runs off the view, ``bend_cut``): at both straights (the frame cannot tell
+        which end the wire comes in at), or only there (the vessel begins inside the view
+        behind the entry taken, but could not be read from the other side). The entry taken
+        may be the exit, which reverses the path (turn, a and the start). Give ``start_px`` to
+        choose.
     blur_sigma_px : float
         The blur the walls were read at: the settings' ``blur_sigma_px``, or one of their
         ``soft_edge_blur_px`` when the walls could not be read at it (soft edges).
@@ -2418,6 +2422,26 @@ def _on_vessel(px: np.ndarray, py: np.ndarray, valid: np.ndarray, opac: np.ndarr
     return float(np.mean(_sample(opac, px[:n], py[:n]) >= level))
 
 
+def _fold_short_exit(f: _Wall, cc: np.ndarray, t1: np.ndarray, thr: float) -> _Wall:
+    """The wall with its (short) exit's points that lie on its arc's circle (within ``thr``,
+    as the arc's own points do) taken as the bend's last points: the arc then ends at the
+    farthest of them (angle from the wall's tangent point ``t1`` about its centre ``cc``, in
+    the travel sense), and the wall has no exit."""
+    if f.exit is None:
+        return f
+    q = f.exit_pts
+    v = q - cc
+    on = np.abs(np.hypot(v[:, 0], v[:, 1]) - f.circle.radius) < thr
+    r0 = (t1 - cc) / max(float(np.linalg.norm(t1 - cc)), 1e-9)
+    s = 1.0 if f.arc_end_angle >= 0 else -1.0
+    ang = s * np.arctan2(r0[0] * v[:, 1] - r0[1] * v[:, 0], v @ r0)
+    end = max(abs(f.arc_end_angle), float(ang[on].max()) if on.any() else 0.0)
+    return replace(f, exit=None, exit_pts=np.zeros((0, 2)), arc_pts=np.vstack([f.arc_pts, q[on]]),
+                   arc_end_angle=s * end,
+                   beyond_px=max(0.0, f.beyond_px - (end - abs(f.arc_end_angle))
+                                 * f.circle.radius))
+
+
 class _ArcsDisagree(NoVesselFound):
     """The two walls' arcs are not concentric a vessel apart (see :func:`_combine`)."""
 
@@ -2613,8 +2637,9 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     elif all(f.exit is None or f.exit.n_points < settings.min_line_points for f in fits):
         # exits of fewer points than a straight needs (the short-exit reading of _split_wall)
         # that run into the view's edge: the bend's last few edges before it, as likely as an
-        # exit (IM6 frame 8: exits of 5 and 9 points at the ROI's edge gave theta 69 where
-        # the other frames' arcs end at 73-78 deg)
+        # exit (IM6 frame 8: exits of 5 and 9 points at the ROI's edge, on their walls' circles
+        # to 0.04-0.17 px, gave theta 69.1 +- 1.3 deg from their directions where the other
+        # frames' arcs end at 73-78 deg)
         steps = np.arange(1.0, max(near_px, 2.0), 1.0)
         bend_cut = True
         for f in fits:
@@ -2622,6 +2647,23 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
                 last = f.exit_pts[int(np.argmax(f.exit_pts @ u2))]
                 bend_cut &= _in_view_run(last[0] + steps * u2[0], last[1] + steps * u2[1],
                                          valid) < steps.size
+        if bend_cut:
+            # then they are read as the bend's last points, as such edges are on the frames
+            # where the arc takes them in: theta from the farthest of them on the wall's
+            # circle, with the arc end's std, and no exit seen (the exits' directions gave a
+            # lower bound with a line's std, 1.3 deg, and "exit seen" beside "cut before any
+            # exit straight"). Kept when the bend so read is cut by the view, as checked there
+            folded = [_fold_short_exit(f, cc, ft, settings.ransac_threshold_px)
+                      for f, cc, ft in zip(fits, cs, t1_walls, strict=True)]
+            try:
+                est = _combine(folded, opac=opac, valid=valid, offset=offset,
+                               mm_per_px=mm_per_px, start_px=start_px, width_px=width_px,
+                               edges_px=edges_px, settings=settings, gray=gray,
+                               gray_offset=gray_offset, fov_block=fov_block)
+            except NoVesselFound:
+                est = None
+            if est is not None and est.bend_cut and not est.exit_seen:
+                return est
 
     # with an exit straight seen, the same question where the wall points end: a short "exit"
     # at the end of a bend's wall edges fits a line as well as the arc (over the sqrt(2 R t)

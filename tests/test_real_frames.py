@@ -67,8 +67,13 @@ def test_im6_every_frame_and_delta_cv_within_one_percent():
     assert d.std(ddof=1) / d.mean() <= 0.01
     assert {e.turn for _, e, _ in rows} == {"left"}
     # the hook runs off the ROI's lower edge before it straightens out: theta is a lower bound,
-    # and every frame says so (frame 8 through its exits of 5 and 9 points at that edge)
-    assert all(e.bend_cut for _, e, _ in rows)
+    # and every frame says so, with no exit straight seen (frame 8's last 5 and 9 edge points
+    # at that edge, on the walls' circles, were read as short exits: theta 69.1 +- 1.3 deg
+    # from their directions, "exit seen" beside "cut before any exit straight"; as the bend's
+    # last points 75.9 +- 6.5, within the other frames' 73-78)
+    assert all(e.bend_cut and not e.exit_seen for _, e, _ in rows)
+    th = np.array([e.theta_deg for _, e, _ in rows])
+    assert th.min() > 72.0 and th.max() - th.min() < 6.0
 
 
 def test_a_whole_tree_phantom_frame_says_to_give_an_roi():

@@ -1108,15 +1108,16 @@ def test_short_exits_at_the_view_edge_say_theta_is_a_lower_bound():
     """A bend that runs off the field of view, whose last edges before the edge were read as
     short exit straights (12 and 10 points, fewer than a straight needs): theta 58.3 deg for
     83.3, which the exits' directions gave with nothing said. Exits that run into the view's
-    edge prove no end of the bend: the reading says theta is a lower bound. (A seeded scan of
-    such frames; the draw to the last digit, rounded it reads no exit.)"""
+    edge prove no end of the bend: the reading says theta is a lower bound, and reads those
+    edges as the bend's last points (no exit seen; 59.0 deg). (A seeded scan of such frames;
+    the draw to the last digit, rounded it reads no exit.)"""
     d = 4.963912052650761
     img, t = carm.render(a_mm=30, delta_mm=197.7100887469714, theta_deg=83.29814844379473,
                          turn="right", mm_per_px=0.3954888119824199, size_px=640, seed=5,
                          heading_deg=-90.0, start_px=(266.453888970889, 600),
                          require_in_view_mm=0, vessel_diameter_mm=d, wall_mm=0.3 * d)
     e = extract_path(img, mm_per_px=0.3954888119824199, start_px=t["start_px"])
-    assert e.exit_seen and 0 < max(w.n_exit_points for w in e.walls) < 20
+    assert not e.exit_seen and max(w.n_exit_points for w in e.walls) == 0
     assert e.bend_cut and e.theta_deg < t["theta_deg"] - 10
     assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
 
