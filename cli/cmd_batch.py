@@ -83,6 +83,12 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                     roi=roi_v,
                     overlays=not no_overlays, overlay_max_px=overlay_width,
                     overlay_format=overlay_format, plot=plot, progress=report)
+    # what was left out is a warning, not progress: said with --quiet too
+    skipped = res.summary.get("skipped_files") or []
+    for what in skipped[:10]:
+        progress(f"warning: skipped {what}")
+    if len(skipped) > 10:
+        progress(f"warning: skipped {len(skipped) - 10} more (summary.json lists them all)")
     if as_json:
         echo_json(res.to_dict())
         _fail_if_nothing_read(res, with_reason=True)

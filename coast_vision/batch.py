@@ -160,7 +160,9 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
     -------
     tasks : list of Task
     skipped : list of str
-        Files in folders that are not frames by their suffix (with the reason).
+        What was left out, with the reason: files in folders that are not frames by their
+        suffix, folders inside a folder given (not searched: give them as sources), and a file
+        given twice (read once).
 
     A file whose frames cannot be counted (corrupt, truncated, no decoder) is one task of all
     its frames: :func:`process_task` reads what it can and turns the first frame it cannot read
@@ -177,18 +179,33 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
 
     files: list[tuple[Path, str]] = []  # (path, the source given: a folder for its files)
     skipped: list[str] = []
+    seen: set[Path] = set()
+
+    def add(path: Path, series: str) -> None:
+        key = path.resolve()
+        if key in seen:
+            skipped.append(f"{path}: given twice; read once")
+            return
+        seen.add(key)
+        files.append((path, series))
+
     for src in sources:
         p = Path(src)
         if p.is_dir():
-            entries = sorted((e for e in p.iterdir() if e.is_file() and not e.name.startswith(".")),
+            entries = sorted((e for e in p.iterdir() if not e.name.startswith(".")),
                              key=lambda e: _natural_key(e.name))
             for e in entries:
-                if e.suffix.lower() in _IMAGE_SUFFIXES:
-                    files.append((e, str(p)))
+                if e.is_dir():
+                    skipped.append(f"{e}: a folder inside {p}, not searched; give it as a "
+                                   "source to include it")
+                elif not e.is_file():
+                    continue
+                elif e.suffix.lower() in _IMAGE_SUFFIXES:
+                    add(e, str(p))
                 else:
                     skipped.append(f"{e}: not an image or DICOM file")
         elif p.exists():
-            files.append((p, str(p)))
+            add(p, str(p))
         else:
             raise FrameReadError(f"{p}: no such file or folder")
     tasks: list[Task] = []
@@ -680,8 +697,11 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
         smap = dict(settings)
     tasks, skipped = expand_sources(sources, chunk_frames=chunk_frames)
     if not tasks:
-        raise CoastError(f"no frames in {', '.join(map(str, sources))}"
-                         + (f" ({len(skipped)} files skipped)" if skipped else ""))
+        why = ""
+        if skipped:
+            more = f"; and {len(skipped) - 3} more" if len(skipped) > 3 else ""
+            why = f" (left out: {'; '.join(skipped[:3])}{more})"
+        raise CoastError(f"no frames in {', '.join(map(str, sources))}{why}")
     total = sum(len(t.frames) if t.frames else 1 for t in tasks)
     out = Path(out_dir)
     tmp = _prepare_out(out, sources)

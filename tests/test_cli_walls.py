@@ -297,6 +297,24 @@ def test_batch_cli_errors(tmp_path):
     r = run("batch", SEED, "--mm-per-px", "0.35", "--out", tmp_path / "o", "--scheduler",
             "garbage")
     assert r.exit_code == 1 and "cannot reach the Dask scheduler" in r.stderr
+    # what was left out is said, and a file given twice is read once
+    d = tmp_path / "mixd"
+    (d / "deeper").mkdir(parents=True)
+    (d / "deeper" / "f.png").write_bytes(SEED.read_bytes())
+    (d / "f.png").write_bytes(SEED.read_bytes())
+    (d / "notes.txt").write_text("x")
+    r = run("batch", d, d / "f.png", "--mm-per-px", "0.35", "--out", tmp_path / "o", "--quiet")
+    assert r.exit_code == 0 and r.stdout.startswith("1 frame, 1 ok")
+    for said in ("deeper: a folder inside", "notes.txt: not an image", "f.png: given twice"):
+        assert f"warning: skipped {d}" in r.stderr and said in r.stderr
+    r = run("batch", d / "deeper" / "..", "--mm-per-px", "0.35", "--out", tmp_path / "o2")
+    assert r.exit_code == 0  # the same folder by another name
+    r = run("batch", tmp_path / "mixd" / "deeper" / "f.png", tmp_path / "mixd" / "f.png",
+            "--mm-per-px", "0.35", "--out", tmp_path / "o3", "--quiet")
+    assert r.exit_code == 0 and r.stdout.startswith("2 frames, 2 ok")
+    (tmp_path / "only_sub" / "inner").mkdir(parents=True)
+    r = run("batch", tmp_path / "only_sub", "--out", tmp_path / "o4")
+    assert r.exit_code == 1 and "no frames in" in r.stderr and "inner: a folder inside" in r.stderr
     # every frame failing without overlays: the message does not point at overlays/
     r = run("batch", sample_path("carm", "empty_fov.png"), "--mm-per-px", "0.3", "--out",
             tmp_path / "o", "--no-overlays", "--quiet")
