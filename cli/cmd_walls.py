@@ -98,8 +98,8 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     rows = [
         ("source", f"{fr.source}  frame {fr.index}"),
         ("mm/px", f"{fr.mm_per_px:.4f} (from {fr.mm_per_px_source})"),
-        ("a", f"{_fmt(est.a_mm)} +- {_fmt(est.a_std_mm)} mm  (start {est.start_source} at "
-              f"{est.start_px[0]:.1f},{est.start_px[1]:.1f} px)"),
+        ("a", f"{_fmt(est.a_mm)} +- {_fmt(est.a_std_mm)} mm  (start {est.start_source}, on "
+              f"the centreline at {est.start_px[0]:.1f},{est.start_px[1]:.1f} px)"),
         ("delta", f"{_fmt(est.delta_mm)} +- {_fmt(est.delta_std_mm)} mm"),
         ("theta", f"{_fmt(est.theta_deg)} +- {_fmt(est.theta_std_deg)} deg"
                   + ("  (at least: the bend runs off the view)" if est.bend_cut else "")),

@@ -898,8 +898,9 @@ class _ImageReader(_Reader):
         else:
             img = None
             name = str(self.path)
-            if name.isascii():  # OpenCV opens the file itself (not every platform takes
-                # other paths): 0.2 ms less per 1024 px PNG than reading the bytes first
+            by_name = name.isascii()
+            if by_name:  # OpenCV opens the file itself (not every platform takes other
+                # paths): 0.2 ms less per 1024 px PNG than reading the bytes first
                 with _quiet_opencv():
                     img = cv2.imread(name, cv2.IMREAD_UNCHANGED)
             if img is not None:
@@ -910,8 +911,10 @@ class _ImageReader(_Reader):
                 raise FrameReadError(f"{self.path}: cannot read: {exc.strerror or exc}") from exc
             if not data:
                 raise FrameReadError(f"{self.path}: the file is empty (0 bytes)")
-            with _quiet_opencv():
-                img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+            if not by_name:  # (decoding the same bytes again would fail again, and libpng
+                # prints its error on stderr once more)
+                with _quiet_opencv():
+                    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
             if img is None:
                 raise FrameReadError(
                     f"{self.path}: cannot read: {_image_decode_reason(self.path, data)}"

@@ -763,9 +763,12 @@ def _background(small, f, fov_s, *, mm_per_px, settings):
     """
     import cv2
 
-    if cv2.countNonZero(fov_s) * f * f < 100:
-        raise NoVesselFound("no field of view: the frame is (nearly) all black or text; check "
-                            "the frame and --roi")
+    n_fov = cv2.countNonZero(fov_s) * f * f
+    if n_fov < 100:
+        h, w = small.shape[0] * f, small.shape[1] * f
+        raise NoVesselFound(f"no field of view: {n_fov} px of the {w}x{h} px frame lie in one "
+                            "(100 needed): the frame is (nearly) all black or text, or too "
+                            "small; check the frame and --roi")
     # percentiles of the field's pixels below the text level (all of them if none is)
     hist = _masked_hist(small, fov_s)
     below = hist.copy()

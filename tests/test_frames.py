@@ -683,6 +683,20 @@ def test_truncated_png(tmp_path):
         probe(tmp_path / "t.png")
 
 
+def test_a_corrupt_png_is_decoded_once(tmp_path, capfd):
+    """A PNG whose pixel data are damaged: one message from libpng on stderr (it printed two:
+    the file was decoded by name and then its bytes again, to the same end), and the error."""
+    cv2.imwrite(str(tmp_path / "c.png"), stack(1)[0])
+    data = bytearray((tmp_path / "c.png").read_bytes())
+    i = data.index(b"IDAT") + 40
+    data[i:i + 200] = bytes(200)  # zeros inside the compressed rows
+    (tmp_path / "c.png").write_bytes(bytes(data))
+    capfd.readouterr()
+    with pytest.raises(FrameReadError, match=r"c\.png: cannot read"):
+        list(read_frames(tmp_path / "c.png"))
+    assert capfd.readouterr().err.count("libpng error") <= 1
+
+
 def test_truncated_dicom_yields_complete_frames_then_fails(tmp_path):
     px = stack(4)
     path = make_dicom(tmp_path / "tr.dcm", px)

@@ -78,6 +78,12 @@ def test_default_start_is_where_the_centreline_enters_the_fov(name):
     assert abs(e.a_mm - t["a_from_fov_entry_mm"]) < 3.0 * e.a_std_mm
 
 
+def test_a_tiny_flat_frame_says_it_is_too_small():
+    """An 8x8 gray frame (no black anywhere) was said to be 'all black or text'."""
+    with pytest.raises(NoVesselFound, match=r"64 px of the 8x8 px frame.*or too small"):
+        extract_path(np.full((8, 8), 128, np.uint8), mm_per_px=0.35)
+
+
 def test_fov_rim_is_the_middle_of_the_ramp_and_none_without_one():
     """_fov_rim on a synthetic field: black beyond radius R, a linear ramp over 3 px inside it,
     noise; the crossing is found at R - 1.5 along a line at any angle to the rim. A line that
