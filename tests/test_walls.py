@@ -65,11 +65,13 @@ def test_seed_path_is_the_seeds_path():
     json.dumps(d)  # plain types only
 
 
-@pytest.mark.parametrize("name", ["seed_path", "branch", "inverted", "noisy_table"])
+@pytest.mark.parametrize("name", ["seed_path", "branch", "inverted", "noisy_table",
+                                  "right_wire", "dicom_path"])
 def test_default_start_is_where_the_centreline_enters_the_fov(name):
     """The entry at the middle of the field of view's rim, to a fraction of a pixel (it was the
     field mask's edge, on its 4 px grid: 1-4 px off, noisy_table's a 1.6 mm short against a
-    stated 0.1 mm), and a within its stated error."""
+    stated 0.1 mm), and a within its stated error. right_wire and dicom_path start outside
+    the field: the entry lies after S (their truth had none)."""
     img, t = _load(name)
     e = extract_path(img, mm_per_px=t["mm_per_px"])
     assert e.start_source == "fov_entry"

@@ -334,9 +334,11 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
         cv2.putText(img, "L", (size_px - int(60 * sc), int(140 * sc)), font, 1.4 * sc, 255,
                     max(1, int(3 * sc)), cv2.LINE_AA)
 
-    # where the centreline enters the field of view before S (the stage's default start): the
-    # middle of the rim, halfway up its ramp
+    # where the centreline enters the field of view on the straight (the stage's default
+    # start): the middle of the rim, halfway up its ramp. Before S when S is in the field (if
+    # the vessel reaches back that far), after it when S lies outside (before T1)
     entry = None
+    t_entry = 0.0  # along the straight from S (negative: before it)
     if fov:
         u1 = g["u1"]
         w = start - fc
@@ -344,10 +346,10 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
         r_mid = fr - 0.5 * FOV_RIM_PX
         cq = float(w @ w) - r_mid * r_mid
         disc = bq * bq - cq
-        if disc > 0 and cq < 0:
-            tneg = -bq - math.sqrt(disc)  # backward from S
-            if -tneg <= lead_px:
-                entry = (start + tneg * u1).tolist()
+        if disc > 0:
+            t_entry = -bq - math.sqrt(disc)  # the first crossing along the travel
+            if (cq < 0 and -t_entry <= lead_px) or (cq >= 0 and 0.0 <= t_entry < a_mm / s):
+                entry = (start + t_entry * u1).tolist()
     truth = {
         "a_mm": float(a_mm), "delta_mm": float(delta_mm), "theta_deg": float(theta_deg),
         "turn": turn, "mm_per_px": s, "heading_deg": float(heading_deg),
@@ -358,8 +360,7 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
         "vessel_diameter_mm": vessel_diameter_mm, "wall_mm": wall_mm,
         "fov_center_px": fc.tolist(), "fov_radius_px": fr if fov else None,
         "fov_entry_px": entry,
-        "a_from_fov_entry_mm": (None if entry is None else
-                                float(a_mm + np.linalg.norm(start - np.array(entry)) * s)),
+        "a_from_fov_entry_mm": None if entry is None else float(a_mm - t_entry * s),
         "exit_mm": exit_mm, "seed": int(seed), "size_px": int(size_px),
         "options": {"photons": photons, "blur_px": blur_px, "background": background,
                     "fov": fov, "text": text, "guidewire": guidewire, "branch": branch,
