@@ -364,7 +364,7 @@ def test_batch_overlays_draw_on_a_frame_of_fewer_gray_levels(folder, tmp_path):
     assert frame.mean() > 0.5
     assert (ov[frame] == b64[frame]).all(axis=1).mean() > 0.99
     edge = (full == _EDGE).all(axis=2)  # a drawn colour stays as drawn
-    assert edge.sum() > 50 and (ov[edge] == _EDGE).all()
+    assert edge.sum() > 20 and (ov[edge] == _EDGE).all()
 
 
 def test_dask_local_cluster(folder, tmp_path):

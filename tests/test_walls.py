@@ -1682,3 +1682,48 @@ def test_a_start_point_on_a_straight_that_was_not_found_is_an_error():
                          vessel_diameter_mm=12.022118304008735, wall_mm=0.9903038736925054,
                          require_in_view_mm=10.0)
     _reads_right_or_raises(img, t, a_tol=2.5)
+
+
+def test_overlay_centreline_arc_passes_through_the_tangent_points():
+    """The centreline's arc is drawn through T1 and T2 even where they lie off delta from the
+    centre (on IM6 and IM8 by a pixel: an arc of radius delta stepped at both)."""
+    import dataclasses
+
+    from coast_vision.plots.walls import _CENTRE, render_overlay
+
+    img, t = _load("seed_path")
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    off = dataclasses.replace(e, delta_mm=e.delta_mm + 3.0 * e.mm_per_px)  # 3 px too large
+    ov = render_overlay(img, off, min_size_px=0)  # k = 1
+    magenta = np.all(np.abs(ov.astype(int) - _CENTRE) < 60, axis=2)
+    ys, xs = np.nonzero(magenta)
+    c = np.array(off.center_px)
+    ang = np.arctan2(ys - c[1], xs - c[0])
+    rad = np.hypot(xs - c[0], ys - c[1])
+    t1, t2 = (np.array(p_) for p_ in off.tangent_px)
+    a1, a2 = (math.atan2(p_[1] - c[1], p_[0] - c[0]) for p_ in (t1, t2))
+    span = (a2 - a1 + math.pi) % (2 * math.pi) - math.pi
+    for a_end, r_end, sgn in ((a1, np.linalg.norm(t1 - c), 1.0),
+                              (a2, np.linalg.norm(t2 - c), -1.0)):
+        # the arc's pixels in the tenth of its sweep next to this end (the straight ends at T1
+        # and the exit arrow starts at T2: neither reaches in there)
+        rel = ((ang - a_end + math.pi) % (2 * math.pi) - math.pi) * sgn * np.sign(span)
+        near = (rel > 0.02 * abs(span)) & (rel < 0.1 * abs(span))
+        assert near.sum() > 5
+        assert abs(np.median(rad[near]) - r_end) < 0.7
+        assert abs(np.median(rad[near]) - off.delta_mm / off.mm_per_px) > 2.0
+
+
+def test_legends_fit_small_overlays_and_colours_mean_one_thing():
+    """The legend sized by its longest label (a fixed width cut "box analysed" at 320 px);
+    the plan overlay's colours are none of the walls overlay's."""
+    from coast_vision.plots import planner as PL
+    from coast_vision.plots import walls as PW
+
+    img = np.zeros((320, 320, 3), np.uint8)
+    labels = ["edges", "outer-wall test", "walls chosen", "arcs fitted", "box analysed"]
+    PW._legend(img, labels, [(255, 255, 255)] * len(labels), PW._text_scale(img))
+    ys, xs = np.nonzero(img.max(axis=2) > 0)
+    assert xs.size and xs.max() < 319 and xs.min() > 160 and ys.max() < 320
+    walls = {PW._EDGE, PW._ARC_PTS, PW._LINE_PTS, PW._EXIT_PTS, PW._FIT, PW._CENTRE, PW._ROI}
+    assert not walls & {PL._PLANNED, PL._CONFORMING, PL._FREE}

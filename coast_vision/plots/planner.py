@@ -15,6 +15,11 @@ import numpy as np
 
 from ..io import save_figure_atomic, write_image_atomic
 
+# the plan overlay's colours (BGR), none of the walls overlay's (coast_vision.plots.walls)
+_PLANNED = (255, 255, 0)  # cyan: the planned centreline and its start
+_CONFORMING = (255, 255, 255)  # white: the tip's trajectory in the vessel
+_FREE = (255, 60, 150)  # violet: the tip in free space
+
 __all__ = ["plot_plan", "draw_plan_on_frame"]
 
 PHASE_COLORS = {
@@ -262,13 +267,15 @@ def draw_plan_on_frame(
     s = np.linspace(0, plan.path.length_mm, 300)
     x, y, _ = plan.path.sample(s)
     pts = to_px(x, y)
-    legend = [("planned centreline", (0, 220, 255))]
+    # colours the walls overlay under it does not use (blue, green, yellow, orange, red,
+    # magenta, gray there): one meaning per colour in the two legends
+    legend = [("planned centreline", _PLANNED)]
     cv2.polylines(
-        out, [np.round(pts).astype(np.int32)], False, (0, 220, 255), 2 * scale, cv2.LINE_AA
+        out, [np.round(pts).astype(np.int32)], False, _PLANNED, 2 * scale, cv2.LINE_AA
     )
     styles = {
-        "conforming": ((255, 140, 40), 2 * scale, "tip, conforming"),
-        "free": ((60, 60, 235), 1 * scale, "tip, free space"),
+        "conforming": (_CONFORMING, 2 * scale, "tip, conforming"),
+        "free": (_FREE, 1 * scale, "tip, free space"),
     }
     for body in ("conforming", "free"):
         if sims is None or body not in sims:
@@ -281,9 +288,9 @@ def draw_plan_on_frame(
         cv2.circle(out, end, 4 * scale, color, -1, cv2.LINE_AA)
         legend.append((f"{label} (max {sim.max_deviation_mm:.2f} mm)", color))
     sx, sy = (int(round((v + 0.5) * px_scale - 0.5)) for v in start_px)
-    cv2.circle(out, (sx, sy), 5 * scale, (0, 255, 0), -1, cv2.LINE_AA)
-    legend.append(("start", (0, 255, 0)))
-    legend.append((f"plan: {plan.n} rows, {plan.duration_s:.1f} s", (255, 255, 255)))
+    cv2.circle(out, (sx, sy), 5 * scale, _PLANNED, -1, cv2.LINE_AA)
+    legend.append(("start", _PLANNED))
+    legend.append((f"plan: {plan.n} rows, {plan.duration_s:.1f} s", None))  # no swatch
     # legend in the lower-left corner (the walls overlay keeps its legend lower right and its
     # numbers upper left), above a burned-in text line
     font, fs, th = cv2.FONT_HERSHEY_SIMPLEX, 0.4 * scale, max(1, scale)
@@ -297,7 +304,9 @@ def draw_plan_on_frame(
     box[:] = (0.3 * box).astype(np.uint8)
     for i, (text, color) in enumerate(legend):
         yy = y0 + i * line_h + 12 * scale
-        cv2.line(out, (x0, yy - 4 * scale), (x0 + 18 * scale, yy - 4 * scale), color, 3 * scale)
+        if color is not None:
+            cv2.line(out, (x0, yy - 4 * scale), (x0 + 18 * scale, yy - 4 * scale), color,
+                     3 * scale)
         cv2.putText(out, text, (x0 + 24 * scale, yy), font, fs, (255, 255, 255), th, cv2.LINE_AA)
     if dest is not None:
         write_image_atomic(dest, out)

@@ -84,9 +84,16 @@ def _base(image: np.ndarray, min_size_px: int, max_size_px: int = 0,
     return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), k
 
 
+#: Overlays narrower than this (the batch's 320 px quick looks) get the compact text: the
+#: numbers on three short lines at a font that stays readable, labels and legend to match
+COMPACT_BELOW_PX = 480
+
+
 def _text_scale(img: np.ndarray) -> float:
-    """The OpenCV font scale of the overlay's text block for its width (the legend: 0.8 of it)."""
-    return img.shape[1] / 2200.0 + 0.1
+    """The OpenCV font scale of the overlay's text block for its width (the legend: 0.8 of it);
+    at least 0.32 (7 px letters) on a compact overlay, whose lines are short enough for it."""
+    sc = img.shape[1] / 2200.0 + 0.1
+    return max(sc, 0.32) if img.shape[1] < COMPACT_BELOW_PX else sc
 
 
 def _pts(p: np.ndarray, k: int) -> np.ndarray:
@@ -147,14 +154,19 @@ def _text_block(img: np.ndarray, lines: list[str], org: tuple[int, int], scale: 
     x0, y0 = max(0, x - 6), max(0, y - lh + 2)
     x1, y1 = min(img.shape[1], x + wmax + 8), min(img.shape[0], y + lh * (len(lines) - 1) + 10)
     roi = img[y0:y1, x0:x1]
-    roi[:] = cv2.convertScaleAbs(roi, alpha=0.35)  # translucent backing: the frame shows
+    # a dark backing, the frame faintly through it (at 0.35 the frame's own burned-in text
+    # showed through the title line)
+    roi[:] = cv2.convertScaleAbs(roi, alpha=0.15)
     for i, t in enumerate(lines):
         cv2.putText(img, t, (x, y + i * lh), font, scale, color, th, cv2.LINE_AA)
 
 
 def _arc_points(c, r, a0, a1, n=200) -> np.ndarray:
+    """Points of the arc about ``c`` from angle ``a0`` to ``a1``; ``r`` a radius, or a pair of
+    radii at the two ends (interpolated linearly in between)."""
     t = np.linspace(a0, a1, n)
-    return np.column_stack([c[0] + r * np.cos(t), c[1] + r * np.sin(t)])
+    rr = np.linspace(r[0], r[1], n) if isinstance(r, tuple) else r
+    return np.column_stack([c[0] + rr * np.cos(t), c[1] + rr * np.sin(t)])
 
 
 def _angle(c, p) -> float:
@@ -248,7 +260,9 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     cv2.polylines(img, [_pts(np.array([sp, t1]), k)], False, _CENTRE, lw + 1, cv2.LINE_AA,
                   shift=4)
     a0, a1 = _sweep(c, t1, t2, e.turn)
-    r = e.delta_mm / s
+    # through T1 and T2: on real frames they lie up to a pixel off delta (the walls' mean
+    # radius) from the centre, and an arc of radius delta stepped at both (IM6, IM8)
+    r = (float(np.linalg.norm(t1 - c)), float(np.linalg.norm(t2 - c)))
     cv2.polylines(img, [_pts(_arc_points(c, r, a0, a1), k)], False, _CENTRE, lw + 1,
                   cv2.LINE_AA, shift=4)
     sgn = 1.0 if e.turn == "right" else -1.0
@@ -256,43 +270,61 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     u2 = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]]) @ u1
     cv2.arrowedLine(img, tuple(_pts(t2, k)[0, 0]), tuple(_pts(t2 + u2 * 12.0 / s, k)[0, 0]),
                     _CENTRE, lw + 1, cv2.LINE_AA, shift=4, tipLength=0.25)
+    compact = img.shape[1] < COMPACT_BELOW_PX
     for p, col, lab in ((sp, (255, 255, 255), "S"), (t1, (0, 255, 255), "T1"),
                         (t2, (0, 255, 255), "T2")):
         q = tuple(int(v) for v in np.rint((p + 0.5) * k - 0.5))
-        rad = int(round(4 + 2 * k))
-        cv2.circle(img, q, rad, col, 2, cv2.LINE_AA)
-        cv2.putText(img, lab, (q[0] + 4 + rad, q[1] - 6), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.6, col, 2, cv2.LINE_AA)
+        rad = 3 if compact else int(round(4 + 2 * k))
+        cv2.circle(img, q, rad, col, 1 if compact else 2, cv2.LINE_AA)
+        cv2.putText(img, lab, (q[0] + 2 + rad, q[1] - 3), cv2.FONT_HERSHEY_SIMPLEX,
+                    sc if compact else 0.6, col, 1 if compact else 2, cv2.LINE_AA)
     cut = getattr(e, "bend_cut", False)  # theta a lower bound
     lines = [] if title is None else [title]
-    lines += [
-        f"a     = {e.a_mm:7.2f} +- {e.a_std_mm:.2f} mm  (start: {e.start_source}"
-        + (", a guess: give --start)" if e.entry_guessed else ")"),
-        f"delta = {e.delta_mm:7.2f} +- {e.delta_std_mm:.2f} mm",
-        f"theta {'>' if cut else '='} {e.theta_deg:7.2f} +- {e.theta_std_deg:.2f} deg, "
-        f"turn {e.turn}" + ("  (the bend runs off the view)" if cut else ""),
-        f"walls R = {', '.join(f'{w.radius_mm:.1f}' for w in e.walls)} mm, "
-        f"width {e.width_mm:.1f} mm, {e.mm_per_px:.4g} mm/px, blur {e.blur_sigma_px:g} px"
-        + (f", vessel fraction {e.vessel_fraction:g}"
-           if getattr(e, "vessel_fraction", _VF) != _VF else ""),
-    ]
+    if compact:  # the numbers only, short enough for a readable font (the rest: results.csv)
+        lines += [
+            f"a {e.a_mm:.2f} +- {e.a_std_mm:.2f} mm" + (" (entry a guess)" if e.entry_guessed
+                                                        else ""),
+            f"delta {e.delta_mm:.2f} +- {e.delta_std_mm:.2f} mm",
+            f"theta {'>' if cut else '='} {e.theta_deg:.2f} +- {e.theta_std_deg:.2f} deg "
+            f"{e.turn}",
+        ]
+    else:
+        lines += [
+            f"a     = {e.a_mm:7.2f} +- {e.a_std_mm:.2f} mm  (start: {e.start_source}"
+            + (", a guess: give --start)" if e.entry_guessed else ")"),
+            f"delta = {e.delta_mm:7.2f} +- {e.delta_std_mm:.2f} mm",
+            f"theta {'>' if cut else '='} {e.theta_deg:7.2f} +- {e.theta_std_deg:.2f} deg, "
+            f"turn {e.turn}" + ("  (the bend runs off the view)" if cut else ""),
+            f"walls R = {', '.join(f'{w.radius_mm:.1f}' for w in e.walls)} mm, "
+            f"width {e.width_mm:.1f} mm, {e.mm_per_px:.4g} mm/px, blur {e.blur_sigma_px:g} px"
+            + (f", vessel fraction {e.vessel_fraction:g}"
+               if getattr(e, "vessel_fraction", _VF) != _VF else ""),
+        ]
     _text_block(img, lines, (12, int(30 * sc / 0.8)), sc)
-    _legend(img, ["edges", "arc pts", "line pts", "fits", "centreline"] + (["roi"] if roi else []),
-            [_EDGE, _ARC_PTS, _LINE_PTS, _FIT, _CENTRE] + ([_ROI] if roi else []), sc)
+    keys = [("edges", _EDGE), ("arc pts", _ARC_PTS), ("line pts", _LINE_PTS)]
+    if any(len(w.exit_points_px) for w in e.walls):
+        keys.append(("exit pts", _EXIT_PTS))
+    keys += [("fits", _FIT), ("centreline", _CENTRE)] + ([("roi", _ROI)] if roi else [])
+    _legend(img, [t for t, _ in keys], [c for _, c in keys], sc)
     return img
 
 
 def _legend(img: np.ndarray, labels: list[str], colors: list, sc: float) -> None:
-    """A colour key in the bottom right corner."""
+    """A colour key in the bottom right corner, as wide as its longest label (a fixed width
+    clipped "box analysed" on the batch's small failure overlays)."""
     import cv2
 
-    y = img.shape[0] - int(22 * sc / 0.6) * len(labels)
-    x = img.shape[1] - int(150 * sc / 0.6)
+    font, fs = cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc
+    u = sc / 0.6  # the layout's unit: 1 at the font scale it was drawn for
+    step = max(int(22 * u), 9)
+    sw, gap = max(int(28 * u), 8), max(int(6 * u), 3)
+    tw = max(cv2.getTextSize(t, font, fs, 1)[0][0] for t in labels)
+    x = max(0, img.shape[1] - tw - sw - gap - max(int(8 * u), 3))
+    y = img.shape[0] - step * len(labels)
     for i, (t, col) in enumerate(zip(labels, colors, strict=True)):
-        yy = y + i * int(22 * sc / 0.6)
-        cv2.line(img, (x, yy - 5), (x + 28, yy - 5), col, 3)
-        cv2.putText(img, t, (x + 34, yy), cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, (255, 255, 255),
-                    1, cv2.LINE_AA)
+        yy = y + i * step + step // 2
+        cv2.line(img, (x, yy - step // 4), (x + sw, yy - step // 4), col, max(2, int(3 * u)))
+        cv2.putText(img, t, (x + sw + gap, yy), font, fs, (255, 255, 255), 1, cv2.LINE_AA)
 
 
 def _box(img: np.ndarray, box, k: float) -> None:
