@@ -83,6 +83,11 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                     roi=roi_v,
                     overlays=not no_overlays, overlay_max_px=overlay_width,
                     overlay_format=overlay_format, plot=plot, progress=report)
+    over = [r for r in res.rows if "overrides the file's" in r.message]
+    if over:
+        progress(f"warning: --mm-per-px {mm_per_px:g} overrode the spacing of "
+                 f"{_count(len(over), 'frame')} whose files carry their own (first: "
+                 f"{over[0].source}); each row's message says which")
     # what was left out is a warning, not progress: said with --quiet too
     skipped = res.summary.get("skipped_files") or []
     for what in skipped[:10]:

@@ -329,8 +329,10 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     suffix = "." + str(config.get("overlay_format", "png"))
     done: set[int] = set()
     try:
-        frames_iter = read_frames(task.source, frames=list(task.frames) if task.frames else None,
-                                  mm_per_px=config.get("mm_per_px"))
+        # read with the file's own spacing, so that a --mm-per-px that overrides a different one
+        # can be said on the row (a folder of PNGs with a DICOM among them)
+        given = config.get("mm_per_px")
+        frames_iter = read_frames(task.source, frames=list(task.frames) if task.frames else None)
         for fr in frames_iter:
             done.add(fr.index)
             stem = task.overlay_base or Path(task.source).stem
@@ -338,7 +340,11 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                        .with_suffix(suffix))
             ov = f"overlays/{name}" if out_dir else ""
             title = f"{Path(fr.source).name} #{fr.index}"
-            mm = fr.mm_per_px
+            own = fr.mm_per_px
+            mm = given or own
+            override = (f"--mm-per-px {given:g} overrides the file's {own:g} mm/px (its "
+                        f"{fr.mm_per_px_source})"
+                        if given and own and abs(given / own - 1.0) > 0.01 else "")
             try:
                 if not mm:
                     raise CoastError(f"{fr.source}: no pixel spacing in the file; give "
@@ -346,7 +352,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                 est = extract_path(fr.image, mm_per_px=mm, start_px=config.get("start_px"),
                                    roi=config.get("roi"), settings=settings)
             except (CoastError, ValueError) as exc:
-                rows.append(_nan_row(task.label, fr.index, mm, str(exc), ov))
+                rows.append(_nan_row(task.label, fr.index, mm,
+                                     "; ".join(m for m in (str(exc), override) if m), ov))
                 if out_dir:
                     _write_overlay(Path(out_dir) / name,
                                    render_failure(fr.image, str(exc), title=title,
@@ -356,7 +363,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                 continue
             rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
                                  est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
-                                 mm, "ok", "; ".join(estimate_notes(est)), ov,
+                                 mm, "ok", "; ".join(n for n in (*estimate_notes(est),
+                                                                 override) if n), ov,
                                  est.blur_sigma_px, est.vessel_fraction))
             if out_dir:
                 img = render_overlay(fr.image, est, title=title,

@@ -297,6 +297,14 @@ def test_batch_cli_errors(tmp_path):
     r = run("batch", SEED, "--mm-per-px", "0.35", "--out", tmp_path / "o", "--scheduler",
             "garbage")
     assert r.exit_code == 1 and "cannot reach the Dask scheduler" in r.stderr
+    # a --mm-per-px that overrides a file's own different spacing is said, on the row and once
+    r = run("batch", sample_path("carm", "dicom_path.dcm"), SEED, "--mm-per-px", "0.35",
+            "--out", tmp_path / "sp", "--quiet")
+    assert r.exit_code == 0
+    assert "overrode the spacing of 1 frame whose files carry their own" in r.stderr
+    rows = list(csv.DictReader((tmp_path / "sp" / "results.csv").open()))
+    assert "--mm-per-px 0.35 overrides the file's 0.3 mm/px" in rows[0]["message"]
+    assert "overrides" not in rows[1]["message"]  # the PNG has none of its own
     # what was left out is said, and a file given twice is read once
     d = tmp_path / "mixd"
     (d / "deeper").mkdir(parents=True)
