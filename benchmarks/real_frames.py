@@ -77,7 +77,7 @@ def write_overlay(path: Path, frame, roi, estimate) -> None:
 
     from coast_vision.frames import to_uint8
     from coast_vision.io import write_image_atomic
-    from coast_vision.plots.walls import _text_block, render_overlay
+    from coast_vision.plots.walls import render_overlay
 
     g = to_uint8(frame.image)
     left = cv2.cvtColor(g, cv2.COLOR_GRAY2BGR)
@@ -92,29 +92,11 @@ def write_overlay(path: Path, frame, roi, estimate) -> None:
         1,
         cv2.LINE_AA,
     )
-    x0, y0, x1, y1 = roi
-    crop = frame.image[y0:y1, x0:x1]
-    # the estimate is in full-frame coordinates: draw it on the full frame (x4), then crop; the
-    # crop is the ROI, so its rectangle (on the crop's border, its label over the text) is left
-    # to the left panel
-    full = render_overlay(frame.image, dataclasses.replace(estimate, roi_px=None),
-                          min_size_px=4 * frame.image.shape[1])
-    k = full.shape[1] // frame.image.shape[1]
-    right = np.ascontiguousarray(full[y0 * k : y1 * k, x0 * k : x1 * k])
-    right = cv2.resize(
-        right, (512, int(round(512 * crop.shape[0] / crop.shape[1]))), interpolation=cv2.INTER_AREA
-    )
-    e = estimate
-    lines = [
-        f"{Path(frame.source).stem} frame {frame.index}, ROI {roi}",
-        f"delta = {e.delta_mm:.2f} +- {e.delta_std_mm:.2f} mm",
-        f"theta {'>' if e.bend_cut else '='} {e.theta_deg:.1f} +- {e.theta_std_deg:.1f} deg, "
-        f"{e.turn}" + (" (runs off the ROI)" if e.bend_cut else ""),
-        f"a = {e.a_mm:.2f} +- {e.a_std_mm:.2f} mm",
-    ]
-    # the overlay's own translucent backing (a thick black copy of the text under it is wider
-    # than the text in OpenCV 5's font, whose advance grows with the thickness)
-    _text_block(right, lines, (8, 20), 0.5)
+    # the stage's own overlay of the ROI (render_overlay's zoom: its text, flags and legend);
+    # the ROI's rectangle is the crop's border, so it is left to the left panel
+    right = render_overlay(frame.image, dataclasses.replace(estimate, roi_px=None),
+                           zoom_px=roi, min_size_px=512,
+                           title=f"{Path(frame.source).stem} frame {frame.index}, ROI {roi}")
     h = max(left.shape[0], right.shape[0])
     pad = lambda im: cv2.copyMakeBorder(im, 0, h - im.shape[0], 0, 0, cv2.BORDER_CONSTANT)  # noqa: E731
     write_image_atomic(path, np.hstack([pad(left), pad(right)]))

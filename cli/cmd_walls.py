@@ -80,10 +80,13 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
                 click.echo(f"warning: {w.message}", err=True)
     title = _frame_title(fr)  # of the overlay, as estimate_path's failure overlay
     if overlay:
-        from coast_vision.plots.walls import save_overlay
+        from coast_vision.plots.walls import save_overlay, zoom_box
 
+        # with an ROI, the overlay shows it (and a margin) scaled up: on the whole frame a
+        # small ROI's walls and fits had no room beside the labels
+        zoom = zoom_box(est.roi_px, fr.image.shape) if est.roi_px is not None else None
         try:
-            save_overlay(overlay, fr.image, est, title=title)
+            save_overlay(overlay, fr.image, est, title=title, zoom_px=zoom)
         except (OSError, ValueError) as exc:
             raise CoastError(f"cannot write the overlay {overlay}: {exc}") from exc
     from coast_vision.walls import estimate_notes

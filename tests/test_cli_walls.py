@@ -65,10 +65,15 @@ def test_walls_table_says_when_soft_edges_took_a_wider_blur(tmp_path, soft_edged
     assert "blur" not in run("walls", SEED, "--mm-per-px", TRUTH["mm_per_px"]).stdout
 
 
-def test_walls_roi_option():
-    r = run("walls", SEED, "--mm-per-px", "0.35", "--roi", "200,60,560,630", "--json")
+def test_walls_roi_option(tmp_path):
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--roi", "200,60,560,630", "--json",
+            "--overlay", tmp_path / "ov.png")
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["delta_mm"] == pytest.approx(159.6, rel=0.01)
+    # the overlay shows the ROI and a margin (15 %: 54 and 86 px; x 146-614, y cut to the
+    # 640 px frame) at the integer scale that makes it at least 900 px wide, not the frame
+    ov = cv2.imread(str(tmp_path / "ov.png"))
+    assert ov.shape[:2] == (2 * 640, 2 * 468)
 
 
 def test_walls_errors():

@@ -1727,3 +1727,32 @@ def test_legends_fit_small_overlays_and_colours_mean_one_thing():
     assert xs.size and xs.max() < 319 and xs.min() > 160 and ys.max() < 320
     walls = {PW._EDGE, PW._ARC_PTS, PW._LINE_PTS, PW._EXIT_PTS, PW._FIT, PW._CENTRE, PW._ROI}
     assert not walls & {PL._PLANNED, PL._CONFORMING, PL._FREE}
+
+
+def test_overlay_zoomed_to_a_rectangle_draws_in_place():
+    """zoom_px shows only that rectangle, scaled up to min_size_px, every drawn point moved
+    with it: T1's circle is centred where T1 falls in the zoomed frame; a rectangle off the
+    frame is a ValueError. _shifted there and back gives the estimate's coordinates again."""
+    from coast_vision.plots.walls import _shifted, render_overlay, zoom_box
+
+    img, t = _load("seed_path")
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    t1 = np.array(e.tangent_px[0])
+    box = zoom_box((int(t1[0]) - 40, int(t1[1]) - 40, int(t1[0]) + 40, int(t1[1]) + 40),
+                   img.shape)
+    assert box == (int(t1[0]) - 52, int(t1[1]) - 52, int(t1[0]) + 52, int(t1[1]) + 52)
+    ov = render_overlay(img, e, zoom_px=box, min_size_px=900)
+    k = ov.shape[1] // (box[2] - box[0])
+    assert ov.shape[1] >= 900 and ov.shape[:2] == ((box[3] - box[1]) * k, (box[2] - box[0]) * k)
+    yellow = np.all(np.abs(ov.astype(int) - (0, 255, 255)) < 40, axis=2)
+    want = (t1 - box[:2] + 0.5) * k - 0.5
+    ys, xs = np.nonzero(yellow)
+    near = np.hypot(xs - want[0], ys - want[1]) < 4 + 2 * k + 3  # the circle's ring
+    assert near.sum() > 20
+    assert np.hypot(xs[near].mean() - want[0], ys[near].mean() - want[1]) < 2.0
+    back = _shifted(_shifted(e, 7, -3), -7, 3)
+    assert back.tangent_px == e.tangent_px and back.start_px == e.start_px
+    assert np.array_equal(back.walls[0].arc_points_px, e.walls[0].arc_points_px)
+    assert np.array_equal(back.edges_px, e.edges_px)
+    with pytest.raises(ValueError, match="holds no part"):
+        render_overlay(img, e, zoom_px=(700, 700, 800, 800))

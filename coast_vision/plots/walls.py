@@ -185,9 +185,43 @@ def _sweep(c, p0, p1, turn: str) -> tuple[float, float]:
     return a0, a1
 
 
+def _shifted(estimate, dx: float, dy: float):
+    """The estimate with every pixel coordinate moved by (dx, dy) (for a crop of its frame)."""
+    import dataclasses
+
+    d = np.array([dx, dy], float)
+
+    def pt(p):
+        return (float(p[0] + dx), float(p[1] + dy))
+
+    walls = tuple(dataclasses.replace(
+        w, center_px=pt(w.center_px), line_point_px=pt(w.line_point_px),
+        arc_points_px=np.asarray(w.arc_points_px) + d,
+        line_points_px=np.asarray(w.line_points_px) + d,
+        exit_points_px=np.asarray(w.exit_points_px) + d) for w in estimate.walls)
+    roi = estimate.roi_px
+    return dataclasses.replace(
+        estimate, start_px=pt(estimate.start_px), center_px=pt(estimate.center_px),
+        tangent_px=tuple(pt(t) for t in estimate.tangent_px), walls=walls,
+        edges_px=np.asarray(estimate.edges_px) + np.array([dx, dy]).astype(
+            np.asarray(estimate.edges_px).dtype),
+        roi_px=None if roi is None else (roi[0] + int(dx), roi[1] + int(dy), roi[2] + int(dx),
+                                         roi[3] + int(dy)))
+
+
+def zoom_box(roi_px, shape, *, margin: float = 0.15, min_margin_px: int = 10):
+    """The rectangle an overlay of an ROI shows: the ROI grown by ``margin`` of its size on
+    each side (at least ``min_margin_px``), inside the frame of ``shape`` (rows, cols)."""
+    x0, y0, x1, y1 = roi_px
+    mx = max(min_margin_px, int(round(margin * (x1 - x0))))
+    my = max(min_margin_px, int(round(margin * (y1 - y0))))
+    h, w = shape[:2]
+    return (max(0, x0 - mx), max(0, y0 - my), min(w, x1 + mx), min(h, y1 + my))
+
+
 def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
                    min_size_px: int = 900, max_size_px: int = 0,
-                   levels: int = 256) -> np.ndarray:
+                   levels: int = 256, zoom_px=None) -> np.ndarray:
     """Draw a :class:`~coast_vision.walls.PathEstimate` on its frame.
 
     Parameters
@@ -207,12 +241,26 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         drawing itself is never reduced). The batch's quick looks use 64 (see
         :data:`coast_vision.batch.OVERLAY_LEVELS`): no difference to see at their size, a
         third faster to encode as PNG and a third smaller.
+    zoom_px : (x0, y0, x1, y1), optional
+        Show only this rectangle of the frame (pixels, y down; e.g. :func:`zoom_box` of the
+        ROI), scaled up to ``min_size_px``: a small ROI's walls and fits then have room (drawn
+        on the whole frame, a 110 px ROI of a 512 px frame was 220 px of a 1024 px overlay,
+        under the labels).
 
     Returns
     -------
     overlay : (H', W', 3) uint8 BGR
     """
     import cv2
+
+    if zoom_px is not None:
+        x0, y0, x1, y1 = (int(v) for v in zoom_px)
+        h, w = np.asarray(image).shape[:2]
+        x0, y0, x1, y1 = max(0, x0), max(0, y0), min(w, x1), min(h, y1)
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            raise ValueError(f"zoom_px {tuple(zoom_px)} holds no part of the {w}x{h} px frame")
+        image = np.asarray(image)[y0:y1, x0:x1]
+        estimate = _shifted(estimate, -x0, -y0)
 
     img, k = _base(image, min_size_px, max_size_px, levels)
     sc = _text_scale(img)
@@ -394,9 +442,10 @@ def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | N
 
 
 def save_overlay(path: str | Path, image: np.ndarray, estimate, *,
-                 title: str | None = None) -> None:
-    """Render the overlay and write it atomically as PNG (or any OpenCV format by suffix)."""
-    write_image_atomic(path, render_overlay(image, estimate, title=title))
+                 title: str | None = None, zoom_px=None) -> None:
+    """Render the overlay and write it atomically as PNG (or any OpenCV format by suffix);
+    ``zoom_px`` as for :func:`render_overlay`."""
+    write_image_atomic(path, render_overlay(image, estimate, title=title, zoom_px=zoom_px))
 
 
 def save_failure_overlay(path: str | Path, image: np.ndarray, error: Exception, *,
