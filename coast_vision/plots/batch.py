@@ -95,8 +95,8 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
             sd = np.array([getattr(r, std_attr) for _, r in ok], float)
             if v.size > 1:
                 m, s = float(v.mean()), float(v.std(ddof=1))
-                ax.axhspan(m - s, m + s, color="0.88", zorder=0)
-                ax.axhline(m, color="0.55", lw=1.0, zorder=1)
+                ax.axhspan(m - s, m + s, color="0.88", zorder=0, label="+- one std of the results")
+                ax.axhline(m, color="0.55", lw=1.0, zorder=1, label="their mean")
             if v.size:
                 ax.errorbar(xs, v, yerr=np.where(np.isfinite(sd), sd, 0.0), fmt="none",
                             ecolor=_OK, elinewidth=1.0, alpha=0.6, zorder=2)
@@ -119,8 +119,8 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
                 ax.set_yticks([])
                 ax.text(0.5, 0.5, "no result", transform=ax.transAxes, ha="center",
                         va="center", color=_FAIL)
-            if bad:
-                ax.plot(bad, np.zeros(len(bad)), "x", color=_FAIL, ms=6, mew=1.5,
+            if bad:  # just above the axis (on it, the spine cut the crosses in half)
+                ax.plot(bad, np.full(len(bad), 0.05), "x", color=_FAIL, ms=6, mew=1.5,
                         transform=ax.get_xaxis_transform(), clip_on=False, zorder=4,
                         label="no result (the stage raised)")
             head = label
@@ -152,7 +152,7 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
         head += f" (first {len(shown)} series shown; {len(names) - len(shown)} more in " \
                 "results.csv)"
     fig.suptitle(head, fontsize=11, x=0.01, ha="left")
-    save_figure_atomic(fig, dest, dpi=90)
+    save_figure_atomic(fig, dest, dpi=110)  # (at 90 the legend's letters were 8 px)
     plt.close(fig)
     return Path(dest)
 
