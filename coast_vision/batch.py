@@ -21,7 +21,8 @@ overlay), and writes into the output folder
 :func:`read_results` reads a ``results.csv`` back into rows (to plot or compare batches later).
 
 A frame that fails is a row with status "error" and the message of the error, and so is a file
-that cannot be read (corrupt, truncated, no decoder; one row); the batch goes on. A row with
+that cannot be read (corrupt, no decoder: one row; a truncated multi-frame file: its readable
+frames, then one row for the first frame missing); the batch goes on. A row with
 status "ok" carries a message only when its reading carries a warning
 (:func:`coast_vision.walls.estimate_notes`, joined by "; "): its entry is a guess (no start
 point and the vessel runs out of the view past the bend;

@@ -20,7 +20,8 @@ of radius delta - r and delta + r about C, so delta is the mean of the two wall 
 
 The start point is ``start_px`` when given; otherwise the point where the centreline enters the
 field of view (the image intensifier's circle, the ROI and the image border) on the straight
-side, or where the vessel itself begins if it begins inside the view (the opacity on the
+side (at the circle: the middle of its rim, to a fraction of a pixel, see ``_fov_rim``),
+or where the vessel itself begins if it begins inside the view (the opacity on the
 centreline drops to background). The straight side (the entry) is the straight part nearest
 ``start_px`` when it is given, else the straight part that extends farther along its heading
 (the longer visible straight; if the walls cannot be split into a straight and an arc from it,
