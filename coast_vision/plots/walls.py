@@ -103,17 +103,19 @@ def _pts(p: np.ndarray, k: int) -> np.ndarray:
 
 
 def _dot_layers(img: np.ndarray, layers, k: float) -> None:
-    """Several sets of frame points as dots, each ``(points (N, 2), colour)``, later ones over
-    earlier ones; every dot is a frame pixel's size in the overlay (k x k, at least 1 px).
+    """Several sets of frame points as dots, each ``(points (N, 2), colour)`` or ``(points,
+    colour, min_px)``, later ones over earlier ones; every dot is a frame pixel's size in the
+    overlay (k x k), at least ``min_px`` (default 1) wide.
 
     The points' overlay pixels are computed in one pass over all the layers (the edges and
     each wall's line, arc and exit points: seven sets, whose separate passes cost twice as
     much on a batch overlay), then each layer's pixels are set in order.
     """
-    layers = [(p, c) for p, c in layers if p is not None and len(p)]
+    layers = [(ly[0], ly[1], ly[2] if len(ly) > 2 else 1) for ly in layers
+              if ly[0] is not None and len(ly[0])]
     if not layers:
         return
-    pts = np.concatenate([np.asarray(p, float) for p, _ in layers])
+    pts = np.concatenate([np.asarray(p, float) for p, _, _ in layers])
     q = pts + 0.5
     q *= k
     q -= 0.5
@@ -122,12 +124,12 @@ def _dot_layers(img: np.ndarray, layers, k: float) -> None:
     h, w = img.shape[:2]
     qx, qy = q[:, 0], q[:, 1]
     ok = (qx >= 0) & (qx < w) & (qy >= 0) & (qy < h)
-    n = max(1, int(k))  # a frame pixel's size in the overlay
     flat = img.reshape(-1, img.shape[2]) if img.flags.c_contiguous else None
-    bounds = np.cumsum([0] + [len(p) for p, _ in layers])
-    offsets = [(dy, dx) for dy in range(-(n // 2), n - n // 2)
-               for dx in range(-(n // 2), n - n // 2)]
-    for (_, color), a, b in zip(layers, bounds[:-1], bounds[1:], strict=True):
+    bounds = np.cumsum([0] + [len(p) for p, _, _ in layers])
+    for (_, color, min_px), a, b in zip(layers, bounds[:-1], bounds[1:], strict=True):
+        n = max(min_px, int(k))  # a frame pixel's size in the overlay
+        offsets = [(dy, dx) for dy in range(-(n // 2), n - n // 2)
+                   for dx in range(-(n // 2), n - n // 2)]
         sel = ok[a:b]
         xs, ys = qx[a:b][sel], qy[a:b][sel]
         for dy, dx in offsets:
@@ -271,10 +273,13 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         q = _pts(np.array([[roi[0] - 0.5, roi[1] - 0.5]]), k)[0, 0] // 16
         cv2.putText(img, "ROI", (int(q[0]) + 3, int(q[1]) + int(26 * 0.8 * sc)),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, _ROI, 1, cv2.LINE_AA)  # legend size
+    # the walls' points at least 2 px wide on a full-size overlay, so that their colour (which
+    # piece each point went to) shows on both sides of the 1 px fit drawn over them
+    dot = 1 if img.shape[1] < COMPACT_BELOW_PX else 2
     _dot_layers(img, [(e.edges_px, _EDGE)]
-                + [(p, c) for w in e.walls for p, c in ((w.line_points_px, _LINE_PTS),
-                                                        (w.arc_points_px, _ARC_PTS),
-                                                        (w.exit_points_px, _EXIT_PTS))], k)
+                + [(p, c, dot) for w in e.walls for p, c in ((w.line_points_px, _LINE_PTS),
+                                                             (w.arc_points_px, _ARC_PTS),
+                                                             (w.exit_points_px, _EXIT_PTS))], k)
     lw = 1
     s = e.mm_per_px
     t1, t2 = np.array(e.tangent_px[0]), np.array(e.tangent_px[1])
