@@ -58,7 +58,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     A frame that fails is a row with status=error; the batch goes on. Exit 1 (after writing
     everything) when no frame gave a path. Progress goes to stderr.
     """
-    from coast_vision.batch import run_batch
+    from coast_vision.batch import SPACING_OVERRIDE_MARK, run_batch
     from coast_vision.walls import WallSettings
 
     start_xy = parse_xy(start, "--start")
@@ -83,7 +83,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                     roi=roi_v,
                     overlays=not no_overlays, overlay_max_px=overlay_width,
                     overlay_format=overlay_format, plot=plot, progress=report)
-    over = [r for r in res.rows if "overrides the file's" in r.message]
+    over = [r for r in res.rows if SPACING_OVERRIDE_MARK in r.message]
     if over:
         progress(f"warning: --mm-per-px {mm_per_px:g} overrode the spacing of "
                  f"{_count(len(over), 'frame')} whose files carry their own (first: "

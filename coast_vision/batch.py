@@ -264,6 +264,10 @@ OVERLAY_FORMATS = ("png", "jpg")
 #: contours in a smooth background). ``coast walls --overlay`` and ``coast run`` keep all 256.
 OVERLAY_LEVELS = 64
 
+#: The words of a row's message that say a --mm-per-px overrode the file's own, different
+#: spacing (the CLI counts those rows by them)
+SPACING_OVERRIDE_MARK = "overrides the file's"
+
 
 def _overlay_params(suffix: str) -> list[int] | None:
     """OpenCV encoder flags of a batch overlay file.
@@ -343,7 +347,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
             title = f"{Path(fr.source).name} #{fr.index}"
             own = fr.mm_per_px
             mm = given or own
-            override = (f"--mm-per-px {given:g} overrides the file's {own:g} mm/px (its "
+            override = (f"--mm-per-px {given:g} {SPACING_OVERRIDE_MARK} {own:g} mm/px (its "
                         f"{fr.mm_per_px_source})"
                         if given and own and abs(given / own - 1.0) > 0.01 else "")
             try:

@@ -205,8 +205,7 @@ def _shifted(estimate, dx: float, dy: float):
     return dataclasses.replace(
         estimate, start_px=pt(estimate.start_px), center_px=pt(estimate.center_px),
         tangent_px=tuple(pt(t) for t in estimate.tangent_px), walls=walls,
-        edges_px=np.asarray(estimate.edges_px) + np.array([dx, dy]).astype(
-            np.asarray(estimate.edges_px).dtype),
+        edges_px=np.asarray(estimate.edges_px) + d.astype(np.asarray(estimate.edges_px).dtype),
         roi_px=None if roi is None else (roi[0] + int(dx), roi[1] + int(dy), roi[2] + int(dx),
                                          roi[3] + int(dy)))
 
@@ -266,6 +265,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
 
     img, k = _base(image, min_size_px, max_size_px, levels)
     sc = _text_scale(img)
+    compact = img.shape[1] < COMPACT_BELOW_PX
     e = estimate
     roi = getattr(e, "roi_px", None)
     if roi is not None:  # the rectangle analysed, on the outer edges of its pixels
@@ -275,7 +275,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
                     cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, _ROI, 1, cv2.LINE_AA)  # legend size
     # the walls' points at least 2 px wide on a full-size overlay, so that their colour (which
     # piece each point went to) shows on both sides of the 1 px fit drawn over them
-    dot = 1 if img.shape[1] < COMPACT_BELOW_PX else 2
+    dot = 1 if compact else 2
     _dot_layers(img, [(e.edges_px, _EDGE)]
                 + [(p, c, dot) for w in e.walls for p, c in ((w.line_points_px, _LINE_PTS),
                                                              (w.arc_points_px, _ARC_PTS),
@@ -323,7 +323,6 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     u2 = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]]) @ u1
     cv2.arrowedLine(img, tuple(_pts(t2, k)[0, 0]), tuple(_pts(t2 + u2 * 12.0 / s, k)[0, 0]),
                     _CENTRE, lw + 1, cv2.LINE_AA, shift=4, tipLength=0.25)
-    compact = img.shape[1] < COMPACT_BELOW_PX
     for p, col, lab in ((sp, (255, 255, 255), "S"), (t1, (0, 255, 255), "T1"),
                         (t2, (0, 255, 255), "T2")):
         q = tuple(int(v) for v in np.rint((p + 0.5) * k - 0.5))
