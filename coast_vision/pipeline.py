@@ -485,10 +485,16 @@ def estimate_path(
     except NoVesselFound as exc:
         if failure_overlay is None:
             raise
-        from .plots.walls import save_failure_overlay
+        from .plots.walls import save_failure_overlay, zoom_box
 
+        zoom = None
+        if roi is not None:  # shown as a reading's overlay shows it: the ROI scaled up
+            h, w = fr.image.shape[:2]
+            x0, y0, x1, y1 = (int(round(v)) for v in roi)
+            zoom = zoom_box((max(0, x0), max(0, y0), min(w, x1), min(h, y1)), fr.image.shape)
         try:  # what the stage had found, so that the user can see why
-            save_failure_overlay(failure_overlay, fr.image, exc, title=_frame_title(fr))
+            save_failure_overlay(failure_overlay, fr.image, exc, title=_frame_title(fr),
+                                 zoom_px=zoom)
             said = f"{exc}; {failure_overlay} shows what the wall stage found"
         except (OSError, ValueError) as wexc:
             said = f"{exc} (and the overlay {failure_overlay} could not be written: {wexc})"

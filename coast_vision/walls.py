@@ -347,7 +347,10 @@ class WallsSeen:
     ``edges_px``: the Canny edge pixels of the chains kept; ``outer_px``: those that passed the
     outer-wall test (background outside, vessel inside, no other edge just outside);
     ``walls_px``: the two walls of the vessel chosen (its facing points, one array per side);
-    ``arcs_px``: the circles (cx, cy, r) last fitted to the walls' curved parts; ``box_px``: the
+    ``arcs_px``: the circles (cx, cy, r) last fitted to the walls' curved parts;
+    ``candidates_px``: when two vessels were equally good, the outer-wall points of each (the
+    one with more votes first), and ``candidate_rois_px`` the ROI the error suggests for each
+    (None where a rectangle cannot part them); ``box_px``: the
     rectangle analysed (x0, y0, x1, y1); ``blur_sigma_px``: the reading's blur (the first, whose
     error is the one raised).
     """
@@ -360,6 +363,8 @@ class WallsSeen:
                                  default_factory=lambda: np.zeros((0, 2), np.int32))
     walls_px: tuple[np.ndarray, ...] = field(repr=False, compare=False, default=())
     arcs_px: tuple[tuple[float, float, float], ...] = ()
+    candidates_px: tuple[np.ndarray, ...] = field(repr=False, compare=False, default=())
+    candidate_rois_px: tuple[tuple[int, int, int, int] | None, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -828,6 +833,40 @@ def _vessel_box(dev_s, fov_s, inner_s, f, full_shape, *, mm_per_px, settings):
     return (x0, y0, x1, y1)
 
 
+def _candidate_rois(cands: list[np.ndarray], box: tuple[int, int, int, int], width_px: float
+                    ) -> tuple[tuple[int, int, int, int] | None, ...]:
+    """An ROI (x0, y0, x1, y1, full-frame pixels) around each vessel candidate's wall points:
+    their bounding box widened by a vessel width (background on both sides of its outer walls,
+    for the outer-wall test) and cut to ``box``, the rectangle analysed; None for a candidate
+    whose ROI would take in more than a tenth of another's points (crossing or side by side
+    closer than that: an ROI cannot part them)."""
+    x0b, y0b, x1b, y1b = box
+    mg = int(math.ceil(width_px)) + 4
+    rois: list[tuple[int, int, int, int] | None] = []
+    for i, q in enumerate(cands):
+        r = (max(x0b, int(q[:, 0].min()) - mg), max(y0b, int(q[:, 1].min()) - mg),
+             min(x1b, int(q[:, 0].max()) + 1 + mg), min(y1b, int(q[:, 1].max()) + 1 + mg))
+        clean = True
+        for j, o in enumerate(cands):
+            if j != i and o.size:
+                inside = ((o[:, 0] >= r[0]) & (o[:, 0] < r[2])
+                          & (o[:, 1] >= r[1]) & (o[:, 1] < r[3]))
+                clean &= np.count_nonzero(inside) <= 0.1 * o.shape[0]
+        rois.append(r if clean else None)
+    return tuple(rois)
+
+
+def _roi_suggestion(rois) -> str:
+    """The candidates' ROIs as the words of an ambiguity error ("" when there are none)."""
+    said = [f"--roi {','.join(str(v) for v in r)} (candidate {i + 1})"
+            for i, r in enumerate(rois) if r is not None]
+    if not said:
+        return ("; the candidates lie too close together for a rectangle to part them: draw "
+                "the ROI by hand, or crop the frame")
+    return ": " + " or ".join(said) + (" (the other lies too close to it for a rectangle)"
+                                       if len(said) < len(rois) else "")
+
+
 class _LowContrast(NoVesselFound):
     """Nothing in the field of view has ``min_contrast`` (a wider blur would only lower it)."""
 
@@ -1171,10 +1210,14 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
 
     Returns
     -------
-    None, or (members, width_px, votes, second)
+    None, or (members, width_px, votes, second, rival)
         ``members``: bool mask of the outer points on the chosen vessel's chains; ``width_px``:
         median distance between facing walls; ``votes``: rays that found the facing wall;
-        ``second``: votes of the best vessel candidate on chains disjoint from the chosen one.
+        ``second``: votes of the best vessel candidate on chains disjoint from the chosen one;
+        ``rival``: when ``second`` reaches ``ambiguity_ratio`` of ``votes`` (the frame is
+        refused as ambiguous), the bool mask of the outer points on that candidate's chains,
+        grown as the chosen one is (for the failure's figure and the ROIs it suggests); else
+        None.
     """
 
     h, w = shape
@@ -1269,15 +1312,22 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
                 members, best = m, v
     votes = best
     second = 0
+    rival_seed = None
     for p, q, c in pairs:
         if p not in members and q not in members:
-            second = c
+            second, rival_seed = c, (p, q, c)
             break
-    is_member = np.zeros(int(max(lbl.max(initial=0), partner.max(initial=0))) + 1, bool)
+    n_lbl = int(max(lbl.max(initial=0), partner.max(initial=0))) + 1
+    is_member = np.zeros(n_lbl, bool)
     is_member[list(members)] = True  # chain label -> on the vessel (a lookup, not np.isin)
     in_m = is_member[src] & is_member[partner]
     width = _quantile(jhit[in_m], 50)
-    return is_member[lbl], width, int(votes), int(second)
+    rival = None
+    if rival_seed is not None and second >= settings.ambiguity_ratio * votes:
+        is_rival = np.zeros(n_lbl, bool)
+        is_rival[list(grow(rival_seed)[0] - members)] = True
+        rival = is_rival[lbl]
+    return is_member[lbl], width, int(votes), int(second), rival
 
 
 def _split_sides(nx: np.ndarray, ny: np.ndarray) -> np.ndarray:
@@ -2109,6 +2159,8 @@ def _walls_seen(raw: dict, box_px: tuple[int, int, int, int], blur: float) -> Wa
         xo, yo, side, ox, oy = raw["sides"]
         kw["walls_px"] = tuple(np.column_stack([xo[m] + ox, yo[m] + oy]).astype(np.int32)
                                for m in (side, ~side))
+    if "candidates" in raw:
+        kw["candidates_px"], kw["candidate_rois_px"] = raw["candidates"]
     if "fits" in raw:
         fits, ox, oy = raw["fits"]
         kw["arcs_px"] = tuple((w.circle.center_x + ox, w.circle.center_y + oy, w.circle.radius)
@@ -2166,11 +2218,15 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
             f"only one wall: {n_outer_chains} outer-wall chain(s) but none faces another across "
             f"a vessel {s.min_width_mm:g}-{s.max_width_mm:g} mm wide (at least {s.min_votes} "
             "rays); widen the ROI or check mm/px")
-    members, width_px, votes, second = pr
-    if second >= s.ambiguity_ratio * votes:
+    members, width_px, votes, second, rival = pr
+    if rival is not None:
+        cands = [np.column_stack([xo[m] + ox, yo[m] + oy]).astype(np.int32)
+                 for m in (members, rival)]
+        rois = _candidate_rois(cands, (ox, oy, ox + w, oy + h), width_px)
+        seen["candidates"] = (tuple(cands), rois)
         raise _Ambiguous(
             f"two equally good vessel candidates ({votes} and {second} wall-pair votes); "
-            "give --roi around the vessel to follow")
+            f"give --roi around the vessel to follow{_roi_suggestion(rois)}")
     xo, yo, lo, nxo, nyo = xo[members], yo[members], lo[members], nxo[members], nyo[members]
     # keep wall points that face the other wall at the vessel's width: a side branch is
     # narrower, and the vessel's rounded end faces nothing

@@ -143,6 +143,13 @@ def test_walls_overlay_of_a_failure(tmp_path):
     assert "no curved part" in r.stderr and f"{ov} shows what the wall stage found" in r.stderr
     img = cv2.imread(str(ov))
     assert img is not None and img.shape[1] >= 900
+    # zoomed on the ROI as a reading's overlay is: the ROI and a margin, 170 x 640 px of the
+    # 640 px frame, scaled up by a whole factor
+    from coast_vision.plots.walls import zoom_box
+
+    x0, y0, x1, y1 = zoom_box((200, 60, 330, 630), (640, 640))
+    k = img.shape[1] // (x1 - x0)
+    assert k >= 2 and img.shape[:2] == (k * (y1 - y0), k * (x1 - x0))
 
 
 def test_walls_settings_file(tmp_path):

@@ -450,6 +450,58 @@ def test_two_equally_good_vessels_is_an_error(monkeypatch):
     assert e.delta_mm == pytest.approx(100, rel=0.02)
 
 
+def test_two_equally_good_vessels_are_shown_and_an_roi_is_suggested_for_each():
+    """The ambiguity error names an ROI around each candidate, and each ROI reads its vessel
+    (both are the renderer's 100 mm, 40 deg path); exc.seen holds the two candidates' wall
+    points (one vessel each, at x 230 and 470) and the failure overlay draws them in their
+    colours."""
+    import re
+
+    from coast_vision.plots.walls import _CANDIDATES, render_failure
+
+    kw = dict(a_mm=30, delta_mm=100, theta_deg=40, turn="left", mm_per_px=0.3, size_px=640,
+              heading_deg=-90.0, exit_mm=20.0, text=False)
+    img = np.minimum(carm.render(**kw, seed=1, start_px=(230, 560))[0],
+                     carm.render(**kw, seed=2, start_px=(470, 560))[0])
+    with pytest.raises(NoVesselFound, match="two equally good") as ei:
+        extract_path(img, mm_per_px=0.3)
+    said = re.findall(r"--roi (\d+),(\d+),(\d+),(\d+) \(candidate (\d)\)", str(ei.value))
+    assert [c[-1] for c in said] == ["1", "2"]
+    seen = ei.value.seen
+    rois = [tuple(int(v) for v in c[:4]) for c in said]
+    assert tuple(rois) == seen.candidate_rois_px
+    xs = sorted(float(np.median(c[:, 0])) for c in seen.candidates_px)
+    assert len(xs) == 2 and xs[0] < 320 < xs[1]
+    for roi in rois:
+        e = extract_path(img, mm_per_px=0.3, roi=roi)
+        assert e.delta_mm == pytest.approx(100, rel=0.02)
+        assert e.theta_deg == pytest.approx(40, abs=0.5)
+    ov = render_failure(img, str(ei.value), seen=seen, min_size_px=img.shape[1])
+    for c, col in zip(seen.candidates_px, _CANDIDATES, strict=True):
+        x, y = c[len(c) // 2]
+        assert np.abs(ov[y, x].astype(int) - col).sum() < 30
+
+
+def test_candidates_an_roi_cannot_part_get_none():
+    """Two candidates side by side closer than a rectangle can part (the first's box takes in
+    the second's points): no ROI for either, and the message says to draw one by hand."""
+    from coast_vision.walls import _candidate_rois, _roi_suggestion
+
+    rng = np.random.default_rng(5)
+    a = np.column_stack([rng.integers(100, 200, 300), rng.integers(0, 400, 300)])
+    b = np.column_stack([rng.integers(150, 260, 300), rng.integers(0, 400, 300)])
+    far = np.column_stack([rng.integers(400, 500, 300), rng.integers(0, 400, 300)])
+    assert _candidate_rois([a, b], (0, 0, 640, 640), 20.0) == (None, None)
+    assert "draw the ROI by hand" in _roi_suggestion((None, None))
+    rois = _candidate_rois([a, far], (0, 0, 640, 640), 20.0)
+    assert rois[0] == (max(0, int(a[:, 0].min()) - 24), 0, int(a[:, 0].max()) + 25,
+                       int(a[:, 1].max()) + 25)
+    assert rois[1] == (int(far[:, 0].min()) - 24, 0, int(far[:, 0].max()) + 25,
+                       int(far[:, 1].max()) + 25)
+    only = _roi_suggestion((rois[0], None))
+    assert "(candidate 1)" in only and "candidate 2" not in only and "too close" in only
+
+
 def test_settings_from_a_recipe_table():
     s = settings_from_mapping(WallSettings, {"canny_low": 15, "ransac_threshold_px": 2.5,
                                              "polarity": "dark"}, where="[walls]")

@@ -27,6 +27,7 @@ _FIT = (40, 40, 255)         # red: fitted arcs and lines
 _CENTRE = (255, 0, 255)      # magenta: centreline
 _ROI = (190, 190, 190)       # light gray: the rectangle analysed
 _OUTER = (230, 220, 0)       # cyan: edge points that passed the outer-wall test (failures)
+_CANDIDATES = ((0, 215, 255), (255, 120, 255))  # yellow, pink: two equally good vessels
 _VF = WallSettings.vessel_fraction  # the default: the overlay says so when another read it
 _TEXT_BG = (0, 0, 0)
 
@@ -220,6 +221,17 @@ def zoom_box(roi_px, shape, *, margin: float = 0.15, min_margin_px: int = 10):
     return (max(0, x0 - mx), max(0, y0 - my), min(w, x1 + mx), min(h, y1 + my))
 
 
+def _zoomed(image: np.ndarray, zoom_px) -> tuple[np.ndarray, tuple[int, int]]:
+    """The part of ``image`` in the rectangle ``zoom_px`` (cut to the frame) and its top left
+    corner; ValueError when the rectangle holds less than 2 x 2 pixels of it."""
+    x0, y0, x1, y1 = (int(v) for v in zoom_px)
+    h, w = np.asarray(image).shape[:2]
+    x0, y0, x1, y1 = max(0, x0), max(0, y0), min(w, x1), min(h, y1)
+    if x1 - x0 < 2 or y1 - y0 < 2:
+        raise ValueError(f"zoom_px {tuple(zoom_px)} holds no part of the {w}x{h} px frame")
+    return np.asarray(image)[y0:y1, x0:x1], (x0, y0)
+
+
 def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
                    min_size_px: int = 900, max_size_px: int = 0,
                    levels: int = 256, zoom_px=None) -> np.ndarray:
@@ -255,12 +267,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     import cv2
 
     if zoom_px is not None:
-        x0, y0, x1, y1 = (int(v) for v in zoom_px)
-        h, w = np.asarray(image).shape[:2]
-        x0, y0, x1, y1 = max(0, x0), max(0, y0), min(w, x1), min(h, y1)
-        if x1 - x0 < 2 or y1 - y0 < 2:
-            raise ValueError(f"zoom_px {tuple(zoom_px)} holds no part of the {w}x{h} px frame")
-        image = np.asarray(image)[y0:y1, x0:x1]
+        image, (x0, y0) = _zoomed(image, zoom_px)
         estimate = _shifted(estimate, -x0, -y0)
 
     img, k = _base(image, min_size_px, max_size_px, levels)
@@ -269,10 +276,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     e = estimate
     roi = getattr(e, "roi_px", None)
     if roi is not None:  # the rectangle analysed, on the outer edges of its pixels
-        _box(img, roi, k)
-        q = _pts(np.array([[roi[0] - 0.5, roi[1] - 0.5]]), k)[0, 0] // 16
-        cv2.putText(img, "ROI", (int(q[0]) + 3, int(q[1]) + int(26 * 0.8 * sc)),
-                    cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, _ROI, 1, cv2.LINE_AA)  # legend size
+        _box(img, roi, k, label="ROI", sc=sc)  # at the legend's size
     # the walls' points at least 2 px wide on a full-size overlay, so that their colour (which
     # piece each point went to) shows on both sides of the 1 px fit drawn over them
     dot = 1 if compact else 2
@@ -379,18 +383,41 @@ def _legend(img: np.ndarray, labels: list[str], colors: list, sc: float) -> None
         cv2.putText(img, t, (x + sw + gap, yy), font, fs, (255, 255, 255), 1, cv2.LINE_AA)
 
 
-def _box(img: np.ndarray, box, k: float) -> None:
-    """The rectangle (x0, y0, x1, y1) of frame pixels, on their outer edges."""
+def _box(img: np.ndarray, box, k: float, color=_ROI, label: str | None = None,
+         sc: float = 1.0) -> None:
+    """The rectangle (x0, y0, x1, y1) of frame pixels, on their outer edges; ``label`` written
+    inside its top left corner."""
     import cv2
 
     x0, y0, x1, y1 = (float(v) - 0.5 for v in box)
     cv2.polylines(img, [_pts(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]), k)], True,
-                  _ROI, 1, cv2.LINE_AA, shift=4)
+                  color, 1, cv2.LINE_AA, shift=4)
+    if label:
+        q = _pts(np.array([[x0, y0]]), k)[0, 0] // 16
+        cv2.putText(img, label, (int(q[0]) + 3, int(q[1]) + int(26 * 0.8 * sc)),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc, color, 1, cv2.LINE_AA)
+
+
+def _shifted_seen(seen, dx: int, dy: int):
+    """``seen`` (a :class:`~coast_vision.walls.WallsSeen`) with every coordinate moved by
+    (dx, dy) pixels (for a zoomed failure overlay)."""
+    from dataclasses import replace
+
+    d = np.array([dx, dy])
+
+    def mv(r):
+        return None if r is None else (r[0] + dx, r[1] + dy, r[2] + dx, r[3] + dy)
+
+    return replace(seen, box_px=mv(seen.box_px), edges_px=seen.edges_px + d,
+                   outer_px=seen.outer_px + d, walls_px=tuple(w + d for w in seen.walls_px),
+                   arcs_px=tuple((cx + dx, cy + dy, r) for cx, cy, r in seen.arcs_px),
+                   candidates_px=tuple(c + d for c in seen.candidates_px),
+                   candidate_rois_px=tuple(mv(r) for r in seen.candidate_rois_px))
 
 
 def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | None = None,
                    min_size_px: int = 900, max_size_px: int = 0,
-                   levels: int = 256) -> np.ndarray:
+                   levels: int = 256, zoom_px=None) -> np.ndarray:
     """The frame with the reason the stage gave up written on it, and what it had found.
 
     Parameters
@@ -403,11 +430,15 @@ def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | N
         ``exc.seen`` of the :class:`~coast_vision.errors.NoVesselFound` raised: the Canny
         edges (blue), the points that passed the outer-wall test (cyan), the two walls of the
         vessel chosen (green), the circles last fitted to their curved parts (red) and the
-        rectangle analysed (gray) are drawn, as far as the reading got.
+        rectangle analysed (gray) are drawn, as far as the reading got. When two vessels were
+        equally good, each one's walls and the ROI suggested for it are drawn in its own
+        colour (yellow, pink) and numbered as in the message.
     title : str, optional
         A first line of text.
     min_size_px, max_size_px, levels : int
         As :func:`render_overlay`.
+    zoom_px : (x0, y0, x1, y1), optional
+        As :func:`render_overlay`: only this rectangle of the frame is shown.
 
     Returns
     -------
@@ -415,11 +446,20 @@ def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | N
     """
     import cv2
 
+    if zoom_px is not None:
+        image, (x0, y0) = _zoomed(image, zoom_px)
+        if seen is not None:
+            seen = _shifted_seen(seen, -x0, -y0)
     img, k = _base(image, min_size_px, max_size_px, levels)
     sc = _text_scale(img)
     if seen is not None:
+        cands = list(zip(seen.candidates_px, _CANDIDATES, strict=False))
         _dot_layers(img, [(seen.edges_px, _EDGE), (seen.outer_px, _OUTER)]
-                    + [(w, _ARC_PTS) for w in seen.walls_px], k)
+                    + [(w, _ARC_PTS) for w in seen.walls_px]
+                    + [(c, col, 2) for c, col in cands], k)
+        for i, ((_, col), r) in enumerate(zip(cands, seen.candidate_rois_px, strict=False)):
+            if r is not None:
+                _box(img, r, k, color=col, label=f"--roi {i + 1}", sc=sc)
         lw = max(1, int(round(k)))
         for cx, cy, r in seen.arcs_px:
             if math.isfinite(r) and r * k < 1e5:
@@ -430,6 +470,7 @@ def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | N
             ("edges", _EDGE, len(seen.edges_px)), ("outer-wall test", _OUTER, len(seen.outer_px)),
             ("walls chosen", _ARC_PTS, len(seen.walls_px)), ("arcs fitted", _FIT,
                                                              len(seen.arcs_px)),
+            *((f"candidate {i + 1}", col, True) for i, (_, col) in enumerate(cands)),
             ("box analysed", _ROI, True)) if on]
         _legend(img, [t for t, _ in have], [c for _, c in have], sc)
     words, lines, cur = message.split(), [], ""
@@ -453,8 +494,8 @@ def save_overlay(path: str | Path, image: np.ndarray, estimate, *,
 
 
 def save_failure_overlay(path: str | Path, image: np.ndarray, error: Exception, *,
-                         title: str | None = None) -> None:
+                         title: str | None = None, zoom_px=None) -> None:
     """:func:`render_failure` of ``error`` (its message, and its ``seen`` when it has one),
-    written atomically."""
+    written atomically; ``zoom_px`` as for :func:`render_overlay`."""
     write_image_atomic(path, render_failure(image, str(error), seen=getattr(error, "seen", None),
-                                            title=title))
+                                            title=title, zoom_px=zoom_px))
