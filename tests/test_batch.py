@@ -509,6 +509,39 @@ def test_plot_batch_marks_the_failed_frames(tmp_path):
         plot_batch([], tmp_path / "none.png")
 
 
+def test_plot_batch_names_a_folders_files_on_the_x_axis(tmp_path, monkeypatch):
+    """A folder of single-frame files is one series whose x ticks carry the files' names (all
+    of them up to MAX_FILE_TICKS files; beyond, the ticks the axis picks, still by name); a
+    multi-frame source keeps its frame numbers."""
+    import coast_vision.plots.batch as pb
+
+    figs = []
+    monkeypatch.setattr(pb, "save_figure_atomic", lambda fig, dest, **kw: figs.append(fig))
+
+    def rows(n):
+        return [BatchRow(f"/data/run/shot_{i:03d}.png", 0, 6.7, 11.8, 74.0, 0.3, 0.2, 5.0,
+                         "left", 0.3, "ok", "", "") for i in range(n)]
+
+    def labels(fig, col=1):  # the tick labels inside the panel's x range
+        fig.canvas.draw()
+        ax = fig.axes[col]
+        lo, hi = ax.get_xlim()
+        return [t.get_text() for x, t in zip(ax.get_xticks(), ax.get_xticklabels(), strict=True)
+                if lo <= x <= hi and t.get_text()]
+
+    pb.plot_batch(rows(5) + [BatchRow("/data/run/shot_005.png", 0, *[np.nan] * 6, "", 0.3,
+                                      "error", "no vessel", "")], tmp_path / "f.png")
+    assert labels(figs[-1]) == [f"shot_{i:03d}" for i in range(6)]  # the failed one too
+    assert figs[-1].axes[1].get_xlabel() == "file"
+    n = pb.MAX_FILE_TICKS + 24
+    pb.plot_batch(rows(n), tmp_path / "g.png")
+    got = labels(figs[-1])
+    assert 2 <= len(got) < n and set(got) <= {f"shot_{i:03d}" for i in range(n)}
+    pb.plot_batch(_rows_for_plot(0), tmp_path / "h.png")
+    got = labels(figs[-1])
+    assert got and all(t.isdigit() for t in got) and figs[-1].axes[1].get_xlabel() == "frame"
+
+
 def test_run_batch_writes_the_figure_only_when_asked(folder, tmp_path):
     run_batch([folder], tmp_path / "a", mm_per_px=TRUTH["mm_per_px"], overlays=False)
     assert not (tmp_path / "a" / "summary.png").exists()

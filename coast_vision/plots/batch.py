@@ -27,6 +27,10 @@ __all__ = ["plot_batch", "MAX_SERIES"]
 #: Series drawn (one row of panels each); the title says how many more there are.
 MAX_SERIES = 8
 
+#: A folder's series of at most this many files has every file's name under its point; a longer
+#: one names the files at the ticks the axis picks.
+MAX_FILE_TICKS = 16
+
 _PARAMS = (("a_mm", "a_std_mm", "a (mm)"), ("delta_mm", "delta_std_mm", "delta (mm)"),
            ("theta_deg", "theta_std_deg", "theta (deg)"))
 _OK = "#1f5fbf"
@@ -67,9 +71,10 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
     std of the series' results, and the panel titles give delta's coefficient of variation.
     A multi-frame source is one series (x: frame index); single-frame files are one series per
     folder (x: their order in the rows, which :func:`~coast_vision.batch.run_batch` writes in
-    natural order). At most :data:`MAX_SERIES` series are drawn.
+    natural order), with the files' names (stems) on the x axis, every one up to
+    :data:`MAX_FILE_TICKS` files. At most :data:`MAX_SERIES` series are drawn.
     """
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
 
     from ..walls import BEND_CUT_NOTE, ENTRY_GUESSED_NOTE
     from .model import _mpl
@@ -127,14 +132,26 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
             if attr == "delta_mm" and v.size > 1 and v.mean() != 0:
                 head += f": CV {100.0 * v.std(ddof=1) / v.mean():.2f} %"
             ax.set_title(head, fontsize=10, loc="left")
-            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             x_all = [x for x, _ in pts]
             ax.set_xlim(min(x_all) - 0.5, max(x_all) + 0.5)
-            if max(x_all) - min(x_all) < 2:
-                ax.set_xticks(sorted(set(x_all)))
+            files = key.endswith(os.sep)
+            if files and len(pts) <= MAX_FILE_TICKS:  # every file named under its point
+                ax.set_xticks([x for x, _ in pts])
+            else:
+                ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+                if max(x_all) - min(x_all) < 2:
+                    ax.set_xticks(sorted(set(x_all)))
+            if files:  # the file's name under its tick, not its place in the folder
+                names_at = {x: _short(Path(r.source).stem, 14) for x, r in pts}
+                ax.xaxis.set_major_formatter(FuncFormatter(
+                    lambda x, _pos, n=names_at: n.get(int(round(x)), "")
+                    if abs(x - round(x)) < 1e-6 else ""))
+                ax.tick_params(axis="x", labelsize=7, labelrotation=35)
+                for lab_ in ax.get_xticklabels():
+                    lab_.set_horizontalalignment("right")
             if j == 0:
                 ax.set_ylabel(_short(key), fontsize=9)
-            ax.set_xlabel("file (in order)" if key.endswith(os.sep) else "frame", fontsize=9)
+            ax.set_xlabel("file" if files else "frame", fontsize=9)
             ax.grid(True, alpha=0.3)
     handles, labels = [], []
     for ax in axes.ravel():
