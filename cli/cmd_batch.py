@@ -52,13 +52,14 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     """Run the wall stage on every frame of every SOURCE (files or folders).
 
     Writes DIR/results.csv (one row per frame: source, frame, a_mm, delta_mm, theta_deg, their
-    std, turn, mm_per_px, blur_px, vessel_fraction, status, message, overlay), DIR/overlays/ and
+    std, turn, mm_per_px, mm_per_px_source, file_mm_per_px, blur_px, vessel_fraction, status,
+    message, overlay), DIR/overlays/ and
     DIR/summary.json (per SOURCE, a folder being one: count, failures, mean and std of each
     parameter, delta's CV), and with --plot DIR/summary.png.
     A frame that fails is a row with status=error; the batch goes on. Exit 1 (after writing
     everything) when no frame gave a path. Progress goes to stderr.
     """
-    from coast_vision.batch import SPACING_OVERRIDE_MARK, run_batch
+    from coast_vision.batch import run_batch
     from coast_vision.walls import WallSettings
 
     start_xy = parse_xy(start, "--start")
@@ -83,7 +84,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                     roi=roi_v,
                     overlays=not no_overlays, overlay_max_px=overlay_width,
                     overlay_format=overlay_format, plot=plot, progress=report)
-    over = [r for r in res.rows if SPACING_OVERRIDE_MARK in r.message]
+    over = [r for r in res.rows if r.spacing_overridden]
     if over:
         progress(f"warning: --mm-per-px {mm_per_px:g} overrode the spacing of "
                  f"{_count(len(over), 'frame')} whose files carry their own (first: "

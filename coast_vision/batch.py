@@ -6,7 +6,9 @@ multi-frame file into chunks of frames), runs :func:`process_task` on each (read
 overlay), and writes into the output folder
 
 * ``results.csv`` - one row per frame: source, frame, a_mm, delta_mm, theta_deg, their standard
-  errors, turn, mm_per_px, blur_px and vessel_fraction (the blur and the outer-wall test's
+  errors, turn, mm_per_px, mm_per_px_source ("user" for ``--mm-per-px``, else the file's
+  tag, or "none") and file_mm_per_px (the file's own spacing, which ``--mm-per-px`` may have
+  overridden), blur_px and vessel_fraction (the blur and the outer-wall test's
   vessel fraction the walls were read with: the settings', unless the edges were too soft or
   the walls too faint, see ``soft_edge_blur_px`` and ``faint_vessel_fraction`` of
   :class:`coast_vision.walls.WallSettings`), status ("ok" or "error"), message, overlay;
@@ -64,11 +66,11 @@ __all__ = ["BatchRow", "BatchResult", "Task", "expand_sources", "process_task", 
 
 #: Columns of ``results.csv``, in order.
 COLUMNS = ("source", "frame", "a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
-           "theta_std_deg", "turn", "mm_per_px", "blur_px", "vessel_fraction", "status", "message",
-           "overlay")
+           "theta_std_deg", "turn", "mm_per_px", "mm_per_px_source", "file_mm_per_px", "blur_px",
+           "vessel_fraction", "status", "message", "overlay")
 
 #: Columns :func:`read_results` does without (results written before they were added).
-_OPTIONAL_COLUMNS = ("blur_px", "vessel_fraction")
+_OPTIONAL_COLUMNS = ("blur_px", "vessel_fraction", "mm_per_px_source", "file_mm_per_px")
 
 _SINGLE_FRAME_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".pnm", ".pbm"}
 _IMAGE_SUFFIXES = _SINGLE_FRAME_SUFFIXES | {".tif", ".tiff", ".dcm", ".dicom", ""}
@@ -76,7 +78,14 @@ _IMAGE_SUFFIXES = _SINGLE_FRAME_SUFFIXES | {".tif", ".tiff", ".dcm", ".dicom", "
 
 @dataclass(frozen=True)
 class BatchRow:
-    """One frame's outcome (a row of ``results.csv``); NaN parameters when status is "error"."""
+    """One frame's outcome (a row of ``results.csv``); NaN parameters when status is "error".
+
+    ``mm_per_px`` is the spacing the frame was read at; ``mm_per_px_source`` where it came from
+    ("user" for ``--mm-per-px``, else the file's tag as :data:`coast_vision.frames.SPACING_SOURCES`
+    names it, "none"; empty when the file could not be read); ``file_mm_per_px`` the file's own
+    spacing (NaN when it has none), which a ``--mm-per-px`` may have overridden
+    (:attr:`spacing_overridden`).
+    """
 
     source: str
     frame: int
@@ -93,6 +102,15 @@ class BatchRow:
     overlay: str
     blur_px: float = math.nan  # the Gaussian sigma the frame was read at (NaN: not read)
     vessel_fraction: float = math.nan  # the outer-wall test's vessel fraction (NaN: not read)
+    mm_per_px_source: str = ""
+    file_mm_per_px: float = math.nan
+
+    @property
+    def spacing_overridden(self) -> bool:
+        """A ``--mm-per-px`` replaced the file's own spacing, which differs from it by more
+        than 1 %."""
+        return self.mm_per_px_source == "user" and _overrides(self.mm_per_px,
+                                                              self.file_mm_per_px)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -243,10 +261,11 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
 # the work
 
 
-def _nan_row(source: str, frame: int, mm: float | None, message: str, overlay: str) -> BatchRow:
+def _nan_row(source: str, frame: int, mm: float | None, message: str, overlay: str,
+             spacing: tuple[str, float] = ("", math.nan)) -> BatchRow:
     nan = math.nan
     return BatchRow(source, frame, nan, nan, nan, nan, nan, nan, "", mm if mm else nan, "error",
-                    message, overlay)
+                    message, overlay, mm_per_px_source=spacing[0], file_mm_per_px=spacing[1])
 
 
 #: Overlay formats of ``coast batch``. PNG at zlib level 1 without row filters (see
@@ -264,9 +283,11 @@ OVERLAY_FORMATS = ("png", "jpg")
 #: contours in a smooth background). ``coast walls --overlay`` and ``coast run`` keep all 256.
 OVERLAY_LEVELS = 64
 
-#: The words of a row's message that say a --mm-per-px overrode the file's own, different
-#: spacing (the CLI counts those rows by them)
-SPACING_OVERRIDE_MARK = "overrides the file's"
+
+def _overrides(given: float | None, own: float | None) -> bool:
+    """A given spacing that replaces a file's own, different one (by more than 1 %)."""
+    return bool(given and own and math.isfinite(given) and math.isfinite(own)
+                and abs(given / own - 1.0) > 0.01)
 
 
 def _overlay_params(suffix: str) -> list[int] | None:
@@ -347,9 +368,9 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
             title = f"{Path(fr.source).name} #{fr.index}"
             own = fr.mm_per_px
             mm = given or own
-            override = (f"--mm-per-px {given:g} {SPACING_OVERRIDE_MARK} {own:g} mm/px (its "
-                        f"{fr.mm_per_px_source})"
-                        if given and own and abs(given / own - 1.0) > 0.01 else "")
+            spacing = ("user" if given else fr.mm_per_px_source, own if own else math.nan)
+            override = (f"--mm-per-px {given:g} overrides the file's {own:g} mm/px (its "
+                        f"{fr.mm_per_px_source})" if _overrides(given, own) else "")
             try:
                 if not mm:
                     raise CoastError(f"{fr.source}: no pixel spacing in the file; give "
@@ -358,7 +379,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                                    roi=config.get("roi"), settings=settings)
             except (CoastError, ValueError) as exc:
                 rows.append(_nan_row(task.label, fr.index, mm,
-                                     "; ".join(m for m in (str(exc), override) if m), ov))
+                                     "; ".join(m for m in (str(exc), override) if m), ov,
+                                     spacing))
                 if out_dir:
                     _write_overlay(Path(out_dir) / name,
                                    render_failure(fr.image, str(exc), title=title,
@@ -370,7 +392,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                                  est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
                                  mm, "ok", "; ".join(n for n in (*estimate_notes(est),
                                                                  override) if n), ov,
-                                 est.blur_sigma_px, est.vessel_fraction))
+                                 est.blur_sigma_px, est.vessel_fraction, *spacing))
             if out_dir:
                 img = render_overlay(fr.image, est, title=title,
                                      min_size_px=int(config.get("overlay_min_px", 0)),

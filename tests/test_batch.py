@@ -446,23 +446,29 @@ def test_read_results_gives_back_the_rows(folder, tmp_path):
     res = run_batch([folder], out, mm_per_px=TRUTH["mm_per_px"], overlays=False)
     back = read_results(out)
     assert back == read_results(out / "results.csv")
-    assert [(r.source, r.frame, r.status, r.message, r.turn) for r in back] == \
-        [(r.source, r.frame, r.status, r.message, r.turn) for r in res.rows]
+    assert [(r.source, r.frame, r.status, r.message, r.turn, r.mm_per_px_source)
+            for r in back] == \
+        [(r.source, r.frame, r.status, r.message, r.turn, r.mm_per_px_source) for r in res.rows]
+    assert {r.mm_per_px_source for r in back} == {"user"}
     for a, b in zip(back, res.rows, strict=True):
         for key in ("a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
-                    "theta_std_deg", "mm_per_px", "blur_px", "vessel_fraction"):
+                    "theta_std_deg", "mm_per_px", "file_mm_per_px", "blur_px",
+                    "vessel_fraction"):
             x, y = getattr(a, key), getattr(b, key)
             assert (np.isnan(x) and np.isnan(y)) or x == pytest.approx(y, rel=1e-5), key
     assert sum(np.isnan(r.delta_mm) for r in back) == 1  # the vessel-less frame
-    # a results.csv written before the blur_px column: read, the blur NaN
+    # a results.csv written before the blur_px and spacing-source columns: read, those NaN
+    # and empty
     old = tmp_path / "old.csv"
     lines = (out / "results.csv").read_text().splitlines()
-    ks = {lines[0].split(",").index(c) for c in ("blur_px", "vessel_fraction")}
+    ks = {lines[0].split(",").index(c) for c in ("blur_px", "vessel_fraction",
+                                                 "mm_per_px_source", "file_mm_per_px")}
     old.write_text("\n".join(",".join(v for i, v in enumerate(ln.split(",")) if i not in ks)
                              for ln in lines[:3]) + "\n")  # the first rows have no commas inside
     b2 = read_results(old)
     assert [r.delta_mm for r in b2] == [r.delta_mm for r in back[:2]]
     assert all(np.isnan(r.blur_px) and np.isnan(r.vessel_fraction) for r in b2)
+    assert all(r.mm_per_px_source == "" and not r.spacing_overridden for r in b2)
     bad = tmp_path / "other.csv"
     bad.write_text("source,frame\nx,1\n")
     with pytest.raises(CoastError, match="no column a_mm"):

@@ -317,6 +317,15 @@ def test_batch_cli_errors(tmp_path):
     rows = list(csv.DictReader((tmp_path / "sp" / "results.csv").open()))
     assert "--mm-per-px 0.35 overrides the file's 0.3 mm/px" in rows[0]["message"]
     assert "overrides" not in rows[1]["message"]  # the PNG has none of its own
+    # and the columns say where each row's spacing came from, and the file's own
+    assert [(rw["mm_per_px"], rw["mm_per_px_source"], rw["file_mm_per_px"]) for rw in rows] == \
+        [("0.35", "user", "0.3"), ("0.35", "user", "")]
+    r = run("batch", sample_path("carm", "dicom_path.dcm"), SEED, "--out", tmp_path / "own",
+            "--quiet")  # without --mm-per-px: the DICOM's own, and the PNG has none
+    rows = list(csv.DictReader((tmp_path / "own" / "results.csv").open()))
+    assert r.exit_code == 0 and "overrode" not in r.stderr
+    assert [(rw["status"], rw["mm_per_px"], rw["mm_per_px_source"]) for rw in rows] == \
+        [("ok", "0.3", "PixelSpacing"), ("error", "", "none")]
     # what was left out is said, and a file given twice is read once
     d = tmp_path / "mixd"
     (d / "deeper").mkdir(parents=True)
