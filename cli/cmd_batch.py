@@ -68,7 +68,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     settings = walls_settings(settings_spec)
     base = settings or WallSettings()
 
-    def report(done: int, total: int, row) -> None:
+    def report(done: int, total: int | None, row) -> None:
         if quiet:
             return
         what = (f"delta {row.delta_mm:.2f} mm theta {row.theta_deg:.2f} deg a {row.a_mm:.2f} mm"
@@ -77,7 +77,8 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                 + (f" (read with vessel_fraction {row.vessel_fraction:g}: faint walls)"
                    if row.vessel_fraction != base.vessel_fraction else "")
                 if row.status == "ok" else f"error: {row.message}")
-        progress(f"[{done}/{total}] {row.source} #{row.frame}: {what}")
+        of = "?" if total is None else total  # a file whose frames could not be counted
+        progress(f"[{done}/{of}] {row.source} #{row.frame}: {what}")
 
     res = run_batch(list(sources), out_dir, workers=workers, scheduler=scheduler,
                     mm_per_px=mm_per_px, settings=settings, start_px=start_xy,

@@ -703,7 +703,9 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
         Also write ``summary.png`` (:func:`~coast_vision.plots.batch.plot_batch`; default
         False: matplotlib adds about a second to a batch).
     progress : callable(done, total, row), optional
-        Called in this process after each frame.
+        Called in this process after each frame. ``total`` is None while a file whose frames
+        could not be counted beforehand (a truncated cine, a video that does not say its
+        length) is still to come: how many rows it gives is known only when it is done.
 
     Returns
     -------
@@ -751,14 +753,18 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
                   "overlay_format": overlay_format}
         results: dict[int, list[BatchRow]] = {}
         done = 0
+        uncounted = {i for i, t in enumerate(tasks) if t.frames is None}  # one row counted
 
         def collect(i: int, rows: list[BatchRow]) -> None:
-            nonlocal done
+            nonlocal done, total
             results[i] = rows
+            if i in uncounted:
+                uncounted.discard(i)
+                total += len(rows) - 1
             for r in rows:
                 done += 1
-                if progress is not None:  # a file of uncounted frames may give more rows
-                    progress(done, max(total, done), r)
+                if progress is not None:
+                    progress(done, None if uncounted else total, r)
 
         if scheduler is not None:
             client, own = _dask_client(scheduler)

@@ -262,11 +262,17 @@ def test_a_truncated_multiframe_file_gives_its_frames_and_an_error_row(tmp_path)
     ds.save_as(p)
     data = p.read_bytes()
     p.write_bytes(data[:len(data) - 2 * img.size])  # the last two frames cut off
-    res = run_batch([p], tmp_path / "out", start_px=TRUTH["start_px"])
-    assert [(r.frame, r.status) for r in res.rows] == [(0, "ok"), (1, "ok"), (2, "error")]
-    assert "truncated" in res.rows[2].message and "(2 complete)" in res.rows[2].message
-    assert [r.overlay for r in res.rows[:2]] == ["overlays/cine_f0000.png",
-                                                 "overlays/cine_f0001.png"]
+    seen = []
+    res = run_batch([sample_path("carm", "seed_path.png"), p], tmp_path / "out",
+                    start_px=TRUTH["start_px"], mm_per_px=TRUTH["mm_per_px"],
+                    progress=lambda done, total, row: seen.append((done, total)))
+    assert [(r.frame, r.status) for r in res.rows[1:]] == [(0, "ok"), (1, "ok"), (2, "error")]
+    # the total is unknown until the cine is done (its rows were counted as one: "[2/2]",
+    # "[3/3]", "[4/4]"), then exact
+    assert seen == [(1, None), (2, 4), (3, 4), (4, 4)]
+    assert "truncated" in res.rows[3].message and "(2 complete)" in res.rows[3].message
+    assert [r.overlay for r in res.rows[1:3]] == ["overlays/cine_f0000.png",
+                                                  "overlays/cine_f0001.png"]
 
 
 def test_an_unreadable_file_is_an_error_row_and_the_batch_goes_on(tmp_path):
