@@ -164,9 +164,15 @@ def _text_block(img: np.ndarray, lines: list[str], org: tuple[int, int], scale: 
         cv2.putText(img, t, (x, y + i * lh), font, scale, color, th, cv2.LINE_AA)
 
 
-def _arc_points(c, r, a0, a1, n=200) -> np.ndarray:
+def _arc_points(c, r, a0, a1, n: int | None = None, k: float = 1.0) -> np.ndarray:
     """Points of the arc about ``c`` from angle ``a0`` to ``a1``; ``r`` a radius, or a pair of
-    radii at the two ends (interpolated linearly in between)."""
+    radii at the two ends (interpolated linearly in between). ``n`` points, by default one per
+    3 px of the arc drawn at scale ``k`` (16 to 400): the chords then stray less than 0.01 px
+    from a circle of 100 px, and a thick anti-aliased polyline, which OpenCV draws segment by
+    segment with round joints, costs a third of the 200 points it had on a batch overlay."""
+    if n is None:
+        r_max = max(r) if isinstance(r, tuple) else r
+        n = int(min(400, max(16, math.ceil(abs(a1 - a0) * r_max * k / 3.0))))
     t = np.linspace(a0, a1, n)
     rr = np.linspace(r[0], r[1], n) if isinstance(r, tuple) else r
     return np.column_stack([c[0] + rr * np.cos(t), c[1] + rr * np.sin(t)])
@@ -295,7 +301,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         # wall arc over the same sweep as the centreline, a little extended
         a0, a1 = _sweep(cw, cw + (t1 - c), cw + (t2 - c), e.turn)
         ext = 0.05 * (a1 - a0)
-        cv2.polylines(img, [_pts(_arc_points(cw, r, a0 - ext, a1 + ext), k)], False, _FIT, lw,
+        cv2.polylines(img, [_pts(_arc_points(cw, r, a0 - ext, a1 + ext, k=k), k)], False, _FIT, lw,
                       cv2.LINE_AA, shift=4)
         # wall straight line through its points
         lp = w.line_points_px
@@ -320,7 +326,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
     # through T1 and T2: on real frames they lie up to a pixel off delta (the walls' mean
     # radius) from the centre, and an arc of radius delta stepped at both (IM6, IM8)
     r = (float(np.linalg.norm(t1 - c)), float(np.linalg.norm(t2 - c)))
-    cv2.polylines(img, [_pts(_arc_points(c, r, a0, a1), k)], False, _CENTRE, lw + 1,
+    cv2.polylines(img, [_pts(_arc_points(c, r, a0, a1, k=k), k)], False, _CENTRE, lw + 1,
                   cv2.LINE_AA, shift=4)
     sgn = 1.0 if e.turn == "right" else -1.0
     th = math.radians(e.theta_deg) * sgn
