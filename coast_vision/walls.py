@@ -382,7 +382,10 @@ class PathEstimate:
         The start point S projected onto the straight centreline.
     start_source : {"given", "fov_entry", "vessel_start"}
         Whether S came from ``start_px``, from where the centreline enters the field of view, or
-        from where the vessel begins inside the view.
+        from where the vessel begins inside the view: its end's tip on the centreline, where the
+        opacity along it ends (a rounded end's tip lies half a vessel width beyond the end of
+        its straight walls, and the renderer's lead-in; ``a_std_mm`` does not count that
+        choice of convention, only how well the tip is placed).
     tangent_px : ((x, y), (x, y))
         T1 (where the curve begins) and T2 (where it ends).
     center_px : (x, y)
