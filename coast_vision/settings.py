@@ -48,22 +48,52 @@ def settings_from_mapping(cls: type[T], mapping: Mapping[str, Any] | None, *, wh
             f"unknown {cls.__name__} key(s){loc}: {', '.join(unknown)}; "
             f"valid keys are: {', '.join(sorted(fields))}"
         )
+    loc = f" (in {where})" if where else ""
+    defaults = cls() if _has_defaults(cls) else None
     coerced = {}
     for key, value in mapping.items():
-        default = getattr(cls(), key) if _has_defaults(cls) else None
+        default = getattr(defaults, key) if defaults is not None else None
         if isinstance(default, tuple) and isinstance(value, list):
-            value = tuple(value)
-        if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+            value = tuple(float(v) if _is_int(v) and all(isinstance(d, float) for d in default)
+                          else v for v in value)
+        if isinstance(default, float) and _is_int(value):
             value = float(value)
         if default is not None and not isinstance(value, type(default)):
             raise SettingsError(
-                f"{cls.__name__}.{key} must be {type(default).__name__}, got {value!r}"
+                f"{cls.__name__}.{key} must be {_kind(default)}, got {value!r}{loc}"
+            )
+        if isinstance(default, tuple) and default and \
+                not all(isinstance(v, type(default[0])) for v in value):
+            raise SettingsError(
+                f"{cls.__name__}.{key} must be {_kind(default)}, got {list(value)!r}{loc}"
             )
         coerced[key] = value
     try:
         return cls(**coerced)
+    except SettingsError as exc:  # a value out of its range: say where it came from
+        raise SettingsError(f"{exc}{loc}") from None
     except (TypeError, ValueError) as exc:
-        raise SettingsError(f"bad {cls.__name__}: {exc}") from exc
+        raise SettingsError(f"bad {cls.__name__}: {exc}{loc}") from exc
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _kind(default: Any) -> str:
+    """How a value like ``default`` is written in TOML, for messages."""
+    if isinstance(default, bool):
+        return "true or false"
+    if isinstance(default, int):
+        return "a whole number"
+    if isinstance(default, float):
+        return "a number"
+    if isinstance(default, str):
+        return "a string"
+    if isinstance(default, tuple):
+        ex = ", ".join(f"{v!r}" for v in default[:2]) if default else "2.0, 3.0"
+        return f"a list (e.g. [{ex}])"
+    return type(default).__name__
 
 
 def _has_defaults(cls: type) -> bool:

@@ -147,6 +147,53 @@ __all__ = ["WallSettings", "WallFit", "PathEstimate", "WallsSeen", "extract_path
 # settings and results
 
 
+def _ge(x: float):
+    return lambda v: v >= x
+
+
+def _gt(x: float):
+    return lambda v: v > x
+
+
+def _le(x: float):
+    return lambda v: v <= x
+
+
+def _lt(x: float):
+    return lambda v: v < x
+
+
+_ANY = _gt(-math.inf)
+
+#: The range of each numeric WallSettings field: (name, lower test, upper test, in words).
+#: Out of range is a SettingsError that says so (a 0 max_points_per_wall raised an
+#: OverflowError deep in the stage; a negative refine_iterations and a vessel_fraction of 2
+#: were taken and read wrong paths).
+_SETTING_RANGES = (
+    ("blur_sigma_px", _ge(0), _ANY, ">= 0 px (0: no blur)"),
+    ("fov_threshold", _ge(0), _lt(255), "a gray level in [0, 255)"),
+    ("fov_margin_px", _ge(0), _ANY, ">= 0 px"),
+    ("text_level", _gt(0), _le(256), "a gray level in (0, 256] (256: no text masked)"),
+    ("text_dilate_px", _ge(0), _ANY, ">= 0 px"),
+    ("min_contrast", _ge(0), _lt(255), "gray levels in [0, 255)"),
+    ("min_chain_px", _ge(2), _ANY, ">= 2 px"),
+    ("probe_px", _gt(0), _ANY, "> 0 px"),
+    ("soft_probe_factor", _ge(1), _ANY, ">= 1 (1: off)"),
+    ("background_fraction", _gt(0), _lt(1), "a fraction in (0, 1)"),
+    ("vessel_fraction", _gt(0), _le(1), "a fraction in (0, 1]"),
+    ("max_wall_mm", _gt(0), _ANY, "> 0 mm"),
+    ("min_votes", _ge(1), _ANY, ">= 1"),
+    ("ambiguity_ratio", _gt(0), _ANY, "> 0 (above 1: never ambiguous)"),
+    ("heading_tolerance_deg", _gt(0), _lt(45), "in (0, 45) deg"),
+    ("split_margin_px", _ge(0), _ANY, ">= 0 px"),
+    ("min_line_points", _ge(3), _ANY, ">= 3"),
+    ("min_arc_points", _ge(5), _ANY, ">= 5"),
+    ("max_points_per_wall", _ge(1), _ANY, ">= 1"),
+    ("refine_iterations", _ge(1), _ANY, ">= 1"),
+    ("theta_agreement_deg", _gt(0), _ANY, "> 0 deg"),
+)
+
+
 @dataclass(frozen=True)
 class WallSettings:
     """Every threshold of :func:`extract_path` (the keys of a recipe's ``[walls]`` table).
@@ -261,6 +308,16 @@ class WallSettings:
     theta_agreement_deg: float = 3.0
 
     def __post_init__(self) -> None:
+        for name, lo, hi, what in _SETTING_RANGES:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or not lo(v) or not hi(v):
+                raise SettingsError(f"WallSettings.{name} must be {what}, got {v!r}")
+        if self.max_points_per_wall < self.min_line_points + self.min_arc_points:
+            raise SettingsError(
+                "WallSettings.max_points_per_wall must be at least min_line_points + "
+                f"min_arc_points ({self.min_line_points + self.min_arc_points}), got "
+                f"{self.max_points_per_wall}")
         if self.polarity not in ("auto", "dark", "bright"):
             raise SettingsError(f"WallSettings.polarity must be auto, dark or bright, "
                                 f"got {self.polarity!r}")

@@ -30,9 +30,39 @@ def test_unknown_key_lists_valid_ones():
         settings_from_mapping(_Demo, {"canny_hgh": 1.0}, where="recipe [walls]")
 
 
-def test_wrong_type_is_named():
-    with pytest.raises(SettingsError, match="min_chain_px must be int"):
-        settings_from_mapping(_Demo, {"min_chain_px": "forty"})
+def test_wrong_type_is_named_as_toml_writes_it_and_where_it_came_from():
+    with pytest.raises(SettingsError, match=r"min_chain_px must be a whole number, got 'forty' "
+                                            r"\(in r.toml \[walls\]\)"):
+        settings_from_mapping(_Demo, {"min_chain_px": "forty"}, where="r.toml [walls]")
+    with pytest.raises(SettingsError, match=r"roi must be a list \(e.g. \[0, 0\]\), got 2"):
+        settings_from_mapping(_Demo, {"roi": 2})
+    with pytest.raises(SettingsError, match=r"roi must be a list .*got \[1, 'x'\]"):
+        settings_from_mapping(_Demo, {"roi": [1, "x"]})
+
+
+def test_wall_settings_out_of_range_are_refused_with_where_they_came_from():
+    """A value the stage cannot work with is a SettingsError naming the key, the range and the
+    recipe (a 0 max_points_per_wall raised an OverflowError in the stage; refine_iterations -1
+    and vessel_fraction 2 were taken); whole numbers are taken for a list of floats."""
+    from coast_vision.walls import WallSettings
+
+    for key, value, said in (("max_points_per_wall", 0, ">= 1"),
+                             ("max_points_per_wall", 40, "at least min_line_points"),
+                             ("refine_iterations", -1, ">= 1"),
+                             ("vessel_fraction", 2.0, r"a fraction in \(0, 1\]"),
+                             ("heading_tolerance_deg", 90.0, r"in \(0, 45\) deg"),
+                             ("min_arc_points", 2, ">= 5"),
+                             ("blur_sigma_px", float("nan"), ">= 0 px")):
+        with pytest.raises(SettingsError, match=rf"WallSettings.{key} must be.*{said}.*"
+                                                r"\(in t.toml \[walls\]\)"):
+            settings_from_mapping(WallSettings, {key: value}, where="t.toml [walls]")
+    s = settings_from_mapping(WallSettings, {"soft_edge_blur_px": [2, 3.5]})
+    assert s.soft_edge_blur_px == (2.0, 3.5) and all(isinstance(v, float)
+                                                     for v in s.soft_edge_blur_px)
+    with pytest.raises(SettingsError, match=r"soft_edge_blur_px must be a list \(e.g. "
+                                            r"\[2.0, 3.0\]\), got 2"):
+        settings_from_mapping(WallSettings, {"soft_edge_blur_px": 2})
+    assert WallSettings() == settings_from_mapping(WallSettings, {})  # the defaults pass
 
 
 def test_load_toml_errors_name_the_file(tmp_path):
