@@ -212,6 +212,27 @@ def plot_plan(
     return fig
 
 
+def _dashes(pts: np.ndarray, dash: float, gap: float, phase: float = 0.0) -> list[np.ndarray]:
+    """The pieces of the polyline ``pts`` (N, 2) that a dashed line draws: ``dash`` long, then
+    ``gap`` of nothing, starting ``phase`` into the pattern (lengths in the points' units)."""
+    p = np.asarray(pts, float)
+    if len(p) < 2:
+        return [p]
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    period = dash + gap
+    out = []
+    start = -phase
+    while start < s[-1]:
+        a, b = max(start, 0.0), min(start + dash, s[-1])
+        if b > a:
+            inner = (s > a) & (s < b)
+            q = np.vstack([[np.interp(a, s, p[:, 0]), np.interp(a, s, p[:, 1])], p[inner],
+                           [np.interp(b, s, p[:, 0]), np.interp(b, s, p[:, 1])]])
+            out.append(q)
+        start += period
+    return out
+
+
 def draw_plan_on_frame(
     image: np.ndarray,
     plan: Any,
@@ -221,9 +242,15 @@ def draw_plan_on_frame(
     mm_per_px: float,
     sims: Mapping[str, Any] | None = None,
     dest: str | os.PathLike | None = None,
-    px_scale: int = 1,
+    px_scale: float = 1,
+    origin_px: Sequence[float] = (0.0, 0.0),
 ) -> np.ndarray:
     """Draw the planned centreline and predicted tip trajectories on a frame (OpenCV).
+
+    The planned centreline is a translucent cyan band with a clear middle, so that the walls
+    overlay's own centreline (magenta, 2 px) shows inside it; the predicted tips are dashed on
+    top (the conforming tip's dashes between the free tip's where they run together), so that
+    every line in the legends shows where a good plan makes them coincide.
 
     Parameters
     ----------
@@ -231,7 +258,7 @@ def draw_plan_on_frame(
         Gray or BGR frame; any dtype (windowed to 8-bit by min/max).
     plan : Plan
     start_px : (x, y)
-        Path start in pixels (y down, origin at the top-left pixel centre).
+        Path start in frame pixels (y down, origin at the top-left pixel centre).
     direction : (dx, dy)
         Direction of travel at the start, in pixel axes.
     mm_per_px : float
@@ -239,9 +266,12 @@ def draw_plan_on_frame(
         TipSimulations to draw (default: none).
     dest : path-like, optional
         Write the PNG there atomically.
-    px_scale : int, optional
-        ``image`` is the frame scaled up by this integer factor (e.g. the walls overlay); frame
-        pixel ``p`` is drawn at ``(p + 0.5) * px_scale - 0.5``.
+    px_scale : float, optional
+        ``image`` is the frame scaled up by this factor (e.g. the walls overlay, an integer).
+    origin_px : (x0, y0), optional
+        The frame pixel at the top left of ``image`` (a zoomed overlay, e.g.
+        :func:`coast_vision.plots.walls.zoom_box`): frame pixel ``p`` is drawn at
+        ``((p - origin_px) + 0.5) * px_scale - 0.5``.
 
     Returns
     -------
@@ -251,6 +281,7 @@ def draw_plan_on_frame(
     import cv2
 
     from ..planner import path_to_pixels
+    from .walls import _text_scale  # the walls overlay's legend size, to match it
 
     img = np.asarray(image)
     if img.dtype != np.uint8:
@@ -259,55 +290,82 @@ def draw_plan_on_frame(
         img = np.clip((f - lo) / max(hi - lo, 1e-12) * 255, 0, 255).astype(np.uint8)
     out = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img.copy()
     scale = max(1, round(max(out.shape[:2]) / 640))
+    origin = np.asarray(origin_px, float)
+
+    def to_overlay(q):
+        return (np.asarray(q, float) - origin + 0.5) * px_scale - 0.5
 
     def to_px(xm, ym):
-        q = path_to_pixels(xm, ym, start_px=start_px, direction=direction, mm_per_px=mm_per_px)
-        return (q + 0.5) * px_scale - 0.5
+        return to_overlay(path_to_pixels(xm, ym, start_px=start_px, direction=direction,
+                                         mm_per_px=mm_per_px))
+
+    def i32(p):  # for OpenCV's shift=4: 1/16 px
+        return np.round(np.asarray(p) * 16).astype(np.int32)
 
     s = np.linspace(0, plan.path.length_mm, 300)
     x, y, _ = plan.path.sample(s)
     pts = to_px(x, y)
     # colours the walls overlay under it does not use (blue, green, yellow, orange, red,
     # magenta, gray there): one meaning per colour in the two legends
-    legend = [("planned centreline", _PLANNED)]
-    cv2.polylines(
-        out, [np.round(pts).astype(np.int32)], False, _PLANNED, 2 * scale, cv2.LINE_AA
-    )
+    legend = [("planned centreline", _PLANNED, "band")]
+    # the planned centreline: a translucent band 10 px wide (per 640 px of overlay) whose
+    # middle 4 px stay as they were (the walls' centreline there)
+    band = np.zeros(out.shape[:2], np.uint8)
+    cv2.polylines(band, [i32(pts)], False, 255, 10 * scale, cv2.LINE_AA, shift=4)
+    cv2.polylines(band, [i32(pts)], False, 0, 4 * scale, cv2.LINE_AA, shift=4)
+    a = (0.55 * band.astype(np.float32) / 255.0)[..., None]
+    out = (out * (1.0 - a) + np.array(_PLANNED, np.float32) * a).astype(np.uint8)
+    # the tips dashed on top, a dash per 36 px (per 640 px of overlay): the free tip's after
+    # the conforming one's, then a gap in which the walls' centreline shows
+    dash, gap = 12.0 * scale, 24.0 * scale
     styles = {
-        "conforming": (_CONFORMING, 2 * scale, "tip, conforming"),
-        "free": (_FREE, 1 * scale, "tip, free space"),
+        "conforming": (_CONFORMING, 2 * scale, "tip, conforming", 0.0),
+        "free": (_FREE, 2 * scale, "tip, free space", 2 * dash),
     }
     for body in ("conforming", "free"):
         if sims is None or body not in sims:
             continue
         sim = sims[body]
-        color, width, label = styles[body]
+        color, width, label, phase = styles[body]
         p = to_px(sim.tip_x_mm, sim.tip_y_mm)
-        cv2.polylines(out, [np.round(p).astype(np.int32)], False, color, width, cv2.LINE_AA)
+        cv2.polylines(out, [i32(q) for q in _dashes(p, dash, gap, phase)], False, color, width,
+                      cv2.LINE_AA, shift=4)
         end = tuple(int(v) for v in np.round(p[-1]))
-        cv2.circle(out, end, 4 * scale, color, -1, cv2.LINE_AA)
-        legend.append((f"{label} (max {sim.max_deviation_mm:.2f} mm)", color))
-    sx, sy = (int(round((v + 0.5) * px_scale - 0.5)) for v in start_px)
-    cv2.circle(out, (sx, sy), 5 * scale, _PLANNED, -1, cv2.LINE_AA)
-    legend.append(("start", _PLANNED))
-    legend.append((f"plan: {plan.n} rows, {plan.duration_s:.1f} s", None))  # no swatch
+        cv2.circle(out, end, 3 * scale, color, -1, cv2.LINE_AA)
+        legend.append((f"{label} (max {sim.max_deviation_mm:.2f} mm)", color, "dash"))
+    # the start: a dot inside the walls overlay's S ring
+    sx, sy = (int(v) for v in np.round(to_overlay(start_px)))
+    cv2.circle(out, (sx, sy), 3 * scale, _PLANNED, -1, cv2.LINE_AA)
+    legend.append(("start", _PLANNED, "dot"))
+    legend.append((f"plan: {plan.n} rows, {plan.duration_s:.1f} s", None, None))  # no swatch
     # legend in the lower-left corner (the walls overlay keeps its legend lower right and its
-    # numbers upper left), above a burned-in text line
-    font, fs, th = cv2.FONT_HERSHEY_SIMPLEX, 0.4 * scale, max(1, scale)
-    line_h = int(16 * scale)
-    tw = max(cv2.getTextSize(t, font, fs, th)[0][0] for t, _ in legend) + 30 * scale
+    # numbers upper left), above a burned-in text line, at the walls legend's text size
+    sc = _text_scale(out)
+    font, fs = cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc
+    u = sc / 0.6  # as the walls legend's layout unit
+    line_h = max(int(22 * u), 9)
+    sw, gap_t = max(int(28 * u), 8), max(int(10 * u), 4)
+    tw = max(cv2.getTextSize(t, font, fs, 1)[0][0] for t, _, _ in legend) + sw + 2 * gap_t
     h_img, w_img = out.shape[:2]
-    x0 = 8 * scale
+    x0 = max(int(8 * u), 3)
     y1 = h_img - 34 * scale
     y0 = y1 - line_h * len(legend)
-    box = out[max(0, y0 - 6 * scale) : y1, max(0, x0 - 4 * scale) : min(w_img, x0 + tw)]
+    box = out[max(0, y0 - gap_t) : y1, max(0, x0 - gap_t) : min(w_img, x0 + tw)]
     box[:] = (0.3 * box).astype(np.uint8)
-    for i, (text, color) in enumerate(legend):
-        yy = y0 + i * line_h + 12 * scale
-        if color is not None:
-            cv2.line(out, (x0, yy - 4 * scale), (x0 + 18 * scale, yy - 4 * scale), color,
-                     3 * scale)
-        cv2.putText(out, text, (x0 + 24 * scale, yy), font, fs, (255, 255, 255), th, cv2.LINE_AA)
+    for i, (text, color, kind) in enumerate(legend):
+        yy = y0 + i * line_h + line_h // 2 + int(4 * u)
+        ym = yy - int(5 * u)
+        if kind == "band":
+            cv2.line(out, (x0, ym), (x0 + sw, ym), _PLANNED, max(3, int(8 * u)))
+            cv2.line(out, (x0, ym), (x0 + sw, ym), (0, 0, 0), max(1, int(3 * u)))
+        elif kind == "dash":
+            for k in range(3):
+                xa = x0 + k * sw // 3
+                cv2.line(out, (xa, ym), (xa + sw // 6, ym), color, max(2, int(3 * u)))
+        elif kind == "dot":
+            cv2.circle(out, (x0 + sw // 2, ym), max(2, int(4 * u)), color, -1, cv2.LINE_AA)
+        cv2.putText(out, text, (x0 + sw + gap_t, yy), font, fs, (255, 255, 255), 1,
+                    cv2.LINE_AA)
     if dest is not None:
         write_image_atomic(dest, out)
     return out
