@@ -29,7 +29,8 @@ def command(out_dir: str, as_json: bool) -> None:
 
     t0 = time.perf_counter()
     png, start, mm = demo_inputs()
-    progress(f"demo: {png} (start {start[0]:.1f},{start[1]:.1f} px, {mm:g} mm/px)")
+    progress(f"demo: {png} (start {start[0]:.1f},{start[1]:.1f} px and {mm:g} mm/px from its "
+             f"truth JSON, {png.with_suffix('.json').name})")
     res = run_demo(out_dir, progress=progress)
     elapsed = time.perf_counter() - t0
     if as_json:

@@ -9,6 +9,21 @@ import click
 from coast_vision.cli._common import FiniteFloatRange, echo_json, parse_xy, progress
 from coast_vision.planner import STRATEGIES
 
+#: The plan figure's formats (matplotlib, by suffix); as coast_vision.pipeline.PLOT_SUFFIXES,
+#: which is not imported here so that `coast --help` stays quick
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def _check_plot_path(ctx, param, value: str | None) -> str | None:
+    """``--plot``: refused before any work unless it ends in .png, .svg or .pdf."""
+    if value is None:
+        return None
+    if FsPath(value).suffix.lower() not in PLOT_SUFFIXES:
+        raise click.BadParameter(
+            f"{value!r}: the plan figure is written as PNG, SVG or PDF by its suffix; give a "
+            ".png, .svg or .pdf name", ctx, param)
+    return value
+
 
 @click.command("plan")
 @click.option("--a", "a_mm", type=FiniteFloatRange(min=0.0), help="Straight length a [mm].")
@@ -41,7 +56,8 @@ from coast_vision.planner import STRATEGIES
     type=click.Path(),
     help="C-arm frame (image, DICOM, folder, video): walls stage, then planner.",
 )
-@click.option("--start", "start", default=None, help="With --from-image: path start X,Y [px].")
+@click.option("--start", "start", default=None, metavar="X,Y",
+              help="With --from-image: path start X,Y [px].")
 @click.option(
     "--mm-per-px",
     type=FiniteFloatRange(min=0.0, min_open=True),
@@ -100,7 +116,9 @@ from coast_vision.planner import STRATEGIES
     "plot",
     type=click.Path(dir_okay=False),
     default=None,
-    help="Write the plan figure (axes vs time, path with predicted tip) here.",
+    callback=_check_plot_path,
+    help="Write the plan figure (axes vs time, path with predicted tip) here (.png, .svg or "
+    ".pdf).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the plan summary as JSON.")
 def command(
@@ -131,6 +149,7 @@ def command(
     exits 1 with the axis, where and by how much; nothing is clipped.
     """
     from coast_vision import model
+    from coast_vision.pipeline import check_output_paths, render_plan_files, write_outputs
     from coast_vision.planner import Path, file_sha256, load_path, plan_ftl, simulate_plan
 
     given = [
@@ -149,8 +168,17 @@ def command(
     side = out_p.with_suffix(".json")
     if side == out_p:
         raise click.BadParameter("the plan CSV must not end in .json", param_hint="--out")
+    if plot is not None and FsPath(plot).absolute() in (out_p.absolute(), side.absolute()):
+        raise click.BadParameter(f"{plot} is also the plan's CSV or JSON; give another name",
+                                 param_hint="--plot")
+    # before any work: where the files go (all are written, or none) and the mechanism
+    targets = [out_p, side] + ([FsPath(plot)] if plot is not None else [])
+    check_output_paths(targets)
+    mech = model.load_mechanism(mechanism)
+    mech_file = mechanism or str(model.default_mechanism_path())
 
     inputs: dict = {}
+    est = None
     if given[0]:
         missing = [
             n
@@ -170,7 +198,7 @@ def command(
         path = load_path(path_file)
         inputs["path"] = {"file": str(path_file), "sha256": file_sha256(path_file)}
     else:
-        from coast_vision.pipeline import estimate_path
+        from coast_vision.pipeline import estimate_path, estimate_record
 
         frame, est = estimate_path(
             frame_file,
@@ -186,10 +214,10 @@ def command(
             "frame": frame.index,
             "sha256": file_sha256(src) if src.is_file() else None,
         }
-        inputs["path_estimate"] = est.to_dict()
+        inputs["mm_per_px"] = est.mm_per_px
+        inputs["mm_per_px_source"] = frame.mm_per_px_source
+        inputs["path_estimate"] = estimate_record(est)
 
-    mech = model.load_mechanism(mechanism)
-    mech_file = mechanism or str(model.default_mechanism_path())
     inputs["mechanism"] = {"file": str(mech_file), "sha256": file_sha256(mech_file)}
     kw = {
         k: v
@@ -199,17 +227,23 @@ def command(
     if rolled:
         kw["rolled"] = True
     plan = plan_ftl(path, mech, **kw)
-    plan.to_csv(out_p, counts=counts)
-    plan.to_json(side, inputs=inputs, csv_file=out_p)
+    # every file rendered first, then all written (or, on an error, none left)
+    sims = {b: simulate_plan(plan, body=b) for b in ("conforming", "free")} if plot else None
+    write_outputs(render_plan_files(plan, out_p, side, inputs=inputs, counts=counts,
+                                    plot_file=plot, sims=sims))
     files = {"csv": str(out_p), "json": str(side)}
     if plot:
-        from coast_vision.plots.planner import plot_plan
-
-        sims = {b: simulate_plan(plan, body=b) for b in ("conforming", "free")}
-        plot_plan(plan, plot, sims=sims)
         files["plot"] = str(plot)
+    notes = []
+    if est is not None:
+        from coast_vision.pipeline import estimate_summary, plan_notes
+
+        notes = plan_notes(est)
+        for note in notes:
+            click.echo(f"warning: the plan: {note}", err=True)
     if as_json:
-        echo_json({"files": files, **plan.to_dict()})
+        extra = {"path_estimate": estimate_summary(est)} if est is not None else {}
+        echo_json({"files": files, **extra, **plan.to_dict()})
         return
     pred = plan.meta["predicted"]
     click.echo(

@@ -17,7 +17,8 @@ from coast_vision.cli._common import FiniteFloatRange, echo_json, parse_roi, par
     type=click.Path(file_okay=False),
     help="Folder for path.json, overlay.png, plan.csv, plan.json, plan.png.",
 )
-@click.option("--start", default=None, help="Path start X,Y [px] (wins over the recipe).")
+@click.option("--start", default=None, metavar="X,Y",
+              help="Path start X,Y [px] (wins over the recipe).")
 @click.option(
     "--mm-per-px",
     type=FiniteFloatRange(min=0.0, min_open=True),
@@ -82,7 +83,9 @@ def _report(res) -> None:
     pred = plan.meta["predicted"]
     click.echo(
         f"path: a = {est.a_mm:.2f} mm, delta = {est.delta_mm:.2f} mm, "
-        f"theta = {est.theta_deg:.2f} deg, turn {est.turn}"
+        f"theta {'>=' if est.bend_cut else '='} {est.theta_deg:.2f} deg, turn {est.turn}"
+        + ("  (theta a lower bound: the bend runs off the view)" if est.bend_cut else "")
+        + ("  (entry a guess: the path may be reversed)" if est.entry_guessed else "")
     )
     click.echo(
         f"plan: {plan.n} rows, {plan.duration_s:.2f} s, strategy "

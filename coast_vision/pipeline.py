@@ -16,18 +16,23 @@ frozen settings dataclass, and an unknown key or table is an error (:class:`Sett
 (the wall stage's estimate and the planner path), ``overlay.png`` (the frame with the walls and
 the planned centreline), ``plan.csv``, ``plan.json`` (the sidecar: inputs' SHA-256, recipe,
 model, limits, strategy, predicted deviations, software version) and ``plan.png``. Every file is
-written atomically. Stages never print: pass ``progress`` (a callable taking a string) to hear
-about them.
+rendered first and then all are written together (:func:`write_outputs`: each to a temporary
+name, then renamed; a failure leaves none of them). Stages never print: pass ``progress`` (a
+callable taking a string) to hear about them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import hashlib
+import io
 import json
 import math
 import os
+import tempfile
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib.resources import files
 from pathlib import Path as FsPath
@@ -36,7 +41,6 @@ from typing import Any
 import numpy as np
 
 from .errors import CoastError, FrameReadError, NoVesselFound, PlanError, SettingsError
-from .io import write_json_atomic
 from .settings import load_toml, settings_from_mapping
 
 __all__ = [
@@ -54,6 +58,13 @@ __all__ = [
     "run_demo",
     "demo_inputs",
     "estimate_path",
+    "estimate_summary",
+    "estimate_record",
+    "plan_notes",
+    "OutputWriteError",
+    "check_output_paths",
+    "write_outputs",
+    "render_plan_files",
 ]
 
 OUTPUT_FILES = ("path.json", "overlay.png", "plan.csv", "plan.json", "plan.png")
@@ -210,9 +221,7 @@ class RunResult:
         return {
             "out_dir": self.out_dir,
             "files": dict(self.files),
-            "path": {
-                k: getattr(self.estimate, k) for k in ("a_mm", "delta_mm", "theta_deg", "turn")
-            },
+            "path": estimate_summary(self.estimate),
             "mm_per_px": self.mm_per_px,
             "plan": {
                 "n_rows": self.plan.n,
@@ -362,6 +371,197 @@ def load_recipe(recipe: str | os.PathLike) -> Recipe:
 # --------------------------------------------------------------------------------------------
 
 
+class OutputWriteError(CoastError):
+    """An output file could not be written (a folder of its name, a parent that is a file, no
+    permission, a full disk). :func:`write_outputs` leaves none of its set behind."""
+
+
+#: The suffixes a plan figure can be written as (matplotlib, by suffix).
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def check_output_paths(paths: Sequence[str | os.PathLike]) -> None:
+    """Refuse, before any work, output files that cannot be written.
+
+    Parameters
+    ----------
+    paths : sequence of path-like
+        The files a command is going to write.
+
+    Raises
+    ------
+    OutputWriteError
+        A path is an existing folder, the nearest existing folder above it is a file, or that
+        folder is not writable; the message says which and what to do.
+    """
+    for p in map(FsPath, paths):
+        if p.is_dir():
+            raise OutputWriteError(f"cannot write {p}: a folder of that name is in the way; "
+                                   "give another name or move the folder")
+        q = p.parent
+        while not q.exists() and q != q.parent:
+            q = q.parent
+        if q.exists() and not q.is_dir():
+            raise OutputWriteError(f"cannot write {p}: {q} is a file, not a folder; give "
+                                   "another name")
+        if q.is_dir() and not os.access(q, os.W_OK | os.X_OK):
+            raise OutputWriteError(f"cannot write {p}: no permission to write in {q}")
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def write_outputs(files: Sequence[tuple[str | os.PathLike, bytes]]) -> None:
+    """Write a set of files all or none: each to a temporary file beside it first (flushed and
+    fsynced), then all renamed onto their names; on any failure the temporary files and the
+    files this call already renamed are removed.
+
+    Parameters
+    ----------
+    files : sequence of (path-like, bytes)
+        Destination and content; a missing parent folder is created.
+
+    Raises
+    ------
+    OutputWriteError
+        Naming the file that could not be written and why (none of the set is left).
+    """
+    staged: list[tuple[str, FsPath]] = []
+    done: list[FsPath] = []
+    dest = None
+    try:
+        mode = 0o666 & ~_umask()
+        for d, data in files:
+            dest = FsPath(d)
+            if dest.is_dir():
+                raise IsADirectoryError(21, "a folder of that name is in the way", str(dest))
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+            staged.append((tmp, dest))
+            os.chmod(tmp, mode)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        for tmp, d in staged:
+            dest = d
+            os.replace(tmp, d)
+            done.append(d)
+    except OSError as exc:
+        for tmp, _ in staged:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        for d in done:
+            with contextlib.suppress(OSError):
+                d.unlink()
+        why = exc.strerror or str(exc)
+        if exc.filename is not None and FsPath(exc.filename) != dest:
+            why += f" ({exc.filename})"
+        names = ", ".join(FsPath(d).name for d, _ in files)
+        raise OutputWriteError(f"cannot write {dest}: {why}; none of {names} was written") \
+            from None
+
+
+def _figure_bytes(fig: Any, suffix: str) -> bytes:
+    """A matplotlib figure encoded by ``suffix`` (closed after)."""
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, format=(suffix.lstrip(".") or "png").lower())
+    finally:
+        plt.close(fig)
+    return buf.getvalue()
+
+
+def render_plan_files(
+    plan: Any,
+    csv_file: str | os.PathLike,
+    json_file: str | os.PathLike,
+    *,
+    inputs: Mapping[str, Any],
+    counts: bool = False,
+    plot_file: str | os.PathLike | None = None,
+    sims: Mapping[str, Any] | None = None,
+    title: str | None = None,
+) -> list[tuple[FsPath, bytes]]:
+    """A plan's files, rendered but not written (for :func:`write_outputs`).
+
+    Parameters
+    ----------
+    plan : Plan
+    csv_file, json_file : path-like
+        Where the rows and the JSON sidecar (which names the CSV and holds its SHA-256) go.
+    inputs : mapping
+        The sidecar's ``inputs``.
+    counts : bool
+        Motor-count columns in the CSV.
+    plot_file : path-like, optional
+        Also the plan figure (:func:`coast_vision.plots.planner.plot_plan`), by its suffix
+        (:data:`PLOT_SUFFIXES`).
+    sims : mapping, optional
+        The figure's TipSimulations (default: both bodies).
+    title : str, optional
+        The figure's title.
+
+    Returns
+    -------
+    list of (Path, bytes)
+        CSV, JSON and (with ``plot_file``) the figure.
+    """
+    from .planner import _jsonable as jsonable
+
+    csv_bytes = plan.csv_text(counts=counts).encode("utf-8")
+    side = plan.sidecar(inputs=inputs, csv_file=FsPath(csv_file).name,
+                        csv_sha256=hashlib.sha256(csv_bytes).hexdigest())
+    out = [(FsPath(csv_file), csv_bytes),
+           (FsPath(json_file), (json.dumps(jsonable(side), indent=2) + "\n").encode("utf-8"))]
+    if plot_file is not None:
+        from .plots.planner import plot_plan
+
+        fig = plot_plan(plan, None, sims=sims, title=title)
+        out.append((FsPath(plot_file), _figure_bytes(fig, FsPath(plot_file).suffix)))
+    return out
+
+
+def estimate_summary(est: Any) -> dict[str, Any]:
+    """The wall stage's reading as ``--json`` shows it beside a plan: a, delta, theta, turn,
+    where the start came from (``start_source``), whether theta is only a lower bound
+    (``bend_cut``: the plan covers the visible part of the bend) and whether the entry is a
+    guess (``entry_guessed``), and those warnings in words (``warnings``)."""
+    from .walls import estimate_notes
+
+    return {**{k: getattr(est, k) for k in ("a_mm", "delta_mm", "theta_deg", "turn")},
+            "start_source": est.start_source, "bend_cut": bool(est.bend_cut),
+            "entry_guessed": bool(est.entry_guessed), "warnings": estimate_notes(est)}
+
+
+def plan_notes(est: Any) -> list[str]:
+    """What a plan built on the reading ``est`` must say about itself: that it covers only the
+    part of the bend in view (``bend_cut``), or that it may run backwards (``entry_guessed``)."""
+    out = []
+    if est.entry_guessed:
+        out.append("it starts at a guessed entry: if the wire comes in at the other end, the "
+                   "plan runs the path backwards (give --start X,Y)")
+    if est.bend_cut:
+        out.append(f"it covers only the {est.theta_deg:.1f} deg of the bend in view (theta is a "
+                   "lower bound): the vessel bends on past the edge of the view; widen --roi, "
+                   "if one was given, before following it further")
+    return out
+
+
+def estimate_record(est: Any) -> dict[str, Any]:
+    """The wall stage's reading as a plan's sidecar records it (``inputs.path_estimate``, the
+    same from ``coast run`` and ``coast plan --from-image``): the whole
+    :meth:`~coast_vision.walls.PathEstimate.to_dict` and the warnings in words."""
+    from .walls import estimate_notes
+
+    return {**est.to_dict(), "warnings": estimate_notes(est)}
+
+
 def _sha256_or_none(p: str | os.PathLike | None) -> str | None:
     from .planner import file_sha256
 
@@ -420,6 +620,7 @@ def estimate_path(
     timings: dict[str, float] | None = None,
     failure_overlay: str | os.PathLike | None = None,
     spacing_hint: str = "pass --mm-per-px",
+    mm_per_px_source: str = "user",
 ) -> tuple[Any, Any]:
     """Ingest and walls stages: read frame ``frame`` of ``source`` and extract its path.
 
@@ -445,6 +646,10 @@ def estimate_path(
     spacing_hint : str
         What the error of a frame without pixel spacing tells the user to do (the caller's
         ways to give it: ``coast run`` has a recipe's ``[ingest] mm_per_px`` too).
+    mm_per_px_source : str
+        Where a given ``mm_per_px`` came from, for the frame's ``mm_per_px_source`` (the
+        progress line, path.json): ``"user"`` (``--mm-per-px``), ``"recipe"`` (its ``[ingest]
+        mm_per_px``) or ``"sample truth"`` (``coast demo``).
 
     Returns
     -------
@@ -470,6 +675,8 @@ def estimate_path(
         close = getattr(frames, "close", None)
         if close is not None:
             close()
+    if mm_per_px is not None and mm_per_px_source != fr.mm_per_px_source:
+        fr = dataclasses.replace(fr, mm_per_px_source=mm_per_px_source)
     mm = fr.mm_per_px
     if mm is None:
         raise SettingsError(
@@ -528,6 +735,7 @@ def run_recipe(
     mechanism: str | os.PathLike | Any | None = None,
     rolled: bool | None = None,
     progress: Callable[[str], None] | None = None,
+    mm_per_px_source: str = "user",
 ) -> RunResult:
     """Run the main job on one frame of ``source`` and write :data:`OUTPUT_FILES` to ``out_dir``.
 
@@ -554,6 +762,9 @@ def run_recipe(
         The wire was rolled 180 deg (wins over the recipe's ``[plan] rolled``).
     progress : callable, optional
         Called with one line per stage.
+    mm_per_px_source : str
+        Where ``mm_per_px`` came from, as path.json and the progress line say it (default
+        ``"user"``; a recipe's ``[ingest] mm_per_px`` is ``"recipe"``).
 
     Returns
     -------
@@ -561,8 +772,13 @@ def run_recipe(
 
     Raises
     ------
+    OutputWriteError
+        OUT cannot be made, or one of its files cannot be written (checked before any work
+        where it can be: a folder of a file's name, a parent that is a file, no permission;
+        else when writing, after which none of the five files is left).
     CoastError
-        From any stage: FrameReadError (source), SettingsError (recipe, no pixel spacing),
+        The recipe or the mechanism (SettingsError, ParamsError: before any work, nothing
+        written), or from a stage: FrameReadError (source), SettingsError (no pixel spacing),
         NoVesselFound (walls), PlanError (planner). After a NoVesselFound, OUT holds only
         overlay.png (the reason and what the wall stage found); after a later error, path.json
         and overlay.png (the walls, no plan). An earlier run's files there are removed, so
@@ -575,8 +791,16 @@ def run_recipe(
             rec.ingest, roi=tuple(roi) if roi is not None else rec.ingest.roi,
             frame=int(frame) if frame is not None else rec.ingest.frame))
     out = FsPath(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    # what can be checked before any work: the output files' places and the mechanism
+    check_output_paths([out / name for name in OUTPUT_FILES])
+    mech, mech_file = _mechanism(mechanism if mechanism is not None else (rec.mechanism or None))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputWriteError(f"cannot make the folder {out}: {exc.strerror or exc}") from None
     timings: dict[str, float] = {}
+    if mm_per_px is None and rec.ingest.mm_per_px:
+        mm_per_px, mm_per_px_source = rec.ingest.mm_per_px, "recipe"
 
     # ---- ingest + walls ---------------------------------------------------------------------
     # a run that fails leaves in OUT only what it made (overlay.png, and path.json when the
@@ -586,7 +810,8 @@ def run_recipe(
             source,
             frame=rec.ingest.frame,
             start_px=start_px if start_px is not None else (tuple(rec.ingest.start_px) or None),
-            mm_per_px=mm_per_px if mm_per_px is not None else (rec.ingest.mm_per_px or None),
+            mm_per_px=mm_per_px,
+            mm_per_px_source=mm_per_px_source,
             roi=tuple(rec.ingest.roi) or None,
             settings=rec.walls,
             progress=say,
@@ -599,7 +824,10 @@ def run_recipe(
         raise
     mm = float(est.mm_per_px)
     try:
-        return _plan_and_write(rec, frame, est, mm, out, timings, say, mechanism, rolled)
+        return _plan_and_write(rec, frame, est, mm, out, timings, say, mech, mech_file, rolled)
+    except OutputWriteError:  # none of this run's files was written: no earlier run's either
+        _remove_outputs(out, keep=())
+        raise
     except CoastError as exc:  # the walls were read, the plan not: show the walls
         _remove_outputs(out, keep=())
         _write_walls_only(frame, est, mm, out)
@@ -616,34 +844,62 @@ def _frame_title(frame) -> str:
 def _remove_outputs(out: FsPath, keep: tuple[str, ...]) -> None:
     """Remove the run files (:data:`OUTPUT_FILES`) an earlier run left in ``out``."""
     for name in OUTPUT_FILES:
-        if name not in keep:
-            try:
+        if name not in keep and not (out / name).is_dir():
+            with contextlib.suppress(FileNotFoundError):
                 (out / name).unlink()
-            except FileNotFoundError:
-                pass
 
 
-def _write_path_json(dest, frame, est, mm: float, planner_path: dict | None) -> None:
+def _mechanism(mechanism: str | os.PathLike | Any | None) -> tuple[Any, str | None]:
+    """The Mechanism to plan with and its file (None for a Mechanism object given)."""
+    from . import model
+
+    if mechanism is None or isinstance(mechanism, str | os.PathLike):
+        mech_file = str(mechanism) if mechanism is not None else str(model.default_mechanism_path())
+        return model.load_mechanism(mechanism), mech_file
+    return mechanism, None
+
+
+def _path_json_bytes(frame, est, mm: float, planner_path: dict | None) -> bytes:
     """path.json: the wall stage's estimate, where it came from, and the planner's path."""
-    write_json_atomic(dest, _jsonable({
+    return (json.dumps(_jsonable({
         **est.to_dict(), "mm_per_px": mm, "mm_per_px_source": frame.mm_per_px_source,
-        "source": str(frame.source), "frame": frame.index, "planner_path": planner_path}))
+        "source": str(frame.source), "frame": frame.index, "planner_path": planner_path}),
+        indent=2) + "\n").encode("utf-8")
+
+
+def _overlay_zoom(frame, est):
+    """The rectangle a run's overlay shows: with an ROI, it and a margin (as ``coast walls
+    --overlay`` and the failure overlay show it), else None (the whole frame)."""
+    if est.roi_px is None:
+        return None
+    from .plots.walls import zoom_box
+
+    return zoom_box(est.roi_px, frame.image.shape)
+
+
+def _png_bytes(image: np.ndarray) -> bytes:
+    import cv2
+
+    ok, buf = cv2.imencode(".png", image)
+    if not ok:  # pragma: no cover - PNG always encodes
+        raise OutputWriteError("OpenCV could not encode the overlay as PNG")
+    return buf.tobytes()
 
 
 def _write_walls_only(frame, est, mm: float, out: FsPath) -> None:
     """path.json (the estimate) and overlay.png (the walls) of a run whose plan failed."""
-    from .plots.walls import save_overlay
+    from .plots.walls import render_overlay
 
-    _write_path_json(out / "path.json", frame, est, mm, None)
-    save_overlay(out / "overlay.png", frame.image, est,
-                 title=_frame_title(frame))
+    img = render_overlay(frame.image, est, title=_frame_title(frame),
+                         zoom_px=_overlay_zoom(frame, est))
+    write_outputs([(out / "path.json", _path_json_bytes(frame, est, mm, None)),
+                   (out / "overlay.png", _png_bytes(img))])
 
 
-def _plan_and_write(rec, frame, est, mm, out, timings, say, mechanism, rolled):
-    """The path, plan and write stages of :func:`run_recipe`."""
-    from . import model
+def _plan_and_write(rec, frame, est, mm, out, timings, say, mech, mech_file, rolled):
+    """The path, plan and write stages of :func:`run_recipe`: every file rendered first, then
+    all five written (:func:`write_outputs`)."""
     from .planner import Path, Straight, plan_ftl, simulate_plan
-    from .plots.planner import draw_plan_on_frame, plot_plan
 
     # ---- path --------------------------------------------------------------------------------
     t0 = time.perf_counter()
@@ -659,14 +915,6 @@ def _plan_and_write(rec, frame, est, mm, out, timings, say, mechanism, rolled):
 
     # ---- plan --------------------------------------------------------------------------------
     t0 = time.perf_counter()
-    mech_file = None
-    if mechanism is None and rec.mechanism:
-        mechanism = rec.mechanism
-    if mechanism is None or isinstance(mechanism, str | os.PathLike):
-        mech_file = str(mechanism) if mechanism is not None else str(model.default_mechanism_path())
-        mech = model.load_mechanism(mechanism)
-    else:
-        mech = mechanism
     plan_settings = rec.plan if rolled is None else dataclasses.replace(rec.plan, rolled=rolled)
     plan = plan_ftl(path, mech, settings=plan_settings)
     timings["plan"] = time.perf_counter() - t0
@@ -674,18 +922,14 @@ def _plan_and_write(rec, frame, est, mm, out, timings, say, mechanism, rolled):
         f"plan: {plan.n} rows at {plan.settings.rate_hz:g} Hz, {plan.duration_s:.1f} s, "
         f"strategy {plan.meta['strategy']['name']}"
     )
+    for note in plan_notes(est):
+        say(f"plan: warning: {note}")
 
     # ---- write -------------------------------------------------------------------------------
     t0 = time.perf_counter()
     files_out = {name: str(out / name) for name in OUTPUT_FILES}
-    est_d = est.to_dict()
-    _write_path_json(files_out["path.json"], frame, est, mm, path.to_dict())
     sims = {b: simulate_plan(plan, body=b) for b in ("conforming", "free")}
-    direction = _start_direction(est)
-    _write_overlay(
-        frame, est, plan, sims, direction, mm, files_out["overlay.png"], draw_plan_on_frame
-    )
-    plan.to_csv(files_out["plan.csv"], counts=rec.export.counts)
+    overlay = _render_overlay(frame, est, plan, sims, _start_direction(est), mm)
     inputs = {
         "source": {
             "file": str(frame.source),
@@ -701,59 +945,40 @@ def _plan_and_write(rec, frame, est, mm, out, timings, say, mechanism, rolled):
         "mechanism": {"file": mech_file, "sha256": _sha256_or_none(mech_file)},
         "start_px": list(est.start_px) if est.start_px is not None else None,
         "mm_per_px": mm,
-        "path_estimate": {
-            k: est_d.get(k)
-            for k in (
-                "a_mm",
-                "delta_mm",
-                "theta_deg",
-                "turn",
-                "a_std_mm",
-                "delta_std_mm",
-                "theta_std_deg",
-            )
-        },
+        "mm_per_px_source": frame.mm_per_px_source,
+        "path_estimate": estimate_record(est),
     }
-    plan.to_json(files_out["plan.json"], inputs=inputs, csv_file=files_out["plan.csv"])
-    plot_plan(
-        plan,
-        files_out["plan.png"],
-        sims=sims,
-        title=f"{rec.name}: {_frame_title(frame)} -> "
-        f"{plan.n} rows, {plan.duration_s:.1f} s",
-    )
+    plan_files = render_plan_files(
+        plan, files_out["plan.csv"], files_out["plan.json"], inputs=inputs,
+        counts=rec.export.counts, plot_file=files_out["plan.png"], sims=sims,
+        title=f"{rec.name}: {_frame_title(frame)} -> {plan.n} rows, {plan.duration_s:.1f} s")
+    write_outputs([(files_out["path.json"], _path_json_bytes(frame, est, mm, path.to_dict())),
+                   (files_out["overlay.png"], _png_bytes(overlay)), *plan_files])
     timings["write"] = time.perf_counter() - t0
-    say(f"wrote {', '.join(OUTPUT_FILES)} to {out}")
     return RunResult(
         out_dir=str(out), files=files_out, estimate=est, plan=plan, mm_per_px=mm, timings_s=timings
     )
 
 
-def _write_overlay(frame, est, plan, sims, direction, mm, dest, draw_plan_on_frame) -> None:
-    """The walls stage's overlay (frame, edges, walls, fits, a/delta/theta) with the planned
-    centreline and the predicted tip trajectories drawn on it."""
-    from .frames import to_uint8
+def _render_overlay(frame, est, plan, sims, direction, mm) -> np.ndarray:
+    """The walls stage's overlay (frame, edges, walls, fits, a/delta/theta; with an ROI,
+    zoomed on it as ``coast walls --overlay`` is) with the planned centreline and the
+    predicted tip trajectories drawn on it."""
+    from .plots.planner import draw_plan_on_frame
+    from .plots.walls import render_overlay
 
-    try:
-        from .plots.walls import render_overlay  # owned by the walls stage
-    except ImportError:  # pragma: no cover - the walls figure module is part of the package
-        render_overlay = None
-    scale = 1
-    if render_overlay is not None:
-        title = _frame_title(frame)
-        base = render_overlay(frame.image, est, title=title)
-        scale = max(1, int(round(base.shape[1] / frame.width)))
-    else:
-        base = to_uint8(frame.image, window=frame.window)
-    draw_plan_on_frame(
+    zoom = _overlay_zoom(frame, est)
+    base = render_overlay(frame.image, est, title=_frame_title(frame), zoom_px=zoom)
+    x0, y0, x1, _ = zoom if zoom is not None else (0, 0, frame.width, frame.height)
+    return draw_plan_on_frame(
         base,
         plan,
         start_px=est.start_px,
         direction=direction,
         mm_per_px=mm,
         sims=sims,
-        dest=dest,
-        px_scale=scale,
+        px_scale=base.shape[1] / (x1 - x0),
+        origin_px=(x0, y0),
     )
 
 
@@ -766,6 +991,10 @@ def _jsonable(obj: Any) -> Any:
 # --------------------------------------------------------------------------------------------
 # Demo
 # --------------------------------------------------------------------------------------------
+
+
+#: Where the demo's pixel spacing comes from (path.json's ``mm_per_px_source``).
+DEMO_SPACING_SOURCE = "sample truth"
 
 
 def demo_inputs() -> tuple[FsPath, tuple[float, float], float]:
@@ -801,5 +1030,6 @@ def run_demo(
     truth JSON) and write the five output files to ``out_dir``."""
     png, start, mm = demo_inputs()
     return run_recipe(
-        "aorta_to_plan", png, out_dir, start_px=start, mm_per_px=mm, progress=progress
+        "aorta_to_plan", png, out_dir, start_px=start, mm_per_px=mm, progress=progress,
+        mm_per_px_source=DEMO_SPACING_SOURCE,
     )

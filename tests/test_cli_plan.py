@@ -213,3 +213,204 @@ def test_demo_says_what_it_wrote_where(tmp_path):
     for name in OUTPUT_FILES:
         assert str(tmp_path / "d" / name) in r.output
     assert "delta = 159" in r.output
+
+
+def runs(*args):
+    """Invoke with stdout and stderr apart (click 8.2+)."""
+    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+def _plan_files(d):
+    return sorted(p.name for p in d.iterdir())
+
+
+@pytest.mark.parametrize(
+    "make, out, plot, says",
+    [
+        (lambda d: (d / "px.json").mkdir(), "px.csv", None, r"px\.json: a folder of that name"),
+        (lambda d: (d / "notes.txt").write_text("mine"), "py.csv", "notes.txt/p.png",
+         r"notes\.txt is a file, not a folder"),
+    ],
+)
+def test_plan_output_path_errors_exit_1_and_write_nothing(tmp_path, monkeypatch, make, out,
+                                                          plot, says):
+    """A sidecar whose name is a folder, a --plot under a file: `error: ...` exit 1, said
+    before any work, and no plan CSV without its sidecar (was: a traceback after writing)."""
+    monkeypatch.chdir(tmp_path)
+    make(tmp_path)
+    before = _plan_files(tmp_path)
+    r = runs("plan", *SEED_ARGS, "--out", out, *(("--plot", plot) if plot else ()))
+    assert r.exit_code == 1, r.output
+    assert r.stderr.startswith("error: cannot write ") and "Traceback" not in r.output
+    import re
+
+    assert re.search(says, r.stderr)
+    assert _plan_files(tmp_path) == before
+
+
+def test_plan_refuses_a_plot_suffix_it_cannot_write_before_any_work(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for name in ("pz.xyz", "pz"):
+        r = runs("plan", *SEED_ARGS, "--out", "pz.csv", "--plot", name)
+        assert r.exit_code == 2, r.output
+        assert "--plot" in r.stderr and ".png, .svg or .pdf" in r.stderr
+    assert _plan_files(tmp_path) == []
+    r = runs("plan", *SEED_ARGS, "--out", "pz.csv", "--plot", "pz.SVG")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "pz.SVG").read_text().lstrip().startswith("<?xml")
+    r = runs("plan", *SEED_ARGS, "--out", "pz.csv", "--plot", "pz.json")
+    assert r.exit_code == 2
+
+
+def test_plan_write_failure_leaves_none_of_its_files(tmp_path, monkeypatch):
+    """The disk fails at the figure (the last rename): exit 1 with the reason, and neither the
+    CSV nor the JSON already renamed is left (nor a temporary file)."""
+    import os
+
+    real = os.replace
+
+    def fail_png(src, dst):
+        if str(dst).endswith(".png"):
+            raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr("coast_vision.pipeline.os.replace", fail_png)
+    r = runs("plan", *SEED_ARGS, "--out", tmp_path / "p.csv", "--plot", tmp_path / "p.png")
+    assert r.exit_code == 1, r.output
+    assert "No space left on device" in r.stderr and "none of p.csv, p.json, p.png" in r.stderr
+    assert _plan_files(tmp_path) == []
+
+
+def test_run_output_errors_are_said_before_any_work(tmp_path):
+    """OUT under a file, a folder named plan.json in OUT: `error: ...` exit 1 before the wall
+    stage runs (no progress line), and nothing written (was: a traceback, and the files before
+    the one that failed written)."""
+    png, start, mm = demo_inputs()
+    args = ("run", "aorta_to_plan", png, "--start", f"{start[0]},{start[1]}", "--mm-per-px", mm)
+    (tmp_path / "notes.txt").write_text("mine")
+    r = runs(*args, "--out", tmp_path / "notes.txt" / "r")
+    assert r.exit_code == 1 and "notes.txt is a file, not a folder" in r.stderr
+    assert "walls:" not in r.stderr and "Traceback" not in r.output
+    out = tmp_path / "o"
+    (out / "plan.json").mkdir(parents=True)
+    r = runs(*args, "--out", out)
+    assert r.exit_code == 1 and "plan.json: a folder of that name is in the way" in r.stderr
+    assert "walls:" not in r.stderr
+    assert _plan_files(out) == ["plan.json"]
+
+
+def test_run_write_failure_leaves_no_plan(tmp_path, monkeypatch):
+    """The disk fails at plan.png: exit 1, none of the five files left (not this run's, not an
+    earlier run's), the user's own file kept."""
+    import os
+
+    png, start, mm = demo_inputs()
+    out = tmp_path / "o"
+    out.mkdir()
+    for name in OUTPUT_FILES + ("notes.txt",):
+        (out / name).write_text("an earlier run")
+    real = os.replace
+
+    def fail_png(src, dst):
+        if str(dst).endswith("plan.png"):
+            raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr("coast_vision.pipeline.os.replace", fail_png)
+    r = runs("run", "aorta_to_plan", png, "--start", f"{start[0]},{start[1]}", "--mm-per-px", mm,
+             "--out", out)
+    assert r.exit_code == 1, r.output
+    assert "cannot write" in r.stderr and "No space left on device" in r.stderr
+    assert _plan_files(out) == ["notes.txt"]
+
+
+def test_run_bad_mechanism_is_refused_before_any_work(tmp_path):
+    png, start, mm = demo_inputs()
+    bad = tmp_path / "notes.txt"
+    bad.write_text("shopping = ['milk']\n")
+    r = runs("run", "aorta_to_plan", png, "--start", f"{start[0]},{start[1]}", "--mm-per-px", mm,
+             "--out", tmp_path / "o", "--mechanism", bad)
+    assert r.exit_code == 1 and "notes.txt" in r.stderr and "shopping" in r.stderr
+    assert "walls:" not in r.stderr and "ingest:" not in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("cmd", ["run", "plan"])
+def test_help_shows_the_coordinate_formats(cmd):
+    r = runs(cmd, "--help")
+    assert r.exit_code == 0
+    assert "--start X,Y" in r.stdout and "--start TEXT" not in r.stdout
+    if cmd == "run":
+        assert "--roi X0,Y0,X1,Y1" in r.stdout
+
+
+def _cut_frame(tmp_path):
+    """The seed frame cropped to x, y >= 250: its bend runs off the frame's top edge."""
+    import cv2
+
+    png, start, mm = demo_inputs()
+    img = cv2.imread(str(png), cv2.IMREAD_UNCHANGED)
+    dest = tmp_path / "cut.png"
+    cv2.imwrite(str(dest), img[250:, 250:])
+    return dest, (start[0] - 250, start[1] - 250), mm
+
+
+def test_a_plan_of_a_cut_bend_says_so_in_every_record(tmp_path):
+    """A bend that runs off the view: `coast run` exits 0 with a plan of what is visible, and
+    says so: a stderr warning that the plan covers only that part, "theta >=" on stdout,
+    bend_cut in --json's path and in plan.json's path_estimate (was: only a, delta, theta, turn
+    and the stds), recorded as `coast plan --from-image` records it."""
+    frame, start, mm = _cut_frame(tmp_path)
+    xy = f"{start[0]},{start[1]}"
+    r = runs("run", "aorta_to_plan", frame, "--start", xy, "--mm-per-px", mm,
+             "--out", tmp_path / "o")
+    assert r.exit_code == 0, r.output
+    assert "warning: it covers only the" in r.stderr and "of the bend in view" in r.stderr
+    assert "theta >= " in r.stdout and "lower bound" in r.stdout
+    r = runs("run", "aorta_to_plan", frame, "--start", xy, "--mm-per-px", mm,
+             "--out", tmp_path / "o", "--json")
+    path = json.loads(r.stdout)["path"]
+    assert path["bend_cut"] is True and path["entry_guessed"] is False
+    assert path["start_source"] == "given" and any("lower bound" in w for w in path["warnings"])
+    assert path["theta_deg"] < 35.0  # truth 40.45: a lower bound indeed
+    run_est = json.loads((tmp_path / "o" / "plan.json").read_text())["inputs"]["path_estimate"]
+    assert run_est["bend_cut"] is True and run_est["entry_guessed"] is False
+    assert run_est["start_source"] == "given"
+
+    r = runs("plan", "--from-image", frame, "--start", xy, "--mm-per-px", mm,
+             "--out", tmp_path / "p.csv", "--json")
+    assert r.exit_code == 0, r.output
+    assert "warning: the plan: it covers only the" in r.stderr
+    assert json.loads(r.stdout)["path_estimate"] == path
+    side = json.loads((tmp_path / "p.json").read_text())
+    assert side["inputs"]["path_estimate"] == run_est
+    assert side["inputs"]["mm_per_px_source"] == "user"
+
+
+def test_a_plan_on_a_guessed_entry_says_so(tmp_path):
+    from coast_vision.sample_images import sample_path
+
+    png = sample_path("carm", "right_wire.png")
+    mm = json.loads(sample_path("carm", "right_wire.json").read_text())["mm_per_px"]
+    r = runs("run", "aorta_to_plan", png, "--out", tmp_path / "b", "--mm-per-px", mm,
+             "--rolled", "--json")
+    assert r.exit_code == 0, r.output
+    path = json.loads(r.stdout)["path"]
+    assert path["entry_guessed"] is True and path["start_source"] != "given"
+    side = json.loads((tmp_path / "b" / "plan.json").read_text())
+    assert side["inputs"]["path_estimate"]["entry_guessed"] is True
+    assert "guessed entry" in r.stderr
+
+
+def test_demo_says_where_its_spacing_came_from_and_what_it_wrote_once(tmp_path):
+    """The demo's mm/px comes from the sample's truth JSON, not the user; each file is said
+    once (on stdout), not once more on stderr."""
+    r = runs("demo", "--out", tmp_path / "d")
+    assert r.exit_code == 0, r.output
+    assert "from user" not in r.stderr and "0.35 mm/px from sample truth" in r.stderr
+    assert "from its truth JSON" in r.stderr
+    assert "wrote" not in r.stderr
+    for name in OUTPUT_FILES:
+        assert r.stdout.count(str(tmp_path / "d" / name)) == 1 + (name.endswith(".png"))
+    pj = json.loads((tmp_path / "d" / "path.json").read_text())
+    assert pj["mm_per_px_source"] == "sample truth"

@@ -291,3 +291,95 @@ def test_estimate_path_says_when_the_entry_is_a_guess():
     estimate_path(src, mm_per_px=t["mm_per_px"], start_px=tuple(t["start_px"]),
                   progress=said.append)
     assert not any("warning" in m for m in said)
+
+
+def test_a_run_with_an_roi_zooms_its_overlay_on_it(tmp_path):
+    """As `coast walls --overlay` does: the overlay is the ROI's zoom box scaled up by an
+    integer k (was: the whole frame), and the plan is drawn where the frame's pixels are
+    (the start dot at ((S - origin) + 0.5) * k - 0.5)."""
+    from coast_vision.plots.planner import _PLANNED
+    from coast_vision.plots.walls import zoom_box
+
+    png, start, mm = demo_inputs()
+    roi = (250, 250, 640, 640)
+    res = run_recipe("aorta_to_plan", png, tmp_path / "o", start_px=start, mm_per_px=mm,
+                     roi=roi)
+    ov = cv2.imread(str(tmp_path / "o" / "overlay.png"))
+    x0, y0, x1, y1 = zoom_box(res.estimate.roi_px, (640, 640))
+    assert (x0, y0) != (0, 0)
+    k = ov.shape[1] // (x1 - x0)
+    assert k >= 2 and ov.shape[:2] == (k * (y1 - y0), k * (x1 - x0))
+    sx, sy = np.rint((np.array(res.estimate.start_px) - (x0, y0) + 0.5) * k - 0.5).astype(int)
+    assert tuple(int(v) for v in ov[sy, sx]) == _PLANNED
+    whole = run_recipe("aorta_to_plan", png, tmp_path / "w", start_px=start, mm_per_px=mm)
+    assert whole.estimate.roi_px is None
+    assert cv2.imread(str(tmp_path / "w" / "overlay.png")).shape[1] == 2 * 640
+
+
+def test_a_run_whose_plan_fails_zooms_the_walls_overlay_on_the_roi(tmp_path):
+    from coast_vision.plots.walls import zoom_box
+
+    truth = json.loads(sample_path("carm", "seed_path.json").read_text())
+    out = tmp_path / "run"
+    roi = (200, 200, 640, 640)
+    with pytest.raises(PlanError, match="rolled"):
+        run_recipe("aorta_to_plan", sample_path("carm", "seed_path.png"), out,
+                   mm_per_px=truth["mm_per_px"], start_px=tuple(truth["start_px"]),
+                   rolled=True, roi=roi)
+    x0, y0, x1, y1 = zoom_box(json.loads((out / "path.json").read_text())["roi_px"], (640, 640))
+    ov = cv2.imread(str(out / "overlay.png"))
+    k = ov.shape[1] // (x1 - x0)
+    assert ov.shape[:2] == (k * (y1 - y0), k * (x1 - x0)) and (x1 - x0) < 640
+
+
+def test_write_outputs_writes_all_or_none(tmp_path, monkeypatch):
+    """A rename that fails (the third of three) takes back the two done before it, an earlier
+    file of the same name included, and leaves no temporary file."""
+    import os
+
+    from coast_vision.pipeline import OutputWriteError, write_outputs
+
+    (tmp_path / "a.txt").write_text("earlier")
+    files = [(tmp_path / n, n.encode()) for n in ("a.txt", "b.txt", "c.txt")]
+    real = os.replace
+
+    def fail_c(src, dst):
+        if str(dst).endswith("c.txt"):
+            raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr("coast_vision.pipeline.os.replace", fail_c)
+    with pytest.raises(OutputWriteError, match=r"c\.txt: No space left on device; none of "
+                                               r"a\.txt, b\.txt, c\.txt was written"):
+        write_outputs(files)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    monkeypatch.setattr("coast_vision.pipeline.os.replace", real)
+    write_outputs(files)
+    assert [(tmp_path / n).read_text() for n in ("a.txt", "b.txt", "c.txt")] == ["a.txt",
+                                                                                 "b.txt", "c.txt"]
+    (tmp_path / "d.txt").mkdir()
+    with pytest.raises(OutputWriteError, match="folder"):
+        write_outputs([(tmp_path / "e.txt", b"e"), (tmp_path / "d.txt", b"d")])
+    assert not (tmp_path / "e.txt").exists()
+
+
+def test_a_recipes_spacing_is_recorded_as_the_recipes(tmp_path):
+    """[ingest] mm_per_px is said and recorded as from the recipe (was: "user"); the demo's
+    as from the sample's truth."""
+    body = open({r.name: r for r in list_recipes()}["aorta_to_plan"].file).read()
+    assert "mm_per_px = 0.0" in body
+    (tmp_path / "r.toml").write_text(body.replace("mm_per_px = 0.0", "mm_per_px = 0.35"))
+    png, start, _ = demo_inputs()
+    said: list[str] = []
+    run_recipe(tmp_path / "r.toml", png, tmp_path / "o", start_px=start, progress=said.append)
+    assert any("0.35 mm/px from recipe" in m for m in said)
+    assert json.loads((tmp_path / "o" / "path.json").read_text())["mm_per_px_source"] == "recipe"
+    side = json.loads((tmp_path / "o" / "plan.json").read_text())
+    assert side["inputs"]["mm_per_px_source"] == "recipe"
+
+
+def test_demo_records_where_its_spacing_came_from(demo):
+    res, out, lines = demo
+    assert json.loads((out / "path.json").read_text())["mm_per_px_source"] == "sample truth"
+    assert not any("from user" in m for m in lines)
+    assert not any(m.startswith("wrote") for m in lines)
