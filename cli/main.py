@@ -57,8 +57,20 @@ def _register_commands(group: click.Group) -> None:
 _register_commands(cli)
 
 
+def _terminate(signum: int, _frame) -> None:
+    """SIGTERM (``kill``, a job scheduler's time limit) ends the command as Ctrl-C does: the
+    work in progress unwinds, so that its temporary files and folders are removed (a batch
+    killed so left its hidden temporary output folder, 8 MB, which later runs kept)."""
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI (``coast``)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     cli.main(args=argv, prog_name="coast", standalone_mode=True)
 
 

@@ -560,3 +560,36 @@ def test_run_batch_writes_the_figure_only_when_asked(folder, tmp_path):
     run_batch([folder], tmp_path / "b", mm_per_px=TRUTH["mm_per_px"], overlays=False, plot=True)
     assert cv2.imread(str(tmp_path / "b" / "summary.png")) is not None
     assert _red_pixels(tmp_path / "b" / "summary.png") > 0  # the vessel-less frame failed
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_sigterm_ends_a_batch_without_leaving_its_temporary_folder(tmp_path, workers):
+    """``kill`` (SIGTERM) of a running ``coast batch`` unwinds it as Ctrl-C does: exit 143 and
+    neither --out nor the hidden temporary folder beside it is left (it left the temporary
+    folder, which later runs kept)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    src = tmp_path / "in"
+    src.mkdir()
+    data = sample_path("carm", "seed_path.png").read_bytes()
+    for i in range(80):
+        (src / f"f{i:03d}.png").write_bytes(data)
+    p = subprocess.Popen([sys.executable, "-m", "coast_vision.cli.main", "batch", str(src),
+                          "--mm-per-px", "0.35", "--out", str(tmp_path / "out"),
+                          "--workers", str(workers)], stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    try:
+        for line in p.stderr:  # some frames done: the temporary folder exists
+            if line.startswith("[5/"):
+                break
+        p.send_signal(signal.SIGTERM)
+        # (without the handler a killed batch's worker lived on, holding stderr open)
+        p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 128 + signal.SIGTERM
+    assert sorted(e.name for e in tmp_path.iterdir()) == ["in"]
