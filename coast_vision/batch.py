@@ -318,6 +318,31 @@ def _write_overlay(path: Path, image: np.ndarray) -> None:
     write_image_atomic(path, image, params=_overlay_params(path.suffix), fsync=False)
 
 
+def _overlay_view(shape: tuple[int, ...], roi, min_px: int, max_px: int
+                  ) -> tuple[tuple[int, int, int, int] | None, int]:
+    """What a batch overlay shows and its least width: with an ROI, the ROI and a margin
+    (:func:`~coast_vision.plots.walls.zoom_box`, as ``coast walls --overlay`` shows it),
+    scaled up by the whole factor that brings it nearest ``max_px`` (0: the frame's width; on
+    the whole frame a
+    130 px ROI of a 512 px frame was 80 px of a 320 px overlay, its top under the reason's
+    text; at its own 170 px the text and legend covered half of it); without one (or one off
+    the frame), the frame and ``min_px``."""
+    if roi is None:
+        return None, min_px
+    from .plots.walls import zoom_box
+
+    h, w = shape[:2]
+    x0, y0, x1, y1 = (int(round(v)) for v in roi)
+    x0, y0, x1, y1 = max(0, x0), max(0, y0), min(w, x1), min(h, y1)
+    if x1 - x0 < 2 or y1 - y0 < 2:
+        return None, min_px
+    zoom = zoom_box((x0, y0, x1, y1), shape)
+    wz = zoom[2] - zoom[0]
+    width = max_px or w  # the width the frame itself would be drawn at
+    fit = max(1, round(width / wz)) * wz if wz < width else 0
+    return zoom, max(min_px, fit)
+
+
 def process_tasks(tasks: Sequence[Task], config: dict[str, Any]) -> list[list[BatchRow]]:
     """:func:`process_task` on several tasks in one call (one round trip to a worker)."""
     return [process_task(t, config) for t in tasks]
@@ -371,6 +396,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
             spacing = ("user" if given else fr.mm_per_px_source, own if own else math.nan)
             override = (f"--mm-per-px {given:g} overrides the file's {own:g} mm/px (its "
                         f"{fr.mm_per_px_source})" if _overrides(given, own) else "")
+            zoom, min_px = _overlay_view(fr.image.shape, config.get("roi"),
+                                         int(config.get("overlay_min_px", 0)), max_px)
             try:
                 if not mm:
                     raise CoastError(f"{fr.source}: no pixel spacing in the file; give "
@@ -385,8 +412,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                     _write_overlay(Path(out_dir) / name,
                                    render_failure(fr.image, str(exc), title=title,
                                                   seen=getattr(exc, "seen", None),
-                                                  min_size_px=0, max_size_px=max_px,
-                                                  levels=OVERLAY_LEVELS))
+                                                  min_size_px=min_px, max_size_px=max_px,
+                                                  levels=OVERLAY_LEVELS, zoom_px=zoom))
                 continue
             rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
                                  est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
@@ -394,9 +421,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                                                                  override) if n), ov,
                                  est.blur_sigma_px, est.vessel_fraction, *spacing))
             if out_dir:
-                img = render_overlay(fr.image, est, title=title,
-                                     min_size_px=int(config.get("overlay_min_px", 0)),
-                                     max_size_px=max_px, levels=OVERLAY_LEVELS)
+                img = render_overlay(fr.image, est, title=title, min_size_px=min_px,
+                                     max_size_px=max_px, levels=OVERLAY_LEVELS, zoom_px=zoom)
                 _write_overlay(Path(out_dir) / name, img)
     except CoastError as exc:  # the file (or, of all its frames, the next one) could not be read
         missing = ([i for i in task.frames if i not in done] if task.frames

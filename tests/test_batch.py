@@ -144,11 +144,18 @@ def test_a_failed_frame_overlay_draws_what_the_stage_had_found(tmp_path):
     ov = cv2.imread(str(tmp_path / "out" / row["overlay"]))
     with pytest.raises(NoVesselFound) as ei:
         extract_path(cv2.imread(str(src), cv2.IMREAD_UNCHANGED), mm_per_px=0.35, roi=roi)
+    from coast_vision.plots.walls import zoom_box
+
+    # the overlay shows the ROI and a margin, scaled to about the frame's width (full size)
+    x0, y0, x1, y1 = zoom_box(roi, (640, 640))
+    k = round(640 / (x1 - x0))
+    assert ov.shape[:2] == (k * (y1 - y0), k * (x1 - x0))
     w = ei.value.seen.walls_px[1]
     w = w[w[:, 1] > 110]  # below the message (its backing dims what is under it)
     assert len(w) > 20
-    green = np.abs(ov[w[:, 1], w[:, 0]].astype(int) - _ARC_PTS).sum(axis=1) < 30
-    assert ov.shape[:2] == (640, 640) and green.mean() > 0.9
+    q = np.rint((w - (x0, y0) + 0.5) * k - 0.5).astype(int)
+    green = np.abs(ov[q[:, 1], q[:, 0]].astype(int) - _ARC_PTS).sum(axis=1) < 30
+    assert green.mean() > 0.9
 
 
 def test_multiframe_dicom_and_its_spacing(tmp_path):
@@ -593,3 +600,24 @@ def test_sigterm_ends_a_batch_without_leaving_its_temporary_folder(tmp_path, wor
             os.killpg(p.pid, signal.SIGKILL)
     assert p.returncode == 128 + signal.SIGTERM
     assert sorted(e.name for e in tmp_path.iterdir()) == ["in"]
+
+
+def test_batch_overlays_show_the_roi_zoomed(tmp_path):
+    """With an ROI, a batch overlay (a reading's and a failure's) shows the ROI and a margin
+    (zoom_box, as coast walls --overlay does), scaled by the whole factor nearest the 320 px
+    quick-look width; without one, the whole frame at 320 px."""
+    from coast_vision.plots.walls import zoom_box
+
+    seed = sample_path("carm", "seed_path.png")
+    for roi, status in (((250, 250, 640, 640), "ok"), ((200, 60, 330, 630), "error")):
+        out = tmp_path / f"o{roi[0]}"
+        res = run_batch([seed], out, mm_per_px=TRUTH["mm_per_px"], roi=roi,
+                        start_px=TRUTH["start_px"] if status == "ok" else None)
+        assert res.rows[0].status == status, res.rows[0].message
+        x0, y0, x1, y1 = zoom_box(roi, (640, 640))
+        k = max(1, round(320 / (x1 - x0))) if x1 - x0 < 320 else 320 / (x1 - x0)
+        img = cv2.imread(str(out / res.rows[0].overlay))
+        assert img.shape[:2] == (round(k * (y1 - y0)), round(k * (x1 - x0)))
+        assert img.shape[1] < 320 * 1.5 and (k < 1) == (roi[0] == 250)  # one of each kind
+    res = run_batch([seed], tmp_path / "whole", mm_per_px=TRUTH["mm_per_px"])
+    assert cv2.imread(str(tmp_path / "whole" / res.rows[0].overlay)).shape[:2] == (320, 320)

@@ -479,9 +479,12 @@ def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | N
             *((f"candidate {i + 1}", col, True) for i, (_, col) in enumerate(cands)),
             ("box analysed", _ROI, True)) if on]
         _legend(img, [t for t, _ in have], [c for _, c in have], sc)
+    # wrapped to the overlay's width (at 60 characters the batch's small overlays cut it off)
+    cw = cv2.getTextSize("abcdefghij", cv2.FONT_HERSHEY_SIMPLEX, sc, max(1, int(round(sc * 2))))
+    per_line = max(16, min(60, int((img.shape[1] - 24) / max(cw[0][0] / 10.0, 1.0))))
     words, lines, cur = message.split(), [], ""
     for wd in words:
-        if len(cur) + len(wd) > 60:
+        if len(cur) + len(wd) > per_line:
             lines.append(cur)
             cur = wd
         else:
