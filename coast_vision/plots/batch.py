@@ -159,9 +159,9 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)
-    if handles:
-        fig.legend(handles, labels, loc="outside upper right", ncol=len(handles), fontsize=8,
-                   frameon=False)
+    if handles:  # below the panels: above them, a key of six or seven ran under the title
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 4),
+                   fontsize=8, frameon=False)
     n_ok = sum(r.status == "ok" for r in rows)
     head = title or (f"{len(rows)} frame{'s' if len(rows) != 1 else ''} in {len(names)} "
                      f"series: {n_ok} results, {len(rows) - n_ok} failed")
