@@ -52,8 +52,8 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     """Run the wall stage on every frame of every SOURCE (files or folders).
 
     Writes DIR/results.csv (one row per frame: source, frame, a_mm, delta_mm, theta_deg, their
-    std, turn, mm_per_px, mm_per_px_source, file_mm_per_px, blur_px, vessel_fraction, status,
-    message, overlay), DIR/overlays/ and
+    std, turn, bend_cut, entry_guessed, mm_per_px, mm_per_px_source, file_mm_per_px, blur_px,
+    vessel_fraction, status, message, overlay), DIR/overlays/ and
     DIR/summary.json (per SOURCE, a folder being one: count, failures, mean and std of each
     parameter, delta's CV), and with --plot DIR/summary.png.
     A frame that fails is a row with status=error; the batch goes on. Exit 1 (after writing
@@ -71,7 +71,9 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
     def report(done: int, total: int | None, row) -> None:
         if quiet:
             return
-        what = (f"delta {row.delta_mm:.2f} mm theta {row.theta_deg:.2f} deg a {row.a_mm:.2f} mm"
+        what = (f"delta {row.delta_mm:.2f} mm theta {'>= ' if row.bend_cut else ''}"
+                f"{row.theta_deg:.2f} deg a {row.a_mm:.2f} mm"
+                + (" (entry a guess: no --start)" if row.entry_guessed else "")
                 + (f" (read at blur {row.blur_px:g} px: soft wall edges)"
                    if row.blur_px != base.blur_sigma_px else "")
                 + (f" (read with vessel_fraction {row.vessel_fraction:g}: faint walls)"
@@ -111,10 +113,14 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                 "see results.csv)" if len(msgs) > 1 else ""))
             continue
         cv = d.get("delta_cv_percent")
+        flags = [f"{n} with {what}" for n, what in (
+            (d.get("bend_cut", 0), "theta only a lower bound (the bend runs off the view)"),
+            (d.get("entry_guessed", 0), "the entry a guess (no --start)")) if n]
         click.echo(f"{head}, {d['failures']} failed; a {_mean_std(d, 'a_mm', ' mm')}, delta "
                    f"{_mean_std(d, 'delta_mm', ' mm')}"
                    + (f" (CV {cv:.2f} %)" if cv is not None else "")
-                   + f", theta {_mean_std(d, 'theta_deg', ' deg')}")
+                   + f", theta {_mean_std(d, 'theta_deg', ' deg')}"
+                   + (f"; of the results, {', '.join(flags)}" if flags else ""))
     if plot:
         click.echo(f"figure: {res.out_dir / 'summary.png'}")
     _fail_if_nothing_read(res)

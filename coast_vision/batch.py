@@ -6,7 +6,8 @@ multi-frame file into chunks of frames), runs :func:`process_task` on each (read
 overlay), and writes into the output folder
 
 * ``results.csv`` - one row per frame: source, frame, a_mm, delta_mm, theta_deg, their standard
-  errors, turn, mm_per_px, mm_per_px_source ("user" for ``--mm-per-px``, else the file's
+  errors, turn, bend_cut and entry_guessed (true/false: theta only a lower bound; the entry a
+  guess), mm_per_px, mm_per_px_source ("user" for ``--mm-per-px``, else the file's
   tag, or "none") and file_mm_per_px (the file's own spacing, which ``--mm-per-px`` may have
   overridden), blur_px and vessel_fraction (the blur and the outer-wall test's
   vessel fraction the walls were read with: the settings', unless the edges were too soft or
@@ -66,11 +67,12 @@ __all__ = ["BatchRow", "BatchResult", "Task", "expand_sources", "process_task", 
 
 #: Columns of ``results.csv``, in order.
 COLUMNS = ("source", "frame", "a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
-           "theta_std_deg", "turn", "mm_per_px", "mm_per_px_source", "file_mm_per_px", "blur_px",
-           "vessel_fraction", "status", "message", "overlay")
+           "theta_std_deg", "turn", "bend_cut", "entry_guessed", "mm_per_px", "mm_per_px_source",
+           "file_mm_per_px", "blur_px", "vessel_fraction", "status", "message", "overlay")
 
 #: Columns :func:`read_results` does without (results written before they were added).
-_OPTIONAL_COLUMNS = ("blur_px", "vessel_fraction", "mm_per_px_source", "file_mm_per_px")
+_OPTIONAL_COLUMNS = ("blur_px", "vessel_fraction", "mm_per_px_source", "file_mm_per_px",
+                     "bend_cut", "entry_guessed")
 
 _SINGLE_FRAME_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".pnm", ".pbm"}
 _IMAGE_SUFFIXES = _SINGLE_FRAME_SUFFIXES | {".tif", ".tiff", ".dcm", ".dicom", ""}
@@ -84,7 +86,9 @@ class BatchRow:
     ("user" for ``--mm-per-px``, else the file's tag as :data:`coast_vision.frames.SPACING_SOURCES`
     names it, "none"; empty when the file could not be read); ``file_mm_per_px`` the file's own
     spacing (NaN when it has none), which a ``--mm-per-px`` may have overridden
-    (:attr:`spacing_overridden`).
+    (:attr:`spacing_overridden`). ``bend_cut``: theta is a lower bound (the bend runs off the
+    view); ``entry_guessed``: which end the wire comes in at is a guess (no start given); both
+    are also said in the message (:func:`~coast_vision.walls.estimate_notes`).
     """
 
     source: str
@@ -104,6 +108,8 @@ class BatchRow:
     vessel_fraction: float = math.nan  # the outer-wall test's vessel fraction (NaN: not read)
     mm_per_px_source: str = ""
     file_mm_per_px: float = math.nan
+    bend_cut: bool = False
+    entry_guessed: bool = False
 
     @property
     def spacing_overridden(self) -> bool:
@@ -419,7 +425,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                                  est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
                                  mm, "ok", "; ".join(n for n in (*estimate_notes(est),
                                                                  override) if n), ov,
-                                 est.blur_sigma_px, est.vessel_fraction, *spacing))
+                                 est.blur_sigma_px, est.vessel_fraction, *spacing,
+                                 bend_cut=est.bend_cut, entry_guessed=est.entry_guessed))
             if out_dir:
                 img = render_overlay(fr.image, est, title=title, min_size_px=min_px,
                                      max_size_px=max_px, levels=OVERLAY_LEVELS, zoom_px=zoom)
@@ -439,7 +446,6 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
 def _summary(rows: Iterable[BatchRow], series: Iterable[str] | None = None) -> dict[str, Any]:
     """Per source: ``series`` (one key per row; default each row's source) groups the rows, so
     that a folder of single-frame files is one source, as a multi-frame file is."""
-    from .walls import BEND_CUT_NOTE, ENTRY_GUESSED_NOTE
 
     rows = list(rows)
     keys = list(series) if series is not None else [r.source for r in rows]
@@ -462,8 +468,8 @@ def _summary(rows: Iterable[BatchRow], series: Iterable[str] | None = None) -> d
         # the errors' messages, the most frequent first (then alphabetical), at most five
         errs = collections.Counter(r.message for r in rs if r.status != "ok")
         d["messages"] = [m for m, _ in sorted(errs.items(), key=lambda kv: (-kv[1], kv[0]))][:5]
-        d["entry_guessed"] = sum(1 for r in ok if ENTRY_GUESSED_NOTE in r.message)
-        d["bend_cut"] = sum(1 for r in ok if BEND_CUT_NOTE in r.message)
+        d["entry_guessed"] = sum(1 for r in ok if r.entry_guessed)
+        d["bend_cut"] = sum(1 for r in ok if r.bend_cut)
         # how many frames each blur read (more than one key: some had soft wall edges)
         blurs = sorted({r.blur_px for r in ok if math.isfinite(r.blur_px)})
         d["blur_px"] = {f"{b:g}": sum(1 for r in ok if r.blur_px == b) for b in blurs}
@@ -479,7 +485,9 @@ def _csv_text(rows: Sequence[BatchRow]) -> str:
         vals = []
         for c in COLUMNS:
             v = getattr(r, c)
-            if isinstance(v, float):
+            if isinstance(v, bool):
+                v = "true" if v else "false"
+            elif isinstance(v, float):
                 v = "" if not math.isfinite(v) else f"{v:.6g}"
             vals.append(v)
         w.writerow(vals)
@@ -504,6 +512,8 @@ def read_results(path: str | os.PathLike) -> tuple[BatchRow, ...]:
     CoastError
         No such file, or a file whose header is not a batch's (it names the columns missing).
     """
+    from .walls import BEND_CUT_NOTE, ENTRY_GUESSED_NOTE
+
     p = Path(path)
     if p.is_dir():
         p = p / "results.csv"
@@ -520,14 +530,29 @@ def read_results(path: str | os.PathLike) -> tuple[BatchRow, ...]:
         rows = []
         for i, rec in enumerate(reader, start=2):
             try:
-                rows.append(BatchRow(**{
-                    c: (int(rec[c]) if kinds[c] == "int"
-                        else (float(rec[c]) if rec[c] != "" else math.nan)
-                        if kinds[c] == "float" else rec[c])
-                    for c in COLUMNS if c in have}))
+                kw = {c: _parse_cell(rec[c], kinds[c]) for c in COLUMNS if c in have}
+                # a file from before the flag columns: the flags from the notes in the message
+                for flag, note in (("bend_cut", BEND_CUT_NOTE),
+                                   ("entry_guessed", ENTRY_GUESSED_NOTE)):
+                    if flag not in have:
+                        kw[flag] = note in kw.get("message", "")
+                rows.append(BatchRow(**kw))
             except ValueError as exc:
                 raise CoastError(f"{p}, line {i}: {exc}") from None
     return tuple(rows)
+
+
+def _parse_cell(text: str, kind: str) -> Any:
+    """A results.csv cell back to its BatchRow field's type (``kind``: the annotation)."""
+    if kind == "int":
+        return int(text)
+    if kind == "float":
+        return float(text) if text != "" else math.nan
+    if kind == "bool":
+        if text.lower() not in ("true", "false"):
+            raise ValueError(f"{text!r} is not true or false")
+        return text.lower() == "true"
+    return text
 
 
 #: what a batch's folder holds; a folder with anything else is not replaced

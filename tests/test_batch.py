@@ -419,6 +419,7 @@ def test_a_guessed_entry_is_an_ok_row_with_a_message(tmp_path):
     rows = _rows(tmp_path / "out")
     assert [r["status"] for r in rows] == ["ok", "ok"]
     assert all("is a guess" in r["message"] and "--start" in r["message"] for r in rows)
+    assert [(r["entry_guessed"], r["bend_cut"]) for r in rows] == [("true", "false")] * 2
     per = json.loads((tmp_path / "out" / "summary.json").read_text())["sources"]
     assert [v["entry_guessed"] for v in per.values()] == [2]  # the folder: both its frames
     run_batch([d], tmp_path / "out", mm_per_px=t["mm_per_px"], start_px=t["start_px"],
@@ -445,6 +446,15 @@ def test_a_bend_cut_by_the_view_is_an_ok_row_that_says_theta_is_a_lower_bound(tm
     assert float(rows[0]["delta_mm"]) == pytest.approx(150, rel=0.01)
     assert float(rows[0]["theta_deg"]) < 65
     assert BEND_CUT_NOTE not in rows[1]["message"]
+    assert [r["bend_cut"] for r in rows] == ["true", "false"]
+    assert [r.bend_cut for r in read_results(tmp_path / "out")] == [True, False]
+    old = tmp_path / "old.csv"  # written before the flag columns: read from the message
+    with old.open("w", newline="") as fh:
+        keep = [c for c in rows[0] if c not in ("bend_cut", "entry_guessed")]
+        w = csv.DictWriter(fh, keep, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    assert [r.bend_cut for r in read_results(old)] == [True, False]
     per = next(iter(json.loads((tmp_path / "out" / "summary.json").read_text())
                     ["sources"].values()))
     assert per["bend_cut"] == 1
@@ -475,7 +485,8 @@ def test_read_results_gives_back_the_rows(folder, tmp_path):
     old = tmp_path / "old.csv"
     lines = (out / "results.csv").read_text().splitlines()
     ks = {lines[0].split(",").index(c) for c in ("blur_px", "vessel_fraction",
-                                                 "mm_per_px_source", "file_mm_per_px")}
+                                                 "mm_per_px_source", "file_mm_per_px",
+                                                 "bend_cut", "entry_guessed")}
     old.write_text("\n".join(",".join(v for i, v in enumerate(ln.split(",")) if i not in ks)
                              for ln in lines[:3]) + "\n")  # the first rows have no commas inside
     b2 = read_results(old)
@@ -501,7 +512,7 @@ def _rows_for_plot(n_bad):
             continue
         rows.append(BatchRow("IM6.dcm", i, 6.7 + rng.normal(0, 0.1), 11.8 + rng.normal(0, 0.1),
                              74 + rng.normal(0, 1), 0.3, 0.2, 5.0, "left", 0.3, "ok",
-                             "a guess" if i == 4 else "", ""))
+                             "a guess" if i == 4 else "", "", entry_guessed=i == 4))
     return rows
 
 

@@ -382,3 +382,21 @@ def test_walls_warns_when_the_entry_is_a_guess():
     r = run("walls", frame, "--mm-per-px", t["mm_per_px"], "--start",
             f"{t['start_px'][0]},{t['start_px'][1]}")
     assert r.exit_code == 0 and "warning" not in r.stderr
+
+
+def test_batch_says_lower_bounds_and_guessed_entries_on_its_lines(tmp_path, fov_cut_frame):
+    """coast batch's progress line marks a theta that is a lower bound (">=") and a guessed
+    entry, and the per-source line counts them (they were only in summary.json)."""
+    img, _ = fov_cut_frame
+    d = tmp_path / "in"
+    d.mkdir()
+    cv2.imwrite(str(d / "a_cut.png"), img)
+    r = run("batch", d, "--mm-per-px", 0.35, "--out", tmp_path / "o", "--no-overlays")
+    assert r.exit_code == 0
+    assert re.search(r"\[1/1\] .*a_cut.png #0: delta [\d.]+ mm theta >= [\d.]+ deg", r.stderr)
+    assert "with theta only a lower bound (the bend runs off the view)" in r.stdout
+    t = json.loads(sample_path("carm", "right_wire.json").read_text())
+    r = run("batch", sample_path("carm", "right_wire.png"), "--mm-per-px", t["mm_per_px"],
+            "--out", tmp_path / "g", "--no-overlays")
+    assert r.exit_code == 0 and "(entry a guess: no --start)" in r.stderr
+    assert "1 with the entry a guess (no --start)" in r.stdout and "lower bound" not in r.stdout

@@ -63,9 +63,8 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
     Notes
     -----
     Results are filled dots with error bars of +- one standard error (the stage's own); a
-    result whose entry was a guess (its message holds
-    :data:`~coast_vision.walls.ENTRY_GUESSED_NOTE`) is a hollow dot, the theta of a bend that
-    runs off the view (:data:`~coast_vision.walls.BEND_CUT_NOTE`: a lower bound) a triangle
+    result whose entry was a guess (``BatchRow.entry_guessed``) is a hollow dot, the theta of a
+    bend that runs off the view (``BatchRow.bend_cut``: a lower bound) a triangle
     pointing up (hollow too when the entry was a guess); a frame that failed is a
     red cross on the bottom edge of each of its series' panels. The grey band is the mean +-
     std of the series' results, and the panel titles give delta's coefficient of variation.
@@ -76,7 +75,6 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
     """
     from matplotlib.ticker import FuncFormatter, MaxNLocator
 
-    from ..walls import BEND_CUT_NOTE, ENTRY_GUESSED_NOTE
     from .model import _mpl
 
     if not rows:
@@ -92,8 +90,8 @@ def plot_batch(rows: Sequence[Any], dest: str | os.PathLike, *,
         ok = [(x, r) for x, r in pts if r.status == "ok"]
         bad = [x for x, r in pts if r.status != "ok"]
         xs = np.array([x for x, _ in ok], float)
-        guessed = np.array([ENTRY_GUESSED_NOTE in r.message for _, r in ok], bool)
-        cut = np.array([BEND_CUT_NOTE in r.message for _, r in ok], bool)
+        guessed = np.array([r.entry_guessed for _, r in ok], bool)
+        cut = np.array([r.bend_cut for _, r in ok], bool)
         for j, (attr, std_attr, label) in enumerate(_PARAMS):
             ax = axes[i, j]
             v = np.array([getattr(r, attr) for _, r in ok], float)
