@@ -14,6 +14,9 @@ from coast_vision.cli._common import (
     walls_settings_option,
 )
 
+#: The narrowest batch overlay (--overlay-width) that still holds its text.
+MIN_OVERLAY_PX = 64
+
 
 @click.command("batch")
 @click.argument("sources", nargs=-1, required=True)
@@ -34,8 +37,9 @@ from coast_vision.cli._common import (
 @walls_settings_option
 @click.option("--no-overlays", is_flag=True, help="Do not write overlays/.")
 @click.option("--overlay-width", type=click.IntRange(min=0), default=320, show_default=True,
-              metavar="PX", help="Overlays are drawn at most this wide (0: at the frame's own "
-                                 "size; larger costs time per frame).")
+              metavar="PX", callback=lambda _c, _p, v: _overlay_width(v),
+              help="Overlays are drawn at most this wide (0: at the frame's own size; at least "
+                   f"{MIN_OVERLAY_PX}; larger costs time per frame).")
 @click.option("--overlay-format", type=click.Choice(["png", "jpg"]), default="png",
               show_default=True, help="jpg: about 5x faster to encode and half the "
                                       "size, with faint ringing around the drawn lines.")
@@ -140,6 +144,14 @@ def _fail_if_nothing_read(res, with_reason: bool = False) -> None:
         drawn = " and drawn in overlays/" if any(r.overlay for r in res.rows) else ""
         raise CoastError(f"no frame gave a path ({_count(len(res.rows), 'frame')}); the "
                          f"reasons are in results.csv{drawn} in {res.out_dir}" + why)
+
+
+def _overlay_width(v: int) -> int:
+    if 0 < v < MIN_OVERLAY_PX:  # a 5 px overlay was written without a word
+        raise click.BadParameter(f"{v} px is too narrow to show anything; give at least "
+                                 f"{MIN_OVERLAY_PX}, or 0 for the frame's own size",
+                                 param_hint="--overlay-width")
+    return v
 
 
 def _count(n: int, word: str) -> str:

@@ -26,7 +26,8 @@ def _fmt(v: float, nd: int = 2) -> str:
 @click.option("--frame", "frame", type=int, default=0, show_default=True,
               help="Frame index in SOURCE (negative counts from the end).")
 @click.option("--mm-per-px", type=FiniteFloatRange(min=0.0, min_open=True), default=None,
-              help="Pixel spacing (mm per pixel); default: from the file (DICOM PixelSpacing).")
+              help="Pixel spacing (mm per pixel); default: from the file (DICOM PixelSpacing, "
+                   "or ImagerPixelSpacing over EstimatedRadiographicMagnificationFactor).")
 @click.option("--start", "start", default=None, metavar="X,Y",
               help="Start point in pixels (y down); default: where the vessel enters the field "
                    "of view on its straight side (with a straight at each end of the bend in "

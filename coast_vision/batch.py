@@ -789,7 +789,9 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
         if skipped:
             more = f"; and {len(skipped) - 3} more" if len(skipped) > 3 else ""
             why = f" (left out: {'; '.join(skipped[:3])}{more})"
-        raise CoastError(f"no frames in {', '.join(map(str, sources))}{why}")
+        raise CoastError(f"no frames in {', '.join(map(str, sources))}{why}; give image files "
+                         "(PNG, JPEG, TIFF, ...), DICOM files or videos, or folders that hold "
+                         "them")
     total = sum(len(t.frames) if t.frames else 1 for t in tasks)
     out = Path(out_dir)
     tmp = _prepare_out(out, sources)

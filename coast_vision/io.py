@@ -42,8 +42,14 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", *, fsync: bool = True
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_write mode must be 'w' or 'wb', not {mode!r}")
     dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    except OSError as exc:  # said of the folder, not of the temporary file's name
+        blocker = next((a for a in (dest.parent, *dest.parent.parents)
+                        if a.exists() and not a.is_dir()), None)
+        raise OSError(f"{blocker} is a file, not a folder" if blocker is not None
+                      else f"{exc.strerror} (the folder {dest.parent})") from None
     try:
         # mkstemp creates the file 0600; give the result the permissions open() would
         os.chmod(tmp, 0o666 & ~_umask())

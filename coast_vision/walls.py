@@ -819,22 +819,24 @@ def _normalise(gray8, small, f, fov_s, inner_s, valid, *, mm_per_px, settings):
     return opac, contrast, polarity
 
 
-def _background(small, f, fov_s, *, mm_per_px, settings):
+def _background(small, f, fov_s, *, mm_per_px, settings, region: str = ""):
     """The morphological background of the quarter-resolution copy.
 
     Returns bg_s (uint8, small), polarity ("dark"/"bright") and dev_s, the small copy's
     deviation from it toward the polarity (0 outside ``fov_s``).
 
-    Raises NoVesselFound when the field of view is (nearly) empty.
+    Raises NoVesselFound when the field of view is (nearly) empty; ``region`` names what was
+    analysed in its message (default: the frame).
     """
     import cv2
 
     n_fov = cv2.countNonZero(fov_s) * f * f
     if n_fov < 100:
         h, w = small.shape[0] * f, small.shape[1] * f
-        raise NoVesselFound(f"no field of view: {n_fov} px of the {w}x{h} px frame lie in one "
-                            "(100 needed): the frame is (nearly) all black or text, or too "
-                            "small; check the frame and --roi")
+        what = region or f"the {w}x{h} px frame"
+        raise NoVesselFound(f"no field of view: {n_fov} px of {what} lie in one (100 needed): "
+                            f"{'it' if region else 'the frame'} is (nearly) all black or text, "
+                            "or too small; check the frame and --roi")
     # percentiles of the field's pixels below the text level (all of them if none is)
     hist = _masked_hist(small, fov_s)
     below = hist.copy()
@@ -2140,7 +2142,12 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     # 1. field of view (on a quarter-resolution copy) and the background
     small, f = _downsample(gray)
     fov_s, inner_s = _small_masks(small, f, s)
-    bg_s, polarity, dev_s = _background(small, f, fov_s, mm_per_px=mm_per_px, settings=s)
+    region = "" if roi_px is None else (
+        f"the ROI {tuple(roi)}" + (f" (its {gray.shape[1]}x{gray.shape[0]} px inside the {W}x{H} "
+                                   "px frame)" if tuple(roi_px) != tuple(roi) else
+                                   f" ({gray.shape[1]}x{gray.shape[0]} px)"))
+    bg_s, polarity, dev_s = _background(small, f, fov_s, mm_per_px=mm_per_px, settings=s,
+                                        region=region)
     # the full-resolution steps only run in the box around what stands out from the background
     box = _vessel_box(dev_s, fov_s, inner_s, f, gray.shape, mm_per_px=mm_per_px, settings=s)
     fov, valid, inner, _ = _full_masks(gray, fov_s, inner_s, f, box, s)

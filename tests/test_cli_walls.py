@@ -344,6 +344,10 @@ def test_batch_cli_errors(tmp_path):
     (tmp_path / "only_sub" / "inner").mkdir(parents=True)
     r = run("batch", tmp_path / "only_sub", "--out", tmp_path / "o4")
     assert r.exit_code == 1 and "no frames in" in r.stderr and "inner: a folder inside" in r.stderr
+    assert "give image files (PNG, JPEG, TIFF, ...), DICOM files or videos" in r.stderr
+    r = run("batch", SEED, "--mm-per-px", "0.35", "--out", tmp_path / "o5", "--overlay-width",
+            "5")
+    assert r.exit_code == 2 and "too narrow" in r.output and not (tmp_path / "o5").exists()
     # every frame failing without overlays: the message does not point at overlays/
     r = run("batch", sample_path("carm", "empty_fov.png"), "--mm-per-px", "0.3", "--out",
             tmp_path / "o", "--no-overlays", "--quiet")

@@ -51,3 +51,13 @@ def test_atomic_write_gives_ordinary_permissions(tmp_path):
     mask = os.umask(0o022)
     os.umask(mask)
     assert (p.stat().st_mode & 0o777) == (0o666 & ~mask)
+
+
+def test_atomic_write_under_a_file_names_it_not_the_temporary_file(tmp_path):
+    """A destination whose folder is a file: an OSError that says so (it named the temporary
+    file ``.x.png.<random>.tmp``, which the user never chose)."""
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(OSError, match=r"afile is a file, not a folder") as ei:
+        with atomic_write(tmp_path / "afile" / "deeper" / "x.png", "wb") as fh:
+            fh.write(b"x")
+    assert ".tmp" not in str(ei.value)

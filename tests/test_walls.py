@@ -409,6 +409,17 @@ def test_no_vessel_is_an_error_that_says_so():
         extract_path(np.zeros((300, 300), np.uint8), mm_per_px=0.3)
 
 
+def test_an_roi_outside_the_field_of_view_is_said_to_be_the_roi():
+    """An ROI in the black corner outside the field of view, partly off the frame: the
+    message names the ROI and what of it lies in the frame (it said "the 40x40 px frame")."""
+    img, t = _load("seed_path")
+    with pytest.raises(NoVesselFound, match=r"0 px of the ROI \(600, 600, 900, 900\) \(its "
+                                            r"40x40 px inside the 640x640 px frame\) lie in one"):
+        extract_path(img, mm_per_px=t["mm_per_px"], roi=(600, 600, 900, 900))
+    with pytest.raises(NoVesselFound, match=r"px of the 640x640 px frame lie in one"):
+        extract_path(np.zeros((640, 640), np.uint8), mm_per_px=0.35)
+
+
 def test_only_one_wall_in_view_is_an_error():
     img, t = _load("seed_path")
     # a thin ROI along the right outer wall of the straight part only
