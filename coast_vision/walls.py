@@ -2206,12 +2206,32 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
              if t.vessel_fraction != s.vessel_fraction]
         err = type(first)(f"{first} (at blur {s.blur_sigma_px:g} px; not read "
                           f"{' or '.join(also)} either)")
+    where = _start_outside(start_px, roi_px, W, H)
+    if where:  # a start the reading could not have used is worth a word
+        err = type(first)(f"{err} (note: the start point given lies {where})")
     # what the first reading had found, for the failure overlay
     err.seen = _walls_seen(first_seen, (ox, oy, ox + box[2] - box[0], oy + box[3] - box[1]),
                            s.blur_sigma_px)
     if err is first:
         raise err
     raise err from None
+
+
+def _start_outside(start_px, roi_px, w: int, h: int) -> str:
+    """Where a given start point lies outside of: "outside the ROI (x0, y0, x1, y1)", "outside
+    the W x H px frame", or "" (inside both, or none given). A start outside them is taken (the
+    straight is followed back to it), but when the walls cannot be read it is often why: the
+    ROI holds another part of the vessel, or the point is of another frame."""
+    if start_px is None:
+        return ""
+    x, y = float(start_px[0]), float(start_px[1])
+    if not (-0.5 <= x < w - 0.5 and -0.5 <= y < h - 0.5):
+        return f"outside the {w}x{h} px frame"
+    if roi_px is not None:
+        x0, y0, x1, y1 = roi_px
+        if not (x0 - 0.5 <= x < x1 - 0.5 and y0 - 0.5 <= y < y1 - 0.5):
+            return f"outside the ROI {tuple(roi_px)}"
+    return ""
 
 
 def _walls_seen(raw: dict, box_px: tuple[int, int, int, int], blur: float) -> WallsSeen:

@@ -420,6 +420,22 @@ def test_an_roi_outside_the_field_of_view_is_said_to_be_the_roi():
         extract_path(np.zeros((640, 640), np.uint8), mm_per_px=0.35)
 
 
+def test_a_failure_says_when_the_start_given_lies_outside_the_roi_or_the_frame():
+    """A start the reading could not have used (outside the ROI, or off the frame but within
+    its diagonal) is named in the failure's message; a start inside both is not."""
+    img, t = _load("seed_path")
+    kw = dict(mm_per_px=t["mm_per_px"])
+    with pytest.raises(NoVesselFound, match=r"start point given lies outside the ROI "
+                                            r"\(0, 0, 300, 300\)"):
+        extract_path(img, **kw, start_px=t["start_px"], roi=(0, 0, 300, 300))
+    with pytest.raises(NoVesselFound, match=r"start point given lies outside the 640x640 px "
+                                            r"frame"):
+        extract_path(img, **kw, start_px=(700, 700))
+    with pytest.raises(NoVesselFound) as ei:
+        extract_path(img, **kw, start_px=(100, 100), roi=(0, 0, 300, 300))
+    assert "start point given lies" not in str(ei.value)
+
+
 def test_only_one_wall_in_view_is_an_error():
     img, t = _load("seed_path")
     # a thin ROI along the right outer wall of the straight part only
