@@ -1058,9 +1058,12 @@ def _dicom_spacing(
         mag = _floats(ds.get("EstimatedRadiographicMagnificationFactor"))
         if mag and math.isfinite(mag[0]) and mag[0] > 0:
             return value / mag[0], "ImagerPixelSpacing/EstimatedRadiographicMagnificationFactor"
+        no_mag = ("no EstimatedRadiographicMagnificationFactor" if not mag else
+                  f"an EstimatedRadiographicMagnificationFactor of {mag[0]:g}, which cannot be "
+                  "right")
         _spacing_warning(
-            f"{name}: only ImagerPixelSpacing ({value:g} mm) is known and no "
-            "EstimatedRadiographicMagnificationFactor: this is the spacing at the detector, "
+            f"{name}: only ImagerPixelSpacing ({value:g} mm) is known and {no_mag}: this is "
+            "the spacing at the detector, "
             "larger than in the patient by the geometric magnification; give --mm-per-px "
             "for true millimetres",
             "detector",

@@ -373,6 +373,13 @@ def test_spacing_precedence(tmp_path):
     assert probe(iso).mm_per_px_source == ISO
     info = probe(none)
     assert info.mm_per_px is None and info.mm_per_px_source == "none"
+    zero = make_dicom(tmp_path / "zero.dcm", px, ImagerPixelSpacing=[0.4, 0.4],
+                      EstimatedRadiographicMagnificationFactor=0.0)
+    with pytest.warns(UserWarning, match=r"an EstimatedRadiographicMagnificationFactor of 0, "
+                                         r"which cannot be right: this is the spacing at the "
+                                         r"detector"):
+        (f,) = read_frames(zero)
+    assert (f.mm_per_px, f.mm_per_px_source) == (0.4, "ImagerPixelSpacing")
     for p in (both, iso, none):  # a user value always wins
         (f,) = read_frames(p, mm_per_px=0.123)
         assert (f.mm_per_px, f.mm_per_px_source) == (0.123, "user")
