@@ -62,6 +62,9 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     start_xy = parse_xy(start, "--start")
     roi_v = parse_roi(roi)
     settings = walls_settings(settings_spec) or WallSettings()
+    overridden = _overridden_spacing(source, mm_per_px)
+    if overridden:  # before the work: a wrong spacing is a common reason for no path
+        click.echo(f"warning: {overridden}", err=True)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -128,3 +131,28 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         click.echo(f"{k:<{width}}  {v}")
+
+
+def _overridden_spacing(source: str, mm_per_px: float | None) -> str:
+    """What to say when ``--mm-per-px`` overrides a file's own, different spacing (as coast
+    batch says it on the row); "" otherwise. Only a file is asked (a folder's files may differ
+    from one another); its header only, and what reading it warns is left to the reading."""
+    import warnings
+    from pathlib import Path
+
+    from coast_vision.errors import CoastError
+    from coast_vision.frames import probe
+
+    if mm_per_px is None or not Path(source).is_file():
+        return ""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            info = probe(source)
+        except CoastError:  # the reading says what is wrong with the file
+            return ""
+    own = info.mm_per_px
+    if own and abs(mm_per_px / own - 1.0) > 0.01:
+        return (f"--mm-per-px {mm_per_px:g} overrides the file's {own:g} mm/px (its "
+                f"{info.mm_per_px_source})")
+    return ""

@@ -404,3 +404,19 @@ def test_batch_says_lower_bounds_and_guessed_entries_on_its_lines(tmp_path, fov_
             "--out", tmp_path / "g", "--no-overlays")
     assert r.exit_code == 0 and "(entry a guess: no --start)" in r.stderr
     assert "1 with the entry a guess (no --start)" in r.stdout and "lower bound" not in r.stdout
+
+
+def test_walls_says_when_mm_per_px_overrides_the_files_own(tmp_path):
+    """--mm-per-px that differs from a DICOM's own spacing is said once on stderr (coast batch
+    says it on the row); the same value, or a PNG without one, says nothing."""
+    dcm = sample_path("carm", "dicom_path.dcm")
+    t = json.loads(sample_path("carm", "dicom_path.json").read_text())
+    r = run("walls", dcm, "--mm-per-px", "0.35", "--json")
+    assert r.exit_code == 0
+    assert r.stderr.count("warning: --mm-per-px 0.35 overrides the file's 0.3 mm/px (its "
+                          "PixelSpacing)") == 1
+    r = run("walls", dcm, "--mm-per-px", t["mm_per_px"], "--json")
+    assert r.exit_code == 0 and "overrides" not in r.stderr
+    r = run("walls", SEED, "--mm-per-px", "0.35", "--json")
+    assert r.exit_code == 0 and "overrides" not in r.stderr
+
