@@ -1,4 +1,4 @@
-"""Frames more than one test module uses."""
+"""Frames and fixtures more than one test module uses."""
 
 from __future__ import annotations
 
@@ -60,3 +60,23 @@ def fading_frame():
     """The maker of display-faded frames (:func:`_fading`): call it with a seed (1 and 2 fail
     at the default vessel_fraction and read with the faint one)."""
     return _fading
+
+
+@pytest.fixture
+def disk_full_at(monkeypatch):
+    """``disk_full_at(suffix)``: from then on, renaming a temporary file onto a name that ends
+    in ``suffix`` (coast_vision.pipeline's writes) fails as a full disk does (OSError 28)."""
+    import os
+
+    real = os.replace
+
+    def arm(suffix: str) -> None:
+        def replace(src, dst):
+            if str(dst).endswith(suffix):
+                raise OSError(28, "No space left on device")
+            return real(src, dst)
+
+        monkeypatch.setattr("coast_vision.pipeline.os.replace", replace)
+
+    return arm
+

@@ -262,19 +262,10 @@ def test_plan_refuses_a_plot_suffix_it_cannot_write_before_any_work(tmp_path, mo
     assert r.exit_code == 2
 
 
-def test_plan_write_failure_leaves_none_of_its_files(tmp_path, monkeypatch):
+def test_plan_write_failure_leaves_none_of_its_files(tmp_path, disk_full_at):
     """The disk fails at the figure (the last rename): exit 1 with the reason, and neither the
     CSV nor the JSON already renamed is left (nor a temporary file)."""
-    import os
-
-    real = os.replace
-
-    def fail_png(src, dst):
-        if str(dst).endswith(".png"):
-            raise OSError(28, "No space left on device")
-        return real(src, dst)
-
-    monkeypatch.setattr("coast_vision.pipeline.os.replace", fail_png)
+    disk_full_at(".png")
     r = runs("plan", *SEED_ARGS, "--out", tmp_path / "p.csv", "--plot", tmp_path / "p.png")
     assert r.exit_code == 1, r.output
     assert "No space left on device" in r.stderr and "none of p.csv, p.json, p.png" in r.stderr
@@ -299,24 +290,15 @@ def test_run_output_errors_are_said_before_any_work(tmp_path):
     assert _plan_files(out) == ["plan.json"]
 
 
-def test_run_write_failure_leaves_no_plan(tmp_path, monkeypatch):
+def test_run_write_failure_leaves_no_plan(tmp_path, disk_full_at):
     """The disk fails at plan.png: exit 1, none of the five files left (not this run's, not an
     earlier run's), the user's own file kept."""
-    import os
-
     png, start, mm = demo_inputs()
     out = tmp_path / "o"
     out.mkdir()
     for name in OUTPUT_FILES + ("notes.txt",):
         (out / name).write_text("an earlier run")
-    real = os.replace
-
-    def fail_png(src, dst):
-        if str(dst).endswith("plan.png"):
-            raise OSError(28, "No space left on device")
-        return real(src, dst)
-
-    monkeypatch.setattr("coast_vision.pipeline.os.replace", fail_png)
+    disk_full_at("plan.png")
     r = runs("run", "aorta_to_plan", png, "--start", f"{start[0]},{start[1]}", "--mm-per-px", mm,
              "--out", out)
     assert r.exit_code == 1, r.output

@@ -332,7 +332,7 @@ def test_a_run_whose_plan_fails_zooms_the_walls_overlay_on_the_roi(tmp_path):
     assert ov.shape[:2] == (k * (y1 - y0), k * (x1 - x0)) and (x1 - x0) < 640
 
 
-def test_write_outputs_writes_all_or_none(tmp_path, monkeypatch):
+def test_write_outputs_writes_all_or_none(tmp_path, monkeypatch, disk_full_at):
     """A rename that fails (the third of three) takes back the two done before it, an earlier
     file of the same name included, and leaves no temporary file."""
     import os
@@ -342,13 +342,7 @@ def test_write_outputs_writes_all_or_none(tmp_path, monkeypatch):
     (tmp_path / "a.txt").write_text("earlier")
     files = [(tmp_path / n, n.encode()) for n in ("a.txt", "b.txt", "c.txt")]
     real = os.replace
-
-    def fail_c(src, dst):
-        if str(dst).endswith("c.txt"):
-            raise OSError(28, "No space left on device")
-        return real(src, dst)
-
-    monkeypatch.setattr("coast_vision.pipeline.os.replace", fail_c)
+    disk_full_at("c.txt")
     with pytest.raises(OutputWriteError, match=r"c\.txt: No space left on device; none of "
                                                r"a\.txt, b\.txt, c\.txt was written"):
         write_outputs(files)
