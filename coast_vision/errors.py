@@ -81,3 +81,8 @@ __all__ = [
     "RoiError",
     "StartPointError",
 ]
+
+
+class OutputWriteError(CoastError):
+    """An output file could not be written (a folder of its name, a parent that is a file, no
+    permission, a full disk). :func:`write_outputs` leaves none of its set behind."""

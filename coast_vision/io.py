@@ -2,7 +2,10 @@
 
 Every writer goes through :func:`atomic_write` (or the helpers built on it): the content goes to a
 temporary file in the destination folder, is flushed and fsynced, and is then renamed over the
-destination with :func:`os.replace`, which is atomic on POSIX and Windows.
+destination with :func:`os.replace`, which is atomic on POSIX and Windows. A command that writes
+several files that belong together (a plan's CSV, sidecar and figure) uses :func:`write_outputs`:
+all of them or none; :func:`check_output_paths` refuses, before any work, places that cannot be
+written.
 """
 
 from __future__ import annotations
@@ -11,9 +14,11 @@ import contextlib
 import json
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
+
+from .errors import OutputWriteError
 
 
 @contextlib.contextmanager
@@ -108,3 +113,82 @@ def write_image_atomic(path: str | os.PathLike, image: Any, *, params: Any = Non
         raise ValueError(f"OpenCV could not encode an image as {ext!r}")
     with atomic_write(path, "wb", fsync=fsync) as fh:
         fh.write(buf.tobytes())
+
+
+def check_output_paths(paths: Sequence[str | os.PathLike]) -> None:
+    """Refuse, before any work, output files that cannot be written.
+
+    Parameters
+    ----------
+    paths : sequence of path-like
+        The files a command is going to write.
+
+    Raises
+    ------
+    OutputWriteError
+        A path is an existing folder, the nearest existing folder above it is a file, or that
+        folder is not writable; the message says which and what to do.
+    """
+    for p in map(Path, paths):
+        if p.is_dir():
+            raise OutputWriteError(f"cannot write {p}: a folder of that name is in the way; "
+                                   "give another name or move the folder")
+        q = p.parent
+        while not q.exists() and q != q.parent:
+            q = q.parent
+        if q.exists() and not q.is_dir():
+            raise OutputWriteError(f"cannot write {p}: {q} is a file, not a folder; give "
+                                   "another name")
+        if q.is_dir() and not os.access(q, os.W_OK | os.X_OK):
+            raise OutputWriteError(f"cannot write {p}: no permission to write in {q}")
+
+
+def write_outputs(files: Sequence[tuple[str | os.PathLike, bytes]]) -> None:
+    """Write a set of files all or none: each to a temporary file beside it first (flushed and
+    fsynced), then all renamed onto their names; on any failure the temporary files and the
+    files this call already renamed are removed.
+
+    Parameters
+    ----------
+    files : sequence of (path-like, bytes)
+        Destination and content; a missing parent folder is created.
+
+    Raises
+    ------
+    OutputWriteError
+        Naming the file that could not be written and why (none of the set is left).
+    """
+    staged: list[tuple[str, Path]] = []
+    done: list[Path] = []
+    dest = None
+    try:
+        mode = 0o666 & ~_umask()
+        for d, data in files:
+            dest = Path(d)
+            if dest.is_dir():
+                raise IsADirectoryError(21, "a folder of that name is in the way", str(dest))
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+            staged.append((tmp, dest))
+            os.chmod(tmp, mode)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        for tmp, d in staged:
+            dest = d
+            os.replace(tmp, d)
+            done.append(d)
+    except OSError as exc:
+        for tmp, _ in staged:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        for d in done:
+            with contextlib.suppress(OSError):
+                d.unlink()
+        why = exc.strerror or str(exc)
+        if exc.filename is not None and Path(exc.filename) != dest:
+            why += f" ({exc.filename})"
+        names = ", ".join(Path(d).name for d, _ in files)
+        raise OutputWriteError(f"cannot write {dest}: {why}; none of {names} was written") \
+            from None

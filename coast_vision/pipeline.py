@@ -30,9 +30,8 @@ import io
 import json
 import math
 import os
-import tempfile
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib.resources import files
 from pathlib import Path as FsPath
@@ -40,7 +39,15 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CoastError, FrameReadError, NoVesselFound, PlanError, SettingsError
+from .errors import (
+    CoastError,
+    FrameReadError,
+    NoVesselFound,
+    OutputWriteError,
+    PlanError,
+    SettingsError,
+)
+from .io import check_output_paths, write_outputs
 from .settings import load_toml, settings_from_mapping
 
 __all__ = [
@@ -371,98 +378,8 @@ def load_recipe(recipe: str | os.PathLike) -> Recipe:
 # --------------------------------------------------------------------------------------------
 
 
-class OutputWriteError(CoastError):
-    """An output file could not be written (a folder of its name, a parent that is a file, no
-    permission, a full disk). :func:`write_outputs` leaves none of its set behind."""
-
-
 #: The suffixes a plan figure can be written as (matplotlib, by suffix).
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
-
-
-def check_output_paths(paths: Sequence[str | os.PathLike]) -> None:
-    """Refuse, before any work, output files that cannot be written.
-
-    Parameters
-    ----------
-    paths : sequence of path-like
-        The files a command is going to write.
-
-    Raises
-    ------
-    OutputWriteError
-        A path is an existing folder, the nearest existing folder above it is a file, or that
-        folder is not writable; the message says which and what to do.
-    """
-    for p in map(FsPath, paths):
-        if p.is_dir():
-            raise OutputWriteError(f"cannot write {p}: a folder of that name is in the way; "
-                                   "give another name or move the folder")
-        q = p.parent
-        while not q.exists() and q != q.parent:
-            q = q.parent
-        if q.exists() and not q.is_dir():
-            raise OutputWriteError(f"cannot write {p}: {q} is a file, not a folder; give "
-                                   "another name")
-        if q.is_dir() and not os.access(q, os.W_OK | os.X_OK):
-            raise OutputWriteError(f"cannot write {p}: no permission to write in {q}")
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def write_outputs(files: Sequence[tuple[str | os.PathLike, bytes]]) -> None:
-    """Write a set of files all or none: each to a temporary file beside it first (flushed and
-    fsynced), then all renamed onto their names; on any failure the temporary files and the
-    files this call already renamed are removed.
-
-    Parameters
-    ----------
-    files : sequence of (path-like, bytes)
-        Destination and content; a missing parent folder is created.
-
-    Raises
-    ------
-    OutputWriteError
-        Naming the file that could not be written and why (none of the set is left).
-    """
-    staged: list[tuple[str, FsPath]] = []
-    done: list[FsPath] = []
-    dest = None
-    try:
-        mode = 0o666 & ~_umask()
-        for d, data in files:
-            dest = FsPath(d)
-            if dest.is_dir():
-                raise IsADirectoryError(21, "a folder of that name is in the way", str(dest))
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-            staged.append((tmp, dest))
-            os.chmod(tmp, mode)
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-        for tmp, d in staged:
-            dest = d
-            os.replace(tmp, d)
-            done.append(d)
-    except OSError as exc:
-        for tmp, _ in staged:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-        for d in done:
-            with contextlib.suppress(OSError):
-                d.unlink()
-        why = exc.strerror or str(exc)
-        if exc.filename is not None and FsPath(exc.filename) != dest:
-            why += f" ({exc.filename})"
-        names = ", ".join(FsPath(d).name for d, _ in files)
-        raise OutputWriteError(f"cannot write {dest}: {why}; none of {names} was written") \
-            from None
 
 
 def _figure_bytes(fig: Any, suffix: str) -> bytes:
