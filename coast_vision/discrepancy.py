@@ -1024,7 +1024,10 @@ def diagnose(
         if nme in contains:
             continue
         if e.needs_direction and not d.has_direction:
-            not_tested.append(f"{nme}: needs a direction column (sweeps up and down)")
+            not_tested.append(f"{nme}: needs the stroke swept both up and down (a direction "
+                              "column holding both signs; "
+                              + ("this one holds one sign only)" if np.any(d.direction != 0)
+                                 else "there is none)"))
             continue
         if "x_d" in e.depends_on and np.unique(d.x_d).size < 2:
             not_tested.append(f"{nme}: needs at least two X_d values")

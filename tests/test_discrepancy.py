@@ -190,9 +190,14 @@ def test_bad_inputs():
 
 
 def test_without_direction_hysteresis_is_not_tested():
+    """Sweeps one way only: hysteresis is not tested, and the reason says what the direction
+    column holds (it said "needs a direction column" of a column of +1s)."""
     pd = simulate(None, design=PlantDesign(directions=("up",)), noise_per_m=0.3, seed=0)
     rep = D.diagnose(pd.measurements)
-    assert any(t.startswith("hysteresis") for t in rep.not_tested)
+    (why,) = [t for t in rep.not_tested if t.startswith("hysteresis")]
+    has_column = getattr(pd.measurements, "direction", None) is not None
+    assert "swept both up and down" in why
+    assert ("holds one sign only" if has_column else "there is none") in why
 
 
 def test_end_to_end_camera_frames_with_hidden_effect():
