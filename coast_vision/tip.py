@@ -1026,7 +1026,8 @@ def measure_tip_sequence(
     ----------
     frames : iterable
         :class:`coast_vision.frames.Frame` objects (``image``, ``index``, ``time_s``,
-        ``mm_per_px``) or plain arrays (index = position, t_s = NaN).
+        ``mm_per_px``) or plain arrays (index = position, t_s = NaN); a Frame whose source
+        has no timing (``time_source == "index"``) gets t_s NaN too.
     mm_per_px : float, optional
         Overrides each frame's own ``mm_per_px``; one of the two is needed.
     bending_length_mm, roi, settings
@@ -1046,7 +1047,10 @@ def measure_tip_sequence(
         else:
             image = fr.image
             index = int(getattr(fr, "index", pos))
-            t_s = float(getattr(fr, "time_s", math.nan))
+            # a source without timing gives its frame indices as times (time_source
+            # "index"): not seconds, so NaN here (a folder of PNGs put 0, 1, 2 ... under t_s)
+            t_s = (math.nan if getattr(fr, "time_source", "") == "index"
+                   else float(getattr(fr, "time_s", math.nan)))
             own = getattr(fr, "mm_per_px", None)
         scale = mm_per_px if mm_per_px is not None else own
         try:

@@ -81,6 +81,8 @@ def test_csv_on_the_ramp_folder_has_one_row_per_frame_and_low_rmse(tmp_path):
     )
     assert np.sqrt(np.mean(err**2)) <= 0.2
     assert "frame 3: kappa" in res.stderr  # progress on stderr
+    # a folder of PNGs has no timing: t_s is empty (it held the frame indices as seconds)
+    assert {r["t_s"] for r in rows} == {""}
 
 
 def test_csv_keeps_failed_frames_as_error_rows(tmp_path):
