@@ -96,6 +96,11 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
         progress(f"warning: --mm-per-px {mm_per_px:g} overrode the spacing of "
                  f"{_count(len(over), 'frame')} whose files carry their own (first: "
                  f"{over[0].source}); each row's message says which")
+    if res.removed_stale:
+        names = ", ".join(q.name for q in res.removed_stale[:3])
+        more = f" and {len(res.removed_stale) - 3} more" if len(res.removed_stale) > 3 else ""
+        progress(f"removed {_count(len(res.removed_stale), 'work folder')} that a killed batch "
+                 f"into the same --out had left beside it: {names}{more}")
     # what was left out is a warning, not progress: said with --quiet too
     skipped = res.summary.get("skipped_files") or []
     for what in skipped[:10]:

@@ -35,7 +35,9 @@ counts those rows per source (``entry_guessed``, ``bend_cut``).
 
 Everything is written into a temporary folder beside the output folder, which then replaces
 it, so a re-run into the same folder never leaves a mix of old and new results (an existing
-folder is replaced only if it is empty or holds a previous batch's results).
+folder is replaced only if it is empty or holds a previous batch's results). Ctrl-C and SIGTERM
+remove the temporary folder; one that a batch killed outright left (SIGKILL, a shut-down
+machine) is removed by the next batch into the same folder (:func:`stale_work_folders`).
 
 ``workers`` > 1 uses a local :class:`concurrent.futures.ProcessPoolExecutor`; ``scheduler``
 (an address such as ``tcp://host:8786``, or a :class:`distributed.Client`) runs the same tasks on
@@ -49,6 +51,7 @@ import csv
 import io
 import math
 import os
+import re
 import shutil
 import tempfile
 import time
@@ -146,6 +149,9 @@ class BatchResult:
     summary: dict[str, Any]
     out_dir: Path
     elapsed_s: float
+    #: work folders a killed batch into the same folder had left, removed by this run
+    #: (:func:`stale_work_folders`)
+    removed_stale: tuple[Path, ...] = ()
 
     @property
     def n_ok(self) -> int:
@@ -157,7 +163,8 @@ class BatchResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {"out_dir": str(self.out_dir), "frames": len(self.rows), "ok": self.n_ok,
-                "errors": self.n_error, "elapsed_s": self.elapsed_s, "summary": self.summary}
+                "errors": self.n_error, "elapsed_s": self.elapsed_s,
+                "removed_stale": [str(p) for p in self.removed_stale], "summary": self.summary}
 
 
 # --------------------------------------------------------------------------------------------
@@ -582,6 +589,68 @@ def _is_batch_folder(out_dir: Path) -> str | None:
     return None
 
 
+def _host() -> str:
+    """This machine's name as the work folders carry it (no dots or dashes: the name parses)."""
+    import socket
+
+    return re.sub(r"[^A-Za-z0-9_]", "_", socket.gethostname()) or "host"
+
+
+def _work_prefix(out_dir: Path) -> str:
+    """The name prefix of a batch's work folders beside ``out_dir`` (the temporary folder it
+    writes into, ``.tmp``, and the previous results it swaps out, ``.old``):
+    ``.<out>.<host>-<pid>.``, so that a later run can tell a killed batch's folders from a
+    running one's (:func:`stale_work_folders`)."""
+    return f".{out_dir.name}.{_host()}-{os.getpid()}."
+
+
+def _pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists on this machine (POSIX; signal 0 only checks)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):  # it exists (another user's), or cannot be told
+        return True
+    return True
+
+
+def stale_work_folders(out_dir: str | os.PathLike) -> list[Path]:
+    """The work folders beside ``out_dir`` that a killed batch left behind.
+
+    A batch writes into ``.<out>.<host>-<pid>.<random>.tmp`` beside ``out_dir`` and swaps the
+    previous results out to a ``.old`` folder of the same form; Ctrl-C and SIGTERM remove
+    them, but a batch killed outright (SIGKILL, a machine shut down, the out-of-memory killer)
+    cannot, and its folder of overlays stayed, hidden, for good. A folder is stale when it was
+    made on this machine by a process that no longer runs. A running batch's folders, another
+    machine's (a shared file system) and anything else are not. Never any on Windows (no
+    harmless way to ask whether a process runs).
+
+    Returns
+    -------
+    list of Path
+        In name order.
+    """
+    if os.name == "nt":
+        return []
+    out = Path(out_dir).resolve()
+    pat = re.compile(r"\." + re.escape(out.name) + r"\.(?P<host>[A-Za-z0-9_]+)-(?P<pid>\d+)\."
+                     r"[A-Za-z0-9_]+\.(?:tmp|old)")
+    found = []
+    try:
+        entries = sorted(out.parent.iterdir())
+    except OSError:
+        return []
+    for e in entries:
+        m = pat.fullmatch(e.name)
+        if m is None or m["host"] != _host() or not e.is_dir() or e.is_symlink():
+            continue
+        pid = int(m["pid"])
+        if pid != os.getpid() and not _pid_alive(pid):
+            found.append(e)
+    return found
+
+
 def _prepare_out(out_dir: Path, sources: Sequence[str | os.PathLike] = ()) -> Path:
     """A new temporary folder beside ``out_dir``, after checking that ``out_dir`` may be
     replaced: it does not exist, is empty, or holds only a previous batch's files; and no
@@ -607,7 +676,7 @@ def _prepare_out(out_dir: Path, sources: Sequence[str | os.PathLike] = ()) -> Pa
         raise CoastError(f"--out {out_dir}: {bad} is a file, not a folder; choose another place")
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
-        return Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp",
+        return Path(tempfile.mkdtemp(prefix=_work_prefix(out_dir), suffix=".tmp",
                                      dir=out_dir.parent))
     except OSError as exc:
         raise CoastError(f"--out {out_dir}: cannot create a folder in {out_dir.parent} "
@@ -618,7 +687,7 @@ def _swap(tmp: Path, out_dir: Path) -> None:
     out_dir = out_dir.resolve()
     old = None
     if out_dir.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".old",
+        old = Path(tempfile.mkdtemp(prefix=_work_prefix(out_dir), suffix=".old",
                                     dir=out_dir.parent))
         os.rmdir(old)
         os.replace(out_dir, old)
@@ -795,6 +864,11 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
     total = sum(len(t.frames) if t.frames else 1 for t in tasks)
     out = Path(out_dir)
     tmp = _prepare_out(out, sources)
+    removed = []
+    for old in stale_work_folders(out):  # a killed batch's, into the same folder
+        shutil.rmtree(old, ignore_errors=True)
+        if not old.exists():
+            removed.append(old)
     try:
         if overlays:
             (tmp / "overlays").mkdir()
@@ -862,4 +936,4 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return BatchResult(rows, summary, out.resolve(), time.perf_counter() - t0)
+    return BatchResult(rows, summary, out.resolve(), time.perf_counter() - t0, tuple(removed))

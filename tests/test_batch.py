@@ -613,6 +613,90 @@ def test_sigterm_ends_a_batch_without_leaving_its_temporary_folder(tmp_path, wor
     assert sorted(e.name for e in tmp_path.iterdir()) == ["in"]
 
 
+def test_the_next_batch_removes_what_a_killed_one_left(tmp_path):
+    """A batch killed outright (SIGKILL: no handler runs) leaves its hidden work folder of
+    overlays beside --out; the next batch into the same folder removes it and says so (it
+    stayed for good)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from click.testing import CliRunner
+
+    from coast_vision.cli.main import cli
+
+    src = tmp_path / "in"
+    src.mkdir()
+    data = sample_path("carm", "seed_path.png").read_bytes()
+    for i in range(40):
+        (src / f"f{i:03d}.png").write_bytes(data)
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "coast_vision.cli.main", "batch", str(src),
+                          "--mm-per-px", "0.35", "--out", str(out)], stderr=subprocess.PIPE,
+                         text=True, start_new_session=True)
+    try:
+        for line in p.stderr:
+            if line.startswith("[3/"):
+                break
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    left = [e for e in tmp_path.iterdir() if e.name not in ("in", "out")]
+    assert len(left) == 1 and left[0].name.startswith(".out.") and left[0].suffix == ".tmp"
+    assert any((left[0] / "overlays").iterdir())  # the frames it had done
+    r = CliRunner().invoke(cli, ["batch", str(src / "f000.png"), "--mm-per-px", "0.35",
+                                 "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert f"removed 1 work folder that a killed batch into the same --out had left beside " \
+           f"it: {left[0].name}" in r.stderr
+    assert sorted(e.name for e in tmp_path.iterdir()) == ["in", "out"]
+
+
+def test_stale_work_folders_are_only_a_dead_process_s_on_this_machine(tmp_path, folder):
+    """A running batch's work folders, another machine's (a shared file system), other
+    batches' (another --out) and look-alikes are left alone."""
+    import os
+    import subprocess
+    import sys
+
+    from coast_vision.batch import _host, stale_work_folders
+
+    done = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    dead = int(done.stdout)  # a process that has ended (its pid is not reused this soon)
+    alive = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        h = _host()
+        names = {
+            f".out.{h}-{dead}.ab12_x9z.tmp": True,  # a killed batch's work folder
+            f".out.{h}-{dead}.q1w2e3r4.old": True,  # ... and the results it had swapped out
+            f".out.{h}-{alive.pid}.ab12_x9z.tmp": False,  # a batch still running
+            f".out.{h}-{os.getpid()}.ab12_x9z.tmp": False,  # this process's
+            f".out.otherhost-{dead}.ab12_x9z.tmp": False,  # another machine's
+            f".other.{h}-{dead}.ab12_x9z.tmp": False,  # a batch into another folder
+            f".out.{h}-{dead}.ab12_x9z.tmp.bak": False,  # not a work folder's name
+            ".out.ab12_x9z.tmp": False,  # an older version's (no owner in the name)
+        }
+        for n in names:
+            (tmp_path / n).mkdir()
+            (tmp_path / n / "x.png").write_bytes(b"")
+        (tmp_path / f".out.{h}-{dead}.zz99zz99.tmp.file").write_text("")
+        want = sorted(tmp_path / n for n, stale in names.items() if stale)
+        assert stale_work_folders(tmp_path / "out") == want
+        res = run_batch([folder / "f1.png"], tmp_path / "out", mm_per_px=0.35)
+        assert sorted(res.removed_stale) == want
+        assert res.to_dict()["removed_stale"] == [str(q) for q in sorted(res.removed_stale)]
+        for n, stale in names.items():
+            assert (tmp_path / n).exists() is not stale, n
+        assert stale_work_folders(tmp_path / "out") == []
+    finally:
+        alive.kill()
+        alive.wait()
+
+
 def test_batch_overlays_show_the_roi_zoomed(tmp_path):
     """With an ROI, a batch overlay (a reading's and a failure's) shows the ROI and a margin
     (zoom_box, as coast walls --overlay does), scaled by the whole factor nearest the 320 px
