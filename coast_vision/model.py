@@ -1026,12 +1026,24 @@ def _model_table(data: Mapping[str, Any], where: str) -> dict[str, Any]:
 
 
 def _read_toml(path: str | Path) -> dict[str, Any]:
+    """A parameters or mechanism TOML as a dict; a file that sets nothing is an error.
+
+    Sections and keys a file omits come from the packaged mechanism, so an empty file (one
+    truncated by an editor or a failed copy, or the wrong file) would silently stand for the
+    packaged mechanism, the one file a user who gives their own did not mean.
+    """
     from .errors import SettingsError
 
     try:
-        return load_toml(path)
+        data = load_toml(path)
     except SettingsError as exc:
         raise ParamsError(str(exc)) from None
+    if not data:
+        raise ParamsError(f"{path} sets nothing (it is empty or all comments), so every value "
+                          "would be the packaged mechanism's; write the keys you change (e.g. "
+                          "[model] eta = 1.004), or leave the file out to use the packaged "
+                          "mechanism")
+    return data
 
 
 def load_params(
@@ -1055,7 +1067,7 @@ def load_params(
     Raises
     ------
     ParamsError
-        Missing or invalid file, unknown key, or a value out of its physical range.
+        Missing, invalid or empty file, unknown key, or a value out of its physical range.
     """
     p = Path(path) if path is not None else default_mechanism_path()
     data = _read_toml(p)
@@ -1221,7 +1233,8 @@ def load_mechanism(
     Raises
     ------
     ParamsError
-        Missing or invalid file, unknown key, or a value out of range.
+        Missing, invalid or empty file (one that sets nothing), unknown key, or a value out of
+        range.
     """
     default = _read_toml(default_mechanism_path())
     p = Path(path) if path is not None else default_mechanism_path()

@@ -388,6 +388,20 @@ def test_packaged_file_and_defaults_agree():
     assert load_mechanism().params == ModelParams()
 
 
+def test_a_file_that_sets_nothing_is_refused_not_read_as_the_packaged_mechanism(tmp_path):
+    """An empty (or all-comment) parameters or mechanism file stood silently for the packaged
+    mechanism; a file that sets one key still takes the rest from it."""
+    for text in ("", "# my rig, to be filled in\n\n"):
+        f = tmp_path / "rig.toml"
+        f.write_text(text)
+        for load in (load_params, load_mechanism):
+            with pytest.raises(ParamsError, match=r"rig.toml sets nothing .*leave the file out"):
+                load(f)
+    f.write_text("[model]\neta = 1.004\n")
+    m = load_mechanism(f)
+    assert m.params == ModelParams(eta=1.004) and m.limits == load_mechanism().limits
+
+
 def test_load_params_files_and_overrides(tmp_path):
     model_file = tmp_path / "rig.toml"
     model_file.write_text("[model]\neta = 1.004\nmu_inn = 0.3\n[limits.x_t]\nmin_mm = 0\n")
