@@ -1430,6 +1430,10 @@ class _Entry:
     kind: str  # "image" | "tiff" | "dicom"
     count: int
     offset: int
+    #: the file's spacing and its origin as its frames will carry them (a DICOM's from its
+    #: header; an image's only a user's)
+    mm_per_px: float | None = None
+    mm_per_px_source: str = "none"
 
 
 class _FolderReader(_Reader):
@@ -1468,15 +1472,17 @@ class _FolderReader(_Reader):
                     reader: _Reader = self._dicom(p)
                     count = reader.count or 0
                     sub = "dicom"
+                    spacing = (reader.mm_per_px, reader.mm_per_px_source)
                 else:
                     reader = _ImageReader(p, user_mm_per_px=self.user)
                     count = reader.count or 0
                     sub = reader.kind
+                    spacing = (self.user, "user" if self.user is not None else "none")
             except FrameReadError as exc:
                 failed.append(n)
                 self._fail(p, exc)
                 continue
-            entries.append(_Entry(p, sub, count, offset))
+            entries.append(_Entry(p, sub, count, offset, *spacing))
             offset += count
         self.entries = entries
         self.offsets = [e.offset for e in entries]
@@ -1566,6 +1572,14 @@ class _FolderReader(_Reader):
         if first is None:
             raise FrameReadError(f"{self.path}: no file in the folder could be decoded")
         kinds = sorted({e.kind for e in self.entries})
+        details = [
+            ("files", f"{len(self.entries)} ({', '.join(kinds)})"),
+            ("first file", Path(first.source).name),
+            ("size from", "the first readable frame"),
+        ]
+        spacings = _spacing_groups(self.entries)
+        if len(spacings) > 1:  # the first frame's spacing is not the folder's
+            details.append(("mm/px varies", "; ".join(spacings)))
         return SourceInfo(
             frames=self.count,
             width=first.width,
@@ -1577,12 +1591,31 @@ class _FolderReader(_Reader):
             modality=first.modality,
             source=self.name,
             kind="folder",
-            details=(
-                ("files", f"{len(self.entries)} ({', '.join(kinds)})"),
-                ("first file", Path(first.source).name),
-                ("size from", "the first readable frame"),
-            ),
+            details=tuple(details),
         )
+
+
+def _spacing_groups(entries: list[_Entry]) -> list[str]:
+    """The folder's files grouped by the spacing their frames carry, as words: one item per
+    spacing (agreeing within 0.1 %), in the order first seen, e.g. ``"0.2000 mm/px (DICOM
+    PixelSpacing): 3 files, first a.dcm"`` or ``"none: 12 files, first f01.png"``."""
+    groups: list[tuple[float | None, str, list[_Entry]]] = []
+    for e in entries:
+        for mm, _src, members in groups:
+            same = (mm is None and e.mm_per_px is None) or (
+                mm is not None and e.mm_per_px is not None
+                and abs(e.mm_per_px / mm - 1.0) <= 1e-3)
+            if same:
+                members.append(e)
+                break
+        else:
+            groups.append((e.mm_per_px, e.mm_per_px_source, [e]))
+    out = []
+    for mm, src, members in groups:
+        what = "none" if mm is None else f"{mm:.4f} mm/px (from {src})"
+        n = len(members)
+        out.append(f"{what}: {n} file{'s' if n != 1 else ''}, first {members[0].path.name}")
+    return out
 
 
 # ---- video and live devices -----------------------------------------------------------------

@@ -133,6 +133,15 @@ def test_info_folder_reports_skipped_files_on_stderr(tmp_path, runner):
     assert "notes.txt" not in result.stdout  # stdout stays valid JSON
 
 
+def test_info_folder_says_when_its_files_spacings_differ(tmp_path, runner):
+    xa_dicom(tmp_path / "run.dcm", n=2)
+    cv2.imwrite(str(tmp_path / "still.png"), np.full((30, 44), 80, np.uint8))
+    result = runner.invoke(cli, ["info", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    line = next(x for x in result.stdout.splitlines() if x.startswith("mm/px varies"))
+    assert "1 file, first run.dcm; none: 1 file, first still.png" in line
+
+
 @pytest.mark.skipif(shutil.which("coast") is None, reason="the coast executable is not on PATH")
 def test_installed_coast_executable(tmp_path):
     path = xa_dicom(tmp_path / "exe.dcm", n=2)

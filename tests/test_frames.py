@@ -663,6 +663,28 @@ def test_folder_spacing_warning_is_given_once(tmp_path):
     assert len(spacing) == 1 and "detector" in str(spacing[0].message)
 
 
+def test_folder_info_says_when_its_files_carry_different_spacings(tmp_path):
+    """The folder's info reports the first frame's spacing; when its files' differ (exported
+    PNGs beside a DICOM, two series), it says so, file counts and the first of each, instead
+    of letting the first stand for all."""
+    make_dicom(tmp_path / "a1.dcm", stack(2, seed=1), PixelSpacing=[0.5, 0.5])
+    make_dicom(tmp_path / "a2.dcm", stack(1, seed=2), PixelSpacing=[0.5004, 0.5004])  # same
+    make_dicom(tmp_path / "b.dcm", stack(1, seed=3), PixelSpacing=[0.25, 0.25])
+    for i in range(2):
+        cv2.imwrite(str(tmp_path / f"c{i}.png"), stack(1, seed=4 + i)[0])
+    info = probe(tmp_path)
+    assert info.mm_per_px == 0.5 and info.frames == 6
+    varies = dict(info.details)["mm/px varies"]
+    assert varies == ("0.5000 mm/px (from PixelSpacing): 2 files, first a1.dcm; "
+                      "0.2500 mm/px (from PixelSpacing): 1 file, first b.dcm; "
+                      "none: 2 files, first c0.png")
+    # a user's spacing is every frame's: nothing varies
+    assert "mm/px varies" not in dict(probe(tmp_path, mm_per_px=0.3).details)
+    for f in ("b.dcm", "c0.png", "c1.png"):
+        (tmp_path / f).unlink()
+    assert "mm/px varies" not in dict(probe(tmp_path).details)
+
+
 def test_empty_folder_and_folder_without_images(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(FrameReadError, match="empty"):
