@@ -80,3 +80,33 @@ def disk_full_at(monkeypatch):
 
     return arm
 
+
+@pytest.fixture
+def read_only_folder(tmp_path, monkeypatch):
+    """A folder this process may not write in. Its mode is 0555; as root, which the mode
+    does not stop, ``os.access`` answers for it as for another user, and making a temporary
+    file or folder in it fails as it would then (PermissionError)."""
+    import errno
+    import os
+    import tempfile
+    from pathlib import Path
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    if os.geteuid() == 0:
+        real_access = os.access
+        monkeypatch.setattr(os, "access", lambda p, mode, **kw: (
+            False if Path(p) == ro and mode & os.W_OK else real_access(p, mode, **kw)))
+
+        def refusing(real):
+            def make(*a, **kw):
+                if kw.get("dir") is not None and Path(kw["dir"]) == ro:
+                    raise PermissionError(errno.EACCES, os.strerror(errno.EACCES))
+                return real(*a, **kw)
+            return make
+
+        monkeypatch.setattr(tempfile, "mkstemp", refusing(tempfile.mkstemp))
+        monkeypatch.setattr(tempfile, "mkdtemp", refusing(tempfile.mkdtemp))
+    yield ro
+    ro.chmod(0o755)

@@ -237,6 +237,16 @@ def test_refuses_an_out_folder_that_holds_a_source(folder, tmp_path):
         run_batch([folder], tmp_path / "o", mm_per_px=float("nan"))
 
 
+def test_an_out_folder_in_a_place_without_write_permission_is_refused_before_any_work(
+        folder, read_only_folder):
+    ro = read_only_folder
+    with pytest.raises(CoastError) as ei:
+        run_batch([folder], ro / "o", mm_per_px=0.35)
+    assert str(ei.value) == (f"--out {ro / 'o'}: cannot create a folder in {ro} (Permission "
+                             "denied); choose a writable place")
+    assert list(ro.iterdir()) == []
+
+
 def test_overlay_names_are_unique_and_no_overlays_writes_no_folder(tmp_path):
     """a.png, a.tif and a-1.png: three overlays (a-1.png's own name is taken first by the
     second 'a', so it gets the next free one); --no-overlays leaves no overlays/ behind."""

@@ -248,6 +248,18 @@ def test_plan_output_path_errors_exit_1_and_write_nothing(tmp_path, monkeypatch,
     assert _plan_files(tmp_path) == before
 
 
+def test_plan_into_a_folder_without_write_permission_exits_1_before_any_work(
+        tmp_path, monkeypatch, read_only_folder):
+    """No permission in --out's folder: `error: cannot write ...: no permission to write in
+    ...`, exit 1, nothing written anywhere (the check runs before the plan is made)."""
+    ro = read_only_folder
+    monkeypatch.chdir(tmp_path)
+    r = runs("plan", *SEED_ARGS, "--out", ro / "p.csv", "--plot", "p.png")
+    assert r.exit_code == 1, r.output
+    assert r.stderr == f"error: cannot write {ro / 'p.csv'}: no permission to write in {ro}\n"
+    assert _plan_files(ro) == [] and _plan_files(tmp_path) == ["ro"]
+
+
 def test_plan_refuses_a_plot_suffix_it_cannot_write_before_any_work(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     for name in ("pz.xyz", "pz"):

@@ -61,3 +61,21 @@ def test_atomic_write_under_a_file_names_it_not_the_temporary_file(tmp_path):
         with atomic_write(tmp_path / "afile" / "deeper" / "x.png", "wb") as fh:
             fh.write(b"x")
     assert ".tmp" not in str(ei.value)
+
+
+def test_a_folder_without_write_permission_is_refused_and_named(read_only_folder):
+    from coast_vision.io import OutputWriteError, check_output_paths
+
+    ro = read_only_folder
+    for target in (ro / "p.csv", ro / "not" / "yet" / "p.csv"):  # its nearest existing folder
+        with pytest.raises(OutputWriteError) as ei:
+            check_output_paths([read_only_folder.parent / "fine.csv", target])
+        assert str(ei.value) == f"cannot write {target}: no permission to write in {ro}"
+
+
+def test_atomic_write_in_a_folder_without_permission_names_the_folder(read_only_folder):
+    """The reason and the folder, not the temporary file's name; nothing left in it."""
+    with pytest.raises(OSError) as ei:
+        write_text_atomic(read_only_folder / "plan.csv", "t_s\n")
+    assert str(ei.value) == f"Permission denied (the folder {read_only_folder})"
+    assert list(read_only_folder.iterdir()) == []
