@@ -1801,7 +1801,7 @@ def test_legends_fit_small_overlays_and_colours_mean_one_thing():
 
     img = np.zeros((320, 320, 3), np.uint8)
     labels = ["edges", "outer-wall test", "walls chosen", "arcs fitted", "box analysed"]
-    PW._legend(img, labels, [(255, 255, 255)] * len(labels), PW._text_scale(img))
+    PW._legend(img, labels, [(255, 255, 255)] * len(labels), PW.text_scale(img))
     ys, xs = np.nonzero(img.max(axis=2) > 0)
     assert xs.size and xs.max() < 319 and xs.min() > 160 and ys.max() < 320
     walls = {PW._EDGE, PW._ARC_PTS, PW._LINE_PTS, PW._EXIT_PTS, PW._FIT, PW._CENTRE, PW._ROI}

@@ -281,7 +281,7 @@ def draw_plan_on_frame(
     import cv2
 
     from ..planner import path_to_pixels
-    from .walls import _text_scale  # the walls overlay's legend size, to match it
+    from .walls import text_scale  # the walls overlay's legend size, to match it
 
     img = np.asarray(image)
     if img.dtype != np.uint8:
@@ -340,7 +340,7 @@ def draw_plan_on_frame(
     legend.append((f"plan: {plan.n} rows, {plan.duration_s:.1f} s", None, None))  # no swatch
     # legend in the lower-left corner (the walls overlay keeps its legend lower right and its
     # numbers upper left), above a burned-in text line, at the walls legend's text size
-    sc = _text_scale(out)
+    sc = text_scale(out)
     font, fs = cv2.FONT_HERSHEY_SIMPLEX, 0.8 * sc
     u = sc / 0.6  # as the walls legend's layout unit
     line_h = max(int(22 * u), 9)

@@ -90,9 +90,11 @@ def _base(image: np.ndarray, min_size_px: int, max_size_px: int = 0,
 COMPACT_BELOW_PX = 480
 
 
-def _text_scale(img: np.ndarray) -> float:
+def text_scale(img: np.ndarray) -> float:
     """The OpenCV font scale of the overlay's text block for its width (the legend: 0.8 of it);
-    at least 0.32 (7 px letters) on a compact overlay, whose lines are short enough for it."""
+    at least 0.32 (7 px letters) on a compact overlay, whose lines are short enough for it.
+    The plan overlay (:func:`coast_vision.plots.planner.draw_plan_on_frame`) sizes its legend
+    with it too, so that the two figures of one frame read alike."""
     sc = img.shape[1] / 2200.0 + 0.1
     return max(sc, 0.32) if img.shape[1] < COMPACT_BELOW_PX else sc
 
@@ -277,7 +279,7 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
         estimate = _shifted(estimate, -x0, -y0)
 
     img, k = _base(image, min_size_px, max_size_px, levels)
-    sc = _text_scale(img)
+    sc = text_scale(img)
     compact = img.shape[1] < COMPACT_BELOW_PX
     e = estimate
     roi = getattr(e, "roi_px", None)
@@ -457,7 +459,7 @@ def render_failure(image: np.ndarray, message: str, *, seen=None, title: str | N
         if seen is not None:
             seen = _shifted_seen(seen, -x0, -y0)
     img, k = _base(image, min_size_px, max_size_px, levels)
-    sc = _text_scale(img)
+    sc = text_scale(img)
     if seen is not None:
         cands = list(zip(seen.candidates_px, _CANDIDATES, strict=False))
         _dot_layers(img, [(seen.edges_px, _EDGE), (seen.outer_px, _OUTER)]
