@@ -110,7 +110,9 @@ Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std``, half th
 between their centres and the edge locator's bias as a short arc magnifies it
 (``EDGE_SYSTEMATIC_PX``); ``a_std_mm`` the arcs' ``radius_std`` (a stand-in for the centre's
 error along the straight), the lines' direction errors times the radii (the tangent point is
-the foot of the centre on the line) and half the difference of the two walls' tangent points;
+the foot of the centre on the line) and half the difference of the two walls' tangent points,
+and, for a start where the vessel begins inside the view, where along the opacity's fall
+beyond it the vessel ends (uniform over the fall's length, :func:`_tip_fall_px`);
 ``theta_std_deg`` the line directions' errors, the arc-end ambiguity and half the difference of
 the two walls' angles. On the rendered benchmark, |error| / std has a median of about 0.7 for
 delta, 0.5 for a and 0.6 for theta (0.67 if the stds are right) and a 95th percentile of 1.8,
@@ -442,7 +444,8 @@ class PathEstimate:
         from where the vessel begins inside the view: its end's tip on the centreline, where the
         opacity along it ends (a rounded end's tip lies half a vessel width beyond the end of
         its straight walls, and the renderer's lead-in; ``a_std_mm`` does not count that
-        choice of convention, only how well the tip is placed).
+        choice of convention, only how well the tip is placed: the vessel ends somewhere
+        along the opacity's fall from the vessel level to the background beyond it).
     tangent_px : ((x, y), (x, y))
         T1 (where the curve begins) and T2 (where it ends).
     center_px : (x, y)
@@ -2021,6 +2024,28 @@ def _fov_entry(t1: np.ndarray, u: np.ndarray, valid: np.ndarray, opac: np.ndarra
     return at(j), j < j_fov, at(j_fov)
 
 
+def _tip_fall_px(p: np.ndarray, u: np.ndarray, opac: np.ndarray, level: float,
+                 width_px: float) -> float:
+    """Length (px) over which the opacity falls from ``level`` to the background at a vessel's
+    end inside the view, ``p`` (found by :func:`_fov_entry`, which follows ``-u``).
+
+    The end is taken where the opacity on the centreline drops below the vessel level; the
+    vessel itself ends somewhere between there and where the opacity reaches the background
+    (a rounded end thins to nothing, blurred). That length is the level's height above the
+    background over the opacity's slope there (a least-squares line through the samples
+    within 3 px); at least 1 px (the search's step), at most half the vessel's width (the
+    radius of a rounded end).
+    """
+    s = np.arange(-3.0, 3.5, 1.0)  # beyond the end for s > 0
+    v = _bilinear(opac, p[0] - s * u[0], p[1] - s * u[1])
+    drop = -float(np.dot(s, v - v.mean()) / np.dot(s, s))  # opacity lost per px outward
+    height = level - OP_BASE
+    hi = max(0.5 * width_px, 1.0)
+    if drop <= height / hi:
+        return hi
+    return min(max(height / drop, 1.0), hi)
+
+
 def _fov_rim(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
              threshold: float) -> np.ndarray | None:
     """Where the field of view's rim crosses the line through ``p`` along ``u`` (``u`` points
@@ -2907,6 +2932,9 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # moves that foot along it by the radius times the error (the start's foot hardly moves)
     a_var = (rstd[0] ** 2 + rstd[1] ** 2) / 4 + ((a_w[0] - a_w[1]) / 2) ** 2 \
         + ((radii[0] * in_sd[0]) ** 2 + (radii[1] * in_sd[1]) ** 2) / 4
+    if source == "vessel_start":
+        # the vessel ends somewhere along the opacity's fall beyond the start taken (uniform)
+        a_var += _tip_fall_px(sp, u1, opac, lev, width_px) ** 2 / 12.0
 
     # sides of the walls relative to travel
     walls = []

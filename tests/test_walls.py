@@ -803,6 +803,45 @@ def test_default_start_where_the_vessel_begins_inside_the_view():
 
 
 
+@pytest.mark.parametrize("kw", [
+    dict(a_mm=33.6, delta_mm=138.3, theta_deg=39.1, turn="left", mm_per_px=0.384, seed=3004,
+         heading_deg=134.0, lead_in_mm=5.2, photons=1500.0),
+    dict(a_mm=24.7, delta_mm=88.8, theta_deg=62.0, turn="right", mm_per_px=0.326, seed=3007,
+         heading_deg=2.3, lead_in_mm=7.4, photons=1500.0, guidewire=True),
+    dict(a_mm=37.2, delta_mm=90.4, theta_deg=61.7, turn="left", mm_per_px=0.31, seed=3020,
+         heading_deg=33.9, lead_in_mm=12.4, photons=4000.0),
+    dict(a_mm=27.0, delta_mm=93.0, theta_deg=46.7, turn="right", mm_per_px=0.352, seed=3023,
+         heading_deg=102.7, lead_in_mm=14.4, photons=4000.0, guidewire=True),
+])
+def test_a_start_where_the_vessel_begins_counts_where_its_end_lies_in_a_std(kw):
+    """The vessel ends somewhere along the opacity's fall beyond the start taken; a_std_mm
+    counts that (it claimed 0.03-0.1 mm, 4-9 of them short of the rounded end's tip)."""
+    img, t = carm.render(size_px=640, **kw)
+    e = extract_path(img, mm_per_px=kw["mm_per_px"])
+    assert e.start_source == "vessel_start" and e.turn == kw["turn"]
+    tip = kw["a_mm"] + kw["lead_in_mm"] + t["vessel_diameter_mm"] / 2
+    assert abs(e.a_mm - tip) <= 2.5 * e.a_std_mm
+    assert e.a_std_mm <= 0.5  # mm: a few pixels at most, not the vessel's width
+
+
+def test_tip_fall_is_the_level_s_height_over_the_opacity_s_slope():
+    """A ramp falling 20 levels a pixel through the vessel level (80, 60 over the background's
+    20) at x = 50: the vessel ends within 3 px beyond; no fall at all: half the width (the
+    radius of a rounded end); a step of 210 levels reads, through the 7 samples of the fit
+    (s = -3..3 px), as a slope of 210 * 6 / 28 = 45 a pixel, 1.33 px; at least 1 px."""
+    from coast_vision.walls import OP_BASE, _tip_fall_px
+
+    x = np.arange(100, dtype=float)
+    ramp = np.clip(80.0 - 20.0 * (x - 50.0), OP_BASE, 230.0)
+    img = np.tile(ramp, (40, 1))
+    p, u = np.array([50.0, 20.0]), np.array([-1.0, 0.0])  # the search went along -u: +x
+    assert _tip_fall_px(p, u, img, 80.0, 30.0) == pytest.approx(3.0)
+    assert _tip_fall_px(p, u, np.full((40, 100), 150.0), 80.0, 30.0) == 15.0
+    step = np.tile(np.where(x <= 50, 230.0, OP_BASE), (40, 1))
+    assert _tip_fall_px(p, u, step, 80.0, 30.0) == pytest.approx(60.0 / 45.0)
+    assert _tip_fall_px(p, u, step, 30.0, 30.0) == 1.0  # 10 / 45 px: the floor
+
+
 def test_without_a_start_the_other_straight_is_tried_when_the_first_cannot_be_split(
         monkeypatch):
     """Two straights in view and no start point: the entry is the longer straight; when the
