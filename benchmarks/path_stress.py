@@ -27,9 +27,14 @@ not get).
 - "small field": the issue's ranges in a field of view of 45-80 % of the frame's width that
   need not hold any of the path: bends cut by the field's edge before their exit straight,
   whose theta the frame does not show (the stage must raise), and entry straights cut short.
+- "begins in view": the issue's ranges with a lead-in of 5-20 mm before S, so that the vessel
+  mostly begins inside the view. Without a start point a is checked too: against the rounded
+  end's tip (a + lead-in + half the diameter) when the stage starts where the vessel begins,
+  against where the centreline enters the field of view when it starts there.
 
 For every path with the right turn it also prints how the stage's standard errors compare
-with its actual errors (median and 95th percentile of |error| / std, and the share over 3).
+with its actual errors (median and 95th percentile of |error| / std, and the share over 3; a
+from a start the stage found apart from a from a given one).
 
 ``--list`` prints every frame that ended silently wrong, with its render settings and how many
 of the stage's own standard errors its largest error is (under 3: the stage reported the
@@ -70,6 +75,11 @@ SETS = {
     "small field": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.15, 0.4),
                         photons=(600.0, 1500.0, 4000.0), exit=(20, 40), fov=(0.45, 0.8),
                         in_view_mm=0.0),
+    # the issue's ranges with the vessel beginning 5-20 mm before S, mostly inside the view:
+    # without a start point the stage starts where the vessel begins (``vessel_start``) and a
+    # is checked against the rounded end's tip, a + lead-in + half the diameter
+    "begins in view": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.15, 0.4),
+                           photons=(600.0, 1500.0, 4000.0), exit=(20, 40), lead=(5, 20)),
 }
 
 
@@ -95,6 +105,8 @@ def _draw(i: int, rng: np.random.Generator, r: dict):
                                   0.3 * kw["vessel_diameter_mm"]))
         if "fov" in r:  # (drawn last: the other sets' frames stay as they were)
             kw["fov_radius_frac"] = float(rng.uniform(*r["fov"]))
+        if "lead" in r:
+            kw["lead_in_mm"] = float(rng.uniform(*r["lead"]))
         try:
             img, truth = render(**kw)
             return img, truth, kw
@@ -103,11 +115,27 @@ def _draw(i: int, rng: np.random.Generator, r: dict):
     return None
 
 
+def a_truth(e, t: dict, kw: dict, with_start: bool) -> float | None:
+    """The true a from the start the stage used: the given one; without one, in the frames
+    whose vessel begins inside the view (``lead_in_mm`` set), the rounded end's tip when the
+    stage says it started where the vessel begins, or where the centreline enters the field of
+    view when the renderer knows that point; else None (a is not checked)."""
+    if with_start:
+        return t["a_mm"]
+    if "lead_in_mm" not in kw or e.turn != t["turn"]:
+        return None
+    if e.start_source == "vessel_start":
+        return kw["a_mm"] + kw["lead_in_mm"] + t["vessel_diameter_mm"] / 2
+    if e.start_source == "fov_entry":
+        return t["a_from_fov_entry_mm"]
+    return None
+
+
 def run_set(name: str, n: int, seed: int, show: bool) -> None:
     rng = np.random.default_rng(seed)
     out = collections.Counter()
     silent = []
-    zs: dict[str, list[float]] = {"delta": [], "theta": [], "a": []}
+    zs: dict[str, list[float]] = {"delta": [], "theta": [], "a": [], "a (start found)": []}
     for i in range(n):
         drawn = _draw(i, rng, SETS[name])
         if drawn is None:
@@ -122,17 +150,18 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
             continue
         dd = 100 * abs(e.delta_mm - t["delta_mm"]) / t["delta_mm"]
         dth = abs(e.theta_deg - t["theta_deg"])
-        da = abs(e.a_mm - t["a_mm"]) if with_start else 0.0
+        a_true = a_truth(e, t, kw, with_start)
+        da = abs(e.a_mm - a_true) if a_true is not None else 0.0
         close = dd <= 9 and dth <= 4.5 and da <= 7.5
         # the errors in the stage's own standard errors
         z_d = abs(e.delta_mm - t["delta_mm"]) / max(e.delta_std_mm, 1e-9)
         z_t = dth / max(e.theta_std_deg, 1e-9)
-        z_a = da / max(e.a_std_mm, 1e-9) if with_start else 0.0
+        z_a = da / max(e.a_std_mm, 1e-9) if a_true is not None else 0.0
         if e.turn == t["turn"]:  # the stage's standard errors against its actual errors
             zs["delta"].append(z_d)
             zs["theta"].append(z_t)
-            if with_start:
-                zs["a"].append(z_a)
+            if a_true is not None:
+                zs["a" if with_start else "a (start found)"].append(z_a)
         # a bend that runs off the view, said so (bend_cut): delta and a must be right, theta
         # only a lower bound
         low = e.bend_cut and dd <= 9 and da <= 7.5 and e.theta_deg <= t["theta_deg"] + 4.5
