@@ -5,12 +5,13 @@
 ``path_accuracy.py`` renders the issue's ranges with a 10 mm vessel and the true start point.
 This script varies what it holds fixed and goes past its ranges, and counts for each set how
 the frames end: a path within 3x the accuracy p95 bounds (delta 9 %, theta 4.5 deg, a 7.5 mm
-when the start was given), an error raised (the stage said it could not), a reversed path
-(without a start point the stage took the exit straight for the entry: delta and theta right,
-the turn the other way, which the image alone cannot tell), a bend cut by the view (the path
-says ``bend_cut``: delta and a within the bounds, theta no more than 4.5 deg over the truth, a
-lower bound), or a silent failure (a path outside those bounds with no error: what a user must
-not get).
+from the start given, or from the start the stage found when the truth knows that point: where
+the centreline enters the field of view, where the vessel begins), an error raised (the stage
+said it could not), a reversed path (without a start point the stage took the exit straight
+for the entry: delta and theta right, the turn the other way, which the image alone cannot
+tell), a bend cut by the view (the path says ``bend_cut``: delta and a within the bounds,
+theta no more than 4.5 deg over the truth, a lower bound), or a silent failure (a path outside
+those bounds with no error: what a user must not get).
 
 - "issue ranges": delta 50-400 mm, theta 20-90 deg, a 20-60 mm, mm/px 0.15-0.4, 600-4000
   photons, as in path_accuracy; plus vessel diameters 4-16 mm with walls of 0.5-2 mm (at most
@@ -28,9 +29,8 @@ not get).
   need not hold any of the path: bends cut by the field's edge before their exit straight,
   whose theta the frame does not show (the stage must raise), and entry straights cut short.
 - "begins in view": the issue's ranges with a lead-in of 5-20 mm before S, so that the vessel
-  mostly begins inside the view. Without a start point a is checked too: against the rounded
-  end's tip (a + lead-in + half the diameter) when the stage starts where the vessel begins,
-  against where the centreline enters the field of view when it starts there.
+  mostly begins inside the view; without a start point the stage starts where the vessel
+  begins, and a is checked against the rounded end's tip (a + lead-in + half the diameter).
 
 For every path with the right turn it also prints how the stage's standard errors compare
 with its actual errors (median and 95th percentile of |error| / std, and the share over 3; a
@@ -116,18 +116,19 @@ def _draw(i: int, rng: np.random.Generator, r: dict):
 
 
 def a_truth(e, t: dict, kw: dict, with_start: bool) -> float | None:
-    """The true a from the start the stage used: the given one; without one, in the frames
-    whose vessel begins inside the view (``lead_in_mm`` set), the rounded end's tip when the
-    stage says it started where the vessel begins, or where the centreline enters the field of
-    view when the renderer knows that point; else None (a is not checked)."""
+    """The true a from the start the stage used: the given one; without one (and the turn read
+    right), where the centreline enters the field of view when the stage started there and the
+    renderer knows that point, and the rounded end's tip (a + lead-in + half the diameter) when
+    it started where a vessel that begins inside the view (``lead_in_mm`` set) begins; else
+    None (a is not checked)."""
     if with_start:
         return t["a_mm"]
-    if "lead_in_mm" not in kw or e.turn != t["turn"]:
+    if e.turn != t["turn"]:
         return None
-    if e.start_source == "vessel_start":
-        return kw["a_mm"] + kw["lead_in_mm"] + t["vessel_diameter_mm"] / 2
     if e.start_source == "fov_entry":
         return t["a_from_fov_entry_mm"]
+    if e.start_source == "vessel_start" and "lead_in_mm" in kw:
+        return kw["a_mm"] + kw["lead_in_mm"] + t["vessel_diameter_mm"] / 2
     return None
 
 
