@@ -2056,8 +2056,12 @@ def _fov_rim(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
     few pixels from the rim (noisy_table read a 1.6 mm short, 4 px inside). The rim is taken
     where the gray level, the mean of 5 samples across the line (the vessel's core), is halfway
     between the black outside and the field just inside (the middle of the rim's blurred step).
-    No black outside (an ROI's or the frame's edge), no clear step, or a window that leaves the
-    frame: None, and the mask's edge stands.
+    The window reaches ``3 f`` px (at least 6) to either side of ``p``; where the frame's edge
+    comes first outside the field (a field that fills the frame leaves a few black pixels
+    beyond its rim), it ends there, as long as ``f`` + 1 px (at least 3) of it lie outside ``p``
+    (on 512 and 640 px frames the rim is 7-9 px from the edge, and the mask's edge, 1-3 px off
+    it, stood). No black outside (an ROI's or the frame's edge), no clear step, or a window
+    that leaves the frame inside the field: None, and the mask's edge stands.
     """
     half = 3.0 * max(f, 2)
     ts = np.arange(-half, half + 0.25, 0.5)  # along u, negative outside
@@ -2066,10 +2070,16 @@ def _fov_rim(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
     x = p[0] + ts[:, None] * u[0] + across[None, :] * nx
     y = p[1] + ts[:, None] * u[1] + across[None, :] * ny
     h, w = gray.shape
-    if x.min() < 0 or y.min() < 0 or x.max() > w - 1.001 or y.max() > h - 1.001:
-        return None
+    fits = ((x >= 0) & (y >= 0) & (x <= w - 1.001) & (y <= h - 1.001)).all(axis=1)
+    if not fits.all():
+        if not fits[ts >= 0].all():
+            return None
+        first = int(np.flatnonzero(~fits)[-1]) + 1  # the rows outside p from the frame's edge on
+        if -ts[first] < max(f, 2) + 1.0:
+            return None
+        ts, x, y = ts[first:], x[first:], y[first:]
     prof = _bilinear(gray, x.ravel(), y.ravel()).reshape(x.shape).mean(axis=1)
-    out_lv = _median(prof[ts <= -half + max(f, 2)])
+    out_lv = _median(prof[ts <= ts[0] + max(f, 2)])
     in_lv = _median(prof[ts >= half - max(f, 2)])
     if not (out_lv <= threshold and in_lv >= out_lv + 2.0 * threshold):
         return None

@@ -80,6 +80,28 @@ def test_default_start_is_where_the_centreline_enters_the_fov(name):
     assert abs(e.a_mm - t["a_from_fov_entry_mm"]) < 3.0 * e.a_std_mm
 
 
+@pytest.mark.parametrize("kw", [  # path_stress "issue ranges", seed 11, #15, #66 and #98
+    dict(a_mm=45.17, delta_mm=68.52, theta_deg=78.35, turn="right", mm_per_px=0.29, seed=5015,
+         heading_deg=-112.93, exit_mm=30.5, branch=True, vessel_diameter_mm=10.05,
+         wall_mm=1.06),
+    dict(a_mm=49.64, delta_mm=81.1, theta_deg=45.85, turn="left", mm_per_px=0.31, seed=5066,
+         heading_deg=97.13, exit_mm=24.38, branch=True, guidewire=True, text=False,
+         vessel_diameter_mm=7.08, wall_mm=0.69),
+    dict(a_mm=43.42, delta_mm=61.79, theta_deg=67.14, turn="left", mm_per_px=0.37, seed=5098,
+         heading_deg=-160.03, exit_mm=24.93, guidewire=True, vessel_diameter_mm=5.87,
+         wall_mm=0.6),
+])
+def test_the_fov_entry_is_the_rim_also_where_the_rim_is_near_the_frame_s_edge(kw):
+    """On a 512 px frame the field's rim lies 7 px from the frame's edge: the rim search's
+    window ends at the edge instead of giving up (the mask's edge stood, 1.2-3.3 px off, at 8-36
+    times a_std), and a is within 3 of its standard errors."""
+    img, t = carm.render(size_px=512, photons=4000.0, require_in_view_mm=10.0, **kw)
+    e = extract_path(img, mm_per_px=kw["mm_per_px"])
+    assert e.start_source == "fov_entry"
+    assert np.linalg.norm(np.array(e.start_px) - t["fov_entry_px"]) < 0.5
+    assert abs(e.a_mm - t["a_from_fov_entry_mm"]) < 3.0 * e.a_std_mm
+
+
 def test_a_tiny_flat_frame_says_it_is_too_small():
     """An 8x8 gray frame (no black anywhere) was said to be 'all black or text'."""
     with pytest.raises(NoVesselFound, match=r"64 px of the 8x8 px frame.*or too small"):
@@ -88,8 +110,9 @@ def test_a_tiny_flat_frame_says_it_is_too_small():
 
 def test_fov_rim_is_the_middle_of_the_ramp_and_none_without_one():
     """_fov_rim on a synthetic field: black beyond radius R, a linear ramp over 3 px inside it,
-    noise; the crossing is found at R - 1.5 along a line at any angle to the rim. A line that
-    ends at a crop's edge inside the field (no black outside) gives None."""
+    noise; the crossing is found at R - 1.5 along a line at any angle to the rim, and where the
+    frame's edge lies a few px beyond the rim. A line that ends at a crop's edge inside the
+    field (no black outside) gives None."""
     from coast_vision.walls import _fov_rim
 
     rng = np.random.default_rng(5)
@@ -111,6 +134,20 @@ def test_fov_rim_is_the_middle_of_the_ramp_and_none_without_one():
     # a crop inside the field: bright on both sides of the line's window
     inside = img[100:300, 100:300].copy()
     assert _fov_rim(inside, np.array([100.0, 100.0]), np.array([1.0, 0.0]), 4, 8.0) is None
+    # the frame's edge a few px beyond the rim (a field that fills the frame): the window
+    # ends at the edge. The rim's middle 5.5 px or more from the edge: found; under 2 px (no
+    # black beyond the ramp): None; in between, found right or None, never wrong
+    u = np.array([1.0, 0.0])
+    for x0 in range(38, 52):
+        crop = img[:, x0:].copy()
+        p_true = np.array([c[0] - (R - 1.5) - x0, 200.0])
+        got = _fov_rim(crop, p_true + 2.7 * u, u, 4, 8.0)
+        if p_true[0] >= 5.5:
+            assert got is not None, x0
+        elif p_true[0] < 2.0:
+            assert got is None, (x0, got)
+        if got is not None:
+            assert abs(got[0] - p_true[0]) < 0.15 and abs(got[1] - 200.0) < 1e-9, (x0, got)
 
 
 @pytest.mark.parametrize("name", ["seed_path", "right_wire"])
