@@ -119,6 +119,25 @@ def test_contrast_fades_along_the_vessel():
         carm.render(**kw, contrast_fade=0.0)
 
 
+def test_the_fov_entry_counts_the_vessel_s_rounded_end():
+    """A vessel that begins inside the field, its lead-in ending short of the rim but its
+    rounded end (half the diameter beyond it) crossing the rim: the centreline enters the view
+    there (it had no entry, as if the vessel began inside); a little farther in, none."""
+    mm, lead, r = 0.3, 6.0, 5.0  # mm; the default 10 mm vessel's radius
+    fr = 0.97 * 320.0  # the default field's radius on a 640 px frame
+    rim_x = 319.5 - (fr - 0.5 * carm.FOV_RIM_PX)  # the rim's middle on the row y = 319.5
+    kw = dict(a_mm=30, delta_mm=100, theta_deg=45, turn="left", mm_per_px=mm, seed=2,
+              size_px=640, heading_deg=0.0, lead_in_mm=lead)
+    for back_mm, crosses in ((lead + 0.5 * r, True), (lead + r + 1.0, False)):
+        sx = rim_x + back_mm / mm
+        _, t = carm.render(start_px=(sx, 319.5), **kw)
+        if crosses:
+            assert t["fov_entry_px"] == pytest.approx([rim_x, 319.5], abs=1e-6)
+            assert t["a_from_fov_entry_mm"] == pytest.approx(30 + back_mm)
+        else:
+            assert t["fov_entry_px"] is None and t["a_from_fov_entry_mm"] is None
+
+
 def test_a_path_that_does_not_fit_is_refused():
     with pytest.raises(ValueError, match="does not fit"):
         carm.render(a_mm=30, delta_mm=400, theta_deg=90, turn="left", mm_per_px=0.2,

@@ -348,7 +348,8 @@ def render(*, a_mm: float, delta_mm: float, theta_deg: float, turn: str, mm_per_
         disc = bq * bq - cq
         if disc > 0:
             t_entry = -bq - math.sqrt(disc)  # the first crossing along the travel
-            if (cq < 0 and -t_entry <= lead_px) or (cq >= 0 and 0.0 <= t_entry < a_mm / s):
+            back = lead_px + r_o / s  # the rounded end reaches half a width beyond the lead-in
+            if (cq < 0 and -t_entry <= back) or (cq >= 0 and 0.0 <= t_entry < a_mm / s):
                 entry = (start + t_entry * u1).tolist()
     truth = {
         "a_mm": float(a_mm), "delta_mm": float(delta_mm), "theta_deg": float(theta_deg),
