@@ -29,8 +29,9 @@ those bounds with no error: what a user must not get).
   need not hold any of the path: bends cut by the field's edge before their exit straight,
   whose theta the frame does not show (the stage must raise), and entry straights cut short.
 - "begins in view": the issue's ranges with a lead-in of 5-20 mm before S, so that the vessel
-  mostly begins inside the view; without a start point the stage starts where the vessel
-  begins, and a is checked against the rounded end's tip (a + lead-in + half the diameter).
+  mostly begins inside the view. Without a start point a is checked against the rounded end's
+  tip (a + lead-in + half the diameter), or against where the centreline enters the field of
+  view when the vessel reaches the rim, whichever start the stage says it took.
 
 For every path with the right turn it also prints how the stage's standard errors compare
 with its actual errors (median and 95th percentile of |error| / std, and the share over 3; a
@@ -116,19 +117,26 @@ def _draw(i: int, rng: np.random.Generator, r: dict):
 
 
 def a_truth(e, t: dict, kw: dict, with_start: bool) -> float | None:
-    """The true a from the start the stage used: the given one; without one (and the turn read
-    right), where the centreline enters the field of view when the stage started there and the
-    renderer knows that point, and the rounded end's tip (a + lead-in + half the diameter) when
-    it started where a vessel that begins inside the view (``lead_in_mm`` set) begins; else
-    None (a is not checked)."""
+    """The true a from the start the stage should have used: the given one. Without one (and
+    the turn read right): for a vessel that begins inside the view (``lead_in_mm`` set),
+    where its centreline enters the field of view when the vessel reaches the rim, else its
+    rounded end's tip (a + lead-in + half the diameter), whichever start the stage says it
+    took; for a vessel that comes from outside the frame, where the centreline enters the
+    field of view when the stage started there and the renderer knows that point. Else None
+    (a is not checked)."""
     if with_start:
         return t["a_mm"]
     if e.turn != t["turn"]:
         return None
+    if "lead_in_mm" in kw:
+        if t["a_from_fov_entry_mm"] is not None:
+            return t["a_from_fov_entry_mm"]
+        s_in = np.hypot(*(np.subtract(t["start_px"], t["fov_center_px"])))
+        if t["fov_radius_px"] is None or s_in < t["fov_radius_px"]:  # S, so the tip, in view
+            return kw["a_mm"] + kw["lead_in_mm"] + t["vessel_diameter_mm"] / 2
+        return None
     if e.start_source == "fov_entry":
         return t["a_from_fov_entry_mm"]
-    if e.start_source == "vessel_start" and "lead_in_mm" in kw:
-        return kw["a_mm"] + kw["lead_in_mm"] + t["vessel_diameter_mm"] / 2
     return None
 
 

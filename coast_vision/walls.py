@@ -2892,13 +2892,22 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         sp = np.array(start_px, float) - off
         source = "given"
     else:
-        sp, ended, _ = _fov_entry(t1, u1, valid, opac, lev)
-        source = "vessel_start" if ended else "fov_entry"
-        if not ended and gray is not None:
+        sp, ended, p_fov = _fov_entry(t1, u1, valid, opac, lev)
+        # not ended: sp is where the field mask ends on the line, up to a block off the rim.
+        # Ended within the mask's own resolution (a block and the search's step) of its
+        # edge: the opacity fell off over the field's dim rim, and the vessel runs out of the
+        # view if the field's rim is there (black beyond it, not the edge of the box read).
+        # path_stress "begins in view", seed 17: two such, 3 px from it, said "vessel_start",
+        # a 13 and 20 mm short. A vessel that ends inside the view, however near the rim, was
+        # 7 px or more from it (its rounded end); a width, as at the exit below, took 40 of
+        # 600 such ends for the rim and read a up to 62 px long
+        if gray is not None and (not ended
+                                 or float(np.linalg.norm(p_fov - sp)) <= fov_block + 1.0):
             g_off = np.array(gray_offset, float)
-            rim = _fov_rim(gray, sp + g_off, u1, fov_block, settings.fov_threshold)
+            rim = _fov_rim(gray, p_fov + g_off, u1, fov_block, settings.fov_threshold)
             if rim is not None:
-                sp = rim - g_off
+                sp, ended = rim - g_off, False
+        source = "vessel_start" if ended else "fov_entry"
     # without a start point the direction of travel is read from the image: the entry is the
     # straight whose vessel comes in from outside the view. When the vessel leaves the view
     # along the exit straight too, nothing in the frame tells the two ends apart; when only

@@ -861,6 +861,30 @@ def test_a_start_where_the_vessel_begins_counts_where_its_end_lies_in_a_std(kw):
     assert e.a_std_mm <= 0.5  # mm: a few pixels at most, not the vessel's width
 
 
+@pytest.mark.parametrize("kw", [  # path_stress "begins in view", seed 17, #81 and #101
+    dict(a_mm=59.9775928536358, delta_mm=170.34822527061036, theta_deg=22.952362312942785,
+         turn="right", mm_per_px=0.15377637552227075, seed=5081,
+         heading_deg=-39.25534008157419, exit_mm=23.171809880864792, guidewire=True,
+         inverted=True, text=True, vessel_diameter_mm=15.756561136072387,
+         wall_mm=1.9906750073578598, lead_in_mm=13.437805298545925),
+    dict(a_mm=47.094964210137775, delta_mm=149.86080148351783, theta_deg=56.4005691916377,
+         turn="right", mm_per_px=0.23948454058439034, seed=5101,
+         heading_deg=25.14012472939058, exit_mm=39.468971085599414, branch=True,
+         guidewire=True, inverted=True, text=False, vessel_diameter_mm=11.998323298290565,
+         wall_mm=1.1843151367024225, lead_in_mm=17.553457283870273),
+])
+def test_a_vessel_whose_opacity_fades_at_the_rim_starts_at_the_rim(kw):
+    """A wide vessel that reaches the field's rim, where the dim rim takes its opacity below
+    the vessel level 3 px before the field mask's edge: it comes in from outside the view
+    (it said "vessel_start", a 13 and 20 mm short of where the centreline enters the view)."""
+    img, t = carm.render(size_px=1024, photons=4000.0, require_in_view_mm=10.0, **kw)
+    assert t["a_from_fov_entry_mm"] is not None  # the vessel reaches the rim
+    e = extract_path(img, mm_per_px=kw["mm_per_px"])
+    assert e.start_source == "fov_entry" and e.turn == kw["turn"]
+    assert np.linalg.norm(np.array(e.start_px) - t["fov_entry_px"]) < 0.5
+    assert abs(e.a_mm - t["a_from_fov_entry_mm"]) < 3.0 * e.a_std_mm
+
+
 def test_tip_fall_is_the_level_s_height_over_the_opacity_s_slope():
     """A ramp falling 20 levels a pixel through the vessel level (80, 60 over the background's
     20) at x = 50: the vessel ends within 3 px beyond; no fall at all: half the width (the
