@@ -2873,11 +2873,13 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # seed 11: 13 points past a gap on one wall read as the exit, theta 47 deg for 65)
     # (every 2 px, every 4 deg: this runs on most frames with an exit, and costs 0.1 ms so)
     steps = np.arange(wr, max(3.0 * wr, 2.0 * math.sqrt(delta_px * max(wr, 1.0))), 2.0)
-    if exit_seen and steps.size >= 3 and _run_from(t2, np.zeros(1), u2, steps, sgn, opac, valid,
-                                                    lev)[0] < 0.6:
+    run0 = _run_from(t2, np.zeros(1), u2, steps, sgn, opac, valid, lev)[0] \
+        if exit_seen and steps.size >= 3 else 1.0
+    if run0 < 0.9:
         d_deg = np.arange(-40.0, 41.0, 4.0)
         runs = _run_from(t2, np.radians(d_deg), u2, steps, sgn, opac, valid, lev)
-        other = (np.abs(d_deg) > settings.theta_agreement_deg) & (runs >= 0.9)
+        other = (np.abs(d_deg) > settings.theta_agreement_deg) & (runs >= 0.9) \
+            & (runs >= run0 + 0.25)
         if other.any():
             d_best = float(d_deg[other][np.argmin(np.abs(d_deg[other]))])
             raise NoVesselFound(

@@ -1576,6 +1576,26 @@ def _reads_right_or_raises(img, t, *, with_start=True, theta_tol=1.5, a_tol=None
         assert e.a_mm == pytest.approx(t["a_mm"], abs=a_tol)
 
 
+def test_an_exit_read_off_the_vessel_s_own_direction_is_refused():
+    """path_stress "begins in view", seed 17, #83: at 600 photons the exit straight's edges were
+    not taken, and the last of the arc's points gave the exit heading: theta 44.7 deg for 55.3,
+    at 15 of its stated errors. A line along that exit ran on the vessel for 71 % of its steps,
+    so the test at T2 (run-on under 60 %) let it pass; a direction turned on from it runs on
+    fully. The first reading now says so, and the wider blur reads the bend."""
+    kw = dict(a_mm=30.05423935036857, delta_mm=55.185377077083736, theta_deg=55.253169433897064,
+              turn="right", mm_per_px=0.3537959222422647, seed=5083, size_px=640,
+              heading_deg=-80.57910014916108, exit_mm=32.649191528256665, photons=600.0,
+              text=True, vessel_diameter_mm=7.825321558210778, require_in_view_mm=10.0,
+              wall_mm=1.5636179192997581, lead_in_mm=19.467292389876146)
+    img, t = carm.render(**kw)
+    one_try = WallSettings(soft_edge_blur_px=(), faint_vessel_fraction=0.3)
+    with pytest.raises(NoVesselFound, match=r"the vessel leaves the bend \d+ deg further turned"):
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"], settings=one_try)
+    e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=1.5)
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.03)
+
+
 def _chain(x0, y0, ux, uy, n, nx, ny):
     """n points of a straight chain from (x0, y0) along (ux, uy) with outward normal (nx, ny)."""
     s = np.arange(n, dtype=float)
