@@ -2870,7 +2870,11 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # the vessel leaves the bend along the exit straight read. Where it does not (off vessel
     # within a few widths) but runs on in a direction turned clearly more or less from T2, the
     # "exit" was a few edges of the bend before a gap in its walls (path_stress beyond #41,
-    # seed 11: 13 points past a gap on one wall read as the exit, theta 47 deg for 65)
+    # seed 11: 13 points past a gap on one wall read as the exit, theta 47 deg for 65). Also
+    # where a line along the exit stays on the vessel only part of the way (under 90 %) and a
+    # turned one runs on fully, a quarter of the way further: a wide vessel keeps a line 10 deg
+    # off on it for a while (path_stress "begins in view" seed 17 #83, 600 photons: the exit's
+    # edges not taken, the arc's last points gave theta 44.7 deg for 55.3; its run-on was 71 %)
     # (every 2 px, every 4 deg: this runs on most frames with an exit, and costs 0.1 ms so)
     steps = np.arange(wr, max(3.0 * wr, 2.0 * math.sqrt(delta_px * max(wr, 1.0))), 2.0)
     run0 = _run_from(t2, np.zeros(1), u2, steps, sgn, opac, valid, lev)[0] \
