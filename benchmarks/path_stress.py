@@ -77,8 +77,8 @@ SETS = {
                         photons=(600.0, 1500.0, 4000.0), exit=(20, 40), fov=(0.45, 0.8),
                         in_view_mm=0.0),
     # the ranges with the vessel beginning 5-20 mm before S, mostly inside the view:
-    # without a start point the stage starts where the vessel begins (``vessel_start``) and a
-    # is checked against the rounded end's tip, a + lead-in + half the diameter
+    # without a start point a is checked against the rounded end's tip, or against where the
+    # centreline enters the field of view when the vessel reaches the rim (see a_truth)
     "begins in view": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.15, 0.4),
                            photons=(600.0, 1500.0, 4000.0), exit=(20, 40), lead=(5, 20)),
 }

@@ -2041,9 +2041,9 @@ def _tip_fall_px(p: np.ndarray, u: np.ndarray, opac: np.ndarray, level: float,
     drop = -float(np.dot(s, v - v.mean()) / np.dot(s, s))  # opacity lost per px outward
     height = level - OP_BASE
     hi = max(0.5 * width_px, 1.0)
-    if drop <= height / hi:
+    if drop <= height / hi:  # no fall, or one slower than over half the width
         return hi
-    return min(max(height / drop, 1.0), hi)
+    return max(height / drop, 1.0)  # under hi here
 
 
 def _fov_rim(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
