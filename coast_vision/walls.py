@@ -64,6 +64,9 @@ Steps (one function each, in this order)
    arc's end from :func:`_arc_end_search`), and a line
    (:func:`coast_vision.fitting.fit_line`) and an arc (:func:`coast_vision.fitting.fit_circle`)
    are fitted to each part; points beyond ``ransac_threshold_px`` are left out (a side branch).
+   Each refit of a straight is trimmed as its first fit is (points beyond ``max(thr, 2.5 rms)``
+   left out, to a fixed point): a few points off it at one end (a vessel's rounded end) tilt
+   a plain fit and then stay within reach of it.
    Wall points are moved to the sub-pixel gradient maximum first (:func:`_subpixel`). When the
    wall's points run on before the fitted straight, turned back from it (the entry heading was
    read a few degrees into a gentle arc behind a short straight), the wall is split again from
@@ -1478,6 +1481,9 @@ def _median(x: np.ndarray) -> float:
 
 
 def _robust_line(p: np.ndarray, thr: float, min_pts: int) -> tuple[LineFit, np.ndarray] | None:
+    """The fixed point of fitting the points and keeping those within ``max(thr, 2.5 rms)``
+    of the fit, started from them all (at most four refits); None when fewer than
+    ``min_pts`` are left."""
     if p.shape[0] < min_pts:
         return None
     mask = np.ones(p.shape[0], bool)
@@ -1844,7 +1850,15 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
                 or np.count_nonzero(in_arc) < settings.min_arc_points):
             break
         lp, ap = p[in_line], p[in_arc]
-        line = _line_fit(lp)
+        # trimmed: a line tilted by a group of points off it at one end keeps that group
+        # within thr of itself, refit after refit (path_stress "begins in view" seed 7 #128:
+        # ten points of a rounded end, 3.6 px inside the wall, held a line 0.8 deg off)
+        rl = _robust_line(lp, thr, settings.min_line_points)
+        if rl is not None:
+            line, keep = rl
+            lp = lp[keep]
+        else:  # (too few left within thr of one line: as before, the fit of them all)
+            line = _line_fit(lp)
         last = it == max(1, settings.refine_iterations) - 1
         if last:  # the reported fit: geometric, with its standard errors
             try:

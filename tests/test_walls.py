@@ -903,6 +903,37 @@ def test_tip_fall_is_the_level_s_height_over_the_opacity_s_slope():
     assert _tip_fall_px(p, u, step, 30.0, 30.0) == 1.0  # 10 / 45 px: the floor
 
 
+@pytest.mark.parametrize("kw", [  # path_stress "begins in view", seed 7: #128 and #36
+    dict(a_mm=30.95244954447075, delta_mm=226.534910953545, theta_deg=25.879359804195726,
+         turn="left", mm_per_px=0.230785379636623, seed=5128, size_px=1024,
+         heading_deg=-87.10104501728493, exit_mm=36.79755833273377, photons=1500.0,
+         branch=True, guidewire=True, text=True, vessel_diameter_mm=13.945544393033174,
+         wall_mm=1.922561343432293, lead_in_mm=8.99053149587655),
+    dict(a_mm=44.10406685027033, delta_mm=342.8564679784571, theta_deg=23.802734977002768,
+         turn="left", mm_per_px=0.3518136569106892, seed=5036, size_px=1024,
+         heading_deg=-43.53565305984267, exit_mm=27.005509142495143, photons=1500.0,
+         branch=True, guidewire=True, inverted=True, text=True,
+         vessel_diameter_mm=15.547040069648109, wall_mm=1.9711641553222865,
+         lead_in_mm=18.33861826151736),
+])
+def test_a_wall_s_straight_is_not_tilted_by_the_vessel_s_rounded_end(kw):
+    """Start given. Ten edge points of the vessel's rounded end, where it begins in the view,
+    2.7-3.6 px inside the wall's line and 20-60 px before the rest of its straight, tilted
+    that wall's straight by 0.4-0.8 deg (a refit kept every point within 2 px of the line);
+    T1, the foot of the bend's centre on it, moved 3-6 px, at 3.4 and 6.1 stated errors of a.
+    Each refit is now trimmed as the first fit is."""
+    img, t = carm.render(require_in_view_mm=10.0, **kw)
+    e = extract_path(img, mm_per_px=kw["mm_per_px"], start_px=t["start_px"])
+    assert e.turn == kw["turn"]
+    assert abs(e.a_mm - kw["a_mm"]) <= 2.5 * e.a_std_mm
+    assert abs(e.a_mm - kw["a_mm"]) < 2.0 * kw["mm_per_px"]
+    u = np.subtract(t["tangent_px"][0], t["start_px"])
+    truth = math.atan2(u[1], u[0])
+    for w in e.walls:
+        ang = math.degrees(math.atan2(w.line_direction[1], w.line_direction[0]) - truth)
+        assert abs((ang + 90.0) % 180.0 - 90.0) < 0.5
+
+
 def test_without_a_start_the_other_straight_is_tried_when_the_first_cannot_be_split(
         monkeypatch):
     """Two straights in view and no start point: the entry is the longer straight; when the
