@@ -20,7 +20,8 @@ of radius delta - r and delta + r about C, so delta is the mean of the two wall 
 
 The start point is ``start_px`` when given; otherwise the point where the centreline enters the
 field of view (the image intensifier's circle, the ROI and the image border) on the straight
-side (at the circle: the middle of its rim, to a fraction of a pixel, see ``_fov_rim``),
+side (at the circle: the middle of its rim, to a fraction of a pixel, see ``_rim_start``; found
+beside the vessel when the vessel ends in the rim, ``_rim_beside``),
 or where the vessel itself begins if it begins inside the view (the opacity on the
 centreline drops to background). The straight side (the entry) is the straight part nearest
 ``start_px`` when it is given, else the straight part that extends farther along its heading
@@ -2061,7 +2062,15 @@ def _tip_fall_px(p: np.ndarray, u: np.ndarray, opac: np.ndarray, level: float,
 
 
 def _fov_rim(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
-             threshold: float) -> np.ndarray | None:
+             threshold: float, width_px: float | None = None) -> np.ndarray | None:
+    """:func:`_rim_start`'s point alone (the rim's middle, or the vessel's end just inside it)."""
+    r = _rim_start(gray, p, u, f, threshold, width_px)
+    return None if r is None else r[0]
+
+
+def _rim_start(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
+               threshold: float, width_px: float | None = None, vessel_fraction: float = 0.3
+               ) -> tuple[np.ndarray, bool] | None:
     """Where the field of view's rim crosses the line through ``p`` along ``u`` (``u`` points
     into the view), to a fraction of a pixel; None when the line there does not cross a rim.
 
@@ -2076,6 +2085,23 @@ def _fov_rim(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
     (on 512 and 640 px frames the rim is 7-9 px from the edge, and the mask's edge, 1-3 px off
     it, stood). No black outside (an ROI's or the frame's edge), no clear step, or a window
     that leaves the frame inside the field: None, and the mask's edge stands.
+
+    ``width_px`` (the vessel's width) given: where the level on the centreline rises just
+    inside the rim above the inside level (by ``RIM_BUMP`` of the step), the vessel ends in the
+    rim and the halfway level lies outward of the rim's middle (path_stress "begins in view":
+    1.2-2.5 px, at 5-20 of a's standard errors); the rim is then taken beside the vessel
+    (:func:`_rim_beside`) when that reads within -0.5 .. 2 blocks of the centreline's own.
+    There the vessel may also end inside the rim's middle, in the view: where the centreline's
+    level against the level beside it (the rim's dimming divided out) shows less than
+    ``vessel_fraction`` of the vessel's opacity at the rim's middle (the share that counts as
+    vessel, as on the centreline's opacity image), the start is where it reaches that share,
+    and the second value, "the vessel ends in the view", is True
+    (path_stress "begins in view": seed 7 #58 and seed 13 #91, tips 1.5 and 2.5 px inside the
+    rim's middle, were read at the rim, a 2-3 px long at 17-20 of its standard errors).
+
+    Returns
+    -------
+    None, or (point, ended): the start, and whether it is the vessel's end inside the view.
     """
     half = 3.0 * max(f, 2)
     ts = np.arange(-half, half + 0.25, 0.5)  # along u, negative outside
@@ -2102,7 +2128,123 @@ def _fov_rim(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
     if k == 0 or prof[k] < mid:
         return None
     t = ts[k - 1] + 0.5 * (mid - prof[k - 1]) / (prof[k] - prof[k - 1])
-    return np.array([p[0] + t * u[0], p[1] + t * u[1]])
+    ended = False
+    if width_px is not None:
+        # the vessel ends in the rim: the field between its end and the rim is brighter than
+        # the vessel the inside level was taken on, and the halfway level lies low on the rim's
+        # ramp, outward of its middle
+        inner = (ts >= t) & (ts < half - max(f, 2))
+        if inner.any() and float(prof[inner].max()) > in_lv + RIM_BUMP * (in_lv - out_lv):
+            bs = _rim_beside(gray, p, u, t, width_px, f, threshold)
+            if bs is not None and -0.5 <= bs.t - t <= 2.0 * max(f, 2):
+                t = bs.t
+                t_end = _vessel_end_past_rim(ts, prof, t, in_lv, bs, vessel_fraction)
+                if t_end is not None:
+                    t, ended = t + t_end, True
+    return np.array([p[0] + t * u[0], p[1] + t * u[1]]), ended
+
+
+def _vessel_end_past_rim(ts: np.ndarray, prof: np.ndarray, t_rim: float, in_lv: float,
+                         bs: _Beside, fraction: float) -> float | None:
+    """How far (px) inside the rim's middle ``t_rim`` the vessel ends on the centreline
+    (``prof`` along ``ts``, its level ``in_lv`` inside), None when it reaches the middle.
+
+    The level on the centreline over the level beside the vessel at the same place on the rim
+    (``bs``) is the vessel's transmission with the rim's dimming divided out; its opacity is
+    one minus that over one minus the vessel's own (``in_lv`` over the field's level beside).
+    The end is where it first reaches ``fraction`` of the vessel's opacity from the rim's
+    middle inward, None also when the vessel is too faint against the field to tell (under
+    10 %) or does not reach that within the profile."""
+    rho_core = in_lv / max(bs.field, 1e-9)
+    if 1.0 - rho_core < 0.1:
+        return None
+    keep = (bs.tg >= 0) & (t_rim + bs.tg <= ts[-1]) & (bs.side >= 0.25 * bs.field)
+    if keep.sum() < 2:
+        return None
+    tg = bs.tg[keep]
+    o = (1.0 - np.interp(t_rim + tg, ts, prof) / bs.side[keep]) / (1.0 - rho_core)
+    if o[0] >= fraction:
+        return None
+    j = int(np.argmax(o >= fraction))
+    if o[j] < fraction:
+        return None
+    return float(tg[j - 1] + (tg[j] - tg[j - 1]) * (fraction - o[j - 1]) / (o[j] - o[j - 1]))
+
+
+#: A rise of the gray level just inside the field of view's rim on the vessel's centreline, as
+#: a share of the rim's step, above which the vessel is taken to end in the rim (and the rim is
+#: found beside the vessel, :func:`_rim_beside`).
+RIM_BUMP = 0.15
+
+
+class _Beside(NamedTuple):
+    t: float  # the rim's middle on the centreline, along u from p (px)
+    tg: np.ndarray  # px from the rim's middle, along u
+    side: np.ndarray  # the level beside the vessel there (the lines' mean, each at its crossing)
+    field: float  # the field's level beside the vessel, inside the rim
+
+
+def _rim_beside(gray: np.ndarray, p: np.ndarray, u: np.ndarray, t_c: float, width_px: float,
+                f: int, threshold: float) -> _Beside | None:
+    """Where the rim crosses the centreline through ``p`` along ``u`` (``u`` into the view; the
+    result is the distance along ``u`` from ``p``), from the rim beside the vessel: on six
+    lines parallel to the centreline, three on each side at 4 px and more beyond the vessel's
+    edges, each crossing taken as :func:`_fov_rim` takes it on the centreline (halfway between
+    the black outside and the field just inside), and a parabola t(s) through the six (s
+    across the line: the rim's slope and curvature) read at s = 0. ``t_c``: the centreline's
+    own (biased) crossing, where the search starts. None unless at least two lines on each
+    side cross a rim and the parabola fits them within 0.5 px (rms). Also the level beside the
+    vessel along the rim, for :func:`_vessel_end_past_rim`."""
+    b = max(f, 2)
+    d1 = 0.5 * width_px + 4.0
+    g = max(4.0, 0.25 * width_px)
+    s = np.array([-(d1 + 2 * g), -(d1 + g), -d1, d1, d1 + g, d1 + 2 * g])
+    half = 3.0 * b + 1.8 * (d1 + 2 * g)  # the rim up to 60 deg from square to the line
+    ts = np.arange(-half, half + 0.25, 0.5)
+    across = np.arange(-2.0, 2.5, 1.0)
+    nx, ny = -u[1], u[0]
+    off = s[:, None, None] + across[None, None, :]
+    x = p[0] + (t_c + ts[None, :, None]) * u[0] + off * nx
+    y = p[1] + (t_c + ts[None, :, None]) * u[1] + off * ny
+    h, w = gray.shape
+    fits = ((x >= 0) & (y >= 0) & (x <= w - 1.001) & (y <= h - 1.001)).all(axis=2)
+    prof = _bilinear(gray, x.ravel(), y.ravel()).reshape(x.shape).mean(axis=2)
+    n_out = int(2 * b)  # samples in b px
+    got_s, got_t, got_p = [], [], []
+    for sk, pk, fk in zip(s, prof, fits, strict=True):
+        # from the frame's edge on, where the line leaves the frame outside the field
+        j0 = int(np.flatnonzero(~fk)[-1]) + 1 if not fk.all() else 0
+        pk, tk = pk[j0:], ts[j0:]
+        if pk.size < n_out + 6 * b:
+            continue
+        out_lv = _median(pk[:n_out])
+        if out_lv > threshold:
+            continue
+        hi = np.flatnonzero(pk > out_lv + 2.0 * threshold)
+        if hi.size == 0 or hi[0] + 6 * b > pk.size:
+            continue
+        in_lv = _median(pk[hi[0] + 4 * b: hi[0] + 6 * b])
+        if in_lv < out_lv + 2.0 * threshold:
+            continue
+        mid = 0.5 * (out_lv + in_lv)
+        k = int(np.argmax(pk >= mid))
+        if k == 0:
+            continue
+        got_s.append(sk)
+        got_t.append(tk[k - 1] + 0.5 * (mid - pk[k - 1]) / (pk[k] - pk[k - 1]))
+        got_p.append((tk, pk, in_lv))
+    sa, ta = np.array(got_s), np.array(got_t)
+    if (sa < 0).sum() < 2 or (sa > 0).sum() < 2:
+        return None
+    a = np.stack([np.ones_like(sa), sa, sa * sa], axis=1)
+    coef, *_ = np.linalg.lstsq(a, ta, rcond=None)
+    rms = float(np.sqrt(np.mean((a @ coef - ta) ** 2)))
+    if rms > 0.5:
+        return None
+    tg = np.arange(-2.0 * b, 3.0 * b + 0.25, 0.5)
+    side = np.mean([np.interp(tc + tg, tk, pk) for tc, (tk, pk, _) in zip(ta, got_p,
+                                                                           strict=True)], axis=0)
+    return _Beside(t_c + float(coef[0]), tg, side, _median(np.array([q[2] for q in got_p])))
 
 
 def extract_path(image: np.ndarray, *, mm_per_px: float,
@@ -2924,9 +3066,10 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         if gray is not None and (not ended
                                  or float(np.linalg.norm(p_fov - sp)) <= fov_block + 1.0):
             g_off = np.array(gray_offset, float)
-            rim = _fov_rim(gray, p_fov + g_off, u1, fov_block, settings.fov_threshold)
+            rim = _rim_start(gray, p_fov + g_off, u1, fov_block, settings.fov_threshold,
+                             width_px=width_px, vessel_fraction=settings.vessel_fraction)
             if rim is not None:
-                sp, ended = rim - g_off, False
+                sp, ended = rim[0] - g_off, rim[1]
         source = "vessel_start" if ended else "fov_entry"
     # without a start point the direction of travel is read from the image: the entry is the
     # straight whose vessel comes in from outside the view. When the vessel leaves the view

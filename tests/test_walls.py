@@ -150,6 +150,91 @@ def test_fov_rim_is_the_middle_of_the_ramp_and_none_without_one():
             assert abs(got[0] - p_true[0]) < 0.15 and abs(got[1] - 200.0) < 1e-9, (x0, got)
 
 
+def test_fov_rim_is_found_beside_a_vessel_that_ends_in_the_rim():
+    """A dark vessel (24 px wide) whose rounded end lies in the field's rim: on its centreline
+    the field between its end and the rim is brighter than the vessel, so the halfway level
+    between black and the vessel lay low on the rim's ramp, 0.8-2.0 px outward of its middle.
+    Given the vessel's width, the rim is found on lines beside the vessel (within 0.1 px); a
+    vessel that runs on through the rim reads as before, to the last digit. One whose end lies
+    inside the rim's middle ends in the view: the start is where the vessel reaches 0.3 of its
+    opacity (vessel_fraction; within 1.5 px of the tip, blurred), and says so."""
+    from coast_vision.walls import _fov_rim, _rim_start
+
+    rng = np.random.default_rng(6)
+    yy, xx = np.mgrid[0:400, 0:400].astype(float)
+    R, c, r = 150.0, np.array([200.0, 200.0]), 12.0
+    vign = np.clip((R - np.hypot(xx - c[0], yy - c[1])) / 3.0, 0, 1)
+    mid_x = c[0] - R + 1.5  # the rim's middle on the vessel's centreline, y = 200
+    u = np.array([1.0, 0.0])
+    p = np.array([mid_x + 2.7, 200.0])  # the mask's edge, 2.7 px inside the rim on the line
+    for tip_out in (3.0, 1.0, 40.0, -2.0, -4.0):  # the vessel's tip, outward of the middle
+        x_cap = mid_x - tip_out + r
+        d2 = (yy - 200.0) ** 2 + np.where(xx < x_cap, (xx - x_cap) ** 2, 0.0)
+        thick = 2.0 * np.sqrt(np.clip(r * r - d2, 0, None))
+        img = cv2.GaussianBlur(200.0 * vign * np.exp(-0.08 * thick), (0, 0), 1.0)
+        img = (img + rng.normal(0, 2.0, img.shape)).clip(0, 254).astype(np.uint8)
+        old = _fov_rim(img, p, u, 4, 8.0)
+        new, ended = _rim_start(img, p, u, 4, 8.0, width_px=2 * r)
+        assert abs(new[1] - 200.0) < 1e-9
+        if tip_out > 0:
+            assert not ended and abs(new[0] - mid_x) < 0.1, (tip_out, new)
+        else:
+            tip = mid_x - tip_out
+            assert ended and tip < new[0] < tip + 1.5, (tip_out, new, tip)
+        if tip_out < 20.0:  # the end in the rim: the centreline's own reading is outward
+            assert old[0] - mid_x < -0.8, (tip_out, old)
+        else:
+            assert np.array_equal(old, new)
+
+
+@pytest.mark.parametrize("kw", [  # path_stress "begins in view", seed 13 #98 and #100
+    dict(a_mm=27.880534307079685, delta_mm=81.30802318896143, theta_deg=73.67021938414929,
+         turn="left", mm_per_px=0.25562151868463306, seed=5098, size_px=640,
+         heading_deg=-87.92202751277487, exit_mm=22.936196176432933, photons=600.0,
+         vessel_diameter_mm=12.336533726819408, wall_mm=0.5355951105231287,
+         lead_in_mm=6.459822873343965),
+    dict(a_mm=41.654422620324176, delta_mm=121.89433197552944, theta_deg=55.52606833938497,
+         turn="left", mm_per_px=0.377629619970724, seed=5100, size_px=640,
+         heading_deg=-147.01336739826263, exit_mm=35.78882523708335, photons=4000.0,
+         vessel_diameter_mm=14.496661794396374, wall_mm=1.5604864425792255,
+         lead_in_mm=18.332812450519697),
+])
+def test_a_vessel_that_ends_in_the_rim_starts_at_the_rim_s_middle(kw):
+    """Rendered vessels whose rounded end lies in the field's rim, past its middle: the entry
+    was found 1.9 and 1.5 px outward of the rim's middle (a 0.6 mm long, at 20 and 5 of its
+    standard errors); the rim is now found beside the vessel."""
+    img, t = carm.render(require_in_view_mm=10.0, **kw)
+    assert t["a_from_fov_entry_mm"] is not None  # the vessel reaches the rim's middle
+    e = extract_path(img, mm_per_px=kw["mm_per_px"])
+    assert e.start_source == "fov_entry" and e.turn == kw["turn"]
+    assert np.linalg.norm(np.array(e.start_px) - t["fov_entry_px"]) < 0.5
+    assert abs(e.a_mm - t["a_from_fov_entry_mm"]) < 0.25
+
+
+@pytest.mark.parametrize("kw", [  # path_stress "begins in view", seed 7 #58 and seed 13 #91
+    dict(a_mm=38.33459042464857, delta_mm=220.38532814559272, theta_deg=72.64965677790283,
+         turn="left", mm_per_px=0.3622648750339835, seed=5058, size_px=1024,
+         heading_deg=60.845482791018696, exit_mm=34.4225868757509, photons=4000.0,
+         branch=True, table_edge=True, vessel_diameter_mm=8.76290831545926,
+         wall_mm=0.5298165207728768, lead_in_mm=14.854693033371717),
+    dict(a_mm=59.98175559836479, delta_mm=123.1495169807045, theta_deg=71.2612858008217,
+         turn="right", mm_per_px=0.3979531185951479, seed=5091, size_px=640,
+         heading_deg=-155.73198852106265, exit_mm=28.567092983978615, photons=4000.0,
+         branch=True, guidewire=True, table_edge=True, vessel_diameter_mm=10.741139268802621,
+         wall_mm=1.6872156235332283, lead_in_mm=9.203493005008593),
+])
+def test_a_vessel_that_ends_just_inside_the_rim_s_middle_begins_in_the_view(kw):
+    """Rounded ends 1.5 and 2.5 px inside the rim's middle: the start was taken at the rim (a
+    0.8 and 1.1 mm long, at 20 and 17 of its standard errors). Now the vessel is seen to end
+    there (its opacity against the field beside it), and a is measured from its end."""
+    img, t = carm.render(require_in_view_mm=10.0, **kw)
+    assert t["a_from_fov_entry_mm"] is None  # the vessel does not reach the rim's middle
+    e = extract_path(img, mm_per_px=kw["mm_per_px"])
+    assert e.start_source == "vessel_start" and e.turn == kw["turn"]
+    a_tip = kw["a_mm"] + kw["lead_in_mm"] + kw["vessel_diameter_mm"] / 2
+    assert abs(e.a_mm - a_tip) < min(2.0 * e.a_std_mm, 0.3)
+
+
 @pytest.mark.parametrize("name", ["seed_path", "right_wire"])
 def test_mirrored_frame_turns_the_other_way(name):
     img, t = _load(name)
