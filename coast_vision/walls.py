@@ -2061,6 +2061,19 @@ def _tip_fall_px(p: np.ndarray, u: np.ndarray, opac: np.ndarray, level: float,
     return max(height / drop, 1.0)  # under hi here
 
 
+#: A rise of the gray level just inside the field of view's rim on the vessel's centreline, as
+#: a share of the rim's step, above which the vessel is taken to end in the rim (and the rim is
+#: found beside the vessel, :func:`_rim_beside`).
+RIM_BUMP = 0.15
+
+
+class _Beside(NamedTuple):
+    t: float  # the rim's middle on the centreline, along u from p (px)
+    tg: np.ndarray  # px from the rim's middle, along u
+    side: np.ndarray  # the level beside the vessel there (the lines' mean, each at its crossing)
+    field: float  # the field's level beside the vessel, inside the rim
+
+
 def _fov_rim(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
              threshold: float, width_px: float | None = None) -> np.ndarray | None:
     """:func:`_rim_start`'s point alone (the rim's middle, or the vessel's end just inside it)."""
@@ -2169,19 +2182,6 @@ def _vessel_end_past_rim(ts: np.ndarray, prof: np.ndarray, t_rim: float, in_lv: 
     if o[j] < fraction:
         return None
     return float(tg[j - 1] + (tg[j] - tg[j - 1]) * (fraction - o[j - 1]) / (o[j] - o[j - 1]))
-
-
-#: A rise of the gray level just inside the field of view's rim on the vessel's centreline, as
-#: a share of the rim's step, above which the vessel is taken to end in the rim (and the rim is
-#: found beside the vessel, :func:`_rim_beside`).
-RIM_BUMP = 0.15
-
-
-class _Beside(NamedTuple):
-    t: float  # the rim's middle on the centreline, along u from p (px)
-    tg: np.ndarray  # px from the rim's middle, along u
-    side: np.ndarray  # the level beside the vessel there (the lines' mean, each at its crossing)
-    field: float  # the field's level beside the vessel, inside the rim
 
 
 def _rim_beside(gray: np.ndarray, p: np.ndarray, u: np.ndarray, t_c: float, width_px: float,
