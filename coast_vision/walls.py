@@ -2136,11 +2136,9 @@ def _rim_start(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
     in_lv = _median(prof[ts >= half - max(f, 2)])
     if not (out_lv <= threshold and in_lv >= out_lv + 2.0 * threshold):
         return None
-    mid = 0.5 * (out_lv + in_lv)
-    k = int(np.argmax(prof >= mid))  # the first sample from outside at the halfway level
-    if k == 0 or prof[k] < mid:
+    t = _halfway(ts, prof, 0.5 * (out_lv + in_lv))
+    if t is None:
         return None
-    t = ts[k - 1] + 0.5 * (mid - prof[k - 1]) / (prof[k] - prof[k - 1])
     ended = False
     if width_px is not None:
         # the vessel ends in the rim: the field between its end and the rim is brighter than
@@ -2155,6 +2153,16 @@ def _rim_start(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
                 if t_end is not None:
                     t, ended = t + t_end, True
     return np.array([p[0] + t * u[0], p[1] + t * u[1]]), ended
+
+
+def _halfway(ts: np.ndarray, prof: np.ndarray, mid: float) -> float | None:
+    """Where ``prof`` (sampled along ``ts``, 0.5 px apart, from outside the rim inward) first
+    reaches the level ``mid``, interpolated between its samples; None when its first sample
+    is already there, or none is."""
+    k = int(np.argmax(prof >= mid))
+    if k == 0:
+        return None
+    return float(ts[k - 1] + 0.5 * (mid - prof[k - 1]) / (prof[k] - prof[k - 1]))
 
 
 def _vessel_end_past_rim(ts: np.ndarray, prof: np.ndarray, t_rim: float, in_lv: float,
@@ -2226,12 +2234,11 @@ def _rim_beside(gray: np.ndarray, p: np.ndarray, u: np.ndarray, t_c: float, widt
         in_lv = _median(pk[hi[0] + 4 * b: hi[0] + 6 * b])
         if in_lv < out_lv + 2.0 * threshold:
             continue
-        mid = 0.5 * (out_lv + in_lv)
-        k = int(np.argmax(pk >= mid))
-        if k == 0:
+        tc = _halfway(tk, pk, 0.5 * (out_lv + in_lv))
+        if tc is None:
             continue
         got_s.append(sk)
-        got_t.append(tk[k - 1] + 0.5 * (mid - pk[k - 1]) / (pk[k] - pk[k - 1]))
+        got_t.append(tc)
         got_p.append((tk, pk, in_lv))
     sa, ta = np.array(got_s), np.array(got_t)
     if (sa < 0).sum() < 2 or (sa > 0).sum() < 2:
