@@ -2074,13 +2074,6 @@ class _Beside(NamedTuple):
     field: float  # the field's level beside the vessel, inside the rim
 
 
-def _fov_rim(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
-             threshold: float, width_px: float | None = None) -> np.ndarray | None:
-    """:func:`_rim_start`'s point alone (the rim's middle, or the vessel's end just inside it)."""
-    r = _rim_start(gray, p, u, f, threshold, width_px)
-    return None if r is None else r[0]
-
-
 def _rim_start(gray: np.ndarray, p: np.ndarray, u: np.ndarray, f: int,
                threshold: float, width_px: float | None = None, vessel_fraction: float = 0.3
                ) -> tuple[np.ndarray, bool] | None:
@@ -2197,7 +2190,7 @@ def _rim_beside(gray: np.ndarray, p: np.ndarray, u: np.ndarray, t_c: float, widt
     """Where the rim crosses the centreline through ``p`` along ``u`` (``u`` into the view; the
     result is the distance along ``u`` from ``p``), from the rim beside the vessel: on six
     lines parallel to the centreline, three on each side at 4 px and more beyond the vessel's
-    edges, each crossing taken as :func:`_fov_rim` takes it on the centreline (halfway between
+    edges, each crossing taken as :func:`_rim_start` takes it on the centreline (halfway between
     the black outside and the field just inside), and a parabola t(s) through the six (s
     across the line: the rim's slope and curvature) read at s = 0. ``t_c``: the centreline's
     own (biased) crossing, where the search starts. None unless at least two lines on each
@@ -2801,7 +2794,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
              gray_offset: tuple[int, int] = (0, 0), fov_block: int = 4) -> PathEstimate:
     """The path from the two walls' fits. ``gray`` (optional): the frame (or the ROI) the box
     was cut from, the box at ``gray_offset`` in it, for the field-of-view rim at the entry
-    (:func:`_fov_rim`); ``fov_block`` the block size the field-of-view mask was made on."""
+    (:func:`_rim_start`); ``fov_block`` the block size the field-of-view mask was made on."""
     ox, oy = offset
     off = np.array([ox, oy], float)
     # common direction of travel, oriented from the straight toward the arc

@@ -109,11 +109,11 @@ def test_a_tiny_flat_frame_says_it_is_too_small():
 
 
 def test_fov_rim_is_the_middle_of_the_ramp_and_none_without_one():
-    """_fov_rim on a synthetic field: black beyond radius R, a linear ramp over 3 px inside it,
+    """_rim_start on a synthetic field: black beyond radius R, a linear ramp over 3 px inside it,
     noise; the crossing is found at R - 1.5 along a line at any angle to the rim, and where the
     frame's edge lies a few px beyond the rim. A line that ends at a crop's edge inside the
     field (no black outside) gives None."""
-    from coast_vision.walls import _fov_rim
+    from coast_vision.walls import _rim_start
 
     rng = np.random.default_rng(5)
     yy, xx = np.mgrid[0:400, 0:400].astype(float)
@@ -128,12 +128,13 @@ def test_fov_rim_is_the_middle_of_the_ramp_and_none_without_one():
             b = a + math.radians(tilt)
             u = -np.array([math.cos(b), math.sin(b)])  # into the view
             # the mask's edge 2.7 px inside the rim on that line (its 4 px grid)
-            got = _fov_rim(img, p_true + 2.7 * u, u, 4, 8.0)
+            got = _rim_start(img, p_true + 2.7 * u, u, 4, 8.0)
             assert got is not None
+            got = got[0]
             assert float(np.linalg.norm(got - p_true)) < 0.15, (ang, tilt, got, p_true)
     # a crop inside the field: bright on both sides of the line's window
     inside = img[100:300, 100:300].copy()
-    assert _fov_rim(inside, np.array([100.0, 100.0]), np.array([1.0, 0.0]), 4, 8.0) is None
+    assert _rim_start(inside, np.array([100.0, 100.0]), np.array([1.0, 0.0]), 4, 8.0) is None
     # the frame's edge a few px beyond the rim (a field that fills the frame): the window
     # ends at the edge. The rim's middle 5.5 px or more from the edge: found; under 2 px (no
     # black beyond the ramp): None; in between, found right or None, never wrong
@@ -141,7 +142,8 @@ def test_fov_rim_is_the_middle_of_the_ramp_and_none_without_one():
     for x0 in range(38, 52):
         crop = img[:, x0:].copy()
         p_true = np.array([c[0] - (R - 1.5) - x0, 200.0])
-        got = _fov_rim(crop, p_true + 2.7 * u, u, 4, 8.0)
+        got = _rim_start(crop, p_true + 2.7 * u, u, 4, 8.0)
+        got = None if got is None else got[0]
         if p_true[0] >= 5.5:
             assert got is not None, x0
         elif p_true[0] < 2.0:
@@ -158,7 +160,7 @@ def test_fov_rim_is_found_beside_a_vessel_that_ends_in_the_rim():
     vessel that runs on through the rim reads as before, to the last digit. One whose end lies
     inside the rim's middle ends in the view: the start is where the vessel reaches 0.3 of its
     opacity (vessel_fraction; within 1.5 px of the tip, blurred), and says so."""
-    from coast_vision.walls import _fov_rim, _rim_start
+    from coast_vision.walls import _rim_start
 
     rng = np.random.default_rng(6)
     yy, xx = np.mgrid[0:400, 0:400].astype(float)
@@ -173,7 +175,7 @@ def test_fov_rim_is_found_beside_a_vessel_that_ends_in_the_rim():
         thick = 2.0 * np.sqrt(np.clip(r * r - d2, 0, None))
         img = cv2.GaussianBlur(200.0 * vign * np.exp(-0.08 * thick), (0, 0), 1.0)
         img = (img + rng.normal(0, 2.0, img.shape)).clip(0, 254).astype(np.uint8)
-        old = _fov_rim(img, p, u, 4, 8.0)
+        old, _ = _rim_start(img, p, u, 4, 8.0)
         new, ended = _rim_start(img, p, u, 4, 8.0, width_px=2 * r)
         assert abs(new[1] - 200.0) < 1e-9
         if tip_out > 0:
