@@ -261,7 +261,9 @@ class WallSettings:
     min_votes : int
         Fewest inward rays that must agree on a pair of walls.
     ambiguity_ratio : float
-        A second vessel with at least this fraction of the best one's votes is an ambiguity.
+        A second vessel with at least this fraction of the best one's votes is an ambiguity
+        (a second candidate that is a piece of the same vessel, as wide and joined to it along
+        its centreline by vessel opacity, is not a second vessel).
     ransac_threshold_px : float
         Inlier distance of the line and arc fits (points farther are outliers, e.g. a branch).
     heading_tolerance_deg : float
@@ -1282,7 +1284,9 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     None, or (members, width_px, votes, second, rival)
         ``members``: bool mask of the outer points on the chosen vessel's chains; ``width_px``:
         median distance between facing walls; ``votes``: rays that found the facing wall;
-        ``second``: votes of the best vessel candidate on chains disjoint from the chosen one;
+        ``second``: votes of the best vessel candidate on chains disjoint from the chosen one
+        (a candidate that is a piece of the chosen vessel itself, :func:`_one_vessel`, is
+        taken into it instead, and the next one weighed);
         ``rival``: when ``second`` reaches ``ambiguity_ratio`` of ``votes`` (the frame is
         refused as ambiguous), the bool mask of the outer points on that candidate's chains,
         grown as the chosen one is (for the failure's figure and the ROIs it suggests); else
@@ -1306,10 +1310,12 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     # the middle of a pair must be vessel
     mx = xs[sel[rows]] - 0.5 * jhit * nx[sel[rows]]
     my = ys[sel[rows]] - 0.5 * jhit * ny[sel[rows]]
-    good = _sample(opac, mx, my) > OP_BASE + settings.vessel_fraction * OP_CORE
+    level = OP_BASE + settings.vessel_fraction * OP_CORE  # opacity that counts as vessel
+    good = _sample(opac, mx, my) > level
     src, partner, jhit = src[good], partner[good], jhit[good]
     if src.size == 0:
         return None
+    mid = np.column_stack([mx[good], my[good]])  # the pairs' middles: on the centreline
     a = np.minimum(src, partner).astype(np.int64)
     b = np.maximum(src, partner).astype(np.int64)
     big = 1 << 31
@@ -1380,23 +1386,84 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
             if v > best:
                 members, best = m, v
     votes = best
-    second = 0
-    rival_seed = None
-    for p, q, c in pairs:
-        if p not in members and q not in members:
-            second, rival_seed = c, (p, q, c)
-            break
     n_lbl = int(max(lbl.max(initial=0), partner.max(initial=0))) + 1
-    is_member = np.zeros(n_lbl, bool)
-    is_member[list(members)] = True  # chain label -> on the vessel (a lookup, not np.isin)
-    in_m = is_member[src] & is_member[partner]
+
+    def on(chains: set[int]) -> np.ndarray:  # the rays between two of these chains
+        is_in = np.zeros(n_lbl, bool)
+        is_in[list(chains)] = True  # chain label -> in the set (a lookup, not np.isin)
+        return is_in[src] & is_in[partner]
+
+    # the best candidate on chains disjoint from the vessel's. One as good as the vessel is
+    # refused as a second vessel, unless it is a piece of the same one: where Canny broke a
+    # faint outer wall into pieces farther apart than grow() bridges, one vessel's pieces
+    # split its votes (path_stress "issue ranges", seed 11 #123: a 7.8 mm vessel in two
+    # pieces of 55 votes each, 110 px apart, refused as two vessels and not tried at the wider
+    # blur that reads it). Such a piece is taken into the vessel, and the next candidate weighed
+    while True:
+        second, rival_seed = 0, None
+        for p, q, c in pairs:
+            if p not in members and q not in members:
+                second, rival_seed = c, (p, q, c)
+                break
+        if rival_seed is None or second < settings.ambiguity_ratio * votes:
+            rival_chains = None
+            break
+        rival_chains = grow(rival_seed)[0] - members
+        in_m, in_r = on(members), on(rival_chains)
+        if not _one_vessel(mid[in_m], jhit[in_m], mid[in_r], jhit[in_r], opac, level):
+            break
+        members |= rival_chains
+        votes = sum(c for p, q, c in pairs if p in members and q in members)
+    in_m = on(members)
     width = _quantile(jhit[in_m], 50)
+    is_member = np.zeros(n_lbl, bool)
+    is_member[list(members)] = True
     rival = None
-    if rival_seed is not None and second >= settings.ambiguity_ratio * votes:
+    if rival_chains is not None:
         is_rival = np.zeros(n_lbl, bool)
-        is_rival[list(grow(rival_seed)[0] - members)] = True
+        is_rival[list(rival_chains)] = True
         rival = is_rival[lbl]
     return is_member[lbl], width, int(votes), int(second), rival
+
+
+def _one_vessel(mid_a: np.ndarray, w_a: np.ndarray, mid_b: np.ndarray, w_b: np.ndarray,
+                opac: np.ndarray, level: float) -> bool:
+    """Whether two vessel candidates (their pairs' middles, (x, y) px, and the pairs' widths)
+    are pieces of one vessel: as wide (within 25 % + 1.5 px), running the same way where they
+    come nearest (their middles within a width of there, within 30 deg), along the line
+    from one to the other when that is longer than a width (within 30 deg of both), and joined
+    by vessel opacity (``level``) at nine in ten of that line's pixels. Two vessels side by
+    side are apart across background; a side branch is narrower (0.6 of the vessel, in the
+    renderer); vessels that cross run different ways there; and a piece a bend away, whose
+    chord leaves the vessel, stays a rival."""
+    if mid_a.shape[0] < 3 or mid_b.shape[0] < 3:
+        return False
+    wa, wb = _quantile(w_a, 50), _quantile(w_b, 50)
+    if abs(wa - wb) > 0.25 * max(wa, wb) + 1.5:
+        return False
+    d2 = ((mid_a[:, None, :] - mid_b[None, :, :]) ** 2).sum(axis=2)
+    i, j = np.unravel_index(int(np.argmin(d2)), d2.shape)
+    pa, pb = mid_a[i], mid_b[j]
+    g = pb - pa
+    gap = math.hypot(g[0], g[1])
+    cos30 = math.cos(math.radians(30.0))
+    dirs = []
+    for mids, p0 in ((mid_a, pa), (mid_b, pb)):
+        near = mids[np.hypot(mids[:, 0] - p0[0], mids[:, 1] - p0[1]) <= max(wa, wb)]
+        if near.shape[0] < 3:
+            return False
+        ev, vec = np.linalg.eigh(np.cov((near - near.mean(axis=0)).T))
+        if ev[1] <= 4.0 * max(ev[0], 1e-12):  # no clear direction there
+            return False
+        dirs.append(vec[:, 1])
+    if abs(float(dirs[0] @ dirs[1])) < cos30:
+        return False
+    if gap > max(wa, wb) and min(abs(float(d @ g)) for d in dirs) < cos30 * gap:
+        return False
+    n = max(2, int(math.ceil(gap)) + 1)
+    t = np.linspace(0.0, 1.0, n)
+    prof = _sample(opac, pa[0] + t * g[0], pa[1] + t * g[1])
+    return bool(np.mean(prof > level) >= 0.9)
 
 
 def _split_sides(nx: np.ndarray, ny: np.ndarray) -> np.ndarray:

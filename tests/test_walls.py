@@ -601,6 +601,73 @@ def test_two_equally_good_vessels_is_an_error(monkeypatch):
     assert e.delta_mm == pytest.approx(100, rel=0.02)
 
 
+def test_one_vessel_in_pieces_is_not_two_vessels(monkeypatch):
+    """path_stress "issue ranges", seed 11 #123: a 7.8 mm vessel whose faint outer walls Canny
+    broke at the default blur into pieces farther apart than a gap the walls are grown over;
+    two of them had 55 votes each and the frame was refused as two equally good vessels,
+    without the wider blur that reads it. They are one vessel (as wide, and a centreline of
+    vessel opacity runs from one to the other along both): taken together, the reading goes on,
+    and at the wider blur gives the path."""
+    import coast_vision.walls as W
+
+    kw = dict(a_mm=36.48140471805918, delta_mm=299.10491766190324,
+              theta_deg=46.91803868129048, turn="right", mm_per_px=0.30592457789812055,
+              seed=5123, size_px=1024, heading_deg=4.816107115875383,
+              exit_mm=38.3638880593206, photons=1500.0, text=True,
+              vessel_diameter_mm=7.796934762873032, wall_mm=1.4144352216307043)
+    img, t = carm.render(require_in_view_mm=10.0, **kw)
+    asked: list[bool] = []
+    real = W._one_vessel
+    monkeypatch.setattr(W, "_one_vessel", lambda *a: asked.append(real(*a)) or asked[-1])
+    sigmas = _record_blurs(monkeypatch)
+    e = extract_path(img, mm_per_px=kw["mm_per_px"], start_px=t["start_px"])
+    assert asked and asked[0] is True
+    assert sigmas[0] == WallSettings().blur_sigma_px and len(sigmas) > 1
+    assert e.turn == "right"
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.5)
+    assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
+
+
+def test_one_vessel_tells_pieces_of_a_vessel_from_other_vessels():
+    """_one_vessel on drawn opacity (a 20 px band of vessel level along y = 100 and another along
+    y = 200; an annulus of radius 100): two pieces of one band, 120 px apart, are one vessel;
+    a piece of the other band, one of a narrower width, two pieces a third of a circle apart on
+    the annulus (whose chord leaves the vessel) and pieces of two vessels that cross are not."""
+    from coast_vision.walls import OP_BASE, OP_CORE, _one_vessel
+
+    level = OP_BASE + 0.3 * OP_CORE
+    opac = np.full((300, 400), OP_BASE, np.float32)
+    opac[90:111] = opac[190:211] = OP_BASE + OP_CORE
+    rng = np.random.default_rng(3)
+
+    def piece(x0, x1, y):
+        x = np.arange(x0, x1, 2.0)
+        return np.column_stack([x, y + rng.normal(0, 0.5, x.size)])
+
+    w = np.full(30, 20.0)
+    a = piece(20, 80, 100)
+    assert _one_vessel(a, w, piece(200, 260, 100), w, opac, level)
+    assert not _one_vessel(a, w, piece(20, 80, 200), w, opac, level)  # side by side
+    assert not _one_vessel(a, w, piece(200, 260, 200), w, opac, level)  # off its line
+    assert not _one_vessel(a, w, piece(200, 260, 100), 0.6 * w, opac, level)  # a branch's width
+    yy, xx = np.mgrid[0:300, 0:400]
+    ring = np.where(np.abs(np.hypot(xx - 200, yy - 150) - 100) <= 10, OP_BASE + OP_CORE,
+                    OP_BASE).astype(np.float32)
+    phi = np.radians(np.arange(0, 30, 1.0))
+    arc1 = np.column_stack([200 + 100 * np.cos(phi), 150 + 100 * np.sin(phi)])
+    arc2 = np.column_stack([200 + 100 * np.cos(phi + 2.1), 150 + 100 * np.sin(phi + 2.1)])
+    assert not _one_vessel(arc1, w, arc2, w, ring, level)
+    arc3 = np.column_stack([200 + 100 * np.cos(phi + 0.75), 150 + 100 * np.sin(phi + 0.75)])
+    assert _one_vessel(arc1, w, arc3, w, ring, level)  # 13 deg apart along the ring
+    # two vessels that cross (a band along y = 100 and one along x = 200): their pieces meet
+    # at the crossing, on vessel opacity, but run different ways
+    cross = opac.copy()
+    cross[:, 190:211] = OP_BASE + OP_CORE
+    down = np.column_stack([200 + rng.normal(0, 0.5, 30), np.arange(110, 170, 2.0)])
+    assert not _one_vessel(piece(140, 200, 100), w, down, w, cross, level)
+
+
 def test_two_equally_good_vessels_are_shown_and_an_roi_is_suggested_for_each():
     """The ambiguity error names an ROI around each candidate, and each ROI reads its vessel
     (both are the renderer's 100 mm, 40 deg path); exc.seen holds the two candidates' wall
