@@ -263,7 +263,8 @@ class WallSettings:
     ambiguity_ratio : float
         A second vessel with at least this fraction of the best one's votes is an ambiguity
         (a second candidate that is a piece of the same vessel, as wide and joined to it along
-        its centreline by vessel opacity, is not a second vessel).
+        its centreline by vessel opacity, is not a second vessel; nor is a narrower side branch
+        joined to it, which is left out).
     ransac_threshold_px : float
         Inlier distance of the line and arc fits (points farther are outliers, e.g. a branch).
     heading_tolerance_deg : float
@@ -1285,8 +1286,9 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
         ``members``: bool mask of the outer points on the chosen vessel's chains; ``width_px``:
         median distance between facing walls; ``votes``: rays that found the facing wall;
         ``second``: votes of the best vessel candidate on chains disjoint from the chosen one
-        (a candidate that is a piece of the chosen vessel itself, :func:`_one_vessel`, is
-        taken into it instead, and the next one weighed);
+        (a candidate that is a piece of the chosen vessel itself is taken into it instead, a
+        side branch of it is left out, and the vessel that a chosen branch leaves replaces it,
+        :func:`_vessel_relation`; then the next one is weighed);
         ``rival``: when ``second`` reaches ``ambiguity_ratio`` of ``votes`` (the frame is
         refused as ambiguous), the bool mask of the outer points on that candidate's chains,
         grown as the chosen one is (for the failure's figure and the ROIs it suggests); else
@@ -1393,27 +1395,42 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
         is_in[list(chains)] = True  # chain label -> in the set (a lookup, not np.isin)
         return is_in[src] & is_in[partner]
 
+    def votes_on(chains: set[int]) -> int:
+        return sum(c for p, q, c in pairs if p in chains and q in chains)
+
     # the best candidate on chains disjoint from the vessel's. One as good as the vessel is
-    # refused as a second vessel, unless it is a piece of the same one: where Canny broke a
-    # faint outer wall into pieces farther apart than grow() bridges, one vessel's pieces
-    # split its votes (path_stress "issue ranges", seed 11 #123: a 7.8 mm vessel in two
-    # pieces of 55 votes each, 110 px apart, refused as two vessels and not tried at the wider
-    # blur that reads it). Such a piece is taken into the vessel, and the next candidate weighed
+    # refused as a second vessel, unless it is a piece of the same one, or one of the two is a
+    # side branch of the other (:func:`_vessel_relation`). Where Canny broke a faint outer wall
+    # into pieces farther apart than grow() bridges, one vessel's pieces split its votes
+    # (path_stress "issue ranges", seed 11 #123: a 7.8 mm vessel in two pieces of 55 votes
+    # each, 110 px apart, refused as two vessels and not tried at the wider blur that reads
+    # it): such a piece is taken into the vessel. A side branch, whose two walls run unbroken
+    # while the vessel's break, can outvote each piece of the vessel (path_stress: four frames
+    # refused as two vessels, the branch first): a branch is left out, and when the branch is
+    # what was chosen, the vessel it leaves takes its place. Then the next candidate is weighed
+    left_out: set[int] = set()
     while True:
         second, rival_seed = 0, None
         for p, q, c in pairs:
-            if p not in members and q not in members:
+            if not {p, q} & (members | left_out):
                 second, rival_seed = c, (p, q, c)
                 break
         if rival_seed is None or second < settings.ambiguity_ratio * votes:
             rival_chains = None
             break
-        rival_chains = grow(rival_seed)[0] - members
+        rival_chains = grow(rival_seed)[0] - members - left_out
         in_m, in_r = on(members), on(rival_chains)
-        if not _one_vessel(mid[in_m], jhit[in_m], mid[in_r], jhit[in_r], opac, level):
+        rel = _vessel_relation(mid[in_m], jhit[in_m], mid[in_r], jhit[in_r], opac, level)
+        if rel == "same":
+            members |= rival_chains
+        elif rel == "b_branch":
+            left_out |= rival_chains
+        elif rel == "a_branch":
+            left_out |= members
+            members = rival_chains
+        else:
             break
-        members |= rival_chains
-        votes = sum(c for p, q, c in pairs if p in members and q in members)
+        votes = votes_on(members)
     in_m = on(members)
     width = _quantile(jhit[in_m], 50)
     is_member = np.zeros(n_lbl, bool)
@@ -1426,44 +1443,58 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     return is_member[lbl], width, int(votes), int(second), rival
 
 
-def _one_vessel(mid_a: np.ndarray, w_a: np.ndarray, mid_b: np.ndarray, w_b: np.ndarray,
-                opac: np.ndarray, level: float) -> bool:
-    """Whether two vessel candidates (their pairs' middles, (x, y) px, and the pairs' widths)
-    are pieces of one vessel: as wide (within 25 % + 1.5 px), running the same way where they
-    come nearest (their middles within a width of there, within 30 deg), along the line
-    from one to the other when that is longer than a width (within 30 deg of both), and joined
-    by vessel opacity (``level``) at nine in ten of that line's pixels. Two vessels side by
-    side are apart across background; a side branch is narrower (0.6 of the vessel, in the
-    renderer); vessels that cross run different ways there; and a piece a bend away, whose
-    chord leaves the vessel, stays a rival."""
+def _vessel_relation(mid_a: np.ndarray, w_a: np.ndarray, mid_b: np.ndarray, w_b: np.ndarray,
+                     opac: np.ndarray, level: float) -> str | None:
+    """How two vessel candidates (their pairs' middles, (x, y) px, and the pairs' widths) are
+    related: "same" (pieces of one vessel), "a_branch" or "b_branch" (that one is a side branch
+    of the other), or None (two vessels, as far as this can tell).
+
+    A side branch is narrower than the vessel it leaves (under 0.7 of its width; 0.6 in the
+    renderer) and joins it: the two lie in one connected region of vessel opacity (``level``).
+    Pieces of one vessel are as wide (within 25 % + 1.5 px), are joined by vessel opacity at
+    nine in ten of the pixels of the line between their nearest middles, and run the same way
+    there (their middles within a width of there, within 30 deg) and along that line when it
+    is longer than a width (within 30 deg of both). Two vessels side by side are apart across
+    background; vessels that cross run different ways where they meet; a piece a bend away,
+    whose chord leaves the vessel, is not joined along it.
+    """
     if mid_a.shape[0] < 3 or mid_b.shape[0] < 3:
-        return False
+        return None
     wa, wb = _quantile(w_a, 50), _quantile(w_b, 50)
-    if abs(wa - wb) > 0.25 * max(wa, wb) + 1.5:
-        return False
     d2 = ((mid_a[:, None, :] - mid_b[None, :, :]) ** 2).sum(axis=2)
     i, j = np.unravel_index(int(np.argmin(d2)), d2.shape)
     pa, pb = mid_a[i], mid_b[j]
     g = pb - pa
     gap = math.hypot(g[0], g[1])
+    if min(wa, wb) < 0.7 * max(wa, wb):  # a branch? It joins the vessel's opacity
+        import cv2
+
+        _, comp = cv2.connectedComponents((opac > level).astype(np.uint8), connectivity=8)
+        ca, cb = (int(_sample(comp, np.array([q[0]]), np.array([q[1]]))[0]) for q in (pa, pb))
+        if ca == 0 or ca != cb:
+            return None
+        return "b_branch" if wb < wa else "a_branch"
+    n = max(2, int(math.ceil(gap)) + 1)
+    t = np.linspace(0.0, 1.0, n)
+    if np.mean(_sample(opac, pa[0] + t * g[0], pa[1] + t * g[1]) > level) < 0.9:
+        return None
+    if abs(wa - wb) > 0.25 * max(wa, wb) + 1.5:
+        return None
     cos30 = math.cos(math.radians(30.0))
     dirs = []
     for mids, p0 in ((mid_a, pa), (mid_b, pb)):
         near = mids[np.hypot(mids[:, 0] - p0[0], mids[:, 1] - p0[1]) <= max(wa, wb)]
         if near.shape[0] < 3:
-            return False
+            return None
         ev, vec = np.linalg.eigh(np.cov((near - near.mean(axis=0)).T))
         if ev[1] <= 4.0 * max(ev[0], 1e-12):  # no clear direction there
-            return False
+            return None
         dirs.append(vec[:, 1])
     if abs(float(dirs[0] @ dirs[1])) < cos30:
-        return False
+        return None
     if gap > max(wa, wb) and min(abs(float(d @ g)) for d in dirs) < cos30 * gap:
-        return False
-    n = max(2, int(math.ceil(gap)) + 1)
-    t = np.linspace(0.0, 1.0, n)
-    prof = _sample(opac, pa[0] + t * g[0], pa[1] + t * g[1])
-    return bool(np.mean(prof > level) >= 0.9)
+        return None
+    return "same"
 
 
 def _split_sides(nx: np.ndarray, ny: np.ndarray) -> np.ndarray:

@@ -616,12 +616,12 @@ def test_one_vessel_in_pieces_is_not_two_vessels(monkeypatch):
               exit_mm=38.3638880593206, photons=1500.0, text=True,
               vessel_diameter_mm=7.796934762873032, wall_mm=1.4144352216307043)
     img, t = carm.render(require_in_view_mm=10.0, **kw)
-    asked: list[bool] = []
-    real = W._one_vessel
-    monkeypatch.setattr(W, "_one_vessel", lambda *a: asked.append(real(*a)) or asked[-1])
+    asked: list[str | None] = []
+    real = W._vessel_relation
+    monkeypatch.setattr(W, "_vessel_relation", lambda *a: asked.append(real(*a)) or asked[-1])
     sigmas = _record_blurs(monkeypatch)
     e = extract_path(img, mm_per_px=kw["mm_per_px"], start_px=t["start_px"])
-    assert asked and asked[0] is True
+    assert asked and asked[0] == "same"
     assert sigmas[0] == WallSettings().blur_sigma_px and len(sigmas) > 1
     assert e.turn == "right"
     assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
@@ -629,12 +629,38 @@ def test_one_vessel_in_pieces_is_not_two_vessels(monkeypatch):
     assert e.a_mm == pytest.approx(t["a_mm"], abs=1.0)
 
 
-def test_one_vessel_tells_pieces_of_a_vessel_from_other_vessels():
-    """_one_vessel on drawn opacity (a 20 px band of vessel level along y = 100 and another along
-    y = 200; an annulus of radius 100): two pieces of one band, 120 px apart, are one vessel;
-    a piece of the other band, one of a narrower width, two pieces a third of a circle apart on
-    the annulus (whose chord leaves the vessel) and pieces of two vessels that cross are not."""
-    from coast_vision.walls import OP_BASE, OP_CORE, _one_vessel
+def test_a_side_branch_that_outvotes_the_vessel_gives_way_to_it(monkeypatch):
+    """path_stress "begins in view", seed 11 #140: a side branch's two unbroken walls had 96
+    votes, the best of the vessel's broken ones 89, and the frame was refused as two equally
+    good vessels, with an ROI suggested around the branch. The branch is narrower and joins
+    the vessel: the vessel is read."""
+    import coast_vision.walls as W
+
+    kw = dict(a_mm=43.571526806932326, delta_mm=107.06338110745538, theta_deg=36.101025207099,
+              turn="left", mm_per_px=0.36223798070575824, seed=5140, size_px=640,
+              heading_deg=-67.92686919085224, exit_mm=30.123366312439057, photons=4000.0,
+              branch=True, text=False, vessel_diameter_mm=5.561406734513687,
+              wall_mm=1.668422020354106, lead_in_mm=13.928456363241658)
+    img, t = carm.render(require_in_view_mm=10.0, **kw)
+    asked: list[str | None] = []
+    real = W._vessel_relation
+    monkeypatch.setattr(W, "_vessel_relation", lambda *a: asked.append(real(*a)) or asked[-1])
+    e = extract_path(img, mm_per_px=kw["mm_per_px"])
+    assert asked == ["a_branch"]
+    assert e.turn == "left"
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.5)
+    assert e.width_mm == pytest.approx(t["vessel_diameter_mm"], rel=0.15)
+
+
+def test_vessel_relation_tells_pieces_and_branches_from_other_vessels():
+    """_vessel_relation on drawn opacity (a 20 px band of vessel level along y = 100 and another
+    along y = 200; an annulus of radius 100): two pieces of one band, 120 px apart, are one
+    vessel, and so are two pieces 13 deg apart on the annulus; a piece of the other band, two
+    pieces a third of a circle apart on the annulus (whose chord leaves the vessel) and pieces
+    of two vessels that cross are not related; a narrower candidate joined to the vessel is a
+    branch of it, whichever of the two is given first, and one apart from it is not."""
+    from coast_vision.walls import OP_BASE, OP_CORE, _vessel_relation
 
     level = OP_BASE + 0.3 * OP_CORE
     opac = np.full((300, 400), OP_BASE, np.float32)
@@ -647,25 +673,33 @@ def test_one_vessel_tells_pieces_of_a_vessel_from_other_vessels():
 
     w = np.full(30, 20.0)
     a = piece(20, 80, 100)
-    assert _one_vessel(a, w, piece(200, 260, 100), w, opac, level)
-    assert not _one_vessel(a, w, piece(20, 80, 200), w, opac, level)  # side by side
-    assert not _one_vessel(a, w, piece(200, 260, 200), w, opac, level)  # off its line
-    assert not _one_vessel(a, w, piece(200, 260, 100), 0.6 * w, opac, level)  # a branch's width
+    assert _vessel_relation(a, w, piece(200, 260, 100), w, opac, level) == "same"
+    assert _vessel_relation(a, w, piece(20, 80, 200), w, opac, level) is None  # side by side
+    assert _vessel_relation(a, w, piece(200, 260, 200), w, opac, level) is None  # off its line
     yy, xx = np.mgrid[0:300, 0:400]
     ring = np.where(np.abs(np.hypot(xx - 200, yy - 150) - 100) <= 10, OP_BASE + OP_CORE,
                     OP_BASE).astype(np.float32)
     phi = np.radians(np.arange(0, 30, 1.0))
     arc1 = np.column_stack([200 + 100 * np.cos(phi), 150 + 100 * np.sin(phi)])
     arc2 = np.column_stack([200 + 100 * np.cos(phi + 2.1), 150 + 100 * np.sin(phi + 2.1)])
-    assert not _one_vessel(arc1, w, arc2, w, ring, level)
+    assert _vessel_relation(arc1, w, arc2, w, ring, level) is None
     arc3 = np.column_stack([200 + 100 * np.cos(phi + 0.75), 150 + 100 * np.sin(phi + 0.75)])
-    assert _one_vessel(arc1, w, arc3, w, ring, level)  # 13 deg apart along the ring
+    assert _vessel_relation(arc1, w, arc3, w, ring, level) == "same"  # 13 deg along the ring
     # two vessels that cross (a band along y = 100 and one along x = 200): their pieces meet
     # at the crossing, on vessel opacity, but run different ways
     cross = opac.copy()
     cross[:, 190:211] = OP_BASE + OP_CORE
     down = np.column_stack([200 + rng.normal(0, 0.5, 30), np.arange(110, 170, 2.0)])
-    assert not _one_vessel(piece(140, 200, 100), w, down, w, cross, level)
+    assert _vessel_relation(piece(140, 200, 100), w, down, w, cross, level) is None
+    # a side branch, 12 px wide, leaving the band along y = 100 at x = 200 downward
+    branch = opac.copy()
+    branch[100:180, 194:207] = OP_BASE + OP_CORE
+    stem = np.column_stack([200 + rng.normal(0, 0.5, 30), np.arange(116, 176, 2.0)])
+    thin = np.full(30, 12.0)
+    assert _vessel_relation(piece(140, 260, 100), w, stem, thin, branch, level) == "b_branch"
+    assert _vessel_relation(stem, thin, piece(140, 260, 100), w, branch, level) == "a_branch"
+    # the same width along the vessel's own line, apart from it across background: unrelated
+    assert _vessel_relation(a, w, piece(20, 80, 200), thin, opac, level) is None
 
 
 def test_two_equally_good_vessels_are_shown_and_an_roi_is_suggested_for_each():
