@@ -1411,8 +1411,9 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     left_out: set[int] = set()
     while True:
         second, rival_seed = 0, None
+        taken = members | left_out
         for p, q, c in pairs:
-            if not {p, q} & (members | left_out):
+            if p not in taken and q not in taken:
                 second, rival_seed = c, (p, q, c)
                 break
         if rival_seed is None or second < settings.ambiguity_ratio * votes:
