@@ -1336,6 +1336,9 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
 
     ends = _ChainEnds(xs, ys, lbl, nx, ny)
 
+    def votes_on(chains: set[int]) -> int:  # the votes of the pairs within these chains
+        return sum(c for p, q, c in pairs if p in chains and q in chains)
+
     def grow(seed: tuple[int, int, int]) -> tuple[set[int], int]:
         """The vessel grown from one pair of chains, and its votes."""
         members = {seed[0], seed[1]}
@@ -1364,7 +1367,7 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
                     grown = True
             if not grown:
                 break
-        return members, sum(c for p, q, c in pairs if p in members and q in members)
+        return members, votes_on(members)
 
     # the vessel is grown from the pair with the most votes. When that pair is one chain facing
     # itself (around a rounded end) it may be a side branch's end: a large vessel whose walls
@@ -1390,13 +1393,14 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
     votes = best
     n_lbl = int(max(lbl.max(initial=0), partner.max(initial=0))) + 1
 
-    def on(chains: set[int]) -> np.ndarray:  # the rays between two of these chains
+    def table(chains: set[int]) -> np.ndarray:  # chain label -> in the set (not np.isin)
         is_in = np.zeros(n_lbl, bool)
-        is_in[list(chains)] = True  # chain label -> in the set (a lookup, not np.isin)
-        return is_in[src] & is_in[partner]
+        is_in[list(chains)] = True
+        return is_in
 
-    def votes_on(chains: set[int]) -> int:
-        return sum(c for p, q, c in pairs if p in chains and q in chains)
+    def on(chains: set[int]) -> np.ndarray:  # the rays between two of these chains
+        is_in = table(chains)
+        return is_in[src] & is_in[partner]
 
     # the best candidate on chains disjoint from the vessel's. One as good as the vessel is
     # refused as a second vessel, unless it is a piece of the same one, or one of the two is a
@@ -1432,15 +1436,9 @@ def _pair_walls(xs, ys, lbl, nx, ny, opac, shape, *, mm_per_px, settings):
         else:
             break
         votes = votes_on(members)
-    in_m = on(members)
-    width = _quantile(jhit[in_m], 50)
-    is_member = np.zeros(n_lbl, bool)
-    is_member[list(members)] = True
-    rival = None
-    if rival_chains is not None:
-        is_rival = np.zeros(n_lbl, bool)
-        is_rival[list(rival_chains)] = True
-        rival = is_rival[lbl]
+    is_member = table(members)
+    width = _quantile(jhit[is_member[src] & is_member[partner]], 50)
+    rival = table(rival_chains)[lbl] if rival_chains is not None else None
     return is_member[lbl], width, int(votes), int(second), rival
 
 
@@ -1471,7 +1469,7 @@ def _vessel_relation(mid_a: np.ndarray, w_a: np.ndarray, mid_b: np.ndarray, w_b:
         import cv2
 
         _, comp = cv2.connectedComponents((opac > level).astype(np.uint8), connectivity=8)
-        ca, cb = (int(_sample(comp, np.array([q[0]]), np.array([q[1]]))[0]) for q in (pa, pb))
+        ca, cb = _sample(comp, np.array([pa[0], pb[0]]), np.array([pa[1], pb[1]]))
         if ca == 0 or ca != cb:
             return None
         return "b_branch" if wb < wa else "a_branch"
