@@ -608,17 +608,13 @@ def test_one_vessel_in_pieces_is_not_two_vessels(monkeypatch):
     without the wider blur that reads it. They are one vessel (as wide, and a centreline of
     vessel opacity runs from one to the other along both): taken together, the reading goes on,
     and at the wider blur gives the path."""
-    import coast_vision.walls as W
-
     kw = dict(a_mm=36.48140471805918, delta_mm=299.10491766190324,
               theta_deg=46.91803868129048, turn="right", mm_per_px=0.30592457789812055,
               seed=5123, size_px=1024, heading_deg=4.816107115875383,
               exit_mm=38.3638880593206, photons=1500.0, text=True,
               vessel_diameter_mm=7.796934762873032, wall_mm=1.4144352216307043)
     img, t = carm.render(require_in_view_mm=10.0, **kw)
-    asked: list[str | None] = []
-    real = W._vessel_relation
-    monkeypatch.setattr(W, "_vessel_relation", lambda *a: asked.append(real(*a)) or asked[-1])
+    asked = _record_relations(monkeypatch)
     sigmas = _record_blurs(monkeypatch)
     e = extract_path(img, mm_per_px=kw["mm_per_px"], start_px=t["start_px"])
     assert asked and asked[0] == "same"
@@ -634,17 +630,13 @@ def test_a_side_branch_that_outvotes_the_vessel_gives_way_to_it(monkeypatch):
     votes, the best of the vessel's broken ones 89, and the frame was refused as two equally
     good vessels, with an ROI suggested around the branch. The branch is narrower and joins
     the vessel: the vessel is read."""
-    import coast_vision.walls as W
-
     kw = dict(a_mm=43.571526806932326, delta_mm=107.06338110745538, theta_deg=36.101025207099,
               turn="left", mm_per_px=0.36223798070575824, seed=5140, size_px=640,
               heading_deg=-67.92686919085224, exit_mm=30.123366312439057, photons=4000.0,
               branch=True, text=False, vessel_diameter_mm=5.561406734513687,
               wall_mm=1.668422020354106, lead_in_mm=13.928456363241658)
     img, t = carm.render(require_in_view_mm=10.0, **kw)
-    asked: list[str | None] = []
-    real = W._vessel_relation
-    monkeypatch.setattr(W, "_vessel_relation", lambda *a: asked.append(real(*a)) or asked[-1])
+    asked = _record_relations(monkeypatch)
     e = extract_path(img, mm_per_px=kw["mm_per_px"])
     assert asked == ["a_branch"]
     assert e.turn == "left"
@@ -786,6 +778,21 @@ def test_soft_wall_edges_are_read_at_a_wider_blur(soft_edged_frame):
         WallSettings(soft_edge_blur_px=(2.0, 0.0))
     s = settings_from_mapping(WallSettings, {"soft_edge_blur_px": [2, 4.5]})
     assert s.soft_edge_blur_px == (2.0, 4.5)
+
+
+def _record_relations(monkeypatch) -> list[str | None]:
+    """Patch the stage's candidate relation test to record each answer; returns the record."""
+    import coast_vision.walls as W
+
+    asked: list[str | None] = []
+    real = W._vessel_relation
+
+    def recording(*a):
+        asked.append(real(*a))
+        return asked[-1]
+
+    monkeypatch.setattr(W, "_vessel_relation", recording)
+    return asked
 
 
 def _record_blurs(monkeypatch) -> list[float]:
