@@ -2794,26 +2794,63 @@ def _in_view_run(px: np.ndarray, py: np.ndarray, valid: np.ndarray) -> int:
     return int(np.argmin(inv)) if not inv.all() else n
 
 
+def _edge_distance(valid: np.ndarray, x: float, y: float, within: float) -> float:
+    """Distance (px) from ``(x, y)`` to the nearest position out of the view: a pixel of
+    ``valid`` that is 0, or the edge of the array; ``math.inf`` when none lies within
+    ``within``."""
+    h, w = valid.shape
+    if not (0 <= x <= w - 1 and 0 <= y <= h - 1):
+        return 0.0
+    d = min(x, y, w - 1 - x, h - 1 - y)
+    n = int(math.ceil(within))
+    xi, yi = int(round(x)), int(round(y))
+    x0, y0 = max(0, xi - n), max(0, yi - n)
+    oy, ox = np.nonzero(valid[y0:yi + n + 1, x0:xi + n + 1] == 0)
+    if oy.size:
+        d = min(d, float(np.sqrt(np.min((ox + x0 - x) ** 2 + (oy + y0 - y) ** 2))))
+    return d if d <= within else math.inf
+
+
 def _view_cuts_bend(fits: list[_Wall], cs: list[np.ndarray], t1s: list[np.ndarray],
                     c: np.ndarray, t2: np.ndarray, sgn: float, near_px: float, rim_px: float,
                     valid: np.ndarray, opac: np.ndarray, level: float,
-                    settings: WallSettings) -> bool:
+                    settings: WallSettings, slant: bool = True) -> bool:
     """Whether the view cuts a bend read without an exit straight: each wall's arc, followed
     on its own circle from its end, leaves the view (the frame, the ROI or the field of view)
     within ``near_px`` plus the uncertainty of that end (:func:`_arc_end_std`, as arc length:
     its edges stopped because the view does, not because the bend did), and the centreline
     circle past T2 is on vessel opacity (>= ``level``, nine tenths of it) as far as it is in
-    view, but for the last ``rim_px`` before its edge."""
+    view, but for the last ``rim_px`` before its edge.
+
+    A wall that crosses the view's edge at a slant runs on in view along its circle well past
+    the point where its edges faded in the field's dim rim: it also counts when its arc ends
+    within ``near_px`` of the view's edge (in a straight line) and its circle leaves the view
+    within three times that reach (path_stress "small field": the outer wall's circle left the
+    view 20-41 px past its arc's end, the inner wall's 60-102 px, 6-11 px beyond its reach,
+    from an arc end 25-47 px from the field's edge; theta was read 5-16 deg short as the full
+    turn). ``slant`` False: only the first test."""
     reach = []
     for f, cc, t1 in zip(fits, cs, t1s, strict=True):
         r = f.circle.radius
-        steps = np.arange(1.0, max(near_px + r * _arc_end_std(r, settings), 2.0), 1.0)
+        lim = max(near_px + r * _arc_end_std(r, settings), 2.0)
         a = f.arc_end_angle  # the circle through T1 on from the arc's end (a from T1)
-        px, py = _circle_walk(cc, t1, 1.0 if a >= 0 else -1.0,
-                              abs(a) * math.hypot(*(t1 - cc)) + steps)
-        if _in_view_run(px, py, valid) == steps.size:
-            return False  # this wall's circle stays in view: the bend ended in view
-        reach.append(steps[-1])
+        turn, s0 = 1.0 if a >= 0 else -1.0, abs(a) * math.hypot(*(t1 - cc))
+        steps = np.arange(1.0, lim, 1.0)
+        px, py = _circle_walk(cc, t1, turn, s0 + steps)
+        if _in_view_run(px, py, valid) < steps.size:
+            reach.append(steps[-1])
+            continue
+        if not slant:
+            return False
+        ex, ey = _circle_walk(cc, t1, turn, np.array([s0]))
+        if _edge_distance(valid, float(ex[0]), float(ey[0]), near_px) > near_px:
+            return False  # this wall's circle stays in view, away from its edge: the bend ended
+        steps = np.arange(1.0, 3.0 * lim, 1.0)
+        px, py = _circle_walk(cc, t1, turn, s0 + steps)
+        n = _in_view_run(px, py, valid)
+        if n == steps.size:
+            return False  # it runs on along the view's edge, not out of it
+        reach.append(steps[n])
     px, py = _circle_walk(c, t2, sgn, np.arange(1.0, max(reach) + 1.0, 1.0))
     # (False when the vessel itself ends there; the last rim_px before the view's edge are not
     # asked, where the field's dim rim takes the opacity below the level, as in _fov_entry)
@@ -2888,10 +2925,13 @@ class _PiecesOutOfOrder(NoVesselFound):
 
 def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, width_px,
              edges_px, settings, gray: np.ndarray | None = None,
-             gray_offset: tuple[int, int] = (0, 0), fov_block: int = 4) -> PathEstimate:
+             gray_offset: tuple[int, int] = (0, 0), fov_block: int = 4,
+             short_exits_folded: bool = False) -> PathEstimate:
     """The path from the two walls' fits. ``gray`` (optional): the frame (or the ROI) the box
     was cut from, the box at ``gray_offset`` in it, for the field-of-view rim at the entry
-    (:func:`_rim_start`); ``fov_block`` the block size the field-of-view mask was made on."""
+    (:func:`_rim_start`); ``fov_block`` the block size the field-of-view mask was made on.
+    ``short_exits_folded``: the fits' short exits were read as their bends' last points (the
+    second reading below)."""
     ox, oy = offset
     off = np.array([ox, oy], float)
     # common direction of travel, oriented from the straight toward the arc
@@ -3067,8 +3107,12 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         # view's edge (14-48 px on 28.6 px wide vessels cut by the field or an ROI, 5-11 px on
         # IM6's 8 px tube); a bend that ended in view with no exit straight found (thin walls,
         # radius 1,216 px) had 3.5 widths there, 3 of its arc end's standard errors
+        # (short exits read as the bend's last points are kept on the stricter test alone, a
+        # wall's circle leaving the view near its arc's end: with the slanted crossing's test
+        # too, IM6 frame 6 in a neighbouring ROI read 15.8 mm for the other frames' 11.8 so)
         bend_cut = _view_cuts_bend(fits, cs, t1_walls, c, t2, sgn, near_px, max(width_px, 10.0),
-                                   valid, opac, lev, settings)
+                                   valid, opac, lev, settings,
+                                   slant=not short_exits_folded)
     elif all(f.exit is None or f.exit.n_points < settings.min_line_points for f in fits):
         # exits of fewer points than a straight needs (the short-exit reading of _split_wall)
         # that run into the view's edge: the bend's last few edges before it, as likely as an
@@ -3094,7 +3138,8 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
                 est = _combine(folded, opac=opac, valid=valid, offset=offset,
                                mm_per_px=mm_per_px, start_px=start_px, width_px=width_px,
                                edges_px=edges_px, settings=settings, gray=gray,
-                               gray_offset=gray_offset, fov_block=fov_block)
+                               gray_offset=gray_offset, fov_block=fov_block,
+                               short_exits_folded=True)
             except NoVesselFound:
                 est = None
             if est is not None and est.bend_cut and not est.exit_seen:

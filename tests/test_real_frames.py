@@ -76,6 +76,25 @@ def test_im6_every_frame_and_delta_cv_within_one_percent():
     assert th.min() > 72.0 and th.max() - th.min() < 6.0
 
 
+def test_short_exits_read_as_the_bends_end_are_kept_on_the_strict_cut_test_only():
+    """IM6 frame 6 in a neighbouring ROI (30, 125, 160, 255): its walls end in short exits at
+    68 deg, which the stage also reads as the bend's last points. That second reading is kept
+    only when each wall's circle leaves the view near its arc's end; with the test for a wall
+    that leaves the view at a slant also made there, it read delta 15.8 mm, where this ROI's
+    other frames read 11.6-11.9. The frame raises, as before that test."""
+    from coast_vision.errors import NoVesselFound
+    from coast_vision.walls import extract_path
+
+    settings = settings_from_mapping(WallSettings, _bench().TUBE_SETTINGS)
+    frames = list(read_frames(FOLDER / "IM6.dcm", frames=[5, 6]))
+    e = extract_path(frames[0].image, mm_per_px=frames[0].mm_per_px, roi=(30, 125, 160, 255),
+                     settings=settings)
+    assert e.bend_cut and 11.5 < e.delta_mm < 12.0
+    with pytest.raises(NoVesselFound, match="runs on along the same circle"):
+        extract_path(frames[1].image, mm_per_px=frames[1].mm_per_px, roi=(30, 125, 160, 255),
+                     settings=settings)
+
+
 def test_a_whole_tree_phantom_frame_says_to_give_an_roi():
     """Without an ROI the frame holds a tree of tubes; the walls paired do not belong to one
     bend, and the error says what to give (an ROI around one bend, or a start point)."""
