@@ -2835,19 +2835,18 @@ def _view_cuts_bend(fits: list[_Wall], cs: list[np.ndarray], t1s: list[np.ndarra
         lim = max(near_px + r * _arc_end_std(r, settings), 2.0)
         a = f.arc_end_angle  # the circle through T1 on from the arc's end (a from T1)
         turn, s0 = 1.0 if a >= 0 else -1.0, abs(a) * math.hypot(*(t1 - cc))
-        steps = np.arange(1.0, lim, 1.0)
+        steps = np.arange(1.0, 3.0 * lim, 1.0)  # the slanted test's reach; the first's is k
+        k = int(np.count_nonzero(steps < lim))
         px, py = _circle_walk(cc, t1, turn, s0 + steps)
-        if _in_view_run(px, py, valid) < steps.size:
-            reach.append(steps[-1])
+        n = _in_view_run(px, py, valid)
+        if n < k:
+            reach.append(steps[k - 1])
             continue
         if not slant:
             return False
         ex, ey = _circle_walk(cc, t1, turn, np.array([s0]))
         if _edge_distance(valid, float(ex[0]), float(ey[0]), near_px) > near_px:
             return False  # this wall's circle stays in view, away from its edge: the bend ended
-        steps = np.arange(1.0, 3.0 * lim, 1.0)
-        px, py = _circle_walk(cc, t1, turn, s0 + steps)
-        n = _in_view_run(px, py, valid)
         if n == steps.size:
             return False  # it runs on along the view's edge, not out of it
         reach.append(steps[n])

@@ -1536,29 +1536,29 @@ def test_short_exits_at_the_view_edge_say_theta_is_a_lower_bound():
 
 
 _SLANTED_RIM_FRAMES = [  # path_stress "small field": seed 7 #121 (start given), #39, seed 11 #89
-    dict(a_mm=55.17868279769176, delta_mm=84.11792983397832, theta_deg=72.19215169377453,
+    (True, dict(a_mm=55.17868279769176, delta_mm=84.11792983397832, theta_deg=72.19215169377453,
          turn="right", mm_per_px=0.3087482553261829, seed=5121, size_px=640,
          heading_deg=99.37507157242328, exit_mm=37.950387444595265, photons=1500.0,
          branch=False, guidewire=False, table_edge=True, inverted=True, text=False,
          vessel_diameter_mm=7.666620232766235, require_in_view_mm=0.0,
-         wall_mm=1.3780487752798718, fov_radius_frac=0.6239748873743871),
-    dict(a_mm=48.09623512175426, delta_mm=65.45883084800145, theta_deg=77.05251084454827,
+         wall_mm=1.3780487752798718, fov_radius_frac=0.6239748873743871)),
+    (False, dict(a_mm=48.09623512175426, delta_mm=65.45883084800145, theta_deg=77.05251084454827,
          turn="right", mm_per_px=0.17939750280441083, seed=5039, size_px=1024,
          heading_deg=-167.3216544357973, exit_mm=31.001570911946875, photons=1500.0,
          branch=False, guidewire=True, table_edge=True, inverted=False, text=True,
          vessel_diameter_mm=7.753562878564816, require_in_view_mm=0.0,
-         wall_mm=1.4433558191811728, fov_radius_frac=0.6091486121478177),
-    dict(a_mm=59.51830642507707, delta_mm=94.9054176792407, theta_deg=84.4599589653398,
+         wall_mm=1.4433558191811728, fov_radius_frac=0.6091486121478177)),
+    (False, dict(a_mm=59.51830642507707, delta_mm=94.9054176792407, theta_deg=84.4599589653398,
          turn="right", mm_per_px=0.3042049549542221, seed=5089, size_px=640,
          heading_deg=-84.27810007910169, exit_mm=21.51471983836937, photons=600.0,
          branch=False, guidewire=False, table_edge=True, inverted=True, text=True,
          vessel_diameter_mm=7.2758105057124105, require_in_view_mm=0.0,
-         wall_mm=0.7493223912303926, fov_radius_frac=0.7888984649232768),
+         wall_mm=0.7493223912303926, fov_radius_frac=0.7888984649232768)),
 ]
 
 
-@pytest.mark.parametrize("kw", _SLANTED_RIM_FRAMES)
-def test_a_bend_that_leaves_the_field_at_a_slant_says_theta_is_a_lower_bound(kw):
+@pytest.mark.parametrize("with_start, kw", _SLANTED_RIM_FRAMES)
+def test_a_bend_that_leaves_the_field_at_a_slant_says_theta_is_a_lower_bound(with_start, kw):
     """A bend that runs out of a small field before its exit straight, crossing the field's rim
     at a slant: its outer wall's circle leaves the view 20-41 px past that wall's last edges,
     the inner wall's runs on in view for 60-102 px, 6-11 px more than a wall's edges were
@@ -1567,7 +1567,7 @@ def test_a_bend_that_leaves_the_field_at_a_slant_says_theta_is_a_lower_bound(kw)
     field's edge (in a straight line): its edges faded in the field's dim rim, as the outer
     wall's did, and the reading says theta is a lower bound."""
     img, t = carm.render(**kw)
-    start = t["start_px"] if kw["seed"] == 5121 else None
+    start = t["start_px"] if with_start else None
     e = extract_path(img, mm_per_px=kw["mm_per_px"], start_px=start)
     assert e.bend_cut and not e.exit_seen
     assert t["theta_deg"] - 20 < e.theta_deg < t["theta_deg"] - 3
