@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import click
@@ -84,6 +86,27 @@ def parse_roi(value: str | None) -> tuple[int, int, int, int] | None:
     if not (v[0] < v[2] and v[1] < v[3]):
         raise click.BadParameter("expected X0<X1 and Y0<Y1", param_hint="--roi")
     return tuple(int(round(x)) for x in v)  # type: ignore[return-value]
+
+
+@contextlib.contextmanager
+def command_line_errors(*, roi_hint: str | None = "--roi",
+                        start_hint: str | None = "--start") -> Iterator[None]:
+    """What reading a frame finds wrong with the command line itself, as usage errors (exit 2,
+    as for a bad option) with the stage's message: a frame without pixel spacing
+    (:class:`~coast_vision.errors.SpacingMissing`), an ROI or a start point that misses the
+    frame. ``roi_hint`` / ``start_hint``: the option to name (None: name none, e.g. when the
+    value may have come from a recipe)."""
+    from coast_vision.errors import RoiError, SpacingMissing, StartPointError
+
+    try:
+        yield
+    except SpacingMissing as exc:
+        raise click.UsageError(str(exc)) from exc
+    except (RoiError, StartPointError) as exc:
+        hint = roi_hint if isinstance(exc, RoiError) else start_hint
+        if hint is None:
+            raise click.UsageError(str(exc)) from exc
+        raise click.BadParameter(str(exc), param_hint=hint) from exc
 
 
 def _jsonable(obj: Any) -> Any:

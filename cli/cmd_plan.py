@@ -6,7 +6,13 @@ from pathlib import Path as FsPath
 
 import click
 
-from coast_vision.cli._common import FiniteFloatRange, echo_json, parse_xy, progress
+from coast_vision.cli._common import (
+    FiniteFloatRange,
+    command_line_errors,
+    echo_json,
+    parse_xy,
+    progress,
+)
 from coast_vision.planner import STRATEGIES
 
 #: The plan figure's formats (matplotlib, by suffix); as coast_vision.pipeline.PLOT_SUFFIXES,
@@ -200,13 +206,14 @@ def command(
     else:
         from coast_vision.pipeline import estimate_path, estimate_record
 
-        frame, est = estimate_path(
-            frame_file,
-            frame=frame_index,
-            start_px=parse_xy(start),
-            mm_per_px=mm_per_px,
-            progress=progress,
-        )
+        with command_line_errors():  # no spacing, or a start that misses this frame
+            frame, est = estimate_path(
+                frame_file,
+                frame=frame_index,
+                start_px=parse_xy(start),
+                mm_per_px=mm_per_px,
+                progress=progress,
+            )
         path = Path.from_estimate(est, source=f"walls on {frame.source} frame {frame.index}")
         src = FsPath(str(frame.source))
         inputs["source"] = {

@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import warnings
+
 import click
 
-from coast_vision.cli._common import FiniteFloatRange, echo_json, parse_roi, parse_xy, progress
+from coast_vision.cli._common import (
+    FiniteFloatRange,
+    command_line_errors,
+    echo_json,
+    parse_roi,
+    parse_xy,
+    progress,
+)
 
 
 @click.command("run")
@@ -60,18 +69,29 @@ def command(recipe, source, out_dir, start, mm_per_px, roi, frame, mechanism, ro
     from coast_vision.pipeline import run_recipe
 
     roi_v = parse_roi(roi)
-    res = run_recipe(
-        recipe,
-        source,
-        out_dir,
-        start_px=parse_xy(start),
-        mm_per_px=mm_per_px,
-        roi=roi_v,
-        frame=frame,
-        mechanism=mechanism,
-        rolled=rolled,
-        progress=progress,
-    )
+    start_xy = parse_xy(start)
+    # no spacing, or an ROI or a start that misses the frame: the option is named when it was
+    # given here (else the value came from the recipe's [ingest])
+    with command_line_errors(roi_hint="--roi" if roi_v else None,
+                             start_hint="--start" if start_xy else None), \
+            warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # files skipped in a folder: said as `coast walls` does
+        try:
+            res = run_recipe(
+                recipe,
+                source,
+                out_dir,
+                start_px=start_xy,
+                mm_per_px=mm_per_px,
+                roi=roi_v,
+                frame=frame,
+                mechanism=mechanism,
+                rolled=rolled,
+                progress=progress,
+            )
+        finally:
+            for w in caught:
+                click.echo(f"warning: {w.message}", err=True)
     if as_json:
         echo_json(res.to_dict())
         return

@@ -10,7 +10,7 @@ from collections.abc import Iterator
 
 import click
 
-from coast_vision.cli._common import FiniteFloatRange, echo_json, progress
+from coast_vision.cli._common import FiniteFloatRange, command_line_errors, echo_json, progress
 from coast_vision.errors import CoastError, NoWireFound
 from coast_vision.io import atomic_write
 
@@ -197,6 +197,16 @@ def command(
         from coast_vision.calibration import load_calibration
 
         calib = load_calibration(calibration)
+    if mm_per_px is None and calib is None:
+        # before any work, as a bad option is (exit 2): every frame would fail for it
+        from coast_vision.errors import SpacingMissing
+        from coast_vision.frames import probe
+
+        with command_line_errors(), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # skipped files: said once, by the reading below
+            if probe(source).mm_per_px is None:
+                raise SpacingMissing(f"{source}: the frames carry no pixel spacing; pass "
+                                     "--mm-per-px or --calibration CAMERA.toml")
     settings = TipSettings(notch_side=notch_side, polarity=polarity)
     if csv_path is None:
         selection = [frame if frame is not None else 0]

@@ -9,6 +9,7 @@ import click
 from coast_vision.cli._common import (
     FiniteFloatRange,
     check_image_path,
+    command_line_errors,
     echo_json,
     parse_roi,
     parse_xy,
@@ -49,13 +50,7 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     has a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, a_std_mm, delta_std_mm,
     theta_std_deg and walls (a list of {radius_mm, center_px, rms_px, n_points, ...}).
     """
-    from coast_vision.errors import (
-        CoastError,
-        NoVesselFound,
-        RoiError,
-        SettingsError,
-        StartPointError,
-    )
+    from coast_vision.errors import CoastError, NoVesselFound
     from coast_vision.pipeline import _frame_title, estimate_path
     from coast_vision.walls import WallSettings
 
@@ -68,13 +63,10 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            fr, est = estimate_path(source, frame=frame, start_px=start_xy, mm_per_px=mm_per_px,
-                                    roi=roi_v, settings=settings, failure_overlay=overlay)
-        except SettingsError as exc:  # the frame carries no pixel spacing
-            raise click.UsageError(str(exc)) from exc
-        except (RoiError, StartPointError) as exc:  # an ROI or a start that misses this frame
-            hint = "--roi" if isinstance(exc, RoiError) else "--start"
-            raise click.BadParameter(str(exc), param_hint=hint) from exc
+            with command_line_errors():  # no spacing, an ROI or a start that misses this frame
+                fr, est = estimate_path(source, frame=frame, start_px=start_xy,
+                                        mm_per_px=mm_per_px, roi=roi_v, settings=settings,
+                                        failure_overlay=overlay)
         except NoVesselFound as exc:
             if overlay:  # estimate_path drew what the stage found, and its message says so
                 raise

@@ -3,7 +3,9 @@
 Every error a user can provoke (a bad file, no vessel in the frame, a path the mechanism cannot
 follow, a parameter out of range) raises a subclass of :class:`CoastError` whose message says what
 was seen and what to do. The CLI turns a ``CoastError`` into exit code 1 with that message, and
-never prints a traceback for it.
+never prints a traceback for it; those that only a change of the command line fixes (a frame
+without pixel spacing, :class:`SpacingMissing`; an ROI or a start point that misses the frame,
+:class:`RoiError`, :class:`StartPointError`) are usage errors, exit code 2, as a bad option is.
 """
 
 from __future__ import annotations
@@ -57,6 +59,11 @@ class SettingsError(CoastError):
     """A stage's settings (or a pipeline recipe's table) has an unknown key or a bad value."""
 
 
+class SpacingMissing(SettingsError):
+    """A frame without pixel spacing where millimetres are needed (a PNG, a DICOM without
+    spacing tags): the message names the option or recipe key that gives one."""
+
+
 class RoiError(CoastError, ValueError):
     """A region of interest that leaves too little of the frame (a ValueError too: a bad
     argument)."""
@@ -78,6 +85,7 @@ __all__ = [
     "ParamsError",
     "DataError",
     "SettingsError",
+    "SpacingMissing",
     "RoiError",
     "StartPointError",
 ]

@@ -46,6 +46,7 @@ from .errors import (
     OutputWriteError,
     PlanError,
     SettingsError,
+    SpacingMissing,
 )
 from .io import check_output_paths, write_outputs
 from .settings import load_toml, settings_from_mapping
@@ -574,7 +575,7 @@ def estimate_path(
 
     Raises
     ------
-    FrameReadError, SettingsError (no pixel spacing), RoiError, NoVesselFound
+    FrameReadError, SpacingMissing (no pixel spacing), RoiError, StartPointError, NoVesselFound
     """
     from .frames import read_frames
     from .walls import extract_path
@@ -596,9 +597,7 @@ def estimate_path(
         fr = dataclasses.replace(fr, mm_per_px_source=mm_per_px_source)
     mm = fr.mm_per_px
     if mm is None:
-        raise SettingsError(
-            f"{source}: the frame carries no pixel spacing; {spacing_hint}"
-        )
+        raise SpacingMissing(f"{source}: the frame carries no pixel spacing; {spacing_hint}")
     t1 = time.perf_counter()
     say(
         f"ingest: frame {fr.index} of {source} ({fr.width}x{fr.height}, "
@@ -711,10 +710,27 @@ def run_recipe(
     # what can be checked before any work: the output files' places and the mechanism
     check_output_paths([out / name for name in OUTPUT_FILES])
     mech, mech_file = _mechanism(mechanism if mechanism is not None else (rec.mechanism or None))
+    made = [q for q in (out, *out.parents) if not q.exists()]  # the folders this run makes
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputWriteError(f"cannot make the folder {out}: {exc.strerror or exc}") from None
+    try:
+        return _run_into(rec, source, out, start_px=start_px, mm_per_px=mm_per_px,
+                         mm_per_px_source=mm_per_px_source, say=say, mech=mech,
+                         mech_file=mech_file, rolled=rolled)
+    except BaseException:
+        # a run that failed before writing anything leaves no empty folder of its own behind
+        # (it writes all its files or none; the folder was one of them)
+        for q in made:
+            with contextlib.suppress(OSError):
+                q.rmdir()  # only when empty
+        raise
+
+
+def _run_into(rec, source, out: FsPath, *, start_px, mm_per_px, mm_per_px_source, say, mech,
+              mech_file, rolled) -> RunResult:
+    """:func:`run_recipe` once its output folder exists."""
     timings: dict[str, float] = {}
     if mm_per_px is None and rec.ingest.mm_per_px:
         mm_per_px, mm_per_px_source = rec.ingest.mm_per_px, "recipe"

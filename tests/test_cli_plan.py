@@ -160,14 +160,17 @@ def test_run_recipe_by_name(tmp_path):
         assert (tmp_path / "o" / name).is_file()
         assert str(tmp_path / "o" / name) in r.output
     r = run("run", "aorta_to_plan", png, "--out", tmp_path / "o2")
-    assert r.exit_code == 1 and "--mm-per-px" in r.output
+    # a usage error, as in `coast walls` (the command line must give it), and no folder left
+    assert r.exit_code == 2 and "--mm-per-px" in r.output and "Traceback" not in r.output
+    assert not (tmp_path / "o2").exists()
     r = run("run", "no_such_recipe", png, "--out", tmp_path / "o3")
     assert r.exit_code == 1 and "installed recipes: aorta_to_plan" in r.output
 
 
 def test_run_roi_and_frame_win_over_the_recipe_and_are_recorded(tmp_path):
     """--roi and --frame override the recipe's [ingest] and land in plan.json's copy of the
-    recipe settings; an ROI off the frame is exit 1 with what to do, not a traceback."""
+    recipe settings; an ROI off the frame is a usage error (exit 2, as in `coast walls`) with
+    what to do, not a traceback, and leaves no folder."""
     png, start, mm = demo_inputs()
     args = ("run", "aorta_to_plan", png, "--start", f"{start[0]},{start[1]}", "--mm-per-px", mm)
     r = run(*args, "--out", tmp_path / "o", "--roi", "20,20,620,620", "--frame", "-1")
@@ -177,8 +180,8 @@ def test_run_roi_and_frame_win_over_the_recipe_and_are_recorded(tmp_path):
     assert ingest["roi"] == [20, 20, 620, 620] and ingest["frame"] == -1
     assert side["inputs"]["source"]["frame"] == 0  # the one frame of a PNG
     r = run(*args, "--out", tmp_path / "o2", "--roi", "700,700,900,900")
-    assert r.exit_code == 1 and "inside the frame" in r.output
-    assert not (tmp_path / "o2" / "plan.csv").exists()
+    assert r.exit_code == 2 and "--roi" in r.output and "inside the frame" in r.output
+    assert not (tmp_path / "o2").exists()
     r = run(*args, "--out", tmp_path / "o3", "--roi", "9,9,3,3")
     assert r.exit_code == 2 and "X0<X1" in r.output
 
@@ -408,3 +411,40 @@ def test_demo_says_where_its_spacing_came_from_and_what_it_wrote_once(tmp_path):
         assert r.stdout.count(str(tmp_path / "d" / name)) == 1 + (name.endswith(".png"))
     pj = json.loads((tmp_path / "d" / "path.json").read_text())
     assert pj["mm_per_px_source"] == "sample truth"
+
+
+@pytest.mark.parametrize("cmd", [
+    ("walls", "{png}"),
+    ("plan", "--from-image", "{png}", "--out", "{tmp}/p/plan.csv"),
+    ("run", "aorta_to_plan", "{png}", "--out", "{tmp}/r"),
+])
+def test_a_frame_without_spacing_is_a_usage_error_in_every_command_that_reads_one(tmp_path, cmd):
+    """No pixel spacing, a start off the frame: what only the command line can fix is exit 2
+    with the option to give, in each command that reads a path off a frame (they differed:
+    `coast walls` 2, `coast plan --from-image` and `coast run` 1), and no output is left."""
+    png, start, mm = demo_inputs()
+    args = [a.format(png=png, tmp=tmp_path) for a in cmd]
+    r = run(*args)
+    assert r.exit_code == 2 and "carries no pixel spacing" in r.output and "--mm-per-px" in r.output
+    r = run(*args, "--mm-per-px", mm, "--start", "5000,5000")
+    assert r.exit_code == 2 and "--start" in r.output and "outside the 640x640 px frame" in r.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_run_says_the_files_a_folder_skips_as_warnings(tmp_path):
+    """`coast run` on a folder with a file that is not a frame: one "warning:" line, as
+    `coast walls` says it, not Python's warning with its source line."""
+    import shutil
+
+    png, start, mm = demo_inputs()
+    src = tmp_path / "frames"
+    src.mkdir()
+    shutil.copy(png, src / "a.png")
+    (src / "notes.txt").write_text("not a frame")
+    r = CliRunner().invoke(
+        cli, ["run", "aorta_to_plan", str(src), "--out", str(tmp_path / "o"), "--mm-per-px",
+              str(mm), "--start", f"{start[0]},{start[1]}"], catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    lines = [ln for ln in r.stderr.splitlines() if "notes.txt" in ln]
+    assert len(lines) == 1 and lines[0].startswith("warning: "), r.stderr
+    assert "Warning:" not in r.stderr and "pipeline.py" not in r.stderr

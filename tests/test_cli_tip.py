@@ -111,8 +111,8 @@ def test_errors_exit_1_with_a_message_and_bad_options_exit_2(tmp_path):
     res = run(["tip", str(blank), "--mm-per-px", "0.1"])
     assert res.exit_code == 1 and "error:" in res.stderr and "no wire" in res.stderr
     png = sample_path("camera", "tip_k10_xb50.png")
-    res = run(["tip", str(png)])  # a PNG has no pixel spacing
-    assert res.exit_code == 1 and "--mm-per-px" in res.stderr
+    res = run(["tip", str(png)])  # a PNG has no pixel spacing: the command line must give it
+    assert res.exit_code == 2 and "--mm-per-px" in res.stderr and "--calibration" in res.stderr
     res = run(["tip", str(png), "--mm-per-px", "0.06", "--calibration", "x.toml"])
     assert res.exit_code == 2
     res = run(["tip", str(png), "--mm-per-px", "-1"])
