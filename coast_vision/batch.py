@@ -734,6 +734,26 @@ def task_groups(n: int, workers: int, *, max_size: int = 8) -> list[list[int]]:
     return groups
 
 
+def _exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
+    """A pool child's initializer: end this process when the batch's process is gone.
+
+    A batch killed outright (SIGKILL, the out-of-memory killer) cannot stop its children, and
+    a child waiting for its next group never learns of it (its task queue's pipe stays open:
+    the child holds both ends), so it lived on as an orphan, with its resource tracker, until
+    killed by hand. A daemon thread polls the parent's pid (POSIX: an orphan's parent becomes
+    another process) and ends the child at once; a group it was working on was lost with
+    the batch anyway."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    if os.name != "nt":  # (Windows does not re-parent orphans: no harmless way to tell)
+        threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def _run_local_pool(tasks: Sequence[Task], config: dict[str, Any], workers: int,
                     collect: Callable[[int, list[BatchRow]], None]) -> None:
     """Run the tasks in this process and ``workers - 1`` spawned child processes.
@@ -753,7 +773,8 @@ def _run_local_pool(tasks: Sequence[Task], config: dict[str, Any], workers: int,
     n_threads = cv2.getNumThreads()
     ctx = mp.get_context("spawn")
     try:
-        ex = ProcessPoolExecutor(max_workers=n_child, mp_context=ctx)
+        ex = ProcessPoolExecutor(max_workers=n_child, mp_context=ctx,
+                                 initializer=_exit_with_parent, initargs=(os.getpid(),))
         try:
             pending: dict[Any, list[int]] = {}
             nxt = 0

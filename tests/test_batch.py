@@ -665,6 +665,74 @@ def test_the_next_batch_removes_what_a_killed_one_left(tmp_path):
     assert sorted(e.name for e in tmp_path.iterdir()) == ["in", "out"]
 
 
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (Linux /proc)."""
+    from pathlib import Path
+
+    out = []
+    for st in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = st.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(st.parent.name))
+    return out
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` exists and has not exited (a zombie has: nobody reaped it yet)."""
+    from pathlib import Path
+
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] \
+            != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_a_killed_batch_s_pool_children_end_with_it(tmp_path):
+    """SIGKILL of a batch with --workers 2 (no handler runs, nothing can stop the children):
+    its pool child ends on its own within seconds (it lived on as an orphan, waiting for work
+    that never came, until killed by hand)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    src = tmp_path / "in"
+    src.mkdir()
+    data = sample_path("carm", "seed_path.png").read_bytes()
+    for i in range(80):
+        (src / f"f{i:03d}.png").write_bytes(data)
+    p = subprocess.Popen([sys.executable, "-m", "coast_vision.cli.main", "batch", str(src),
+                          "--mm-per-px", "0.35", "--out", str(tmp_path / "out"),
+                          "--workers", "2"], stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    kids: list[int] = []
+    try:
+        for line in p.stderr:
+            if line.startswith("[3/"):
+                kids = [k for k in _children(p.pid) if _running(k)]
+                if kids:
+                    break
+        assert kids, "the pool child did not start"
+        os.kill(p.pid, signal.SIGKILL)  # the batch only, not its process group
+        p.communicate(timeout=60)
+        t_end = time.monotonic() + 30.0  # a liveness bound, not a speed figure (0.5 s polls)
+        while any(_running(k) for k in kids) and time.monotonic() < t_end:
+            time.sleep(0.2)
+        assert not any(_running(k) for k in kids)
+    finally:
+        for k in kids:
+            if _running(k):
+                os.kill(k, signal.SIGKILL)
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+
+
 def test_stale_work_folders_are_only_a_dead_process_s_on_this_machine(tmp_path, folder):
     """A running batch's work folders, another machine's (a shared file system), other
     batches' (another --out) and look-alikes are left alone."""
