@@ -2,6 +2,8 @@
 
 ``carm/`` holds C-arm frames of vessel phantoms, ``camera/`` top-view frames of the bending tip.
 Each frame ``NAME.png`` (or ``.dcm``) has a ``NAME.json`` beside it with the renderer's truth.
+``bending/`` holds measurement CSVs of the bending joint from the simulated plant
+(:mod:`coast_vision.sim.plant`), their truth in ``truth.json``.
 """
 
 from __future__ import annotations

@@ -77,3 +77,52 @@ def test_random_effect_in_ranges():
     v = random_effect("low_stroke_compliance", rng)
     assert set(v) == {"compliance_mm", "kappa_0_per_m"}
     assert 0.0 < v["compliance_mm"] < 1.0
+
+
+def test_the_bundled_measurement_sets_are_the_seed_story_s_and_regenerate(tmp_path):
+    """sample_images/bending/: the two acts of docs/seed_story.md as measurement CSVs that the
+    loader takes, their truth beside them, and what write_samples makes again."""
+    import json
+
+    from coast_vision.measurements import load_measurements
+    from coast_vision.sample_images import sample_path
+    from coast_vision.sim import plant
+
+    truth = json.loads(sample_path("bending", "truth.json").read_text())
+    assert sorted(truth) == ["seed_eq4.csv", "seed_eq4_compliance.csv"]
+    assert truth["seed_eq4.csv"]["effects"] == {} and truth["seed_eq4.csv"]["base"] == "seed-eq4"
+    assert truth["seed_eq4_compliance.csv"]["effects"] == {
+        "low_stroke_compliance": {"compliance_mm": 0.15, "kappa_0_per_m": 3.0}}
+    assert plant.main([str(tmp_path)]) == 0
+    for name, t in truth.items():
+        m = load_measurements(sample_path("bending", name))
+        again = load_measurements(tmp_path / name)
+        assert m.n == 208 and again.n == m.n
+        for c in m.columns:  # (to the last few bits: another libm may differ in the last one)
+            assert np.allclose(getattr(m, c), getattr(again, c), rtol=1e-12, atol=1e-12), c
+        noise = m.kappa_per_m - np.asarray(t["kappa_true_per_m"])
+        assert np.std(noise) == pytest.approx(t["noise_per_m"], rel=0.15)
+        pd = simulate(t["effects"] or None, base=t["base"], noise_per_m=0.0, seed=t["seed"])
+        assert np.allclose(pd.kappa_true_per_m, t["kappa_true_per_m"], rtol=1e-12, atol=1e-12)
+
+
+def test_the_bundled_eq4_set_gives_the_packaged_friction_back(tmp_path):
+    """`coast model fit sample_images/bending/seed_eq4.csv --free mu_inn,mu_poly` started far
+    from the plant (0.1, 0.3): its mu_inn 0.26 and mu_poly 0.70 come back within four standard
+    errors, at the noise level (0.3 1/m)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from coast_vision.cli.main import cli
+    from coast_vision.sample_images import sample_path
+
+    r = CliRunner().invoke(cli, ["model", "fit", str(sample_path("bending", "seed_eq4.csv")),
+                                 "--free", "mu_inn,mu_poly", "--set", "mu_inn=0.1", "--set",
+                                 "mu_poly=0.3", "--out", str(tmp_path / "f.toml"), "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["initial"] == {"mu_inn": 0.1, "mu_poly": 0.3}
+    for k, want in (("mu_inn", 0.26), ("mu_poly", 0.70)):
+        assert abs(out["estimates"][k] - want) < 4 * out["std_errors"][k], k
+    assert out["rmse_per_m"] < 0.3 < out["rmse_initial_per_m"]

@@ -12,8 +12,11 @@ to it. The workflow under test is never told the effects: they are in :attr:`Pla
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,7 +24,8 @@ import numpy as np
 from ..effects import EffectModel, OperatingPoints, direction_sign, get_effect
 from ..model import ModelParams
 
-__all__ = ["PlantDesign", "PlantData", "simulate", "plant_params", "random_effect"]
+__all__ = ["PlantDesign", "PlantData", "simulate", "plant_params", "random_effect", "SAMPLES",
+           "write_samples"]
 
 
 @dataclass(frozen=True)
@@ -179,3 +183,88 @@ def random_effect(name: str, rng: np.random.Generator) -> dict[str, float]:
     """Random parameter values for effect ``name`` from :data:`RANDOM_RANGES`."""
     get_effect(name)
     return {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in RANDOM_RANGES[name].items()}
+
+
+#: The bundled measurement sets (``sample_images/bending/``): the two acts of
+#: ``docs/seed_story.md``, on the seed's design with 0.3 1/m of noise (seed 7). ``seed_eq4``: the
+#: packaged Eq. (4) plant, for ``coast model fit`` (the friction keys come back) and for
+#: ``coast discrepancy --base seed-eq1`` (the friction effects are named); ``seed_eq4_compliance``:
+#: Eq. (4) plus the low-stroke compliance the seed saw and did not model, for ``coast discrepancy
+#: --base seed-eq4``.
+SAMPLES: dict[str, dict[str, Any]] = {
+    "seed_eq4": {"effects": None, "base": "seed-eq4", "noise_per_m": 0.3, "seed": 7},
+    "seed_eq4_compliance": {
+        "effects": {"low_stroke_compliance": {"compliance_mm": 0.15, "kappa_0_per_m": 3.0}},
+        "base": "seed-eq4", "noise_per_m": 0.3, "seed": 7},
+}
+
+
+def write_samples(out_dir: str | os.PathLike) -> list[Path]:
+    """Write every entry of :data:`SAMPLES` as a measurement CSV into ``out_dir``, and
+    ``truth.json`` (per file: the plant's base, effects, noise and seed, the design, and the
+    noise-free curvature of every row).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    from ..io import write_json_atomic
+    from ..measurements import write_measurements
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written, truth = [], {}
+    for name, kw in SAMPLES.items():
+        pd = simulate(kw["effects"], base=kw["base"], noise_per_m=kw["noise_per_m"],
+                      seed=kw["seed"])
+        p = out / f"{name}.csv"
+        write_measurements(p, pd.measurements)
+        written.append(p)
+        truth[p.name] = {**pd.truth, "seed": kw["seed"], "design": asdict(PlantDesign()),
+                         "kappa_true_per_m": [float(v) for v in pd.kappa_true_per_m]}
+    write_json_atomic(out / "truth.json", truth)
+    written.append(out / "truth.json")
+    from ..io import write_text_atomic
+
+    lines = [
+        "# Bending-joint measurement samples (simulated by coast_vision.sim.plant; regenerate",
+        "# with `python -m coast_vision.sim.plant sample_images/bending`)",
+        "",
+        "Measurement CSVs (x_t_mm, x_b_mm, x_d_mm, kappa_per_m, direction, trial) as the",
+        "camera stage gives them over the seed's design: stroke sweeps up and down at X_b = 30,",
+        "40, 50, 60 mm and X_d = 200, 250 mm, 13 strokes each (208 rows), curvature noise",
+        "0.3 1/m (seed 7).",
+        "The plants are the two acts of docs/seed_story.md; truth.json has each plant's base,",
+        "effects and noise, and the noise-free curvature of every row.",
+        "",
+        "| file | plant | try |",
+        "|---|---|---|",
+        "| seed_eq4.csv | the packaged Eq. (4) (eta 1.0065, mu_inn 0.26, mu_poly 0.70) | "
+        "`coast model fit seed_eq4.csv --free mu_inn,mu_poly --set mu_inn=0.1 --out fitted.toml`; "
+        "`coast discrepancy seed_eq4.csv --base seed-eq1 --report diag/` (names the friction) |",
+        "| seed_eq4_compliance.csv | Eq. (4) + low_stroke_compliance (compliance_mm 0.15, "
+        "kappa_0_per_m 3) | `coast discrepancy seed_eq4_compliance.csv --base seed-eq4` (names "
+        "what Eq. (4) misses) |",
+        "",
+    ]
+    write_text_atomic(out / "README.md", "\n".join(lines))
+    written.append(out / "README.md")
+    for p in written:  # package data: readable by everyone
+        os.chmod(p, 0o644)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m coast_vision.sim.plant OUT_DIR``: write the sample measurement sets."""
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: python -m coast_vision.sim.plant OUT_DIR", file=sys.stderr)
+        return 2
+    files = write_samples(args[0])
+    print(f"wrote {len(files)} files to {args[0]}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
