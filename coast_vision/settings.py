@@ -8,8 +8,9 @@ a recipe never silently falls back to a default.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -45,7 +46,7 @@ def settings_from_mapping(cls: type[T], mapping: Mapping[str, Any] | None, *, wh
     if unknown:
         loc = f" in {where}" if where else ""
         raise SettingsError(
-            f"unknown {cls.__name__} key(s){loc}: {', '.join(unknown)}; "
+            f"unknown {cls.__name__} key(s){loc}: {unknown_names(unknown, fields)}; "
             f"valid keys are: {', '.join(sorted(fields))}"
         )
     loc = f" (in {where})" if where else ""
@@ -103,13 +104,62 @@ def _has_defaults(cls: type) -> bool:
     )
 
 
+def did_you_mean(name: str, known: Iterable[str]) -> str:
+    """`` (did you mean 'limits'?)`` when ``name`` is close to one of ``known``, else ``""``."""
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def unknown_names(unknown: Iterable[str], known: Iterable[str]) -> str:
+    """The ``unknown`` names, comma-separated, each with the known name it is close to.
+
+    Parameters
+    ----------
+    unknown : iterable of str
+        Names a file or mapping has that nothing reads.
+    known : iterable of str
+        The names that are read.
+
+    Returns
+    -------
+    str
+        E.g. ``"limit (did you mean 'limits'?), colour"``.
+    """
+    known = list(known)
+    return ", ".join(f"{u}{did_you_mean(u, known)}" for u in unknown)
+
+
 def load_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file, turning a syntax error into a :class:`SettingsError` naming the file."""
+    """Read a TOML file.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    SettingsError
+        No such file, a folder, no permission to read it, not UTF-8 text (an image, a file
+        saved in another encoding), or a syntax error; the message names the file.
+    """
     p = Path(path)
     try:
         with p.open("rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError as exc:
         raise SettingsError(f"{p}: no such file") from exc
+    except IsADirectoryError:
+        raise SettingsError(f"cannot read {p}: it is a folder; give a TOML file") from None
+    except PermissionError:
+        raise SettingsError(f"cannot read {p}: no permission (see ls -l {p})") from None
+    except UnicodeDecodeError:
+        raise SettingsError(f"cannot read {p}: not UTF-8 text (is it a TOML file?); save it "
+                            "as UTF-8") from None
+    except OSError as exc:
+        raise SettingsError(f"cannot read {p}: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise SettingsError(f"{p}: not valid TOML ({exc})") from exc

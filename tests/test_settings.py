@@ -72,3 +72,35 @@ def test_load_toml_errors_name_the_file(tmp_path):
         load_toml(bad)
     with pytest.raises(SettingsError, match="no such file"):
         load_toml(tmp_path / "missing.toml")
+
+
+def test_load_toml_says_why_a_file_cannot_be_read(tmp_path, monkeypatch):
+    """A file that is not UTF-8 (saved as Latin-1, or an image), a folder, or one without read
+    permission is a SettingsError naming the file, not a UnicodeDecodeError or PermissionError
+    traceback."""
+    latin1 = tmp_path / "latin1.toml"
+    latin1.write_bytes("# réglages\ncanny_low = 12.0\n".encode("latin-1"))
+    with pytest.raises(SettingsError, match=r"cannot read .*latin1.toml: not UTF-8 text "
+                                            r"\(is it a TOML file\?\)"):
+        load_toml(latin1)
+    with pytest.raises(SettingsError, match=r"cannot read .*: it is a folder"):
+        load_toml(tmp_path)
+    from pathlib import Path
+
+    def refuse(self, *args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "open", refuse)  # root reads any file: deny it here
+    with pytest.raises(SettingsError, match=r"cannot read .*latin1.toml: no permission"):
+        load_toml(latin1)
+
+
+def test_unknown_names_suggest_the_close_spelling():
+    from coast_vision.settings import did_you_mean, unknown_names
+
+    assert did_you_mean("limit", ["model", "limits", "orientation"]) == " (did you mean 'limits'?)"
+    assert did_you_mean("colour", ["model", "limits"]) == ""
+    assert unknown_names(["orientatoin", "zzz"], ["orientation"]) == \
+        "orientatoin (did you mean 'orientation'?), zzz"
+    with pytest.raises(SettingsError, match=r"canny_hgh \(did you mean 'canny_low'\?\)"):
+        settings_from_mapping(_Demo, {"canny_hgh": 1.0})
