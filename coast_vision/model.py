@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ParamsError, PlanError
-from .settings import load_toml
+from .settings import did_you_mean, load_toml, unknown_names
 
 __all__ = [
     "ModelParams",
@@ -234,7 +234,7 @@ def _check_keys(mapping: Mapping[str, Any], *, where: str) -> None:
     if unknown:
         loc = f" in {where}" if where else ""
         raise ParamsError(
-            f"unknown model parameter(s){loc}: {', '.join(unknown)}; "
+            f"unknown model parameter(s){loc}: {unknown_names(unknown, valid)}; "
             f"valid keys are: {', '.join(valid)}"
         )
 
@@ -1008,7 +1008,8 @@ def params_from_mapping(
         raise
 
 
-_SECTION_NAMES = ("limits", "transmission", "orientation", "fit")
+_SECTION_NAMES = ("limits", "transmission", "orientation")
+_TABLES = ("model", *_SECTION_NAMES)
 
 
 def _model_table(data: Mapping[str, Any], where: str) -> dict[str, Any]:
@@ -1023,6 +1024,62 @@ def _model_table(data: Mapping[str, Any], where: str) -> dict[str, Any]:
             continue
         out[key] = value
     return out
+
+
+def _check_names(data: Mapping[str, Any], where: str) -> None:
+    """Refuse the tables and keys of a parameters or mechanism file that no loader reads.
+
+    A misspelt table (``[limit.x_t]``, ``[orientatoin]``) was silently left unread, and the
+    packaged file's values stood in for the user's. The tables are ``[model]``,
+    ``[limits.AXIS]``, ``[transmission.AXIS]`` and ``[orientation]``; top-level keys are model
+    keys in a file without ``[model]`` (one written by :func:`write_params_toml`). The keys of
+    ``[model]`` (or those top-level keys) are checked by :func:`params_from_mapping`; missing
+    keys of a section by :func:`_axis_tables`.
+
+    Raises
+    ------
+    ParamsError
+        Naming the file, the table or key, and the known ones (with the close spelling).
+    """
+    for key, value in data.items():
+        if key in _TABLES:
+            continue
+        if isinstance(value, Mapping):
+            raise ParamsError(
+                f"{where}: unknown table [{key}]{did_you_mean(key, _TABLES)}; the tables are "
+                "[model], [limits.x_t|x_b|x_d], [transmission.x_t|x_b|x_d] and [orientation]"
+            )
+        if "model" in data:
+            raise ParamsError(
+                f"{where}: the key {key} is outside any table, where nothing reads it; model "
+                "keys go in [model] (or all at the top level, in a file without [model])"
+            )
+    for name, cls in (("limits", AxisLimits), ("transmission", Transmission)):
+        tables = data.get(name, {})
+        if not isinstance(tables, Mapping):
+            raise ParamsError(f"{where}: [{name}] must hold tables [{name}.x_t] etc.")
+        unknown = sorted(set(tables) - set(_AXES))
+        if unknown:
+            raise ParamsError(f"{where}: unknown axis in [{name}]: "
+                              f"{unknown_names(unknown, _AXES)}; axes are x_t, x_b, x_d")
+        valid = [f.name for f in dataclasses.fields(cls)]
+        for axis, table in tables.items():
+            if not isinstance(table, Mapping):
+                raise ParamsError(f"{where}: [{name}.{axis}] must be a table of "
+                                  f"{', '.join(valid)}")
+            bad = sorted(set(table) - set(valid))
+            if bad:
+                raise ParamsError(
+                    f"{where}: unknown key(s) in [{name}.{axis}]: {unknown_names(bad, valid)}; "
+                    f"valid keys are: {', '.join(valid)}"
+                )
+    orient = data.get("orientation", {})
+    if not isinstance(orient, Mapping):
+        raise ParamsError(f"{where}: [orientation] must be a table (notch_side = \"left\")")
+    bad = sorted(set(orient) - {"notch_side"})
+    if bad:
+        raise ParamsError(f"{where}: unknown key(s) in [orientation]: "
+                          f"{unknown_names(bad, ['notch_side'])}; the one key is notch_side")
 
 
 def _read_toml(path: str | Path) -> dict[str, Any]:
@@ -1067,10 +1124,13 @@ def load_params(
     Raises
     ------
     ParamsError
-        Missing, invalid or empty file, unknown key, or a value out of its physical range.
+        Missing, unreadable, invalid or empty file, an unknown table or key (anywhere in the
+        file: a mechanism file's sections are checked too), or a value out of its physical
+        range.
     """
     p = Path(path) if path is not None else default_mechanism_path()
     data = _read_toml(p)
+    _check_names(data, str(p))
     params = params_from_mapping(_model_table(data, str(p)), where=str(p))
     if overrides:
         params = params_from_mapping(overrides, base=params, where="--set")
@@ -1181,26 +1241,13 @@ class Mechanism:
 def _axis_tables(
     data: Mapping[str, Any], name: str, cls: type, default: Mapping[str, Any], where: str
 ) -> dict[str, Any]:
-    tables = data.get(name, default.get(name, {}))
-    if not isinstance(tables, Mapping):
-        raise ParamsError(f"{where}: [{name}] must hold tables [{name}.x_t] etc.")
-    unknown = sorted(set(tables) - set(_AXES))
-    if unknown:
-        raise ParamsError(
-            f"{where}: unknown axis in [{name}]: {', '.join(unknown)}; axes are x_t, x_b, x_d"
-        )
+    tables = data.get(name, default.get(name, {}))  # names checked by _check_names
     out = {}
     valid = [f.name for f in dataclasses.fields(cls)]
     for axis in _AXES:
         table = tables.get(axis, default.get(name, {}).get(axis))
         if table is None:
             raise ParamsError(f"{where}: missing [{name}.{axis}]")
-        bad = sorted(set(table) - set(valid))
-        if bad:
-            raise ParamsError(
-                f"{where}: unknown key(s) in [{name}.{axis}]: {', '.join(bad)}; valid keys are: "
-                f"{', '.join(valid)}"
-            )
         missing = sorted(set(valid) - set(table))
         if missing:
             raise ParamsError(f"{where}: [{name}.{axis}] is missing {', '.join(missing)}")
@@ -1233,20 +1280,24 @@ def load_mechanism(
     Raises
     ------
     ParamsError
-        Missing, invalid or empty file (one that sets nothing), unknown key, or a value out of
-        range.
+        Missing, unreadable, invalid or empty file (one that sets nothing), an unknown table or
+        key, or a value out of range.
     """
     default = _read_toml(default_mechanism_path())
     p = Path(path) if path is not None else default_mechanism_path()
     data = _read_toml(p) if path is not None else default
+    _check_names(data, str(p))
     data = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in data.items()}
+    dotted = [f"{name}.{axis}.{f.name}" for name, cls in (("limits", AxisLimits),
+                                                           ("transmission", Transmission))
+              for axis in _AXES for f in dataclasses.fields(cls)] + ["orientation.notch_side"]
     model_over: dict[str, Any] = {}
     for key, value in (overrides or {}).items():
         parts = key.split(".")
         if len(parts) == 1:
             model_over[key] = value
             continue
-        if parts[0] in ("limits", "transmission") and len(parts) == 3:
+        if key in dotted and parts[0] in ("limits", "transmission"):
             sec = data.setdefault(parts[0], {k: dict(v) for k, v in default[parts[0]].items()})
             sec.setdefault(parts[1], dict(default[parts[0]].get(parts[1], {})))
             sec[parts[1]] = dict(sec[parts[1]])
@@ -1261,8 +1312,8 @@ def load_mechanism(
             model_over[parts[1]] = value
         else:
             raise ParamsError(
-                f"unknown mechanism key {key!r}; use a model key, limits.AXIS.KEY, "
-                "transmission.AXIS.KEY or orientation.notch_side"
+                f"unknown mechanism key {key!r}{did_you_mean(key, dotted)}; use a model key, "
+                "limits.AXIS.KEY, transmission.AXIS.KEY or orientation.notch_side"
             )
     params = params_from_mapping(_model_table(data, str(p)), where=str(p))
     if model_over:
@@ -1270,9 +1321,6 @@ def load_mechanism(
     limits = _axis_tables(data, "limits", AxisLimits, default, str(p))
     trans = _axis_tables(data, "transmission", Transmission, default, str(p))
     orient = data.get("orientation", default.get("orientation", {}))
-    bad = sorted(set(orient) - {"notch_side"})
-    if bad:
-        raise ParamsError(f"{p}: unknown key(s) in [orientation]: {', '.join(bad)}")
     side = orient.get("notch_side", default["orientation"]["notch_side"])
     return Mechanism(params=params, limits=limits, transmission=trans, notch_side=side)
 

@@ -113,6 +113,21 @@ def test_plot_writes_a_figure(tmp_path):
     assert r.exit_code == 2
 
 
+def test_params_files_that_cannot_be_used_exit_1_with_the_reason(tmp_path):
+    """--params with a misspelt table or a file that is not UTF-8 text: exit 1 and a message
+    naming the file and what to do, no traceback (the table was left unread, the decoding
+    error a traceback)."""
+    f = tmp_path / "p.toml"
+    f.write_text("[model]\neta = 1.0\n[limit.x_t]\nmax_mm = 0.5\n")
+    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--params", f)
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
+    assert "p.toml: unknown table [limit] (did you mean 'limits'?)" in r.output
+    f.write_bytes("# réglé\neta = 1.0\n".encode("latin-1"))
+    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--params", f)
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
+    assert "p.toml: not UTF-8 text (is it a TOML file?)" in r.output
+
+
 def test_fit_writes_params_and_report(tmp_path):
     truth = P.replace(eta=1.008, mu_inn=0.30, mu_poly=0.62)
     data = _data(tmp_path, truth, seed=3)
@@ -126,6 +141,9 @@ def test_fit_writes_params_and_report(tmp_path):
     assert len(d["groups"]) == 8
     fitted = load_params(out)
     assert fitted.mu_inn == pytest.approx(d["estimates"]["mu_inn"], rel=1e-6)
+    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--params", out)  # loads back
+    assert r.exit_code == 0 and float(r.output) == pytest.approx(
+        tendon_stroke(10.0, 40.0, 330.0, fitted), abs=5e-4)
     assert {p.name for p in rep.iterdir()} == {"fit.png", "group_rmse.csv", "fit.json"}
     r = run("fit", data, "--free", "mu_inn", "--out", tmp_path / "f2.toml")
     assert r.exit_code == 0 and "RMSE [1/m]" in r.output and "mu_inn" in r.output

@@ -424,6 +424,76 @@ def test_load_params_files_and_overrides(tmp_path):
         parse_overrides(["eta"])
 
 
+def _packaged_text() -> str:
+    from coast_vision.model import default_mechanism_path
+
+    return default_mechanism_path().read_text(encoding="utf-8")
+
+
+def test_a_misspelt_table_or_key_is_refused_not_left_unread(tmp_path):
+    """A table no loader reads ([limit.x_t] for [limits.x_t], [orientatoin]) was silently
+    ignored when the file had a [model] table, so the packaged limits stood in for the user's and
+    a plan went past their limit; now every such table or key is refused, naming the file, what
+    was seen and the close spelling."""
+    from coast_vision.planner import Path, plan_ftl
+
+    f = tmp_path / "m.toml"
+    tight = _packaged_text().replace("max_mm = 5.0", "max_mm = 0.5")
+    f.write_text(tight)  # spelt right: the tight limit is read, and the planner refuses
+    assert load_mechanism(f).limits["x_t"].max_mm == 0.5
+    with pytest.raises(PlanError, match=r"x_t would go above its max 0.5 mm"):
+        plan_ftl(Path.from_params(40.0, 159.6, 40.45, "left"), load_mechanism(f))
+    for old, new, said in (
+        ("[limits.x_t]", "[limit.x_t]", r"unknown table \[limit\] \(did you mean 'limits'\?\)"),
+        ("[orientation]", "[orientatoin]",
+         r"unknown table \[orientatoin\] \(did you mean 'orientation'\?\)"),
+        ("[limits.x_t]", "[limits.x_q]", r"unknown axis in \[limits\]: x_q"),
+        ("max_mm = 0.5", "max_m = 0.5",
+         r"unknown key\(s\) in \[limits.x_t\]: max_m \(did you mean 'max_mm'\?\)"),
+        ('notch_side = "left"', 'notch_sied = "left"',
+         r"unknown key\(s\) in \[orientation\]: notch_sied \(did you mean 'notch_side'\?\)"),
+        ("[model]\n", "colour = 3\n[model]\n", r"the key colour is outside any table"),
+    ):
+        assert old in tight
+        f.write_text(tight.replace(old, new, 1))
+        for load in (load_mechanism, load_params):  # --mechanism, --params and --base alike
+            with pytest.raises(ParamsError, match=rf"m.toml: {said}"):
+                load(f)
+    f.write_text("orientation = 'left'\n[model]\neta = 1.0\n")
+    with pytest.raises(ParamsError, match=r"\[orientation\] must be a table"):
+        load_mechanism(f)
+    f.write_text("eta = 1.0\n[fitt]\nrmse = 0.3\n")  # a file without [model] likewise
+    with pytest.raises(ParamsError, match=r"unknown table \[fitt\].*the tables are \[model\]"):
+        load_params(f)
+    f.write_text("[model]\netaa = 1.0\n")
+    with pytest.raises(ParamsError, match=r"etaa \(did you mean 'eta'\?\)"):
+        load_mechanism(f)
+    with pytest.raises(ParamsError, match=r"'limits.x_t.max' \(did you mean 'limits.x_t.max_mm'"):
+        load_mechanism(overrides={"limits.x_t.max": "4"})
+
+
+def test_every_file_the_project_writes_or_ships_loads_back(tmp_path):
+    """The refusal of unknown tables and keys leaves the packaged mechanism (copied, comments and
+    all) and a fitted-params file (comment lines, string keys) loading as they were written."""
+    copy = tmp_path / "mine.toml"
+    copy.write_text(_packaged_text())
+    assert load_mechanism(copy) == load_mechanism() and load_params(copy) == ModelParams()
+    fitted = P.replace(eta=1.004, mu_inn=0.31, stroke_model="york")
+    out = tmp_path / "fitted.toml"
+    write_params_toml(out, fitted, comment='fitted on "x.csv"\neta = 1.004 +- 0.001')
+    assert load_params(out) == fitted
+    m = load_mechanism(out)  # --mechanism fitted.toml: the packaged limits, the fitted model
+    assert m.params == fitted and m.limits == load_mechanism().limits
+
+
+def test_a_file_that_is_not_utf8_text_is_a_params_error(tmp_path):
+    f = tmp_path / "latin1.toml"
+    f.write_bytes("# méca\n[model]\neta = 1.0\n".encode("latin-1"))
+    for load in (load_mechanism, load_params):
+        with pytest.raises(ParamsError, match=r"cannot read .*latin1.toml: not UTF-8 text"):
+            load(f)
+
+
 def test_load_mechanism_limits_transmissions_and_dotted_overrides(tmp_path):
     m = load_mechanism()
     assert m.limits["x_b"] == AxisLimits(0.0, 75.0, 5.0, 20.0)
