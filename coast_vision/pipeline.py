@@ -49,7 +49,7 @@ from .errors import (
     SpacingMissing,
 )
 from .io import check_output_paths, write_outputs
-from .settings import load_toml, settings_from_mapping
+from .settings import load_toml, settings_from_mapping, unknown_names
 
 __all__ = [
     "IngestSettings",
@@ -299,20 +299,36 @@ def load_settings_table(spec: str | os.PathLike, table: str) -> dict[str, Any]:
     Returns
     -------
     dict
-        The file's ``[table]`` table, or its top-level keys when it has no such table (a file
-        of one stage's settings). Check the keys with
-        :func:`~coast_vision.settings.settings_from_mapping`.
+        The file's ``[table]`` table, or its top-level keys when it has no tables at all (a
+        file of one stage's settings); empty for a recipe without ``[table]``. Check the keys
+        with :func:`~coast_vision.settings.settings_from_mapping`.
 
     Raises
     ------
     SettingsError
-        No such file or recipe (the message lists the installed ones), bad TOML, or a
-        ``[table]`` that is not a table.
+        No such file or recipe (the message lists the installed ones), a folder, a file that
+        cannot be read or is not TOML, a ``[table]`` that is not a table, or a table or key
+        beside the tables of a recipe (named, with the close spelling).
     """
-    file = _resolve_recipe_file(spec)
+    try:
+        file = _resolve_recipe_file(spec)
+    except SettingsError:
+        if FsPath(spec).is_dir():
+            raise SettingsError(f"{spec} is a folder, not a settings file; give a .toml file "
+                                "or an installed recipe's name") from None
+        raise
     data = load_toml(file)
-    if table not in data:
-        return data
+    if table not in data and not any(isinstance(v, Mapping) for v in data.values()):
+        return data  # one stage's keys at the top level
+    extra = sorted(set(data) - set(TABLES))
+    if extra:  # a misspelt [wals] or a key beside the tables was silently left unread
+        raise SettingsError(
+            f"{file}: unknown table(s) or key(s) {unknown_names(extra, TABLES)}; a settings file "
+            f"holds its keys in [{table}] (or at the top level, with no tables), a recipe the "
+            f"tables {', '.join(TABLES)}"
+        )
+    if table not in data:  # a recipe that keeps the stage's defaults
+        return {}
     if not isinstance(data[table], Mapping):
         raise SettingsError(f"{file}: [{table}] must be a table")
     return dict(data[table])

@@ -122,6 +122,31 @@ def test_load_settings_table_from_a_file_a_bare_file_or_a_recipe(tmp_path):
         load_settings_table(tmp_path / "tubes.toml", "walls")
 
 
+def test_load_settings_table_refuses_what_it_would_leave_unread(tmp_path):
+    """A folder is said to be one (it was 'does not exist'); a file that is not UTF-8 text is a
+    SettingsError (it was a UnicodeDecodeError); a misspelt table or a key beside [walls] is
+    refused with the close spelling (they were silently left unread). A recipe without [walls]
+    keeps the defaults."""
+    folder = tmp_path / "dir.toml"
+    folder.mkdir()
+    with pytest.raises(SettingsError, match=r"dir.toml is a folder, not a settings file"):
+        load_settings_table(folder, "walls")
+    f = tmp_path / "w.toml"
+    f.write_bytes("# réglages\ncanny_low = 12.0\n".encode("latin-1"))
+    for load in (lambda: load_settings_table(f, "walls"), lambda: load_recipe(f)):
+        with pytest.raises(SettingsError, match=r"cannot read .*w.toml: not UTF-8 text"):
+            load()
+    for text, said in (("[wals]\ncanny_low = 15.0\n", r"wals \(did you mean 'walls'\?\)"),
+                       ("[walls]\ncanny_low = 15.0\n[plann]\nrate_hz = 1.0\n",
+                        r"plann \(did you mean 'plan'\?\)"),
+                       ("canny_high = 40.0\n[walls]\ncanny_low = 15.0\n", r"canny_high")):
+        f.write_text(text)
+        with pytest.raises(SettingsError, match=rf"w.toml: unknown table\(s\) or key\(s\) {said}"):
+            load_settings_table(f, "walls")
+    f.write_text("[recipe]\nname = 'r'\n[plan]\nrate_hz = 10.0\n")
+    assert load_settings_table(f, "walls") == {}
+
+
 def test_demo_writes_the_five_files(demo):
     res, out, lines = demo
     assert set(res.files) == set(OUTPUT_FILES)
