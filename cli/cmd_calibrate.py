@@ -6,6 +6,7 @@ import warnings
 
 import click
 
+from coast_vision.calibration import SQUARE_MM_RANGE
 from coast_vision.cli._common import FiniteFloatRange, echo_json, progress
 
 
@@ -32,7 +33,7 @@ def command() -> None:
 @click.argument("images", nargs=-1, required=True)
 @click.option(
     "--square-mm",
-    type=FiniteFloatRange(min=0.0, min_open=True),
+    type=FiniteFloatRange(min=SQUARE_MM_RANGE[0], max=SQUARE_MM_RANGE[1]),
     required=True,
     help="Side of one checkerboard square (mm).",
 )
@@ -44,10 +45,10 @@ def command() -> None:
 )
 @click.option(
     "--reference",
-    type=int,
+    type=click.IntRange(min=0),
     default=0,
     show_default=True,
-    help="Index of the view whose board lies in the wire's plane (sets mm/px).",
+    help="Index (from 0) of the view whose board lies in the wire's plane (sets mm/px).",
 )
 @click.option(
     "--out",
@@ -66,8 +67,12 @@ def checkerboard(images, square_mm, pattern, reference, out, as_json) -> None:
     """
     from coast_vision.calibration import calibrate_checkerboard, save_calibration
     from coast_vision.frames import read_frames
+    from coast_vision.io import check_output_paths
 
     pat = _parse_pattern(pattern)
+    if not out.strip():
+        raise click.BadParameter("an empty file name; give e.g. camera.toml", param_hint="--out")
+    check_output_paths([out])  # before any work
     views, names = [], []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -78,6 +83,11 @@ def checkerboard(images, square_mm, pattern, reference, out, as_json) -> None:
     for w in caught:
         progress(f"warning: {w.message}")
     progress(f"{len(views)} views read")
+    if views and reference >= len(views):
+        raise click.BadParameter(
+            f"view {reference} is out of range: {len(views)} views were read, numbered 0.."
+            f"{len(views) - 1}", param_hint="--reference"
+        )
     calib = calibrate_checkerboard(views, square_mm=square_mm, pattern=pat, reference=reference)
     for i in calib.skipped:
         progress(f"board not found in {names[i]} (skipped)")

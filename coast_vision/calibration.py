@@ -23,11 +23,12 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .errors import CalibrationError, SettingsError
+from .errors import CalibrationError, OutputWriteError, SettingsError
 from .io import write_text_atomic
 from .settings import load_toml
 
 __all__ = [
+    "SQUARE_MM_RANGE",
     "CameraCalibration",
     "find_corners",
     "calibrate_checkerboard",
@@ -36,6 +37,13 @@ __all__ = [
     "undistort",
     "undistort_points",
 ]
+
+
+# The square sizes taken (mm). The board's corners go to OpenCV as float32 millimetres: 1e300
+# overflows them to inf (and a tiny size underflows to 0), and OpenCV fails on an assertion.
+# Printed or etched boards have squares from about a tenth of a millimetre to some centimetres;
+# a square under 1 um or over 1 m is a slip (the size in other units, a lost decimal point).
+SQUARE_MM_RANGE = (1e-3, 1e3)
 
 
 @dataclass(frozen=True)
@@ -170,7 +178,8 @@ def calibrate_checkerboard(
     pattern : (cols, rows)
         Inner corners per row and per column (a board of 10 x 7 squares has 9 x 6).
     reference : int
-        The view whose board lies in the working (wire) plane; mm_per_px is measured there.
+        Index (0 to ``len(images) - 1``) of the view whose board lies in the working (wire)
+        plane; mm_per_px is measured there.
 
     Returns
     -------
@@ -179,16 +188,23 @@ def calibrate_checkerboard(
     Raises
     ------
     CalibrationError
-        Fewer than 3 views with the board found, the reference view without a board, images of
-        different sizes, or a failed calibration.
+        A square size outside :data:`SQUARE_MM_RANGE`, fewer than 3 views with the board found,
+        a reference index out of range or a reference view without a board, images of different
+        sizes, or a failed calibration.
     """
-    if not square_mm > 0:
-        raise CalibrationError(f"square size must be > 0 mm, got {square_mm}")
+    lo, hi = SQUARE_MM_RANGE
+    if not lo <= square_mm <= hi:
+        raise CalibrationError(f"square size must be {lo:g} to {hi:g} mm, got {square_mm}")
     pattern = (int(pattern[0]), int(pattern[1]))
     if min(pattern) < 2:
         raise CalibrationError(f"pattern must be at least 2x2 inner corners, got {pattern}")
     if not images:
         raise CalibrationError("no images given")
+    if not 0 <= reference < len(images):
+        raise CalibrationError(
+            f"the reference view {reference} is out of range: {len(images)} views were given, "
+            f"numbered 0..{len(images) - 1}"
+        )
     sizes = {(im.shape[1], im.shape[0]) for im in images}
     if len(sizes) != 1:
         raise CalibrationError(
@@ -208,7 +224,7 @@ def calibrate_checkerboard(
             f"{len(images)} views; at least 3 are needed (check --pattern: it counts inner "
             "corners, i.e. squares minus one, per row and per column)"
         )
-    if reference in skipped or not 0 <= reference < len(images):
+    if reference in skipped:
         raise CalibrationError(
             f"the reference view {reference} has no detected board; the first view (or "
             "--reference) must show the board lying in the wire's plane"
@@ -261,7 +277,14 @@ def _fmt(v: float) -> str:
 
 
 def save_calibration(path: str | Path, calib: CameraCalibration) -> None:
-    """Write ``calib`` as TOML (atomically)."""
+    """Write ``calib`` as TOML (atomically).
+
+    Raises
+    ------
+    OutputWriteError
+        The file cannot be written (a parent that is a file, no permission, a full disk); no
+        part of it is left.
+    """
     k = calib.camera_matrix
     lines = [
         "# coast-vision camera calibration (coast calibrate checkerboard)",
@@ -284,7 +307,10 @@ def save_calibration(path: str | Path, calib: CameraCalibration) -> None:
         "skipped = [" + ", ".join(str(i) for i in calib.skipped) + "]",
         "",
     ]
-    write_text_atomic(path, "\n".join(lines))
+    try:
+        write_text_atomic(path, "\n".join(lines))
+    except OSError as exc:
+        raise OutputWriteError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
 def load_calibration(path: str | Path) -> CameraCalibration:

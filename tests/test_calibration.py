@@ -3,6 +3,8 @@ with known distortion (coast_vision.sim.camera.render_checkerboard)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -87,3 +89,60 @@ def test_errors_name_the_problem(views, calib, tmp_path):
         cal.load_calibration(bad)
     with pytest.raises(CalibrationError, match="no such file"):
         cal.load_calibration(tmp_path / "missing.toml")
+
+
+def test_reference_and_square_size_out_of_range_and_an_unwritable_file(views, calib, tmp_path):
+    images = [v for v, _ in views[:4]]
+    with pytest.raises(CalibrationError, match=r"reference view 99 is out of range: 4 views "
+                                               r"were given, numbered 0..3"):
+        cal.calibrate_checkerboard(images, square_mm=5.0, reference=99)
+    for bad in (1e300, 0.0, 1e-300):
+        with pytest.raises(CalibrationError, match="square size must be 0.001 to 1000 mm"):
+            cal.calibrate_checkerboard(images, square_mm=bad)
+    (tmp_path / "afile").write_text("")
+    from coast_vision.errors import OutputWriteError
+
+    with pytest.raises(OutputWriteError, match="cannot write .*afile is a file, not a folder"):
+        cal.save_calibration(tmp_path / "afile" / "camera.toml", calib)
+
+
+BOARD = Path(__file__).resolve().parents[1] / "sample_images" / "camera" / "checkerboard"
+
+
+def _calibrate(*args):
+    from click.testing import CliRunner
+
+    from coast_vision.cli.main import cli
+
+    return CliRunner().invoke(cli, ["calibrate", "checkerboard", str(BOARD), *map(str, args)])
+
+
+def test_cli_refuses_bad_options_before_the_work(tmp_path):
+    """An out-of-range --reference said 'has no detected board'; --square-mm 1e300 leaked a
+    RuntimeWarning and an OpenCV assertion; an unwritable or empty --out was a traceback after
+    the calibration. All are now refused with the reason, the --out ones before any work."""
+    out = tmp_path / "c.toml"
+    r = _calibrate("--square-mm", 5, "--reference", 99, "--out", out)
+    assert r.exit_code == 2 and "view 99 is out of range: 5 views were read, numbered 0..4" \
+        in r.output
+    r = _calibrate("--square-mm", "1e300", "--out", out)
+    assert r.exit_code == 2 and "--square-mm" in r.output and "RuntimeWarning" not in r.output
+    (tmp_path / "afile").write_text("")
+    r = _calibrate("--square-mm", 5, "--out", tmp_path / "afile" / "x.toml")
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
+    assert "afile is a file, not a folder" in r.output and "views read" not in r.output
+    r = _calibrate("--square-mm", 5, "--out", "")
+    assert r.exit_code == 2 and "an empty file name" in r.output
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_cli_writes_a_calibration_that_loads_back(tmp_path):
+    """The file `coast calibrate checkerboard --out` writes loads with load_calibration (the
+    sample board: 9x6 inner corners, 5 mm squares, 5 views)."""
+    out = tmp_path / "c.toml"
+    r = _calibrate("--square-mm", 5, "--out", out)
+    assert r.exit_code == 0, r.output
+    back = cal.load_calibration(out)
+    assert back.n_views == 5 and back.pattern == (9, 6) and back.square_mm == 5.0
+    assert back.rms_px < 0.2
+    assert back.mm_per_px == pytest.approx(0.130208, rel=0.005)  # truth.json mm_per_px_center
