@@ -25,7 +25,7 @@ import numpy as np
 
 from .errors import CalibrationError, OutputWriteError, SettingsError
 from .io import write_text_atomic
-from .settings import load_toml
+from .settings import did_you_mean, load_toml, unknown_names
 
 __all__ = [
     "SQUARE_MM_RANGE",
@@ -313,18 +313,42 @@ def save_calibration(path: str | Path, calib: CameraCalibration) -> None:
         raise OutputWriteError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
+# The tables and keys save_calibration writes, the only ones load_calibration reads.
+_CALIB_KEYS = {
+    "camera": ("image_size", "camera_matrix", "dist_coeffs", "mm_per_px", "mm_per_px_anisotropy",
+               "rms_px"),
+    "board": ("square_mm", "pattern", "n_views", "skipped"),
+}
+
+
 def load_calibration(path: str | Path) -> CameraCalibration:
     """Read a calibration written by :func:`save_calibration`.
 
     Raises
     ------
     CalibrationError
-        Missing file, invalid TOML, or missing / malformed keys (named in the message).
+        Missing or unreadable file, invalid TOML, a table or key that is not read (a misspelt
+        ``mm_per_pix`` was silently left out), or missing / malformed keys (named in the
+        message).
     """
     try:
         data = load_toml(path)
     except SettingsError as exc:
         raise CalibrationError(f"camera calibration {exc}") from exc
+    for name, value in data.items():
+        if not isinstance(value, dict) or name not in _CALIB_KEYS:
+            what = (f"unknown table [{name}]{did_you_mean(name, _CALIB_KEYS)}"
+                    if isinstance(value, dict) else f"the key {name} is outside any table")
+            raise CalibrationError(
+                f"{path}: {what}; a calibration has the tables [camera] and [board] (as "
+                "'coast calibrate checkerboard' writes them)"
+            )
+        bad = sorted(set(value) - set(_CALIB_KEYS[name]))
+        if bad:
+            raise CalibrationError(
+                f"{path}: unknown key(s) in [{name}]: {unknown_names(bad, _CALIB_KEYS[name])}; "
+                f"valid keys are: {', '.join(_CALIB_KEYS[name])}"
+            )
     cam = data.get("camera")
     board = data.get("board", {})
     if not isinstance(cam, dict):

@@ -91,6 +91,26 @@ def test_errors_name_the_problem(views, calib, tmp_path):
         cal.load_calibration(tmp_path / "missing.toml")
 
 
+def test_load_refuses_tables_and_keys_it_does_not_read(calib, tmp_path):
+    """A misspelt key (mm_per_pix) or table ([boardd]) was silently left out; a file that is not
+    UTF-8 text raised a UnicodeDecodeError. What save_calibration writes still loads."""
+    p = tmp_path / "camera.toml"
+    cal.save_calibration(p, calib)
+    good = p.read_text()
+    for old, new, said in (
+        ("rms_px =", "mm_per_pix = 0.5\nrms_px =",
+         r"unknown key\(s\) in \[camera\]: mm_per_pix \(did you mean 'mm_per_px'\?\)"),
+        ("[board]", "[boardd]", r"unknown table \[boardd\] \(did you mean 'board'\?\)"),
+        ("[camera]", "units = 'mm'\n[camera]", r"the key units is outside any table"),
+    ):
+        p.write_text(good.replace(old, new, 1))
+        with pytest.raises(CalibrationError, match=rf"camera.toml: {said}"):
+            cal.load_calibration(p)
+    p.write_bytes("# étalonnage\n".encode("latin-1") + good.encode())
+    with pytest.raises(CalibrationError, match=r"cannot read .*camera.toml: not UTF-8 text"):
+        cal.load_calibration(p)
+
+
 def test_reference_and_square_size_out_of_range_and_an_unwritable_file(views, calib, tmp_path):
     images = [v for v, _ in views[:4]]
     with pytest.raises(CalibrationError, match=r"reference view 99 is out of range: 4 views "
