@@ -270,6 +270,8 @@ def list_recipes() -> list[RecipeInfo]:
 def _resolve_recipe_file(recipe: str | os.PathLike) -> FsPath:
     p = FsPath(recipe)
     if p.suffix == ".toml" or os.sep in str(recipe) or "/" in str(recipe):
+        if p.is_dir():
+            raise SettingsError(f"recipe file {p} is a folder; give the recipe .toml file")
         if not p.is_file():
             raise SettingsError(f"recipe file {p} does not exist")
         return p

@@ -131,6 +131,8 @@ def test_load_settings_table_refuses_what_it_would_leave_unread(tmp_path):
     folder.mkdir()
     with pytest.raises(SettingsError, match=r"dir.toml is a folder, not a settings file"):
         load_settings_table(folder, "walls")
+    with pytest.raises(SettingsError, match=r"recipe file .*dir.toml is a folder"):
+        load_recipe(folder)  # (coast run dir.toml)
     f = tmp_path / "w.toml"
     f.write_bytes("# réglages\ncanny_low = 12.0\n".encode("latin-1"))
     for load in (lambda: load_settings_table(f, "walls"), lambda: load_recipe(f)):
