@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import math
+import os
 import warnings
 from collections.abc import Iterator
 
@@ -12,7 +14,11 @@ import click
 
 from coast_vision.cli._common import FiniteFloatRange, command_line_errors, echo_json, progress
 from coast_vision.errors import CoastError, NoWireFound
-from coast_vision.io import atomic_write
+
+#: The overlay's formats (matplotlib draws it, by suffix; none: PNG). Not
+#: ``_common.check_image_path``, which asks OpenCV: it passes .bmp, which matplotlib cannot
+#: write, and refuses .pdf and .svg, which it can
+OVERLAY_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".svg", ".pdf")
 
 CSV_COLUMNS = [
     "frame",
@@ -47,6 +53,51 @@ def _parse_roi(value: str | None):
     if w <= 0 or h <= 0:
         raise click.BadParameter(f"width and height must be > 0, got {value!r}", param_hint="--roi")
     return (x, y, w, h)
+
+
+def _check_overlay_path(ctx, param, value: str | None) -> str | None:
+    """``--overlay``: refused before any work when empty or when its suffix is not one the
+    overlay is drawn in (:data:`OVERLAY_SUFFIXES`)."""
+    if value is None:
+        return None
+    if not value.strip():
+        raise click.BadParameter("an empty file name; give e.g. overlay.png", ctx, param)
+    suffix = os.path.splitext(value)[1]
+    if suffix and suffix.lower() not in OVERLAY_SUFFIXES:
+        raise click.BadParameter(f"the overlay cannot be written as {suffix!r}; give a .png "
+                                 "(or .jpg, .tif, .webp, .svg, .pdf) name", ctx, param)
+    return value
+
+
+def _check_csv_path(ctx, param, value: str | None) -> str | None:
+    """``--csv``: an empty name is refused before any work (it named the current folder)."""
+    if value is not None and not value.strip():
+        raise click.BadParameter("an empty file name; give e.g. tip.csv", ctx, param)
+    return value
+
+
+def _overlay_bytes(image, measurement, suffix: str, **kwargs) -> bytes:
+    """The overlay drawn by :func:`coast_vision.plots.tip.plot_tip_overlay`, as the bytes of a
+    ``suffix`` file (drawn into a temporary folder, so that the command's files are then written
+    all or none)."""
+    import tempfile
+    from pathlib import Path
+
+    from coast_vision.plots.tip import plot_tip_overlay
+
+    with tempfile.TemporaryDirectory(prefix="coast-tip-") as tmp:
+        path = Path(tmp) / f"overlay{suffix or '.png'}"
+        plot_tip_overlay(image, measurement, path, **kwargs)
+        return path.read_bytes()
+
+
+def _csv_bytes(rows) -> bytes:
+    buf = io.StringIO()
+    wr = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    wr.writeheader()
+    for row in rows:
+        wr.writerow(_csv_row(row))
+    return buf.getvalue().encode("utf-8")
 
 
 def _frames(source: str, selection, mm_per_px, calib) -> Iterator:
@@ -156,6 +207,7 @@ def _csv_row(row) -> dict:
     "--overlay",
     type=click.Path(dir_okay=False),
     default=None,
+    callback=_check_overlay_path,
     help="Write an overlay PNG (with --csv: of the last frame measured).",
 )
 @click.option(
@@ -163,6 +215,7 @@ def _csv_row(row) -> dict:
     "csv_path",
     type=click.Path(dir_okay=False),
     default=None,
+    callback=_check_csv_path,
     help="Measure every frame; one CSV row per frame, failed frames kept with status=error.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")
@@ -187,11 +240,19 @@ def command(
     kappa_per_m, radius_mm, kappa_std_per_m, bend_angle_deg, junction_px, tip_px,
     tip_heading_deg, rms_px, n_points, tip_in_view (pixels (x, y), y down).
     """
+    from coast_vision.io import check_output_paths, write_outputs
     from coast_vision.tip import TipSettings, measure_tip_sequence
 
     if mm_per_px is not None and calibration is not None:
         raise click.UsageError("give either --mm-per-px or --calibration, not both")
     roi_t = _parse_roi(roi)
+    if (overlay is not None and csv_path is not None
+            and os.path.abspath(overlay) == os.path.abspath(csv_path)):
+        raise click.BadParameter(f"{overlay} is also the CSV; give another name",
+                                 param_hint="--overlay")
+    # before any work: where the files go (all are written, or none)
+    outputs = [p for p in (csv_path, overlay) if p is not None]
+    check_output_paths(outputs)
     calib = None
     if calibration is not None:
         from coast_vision.calibration import load_calibration
@@ -240,25 +301,24 @@ def command(
     if not rows:
         raise NoWireFound(f"{source}: no frames to measure")
 
+    files = []  # every file rendered first, then all written (or, on an error, none left)
+    if csv_path is not None:
+        files.append((csv_path, _csv_bytes(rows)))
     if overlay is not None and last.get("frame") is not None and rows[-1].measurement is not None:
-        from coast_vision.plots.tip import plot_tip_overlay
-
         fr = last["frame"]
-        plot_tip_overlay(
-            fr.image,
-            rows[-1].measurement,
-            overlay,
-            mm_per_px=fr.mm_per_px,
-            title=f"{source} frame {fr.index}",
-        )
+        files.append((overlay, _overlay_bytes(fr.image, rows[-1].measurement,
+                                              os.path.splitext(overlay)[1],
+                                              mm_per_px=fr.mm_per_px,
+                                              title=f"{source} frame {fr.index}")))
+    elif overlay is not None and csv_path is not None:
+        progress(f"warning: no overlay written: the last frame ({rows[-1].frame}) was not "
+                 "measured")
+    if files:
+        write_outputs(files)
+    if overlay is not None and any(f == overlay for f, _ in files):
         progress(f"overlay written to {overlay}")
 
     if csv_path is not None:
-        with atomic_write(csv_path, "w", newline="", encoding="utf-8") as fh:
-            wr = csv.DictWriter(fh, fieldnames=CSV_COLUMNS, lineterminator="\n")
-            wr.writeheader()
-            for row in rows:
-                wr.writerow(_csv_row(row))
         n_ok = sum(r.status == "ok" for r in rows)
         progress(f"{n_ok} of {len(rows)} frames measured; CSV written to {csv_path}")
         if as_json:

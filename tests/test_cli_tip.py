@@ -11,6 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from coast_vision.cli.main import cli
+from coast_vision.io import write_image_atomic
 from coast_vision.sample_images import sample_path
 from coast_vision.sim import camera
 
@@ -223,3 +224,45 @@ def test_csv_on_a_video_uses_its_frame_times(tmp_path):
     )
     err = [float(r["kappa_per_m"]) - t["kappa_per_m"] for r, t in zip(rows, truth, strict=True)]
     assert np.sqrt(np.mean(np.square(err))) <= 0.2  # through JPEG compression
+
+
+def test_outputs_that_cannot_be_written_are_refused_before_any_work(tmp_path):
+    png = str(sample_path("camera", "tip_k10_xb50.png"))
+    ramp = str(sample_path("camera", "ramp"))
+    blocked = tmp_path / "afile"  # a parent that is a file (as root, a read-only folder is not)
+    blocked.write_text("")
+    res = run(["tip", png, "--mm-per-px", "0.06", "--overlay", str(blocked / "x.png")])
+    assert res.exit_code == 1 and "afile is a file" in res.stderr
+    # --csv: refused before the first frame is measured (all results were lost after)
+    good = tmp_path / "ok.png"
+    res = run(["tip", ramp, "--mm-per-px", "0.1", "--csv", str(blocked / "x.csv"),
+               "--overlay", str(good)])
+    assert res.exit_code == 1 and "afile is a file" in res.stderr
+    assert "frame 0" not in res.stderr and not good.exists()
+    res = run(["tip", ramp, "--mm-per-px", "0.1", "--csv", str(tmp_path / "ok.csv"),
+               "--overlay", str(blocked / "x.png")])
+    assert res.exit_code == 1 and "frame 0" not in res.stderr
+    assert not (tmp_path / "ok.csv").exists()  # all the files, or none
+    # a format the overlay cannot be drawn in, an empty name, one file for both: usage errors
+    for args in (["--overlay", str(tmp_path / "x.xyz")], ["--overlay", str(tmp_path / "x.bmp")],
+                 ["--overlay", ""], ["--overlay", " "], ["--csv", ""],
+                 ["--csv", str(good), "--overlay", str(good)]):
+        res = run(["tip", png, "--mm-per-px", "0.06", *args])
+        assert res.exit_code == 2, (args, res.output)
+        assert "kappa" not in res.stdout and "frame 0" not in res.stderr
+    assert list(tmp_path.iterdir()) == [blocked]
+
+
+def test_overlay_as_pdf_and_csv_written_together(tmp_path):
+    folder = tmp_path / "seq"
+    for i, k in enumerate((5.0, 12.0)):
+        img, _ = camera.render(
+            kappa_per_m=k, x_b_mm=30.0, mm_per_px=0.1, seed=40 + i, width=640, height=480
+        )
+        write_image_atomic(folder / f"f{i}.png", img)
+    out, pdf = tmp_path / "seq.csv", tmp_path / "last.pdf"
+    res = run(["tip", str(folder), "--mm-per-px", "0.1", "--csv", str(out), "--overlay", str(pdf)])
+    assert res.exit_code == 0, res.output
+    assert len(list(csv.DictReader(out.open()))) == 2
+    assert pdf.read_bytes().startswith(b"%PDF")
+
