@@ -283,6 +283,8 @@ def command(
                     f"frame {row.frame}: kappa = {row.kappa_per_m:.3f} +/- "
                     f"{row.kappa_std_per_m:.3f} 1/m"
                 )
+                for note in row.measurement.warnings:
+                    progress(f"frame {row.frame}: warning: {note}")
             else:
                 progress(f"frame {row.frame}: error: {row.message}")
 
@@ -333,6 +335,8 @@ def command(
     if row.status != "ok":
         raise NoWireFound(f"{source} frame {row.frame}: {row.message}")
     m = row.measurement
+    for note in m.warnings:  # also in the JSON, as "warnings"
+        progress(f"warning: {note}")
     if as_json:
         echo_json(m.to_dict())
         return

@@ -187,6 +187,10 @@ class TipMeasurement:
     turn : str
         Screen turn along the travel direction: "left", "right" or "straight" (|kappa| below
         its uncertainty).
+    warnings : tuple of str
+        What the measurement did other than asked, in words (empty when nothing): a
+        ``bending_length_mm`` longer than the wire in view (the whole visible wire was fitted),
+        or one not used because the tip is out of view (the change point was).
     """
 
     kappa_per_m: float
@@ -203,6 +207,7 @@ class TipMeasurement:
     straight_length_mm: float = math.nan
     junction_source: str = "change-point"
     turn: str = "straight"
+    warnings: tuple[str, ...] = ()
     centreline_px: np.ndarray | None = field(default=None, repr=False, compare=False)
     bending_mask: np.ndarray | None = field(default=None, repr=False, compare=False)
     circle_px: tuple[float, float, float] | None = field(default=None, repr=False, compare=False)
@@ -224,6 +229,7 @@ class TipMeasurement:
             "straight_length_mm": self.straight_length_mm,
             "junction_source": self.junction_source,
             "turn": self.turn,
+            "warnings": list(self.warnings),
         }
 
 
@@ -841,8 +847,10 @@ def measure_tip(
         the bending part has fewer than ``settings.min_bending_points`` clean stations.
     """
     s = settings or TipSettings()
-    if bending_length_mm is not None and not bending_length_mm > 0:
-        raise NoWireFound(f"bending_length_mm must be > 0, got {bending_length_mm}")
+    if bending_length_mm is not None and not (
+        math.isfinite(bending_length_mm) and bending_length_mm > 0
+    ):
+        raise NoWireFound(f"bending_length_mm must be > 0 and finite, got {bending_length_mm}")
     cl = wire_centreline(image, mm_per_px=mm_per_px, roi=roi, settings=s)
     pts, sv = cl.points_px, cl.s_px
     w_px = s.wire_diameter_mm / mm_per_px
@@ -859,11 +867,26 @@ def measure_tip(
 
     min_bend = s.min_bending_points * st_px
     source = "change-point"
+    notes = []
     if bending_length_mm is not None and cl.tip_in_view:
         s0 = cl.tip_s_px - bending_length_mm / mm_per_px
         source = "bending-length"
         s0_std = 0.0
+        # the arc length of the visible wire runs from 0 (its base end) to the tip; a wire
+        # diameter of slack for where the ends are found
+        if s0 < -w_px:
+            notes.append(
+                f"the bending length {bending_length_mm:g} mm is longer than the wire in view "
+                f"({cl.tip_s_px * mm_per_px:.2f} mm from its base end to the tip): the whole "
+                "visible wire was fitted as the bending part; check the bending length (or the "
+                "pixel spacing)"
+            )
     else:
+        if bending_length_mm is not None:
+            notes.append(
+                f"the tip is out of view: the bending length {bending_length_mm:g} mm cannot be "
+                "measured back from it, so the junction was found as a change point in curvature"
+            )
         # the hinge on the inner part (smoothing bends the heading near both ends)
         inner = (sv > sv[0] + 2 * sig) & (sv < sv[-1] - 2 * sig)
         if inner.sum() < 10:
@@ -968,6 +991,7 @@ def measure_tip(
         straight_length_mm=float(max(0.0, s0 - sv[0]) * mm_per_px),
         junction_source=source,
         turn=turn,
+        warnings=tuple(notes),
         centreline_px=pts,
         bending_mask=bend,
         circle_px=(fit.center_x, fit.center_y, fit.radius),
@@ -979,7 +1003,11 @@ def measure_tip(
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class TipRow:
-    """One frame of :func:`measure_tip_sequence`: the measurement, or the error it raised."""
+    """One frame of :func:`measure_tip_sequence`: the measurement, or the error it raised.
+
+    ``message`` is the error (status "error"), or the measurement's warnings joined by "; "
+    (status "ok"; empty when it has none).
+    """
 
     frame: int
     t_s: float
@@ -1066,7 +1094,7 @@ def measure_tip_sequence(
                 roi=roi,
                 settings=settings,
             )
-            row = TipRow(index, t_s, "ok", "", m)
+            row = TipRow(index, t_s, "ok", "; ".join(m.warnings), m)
         except CoastError as exc:
             row = TipRow(index, t_s, "error", str(exc), None)
         rows.append(row)

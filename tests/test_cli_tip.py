@@ -266,3 +266,26 @@ def test_overlay_as_pdf_and_csv_written_together(tmp_path):
     assert len(list(csv.DictReader(out.open()))) == 2
     assert pdf.read_bytes().startswith(b"%PDF")
 
+
+def test_a_bending_length_longer_than_the_wire_in_view_is_said(tmp_path):
+    png = str(sample_path("camera", "tip_k10_xb50.png"))  # X_b 50 mm of about 65 mm in view
+    res = run(["tip", png, "--mm-per-px", "0.06", "--bending-length", "50", "--json"])
+    assert res.exit_code == 0 and json.loads(res.stdout)["warnings"] == []
+    assert "warning" not in res.stderr
+    res = run(["tip", png, "--mm-per-px", "0.06", "--bending-length", "1e9", "--json"])
+    assert res.exit_code == 0, res.output
+    (note,) = json.loads(res.stdout)["warnings"]
+    assert "longer than the wire in view" in note and "1e+09 mm" in note
+    assert f"warning: {note}" in res.stderr
+    res = run(["tip", png, "--mm-per-px", "0.06", "--bending-length", "1e9"])
+    assert res.exit_code == 0 and "longer than the wire in view" in res.stderr
+    # with --csv: on the frame's progress line and in its message column
+    out = tmp_path / "one.csv"
+    res = run(["tip", png, "--mm-per-px", "0.06", "--bending-length", "1e9", "--csv", str(out)])
+    assert res.exit_code == 0, res.output
+    (row,) = csv.DictReader(out.open())
+    assert row["status"] == "ok" and "longer than the wire in view" in row["message"]
+    assert "frame 0: warning: the bending length" in res.stderr
+    for bad in ("0", "-5", "nan", "inf"):
+        res = run(["tip", png, "--mm-per-px", "0.06", "--bending-length", bad])
+        assert res.exit_code == 2 and "--bending-length" in res.stderr

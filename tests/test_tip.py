@@ -145,9 +145,9 @@ def test_tip_leaving_the_frame():
     img, truth = camera.render(
         kappa_per_m=8.0, x_b_mm=75.0, mm_per_px=0.03, seed=25, start_px=(100.0, 700.0)
     )
-    assert (
-        measure_tip(img, mm_per_px=0.03, bending_length_mm=75.0).junction_source == "change-point"
-    )
+    mx = measure_tip(img, mm_per_px=0.03, bending_length_mm=75.0)
+    assert mx.junction_source == "change-point"
+    assert m.warnings == () and "the tip is out of view" in mx.warnings[0]
     x, y = m.tip_px
     # the last fitted point: within the end trim (1.5 diameters) plus a diameter of the border
     assert min(x, y, 1439 - x, 1079 - y) < 3 * 0.48 / 0.03
@@ -189,13 +189,20 @@ def test_no_wire_and_too_short_wire_raise_with_a_message():
         measure_tip(img, mm_per_px=0.0)
 
 
-def test_bending_length_longer_than_the_wire_is_an_error():
+def test_bending_length_longer_than_the_wire_is_said_and_a_bad_one_an_error():
     img, _ = camera.render(kappa_per_m=10.0, x_b_mm=20.0, mm_per_px=0.06, seed=28)
+    assert measure_tip(img, mm_per_px=0.06, bending_length_mm=20.0).warnings == ()
     m = measure_tip(img, mm_per_px=0.06, bending_length_mm=500.0)
-    # the junction is before the visible base: the whole visible wire is fitted
+    # the junction is before the visible base: the whole visible wire is fitted, and said so
     assert m.junction_source == "bending-length"
-    with pytest.raises(NoWireFound, match="bending_length_mm must be > 0"):
-        measure_tip(img, mm_per_px=0.06, bending_length_mm=-1.0)
+    (note,) = m.warnings
+    assert "500 mm is longer than the wire in view" in note
+    assert m.to_dict()["warnings"] == [note]
+    (row,) = measure_tip_sequence([img], mm_per_px=0.06, bending_length_mm=500.0)
+    assert row.status == "ok" and row.message == note
+    for bad in (-1.0, 0.0, math.inf, math.nan):
+        with pytest.raises(NoWireFound, match="bending_length_mm must be > 0 and finite"):
+            measure_tip(img, mm_per_px=0.06, bending_length_mm=bad)
 
 
 def test_sequence_keeps_failed_frames_as_rows():
