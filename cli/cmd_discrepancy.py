@@ -18,6 +18,14 @@ def _names(value: str | None, what: str) -> tuple[str, ...] | None:
     return out
 
 
+def _check_report_dir(ctx, param, value: str | None) -> str | None:
+    """``--report``: an empty name is refused before any work (it wrote into the current
+    folder)."""
+    if value is not None and not value.strip():
+        raise click.BadParameter("an empty folder name; give e.g. report", ctx, param)
+    return value
+
+
 @click.command("discrepancy")
 @click.argument("data", required=False, type=click.Path(dir_okay=False))
 @click.option(
@@ -38,6 +46,7 @@ def _names(value: str | None, what: str) -> tuple[str, ...] | None:
     "report_dir",
     type=click.Path(file_okay=False),
     default=None,
+    callback=_check_report_dir,
     help="Write report.json, report.md, groups.csv, residuals.csv and figures to this folder.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")
@@ -105,6 +114,12 @@ def command(
         raise click.UsageError("--frames needs --log COMMANDS.csv (frame, x_t_mm, x_b_mm, x_d_mm)")
     if data is not None and log_path is not None:
         raise click.UsageError("--log goes with --frames, not with DATA.csv")
+    if report_dir is not None:  # before any work: where the report's files go
+        from pathlib import Path
+
+        from coast_vision.io import check_output_paths
+
+        check_output_paths([Path(report_dir) / name for name in D.REPORT_FILES])
     cand = _names(candidates, "effect names")
     settings = D.DiscrepancySettings(candidates=cand or ())
     free_keys = _names(free, "base keys")

@@ -54,7 +54,6 @@ from scipy import optimize, stats
 from . import model as _model
 from .effects import EFFECTS, Effect, EffectModel, OperatingPoints, direction_sign, get_effect
 from .errors import DataError, ParamsError
-from .io import write_json_atomic, write_text_atomic
 from .model import ModelParams
 
 __all__ = [
@@ -1488,32 +1487,51 @@ def report_markdown(rep: DiscrepancyReport) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The files :func:`write_report` writes into its folder, in order
+REPORT_FILES = ("report.json", "report.md", "groups.csv", "residuals.csv", "residuals.png",
+                "model_vs_data.png", "rmse_steps.png")
+
+
 def write_report(rep: DiscrepancyReport, folder: str | Path) -> list[Path]:
     """Write ``report.json``, ``report.md``, ``groups.csv``, ``residuals.csv`` and three figures
-    (``residuals.png``, ``model_vs_data.png``, ``rmse_steps.png``).
+    (``residuals.png``, ``model_vs_data.png``, ``rmse_steps.png``), all or none.
+
+    Parameters
+    ----------
+    rep : DiscrepancyReport
+        From :func:`diagnose`.
+    folder : path-like
+        Where they go (:data:`REPORT_FILES`); created if missing.
 
     Returns
     -------
     list of Path
-        The files written (all atomically).
+        The files written.
+
+    Raises
+    ------
+    OutputWriteError
+        A file that could not be written, and why; none of the set is left (nor the folder,
+        when this call made it).
     """
+    import json
+    import tempfile
+
+    from .io import write_outputs
     from .plots.discrepancy import plot_model_vs_data, plot_residuals, plot_rmse_steps
 
     out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-    write_json_atomic(out / "report.json", rep.to_dict())
-    files.append(out / "report.json")
-    write_text_atomic(out / "report.md", report_markdown(rep))
-    files.append(out / "report.md")
+    texts = {
+        "report.json": json.dumps(rep.to_dict(), indent=2, sort_keys=False) + "\n",
+        "report.md": report_markdown(rep),
+    }
     cols = [s.replace(" ", "_").replace("+", "plus_") for s in rep.stage_names]
     lines = ["x_d_mm,x_b_mm,n," + ",".join(f"rmse_{c}_per_m" for c in cols)]
     for g in rep.groups:
         lines.append(
             f"{g.x_d_mm:g},{g.x_b_mm:g},{g.n}," + ",".join(f"{v:.6g}" for v in g.rmse_per_m)
         )
-    write_text_atomic(out / "groups.csv", "\n".join(lines) + "\n")
-    files.append(out / "groups.csv")
+    texts["groups.csv"] = "\n".join(lines) + "\n"
     lines = ["x_t_mm,x_b_mm,x_d_mm,direction,kappa_per_m,kappa_before_per_m,kappa_after_per_m"]
     for row in zip(
         rep.x_t_mm,
@@ -1526,10 +1544,23 @@ def write_report(rep: DiscrepancyReport, folder: str | Path) -> list[Path]:
         strict=True,
     ):
         lines.append(",".join(f"{v:.6g}" for v in row))
-    write_text_atomic(out / "residuals.csv", "\n".join(lines) + "\n")
-    files.append(out / "residuals.csv")
-    plot_residuals(rep, out / "residuals.png")
-    plot_model_vs_data(rep, out / "model_vs_data.png")
-    plot_rmse_steps(rep, out / "rmse_steps.png")
-    files += [out / "residuals.png", out / "model_vs_data.png", out / "rmse_steps.png"]
-    return files
+    texts["residuals.csv"] = "\n".join(lines) + "\n"
+    data = {name: text.encode("utf-8") for name, text in texts.items()}
+    # the figures drawn into a temporary folder first, then every file written together
+    with tempfile.TemporaryDirectory(prefix="coast-report-") as tmp:
+        for name, plot in (("residuals.png", plot_residuals),
+                           ("model_vs_data.png", plot_model_vs_data),
+                           ("rmse_steps.png", plot_rmse_steps)):
+            plot(rep, Path(tmp) / name)
+            data[name] = (Path(tmp) / name).read_bytes()
+    made = [a for a in (out, *out.parents) if not a.exists()]
+    try:
+        write_outputs([(out / name, data[name]) for name in REPORT_FILES])
+    except Exception:
+        for a in made:  # the folders this call made, innermost first, if left empty
+            try:
+                a.rmdir()
+            except OSError:
+                break
+        raise
+    return [out / name for name in REPORT_FILES]

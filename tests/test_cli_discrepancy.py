@@ -141,3 +141,33 @@ def test_frames_and_command_log(tmp_path):
     mu = out["steps"][0]["params"]["spool_friction.mu_spool"]["value"]
     assert mu == pytest.approx(0.35, abs=0.04)
     assert np.isfinite(out["rmse_after_per_m"])
+
+
+@pytest.fixture(scope="module")
+def eq4_csv(tmp_path_factory):
+    path = tmp_path_factory.mktemp("disc_eq4") / "data.csv"
+    write_measurements(path, simulate(None, base="seed-eq4", noise_per_m=0.3, seed=7).measurements)
+    return path
+
+
+def test_a_report_folder_that_cannot_be_written_is_refused_before_any_work(
+    eq4_csv, tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    afile = tmp_path / "afile"  # a parent that is a file (as root, a read-only folder is not)
+    afile.write_text("")
+    r = CliRunner()
+    res = r.invoke(cli, ["discrepancy", str(eq4_csv), "--report", str(afile / "r")])
+    assert res.exit_code == 1 and "afile is a file" in res.stderr, res.output
+    assert "diagnosing" not in res.stderr and "Traceback" not in res.output
+    res = r.invoke(cli, ["discrepancy", str(eq4_csv), "--report", str(afile)])
+    assert res.exit_code == 2
+    (tmp_path / "inway" / "report.md").mkdir(parents=True)
+    res = r.invoke(cli, ["discrepancy", str(eq4_csv), "--report", str(tmp_path / "inway")])
+    assert res.exit_code == 1 and "report.md: a folder of that name is in the way" in res.stderr
+    assert "diagnosing" not in res.stderr
+    res = r.invoke(cli, ["discrepancy", str(eq4_csv), "--report", ""])  # wrote into "."
+    assert res.exit_code == 2 and "empty folder name" in res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "inway"]
+    assert list((tmp_path / "inway").iterdir()) == [tmp_path / "inway" / "report.md"]
+

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from coast_vision import discrepancy as D
-from coast_vision.errors import DataError, ParamsError
+from coast_vision.errors import DataError, OutputWriteError, ParamsError
 from coast_vision.measurements import Measurements
 from coast_vision.sim.plant import PlantDesign, plant_params, simulate
 
@@ -187,6 +187,22 @@ def test_bad_inputs():
         D.diagnose(pd.measurements, base="seed-eq7")
     with pytest.raises(ParamsError, match="known effects"):
         D.DiscrepancySettings(candidates=("nonsense",))
+
+
+
+def test_report_is_written_all_or_none(tmp_path):
+    pd = simulate(None, base="seed-eq4", noise_per_m=0.3, seed=7)
+    rep = D.diagnose(pd.measurements, base="seed-eq4",
+                     settings=D.DiscrepancySettings(candidates=("tendon_slack",)))
+    out = tmp_path / "rep"
+    (out / "rmse_steps.png").mkdir(parents=True)  # the last file cannot be written
+    with pytest.raises(OutputWriteError, match="rmse_steps.png"):
+        D.write_report(rep, out)
+    assert [p.name for p in out.iterdir()] == ["rmse_steps.png"]
+    (out / "rmse_steps.png").rmdir()
+    files = D.write_report(rep, tmp_path / "new" / "rep")
+    assert [f.name for f in files] == list(D.REPORT_FILES)
+    assert json.loads(files[0].read_text())["base"] == rep.base
 
 
 def test_without_direction_hysteresis_is_not_tested():
