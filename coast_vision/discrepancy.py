@@ -1299,18 +1299,26 @@ def read_command_log(path: str | Path) -> dict[str, np.ndarray]:
     Raises
     ------
     DataError
-        Missing file or columns, or rows that do not parse (listed).
+        Missing or unreadable file (not UTF-8 text), missing columns, rows that do not parse,
+        or frame indices that are not whole numbers (the rows listed).
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise DataError(f"{p}: no such command log") from None
-    rows = list(
-        csv.DictReader(
-            line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")
-        )
-    )
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataError(f"{p}: cannot read ({exc}); expected a command log CSV") from None
+    kept = [
+        (n, line)
+        for n, line in enumerate(text.splitlines(), start=1)
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
+    reader = csv.DictReader(line for _, line in kept)
+    rows, line_no = [], []  # each row's line in the file (comments and blank lines counted)
+    for row in reader:
+        rows.append(row)
+        line_no.append(kept[reader.line_num - 1][0])
     need = ("frame", "x_t_mm", "x_b_mm", "x_d_mm")
     if not rows:
         raise DataError(f"{p}: empty command log; expected columns {', '.join(need)}")
@@ -1324,18 +1332,28 @@ def read_command_log(path: str | Path) -> dict[str, np.ndarray]:
     opt = [c for c in ("direction", "trial") if c in rows[0]]
     for c in opt:
         out[c] = []
-    bad = []
-    for i, row in enumerate(rows, start=2):
+    bad, fractional = [], []
+    for i, row in zip(line_no, rows, strict=True):
         try:
-            out["frame"].append(int(float(row["frame"])))
+            frame = float(row["frame"])
             for c in need[1:]:
                 out[c].append(float(row[c]))
             for c in opt:
                 out[c].append(str(row[c]).strip())
         except (TypeError, ValueError):
             bad.append(i)
+            continue
+        if not (math.isfinite(frame) and frame == int(frame)):
+            fractional.append(f"{i} (frame {row['frame'].strip()})")
+            continue
+        out["frame"].append(int(frame))
     if bad:
-        raise DataError(f"{p}: rows {', '.join(map(str, bad[:10]))} do not parse as numbers")
+        raise DataError(f"{p}: lines {', '.join(map(str, bad[:10]))} do not parse as numbers")
+    if fractional:
+        raise DataError(
+            f"{p}: frame indices must be whole numbers; line(s) {', '.join(fractional[:10])} "
+            "are not"
+        )
     return {
         k: np.asarray(v) if k in ("frame", "direction", "trial") else np.asarray(v, float)
         for k, v in out.items()

@@ -171,3 +171,19 @@ def test_a_report_folder_that_cannot_be_written_is_refused_before_any_work(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "inway"]
     assert list((tmp_path / "inway").iterdir()) == [tmp_path / "inway" / "report.md"]
 
+
+def test_a_bad_command_log_is_refused_before_the_frames_are_measured(tmp_path):
+    from coast_vision.sample_images import sample_path
+
+    ramp = str(sample_path("camera", "ramp"))
+    log = tmp_path / "log.csv"
+    log.write_text("frame,x_t_mm,x_b_mm,x_d_mm\n0,0.1,40,200\n0.5,0.2,40,200\n")
+    r = CliRunner()
+    res = r.invoke(cli, ["discrepancy", "--frames", ramp, "--mm-per-px", "0.1", "--log", str(log)])
+    assert res.exit_code == 1, res.output
+    assert "whole numbers" in res.stderr and "3 (frame 0.5)" in res.stderr
+    assert "measuring" not in res.stderr
+    dcm = str(sample_path("carm", "dicom_path.dcm"))
+    res = r.invoke(cli, ["discrepancy", "--frames", ramp, "--mm-per-px", "0.06", "--log", dcm])
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert "dicom_path.dcm: cannot read ('utf-8' codec" in res.stderr

@@ -189,6 +189,20 @@ def test_bad_inputs():
         D.DiscrepancySettings(candidates=("nonsense",))
 
 
+def test_command_log_refuses_fractional_frames_and_binary_files(tmp_path):
+    log = tmp_path / "log.csv"
+    log.write_text("\ufeff# commands\nframe,x_t_mm,x_b_mm,x_d_mm\n0,1,40,200\n\n"
+                   "1.0,2,40,200\n2.5,3,40,200\n", encoding="utf-8")
+    with pytest.raises(DataError, match=r"whole numbers; line\(s\) 6 \(frame 2\.5\)"):
+        D.read_command_log(log)  # the file's line, comments and the blank line counted
+    log.write_text("frame,x_t_mm,x_b_mm,x_d_mm\n0,1,40,200\n1.0,2,40,200\n", encoding="utf-8-sig")
+    got = D.read_command_log(log)  # a byte-order mark, and 1.0 is a whole number
+    assert got["frame"].tolist() == [0, 1] and got["x_t_mm"].tolist() == [1.0, 2.0]
+    dcm = tmp_path / "frame.dcm"
+    dcm.write_bytes(b"\x00" * 128 + b"DICM\x02\x00\xd0\xff\xfe")
+    with pytest.raises(DataError, match=r"frame\.dcm: cannot read \('utf-8' codec"):
+        D.read_command_log(dcm)
+
 
 def test_report_is_written_all_or_none(tmp_path):
     pd = simulate(None, base="seed-eq4", noise_per_m=0.3, seed=7)
