@@ -87,6 +87,7 @@ heading there.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import hashlib
@@ -259,8 +260,8 @@ class Path:
         """The seed's path: a straight of ``a_mm`` then an arc of radius ``delta_mm`` turning
         ``theta_deg`` to ``turn``. The path ends where the arc ends."""
         segs: list[Segment] = []
-        if a_mm < 0:
-            raise PlanError(f"a (straight length) must be >= 0 mm, got {a_mm}")
+        if not (math.isfinite(a_mm) and a_mm >= 0):  # a NaN once dropped the straight
+            raise PlanError(f"a (straight length) must be a finite number >= 0 mm, got {a_mm}")
         if a_mm > 0:
             segs.append(Straight(float(a_mm)))
         segs.append(Arc(float(delta_mm), float(theta_deg), str(turn)))
@@ -283,7 +284,8 @@ class Path:
         Raises
         ------
         SettingsError
-            Unknown keys, a missing key, or a segment of unknown type.
+            Unknown keys, a missing key, a value that is not a finite number (a text, NaN,
+            inf; the message names the key), or a segment of unknown type.
         PlanError
             A segment with impossible geometry (radius <= 0, ...).
         """
@@ -299,9 +301,9 @@ class Path:
                     "[[segment]] tables or a_mm, delta_mm, theta_deg and turn"
                 )
             return cls.from_params(
-                float(data["a_mm"]),
-                float(data["delta_mm"]),
-                float(data["theta_deg"]),
+                _number(data, "a_mm", where),
+                _number(data, "delta_mm", where),
+                _number(data, "theta_deg", where),
                 str(data["turn"]),
                 source=where,
             )
@@ -313,17 +315,19 @@ class Path:
                 raise SettingsError(f"{where}: segment {i} must be a table, got {item!r}")
             kind = item.get("type")
             keys = set(item) - {"type"}
+            at = f"{where}: segment {i} ({kind})"
             try:
                 if kind == "straight":
                     allowed = {"length_mm"}
-                    _check_keys(keys, allowed, f"{where}: segment {i} (straight)")
-                    segs.append(Straight(float(item["length_mm"])))
+                    _check_keys(keys, allowed, at)
+                    segs.append(Straight(_number(item, "length_mm", at)))
                 elif kind == "arc":
                     allowed = {"radius_mm", "angle_deg", "turn", "length_mm"}
-                    _check_keys(keys, allowed, f"{where}: segment {i} (arc)")
-                    arc = Arc(float(item["radius_mm"]), float(item["angle_deg"]), str(item["turn"]))
+                    _check_keys(keys, allowed, at)
+                    arc = Arc(_number(item, "radius_mm", at), _number(item, "angle_deg", at),
+                              str(item["turn"]))
                     if "length_mm" in item and not math.isclose(
-                        float(item["length_mm"]), arc.length_mm, rel_tol=1e-6, abs_tol=1e-6
+                        _number(item, "length_mm", at), arc.length_mm, rel_tol=1e-6, abs_tol=1e-6
                     ):
                         raise SettingsError(
                             f"{where}: segment {i} (arc) has length_mm = {item['length_mm']} but "
@@ -432,6 +436,29 @@ class Path:
         return out
 
 
+def _number(data: Mapping[str, Any], key: str, where: str) -> float:
+    """``data[key]`` as a finite float (a number, or a text that reads as one, as before).
+
+    Raises
+    ------
+    KeyError
+        ``key`` is missing.
+    SettingsError
+        A text that is not a number, a bool, a list, or NaN / inf, naming ``key`` and ``where``
+        (a NaN straight length was planned as no straight; ``"forty"`` was a traceback).
+    """
+    value = data[key]
+    v = math.nan
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        v = float(value)
+    elif isinstance(value, str):
+        with contextlib.suppress(ValueError):
+            v = float(value)
+    if not math.isfinite(v):
+        raise SettingsError(f"{where}: {key} must be a finite number, got {value!r}")
+    return v
+
+
 def _check_keys(keys: set, allowed: set, where: str) -> None:
     unknown = sorted(keys - allowed)
     if unknown:
@@ -447,18 +474,26 @@ def load_path(file: str | os.PathLike) -> Path:
     Raises
     ------
     SettingsError
-        Missing or unreadable file, bad syntax, unknown keys.
+        Missing or unreadable file, not UTF-8 text (a frame given as a path file), bad syntax,
+        unknown keys, a value that is not a finite number.
     """
     p = FsPath(file)
-    if p.suffix.lower() == ".json":
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError as exc:
-            raise SettingsError(f"{p}: no such path file") from exc
-        except json.JSONDecodeError as exc:
-            raise SettingsError(f"{p}: not valid JSON ({exc})") from exc
-    else:
-        data = load_toml(p)
+    try:
+        if p.suffix.lower() == ".json":
+            try:
+                data = json.loads(p.read_text(encoding="utf-8"))
+            except FileNotFoundError as exc:
+                raise SettingsError(f"{p}: no such path file") from exc
+            except json.JSONDecodeError as exc:
+                raise SettingsError(f"{p}: not valid JSON ({exc})") from exc
+        else:
+            data = load_toml(p)
+    except UnicodeDecodeError as exc:
+        raise SettingsError(
+            f"{p}: not a text file (UTF-8); a path file is .toml with [[segment]] tables or "
+            ".json (for a frame, use --from-image)") from exc
+    except OSError as exc:
+        raise SettingsError(f"{p}: cannot read the path file ({exc.strerror or exc})") from exc
     return Path.from_mapping(data, where=str(p))
 
 

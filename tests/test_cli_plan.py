@@ -448,3 +448,24 @@ def test_run_says_the_files_a_folder_skips_as_warnings(tmp_path):
     lines = [ln for ln in r.stderr.splitlines() if "notes.txt" in ln]
     assert len(lines) == 1 and lines[0].startswith("warning: "), r.stderr
     assert "Warning:" not in r.stderr and "pipeline.py" not in r.stderr
+
+
+@pytest.mark.parametrize("name, text, says", [
+    ("nan.json", '{"a_mm": NaN, "delta_mm": 100, "theta_deg": 30, "turn": "left"}',
+     "nan.json: a_mm must be a finite number, got nan"),
+    ("forty.json", '{"a_mm": "forty", "delta_mm": 100, "theta_deg": 30, "turn": "left"}',
+     "forty.json: a_mm must be a finite number, got 'forty'"),
+    ("frame.dcm", b"\x00" * 128 + b"DICM\x02\x00\x00\x00UL\x04\x00\xc8\x00\x00\x00\xff\xfe",
+     "frame.dcm: not a text file (UTF-8)"),
+])
+def test_plan_refuses_a_bad_path_file_with_exit_1_and_writes_nothing(tmp_path, monkeypatch, name,
+                                                                     text, says):
+    """A NaN a_mm planned the arc alone (exit 0); a text number and a frame given as --path
+    were tracebacks."""
+    monkeypatch.chdir(tmp_path)
+    f = tmp_path / name
+    f.write_bytes(text if isinstance(text, bytes) else text.encode())
+    r = runs("plan", "--path", name, "--out", "p/o.csv")
+    assert r.exit_code == 1, r.output
+    assert r.stderr.startswith(f"error: {says}") and "Traceback" not in r.output
+    assert not (tmp_path / "p").exists()

@@ -146,6 +146,72 @@ def test_path_file_errors(tmp_path):
         load_path(bad)
 
 
+@pytest.mark.parametrize("form", ["json", "toml"])
+@pytest.mark.parametrize("key", ["a_mm", "delta_mm", "theta_deg"])
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_path_file_non_finite_values_are_refused(tmp_path, form, key, value):
+    """A NaN a_mm planned the arc alone (the straight silently dropped); every non-finite
+    number in a path file is refused, naming the key and the file."""
+    d = dict(SEED)
+    if form == "json":
+        f = tmp_path / "p.json"
+        d[key] = float(value)
+        f.write_text(json.dumps(d))  # NaN / Infinity, as Python's json writes them
+    else:
+        f = tmp_path / "p.toml"
+        f.write_text("".join(f"{k} = {value if k == key else json.dumps(v)}\n"
+                             for k, v in d.items()))
+    with pytest.raises(SettingsError, match=rf"{re.escape(str(f))}: {key} must be a finite "
+                                            rf"number, got {value}$"):
+        load_path(f)
+
+
+@pytest.mark.parametrize("seg, key", [
+    ('type = "straight"\nlength_mm = nan', "length_mm"),
+    ('type = "straight"\nlength_mm = inf', "length_mm"),
+    ('type = "arc"\nradius_mm = inf\nangle_deg = 30\nturn = "left"', "radius_mm"),
+    ('type = "arc"\nradius_mm = 80\nangle_deg = nan\nturn = "left"', "angle_deg"),
+    ('type = "arc"\nradius_mm = 80\nangle_deg = 30\nturn = "left"\nlength_mm = nan',
+     "length_mm"),
+])
+def test_path_file_segments_refuse_non_finite_values(tmp_path, seg, key):
+    f = tmp_path / "p.toml"
+    f.write_text('[[segment]]\ntype = "straight"\nlength_mm = 10\n[[segment]]\n' + seg + "\n")
+    with pytest.raises(SettingsError, match=rf"segment 2 \(\w+\): {key} must be a finite number"):
+        load_path(f)
+
+
+def test_a_nan_straight_is_refused_not_dropped():
+    with pytest.raises(PlanError, match="a .straight length. must be a finite number >= 0 mm"):
+        Path.from_params(float("nan"), 100, 30, "left")
+
+
+@pytest.mark.parametrize("value, says", [
+    ("forty", "'forty'"), ("true", "True"), ("[1]", r"\[1\]"), ("null", "None")])
+def test_path_file_text_or_other_non_numbers_are_refused(tmp_path, value, says):
+    """A text number crashed with a ValueError; now it is refused naming key and file."""
+    f = tmp_path / "p.json"
+    f.write_text('{"a_mm": ' + (json.dumps(value) if value == "forty" else value)
+                 + ', "delta_mm": 100, "theta_deg": 30, "turn": "left"}')
+    with pytest.raises(SettingsError, match=rf"p\.json: a_mm must be a finite number, got {says}"):
+        load_path(f)
+    f.write_text('{"segments": [{"type": "straight", "length_mm": "forty"}]}')
+    with pytest.raises(SettingsError, match=r"segment 1 \(straight\): length_mm must be a finite "
+                                            r"number, got 'forty'"):
+        load_path(f)
+    f.write_text('{"a_mm": " 40 ", "delta_mm": 100, "theta_deg": 30, "turn": "left"}')
+    assert load_path(f).length_mm == pytest.approx(40 + 100 * math.radians(30))  # as before
+
+
+@pytest.mark.parametrize("name", ["frame.dcm", "p.json", "p.toml"])
+def test_path_file_that_is_not_text_is_refused(tmp_path, name):
+    f = tmp_path / name
+    f.write_bytes(b"\x00\x9e\xffDICM" + bytes(np.random.default_rng(3).integers(0, 256, 200,
+                                                                               dtype=np.uint8)))
+    with pytest.raises(SettingsError, match=rf"{name}: not a text file .UTF-8.; a path file is"):
+        load_path(f)
+
+
 def test_path_to_pixels_y_down():
     # travelling right on screen, a left turn goes up on screen (smaller y)
     p = Path.from_params(10, 50, 90, "left")
