@@ -1000,6 +1000,8 @@ def plan_ftl(
             xd += L - grow
         xt = float(stroke(k, xb, xd))
 
+    _check_x_d_travel(moves, xd, mech.limits["x_d"], settings.x_d_start_mm, path.length_mm)
+
     # ---- timing, with re-timing of moves that break a limit ------------------------------------
     for _attempt in range(12):
         rows = _time_moves(moves, mech, settings)
@@ -1253,6 +1255,44 @@ def _limit_violations(rows, mech, rate) -> set[int]:
         for kk in np.nonzero(acc > tol_a)[0]:
             bad.add(int(move_idx[kk]))
     return bad
+
+
+def _check_x_d_travel(moves: list[_Move], x_d_end: float, lim: Any, x_d_start: float,
+                      length_mm: float) -> None:
+    """Refuse, before any row is made, moves that take X_d above its max (a path longer than the
+    wire the mechanism can dispense): the rows of a kilometre of path do not fit in memory (30
+    GiB for a = 1e9 mm). X_d never decreases along a plan, so ``x_d_end`` is its largest value.
+
+    Raises
+    ------
+    PlanError
+        As :func:`_check_ranges` says it, with the path arc length, segment and phase where X_d
+        first passes its max and by how much at the path's end.
+    """
+    over = lim.max_mm + 1e-9
+    if x_d_end <= over:
+        return
+    m = next((m for m in moves if m.func(np.array([m.length]))[2][0] > over), moves[-1])
+    if m.s_func is None or x_d_start > over:  # s = X_d - x_d_start
+        s_first = max(lim.max_mm - x_d_start, 0.0)
+    else:  # 'track_free': X_d follows the chord; bisect the move for where it passes
+        lo, hi = 0.0, m.length
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if m.func(np.array([mid]))[2][0] > over else (mid, hi)
+        s_first = float(m.s_func(np.array([hi]))[0])
+    raise PlanError(
+        f"x_d would go above its max {lim.max_mm:g} mm: first at path arc length {s_first:.1f} mm "
+        f"(segment {m.segment}, phase {m.phase}), by up to {_mm(x_d_end - lim.max_mm, 3)} mm (at "
+        f"the path's end, arc length {_mm(length_mm, 1)} mm); the path is longer than the wire the "
+        "mechanism can dispense; shorten it or lower x_d_start_mm. The plan is not clipped."
+    )
+
+
+def _mm(value: float, decimals: int) -> str:
+    """``value`` with ``decimals`` decimals, or in 4 significant digits past 1e12 (a path of
+    1e300 mm printed 300 digits)."""
+    return f"{value:.{decimals}f}" if abs(value) < 1e12 else f"{value:.4g}"
 
 
 def _check_ranges(t, vals, phase, s_rows, mech) -> None:

@@ -469,3 +469,27 @@ def test_plan_refuses_a_bad_path_file_with_exit_1_and_writes_nothing(tmp_path, m
     assert r.exit_code == 1, r.output
     assert r.stderr.startswith(f"error: {says}") and "Traceback" not in r.output
     assert not (tmp_path / "p").exists()
+
+
+@pytest.mark.parametrize("path_args", [
+    ["--a", "1e9", "--delta", "100", "--theta", "10"],
+    ["--a", "1e12", "--delta", "100", "--theta", "10"],
+    ["--a", "40", "--delta", "1e10", "--theta", "10"],
+])
+def test_plan_of_a_path_longer_than_the_wire_exits_1_without_making_rows(tmp_path, monkeypatch,
+                                                                         path_args):
+    """--a 1e9 ran out of memory making its rows (numpy's ArrayMemoryError, 30 GiB); now the
+    x_d travel is checked first, as --a 5000 was after the rows."""
+    monkeypatch.chdir(tmp_path)
+
+    def no_rows(*a, **k):
+        raise AssertionError("rows were sampled")
+
+    monkeypatch.setattr("coast_vision.planner._time_moves", no_rows)
+    r = runs("plan", *path_args, "--turn", "left", "--out", "p/y.csv")
+    assert r.exit_code == 1, r.output
+    assert r.stderr.startswith("error: x_d would go above its max 1500 mm: first at path arc "
+                               "length 1500.0 mm (segment ")
+    assert "by up to " in r.stderr and "Traceback" not in r.output
+    assert _plan_files(tmp_path) == []
+

@@ -392,6 +392,55 @@ def test_x_d_range_error(mech):
         plan_ftl(Path.from_params(**SEED), mech, x_d_start_mm=1350.0)
 
 
+@pytest.mark.parametrize("path, phase, end", [
+    (Path.from_params(1e12, 100, 10, "left"), "segment 1, phase straight", 1e12 + 17.453),
+    (Path.from_params(40, 1e10, 10, "left"), "segment 2, phase arc_hold",
+     40 + 1e10 * math.radians(10)),
+    (Path((Straight(1000), Arc(100, 30, "left"), Straight(1e9))), "segment 3, phase straight",
+     1e9 + 1000 + 52.360),
+])
+def test_a_path_longer_than_x_d_travel_is_refused_before_any_row_is_made(mech, monkeypatch, path,
+                                                                         phase, end):
+    """A kilometre of path ran out of memory making its rows (30 GiB for --a 1e9); the x_d
+    travel is checked before any row is sampled, with the axis, where and by how much."""
+    def no_rows(*a, **k):
+        raise AssertionError("rows were sampled")
+
+    monkeypatch.setattr("coast_vision.planner._time_moves", no_rows)
+    with pytest.raises(PlanError) as err:
+        plan_ftl(path, mech)
+    msg = str(err.value)
+    assert msg.startswith(f"x_d would go above its max 1500 mm: first at path arc length 1500.0 "
+                          f"mm ({phase}), by up to ")
+    m = re.search(r"by up to ([\d.e+]+) mm \(at the path's end, arc length ([\d.e+]+) mm\)", msg)
+    assert m, msg
+    assert float(m.group(2)) == pytest.approx(end, rel=1e-3)
+    assert float(m.group(1)) == pytest.approx(end - 1500, rel=1e-3)
+    assert "shorten it or lower x_d_start_mm" in msg and "not clipped" in msg
+
+
+def test_x_d_travel_check_of_a_free_space_tracked_arc(mech):
+    """Under 'track_free' X_d is not the path's arc length (the bending segment curls more than
+    the arc, so more wire goes out: 158.6 mm for 152.7 mm of path): the check uses the x_d the
+    plan would reach, and finds where it passes its max (known answer: the rows of the same
+    plan started at 0)."""
+    free = plan_ftl(Path.from_params(**SEED), mech, strategy="track_free")
+    end = float(free.x_d_mm[-1])
+    assert end > Path.from_params(**SEED).length_mm + 5.0
+    start = 1500.0 - end + 1.0
+    with pytest.raises(PlanError) as err:
+        plan_ftl(Path.from_params(**SEED), mech, strategy="track_free", x_d_start_mm=start)
+    msg = str(err.value)
+    m = re.search(r"first at path arc length ([\d.]+) mm \(segment 2, phase arc_track\), by up "
+                  r"to ([\d.]+) mm", msg)
+    assert m, msg
+    assert float(m.group(2)) == pytest.approx(1.0, abs=1e-3)
+    s_cross = np.interp(end - 1.0, free.x_d_mm, free.s_target_mm)
+    assert float(m.group(1)) == pytest.approx(s_cross, abs=0.05)
+    # 1.01 mm less start and it plans
+    plan_ftl(Path.from_params(**SEED), mech, strategy="track_free", x_d_start_mm=start - 1.01)
+
+
 def test_bad_settings():
     with pytest.raises(SettingsError, match="strategy"):
         PlanSettings(strategy="clip")
