@@ -31,6 +31,13 @@ def _check_plot_path(ctx, param, value: str | None) -> str | None:
     return value
 
 
+def _check_out_path(ctx, param, value: str) -> str:
+    """``--out``: an empty name is refused before any work (it was a traceback)."""
+    if not value.strip():
+        raise click.BadParameter("an empty file name; give e.g. plan.csv", ctx, param)
+    return value
+
+
 @click.command("plan")
 @click.option("--a", "a_mm", type=FiniteFloatRange(min=0.0), help="Straight length a [mm].")
 @click.option(
@@ -83,6 +90,7 @@ def _check_plot_path(ctx, param, value: str | None) -> str | None:
     "out",
     required=True,
     type=click.Path(dir_okay=False),
+    callback=_check_out_path,
     help="Plan CSV to write; the JSON sidecar goes beside it (same name, .json).",
 )
 @click.option(

@@ -493,3 +493,13 @@ def test_plan_of_a_path_longer_than_the_wire_exits_1_without_making_rows(tmp_pat
     assert "by up to " in r.stderr and "Traceback" not in r.output
     assert _plan_files(tmp_path) == []
 
+
+@pytest.mark.parametrize("name", ["", "  "])
+def test_plan_refuses_an_empty_out_name_as_a_usage_error(tmp_path, monkeypatch, name):
+    """--out "" was a ValueError traceback (PosixPath('.') has an empty name)."""
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(cli, ["plan", *SEED_ARGS, "--out", name])
+    assert r.exit_code == 2, r.output
+    assert "--out" in r.stderr and "an empty file name" in r.stderr
+    assert r.exception is None or isinstance(r.exception, SystemExit)
+    assert _plan_files(tmp_path) == []
