@@ -71,7 +71,8 @@ def _point_dict(kappa, x_b, x_d, params):
 def command() -> None:
     """The bending-joint model X_t = dL_kin(kappa, X_b) + F(X_b, X_d) E I kappa L / (dy_t E_t A_t).
 
-    Lengths in mm, curvature in 1/m. See shared/design/bending_model.md for the model.
+    Lengths in mm, curvature in 1/m. The model is described in the module docstring of
+    coast_vision.model (`python -m pydoc coast_vision.model`) and in docs/architecture.md.
     """
 
 

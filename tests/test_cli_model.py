@@ -156,3 +156,20 @@ def test_fit_rejects_bad_data(tmp_path):
     f.write_text("x_t_mm,x_b_mm,x_d,kappa_per_m\n0.1,30,200,1\n")
     r = run("fit", f, "--out", tmp_path / "o.toml")
     assert r.exit_code == 1 and "did you mean x_d_mm" in r.output
+
+
+
+def runs(*args):
+    """Invoke with stdout and stderr apart."""
+    return CliRunner().invoke(cli, ["model", *map(str, args)], catch_exceptions=False)
+
+
+def test_model_help_points_to_what_is_in_the_repository():
+    r = runs("--help")
+    assert r.exit_code == 0
+    text = " ".join(r.stdout.split())
+    assert "shared/design" not in text
+    assert "python -m pydoc coast_vision.model" in text and "docs/architecture.md" in text
+    from pathlib import Path
+
+    assert (Path(__file__).parents[1] / "docs" / "architecture.md").is_file()
