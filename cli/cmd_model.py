@@ -17,6 +17,38 @@ _PARAMS_HELP = (
 )
 
 
+def _warn_past_limits(mech, values, *, rows: bool = False) -> None:
+    """A ``warning:`` line on stderr for each axis with a value above the mechanism's max.
+
+    These are model evaluations, not commands to the hardware, so they are made all the same.
+    Below the min, x_b and x_d are refused by the model and a stroke is slack (kappa_pc).
+
+    Parameters
+    ----------
+    mech : coast_vision.model.Mechanism
+    values : mapping of str to float or array
+        Keyed by axis ("x_t", "x_b", "x_d"); NaN (a table's empty cell) is skipped.
+    rows : bool
+        The values are a table's columns: one line per axis with the rows counted.
+    """
+    import numpy as np
+
+    for axis, v in values.items():
+        lim = mech.limits[axis]
+        v = np.atleast_1d(np.asarray(v, dtype=float))
+        above = np.flatnonzero(v > lim.max_mm)
+        if not above.size:
+            continue
+        limit = f"the mechanism's {axis} max {lim.max_mm:g} mm ([limits.{axis}] max_mm)"
+        if rows:
+            n = above.size
+            what = (f"{axis}_mm above {limit} in {n} row{'s' if n > 1 else ''} (first row "
+                    f"{above[0] + 1}: {v[above[0]]:g} mm)")
+        else:
+            what = f"{axis} = {v[0]:g} mm is above {limit}"
+        progress(f"warning: {what}; the model is evaluated there all the same")
+
+
 def _model_options(f):
     f = click.option(
         "--set",
@@ -40,8 +72,10 @@ def _point_options(f):
         help="Print JSON with the friction factor and the geometric and elastic parts.",
     )(f)
     f = _model_options(f)
-    f = click.option("--xd", "x_d", type=float, required=True, help="Advancement X_d [mm].")(f)
-    f = click.option("--xb", "x_b", type=float, required=True, help="Bending length X_b [mm].")(f)
+    f = click.option("--xd", "x_d", type=FiniteFloatRange(), required=True,
+                     help="Advancement X_d [mm].")(f)
+    f = click.option("--xb", "x_b", type=FiniteFloatRange(), required=True,
+                     help="Bending length X_b [mm].")(f)
     return f
 
 
@@ -73,16 +107,19 @@ def command() -> None:
 
     Lengths in mm, curvature in 1/m. The model is described in the module docstring of
     coast_vision.model (`python -m pydoc coast_vision.model`) and in docs/architecture.md.
+    Values past the mechanism's limits are evaluated with a warning: line on stderr.
     """
 
 
 @command.command("stroke")
-@click.option("--kappa", "kappa", type=float, required=True, help="Curvature [1/m].")
+@click.option("--kappa", "kappa", type=FiniteFloatRange(), required=True,
+              help="Curvature [1/m].")
 @_point_options
 def stroke_cmd(kappa, x_b, x_d, params_file, sets, as_json) -> None:
     """Tendon stroke X_t [mm] that holds curvature KAPPA at X_b, X_d."""
-    params = _mechanism(params_file, sets).params
-    out = _point_dict(kappa, x_b, x_d, params)
+    mech = _mechanism(params_file, sets)
+    out = _point_dict(kappa, x_b, x_d, mech.params)
+    _warn_past_limits(mech, {"x_t": out["x_t_mm"], "x_b": x_b, "x_d": x_d})
     if as_json:
         echo_json(out)
     else:
@@ -90,14 +127,17 @@ def stroke_cmd(kappa, x_b, x_d, params_file, sets, as_json) -> None:
 
 
 @command.command("curvature")
-@click.option("--xt", "x_t", type=float, required=True, help="Tendon stroke X_t [mm].")
+@click.option("--xt", "x_t", type=FiniteFloatRange(), required=True,
+              help="Tendon stroke X_t [mm].")
 @_point_options
 def curvature_cmd(x_t, x_b, x_d, params_file, sets, as_json) -> None:
     """Curvature [1/m] that tendon stroke X_t gives at X_b, X_d (slack strokes give kappa_pc)."""
     from coast_vision.model import curvature
 
-    params = _mechanism(params_file, sets).params
+    mech = _mechanism(params_file, sets)
+    params = mech.params
     kappa = curvature(x_t, x_b, x_d, params)
+    _warn_past_limits(mech, {"x_t": x_t, "x_b": x_b, "x_d": x_d})
     out = _point_dict(kappa, x_b, x_d, params)
     out["x_t_requested_mm"] = x_t
     out["slack"] = bool(kappa <= params.kappa_pc_per_m and x_t <= out["x_t_mm"] + 1e-12)
@@ -172,7 +212,8 @@ def table_cmd(in_file, out_file, params_file, sets) -> None:
     from coast_vision.io import atomic_write
     from coast_vision.model import curvature, stroke_parts
 
-    params = _mechanism(params_file, sets).params
+    mech = _mechanism(params_file, sets)
+    params = mech.params
     header, rows = _table_rows(Path(in_file))
     n = len(rows)
     col = {h: j for j, h in enumerate(header)}
@@ -228,6 +269,8 @@ def table_cmd(in_file, out_file, params_file, sets) -> None:
         "geometric_mm": parts.geometric_mm,
         "elastic_mm": parts.elastic_mm,
     }
+    _warn_past_limits(mech, {"x_t": x_t, "x_b": vals["x_b_mm"], "x_d": vals["x_d_mm"]},
+                      rows=True)
     with atomic_write(out_file, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(out_cols)
@@ -287,6 +330,7 @@ def plot_cmd(x_b, x_d, out_file, data_file, kappa_end, params_file, sets) -> Non
     xds = parse_floats(x_d, name="--xd")
     if not xbs or not xds:
         raise click.BadParameter("give at least one value", param_hint="--xb/--xd")
+    _warn_past_limits(mech, {"x_b": xbs, "x_d": xds})
     data = load_measurements(data_file, limits=mech) if data_file else None
     plot_curves(
         mech.params, x_b_mm=xbs, x_d_mm=xds, out=out_file, data=data, kappa_end_per_m=kappa_end

@@ -164,6 +164,65 @@ def runs(*args):
     return CliRunner().invoke(cli, ["model", *map(str, args)], catch_exceptions=False)
 
 
+@pytest.mark.parametrize("args", [
+    ("curvature", "--xt", "nan", "--xb", 40, "--xd", 200),
+    ("curvature", "--xt", 0.5, "--xb", "nan", "--xd", 200),
+    ("curvature", "--xt", 0.5, "--xb", 40, "--xd", "inf"),
+    ("stroke", "--kappa", "nan", "--xb", 40, "--xd", 200),
+    ("stroke", "--kappa", "-inf", "--xb", 40, "--xd", 200),
+])
+def test_point_commands_refuse_non_finite_values_as_usage_errors(args):
+    """--xt nan printed nan with exit 0."""
+    r = runs(*args)
+    assert r.exit_code == 2, r.output
+    assert "is not a finite number" in r.stderr and r.stdout == ""
+
+
+def test_point_commands_warn_past_the_mechanism_limits_and_print_the_bare_number():
+    """Model evaluations past the mechanism's limits (x_t 5 mm, x_d 1500 mm) are made, with a
+    warning: line on stderr (they were silent); stdout stays the number alone."""
+    r = runs("curvature", "--xt", 100, "--xb", 40, "--xd", 200)
+    assert r.exit_code == 0, r.output
+    assert float(r.stdout) == pytest.approx(curvature(100, 40, 200, P), rel=1e-5)
+    assert r.stderr == ("warning: x_t = 100 mm is above the mechanism's x_t max 5 mm "
+                        "([limits.x_t] max_mm); the model is evaluated there all the same\n")
+    r = runs("stroke", "--kappa", 10, "--xb", 40, "--xd", 1e6)
+    assert r.exit_code == 0, r.output
+    assert float(r.stdout) == pytest.approx(tendon_stroke(10, 40, 1e6, P), rel=1e-5)
+    assert r.stderr.splitlines() == ["warning: x_d = 1e+06 mm is above the mechanism's x_d max "
+                                     "1500 mm ([limits.x_d] max_mm); the model is evaluated "
+                                     "there all the same"]
+    r = runs("stroke", "--kappa", 30, "--xb", 75, "--xd", 0, "--json")  # the stroke itself: 7.19
+    assert json.loads(r.stdout)["x_t_mm"] == pytest.approx(7.186, abs=1e-3)
+    assert r.stderr.startswith("warning: x_t = 7.18589 mm is above the mechanism's x_t max 5 mm")
+    r = runs("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--set", "limits.x_d.max_mm=300")
+    assert "x_d = 330 mm is above the mechanism's x_d max 300 mm" in r.stderr
+    for args in (("--xt", 0.3, "--xb", 40, "--xd", 1500), ("--xt", -0.1, "--xb", 40, "--xd", 0)):
+        r = runs("curvature", *args)  # at the limit, and a slack stroke: no warning
+        assert r.exit_code == 0 and r.stderr == "", r.output
+    # below the range, the model refuses as before
+    r = runs("curvature", "--xt", 0.3, "--xb", 40, "--xd", -1)
+    assert r.exit_code == 1 and "x_d_mm = -1 is negative" in r.stderr
+    r = runs("curvature", "--xt", 0.3, "--xb", 76, "--xd", 10)
+    assert r.exit_code == 1 and "x_b_mm = 76 is outside [0, 75]" in r.stderr
+
+
+def test_table_warns_of_rows_past_the_mechanism_limits(tmp_path):
+    grid = tmp_path / "grid.csv"
+    grid.write_text("x_t_mm,x_b_mm,x_d_mm,kappa_per_m\n0.5,40,200,\n100,40,200,\n,75,0,30\n"
+                    "0.5,40,2000,\n")
+    out = tmp_path / "out.csv"
+    r = runs("table", "--in", grid, "--out", out)
+    assert r.exit_code == 0, r.output
+    assert r.stderr.splitlines()[:2] == [
+        "warning: x_t_mm above the mechanism's x_t max 5 mm ([limits.x_t] max_mm) in 2 rows "
+        "(first row 2: 100 mm); the model is evaluated there all the same",
+        "warning: x_d_mm above the mechanism's x_d max 1500 mm ([limits.x_d] max_mm) in 1 row "
+        "(first row 4: 2000 mm); the model is evaluated there all the same"]
+    rows = list(csv.DictReader(out.open()))
+    assert float(rows[1]["kappa_per_m"]) == pytest.approx(curvature(100, 40, 200, P), rel=1e-8)
+
+
 def test_model_help_points_to_what_is_in_the_repository():
     r = runs("--help")
     assert r.exit_code == 0
