@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
+import tempfile
 from pathlib import Path
 
 import click
@@ -15,6 +17,33 @@ _PARAMS_HELP = (
     "Model parameters: a TOML file with a [model] table (mechanism file) or the keys at top level "
     "(a fitted-params file). Default: the packaged mechanism.toml."
 )
+
+
+#: The figure formats of ``model plot`` (matplotlib, by suffix), as ``coast plan --plot``
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def _out_name(example: str):
+    """A click callback for an output option: an empty name is refused before any work (it
+    was a traceback); ``example`` is named in the message."""
+
+    def check(ctx, param, value: str | None) -> str | None:
+        if value is not None and not value.strip():
+            raise click.BadParameter(f"an empty file name; give e.g. {example}", ctx, param)
+        return value
+
+    return check
+
+
+def _check_plot_path(ctx, param, value: str) -> str:
+    """``model plot --out``: refused before any work unless it ends in .png, .svg or .pdf
+    (another suffix was a ValueError after drawing)."""
+    _out_name("fig5.png")(ctx, param, value)
+    if Path(value).suffix.lower() not in PLOT_SUFFIXES:
+        raise click.BadParameter(
+            f"{value!r}: the figure is written as PNG, SVG or PDF by its suffix; give a .png, "
+            ".svg or .pdf name", ctx, param)
+    return value
 
 
 def _warn_past_limits(mech, values, *, rows: bool = False) -> None:
@@ -47,6 +76,17 @@ def _warn_past_limits(mech, values, *, rows: bool = False) -> None:
         else:
             what = f"{axis} = {v[0]:g} mm is above {limit}"
         progress(f"warning: {what}; the model is evaluated there all the same")
+
+
+def _write_or_say(write, names: str) -> None:
+    """Run ``write()``; an OSError (a full disk, ...) becomes an OutputWriteError naming
+    ``names`` (for a writer that is not :func:`coast_vision.io.write_outputs`)."""
+    from coast_vision.errors import OutputWriteError
+
+    try:
+        write()
+    except OSError as exc:
+        raise OutputWriteError(f"cannot write {names}: {exc.strerror or exc}") from None
 
 
 def _model_options(f):
@@ -198,6 +238,7 @@ def _table_rows(path: Path):
     "out_file",
     type=click.Path(dir_okay=False),
     required=True,
+    callback=_out_name("table.csv"),
     help="CSV to write: every row completed (plus friction factor and parts).",
 )
 @_model_options
@@ -209,9 +250,10 @@ def table_cmd(in_file, out_file, params_file, sets) -> None:
     import numpy as np
 
     from coast_vision.errors import DataError
-    from coast_vision.io import atomic_write
+    from coast_vision.io import check_output_paths, write_outputs
     from coast_vision.model import curvature, stroke_parts
 
+    check_output_paths([out_file])  # before any work
     mech = _mechanism(params_file, sets)
     params = mech.params
     header, rows = _table_rows(Path(in_file))
@@ -271,11 +313,12 @@ def table_cmd(in_file, out_file, params_file, sets) -> None:
     }
     _warn_past_limits(mech, {"x_t": x_t, "x_b": vals["x_b_mm"], "x_d": vals["x_d_mm"]},
                       rows=True)
-    with atomic_write(out_file, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(out_cols)
-        for i, r in enumerate(rows):
-            w.writerow([f"{computed[c][i]:.10g}" for c in _TABLE_OUT] + [r[col[h]] for h in extra])
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(out_cols)
+    for i, r in enumerate(rows):
+        w.writerow([f"{computed[c][i]:.10g}" for c in _TABLE_OUT] + [r[col[h]] for h in extra])
+    write_outputs([(out_file, buf.getvalue().encode("utf-8"))])
     progress(
         f"wrote {n} rows to {out_file} ({int(by_t.sum())} from x_t_mm, "
         f"{int((~by_t).sum())} from kappa_per_m)"
@@ -302,7 +345,8 @@ def table_cmd(in_file, out_file, params_file, sets) -> None:
     "out_file",
     type=click.Path(dir_okay=False),
     required=True,
-    help="Figure to write (PNG, SVG, PDF by suffix).",
+    callback=_check_plot_path,
+    help="Figure to write (.png, .svg or .pdf).",
 )
 @click.option(
     "--data",
@@ -322,19 +366,21 @@ def table_cmd(in_file, out_file, params_file, sets) -> None:
 @_model_options
 def plot_cmd(x_b, x_d, out_file, data_file, kappa_end, params_file, sets) -> None:
     """Curvature against tendon stroke for each X_b at each X_d (the seed's Fig. 5)."""
+    from coast_vision.io import check_output_paths
     from coast_vision.measurements import load_measurements
-    from coast_vision.plots.model import plot_curves
+    from coast_vision.plots import model as plots
 
-    mech = _mechanism(params_file, sets)
     xbs = parse_floats(x_b, name="--xb")
     xds = parse_floats(x_d, name="--xd")
     if not xbs or not xds:
         raise click.BadParameter("give at least one value", param_hint="--xb/--xd")
+    check_output_paths([out_file])  # before any work
+    mech = _mechanism(params_file, sets)
     _warn_past_limits(mech, {"x_b": xbs, "x_d": xds})
     data = load_measurements(data_file, limits=mech) if data_file else None
-    plot_curves(
-        mech.params, x_b_mm=xbs, x_d_mm=xds, out=out_file, data=data, kappa_end_per_m=kappa_end
-    )
+    # one file, written atomically (all or nothing) by plot_curves
+    _write_or_say(lambda: plots.plot_curves(mech.params, x_b_mm=xbs, x_d_mm=xds, out=out_file,
+                                            data=data, kappa_end_per_m=kappa_end), out_file)
     progress(f"wrote {out_file}")
 
 
@@ -383,6 +429,7 @@ def _fit_text(fit) -> str:
     "out_file",
     type=click.Path(dir_okay=False),
     required=True,
+    callback=_out_name("fitted.toml"),
     help="Fitted parameters TOML to write (top-level keys; use with --params).",
 )
 @click.option(
@@ -390,7 +437,9 @@ def _fit_text(fit) -> str:
     "report_dir",
     type=click.Path(file_okay=False),
     default=None,
-    help="Folder for the report: fit.png (data vs model), group_rmse.csv, fit.json.",
+    callback=_out_name("report"),
+    help="Folder for the report: fit.png (data vs model), group_rmse.csv, fit.json. The TOML "
+    "and the report are written all or none.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the fit as JSON.")
 def fit_cmd(data_file, free, params_file, sets, out_file, report_dir, as_json) -> None:
@@ -400,24 +449,53 @@ def fit_cmd(data_file, free, params_file, sets, out_file, report_dir, as_json) -
     kappa_std_per_m]). Reports estimates with standard errors, their correlation (a warning when
     |corr| > 0.95), and the RMSE overall and per (X_d, X_b) group, as the seed's Table II.
     """
+    from coast_vision import model
+    from coast_vision.errors import CoastError
+    from coast_vision.io import check_output_paths, write_outputs
     from coast_vision.measurements import load_measurements
-    from coast_vision.model import fit_params, write_fit_report, write_params_toml
 
+    report_names = {"json": "fit.json", "groups_csv": "group_rmse.csv", "figure": "fit.png"}
+    targets = [Path(out_file)]
+    if report_dir:
+        targets += [Path(report_dir) / n for n in report_names.values()]
+    check_output_paths(targets)  # before any work
     mech = _mechanism(params_file, sets)
     data = load_measurements(data_file, limits=mech)
     free_keys = tuple(k.strip() for k in free.split(",") if k.strip())
     if not free_keys:
         raise click.BadParameter("name at least one key", param_hint="--free")
     progress(f"fitting {', '.join(free_keys)} to {data.n} points from {data_file}")
-    fit = fit_params(data, free=free_keys, params=mech.params)
+    fit = model.fit_params(data, free=free_keys, params=mech.params)
     comment = (
         f"fitted by `coast model fit` on {data_file} ({fit.n_points} points), free: "
         f"{', '.join(fit.free)}; RMSE {fit.rmse_per_m:.4g} 1/m (initial "
         f"{fit.rmse_initial_per_m:.4g})\n"
         + "\n".join(f"{k} = {fit.estimates[k]:.6g} +- {fit.std_errors[k]:.3g}" for k in fit.free)
     )
-    write_params_toml(out_file, fit.params, comment=comment)
-    paths = write_fit_report(report_dir, fit, data) if report_dir else None
+    # model.py's writers write files: they render into a scratch folder, then all the files
+    # are written together (or, on an error, none left)
+    files: list[tuple[Path, bytes]] = []
+
+    def render() -> None:
+        with tempfile.TemporaryDirectory(prefix="coast-fit-") as tmp:
+            model.write_params_toml(Path(tmp) / "params.toml", fit.params, comment=comment)
+            files.append((targets[0], (Path(tmp) / "params.toml").read_bytes()))
+            if report_dir:
+                made = model.write_fit_report(Path(tmp) / "report", fit, data)
+                files.extend((Path(report_dir) / report_names[k], made[k].read_bytes())
+                             for k in report_names)
+
+    _write_or_say(render, f"{out_file} (rendering in the temporary folder "
+                          f"{tempfile.gettempdir()}; nothing was written)")
+    new_dir = bool(report_dir) and not Path(report_dir).exists()
+    try:
+        write_outputs(files)
+    except CoastError:
+        if new_dir:  # nor the report folder write_outputs made for them
+            with contextlib.suppress(OSError):
+                Path(report_dir).rmdir()
+        raise
+    paths = {k: Path(report_dir) / n for k, n in report_names.items()} if report_dir else None
     if as_json:
         for w in fit.warnings:
             progress(f"warning: {w}")

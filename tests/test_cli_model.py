@@ -158,7 +158,6 @@ def test_fit_rejects_bad_data(tmp_path):
     assert r.exit_code == 1 and "did you mean x_d_mm" in r.output
 
 
-
 def runs(*args):
     """Invoke with stdout and stderr apart."""
     return CliRunner().invoke(cli, ["model", *map(str, args)], catch_exceptions=False)
@@ -221,6 +220,107 @@ def test_table_warns_of_rows_past_the_mechanism_limits(tmp_path):
         "(first row 4: 2000 mm); the model is evaluated there all the same"]
     rows = list(csv.DictReader(out.open()))
     assert float(rows[1]["kappa_per_m"]) == pytest.approx(curvature(100, 40, 200, P), rel=1e-8)
+
+
+@pytest.fixture(scope="module")
+def meas_csv(tmp_path_factory):
+    """A seeded measurement CSV (the simulated rig, seed 7)."""
+    from coast_vision.sim.plant import simulate
+
+    f = tmp_path_factory.mktemp("meas") / "data.csv"
+    write_measurements(f, simulate(None, base="seed-eq4", noise_per_m=0.3, seed=7).measurements)
+    return f
+
+
+def _no_work(monkeypatch):
+    """Fitting, reading a table and drawing fail the test: output checks come first."""
+    def boom(*a, **k):
+        raise AssertionError("work was done before the outputs were checked")
+
+    for name in ("coast_vision.model.fit_params", "coast_vision.plots.model.plot_curves",
+                 "coast_vision.model.curvature"):
+        monkeypatch.setattr(name, boom)
+
+
+def _files(d):
+    return sorted(str(p.relative_to(d)) for p in d.rglob("*"))
+
+
+@pytest.mark.parametrize("cmd", [
+    ("fit", "{data}", "--out", "{d}/afile/x.toml"),
+    ("fit", "{data}", "--out", "{d}/ok/p.toml", "--report", "{d}/afile/rep"),
+    ("table", "--in", "{grid}", "--out", "{d}/afile/x.csv"),
+    ("plot", "--out", "{d}/afile/a.png"),
+])
+def test_outputs_that_cannot_be_written_exit_1_before_any_work(tmp_path, monkeypatch, meas_csv,
+                                                               cmd):
+    """Were OSError / PermissionError tracebacks after the work; fit --report into a file's
+    folder also left --out's TOML written."""
+    (tmp_path / "afile").write_text("mine")
+    grid = tmp_path / "grid.csv"
+    grid.write_text("x_t_mm,x_b_mm,x_d_mm\n0.5,40,200\n")
+    before = _files(tmp_path)
+    _no_work(monkeypatch)
+    r = runs(*(a.format(d=tmp_path, data=meas_csv, grid=grid) for a in cmd))
+    assert r.exit_code == 1, r.output
+    assert r.stderr.startswith("error: cannot write ") and "afile is a file, not a folder" \
+        in r.stderr and "Traceback" not in r.output
+    assert _files(tmp_path) == before
+
+
+@pytest.mark.parametrize("fail_at", ["/rep/fit.png", "fit.png"])
+def test_fit_writes_all_its_files_or_none(tmp_path, meas_csv, disk_full_at, fail_at):
+    """The disk fails at the report's figure (the last file), or while the files are made in
+    the scratch folder: neither the params TOML nor the report's other files are left."""
+    disk_full_at(fail_at)
+    r = runs("fit", meas_csv, "--out", tmp_path / "p.toml", "--report", tmp_path / "rep")
+    assert r.exit_code == 1, r.output
+    assert "No space left on device" in r.stderr and "Traceback" not in r.output
+    if fail_at.startswith("/"):
+        assert "none of p.toml, fit.json, group_rmse.csv, fit.png was written" in r.stderr
+    else:
+        assert "temporary folder" in r.stderr and "nothing was written" in r.stderr
+    assert _files(tmp_path) == []
+
+
+def test_table_and_plot_write_failures_are_errors_not_tracebacks(tmp_path, disk_full_at):
+    grid = tmp_path / "grid.csv"
+    grid.write_text("x_t_mm,x_b_mm,x_d_mm\n0.5,40,200\n")
+    disk_full_at(".csv")
+    r = runs("table", "--in", grid, "--out", tmp_path / "o.csv")
+    assert r.exit_code == 1 and "No space left on device" in r.stderr, r.output
+    disk_full_at(".png")
+    r = runs("plot", "--out", tmp_path / "a.png")
+    assert r.exit_code == 1 and "No space left on device" in r.stderr, r.output
+    assert _files(tmp_path) == ["grid.csv"]
+
+
+@pytest.mark.parametrize("cmd, opt", [
+    (("plot", "--out", "a.xyz"), "--out"),
+    (("plot", "--out", "a"), "--out"),
+    (("plot", "--out", ""), "--out"),
+    (("table", "--in", "grid.csv", "--out", ""), "--out"),
+    (("fit", "data.csv", "--out", ""), "--out"),
+    (("fit", "data.csv", "--out", "p.toml", "--report", " "), "--report"),
+])
+def test_bad_output_names_are_usage_errors_before_any_work(tmp_path, monkeypatch, cmd, opt):
+    """plot --out a.xyz was a ValueError after drawing (format not supported), --out "" a
+    traceback."""
+    monkeypatch.chdir(tmp_path)
+    _no_work(monkeypatch)
+    r = runs(*cmd)
+    assert r.exit_code == 2, r.output
+    assert opt in r.stderr and ("an empty file name" in r.stderr or ".png, .svg or .pdf"
+                                in r.stderr)
+    assert _files(tmp_path) == []
+
+
+def test_plot_accepts_svg_and_pdf(tmp_path):
+    for name in ("a.svg", "a.PDF"):
+        r = runs("plot", "--xb", 40, "--xd", 200, "--out", tmp_path / name)
+        assert r.exit_code == 0, r.output
+    assert (tmp_path / "a.svg").read_text().lstrip().startswith("<?xml")
+    assert (tmp_path / "a.PDF").read_bytes().startswith(b"%PDF")
 
 
 def test_model_help_points_to_what_is_in_the_repository():
