@@ -590,6 +590,23 @@ def test_run_batch_writes_the_figure_only_when_asked(folder, tmp_path):
     assert _red_pixels(tmp_path / "b" / "summary.png") > 0  # the vessel-less frame failed
 
 
+def _start_batch(tmp_path, n: int, workers: int):
+    """``coast batch`` over ``n`` copies of the seed frame in ``tmp_path/in`` into
+    ``tmp_path/out``, started in its own session; its stderr (the progress lines) piped."""
+    import subprocess
+    import sys
+
+    src = tmp_path / "in"
+    src.mkdir()
+    data = sample_path("carm", "seed_path.png").read_bytes()
+    for i in range(n):
+        (src / f"f{i:03d}.png").write_bytes(data)
+    return subprocess.Popen([sys.executable, "-m", "coast_vision.cli.main", "batch", str(src),
+                             "--mm-per-px", "0.35", "--out", str(tmp_path / "out"),
+                             "--workers", str(workers)], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
 @pytest.mark.parametrize("workers", [1, 2])
 def test_sigterm_ends_a_batch_without_leaving_its_temporary_folder(tmp_path, workers):
     """``kill`` (SIGTERM) of a running ``coast batch`` unwinds it as Ctrl-C does: exit 143 and
@@ -597,18 +614,8 @@ def test_sigterm_ends_a_batch_without_leaving_its_temporary_folder(tmp_path, wor
     folder, which later runs kept)."""
     import os
     import signal
-    import subprocess
-    import sys
 
-    src = tmp_path / "in"
-    src.mkdir()
-    data = sample_path("carm", "seed_path.png").read_bytes()
-    for i in range(80):
-        (src / f"f{i:03d}.png").write_bytes(data)
-    p = subprocess.Popen([sys.executable, "-m", "coast_vision.cli.main", "batch", str(src),
-                          "--mm-per-px", "0.35", "--out", str(tmp_path / "out"),
-                          "--workers", str(workers)], stderr=subprocess.PIPE, text=True,
-                         start_new_session=True)
+    p = _start_batch(tmp_path, 80, workers)
     try:
         for line in p.stderr:  # some frames done: the temporary folder exists
             if line.startswith("[5/"):
@@ -698,19 +705,9 @@ def test_a_killed_batch_s_pool_children_end_with_it(tmp_path):
     that never came, until killed by hand)."""
     import os
     import signal
-    import subprocess
-    import sys
     import time
 
-    src = tmp_path / "in"
-    src.mkdir()
-    data = sample_path("carm", "seed_path.png").read_bytes()
-    for i in range(80):
-        (src / f"f{i:03d}.png").write_bytes(data)
-    p = subprocess.Popen([sys.executable, "-m", "coast_vision.cli.main", "batch", str(src),
-                          "--mm-per-px", "0.35", "--out", str(tmp_path / "out"),
-                          "--workers", "2"], stderr=subprocess.PIPE, text=True,
-                         start_new_session=True)
+    p = _start_batch(tmp_path, 80, 2)
     kids: list[int] = []
     try:
         for line in p.stderr:

@@ -25,8 +25,6 @@ from __future__ import annotations
 import csv
 import io as _io
 import math
-import os
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -925,22 +923,16 @@ def write_samples(out_dir: str | Path) -> list[Path]:
         "--out camera.toml`.",
         "",
     ]
-    write_text_atomic(out / "README.md", "\n".join(lines))
-    written.append(out / "README.md")
-    for p in written:  # package data: readable by everyone
-        os.chmod(p, 0o644)
-    return written
+    from . import finish_samples
+
+    return finish_samples(out, written, lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m coast_vision.sim.camera OUT_DIR``: write the sample frames."""
-    args = sys.argv[1:] if argv is None else argv
-    if len(args) != 1:
-        print("usage: python -m coast_vision.sim.camera OUT_DIR", file=sys.stderr)
-        return 2
-    files = write_samples(args[0])
-    print(f"wrote {len(files)} files to {args[0]}")
-    return 0
+    """``python -m coast_vision.sim.camera OUT_DIR``: write the samples (:func:`write_samples`)."""
+    from . import samples_main
+
+    return samples_main("camera", write_samples, argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

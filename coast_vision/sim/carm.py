@@ -40,7 +40,6 @@ side branch, and a table edge (a straight attenuation step across the field).
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -481,13 +480,10 @@ def write_samples(out_dir: str | Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m coast_vision.sim.carm OUT_DIR", file=sys.stderr)
-        return 2
-    for p in write_samples(argv[0]):
-        print(p)
-    return 0
+    """``python -m coast_vision.sim.carm OUT_DIR``: write the samples (:func:`write_samples`)."""
+    from . import samples_main
+
+    return samples_main("carm", write_samples, argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,7 +13,6 @@ to it. The workflow under test is never told the effects: they are in :attr:`Pla
 from __future__ import annotations
 
 import os
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -225,7 +224,6 @@ def write_samples(out_dir: str | os.PathLike) -> list[Path]:
                          "kappa_true_per_m": [float(v) for v in pd.kappa_true_per_m]}
     write_json_atomic(out / "truth.json", truth)
     written.append(out / "truth.json")
-    from ..io import write_text_atomic
 
     lines = [
         "# Bending-joint measurement samples (simulated by coast_vision.sim.plant; regenerate",
@@ -248,22 +246,16 @@ def write_samples(out_dir: str | os.PathLike) -> list[Path]:
         "what Eq. (4) misses) |",
         "",
     ]
-    write_text_atomic(out / "README.md", "\n".join(lines))
-    written.append(out / "README.md")
-    for p in written:  # package data: readable by everyone
-        os.chmod(p, 0o644)
-    return written
+    from . import finish_samples
+
+    return finish_samples(out, written, lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m coast_vision.sim.plant OUT_DIR``: write the sample measurement sets."""
-    args = sys.argv[1:] if argv is None else argv
-    if len(args) != 1:
-        print("usage: python -m coast_vision.sim.plant OUT_DIR", file=sys.stderr)
-        return 2
-    files = write_samples(args[0])
-    print(f"wrote {len(files)} files to {args[0]}")
-    return 0
+    """``python -m coast_vision.sim.plant OUT_DIR``: write the samples (:func:`write_samples`)."""
+    from . import samples_main
+
+    return samples_main("plant", write_samples, argv)
 
 
 if __name__ == "__main__":  # pragma: no cover
