@@ -23,13 +23,48 @@ class FiniteFloatRange(click.FloatRange):
         return rv
 
 
+def nonempty_name(example: str, what: str = "file"):
+    """A click callback for an output option: an empty (or blank) name is a usage error
+    before any work, with ``example`` as what to give (an empty name named the current folder:
+    a traceback after the work, or files written into it)."""
+
+    def check(ctx, param, value: str | None) -> str | None:
+        if value is not None and not value.strip():
+            raise click.BadParameter(f"an empty {what} name; give e.g. {example}", ctx, param)
+        return value
+
+    return check
+
+
+#: The formats of the figures a command writes with matplotlib (``coast plan --plot``, ``coast
+#: model plot --out``), by suffix; as coast_vision.pipeline.PLOT_SUFFIXES, which is not imported
+#: here so that `coast --help` stays quick
+FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def figure_path(example: str):
+    """A click callback for a figure option: refused before any work when empty or not ending
+    in one of :data:`FIGURE_SUFFIXES` (another suffix was a ValueError after the drawing)."""
+
+    def check(ctx, param, value: str | None) -> str | None:
+        if nonempty_name(example)(ctx, param, value) is None:
+            return None
+        import os
+
+        if os.path.splitext(value)[1].lower() not in FIGURE_SUFFIXES:
+            raise click.BadParameter(
+                f"{value!r}: the figure is written as PNG, SVG or PDF by its suffix; give a "
+                ".png, .svg or .pdf name", ctx, param)
+        return value
+
+    return check
+
+
 def check_image_path(ctx, param, value: str | None) -> str | None:
     """A click callback for an output image option (``--overlay``): refused before any work
     when OpenCV has no encoder for its suffix (a file without a suffix is written as PNG)."""
-    if value is None:
+    if nonempty_name("overlay.png")(ctx, param, value) is None:
         return None
-    if not value.strip():
-        raise click.BadParameter("an empty file name; give e.g. overlay.png", ctx, param)
     import os
 
     import cv2

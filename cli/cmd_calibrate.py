@@ -7,7 +7,7 @@ import warnings
 import click
 
 from coast_vision.calibration import SQUARE_MM_RANGE
-from coast_vision.cli._common import FiniteFloatRange, echo_json, progress
+from coast_vision.cli._common import FiniteFloatRange, echo_json, nonempty_name, progress
 
 
 def _parse_pattern(value: str) -> tuple[int, int]:
@@ -55,6 +55,7 @@ def command() -> None:
     "out",
     type=click.Path(dir_okay=False),
     required=True,
+    callback=nonempty_name("camera.toml"),
     help="Calibration TOML to write (use it with --calibration).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the calibration as JSON on stdout.")
@@ -70,8 +71,6 @@ def checkerboard(images, square_mm, pattern, reference, out, as_json) -> None:
     from coast_vision.io import check_output_paths
 
     pat = _parse_pattern(pattern)
-    if not out.strip():
-        raise click.BadParameter("an empty file name; give e.g. camera.toml", param_hint="--out")
     check_output_paths([out])  # before any work
     views, names = [], []
     with warnings.catch_warnings(record=True) as caught:

@@ -6,7 +6,7 @@ import warnings
 
 import click
 
-from coast_vision.cli._common import FiniteFloatRange, echo_json, progress
+from coast_vision.cli._common import FiniteFloatRange, echo_json, nonempty_name, progress
 
 
 def _names(value: str | None, what: str) -> tuple[str, ...] | None:
@@ -16,14 +16,6 @@ def _names(value: str | None, what: str) -> tuple[str, ...] | None:
     if not out:
         raise click.BadParameter(f"expected a comma-separated list of {what}")
     return out
-
-
-def _check_report_dir(ctx, param, value: str | None) -> str | None:
-    """``--report``: an empty name is refused before any work (it wrote into the current
-    folder)."""
-    if value is not None and not value.strip():
-        raise click.BadParameter("an empty folder name; give e.g. report", ctx, param)
-    return value
 
 
 @click.command("discrepancy")
@@ -46,7 +38,7 @@ def _check_report_dir(ctx, param, value: str | None) -> str | None:
     "report_dir",
     type=click.Path(file_okay=False),
     default=None,
-    callback=_check_report_dir,
+    callback=nonempty_name("report", "folder"),
     help="Write report.json, report.md, groups.csv, residuals.csv and figures to this folder.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")

@@ -11,39 +11,19 @@ from pathlib import Path
 
 import click
 
-from coast_vision.cli._common import FiniteFloatRange, echo_json, parse_floats, progress
+from coast_vision.cli._common import (
+    FiniteFloatRange,
+    echo_json,
+    figure_path,
+    nonempty_name,
+    parse_floats,
+    progress,
+)
 
 _PARAMS_HELP = (
     "Model parameters: a TOML file with a [model] table (mechanism file) or the keys at top level "
     "(a fitted-params file). Default: the packaged mechanism.toml."
 )
-
-
-#: The figure formats of ``model plot`` (matplotlib, by suffix), as ``coast plan --plot``
-PLOT_SUFFIXES = (".png", ".svg", ".pdf")
-
-
-def _out_name(example: str):
-    """A click callback for an output option: an empty name is refused before any work (it
-    was a traceback); ``example`` is named in the message."""
-
-    def check(ctx, param, value: str | None) -> str | None:
-        if value is not None and not value.strip():
-            raise click.BadParameter(f"an empty file name; give e.g. {example}", ctx, param)
-        return value
-
-    return check
-
-
-def _check_plot_path(ctx, param, value: str) -> str:
-    """``model plot --out``: refused before any work unless it ends in .png, .svg or .pdf
-    (another suffix was a ValueError after drawing)."""
-    _out_name("fig5.png")(ctx, param, value)
-    if Path(value).suffix.lower() not in PLOT_SUFFIXES:
-        raise click.BadParameter(
-            f"{value!r}: the figure is written as PNG, SVG or PDF by its suffix; give a .png, "
-            ".svg or .pdf name", ctx, param)
-    return value
 
 
 def _warn_past_limits(mech, values, *, rows: bool = False) -> None:
@@ -238,7 +218,7 @@ def _table_rows(path: Path):
     "out_file",
     type=click.Path(dir_okay=False),
     required=True,
-    callback=_out_name("table.csv"),
+    callback=nonempty_name("table.csv"),
     help="CSV to write: every row completed (plus friction factor and parts).",
 )
 @_model_options
@@ -345,7 +325,7 @@ def table_cmd(in_file, out_file, params_file, sets) -> None:
     "out_file",
     type=click.Path(dir_okay=False),
     required=True,
-    callback=_check_plot_path,
+    callback=figure_path("fig5.png"),
     help="Figure to write (.png, .svg or .pdf).",
 )
 @click.option(
@@ -429,7 +409,7 @@ def _fit_text(fit) -> str:
     "out_file",
     type=click.Path(dir_okay=False),
     required=True,
-    callback=_out_name("fitted.toml"),
+    callback=nonempty_name("fitted.toml"),
     help="Fitted parameters TOML to write (top-level keys; use with --params).",
 )
 @click.option(
@@ -437,7 +417,7 @@ def _fit_text(fit) -> str:
     "report_dir",
     type=click.Path(file_okay=False),
     default=None,
-    callback=_out_name("report"),
+    callback=nonempty_name("report"),
     help="Folder for the report: fit.png (data vs model), group_rmse.csv, fit.json. The TOML "
     "and the report are written all or none.",
 )

@@ -10,32 +10,12 @@ from coast_vision.cli._common import (
     FiniteFloatRange,
     command_line_errors,
     echo_json,
+    figure_path,
+    nonempty_name,
     parse_xy,
     progress,
 )
 from coast_vision.planner import STRATEGIES
-
-#: The plan figure's formats (matplotlib, by suffix); as coast_vision.pipeline.PLOT_SUFFIXES,
-#: which is not imported here so that `coast --help` stays quick
-PLOT_SUFFIXES = (".png", ".svg", ".pdf")
-
-
-def _check_plot_path(ctx, param, value: str | None) -> str | None:
-    """``--plot``: refused before any work unless it ends in .png, .svg or .pdf."""
-    if value is None:
-        return None
-    if FsPath(value).suffix.lower() not in PLOT_SUFFIXES:
-        raise click.BadParameter(
-            f"{value!r}: the plan figure is written as PNG, SVG or PDF by its suffix; give a "
-            ".png, .svg or .pdf name", ctx, param)
-    return value
-
-
-def _check_out_path(ctx, param, value: str) -> str:
-    """``--out``: an empty name is refused before any work (it was a traceback)."""
-    if not value.strip():
-        raise click.BadParameter("an empty file name; give e.g. plan.csv", ctx, param)
-    return value
 
 
 @click.command("plan")
@@ -90,7 +70,7 @@ def _check_out_path(ctx, param, value: str) -> str:
     "out",
     required=True,
     type=click.Path(dir_okay=False),
-    callback=_check_out_path,
+    callback=nonempty_name("plan.csv"),
     help="Plan CSV to write; the JSON sidecar goes beside it (same name, .json).",
 )
 @click.option(
@@ -130,7 +110,7 @@ def _check_out_path(ctx, param, value: str) -> str:
     "plot",
     type=click.Path(dir_okay=False),
     default=None,
-    callback=_check_plot_path,
+    callback=figure_path("plan.png"),
     help="Write the plan figure (axes vs time, path with predicted tip) here (.png, .svg or "
     ".pdf).",
 )

@@ -12,7 +12,13 @@ from collections.abc import Iterator
 
 import click
 
-from coast_vision.cli._common import FiniteFloatRange, command_line_errors, echo_json, progress
+from coast_vision.cli._common import (
+    FiniteFloatRange,
+    command_line_errors,
+    echo_json,
+    nonempty_name,
+    progress,
+)
 from coast_vision.errors import CoastError, NoWireFound
 
 #: The overlay's formats (matplotlib draws it, by suffix; none: PNG). Not
@@ -58,21 +64,12 @@ def _parse_roi(value: str | None):
 def _check_overlay_path(ctx, param, value: str | None) -> str | None:
     """``--overlay``: refused before any work when empty or when its suffix is not one the
     overlay is drawn in (:data:`OVERLAY_SUFFIXES`)."""
-    if value is None:
+    if nonempty_name("overlay.png")(ctx, param, value) is None:
         return None
-    if not value.strip():
-        raise click.BadParameter("an empty file name; give e.g. overlay.png", ctx, param)
     suffix = os.path.splitext(value)[1]
     if suffix and suffix.lower() not in OVERLAY_SUFFIXES:
         raise click.BadParameter(f"the overlay cannot be written as {suffix!r}; give a .png "
                                  "(or .jpg, .tif, .webp, .svg, .pdf) name", ctx, param)
-    return value
-
-
-def _check_csv_path(ctx, param, value: str | None) -> str | None:
-    """``--csv``: an empty name is refused before any work (it named the current folder)."""
-    if value is not None and not value.strip():
-        raise click.BadParameter("an empty file name; give e.g. tip.csv", ctx, param)
     return value
 
 
@@ -215,7 +212,7 @@ def _csv_row(row) -> dict:
     "csv_path",
     type=click.Path(dir_okay=False),
     default=None,
-    callback=_check_csv_path,
+    callback=nonempty_name("tip.csv"),
     help="Measure every frame; one CSV row per frame, failed frames kept with status=error.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")

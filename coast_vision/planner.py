@@ -478,22 +478,23 @@ def load_path(file: str | os.PathLike) -> Path:
         unknown keys, a value that is not a finite number.
     """
     p = FsPath(file)
-    try:
-        if p.suffix.lower() == ".json":
-            try:
-                data = json.loads(p.read_text(encoding="utf-8"))
-            except FileNotFoundError as exc:
-                raise SettingsError(f"{p}: no such path file") from exc
-            except json.JSONDecodeError as exc:
-                raise SettingsError(f"{p}: not valid JSON ({exc})") from exc
-        else:
-            data = load_toml(p)
+    try:  # read here first: a frame given as a path file is said so, for either form
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise SettingsError(f"{p}: no such path file") from exc
     except UnicodeDecodeError as exc:
         raise SettingsError(
             f"{p}: not a text file (UTF-8); a path file is .toml with [[segment]] tables or "
             ".json (for a frame, use --from-image)") from exc
     except OSError as exc:
         raise SettingsError(f"{p}: cannot read the path file ({exc.strerror or exc})") from exc
+    if p.suffix.lower() == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise SettingsError(f"{p}: not valid JSON ({exc})") from exc
+    else:
+        data = load_toml(p)
     return Path.from_mapping(data, where=str(p))
 
 
