@@ -567,12 +567,19 @@ def _to_gray8(image: np.ndarray) -> np.ndarray:
     if not np.isfinite(f).all():
         f = np.nan_to_num(f)
     lo, hi = float(f.min()), float(f.max())
+    sub = f[::4, ::4].ravel()
+    # black is the lowest level that more than a few pixels hold: a dead pixel (or a few, under
+    # 0.01 % of the frame) at 0 below a pedestal of 1,000 kept the field's black surround at
+    # gray 72, so no rim was found and a was measured from the frame's edge (68.4 mm for 60.5
+    # on the seed frame as 16 bits); those few go to 0 with it
+    k0 = int(1e-4 * (sub.size - 1))
+    if k0 > 0:
+        lo = max(lo, float(np.partition(sub, k0)[k0]))
     # unless a few pixels lie far above all the others (a hot pixel, an annotation at 65535 on
     # 12-bit data): the full range would squeeze the image into a few gray levels and the
     # stage would see no contrast. Then the top is the highest value within twice the range of
     # the bulk (its 99th percentile, from every 4th pixel: text covers well under 1 % of a
     # frame), and those few saturate, as text does
-    sub = f[::4, ::4].ravel()
     k = int(0.99 * (sub.size - 1))
     q = float(np.partition(sub, k)[k])
     if q > lo and hi - lo > 2.0 * (q - lo):

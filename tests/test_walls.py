@@ -291,6 +291,35 @@ def test_a_few_pixels_far_above_a_12_bit_frame_do_not_flatten_it(spoil):
     assert np.array_equal(_to_gray8(u12), _to_gray8(img.astype(np.uint16) * 257))
 
 
+@pytest.mark.parametrize("spoil", ["dead pixel at 0", "NaN patch", "one pixel at -1000"])
+def test_a_few_pixels_far_below_a_frame_s_black_do_not_lift_it(spoil):
+    """16-bit data on a pedestal of 1,000 (or float data) with a dead pixel, a NaN patch or one
+    pixel far below the rest: the linear map from the frame's minimum lifted the field's black
+    surround to gray 72, no rim was found and a was read from the frame's edge, 68.4 mm for
+    60.5 with nothing said (a float frame with one pixel at -1000 read the path reversed).
+    Those few pixels now go to black with the pedestal, and the frame reads as its 8-bit self
+    (whose field of view starts the path at the rim, a = 60.5 mm here)."""
+    from coast_vision.walls import _to_gray8
+
+    img, t = _load("seed_path")
+    ref = extract_path(img, mm_per_px=t["mm_per_px"])
+    if spoil == "dead pixel at 0":
+        x = img.astype(np.uint16) * 10 + 1000
+        x[5, 5] = 0
+    else:
+        x = img.astype(np.float64)
+        if spoil == "NaN patch":
+            x[3:6, 3:6] = np.nan
+        else:
+            x[0, 0] = -1000.0
+    e = extract_path(x, mm_per_px=t["mm_per_px"])
+    assert (e.turn, e.start_source) == (ref.turn, ref.start_source) == ("left", "fov_entry")
+    assert e.a_mm == pytest.approx(ref.a_mm, abs=0.1)
+    assert e.delta_mm == pytest.approx(ref.delta_mm, rel=1e-3)
+    assert e.theta_deg == pytest.approx(ref.theta_deg, abs=0.05)
+    assert _to_gray8(x)[5, 5] == 0 and _to_gray8(x)[0, 0] == 0
+
+
 def test_the_overlay_draws_the_roi():
     """The overlay of a reading with an ROI draws the rectangle on the outer edges of its
     pixels (and has a legend entry for it); without an ROI nothing is drawn there."""
