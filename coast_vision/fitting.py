@@ -259,6 +259,8 @@ def _generalised_eig_fit(x: np.ndarray, y: np.ndarray, z: np.ndarray, method: st
             return vecs[:, k].real
     # near-exact circle (M almost singular): the same through the SVD of Z (Chernov's code)
     Z = np.column_stack([z, x, y, np.ones_like(x)])
+    if Z.shape[0] < 4:  # three points: the circle through them is Z's null vector, which the
+        return np.linalg.svd(Z)[2][-1]  # thin SVD leaves out (it gave r 1.85 for 1)
     _, sv, vt = np.linalg.svd(Z, full_matrices=False)
     if sv[-1] < 1e-12 * sv[0]:
         return vt[-1]  # the points lie exactly on a circle (or line)
@@ -507,10 +509,23 @@ def fit_circle(points, *, method: str = "geometric", max_iter: int = 200) -> Cir
     p = _as_points(points)
     x, y, c, scale = _normalise(p)
     z = x * x + y * y
-    a = _algebraic(x, y, z, "hyper" if method == "geometric" else method)
-    start = _to_natural(a)
-    if start is None:  # imaginary circle from a degenerate algebraic fit: start from a line
-        start = (0.0, 0.0, 0.0)
+    line = _collinear_normal(p, x, y)
+    if line is not None:  # every method: the line through them, a circle of infinite radius
+        start = (0.0, 0.0, line)  # (kasa's normal equations were singular, hyper gave r 1.02)
+    else:
+        a = _algebraic(x, y, z, "hyper" if method == "geometric" else method)
+        start = _to_natural(a)
+        if start is not None and 1.0 + 4.0 * start[0] * start[1] < 0.01:
+            # the centre (almost) at the points' centroid, as for a full circle of evenly
+            # spread points: the natural parametrisation is singular there (s = 0; four points
+            # of a square were a TypeError). The same circle about an origin one unit off it
+            A, B, C, D = (float(v) for v in a)
+            x = x + 1.0
+            z = x * x + y * y
+            c = c - np.array([scale, 0.0])
+            start = _to_natural(np.array([A, B - 2.0 * A, C, A - B + D]))
+        if start is None:  # imaginary circle from a degenerate algebraic fit: start from a line
+            start = (0.0, 0.0, 0.0)
     if method == "geometric":
         theta, JtJ, ss, ok = _lm(x, y, z, start, max_iter=max_iter)
     else:
@@ -519,6 +534,27 @@ def fit_circle(points, *, method: str = "geometric", max_iter: int = 200) -> Cir
         ss, ok = float(r @ r), True
         JtJ = Jt @ Jt.T
     return _finish(x, y, p.shape[0], c, scale, theta, JtJ, ss, method, ok)
+
+
+def _collinear_normal(p: np.ndarray, x: np.ndarray, y: np.ndarray) -> float | None:
+    """None for points that span a plane; for points on one line (to rounding), the angle
+    ``phi`` of the line's normal in the natural parametrisation (the line through the centroid
+    of the normalised points ``x``, ``y``: ``cos(phi) x + sin(phi) y = 0``).
+
+    Raises
+    ------
+    ValueError
+        Fewer than three distinct points: neither a circle nor its curvature is defined.
+    """
+    mxx, mxy, myy = float(x @ x), float(x @ y), float(y @ y)
+    if mxx * myy - mxy * mxy > 1e-13 * (mxx + myy) ** 2:  # (rounding: ~1e-16)
+        return None
+    k = np.unique(p, axis=0).shape[0]
+    if k < 3:
+        raise ValueError(f"the points hold only {k} distinct positions; a circle needs at least "
+                         "3 that do not lie on one line")
+    # the normal: the eigenvector of the smaller eigenvalue of the scatter matrix
+    return 0.5 * math.atan2(2.0 * mxy, mxx - myy) + 0.5 * math.pi
 
 
 def _hyper_circle(p: np.ndarray) -> tuple[float, float, float] | None:

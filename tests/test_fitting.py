@@ -208,11 +208,39 @@ def test_nearly_straight_points_give_small_curvature_with_uncertainty(method):
     assert math.isfinite(f.curvature_std) and f.curvature_std > 0
 
 
-def test_exactly_collinear_points_are_a_line_not_an_error():
-    x = np.linspace(0, 10, 20)
-    f = fit_circle(np.column_stack([x, 2 * x - 1]))
-    assert f.curvature < 1e-9
+@pytest.mark.parametrize("method", CIRCLE_METHODS)
+@pytest.mark.parametrize("n", [3, 20, 100])
+def test_exactly_collinear_points_are_a_line_not_an_error(method, n):
+    """Every method: curvature 0 and rms 0 (Kasa's normal equations were singular, a
+    LinAlgError; hyper on three points gave a circle of radius 1.02 through them)."""
+    x = np.linspace(0, 10, n)
+    f = fit_circle(np.column_stack([x, 3 * x + 7]), method=method)
+    assert f.curvature < 1e-12
     assert f.rms < 1e-9
+
+
+@pytest.mark.parametrize("method", CIRCLE_METHODS)
+@pytest.mark.parametrize("n, cx, cy, r", [(3, 0.0, 0.0, 1.0), (3, 250.0, -40.0, 17.0),
+                                          (4, 0.0, 0.0, 1.0), (12, 300.0, 200.0, 55.0),
+                                          (360, 100.0, -50.0, 5.0)])
+def test_points_exactly_on_a_circle_give_that_circle(method, n, cx, cy, r):
+    """Three points on a circle (the thin SVD left out the null vector: pratt read r 1.85 for
+    1) and evenly spread points round a whole circle, whose centre is their centroid (the
+    natural parametrisation's singular point: four points of a square were a TypeError)."""
+    t = np.radians(np.arange(n) * 360.0 / n + (0.0 if n > 3 else -30.0)) if n > 3 else \
+        np.radians([0.0, 90.0, 180.0])
+    f = fit_circle(np.column_stack([cx + r * np.cos(t), cy + r * np.sin(t)]), method=method)
+    assert f.radius == pytest.approx(r, rel=1e-9)
+    assert (f.center_x, f.center_y) == (pytest.approx(cx, abs=1e-9 * r),
+                                        pytest.approx(cy, abs=1e-9 * r))
+    assert f.rms < 1e-9 * r and f.converged
+
+
+@pytest.mark.parametrize("method", CIRCLE_METHODS)
+def test_fewer_than_three_distinct_points_are_refused(method):
+    """Two points, each repeated: no circle (every method returned one, r 6.47, rms 0)."""
+    with pytest.raises(ValueError, match="only 2 distinct positions"):
+        fit_circle(np.array([[0.0, 0.0], [1.0, 1.0]] * 20), method=method)
 
 
 @pytest.mark.parametrize(
