@@ -134,7 +134,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .errors import NoVesselFound, RoiError, SettingsError, StartPointError
+from .errors import NoVesselFound, RoiError, SettingsError, SpacingMissing, StartPointError
 from .fitting import (
     CircleFit,
     LineFit,
@@ -549,17 +549,60 @@ def estimate_notes(est: PathEstimate) -> list[str]:
 # step 1-2: masks and contrast
 
 
+def _check_spacing(mm_per_px) -> float:
+    """``mm_per_px`` as a float: a positive, finite number of millimetres per pixel.
+
+    Raises
+    ------
+    SpacingMissing
+        None (a frame without pixel spacing).
+    ValueError
+        Anything else that is not a positive finite number (a string, 0, NaN, ...)."""
+    if mm_per_px is None:
+        raise SpacingMissing("no pixel spacing: pass mm_per_px (millimetres per pixel; a DICOM "
+                             "frame's is Frame.mm_per_px)")
+    if isinstance(mm_per_px, (str, bytes)) or not np.isscalar(mm_per_px) and \
+            np.ndim(mm_per_px) != 0:
+        raise ValueError(f"mm_per_px must be a positive number, got {mm_per_px!r} (a "
+                         f"{type(mm_per_px).__name__})")
+    try:
+        v = float(mm_per_px)
+    except (TypeError, ValueError):
+        raise ValueError(f"mm_per_px must be a positive number, got {mm_per_px!r}") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise ValueError(f"mm_per_px must be a positive number, got {mm_per_px!r}")
+    return v
+
+
+def _numbers(value, n: int, name: str, form: str, error: type[Exception]) -> tuple[float, ...]:
+    """``value`` as ``n`` floats, or ``error`` naming ``name`` and its ``form``."""
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be {form}, got {value!r}") from None
+    if len(out) != n:
+        raise error(f"{name} must be {form} ({n} numbers), got {len(out)}: {value!r}")
+    return out
+
+
 def _to_gray8(image: np.ndarray) -> np.ndarray:
     import cv2
 
     img = np.asarray(image)
+    if img.dtype == bool:
+        img = img.astype(np.uint8) * np.uint8(255)
+    elif not (np.issubdtype(img.dtype, np.integer) or np.issubdtype(img.dtype, np.floating)):
+        raise NoVesselFound(f"expected a frame of numbers, got an array of {img.dtype}")
     if img.ndim == 3:
-        if img.shape[2] == 1:
+        if img.shape[2] in (1, 2):  # gray, or gray and alpha
             img = img[:, :, 0]
-        else:
+        elif img.shape[2] in (3, 4):
+            if img.dtype not in (np.uint8, np.uint16, np.float32):  # what cvtColor takes
+                img = img.astype(np.float32)
             img = cv2.cvtColor(np.ascontiguousarray(img[:, :, :3]), cv2.COLOR_BGR2GRAY)
-    if img.ndim != 2:
-        raise NoVesselFound(f"expected a 2-D gray frame, got an array of shape {img.shape}")
+    if img.ndim != 2 or img.shape[0] * img.shape[1] == 0:
+        raise NoVesselFound(f"expected a 2-D gray frame (H, W) or a colour frame (H, W, 3), got "
+                            f"an array of shape {img.shape}")
     if img.dtype == np.uint8:
         return img
     # a linear map of the full range: black stays black, saturated text stays at 255
@@ -748,13 +791,17 @@ def _masks(gray8: np.ndarray, small: np.ndarray, f: int, settings: WallSettings)
     return m, inner_s, fov, valid, inner, text
 
 
-def field_of_view_mask(gray8: np.ndarray, settings: WallSettings) -> tuple[np.ndarray, np.ndarray]:
+def field_of_view_mask(gray8: np.ndarray, settings: WallSettings | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """The field of view and the burned-in text.
 
     Parameters
     ----------
     gray8 : (H, W) uint8
-    settings : WallSettings
+        Another frame (16 bits, float, colour) is mapped to 8 bits as :func:`extract_path`
+        maps it.
+    settings : WallSettings, optional
+        The defaults when not given.
 
     Returns
     -------
@@ -765,8 +812,9 @@ def field_of_view_mask(gray8: np.ndarray, settings: WallSettings) -> tuple[np.nd
     text : (H, W) bool
         Saturated text pixels (>= ``text_level``), dilated by ``text_dilate_px``.
     """
+    gray8 = _to_gray8(gray8)
     small, f = _downsample(gray8)
-    _, _, fov, _, _, text = _masks(gray8, small, f, settings)
+    _, _, fov, _, _, text = _masks(gray8, small, f, settings or WallSettings())
     return fov.astype(bool), text.astype(bool)
 
 
@@ -788,16 +836,19 @@ OP_CORE = 200.0
 
 
 def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
-                       mm_per_px: float, settings: WallSettings) -> tuple[np.ndarray, float, str]:
+                       mm_per_px: float, settings: WallSettings | None = None
+                       ) -> tuple[np.ndarray, float, str]:
     """Vessel opacity: deviation from a morphological background, blurred, on a fixed scale.
 
     Parameters
     ----------
     gray8 : (H, W) uint8
+        Another frame is mapped to 8 bits as :func:`extract_path` maps it.
     fov, text : (H, W) bool
         From :func:`field_of_view_mask`.
     mm_per_px : float
-    settings : WallSettings
+    settings : WallSettings, optional
+        The defaults when not given.
 
     Returns
     -------
@@ -814,9 +865,18 @@ def normalise_contrast(gray8: np.ndarray, fov: np.ndarray, text: np.ndarray, *,
     ------
     NoVesselFound
         The field of view is empty, or nothing in it has ``min_contrast``.
+    ValueError
+        ``fov`` or ``text`` not of the frame's shape; ``mm_per_px`` not a positive number.
     """
     import cv2
 
+    settings = settings or WallSettings()
+    mm_per_px = _check_spacing(mm_per_px)
+    gray8 = _to_gray8(gray8)
+    for name, m in (("fov", fov), ("text", text)):
+        if np.shape(m) != gray8.shape:
+            raise ValueError(f"{name} must be a mask of the frame's shape {gray8.shape}, got "
+                             f"{np.shape(m)} (field_of_view_mask gives both)")
     small, f = _downsample(gray8)
     valid = (np.asarray(fov, bool) & ~np.asarray(text, bool)).astype(np.uint8)
     sh, sw = small.shape
@@ -2395,8 +2455,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         ``mm_per_px`` not positive.
     """
     s = settings or WallSettings()
-    if not (mm_per_px and mm_per_px > 0 and math.isfinite(mm_per_px)):
-        raise ValueError(f"mm_per_px must be a positive number, got {mm_per_px!r}")
+    mm_per_px = _check_spacing(mm_per_px)
     gray = _to_gray8(image)
     H, W = gray.shape
     if start_px is not None:
@@ -2405,9 +2464,12 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         # the frame than the frame's own size is a slip (a mistyped coordinate, or one of
         # another image), which the search would only report, three blurs later, as no
         # straight passing near it
-        sx, sy = (float(v) for v in start_px)
+        sx, sy = _numbers(start_px, 2, "start_px", "(x, y) in pixels", StartPointError)
+        if not (math.isfinite(sx) and math.isfinite(sy)):
+            raise StartPointError(f"start point {tuple(start_px)} is not finite; give the start "
+                                  "as X,Y in pixels of this frame")
         off = math.hypot(max(-sx, sx - W, 0.0), max(-sy, sy - H, 0.0))
-        if not (math.isfinite(sx) and math.isfinite(sy)) or off > math.hypot(W, H):
+        if off > math.hypot(W, H):
             raise StartPointError(
                 f"start point ({sx:g}, {sy:g}) lies {off:.0f} px outside the {W}x{H} px frame "
                 "(more than its diagonal); give the start as X,Y in pixels of this frame (x "
@@ -2415,7 +2477,10 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     ox = oy = 0
     roi_px = None
     if roi is not None:
-        x0, y0, x1, y1 = (int(round(v)) for v in roi)
+        r4 = _numbers(roi, 4, "roi", "(x0, y0, x1, y1) in pixels", RoiError)
+        if not all(math.isfinite(v) for v in r4):
+            raise RoiError(f"roi {tuple(roi)} is not finite; give (x0, y0, x1, y1) in pixels")
+        x0, y0, x1, y1 = (int(round(v)) for v in r4)
         x0, y0 = max(0, x0), max(0, y0)
         x1, y1 = min(W, x1), min(H, y1)
         if x1 - x0 < 16 or y1 - y0 < 16:

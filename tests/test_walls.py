@@ -10,7 +10,14 @@ import numpy as np
 import pydicom
 import pytest
 
-from coast_vision.errors import CoastError, NoVesselFound, SettingsError, StartPointError
+from coast_vision.errors import (
+    CoastError,
+    NoVesselFound,
+    RoiError,
+    SettingsError,
+    SpacingMissing,
+    StartPointError,
+)
 from coast_vision.sample_images import sample_path
 from coast_vision.settings import settings_from_mapping
 from coast_vision.sim import carm
@@ -318,6 +325,65 @@ def test_a_few_pixels_far_below_a_frame_s_black_do_not_lift_it(spoil):
     assert e.delta_mm == pytest.approx(ref.delta_mm, rel=1e-3)
     assert e.theta_deg == pytest.approx(ref.theta_deg, abs=0.05)
     assert _to_gray8(x)[5, 5] == 0 and _to_gray8(x)[0, 0] == 0
+
+
+@pytest.mark.parametrize("kw, error, said", [
+    ({"mm_per_px": "0.35"}, ValueError, r"positive number, got '0\.35' \(a str\)"),
+    ({"mm_per_px": None}, SpacingMissing, "no pixel spacing: pass mm_per_px"),
+    ({"mm_per_px": float("nan")}, ValueError, "positive number, got nan"),
+    ({"roi": (float("nan"), 0, 640, 640)}, RoiError, "is not finite"),
+    ({"roi": (0, 0, 640)}, RoiError, r"\(4 numbers\), got 3"),
+    ({"start_px": (3,)}, StartPointError, r"\(2 numbers\), got 1"),
+    ({"start_px": (float("nan"), 558)}, StartPointError, "is not finite"),
+])
+def test_bad_arguments_say_which_and_what_to_give(kw, error, said):
+    """Each was a TypeError, an unpacking ValueError, "cannot convert float NaN to integer" or
+    "lies nan px outside the frame"."""
+    img, t = _load("seed_path")
+    args = {"mm_per_px": t["mm_per_px"], **kw}
+    with pytest.raises(error, match=said):
+        extract_path(img, **args)
+
+
+@pytest.mark.parametrize("form", ["gray and alpha", "float RGB in 0..1", "(H, W, 1)",
+                                  "a float32 scalar spacing"])
+def test_frames_of_other_forms_read_as_the_gray_frame(form):
+    """A (H, W, 2) frame and a float colour frame were raw cv2 errors."""
+    img, t = _load("seed_path")
+    ref = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    x, mm = img, t["mm_per_px"]
+    if form == "gray and alpha":
+        x = np.dstack([img, np.full_like(img, 255)])
+    elif form == "float RGB in 0..1":
+        x = np.dstack([img] * 3).astype(np.float64) / 255.0
+    elif form == "(H, W, 1)":
+        x = img[:, :, None]
+    else:
+        mm = np.float32(mm)
+    e = extract_path(x, mm_per_px=mm, start_px=t["start_px"])
+    assert e.delta_mm == pytest.approx(ref.delta_mm, rel=1e-4)
+    assert e.theta_deg == pytest.approx(ref.theta_deg, abs=0.01)
+    with pytest.raises(NoVesselFound, match=r"got an array of shape \(0, 640\)"):
+        extract_path(np.zeros((0, 640), np.uint8), mm_per_px=mm)
+
+
+def test_the_public_mask_and_contrast_steps_take_what_extract_path_takes():
+    """field_of_view_mask and normalise_contrast: settings default, a colour or 16-bit frame
+    mapped as extract_path maps it, masks of another shape and a bad spacing refused (a
+    missing settings was an AttributeError, mm_per_px 0 a ZeroDivisionError)."""
+    from coast_vision.walls import field_of_view_mask, normalise_contrast
+
+    img, t = _load("seed_path")
+    fov, text = field_of_view_mask(img)
+    fov3, text3 = field_of_view_mask(np.dstack([img] * 3))
+    assert np.array_equal(fov, fov3) and np.array_equal(text, text3) and fov.mean() > 0.5
+    op, contrast, polarity = normalise_contrast(img.astype(np.uint16) * 257, fov, text,
+                                                mm_per_px=t["mm_per_px"])
+    assert op.shape == img.shape and contrast > 25 and polarity == "dark"
+    with pytest.raises(ValueError, match="fov must be a mask of the frame's shape"):
+        normalise_contrast(img, fov[:10], text, mm_per_px=t["mm_per_px"])
+    with pytest.raises(ValueError, match="positive number, got 0"):
+        normalise_contrast(img, fov, text, mm_per_px=0)
 
 
 def test_the_overlay_draws_the_roi():
@@ -2162,7 +2228,8 @@ def test_a_start_point_far_off_the_frame_is_refused_before_the_search(start):
     start outside the ROI, or just outside the frame on the straight's line (the wire may
     start before the view), is kept."""
     img, t = _load("seed_path")
-    with pytest.raises(StartPointError, match=r"outside the 640x640 px frame") as ei:
+    said = "is not finite" if math.isnan(start[0]) else r"outside the 640x640 px frame"
+    with pytest.raises(StartPointError, match=said) as ei:
         extract_path(img, mm_per_px=t["mm_per_px"], start_px=start)
     assert isinstance(ei.value, CoastError) and isinstance(ei.value, ValueError)
     x, y = t["start_px"]
