@@ -530,7 +530,11 @@ def _to_gray(img: np.ndarray, *, order: str) -> np.ndarray:
     if channels == 2:  # gray + alpha
         return np.ascontiguousarray(img[:, :, 0])
     if channels not in (3, 4):
-        raise FrameReadError(f"unsupported number of colour channels: {channels}")
+        first = (" (channels first? give (rows, cols, channels): np.moveaxis(img, 0, -1))"
+                 if img.shape[0] in (1, 3, 4) else "")
+        raise FrameReadError(f"unsupported number of colour channels: {channels} in an array "
+                             f"of shape {img.shape}; expected (rows, cols) or (rows, cols, 1-4)"
+                             f"{first}")
     if img.dtype in (np.uint8, np.uint16, np.float32):
         if channels == 3:
             code = cv2.COLOR_BGR2GRAY if order == "bgr" else cv2.COLOR_RGB2GRAY

@@ -1077,3 +1077,13 @@ def test_to_uint8_lookup_table_path_equals_float_formula(dtype):
             np.testing.assert_array_equal(to_uint8(img), expected.astype(np.uint8))
         win = (float(img.mean()), 40.0)
         np.testing.assert_array_equal(to_uint8(img, window=win), to_uint8(as_float, window=win))
+
+
+def test_a_channels_first_array_is_said_to_be_one():
+    """(3, H, W): the message named 640 colour channels and nothing else."""
+    from coast_vision.errors import FrameReadError
+    from coast_vision.frames import to_uint8
+
+    with pytest.raises(FrameReadError, match=r"shape \(3, 64, 640\).*channels first\? .*"
+                                             r"np\.moveaxis\(img, 0, -1\)"):
+        to_uint8(np.zeros((3, 64, 640), np.uint16))
