@@ -94,6 +94,7 @@ import hashlib
 import io
 import json
 import math
+import numbers
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -102,7 +103,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .errors import PlanError, SettingsError
+from .errors import PlanError, SettingsError, StartPointError
 from .io import write_json_atomic, write_text_atomic
 from .settings import load_toml, settings_from_mapping
 
@@ -163,8 +164,10 @@ class Straight:
     kind: ClassVar[str] = "straight"
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.length_mm) and self.length_mm >= 0):
-            raise PlanError(f"a straight segment needs length_mm >= 0, got {self.length_mm!r}")
+        if not (_is_number(self.length_mm) and self.length_mm >= 0):
+            raise PlanError(
+                f"a straight segment needs length_mm >= 0 (a finite number), got {self.length_mm!r}"
+            )
 
     @property
     def curvature_per_mm(self) -> float:
@@ -188,10 +191,14 @@ class Arc:
     kind: ClassVar[str] = "arc"
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.radius_mm) and self.radius_mm > 0):
-            raise PlanError(f"an arc needs radius_mm > 0, got {self.radius_mm!r}")
-        if not (math.isfinite(self.angle_deg) and 0 < self.angle_deg < 360):
-            raise PlanError(f"an arc needs 0 < angle_deg < 360, got {self.angle_deg!r}")
+        if not (_is_number(self.radius_mm) and self.radius_mm > 0):
+            raise PlanError(
+                f"an arc needs radius_mm > 0 (a finite number), got {self.radius_mm!r}"
+            )
+        if not (_is_number(self.angle_deg) and 0 < self.angle_deg < 360):
+            raise PlanError(
+                f"an arc needs 0 < angle_deg < 360 (a finite number), got {self.angle_deg!r}"
+            )
         if self.turn not in ("left", "right"):
             raise PlanError(f"an arc's turn must be 'left' or 'right', got {self.turn!r}")
 
@@ -221,6 +228,13 @@ class Arc:
 
 
 Segment = Straight | Arc
+
+
+def _is_number(value: Any) -> bool:
+    """Whether ``value`` is a finite real number (not a bool, a text or None: those were a
+    TypeError, and a NaN straight was planned as no straight)."""
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+            and math.isfinite(value))
 
 
 def _arc_end(x, y, h, k, length):
@@ -260,8 +274,17 @@ class Path:
         """The seed's path: a straight of ``a_mm`` then an arc of radius ``delta_mm`` turning
         ``theta_deg`` to ``turn``. The path ends where the arc ends."""
         segs: list[Segment] = []
-        if not (math.isfinite(a_mm) and a_mm >= 0):  # a NaN once dropped the straight
-            raise PlanError(f"a (straight length) must be a finite number >= 0 mm, got {a_mm}")
+        if not (_is_number(a_mm) and a_mm >= 0):  # a NaN once dropped the straight
+            raise PlanError(f"a_mm: a (straight length) must be a finite number >= 0 mm, "
+                            f"got {a_mm!r}")
+        if not (_is_number(delta_mm) and delta_mm > 0):
+            raise PlanError(f"delta_mm: delta (arc radius) must be a finite number > 0 mm, "
+                            f"got {delta_mm!r}")
+        if not (_is_number(theta_deg) and 0 < theta_deg < 360):
+            raise PlanError(f"theta_deg: theta (arc angle) must be a finite number in (0, 360) "
+                            f"deg, got {theta_deg!r}")
+        if turn not in ("left", "right"):
+            raise PlanError(f"turn must be 'left' or 'right', got {turn!r}")
         if a_mm > 0:
             segs.append(Straight(float(a_mm)))
         segs.append(Arc(float(delta_mm), float(theta_deg), str(turn)))
@@ -502,12 +525,68 @@ def path_to_pixels(
     x_mm: Any, y_mm: Any, *, start_px: Sequence[float], direction: Sequence[float], mm_per_px: float
 ) -> np.ndarray:
     """Map path-frame points (mm) to image pixels ``(x, y)`` (y down, origin at the top-left
-    pixel centre). ``direction`` is the direction of travel at the start, in pixel axes."""
-    d = np.asarray(direction, dtype=float)
-    d = d / np.linalg.norm(d)
+    pixel centre).
+
+    Parameters
+    ----------
+    x_mm, y_mm : array_like
+        Points in the path frame, of one shape.
+    start_px : (x, y)
+        The path's start on the frame, in pixels.
+    direction : (dx, dy)
+        The direction of travel at the start, in pixel axes (any nonzero length).
+    mm_per_px : float
+        Pixel spacing, > 0.
+
+    Returns
+    -------
+    ndarray
+        Pixels, shape ``x_mm.shape + (2,)``.
+
+    Raises
+    ------
+    StartPointError
+        ``start_px`` is not two finite numbers.
+    SettingsError
+        ``direction`` is not two finite numbers or is zero, ``mm_per_px`` is not a finite
+        number > 0 (a negative spacing mirrored the path, 0 gave inf), or ``x_mm`` and ``y_mm``
+        differ in shape or hold a NaN / inf (each was a NaN result or a numpy error).
+    """
+    start = _finite_pair(start_px, "start_px", StartPointError)
+    d = _finite_pair(direction, "direction", SettingsError)
+    norm = float(np.hypot(d[0], d[1]))
+    if not (norm > 0 and math.isfinite(norm)):
+        raise SettingsError(
+            f"direction must be a nonzero (dx, dy) in pixels, got {tuple(d.tolist())}; give the "
+            "direction of travel at the path's start, e.g. (1, 0) for to the right"
+        )
+    if not _is_number(mm_per_px) or mm_per_px <= 0:
+        raise SettingsError(f"mm_per_px must be a finite number > 0, got {mm_per_px!r}")
+    d = d / norm
     n = np.array([d[1], -d[0]])  # left of travel on screen (y down)
-    pts = np.stack([np.asarray(x_mm, float), np.asarray(y_mm, float)], axis=-1)
-    return np.asarray(start_px, float) + (pts[..., :1] * d + pts[..., 1:] * n) / mm_per_px
+    x = np.asarray(x_mm, float)
+    y = np.asarray(y_mm, float)
+    if x.shape != y.shape:
+        raise SettingsError(f"x_mm and y_mm must have one shape, got {x.shape} and {y.shape}")
+    if not (np.isfinite(x).all() and np.isfinite(y).all()):
+        bad = np.flatnonzero(~(np.isfinite(x) & np.isfinite(y)))
+        raise SettingsError(
+            f"x_mm, y_mm must be finite; point {int(bad[0])} (of {x.size}) is "
+            f"({float(x.flat[bad[0]])!r}, {float(y.flat[bad[0]])!r})"
+        )
+    pts = np.stack([x, y], axis=-1)
+    return start + (pts[..., :1] * d + pts[..., 1:] * n) / float(mm_per_px)
+
+
+def _finite_pair(value: Any, name: str, error: type[Exception]) -> np.ndarray:
+    """``value`` as a float array of two finite numbers, else ``error`` naming ``name``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = np.array([])
+    if arr.shape != (2,) or not np.isfinite(arr).all():
+        raise error(f"{name} must be two finite numbers (x, y) in pixels, got {value!r}")
+    return arr
 
 
 # --------------------------------------------------------------------------------------------

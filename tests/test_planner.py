@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from coast_vision import __version__, model
-from coast_vision.errors import PlanError, SettingsError
+from coast_vision.errors import PlanError, SettingsError, StartPointError
 from coast_vision.planner import (
     COUNT_COLUMNS,
     CSV_COLUMNS,
@@ -186,6 +186,38 @@ def test_a_nan_straight_is_refused_not_dropped():
         Path.from_params(float("nan"), 100, 30, "left")
 
 
+@pytest.mark.parametrize("args, says", [
+    ((40, float("nan"), 30, "left"), r"delta_mm: delta \(arc radius\) must be a finite number > 0 "
+                                     r"mm, got nan"),
+    ((40, 100, float("inf"), "left"), r"theta_deg: theta \(arc angle\) must be a finite number "
+                                      r"in \(0, 360\) deg, got inf"),
+    (("40", 100, 30, "left"), r"a_mm: a \(straight length\) must be a finite number >= 0 mm, "
+                              r"got '40'"),
+    ((40, None, 30, "left"), r"delta_mm: .* got None"),
+    ((True, 100, 30, "left"), r"a_mm: .* got True"),
+    ((40, 100, 30, "up"), r"turn must be 'left' or 'right', got 'up'"),
+])
+def test_from_params_refuses_non_numbers_naming_the_argument(args, says):
+    """A NaN radius was refused as the arc's radius_mm, not the delta_mm given; a text or None
+    was a TypeError."""
+    with pytest.raises(PlanError, match=says):
+        Path.from_params(*args)
+
+
+@pytest.mark.parametrize("make, says", [
+    (lambda: Straight("5"), r"a straight segment needs length_mm >= 0 \(a finite number\), "
+                            r"got '5'"),
+    (lambda: Straight(float("-inf")), r"needs length_mm >= 0 \(a finite number\), got -inf"),
+    (lambda: Arc(None, 30, "left"), r"an arc needs radius_mm > 0 \(a finite number\), got None"),
+    (lambda: Arc(50, "30", "left"), r"an arc needs 0 < angle_deg < 360 \(a finite number\), "
+                                    r"got '30'"),
+    (lambda: Arc(float("nan"), 30, "left"), r"radius_mm > 0 \(a finite number\), got nan"),
+])
+def test_segments_refuse_non_numbers(make, says):
+    with pytest.raises(PlanError, match=says):
+        make()
+
+
 @pytest.mark.parametrize("value, says", [
     ("forty", "'forty'"), ("true", "True"), ("[1]", r"\[1\]"), ("null", "None")])
 def test_path_file_text_or_other_non_numbers_are_refused(tmp_path, value, says):
@@ -219,6 +251,30 @@ def test_path_to_pixels_y_down():
     px = path_to_pixels(x, y, start_px=(100, 200), direction=(1, 0), mm_per_px=0.5)
     assert px[0, 0] == pytest.approx(100 + (10 + 50) / 0.5)
     assert px[0, 1] == pytest.approx(200 - 50 / 0.5)
+    # any nonzero length of direction is the same direction
+    px2 = path_to_pixels(x, y, start_px=(100, 200), direction=(7, 0), mm_per_px=0.5)
+    np.testing.assert_allclose(px2, px)
+
+
+@pytest.mark.parametrize("kw, error, says", [
+    (dict(direction=(0, 0)), SettingsError, r"direction must be a nonzero \(dx, dy\)"),
+    (dict(direction=(float("nan"), 1)), SettingsError, "direction must be two finite numbers"),
+    (dict(direction=(1, 0, 0)), SettingsError, "direction must be two finite numbers"),
+    (dict(mm_per_px=0), SettingsError, "mm_per_px must be a finite number > 0, got 0"),
+    (dict(mm_per_px=-0.5), SettingsError, "mm_per_px must be a finite number > 0, got -0.5"),
+    (dict(mm_per_px=float("inf")), SettingsError, "mm_per_px must be a finite number > 0"),
+    (dict(start_px=(float("nan"), 3)), StartPointError, "start_px must be two finite numbers"),
+    (dict(start_px="here"), StartPointError, "start_px must be two finite numbers"),
+    (dict(y=[0.0, 1.0]), SettingsError, r"one shape, got \(3,\) and \(2,\)"),
+    (dict(y=[0.0, float("nan"), 1.0]), SettingsError, r"point 1 \(of 3\) is \(1.0, nan\)"),
+])
+def test_path_to_pixels_refuses_what_gives_no_pixels(kw, error, says):
+    """direction (0, 0) and a NaN start gave NaN pixels, mm_per_px = 0 inf, a negative
+    mm_per_px mirrored the path, x and y of two lengths a raw numpy error."""
+    args = dict(x=[0.0, 1.0, 2.0], y=[0.0, 0.0, 1.0], start_px=(10, 20), direction=(1, 0),
+                mm_per_px=0.5) | kw
+    with pytest.raises(error, match=says):
+        path_to_pixels(args.pop("x"), args.pop("y"), **args)
 
 
 # ---- the seed's path -----------------------------------------------------------------------
