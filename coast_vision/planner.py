@@ -147,6 +147,9 @@ STRATEGY_TEXT = {
     "error": "an arc longer than the longest bending segment raises PlanError",
 }
 
+#: largest PlanSettings.max_step_mm
+_MAX_STEP_MM = 10.0
+
 #: u = k L_b at which the lateral reach (1 - cos u) / k of a bending segment of length L_b peaks
 _U_REACH_MAX = 2.3311223704144226
 
@@ -628,8 +631,10 @@ class PlanSettings:
             )
         if not math.isfinite(self.x_d_start_mm):
             raise SettingsError("x_d_start_mm must be finite")
-        if not (0 < self.max_step_mm <= 10):
-            raise SettingsError(f"max_step_mm must be in (0, 10], got {self.max_step_mm!r}")
+        if not (0 < self.max_step_mm <= _MAX_STEP_MM):
+            raise SettingsError(
+                f"max_step_mm must be in (0, {_MAX_STEP_MM:g}], got {self.max_step_mm!r}"
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -960,6 +965,10 @@ def plan_ftl(
         An arc turning away from the notch side (roll the wire), an arc longer than the longest
         bending segment with ``strategy="error"``, or any axis leaving its range (names the axis,
         the arc length and time, and by how much). Nothing is ever clipped.
+    SettingsError
+        A plan too big to make, found before any row is: more than :data:`MAX_PLAN_ROWS` rows
+        (names rate_hz and a rate that fits), or a ``max_step_mm`` that would sample the moves
+        at more than :data:`MAX_TIMING_SAMPLES` points (names a step that fits).
     """
     from . import model
 
@@ -1239,9 +1248,73 @@ def _trap_pos(t: np.ndarray, D: float, T: float, vc: float, a: float) -> np.ndar
     return np.clip(u, 0.0, D)
 
 
+#: Most samples of the moves :func:`_time_moves` takes to time them (max_step_mm = 1e-6 was a
+#: MemoryError after 16 s; 2e6 samples are 0.3 GB, 0.6 s)
+MAX_TIMING_SAMPLES = 2_000_000
+#: Most rows a plan may have: the packaged mechanism's longest plan (1.5 m of wire) at the highest
+#: rate_hz, 10 kHz, has 3.1e6 (1.1 GB while planning); 5e6 are about 1.9 GB
+MAX_PLAN_ROWS = 5_000_000
+
+
+def _round_up(value: float) -> float:
+    """``value`` rounded up to two significant digits (a suggested setting that does fit)."""
+    e = 10.0 ** (math.floor(math.log10(value)) - 1)
+    return math.ceil(value / e * (1 - 1e-12)) * e
+
+
+def _round_down(value: float) -> float:
+    """``value`` rounded down to two significant digits."""
+    e = 10.0 ** (math.floor(math.log10(value)) - 1)
+    return math.floor(value / e * (1 + 1e-12)) * e
+
+
+def _check_timing_samples(moves: list[_Move], settings: PlanSettings) -> None:
+    """Refuse, before sampling, a ``max_step_mm`` so small that the moves' samples would not fit
+    in memory (:data:`MAX_TIMING_SAMPLES`)."""
+    total = sum(max(8, math.ceil(m.length / settings.max_step_mm) + 1) for m in moves)
+    if total <= MAX_TIMING_SAMPLES:
+        return
+    length = sum(m.length for m in moves)
+    fits = _round_up(length / (MAX_TIMING_SAMPLES - 10 * len(moves)))
+    what = (
+        f"use max_step_mm >= {fits:g} (the default {PlanSettings.max_step_mm:g} times a move to "
+        "well under a percent)"
+        if fits <= _MAX_STEP_MM
+        else f"even max_step_mm = {_MAX_STEP_MM:g} would not do: the path is too long to plan; "
+        "shorten it"
+    )
+    raise SettingsError(
+        f"max_step_mm = {settings.max_step_mm:g} would time the plan's moves ({_mm(length, 1)} mm "
+        f"of progress) at {total:.3g} points, more than the {MAX_TIMING_SAMPLES:,} that fit; "
+        f"{what}"
+    )
+
+
+def _check_rows(moves: list[_Move], settings: PlanSettings) -> None:
+    """Refuse, before any row is made, a plan of more than :data:`MAX_PLAN_ROWS` rows."""
+    total = sum(m.n_steps for m in moves) + 1
+    if total <= MAX_PLAN_ROWS:
+        return
+    rate = settings.rate_hz
+    duration = (total - 1) / rate
+    fits = (MAX_PLAN_ROWS - len(moves) - 1) / duration
+    what = (
+        f"lower rate_hz to {_round_down(fits):g} Hz or less (the default is "
+        f"{PlanSettings.rate_hz:g} Hz)"
+        if fits >= 1.0
+        else "check the v_max_mm_per_s and a_max_mm_per_s2 of [limits] in the mechanism file, "
+        "or plan a shorter path"
+    )
+    raise SettingsError(
+        f"the plan would have {total:.4g} rows ({duration:.6g} s at rate_hz = {rate:g} Hz), more "
+        f"than the {MAX_PLAN_ROWS:,} a plan may have; {what}"
+    )
+
+
 def _time_moves(moves: list[_Move], mech: Any, settings: PlanSettings):
     rate = settings.rate_hz
     lims = [mech.limits[a] for a in AXES]
+    _check_timing_samples(moves, settings)
     for m in moves:
         n = max(8, int(math.ceil(m.length / settings.max_step_mm)) + 1)
         u = np.linspace(0.0, m.length, n)
@@ -1269,6 +1342,7 @@ def _time_moves(moves: list[_Move], mech: Any, settings: PlanSettings):
         m.v_u, m.a_u = v_u * safety, a_u * safety * safety
         m.n_steps, _, _ = _trapezoid(m.length, m.v_u, m.a_u, 1, rate)
 
+    _check_rows(moves, settings)
     total = sum(m.n_steps for m in moves)
     k = np.arange(total + 1)
     t = k / rate

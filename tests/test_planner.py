@@ -452,6 +452,8 @@ def test_x_d_range_error(mech):
     (Path.from_params(1e12, 100, 10, "left"), "segment 1, phase straight", 1e12 + 17.453),
     (Path.from_params(40, 1e10, 10, "left"), "segment 2, phase arc_hold",
      40 + 1e10 * math.radians(10)),
+    (Path.from_params(40, 1e9, 40.45, "left"), "segment 2, phase arc_hold",  # was OOM at 23 GB
+     40 + 1e9 * math.radians(40.45)),
     (Path((Straight(1000), Arc(100, 30, "left"), Straight(1e9))), "segment 3, phase straight",
      1e9 + 1000 + 52.360),
 ])
@@ -495,6 +497,68 @@ def test_x_d_travel_check_of_a_free_space_tracked_arc(mech):
     assert float(m.group(1)) == pytest.approx(s_cross, abs=0.05)
     # 1.01 mm less start and it plans
     plan_ftl(Path.from_params(**SEED), mech, strategy="track_free", x_d_start_mm=start - 1.01)
+
+
+def _with_limits(mech, axis, **changes):
+    lim = dict(mech.limits)
+    lim[axis] = dataclasses.replace(lim[axis], **changes)
+    return dataclasses.replace(mech, limits=lim)
+
+
+def test_a_max_step_too_small_to_sample_is_refused_with_one_that_fits(mech):
+    """max_step_mm = 1e-6 (inside (0, 10]) sampled the seed's moves at 1.1e8 points: a
+    MemoryError after 16 s. Refused before sampling, with a step that does fit."""
+    with pytest.raises(SettingsError) as err:
+        plan_ftl(Path.from_params(**SEED), mech, max_step_mm=1e-6)
+    msg = str(err.value)
+    m = re.fullmatch(r"max_step_mm = 1e-06 would time the plan's moves \(114\.7 mm of progress\) "
+                     r"at 1\.15e\+08 points, more than the 2,000,000 that fit; use max_step_mm >= "
+                     r"([\d.e-]+) \(the default 0\.25 .*\)", msg)
+    assert m, msg
+    fits = float(m.group(1))
+    assert 5e-5 < fits < 1e-4
+    ref = plan_ftl(Path.from_params(**SEED), mech)
+    plan = plan_ftl(Path.from_params(**SEED), mech, max_step_mm=fits)
+    assert plan.n == ref.n  # the suggested step plans, to the same timing
+
+
+def test_a_path_too_long_to_time_is_refused_before_sampling(mech):
+    """An arc of radius 1e9 mm on a mechanism that dispenses that much wire: no step up to
+    10 mm times it (it ran out of memory)."""
+    big = _with_limits(mech, "x_d", max_mm=1e12)
+    says = (r"max_step_mm = 0\.25 would time the plan's moves \(705985684\.4 mm of progress\) at "
+            r"2\.82e\+09 points.*even max_step_mm = 10 would not do: the path is too long to plan; "
+            r"shorten it")
+    with pytest.raises(SettingsError, match=says):
+        plan_ftl(Path.from_params(40, 1e9, 40.45, "left"), big)
+
+
+def test_a_plan_of_too_many_rows_is_refused_with_a_rate_that_fits(mech, monkeypatch):
+    """The rows are counted before they are made; the message names rate_hz and a rate at
+    which the plan fits (known answer: the seed plan, 684 rows at 20 Hz, under a bound of 1000
+    rows)."""
+    monkeypatch.setattr("coast_vision.planner.MAX_PLAN_ROWS", 1000)
+    with pytest.raises(SettingsError) as err:
+        plan_ftl(Path.from_params(**SEED), mech, rate_hz=50)
+    msg = str(err.value)
+    m = re.fullmatch(r"the plan would have (\d+) rows \(([\d.]+) s at rate_hz = 50 Hz\), more "
+                     r"than the 1,000 a plan may have; lower rate_hz to ([\d.]+) Hz or less \(the "
+                     r"default is 20 Hz\)", msg)
+    assert m, msg
+    assert 1000 < int(m.group(1)) == pytest.approx(684 * 50 / 20, rel=0.01)
+    assert float(m.group(2)) == pytest.approx(34.1, abs=0.1)
+    rate = float(m.group(3))
+    assert 25 < rate <= 29
+    assert plan_ftl(Path.from_params(**SEED), mech, rate_hz=rate).n <= 1000
+
+
+def test_a_plan_too_slow_for_any_rate_names_the_mechanism_limits(mech):
+    """An x_d speed limit of 1e-6 mm/s made 3e9 rows of the seed's path (out of memory)."""
+    slow = _with_limits(mech, "x_d", v_max_mm_per_s=1e-6)
+    with pytest.raises(SettingsError, match=r"the plan would have 3\.116e\+09 rows .* more than "
+                                            r"the 5,000,000 a plan may have; check the "
+                                            r"v_max_mm_per_s and a_max_mm_per_s2 of \[limits\]"):
+        plan_ftl(Path.from_params(**SEED), slow)
 
 
 def test_bad_settings():
