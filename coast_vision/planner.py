@@ -962,9 +962,11 @@ def plan_ftl(
     Raises
     ------
     PlanError
-        An arc turning away from the notch side (roll the wire), an arc longer than the longest
-        bending segment with ``strategy="error"``, or any axis leaving its range (names the axis,
-        the arc length and time, and by how much). Nothing is ever clipped.
+        An arc turning away from the notch side (roll the wire), an arc tighter than the notch
+        hard stop (says the smallest radius), ``x_d_start_mm`` below x_d's range, an arc longer
+        than the longest bending segment with ``strategy="error"``, or any axis leaving its
+        range (names the axis, the arc length and time, and by how much). Nothing is ever
+        clipped.
     SettingsError
         A plan too big to make, found before any row is: more than :data:`MAX_PLAN_ROWS` rows
         (names rate_hz and a rate that fits), or a ``max_step_mm`` that would sample the moves
@@ -983,6 +985,16 @@ def plan_ftl(
     side, _ = _notch_sign(mech, settings.rolled)
     lim_b = mech.limits["x_b"]
     xb_max = float(min(lim_b.max_mm, params.notched_length_mm))
+    lim_d = mech.limits["x_d"]
+    low = max(float(lim_d.min_mm), 0.0)  # the model's X_d starts at 0
+    if settings.x_d_start_mm < low - 1e-9:  # X_d never decreases: the start is its least
+        raise PlanError(
+            f"x_d_start_mm = {settings.x_d_start_mm:g} mm is below x_d's min {low:g} mm ("
+            f"{'[limits.x_d] min_mm' if low == lim_d.min_mm else 'the model: X_d starts at 0'}); "
+            f"the tip's start must be at a displacement the mechanism reaches: use x_d_start_mm "
+            f">= {low:g}"
+        )
+    kappa_max = float(model.section_properties(params).kappa_max_per_m)
 
     # ---- direction check ---------------------------------------------------------------------
     turns = {a.turn for a in path.arcs}
@@ -1039,6 +1051,13 @@ def plan_ftl(
         # arc
         k = seg.kappa_per_m
         L = seg.length_mm
+        if k > kappa_max:
+            r_min = _round_up(1000.0 / kappa_max, 3)
+            raise PlanError(
+                f"segment {idx} (arc) has radius {seg.radius_mm:g} mm, a curvature of {k:.4g} 1/m "
+                f"past the notch hard stop {kappa_max:.4g} 1/m: the wire bends to a radius of no "
+                f"less than {r_min:g} mm (1/kappa_max); use a path whose arcs have a larger radius"
+            )
         if L > xb_max and settings.strategy == "error":
             s_arc0 = xd - settings.x_d_start_mm
             raise PlanError(
@@ -1256,9 +1275,9 @@ MAX_TIMING_SAMPLES = 2_000_000
 MAX_PLAN_ROWS = 5_000_000
 
 
-def _round_up(value: float) -> float:
-    """``value`` rounded up to two significant digits (a suggested setting that does fit)."""
-    e = 10.0 ** (math.floor(math.log10(value)) - 1)
+def _round_up(value: float, digits: int = 2) -> float:
+    """``value`` rounded up to ``digits`` significant digits (a suggested setting that fits)."""
+    e = 10.0 ** (math.floor(math.log10(value)) - digits + 1)
     return math.ceil(value / e * (1 - 1e-12)) * e
 
 

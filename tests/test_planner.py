@@ -499,6 +499,39 @@ def test_x_d_travel_check_of_a_free_space_tracked_arc(mech):
     plan_ftl(Path.from_params(**SEED), mech, strategy="track_free", x_d_start_mm=start - 1.01)
 
 
+@pytest.mark.parametrize("start, min_mm, says", [
+    (-100.0, 0.0, r"x_d_start_mm = -100 mm is below x_d's min 0 mm \(\[limits.x_d\] min_mm\); .*"
+                  r"use x_d_start_mm >= 0$"),
+    (5.0, 10.0, r"x_d_start_mm = 5 mm is below x_d's min 10 mm \(\[limits.x_d\] min_mm\)"),
+    (-1.0, -50.0, r"x_d_start_mm = -1 mm is below x_d's min 0 mm \(the model: X_d starts at 0\)"),
+])
+def test_x_d_start_below_the_x_d_range_names_the_setting(mech, start, min_mm, says):
+    """x_d_start_mm = -100 said "advancement x_d_mm = -60 is negative" (the model's words at
+    the arc's start), naming no setting; a start below [limits.x_d] min_mm was found after the
+    rows were made, with the advice to "shorten it or lower x_d_start_mm"."""
+    m = _with_limits(mech, "x_d", min_mm=min_mm)
+    with pytest.raises(PlanError, match=says):
+        plan_ftl(Path.from_params(**SEED), m, x_d_start_mm=start)
+    plan_ftl(Path.from_params(**SEED), m, x_d_start_mm=max(min_mm, 0.0))  # the value said plans
+
+
+def test_an_arc_past_the_notch_hard_stop_says_the_smallest_radius(mech):
+    """A radius of 0.001 mm said only "past the notch hard stop 1236 1/m"."""
+    kmax = model.section_properties(mech.params).kappa_max_per_m
+    with pytest.raises(PlanError) as err:
+        plan_ftl(Path.from_params(40, 0.001, 40.45, "left"), mech)
+    msg = str(err.value)
+    m = re.fullmatch(r"segment 2 \(arc\) has radius 0\.001 mm, a curvature of 1e\+06 1/m past "
+                     r"the notch hard stop 1236 1/m: the wire bends to a radius of no less than "
+                     r"([\d.]+) mm \(1/kappa_max\); use a path whose arcs have a larger radius",
+                     msg)
+    assert m, msg
+    r_min = float(m.group(1))
+    assert r_min == pytest.approx(1000 / kmax, abs=0.01) and r_min >= 1000 / kmax
+    with pytest.raises(PlanError, match="x_t would go above"):  # at r_min: the stroke limit
+        plan_ftl(Path.from_params(40, r_min, 40.45, "left"), mech)
+
+
 def _with_limits(mech, axis, **changes):
     lim = dict(mech.limits)
     lim[axis] = dataclasses.replace(lim[axis], **changes)
