@@ -105,7 +105,7 @@ import numpy as np
 
 from .errors import PlanError, SettingsError, StartPointError
 from .io import write_json_atomic, write_text_atomic
-from .settings import load_toml, settings_from_mapping
+from .settings import load_toml, settings_from_mapping, unknown_names
 
 __all__ = [
     "Straight",
@@ -305,13 +305,16 @@ class Path:
         """From a mapping: ``{"segments": [{"type": "straight", "length_mm": ..}, {"type": "arc",
         "radius_mm": .., "angle_deg": .., "turn": ..}, ...]}`` (TOML: ``[[segment]]`` tables), or
         ``{a_mm, delta_mm, theta_deg, turn}`` (e.g. the path.json that ``coast walls --json`` or
-        ``coast run`` writes).
+        ``coast run`` writes; the other keys those write are accepted and not read, as are
+        ``length_mm``, ``frame`` and ``source`` beside ``segments``, which :meth:`to_dict`
+        writes).
 
         Raises
         ------
         SettingsError
-            Unknown keys, a missing key, a value that is not a finite number (a text, NaN,
-            inf; the message names the key), or a segment of unknown type.
+            Unknown keys (with the known key each is close to), a missing key, a value that is
+            not a finite number (a text, NaN, inf; the message names the key), or a segment of
+            unknown type.
         PlanError
             A segment with impossible geometry (radius <= 0, ...).
         """
@@ -319,6 +322,7 @@ class Path:
             raise SettingsError(f"{where}: expected a table/object, got {type(data).__name__}")
         seg_list = data.get("segments", data.get("segment"))
         if seg_list is None:
+            _check_top_keys(data, _PARAMS_KEYS | _ESTIMATE_KEYS, where)
             need = ("a_mm", "delta_mm", "theta_deg", "turn")
             missing = [k for k in need if k not in data]
             if missing:
@@ -333,6 +337,7 @@ class Path:
                 str(data["turn"]),
                 source=where,
             )
+        _check_top_keys(data, _SEGMENTS_KEYS, where)
         if not isinstance(seg_list, list | tuple) or not seg_list:
             raise SettingsError(f"{where}: 'segments' must be a non-empty list")
         segs: list[Segment] = []
@@ -483,6 +488,39 @@ def _number(data: Mapping[str, Any], key: str, where: str) -> float:
     if not math.isfinite(v):
         raise SettingsError(f"{where}: {key} must be a finite number, got {value!r}")
     return v
+
+
+#: top-level keys of a segments path file: what Path.to_dict writes (a plan's sidecar "path")
+_SEGMENTS_KEYS = frozenset({"segments", "segment", "length_mm", "frame", "source"})
+#: top-level keys of an {a, delta, theta} path file
+_PARAMS_KEYS = frozenset({"a_mm", "delta_mm", "theta_deg", "turn"})
+#: the other keys of the path files coast writes, read by nothing here: walls.PathEstimate.to_dict
+#: (coast walls --json), the frame's source, index and spacing source (walls --json and coast run's
+#: path.json, pipeline._path_json_bytes) and the planner's path (path.json)
+_ESTIMATE_KEYS = frozenset({
+    "start_px", "mm_per_px", "a_std_mm", "delta_std_mm", "theta_std_deg", "walls",
+    "start_source", "tangent_px", "center_px", "heading_deg", "width_mm", "exit_seen",
+    "entry_guessed", "blur_sigma_px", "roi_px", "vessel_fraction", "bend_cut",
+    "source", "frame", "mm_per_px_source", "planner_path",
+})
+
+
+def _check_top_keys(data: Mapping[str, Any], allowed: frozenset, where: str) -> None:
+    """Refuse top-level keys of a path file that nothing reads (a typo such as ``theta_rad``
+    was ignored), each with the known key it is close to.
+
+    Raises
+    ------
+    SettingsError
+        Naming the unknown keys, the close spellings and the form's keys.
+    """
+    unknown = sorted(str(k) for k in data if k not in allowed)
+    if unknown:
+        raise SettingsError(
+            f"{where}: unknown key(s) {unknown_names(unknown, sorted(allowed))}; a path file "
+            "gives either segments (TOML: [[segment]] tables) or a_mm, delta_mm, theta_deg and "
+            "turn (beside the other keys coast walls --json and coast run write), not both"
+        )
 
 
 def _check_keys(keys: set, allowed: set, where: str) -> None:

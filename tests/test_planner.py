@@ -126,6 +126,52 @@ def test_path_files_toml_json_and_walls_json(tmp_path):
     assert r.segments == Path.from_params(**SEED).segments
 
 
+@pytest.mark.parametrize("data, says", [
+    (dict(SEED, theta_rad=0.7), r"unknown key\(s\) theta_rad \(did you mean 'theta_deg'\?\)"),
+    (dict(SEED, Turn="right"), r"unknown key\(s\) Turn \(did you mean 'turn'\?\)"),
+    ({"segments": [{"type": "straight", "length_mm": 5}], "segmnts": []},
+     r"unknown key\(s\) segmnts \(did you mean 'segments'\?\)"),
+    ({"segments": [{"type": "straight", "length_mm": 5}], **SEED},
+     r"unknown key\(s\) a_mm, delta_mm, theta_deg, turn; a path file gives either segments "
+     r"\(TOML: \[\[segment\]\] tables\) or a_mm, delta_mm, theta_deg and turn .*not both$"),
+])
+def test_path_file_unknown_top_level_keys_are_refused(tmp_path, data, says):
+    """A typo beside a_mm/delta_mm/theta_deg/turn (theta_rad) was ignored, the path planned
+    without it; a segments list beside a_mm..turn silently won."""
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps(data))
+    with pytest.raises(SettingsError, match=rf"{re.escape(str(f))}: {says}"):
+        load_path(f)
+    with pytest.raises(SettingsError, match=says):
+        Path.from_mapping(data)
+
+
+def test_the_path_files_coast_writes_still_load(tmp_path):
+    """Every key of what coast walls --json and coast run's path.json carry is accepted (not
+    read: the same path as a_mm..turn alone), as is a plan sidecar's "path" (Path.to_dict)."""
+    from click.testing import CliRunner
+
+    from coast_vision.cli.main import cli
+    from coast_vision.pipeline import demo_inputs
+
+    png, start, mm = demo_inputs()
+    common = [str(png), "--start", f"{start[0]},{start[1]}", "--mm-per-px", str(mm)]
+    r = CliRunner().invoke(cli, ["walls", *common, "--json"], catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    (tmp_path / "walls.json").write_text(r.stdout)
+    r = CliRunner().invoke(cli, ["run", "aorta_to_plan", *common, "--out", str(tmp_path / "o")],
+                           catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    for f in (tmp_path / "walls.json", tmp_path / "o" / "path.json"):
+        d = json.loads(f.read_text())
+        assert {"walls", "start_px", "mm_per_px_source", "frame"} <= set(d), f
+        expect = Path.from_params(d["a_mm"], d["delta_mm"], d["theta_deg"], d["turn"])
+        assert load_path(f).segments == expect.segments
+    side = json.loads((tmp_path / "o" / "plan.json").read_text())
+    assert set(side["path"]) == {"segments", "length_mm", "frame", "source"}
+    assert Path.from_mapping(side["path"]).segments == load_path(f).segments
+
+
 def test_path_file_errors(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(
