@@ -1300,7 +1300,8 @@ def read_command_log(path: str | Path) -> dict[str, np.ndarray]:
     ------
     DataError
         Missing or unreadable file (not UTF-8 text), missing columns, rows that do not parse,
-        or frame indices that are not whole numbers (the rows listed).
+        frame indices that are not whole numbers, negative or repeated, or commanded positions
+        that are NaN or inf (the file's lines listed).
     """
     p = Path(path)
     try:
@@ -1332,27 +1333,55 @@ def read_command_log(path: str | Path) -> dict[str, np.ndarray]:
     opt = [c for c in ("direction", "trial") if c in rows[0]]
     for c in opt:
         out[c] = []
-    bad, fractional = [], []
+    bad, fractional, negative, non_finite, repeated = [], [], [], [], []
+    first_line: dict[int, int] = {}  # frame index -> the line it is first on
     for i, row in zip(line_no, rows, strict=True):
         try:
             frame = float(row["frame"])
-            for c in need[1:]:
-                out[c].append(float(row[c]))
-            for c in opt:
-                out[c].append(str(row[c]).strip())
+            values = [float(row[c]) for c in need[1:]]
+            extra = [str(row[c]).strip() for c in opt]
         except (TypeError, ValueError):
             bad.append(i)
             continue
+        nf = [f"{c} {row[c].strip()}" for c, v in zip(need[1:], values, strict=True)
+              if not math.isfinite(v)]
+        if nf:
+            non_finite.append(f"{i} ({', '.join(nf)})")
         if not (math.isfinite(frame) and frame == int(frame)):
             fractional.append(f"{i} (frame {row['frame'].strip()})")
             continue
+        if frame < 0:
+            negative.append(f"{i} (frame {row['frame'].strip()})")
+        elif int(frame) in first_line:
+            repeated.append(f"{i} (frame {int(frame)}, as on line {first_line[int(frame)]})")
+        else:
+            first_line[int(frame)] = i
         out["frame"].append(int(frame))
+        for c, v in zip(need[1:], values, strict=True):
+            out[c].append(v)
+        for c, v in zip(opt, extra, strict=True):
+            out[c].append(v)
     if bad:
         raise DataError(f"{p}: lines {', '.join(map(str, bad[:10]))} do not parse as numbers")
     if fractional:
         raise DataError(
             f"{p}: frame indices must be whole numbers; line(s) {', '.join(fractional[:10])} "
             "are not"
+        )
+    if negative:
+        raise DataError(
+            f"{p}: frame indices count from 0; line(s) {', '.join(negative[:10])} are negative"
+        )
+    if repeated:
+        raise DataError(
+            f"{p}: each frame may have one row of commands; line(s) {', '.join(repeated[:10])} "
+            "repeat a frame (the later row would silently replace the earlier): give each row "
+            "its camera frame's index"
+        )
+    if non_finite:
+        raise DataError(
+            f"{p}: commanded positions must be finite numbers; line(s) "
+            f"{', '.join(non_finite[:10])} are not; give every row's x_t_mm, x_b_mm, x_d_mm"
         )
     return {
         k: np.asarray(v) if k in ("frame", "direction", "trial") else np.asarray(v, float)

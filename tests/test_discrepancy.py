@@ -204,6 +204,26 @@ def test_command_log_refuses_fractional_frames_and_binary_files(tmp_path):
         D.read_command_log(dcm)
 
 
+@pytest.mark.parametrize("rows, says", [
+    ("0,nan,40,200\n1,2,40,inf\n", r"commanded positions must be finite numbers; line\(s\) 4 "
+                                    r"\(x_t_mm nan\), 5 \(x_d_mm inf\) are not"),
+    ("0,1,40,200\n1,2,40,200\n1,3,40,200\n",
+     r"each frame may have one row of commands; line\(s\) 6 \(frame 1, as on line 5\) repeat a "
+     r"frame \(the later row would silently replace the earlier\)"),
+    ("0,1,40,200\n1.0,3,40,200\n1,2,40,200\n", r"line\(s\) 6 \(frame 1, as on line 5\)"),
+    ("-1,1,40,200\n0,2,40,200\n", r"frame indices count from 0; line\(s\) 4 \(frame -1\) are "
+                                   r"negative"),
+])
+def test_command_log_refuses_nan_repeated_and_negative_frames(tmp_path, rows, says):
+    """A NaN x_t was read as a command; a repeated frame index kept only the later row (the
+    frame's curvature paired with it, the earlier row lost); frame -1 was read as a frame. Each
+    is refused, naming the file's line (a comment and a blank line counted)."""
+    log = tmp_path / "log.csv"
+    log.write_text("# commands\nframe,x_t_mm,x_b_mm,x_d_mm\n\n" + rows, encoding="utf-8")
+    with pytest.raises(DataError, match=says):
+        D.read_command_log(log)
+
+
 def test_report_is_written_all_or_none(tmp_path):
     pd = simulate(None, base="seed-eq4", noise_per_m=0.3, seed=7)
     rep = D.diagnose(pd.measurements, base="seed-eq4",
