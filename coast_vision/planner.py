@@ -305,7 +305,8 @@ class Path:
         """From a mapping: ``{"segments": [{"type": "straight", "length_mm": ..}, {"type": "arc",
         "radius_mm": .., "angle_deg": .., "turn": ..}, ...]}`` (TOML: ``[[segment]]`` tables), or
         ``{a_mm, delta_mm, theta_deg, turn}`` (e.g. the path.json that ``coast walls --json`` or
-        ``coast run`` writes; the other keys those write are accepted and not read, as are
+        ``coast run`` writes: of ``coast run``'s, its ``planner_path``, the path it planned; the
+        other keys those write are accepted and not read, as are
         ``length_mm``, ``frame`` and ``source`` beside ``segments``, which :meth:`to_dict`
         writes).
 
@@ -323,6 +324,11 @@ class Path:
         seg_list = data.get("segments", data.get("segment"))
         if seg_list is None:
             _check_top_keys(data, _PARAMS_KEYS | _ESTIMATE_KEYS, where)
+            planned = data.get("planner_path")
+            if isinstance(planned, Mapping) and "segments" in planned:
+                # coast run's path.json: the path it planned (a recipe's [path] may add an
+                # exit straight, which a, delta and theta alone left out)
+                return cls.from_mapping(planned, where=f"{where} planner_path")
             need = ("a_mm", "delta_mm", "theta_deg", "turn")
             missing = [k for k in need if k not in data]
             if missing:

@@ -172,6 +172,32 @@ def test_the_path_files_coast_writes_still_load(tmp_path):
     assert Path.from_mapping(side["path"]).segments == load_path(f).segments
 
 
+def test_coast_run_s_path_json_gives_back_the_path_it_planned(tmp_path):
+    """A recipe whose [path] adds a 15 mm exit straight: `coast plan --path run/path.json`
+    plans what `coast run` planned (the file's a, delta and theta alone left the exit out)."""
+    from pathlib import Path as Path_
+
+    from click.testing import CliRunner
+
+    from coast_vision.cli.main import cli
+    from coast_vision.pipeline import demo_inputs, list_recipes
+
+    png, start, mm = demo_inputs()
+    info = next(i for i in list_recipes() if i.name == "aorta_to_plan")
+    text = Path_(info.file).read_text()
+    assert "exit_straight_mm = 0.0" in text
+    recipe = tmp_path / "exit.toml"
+    recipe.write_text(text.replace("exit_straight_mm = 0.0", "exit_straight_mm = 15.0"))
+    r = CliRunner().invoke(cli, ["run", str(recipe), str(png), "--start", f"{start[0]},{start[1]}",
+                                 "--mm-per-px", str(mm), "--out", str(tmp_path / "o")],
+                           catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    p = load_path(tmp_path / "o" / "path.json")
+    assert p.segments[-1] == Straight(15.0) and len(p.segments) == 3
+    planned = json.loads((tmp_path / "o" / "plan.json").read_text())["path"]
+    assert p.segments == Path.from_mapping(planned).segments
+
+
 def test_path_file_errors(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(
