@@ -529,42 +529,105 @@ def _is_scalar(*values: Any) -> bool:
     return all(np.ndim(v) == 0 for v in values)
 
 
+def _check_domain(
+    x: np.ndarray,
+    name: str,
+    lo: float,
+    hi: float,
+    unit: str,
+    *,
+    what: str,
+    low: str = "",
+    high: str = "",
+    hint: str = "",
+    tol: float = 0.0,
+) -> np.ndarray:
+    """The one domain check of the public model functions: refuse values outside ``[lo, hi]``.
+
+    Parameters
+    ----------
+    x : ndarray
+        The input.
+    name : str
+        The argument's name (it carries the unit: ``kappa_per_m``, ``x_b_mm``).
+    lo, hi : float
+        The valid range (``hi`` may be ``inf``).
+    unit : str
+        Unit of the range in the message.
+    what : str
+        What the argument is ("curvature", "bending length").
+    low, high : str, optional
+        Why a value below ``lo`` / above ``hi`` is outside the model (default: "outside" the
+        range).
+    hint : str, optional
+        What to do, appended to the message.
+    tol : float, optional
+        Values within ``tol`` of the range (rounding) are accepted and clipped onto it.
+
+    Returns
+    -------
+    ndarray
+        ``x`` clipped to ``[lo, hi]``. NaN passes unchanged (NaN inputs propagate to NaN outputs).
+
+    Raises
+    ------
+    ModelDomainError
+        Naming the argument, its first value outside the range, and the range.
+    """
+    rng = f"[{lo:.6g}, {hi:.6g}] {unit}" if math.isfinite(hi) else f"[{lo:.6g}, inf) {unit}"
+    for bad, reason in ((x < lo - tol, low), (x > hi + tol, high)):
+        if np.any(bad):
+            v = np.asarray(x)[bad].ravel()[0]
+            said = f"{reason} (valid range {rng})" if reason else f"outside {rng}"
+            raise ModelDomainError(
+                f"{what} {name} = {v:g} is {said}" + (f"; {hint}" if hint else "")
+            )
+    return np.clip(x, lo, hi)
+
+
 def _check_xb(x_b: np.ndarray, p: ModelParams) -> np.ndarray:
-    bad = (x_b < 0) | (x_b > p.notched_length_mm * (1 + 1e-9))
-    if np.any(bad):
-        v = np.asarray(x_b)[bad].ravel()[0]
-        raise ModelDomainError(
-            f"bending length x_b_mm = {v:g} is outside [0, {p.notched_length_mm:g}] mm "
-            "(the notched length); retract the internal tube no further than the notched section"
-        )
-    return np.clip(x_b, 0.0, p.notched_length_mm)
+    return _check_domain(
+        x_b,
+        "x_b_mm",
+        0.0,
+        p.notched_length_mm,
+        "mm",
+        what="bending length",
+        hint="the bending segment is at most the notched length; retract the internal tube no "
+        "further than the notched section",
+        tol=1e-9 * p.notched_length_mm,
+    )
 
 
 def _check_xd(x_d: np.ndarray) -> np.ndarray:
-    if np.any(x_d < 0):
-        v = np.asarray(x_d)[x_d < 0].ravel()[0]
-        raise ModelDomainError(f"advancement x_d_mm = {v:g} is negative; X_d starts at 0 mm")
-    return x_d
+    return _check_domain(
+        x_d, "x_d_mm", 0.0, math.inf, "mm", what="advancement", low="negative",
+        hint="X_d starts at 0 mm",
+    )
 
 
-def _check_kappa(kappa: np.ndarray, p: ModelParams) -> np.ndarray:
-    props = section_properties(p)
-    tol = 1e-9 * max(1.0, p.kappa_pc_per_m)
-    low = kappa < p.kappa_pc_per_m - tol
-    if np.any(low):
-        v = np.asarray(kappa)[low].ravel()[0]
-        raise ModelDomainError(
-            f"curvature {v:g} 1/m is below the pre-curvature kappa_pc = {p.kappa_pc_per_m:g} 1/m; "
-            "the tendon can only bend the joint toward the notch side from its rest shape "
-            "(roll the wire 180 deg for the other side)"
-        )
-    high = kappa > props.kappa_max_per_m
-    if np.any(high):
-        v = np.asarray(kappa)[high].ravel()[0]
-        raise ModelDomainError(
-            f"curvature {v:g} 1/m is past the notch hard stop {props.kappa_max_per_m:.4g} 1/m"
-        )
-    return np.maximum(kappa, p.kappa_pc_per_m)
+def _check_kappa(kappa: np.ndarray, p: ModelParams, *, low_pc: bool = True) -> np.ndarray:
+    """Curvature in ``[kappa_pc, kappa_max]`` (``[0, kappa_max]`` with ``low_pc=False``)."""
+    kmax = section_properties(p).kappa_max_per_m
+    lo = p.kappa_pc_per_m if low_pc else 0.0
+    low = (
+        f"below the pre-curvature kappa_pc = {p.kappa_pc_per_m:g} 1/m"
+        if low_pc
+        else "negative (curvature is positive toward the notch side)"
+    )
+    return _check_domain(
+        kappa,
+        "kappa_per_m",
+        lo,
+        kmax,
+        "1/m",
+        what="curvature",
+        low=low,
+        high=f"past the notch hard stop {kmax:.4g} 1/m",
+        hint="the tendon bends the joint only toward the notch side, from its rest shape up to "
+        "the notches closing (roll the wire 180 deg for the other side)",
+        tol=1e-9 * max(1.0, lo),
+    )
 
 
 def _asfloat(x: Any) -> np.ndarray:
@@ -582,9 +645,10 @@ def tendon_path_length(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> tu
     Parameters
     ----------
     kappa_per_m : array_like
-        Neutral-axis curvature [1/m], ``>= 0``.
+        Neutral-axis curvature [1/m], in ``[0, kappa_max]`` (straight up to the notch hard stop;
+        the path is geometry, so below ``kappa_pc`` too).
     x_b_mm : array_like
-        Bending length (neutral-axis length of the segment) [mm].
+        Bending length (neutral-axis length of the segment) [mm], in ``[0, notched_length]``.
     params : ModelParams
 
     Returns
@@ -593,8 +657,23 @@ def tendon_path_length(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> tu
         ``L = L_cur + L_str``. With no wall contact (``theta < beta_0 + beta_1``) the path is one
         chord and ``L_cur = 0``. At ``kappa <= 1e-9`` 1/m the exact straight limit
         ``sqrt(X_b^2 + (e1 - e0)^2)``.
+
+    Raises
+    ------
+    ModelDomainError
+        Curvature or bending length outside the model's domain.
     """
     scalar = _is_scalar(kappa_per_m, x_b_mm)
+    k = _check_kappa(_asfloat(kappa_per_m), params, low_pc=False)
+    xb = _check_xb(_asfloat(x_b_mm), params)
+    length, l_cur, l_str = _path_length(k, xb, params)
+    return _out(length, scalar), _out(l_cur, scalar), _out(l_str, scalar)
+
+
+def _path_length(
+    kappa_per_m: np.ndarray, x_b_mm: np.ndarray, params: ModelParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`tendon_path_length` of already-checked inputs, as arrays."""
     props = section_properties(params)
     k, xb = np.broadcast_arrays(_asfloat(kappa_per_m) * 1e-3, _asfloat(x_b_mm))  # 1/mm, mm
     ybar, dw, e0, e1 = props.ybar_mm, props.delta_w_mm, props.e0_mm, props.e1_mm
@@ -619,42 +698,134 @@ def tendon_path_length(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> tu
     l0 = np.sqrt(xb**2 + (e1 - e0) ** 2)
     l_str = np.where(straight0, l0, l_str)
     l_cur = np.where(straight0, 0.0, l_cur)
-    length = l_cur + l_str
-    return _out(length, scalar), _out(l_cur, scalar), _out(l_str, scalar)
+    return l_cur + l_str, l_cur, l_str
+
+
+def _notch_limits(params: ModelParams) -> tuple[float, float]:
+    """``(kappa, dl)`` at which one notch closes: ``1 / r_o`` [1/m] and
+    ``theta_j_max (r_i + ybar)`` [mm]."""
+    props = section_properties(params)
+    r_o, r_i = params.od_out_mm / 2, params.id_out_mm / 2
+    return 1e3 / r_o, props.theta_j_max_rad * (r_i + props.ybar_mm)
 
 
 def notch_tendon_shortening(kappa_per_m: Any, params: ModelParams) -> Any:
     """Tendon shortening across one notch (York/Swaney) [mm].
 
-    ``dl_j = h kappa (r_i + ybar) / (1 + ybar kappa)``.
+    ``dl_j = h kappa (r_i + ybar) / (1 + ybar kappa)``, i.e. the joint angle
+    ``theta_j = h kappa / (1 + ybar kappa)`` times the tendon's arm ``r_i + ybar``.
 
-    ``kappa`` is the tube-centre-axis curvature inside the cut [1/m]; the tendon lies on the
-    inner wall (York's convention, tendon radius ignored).
+    Parameters
+    ----------
+    kappa_per_m : array_like
+        Tube-centre-axis curvature inside the cut [1/m]; the tendon lies on the inner wall
+        (York's convention, tendon radius ignored). In ``[0, 1 / r_o]``: the notch closes (its
+        faces touch at the outer surface, ``theta_j = h / (r_o + ybar)``) when the centre axis
+        bends to radius ``r_o`` (4167 1/m for Table I; the notched section's mean curvature is
+        then its hard stop ``kappa_max``, 1236 1/m, the uncut spacing staying straight).
+    params : ModelParams
+
+    Returns
+    -------
+    float or ndarray
+        Shortening [mm], in ``[0, theta_j_max (r_i + ybar)]``.
+
+    Raises
+    ------
+    ModelDomainError
+        A negative curvature or one past the notch's closure.
     """
     scalar = _is_scalar(kappa_per_m)
-    k = _asfloat(kappa_per_m) * 1e-3
+    k_close, _ = _notch_limits(params)
+    k = _check_domain(
+        _asfloat(kappa_per_m),
+        "kappa_per_m",
+        0.0,
+        k_close,
+        "1/m",
+        what="curvature inside the cut",
+        low="negative (the tendon only bends the notch closed)",
+        high=f"past the notch's closure at 1/r_o = {k_close:.4g} 1/m",
+        hint="the curvature inside one cut runs from 0 (open) to 1/r_o (closed)",
+        tol=1e-9 * k_close,
+    ) * 1e-3
     ybar = section_properties(params).ybar_mm
     r_i, h = params.id_out_mm / 2, params.notch_height_mm
     return _out(np.asarray(h * k * (r_i + ybar) / (1 + ybar * k)), scalar)
 
 
 def notch_curvature(dl_mm: Any, params: ModelParams) -> Any:
-    """Inverse of :func:`notch_tendon_shortening`: ``dl / (h (r_i + ybar) - dl ybar)`` [1/m]."""
+    """Inverse of :func:`notch_tendon_shortening`: ``dl / (h (r_i + ybar) - dl ybar)`` [1/m].
+
+    Parameters
+    ----------
+    dl_mm : array_like
+        Tendon shortening across one notch (its closure at the tendon) [mm], in
+        ``[0, theta_j_max (r_i + ybar)]`` (0.2623 mm for Table I, below the notch height): at
+        the upper end the notch is closed. Beyond it the formula's pole
+        (``dl = h (r_i + ybar) / ybar``) and a sign change follow, which no notch reaches.
+    params : ModelParams
+
+    Returns
+    -------
+    float or ndarray
+        Tube-centre-axis curvature inside the cut [1/m], in ``[0, 1 / r_o]``.
+
+    Raises
+    ------
+    ModelDomainError
+        A negative shortening or one past the notch's closure.
+    """
     scalar = _is_scalar(dl_mm)
-    dl = _asfloat(dl_mm)
+    _, dl_close = _notch_limits(params)
+    dl = _check_domain(
+        _asfloat(dl_mm),
+        "dl_mm",
+        0.0,
+        dl_close,
+        "mm",
+        what="tendon shortening across one notch",
+        low="negative (the tendon only pulls, closing the notch)",
+        high=f"past the closure of the notch, theta_j_max (r_i + ybar) = {dl_close:.4g} mm "
+        f"(notch height {params.notch_height_mm:g} mm)",
+        hint="the notch is open at 0 and closed at the upper end",
+        tol=1e-9 * dl_close,
+    )
     ybar = section_properties(params).ybar_mm
     r_i, h = params.id_out_mm / 2, params.notch_height_mm
     return _out(np.asarray(dl / (h * (r_i + ybar) - dl * ybar) * 1e3), scalar)
 
 
 def york_stroke(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> Any:
-    """York's linear law ``(ybar + delta_w)(kappa - kappa_pc) X_b`` [mm] (section 3.1)."""
+    """York's linear law ``(ybar + delta_w)(kappa - kappa_pc) X_b`` [mm] (section 3.1).
+
+    Parameters
+    ----------
+    kappa_per_m : array_like
+        Curvature [1/m], ``kappa_pc <= kappa <= kappa_max``.
+    x_b_mm : array_like
+        Bending length [mm], in ``[0, notched_length]``.
+    params : ModelParams
+
+    Returns
+    -------
+    float or ndarray
+        Stroke [mm].
+
+    Raises
+    ------
+    ModelDomainError
+        Curvature or bending length outside the model's domain.
+    """
     scalar = _is_scalar(kappa_per_m, x_b_mm)
-    props = section_properties(params)
-    k = _asfloat(kappa_per_m)
-    xb = _asfloat(x_b_mm)
-    out = props.dy_t_mm * (k - params.kappa_pc_per_m) * 1e-3 * xb
-    return _out(np.asarray(out, dtype=float), scalar)
+    k = _check_kappa(_asfloat(kappa_per_m), params)
+    xb = _check_xb(_asfloat(x_b_mm), params)
+    return _out(_york(k, xb, params), scalar)
+
+
+def _york(k: np.ndarray, xb: np.ndarray, p: ModelParams) -> np.ndarray:
+    out = section_properties(p).dy_t_mm * (k - p.kappa_pc_per_m) * 1e-3 * xb
+    return np.asarray(out, dtype=float)
 
 
 def geometric_stroke(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> Any:
@@ -689,9 +860,9 @@ def geometric_stroke(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> Any:
 
 def _geometric(k: np.ndarray, xb: np.ndarray, p: ModelParams) -> np.ndarray:
     if p.stroke_model == "york":
-        return np.asarray(york_stroke(k, xb, p), dtype=float)
-    l_i, _, _ = tendon_path_length(np.full_like(k, p.kappa_pc_per_m, dtype=float), xb, p)
-    l, _, _ = tendon_path_length(k, xb, p)
+        return _york(k, xb, p)
+    l_i, _, _ = _path_length(np.full_like(k, p.kappa_pc_per_m, dtype=float), xb, p)
+    l, _, _ = _path_length(k, xb, p)
     return np.asarray(l_i - l, dtype=float)
 
 
@@ -700,11 +871,31 @@ def elastic_stroke_unit(kappa_per_m: Any, params: ModelParams) -> Any:
 
     ``kappa_ref`` is ``kappa`` (the seed's form, default) or ``kappa - kappa_pc``
     (``elastic_reference = "kappa_minus_pc"``).
+
+    Parameters
+    ----------
+    kappa_per_m : array_like
+        Curvature [1/m], ``kappa_pc <= kappa <= kappa_max``.
+    params : ModelParams
+
+    Returns
+    -------
+    float or ndarray
+        Elongation [mm].
+
+    Raises
+    ------
+    ModelDomainError
+        Curvature outside the model's domain.
     """
     scalar = _is_scalar(kappa_per_m)
-    k = _asfloat(kappa_per_m)
-    ref = k - params.kappa_pc_per_m if params.elastic_reference == "kappa_minus_pc" else k
-    return _out(np.asarray(section_properties(params).elastic_mm_per_inv_m * ref), scalar)
+    k = _check_kappa(_asfloat(kappa_per_m), params)
+    return _out(_elastic(k, params), scalar)
+
+
+def _elastic(k: np.ndarray, p: ModelParams) -> np.ndarray:
+    ref = k - p.kappa_pc_per_m if p.elastic_reference == "kappa_minus_pc" else k
+    return np.asarray(section_properties(p).elastic_mm_per_inv_m * ref)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -832,7 +1023,7 @@ def stroke_parts(kappa_per_m: Any, x_b_mm: Any, x_d_mm: Any, params: ModelParams
     xb = _check_xb(xb, params)
     f = np.asarray(friction_factor(xb, xd, params), dtype=float)
     geo = _geometric(k, xb, params)
-    ela = f * np.asarray(elastic_stroke_unit(k, params))
+    ela = f * _elastic(k, params)
     return StrokeParts(
         x_t_mm=_out(geo + ela, scalar),
         geometric_mm=_out(geo, scalar),
@@ -861,10 +1052,10 @@ def _stroke_fn(xb: np.ndarray, f: np.ndarray, p: ModelParams):
             return arm[idx] * (k - p.kappa_pc_per_m) + f[idx] * unit * (k - ref_pc)
 
         return g
-    l_i = np.asarray(tendon_path_length(np.full(xb.shape, p.kappa_pc_per_m), xb, p)[0])
+    l_i = _path_length(np.full(xb.shape, p.kappa_pc_per_m), xb, p)[0]
 
     def g(k: np.ndarray, idx: Any = slice(None)) -> np.ndarray:
-        length = np.asarray(tendon_path_length(k, xb[idx], p)[0])
+        length = _path_length(k, xb[idx], p)[0]
         return l_i[idx] - length + f[idx] * unit * (k - ref_pc)
 
     return g

@@ -257,6 +257,54 @@ def test_york_notch_round_trip():
     assert notch_tendon_shortening(10.0, P) / (0.2 + ybar) == pytest.approx(0.0029, abs=1e-4)
 
 
+def test_notch_functions_refuse_closures_past_the_notch():
+    # the notch closes when the centre axis in the cut bends to radius r_o; the tendon has then
+    # shortened by theta_j_max (r_i + ybar), less than the notch height
+    props = section_properties(P)
+    k_close = 1e3 / (P.od_out_mm / 2)
+    dl_close = props.theta_j_max_rad * (P.id_out_mm / 2 + props.ybar_mm)
+    assert 0 < dl_close < P.notch_height_mm
+    assert notch_tendon_shortening(k_close, P) == pytest.approx(dl_close, rel=1e-12)
+    assert notch_curvature(dl_close, P) == pytest.approx(k_close, rel=1e-9)
+    rng = np.random.default_rng(11)
+    dl = np.sort(rng.uniform(0.0, dl_close, 200))
+    k = notch_curvature(dl, P)
+    assert np.all(np.diff(k) > 0) and np.all((k >= 0) & (k <= k_close))  # monotone, bounded
+    for bad in (10.0, -0.1, dl_close * 1.001, [0.1, 0.3]):
+        with pytest.raises(ModelDomainError, match=r"dl_mm = .*valid range \[0, 0\.2623"):
+            notch_curvature(bad, P)
+    for bad in (-1.0, 5000.0):
+        with pytest.raises(ModelDomainError, match=r"kappa_per_m = .*valid range \[0, 4166"):
+            notch_tendon_shortening(bad, P)
+    assert math.isnan(notch_curvature(float("nan"), P))  # NaN propagates
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda k, xb: tendon_path_length(k, xb, P),
+        lambda k, xb: york_stroke(k, xb, P),
+        lambda k, xb: geometric_stroke(k, xb, P),
+        lambda k, xb: elastic_stroke_unit(k, P),
+    ],
+    ids=["path", "york", "geometric", "elastic"],
+)
+def test_stroke_terms_share_one_domain(call):
+    kmax = section_properties(P).kappa_max_per_m
+    for k in (1e6, -1.0, kmax * 1.001):
+        with pytest.raises(ModelDomainError, match=r"kappa_per_m = .*valid range \[0, 1235\.85\]"):
+            call(k, 50.0)
+    assert np.all(np.isfinite(call(np.array([0.0, 10.0, kmax]), 50.0)))
+    assert math.isnan(float(np.asarray(call(float("nan"), 50.0)).ravel()[0]))
+
+
+def test_bending_length_domain_is_checked_by_every_stroke_term():
+    for fn in (tendon_path_length, york_stroke, geometric_stroke):
+        for xb in (-1.0, 500.0):
+            with pytest.raises(ModelDomainError, match=r"x_b_mm = .* outside \[0, 75\] mm"):
+                fn(10.0, xb, P)
+
+
 def test_friction_factor_is_one_without_friction():
     xb = np.linspace(0, 75, 7)
     xd = np.array([0.0, 100.0, 330.0, 1000.0])[:, None]
