@@ -279,12 +279,18 @@ class Effect:
         Raises
         ------
         ParamsError
-            An unknown key or a value outside the bounds.
+            An unknown key, a value that is not a number, or one outside the bounds (NaN is).
         """
         if mapping is None:
             return np.array([p.start for p in cls.parameters], float)
         if not isinstance(mapping, Mapping):
-            v = np.asarray(mapping, float).ravel()
+            try:
+                v = np.asarray(mapping, float).ravel()
+            except (TypeError, ValueError):
+                raise ParamsError(
+                    f"effect {cls.name} takes {len(cls.parameters)} number(s) "
+                    f"({', '.join(cls.param_names())}), got {mapping!r}"
+                ) from None
             if v.size != len(cls.parameters):
                 raise ParamsError(
                     f"effect {cls.name} takes {len(cls.parameters)} value(s) "
@@ -299,8 +305,14 @@ class Effect:
             )
         out = []
         for p in cls.parameters:
-            val = float(mapping.get(p.name, p.start))
-            if not (p.lower <= val <= p.upper):
+            raw = mapping.get(p.name, p.start)
+            try:
+                val = float(raw)
+            except (TypeError, ValueError):
+                raise ParamsError(
+                    f"{cls.name}.{p.name} must be a number ({p.unit}), got {raw!r}"
+                ) from None
+            if not (p.lower <= val <= p.upper):  # False for NaN too
                 raise ParamsError(
                     f"{cls.name}.{p.name} = {val:g} {p.unit} is outside its bounds "
                     f"[{p.lower:g}, {p.upper:g}]"
@@ -656,14 +668,14 @@ def _as_effect_list(
             eff = get_effect(item)
             items.append((eff, eff.values(None)))
         else:
-            eff, vals = item
+            try:
+                eff, vals = item
+            except (TypeError, ValueError):
+                raise ParamsError(
+                    f"an effect is a name or a (name, values) pair, got {item!r}"
+                ) from None
             eff = get_effect(eff) if isinstance(eff, str) else eff
-            items.append(
-                (
-                    eff,
-                    np.asarray(vals, float) if not isinstance(vals, Mapping) else eff.values(vals),
-                )
-            )
+            items.append((eff, eff.values(vals)))  # checked as the mapping form is
     return tuple(items)
 
 

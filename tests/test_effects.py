@@ -59,6 +59,36 @@ def test_unknown_effect_and_bad_values_raise():
         E.get_effect("tendon_slack").values({"slak_mm": 0.1})
 
 
+@pytest.mark.parametrize(
+    "effects",
+    [
+        [("notch_friction", [1.05])],
+        [("notch_friction", [float("nan")])],
+        [("tendon_slack", [-1.0])],
+        [(E.TendonSlack, np.array([-1.0]))],
+        {"notch_friction": [1.05]},
+        {"notch_friction": {"eta": 1.05}},
+    ],
+    ids=["list", "list_nan", "list_negative_slack", "list_class", "dict_list", "dict"],
+)
+def test_every_form_of_the_effects_is_bounds_checked(eq1, effects):
+    with pytest.raises(ParamsError, match="outside its bounds"):
+        E.EffectModel.create(eq1, effects)
+
+
+def test_list_and_dict_forms_build_the_same_model(eq1, pts):
+    k = np.array([1.0, 4.0, 9.0, 16.0, 25.0, 36.0])
+    a = E.EffectModel.create(eq1, [("notch_friction", [1.01]), ("tendon_slack", [0.05])])
+    b = E.EffectModel.create(
+        eq1, {"notch_friction": {"eta": 1.01}, "tendon_slack": {"slack_mm": 0.05}}
+    )
+    assert np.array_equal(a.stroke(k, pts), b.stroke(k, pts))
+    with pytest.raises(ParamsError, match="takes 1 value"):
+        E.EffectModel.create(eq1, [("tendon_slack", [0.1, 0.2])])
+    with pytest.raises(ParamsError, match="name or a \\(name, values\\) pair"):
+        E.EffectModel.create(eq1, [("tendon_slack",)])
+
+
 def test_direction_sign():
     assert E.direction_sign(["up", "down", "pull", "release"]).tolist() == [1, -1, 1, -1]
     assert E.direction_sign(np.array([1, -1, 0])).tolist() == [1, -1, 0]
