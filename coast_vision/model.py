@@ -44,6 +44,7 @@ from .settings import did_you_mean, load_toml, unknown_names
 __all__ = [
     "ModelParams",
     "ModelDomainError",
+    "ModelArgumentError",
     "NotchSection",
     "SectionProperties",
     "StrokeParts",
@@ -90,6 +91,12 @@ _GPA = 1e9  # pascal per GPa
 class ModelDomainError(PlanError):
     """An input outside the model's domain (curvature below kappa_pc or past the notch hard stop,
     a bending length outside [0, notched length], a negative advancement)."""
+
+
+class ModelArgumentError(ParamsError, ValueError):
+    """A bad argument to a model or effects function (a ValueError too): arrays whose shapes do
+    not broadcast together, a tolerance or an iteration cap out of range (or one too small for
+    the root search to converge), a design that holds no point."""
 
 
 # ----------------------------------------------------------------------------------------------
@@ -634,6 +641,26 @@ def _asfloat(x: Any) -> np.ndarray:
     return np.asarray(x, dtype=float)
 
 
+def _check_tolerance(value: Any, name: str, *, where: str) -> float:
+    """A tolerance: a finite number > 0 (0 or less can never be met; -1 was a math error)."""
+    ok = not isinstance(value, bool) and isinstance(value, int | float | np.integer | np.floating)
+    if not ok or not (math.isfinite(value) and value > 0):
+        raise ModelArgumentError(
+            f"{where}: {name} = {value!r} must be a finite number > 0 (an absolute tolerance); "
+            "leave it out for the default"
+        )
+    return float(value)
+
+
+def _check_count(value: Any, name: str, *, where: str, minimum: int = 1) -> int:
+    """A count: an integer >= ``minimum`` (not a bool, not a float)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ModelArgumentError(
+            f"{where}: {name} = {value!r} must be an integer >= {minimum}"
+        )
+    return int(value)
+
+
 # ----------------------------------------------------------------------------------------------
 # Geometric stroke
 # ----------------------------------------------------------------------------------------------
@@ -1091,9 +1118,10 @@ def curvature(
         Bending length [mm] in ``[0, notched_length]``, advancement [mm] ``>= 0``.
     params : ModelParams
     tol_per_m : float, optional
-        Absolute tolerance on curvature [1/m].
+        Absolute tolerance on curvature [1/m], ``> 0`` (a tolerance below the floating-point
+        resolution of the curvature is met at that resolution).
     max_iter : int, optional
-        Iteration cap (convergence normally takes fewer than 10).
+        Iteration cap, ``>= 1`` (convergence normally takes fewer than 10, at most about 50).
 
     Returns
     -------
@@ -1104,7 +1132,12 @@ def curvature(
     ------
     ModelDomainError
         Bending length or advancement outside the model's domain.
+    ModelArgumentError
+        ``tol_per_m`` not a finite number > 0, ``max_iter`` not an integer >= 1, or a point not
+        converged within ``max_iter`` iterations (no unconverged value is returned).
     """
+    tol_per_m = _check_tolerance(tol_per_m, "tol_per_m", where="curvature")
+    max_iter = _check_count(max_iter, "max_iter", where="curvature")
     scalar = _is_scalar(x_t_mm, x_b_mm, x_d_mm)
     xt, xb, xd = np.broadcast_arrays(_asfloat(x_t_mm), _asfloat(x_b_mm), _asfloat(x_d_mm))
     shape = xt.shape
@@ -1156,15 +1189,24 @@ def curvature(
             b[live] = np.where(left, bl, x)
             fb[live] = np.where(left, fbl, fx)
             side[live] = np.where(left, 1, -1)
+            width = b[live] - a[live]
             conv = (
                 (fx == 0)
-                | (b[live] - a[live] <= tol_per_m)
+                | (width <= tol_per_m)
+                | (width <= 4 * np.finfo(float).eps * np.maximum(np.abs(a[live]), np.abs(b[live])))
                 | (np.abs(fx) <= 1e-15 * np.maximum(1.0, np.abs(t[live])))
             )
             res[live[conv]] = x[conv]
             live = live[~conv]
         if live.size:
-            res[live] = 0.5 * (a[live] + b[live])
+            i = act[live[0]]
+            raise ModelArgumentError(
+                f"curvature: {live.size} of {xt.size} point(s) did not converge to tol_per_m = "
+                f"{tol_per_m:g} 1/m within max_iter = {max_iter} iteration(s) (first: x_t_mm = "
+                f"{xt[i]:g}, x_b_mm = {xb[i]:g}, x_d_mm = {xd[i]:g}, bracket "
+                f"[{a[live[0]]:.9g}, {b[live[0]]:.9g}] 1/m); raise max_iter (default 100) or "
+                "loosen tol_per_m"
+            )
         out[act] = res
     out[np.isnan(xt)] = np.nan
     return _out(out.reshape(shape), scalar)

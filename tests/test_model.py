@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from coast_vision.errors import DataError, ParamsError, PlanError
 from coast_vision.model import (
     AxisLimits,
+    ModelArgumentError,
     ModelDomainError,
     ModelParams,
     curvature,
@@ -391,6 +392,31 @@ def test_round_trip_property(k, xb, xd, eta, mu):
     pp = P.replace(eta=eta, mu_inn=mu, mu_poly=mu)
     xt = tendon_stroke(k, xb, xd, pp)
     assert curvature(xt, xb, xd, pp) == pytest.approx(k, abs=1e-6)
+
+
+def test_curvature_refuses_bad_iteration_caps_and_tolerances():
+    xt = tendon_stroke(5.658966119109108, 50.0, 200.0, P)
+    assert curvature(xt, 50.0, 200.0, P) == pytest.approx(5.658966119109108, abs=1e-9)
+    for bad in (0, -3, 2.0, True):
+        with pytest.raises(ModelArgumentError, match="max_iter = .* integer >= 1"):
+            curvature(xt, 50.0, 200.0, P, max_iter=bad)
+    for bad in (0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ModelArgumentError, match="tol_per_m = .* finite number > 0"):
+            curvature(xt, 50.0, 200.0, P, tol_per_m=bad)
+    assert issubclass(ModelArgumentError, ParamsError)
+    assert issubclass(ModelArgumentError, ValueError)
+
+
+def test_curvature_never_returns_an_unconverged_value():
+    rng = np.random.default_rng(7)
+    k = rng.uniform(1.0, 200.0, 50)
+    xb = rng.uniform(5.0, 75.0, 50)
+    xt = tendon_stroke(k, xb, 200.0, P)
+    # a legitimate but too small cap: an error naming the points, not the bracket's midpoint
+    with pytest.raises(ModelArgumentError, match=r"of 50 point\(s\) did not converge.*max_iter"):
+        curvature(xt, xb, 200.0, P, max_iter=2)
+    # a tolerance below the floating-point resolution is met at that resolution, not refused
+    assert np.abs(curvature(xt, xb, 200.0, P, tol_per_m=1e-300) - k).max() < 1e-9
 
 
 def test_domain_errors_name_the_input():
