@@ -735,7 +735,27 @@ class EffectModel:
         ``kappa_pc`` (slack tendon); a stroke beyond the hard stop gives ``kappa_max``. The
         stroke is monotone in curvature for every registered effect (with
         ``compliance_mm >= -kappa_0 * slope``; a fold is resolved by the first crossing).
+
+        Parameters
+        ----------
+        x_t_mm : array_like
+            Tendon stroke [mm]; broadcasts against ``pts``.
+        pts : OperatingPoints
+        tol_per_m : float, optional
+            Absolute tolerance on curvature [1/m], a finite number ``> 0`` (bisection runs at
+            most 80 halvings, below the floating-point resolution of any curvature here).
+
+        Returns
+        -------
+        ndarray
+            Curvature [1/m]; NaN where ``x_t_mm`` is NaN.
+
+        Raises
+        ------
+        ModelArgumentError
+            ``tol_per_m`` not a finite number > 0.
         """
+        tol_per_m = _model._check_tolerance(tol_per_m, "tol_per_m", where="EffectModel.curvature")
         p = self.effective_params
         props = _model.section_properties(p)
         xt = np.asarray(x_t_mm, float)

@@ -89,6 +89,21 @@ def test_list_and_dict_forms_build_the_same_model(eq1, pts):
         E.EffectModel.create(eq1, [("tendon_slack",)])
 
 
+@pytest.mark.parametrize("tol", [0, 0.0, -1.0, float("nan"), float("inf")])
+def test_effect_model_curvature_refuses_bad_tolerances(eq1, pts, tol):
+    em = E.EffectModel.create(eq1)
+    with pytest.raises(M.ModelArgumentError, match="tol_per_m = .* finite number > 0"):
+        em.curvature(np.full(6, 0.2), pts, tol_per_m=tol)
+
+
+def test_effect_model_curvature_tolerance_is_met(eq1, pts):
+    em = E.EffectModel.create(eq1, {"tendon_slack": {"slack_mm": 0.02}})
+    k = np.array([2.0, 5.0, 10.0, 20.0, 30.0, 8.0])
+    xt = em.stroke(k, pts)
+    for tol in (1e-3, 1e-10, 1e-300):
+        assert np.abs(em.curvature(xt, pts, tol_per_m=tol) - k).max() <= max(tol, 1e-9)
+
+
 def test_direction_sign():
     assert E.direction_sign(["up", "down", "pull", "release"]).tolist() == [1, -1, 1, -1]
     assert E.direction_sign(np.array([1, -1, 0])).tolist() == [1, -1, 0]
