@@ -641,6 +641,30 @@ def _asfloat(x: Any) -> np.ndarray:
     return np.asarray(x, dtype=float)
 
 
+def _shape_error(arrays: Mapping[str, Any], *, where: str) -> ModelArgumentError:
+    """The error for inputs whose shapes do not broadcast together, naming each and its shape."""
+    shapes = ", ".join(f"{name} {np.shape(v)}" for name, v in arrays.items())
+    return ModelArgumentError(
+        f"{where}: the shapes of {shapes} do not broadcast together; give arrays of one shape, "
+        "scalars, or shapes that broadcast (e.g. (n, 1) against (m,) for a grid)"
+    )
+
+
+def _broadcast(*, where: str, **arrays: Any) -> list[np.ndarray]:
+    """The inputs as float arrays broadcast together (:func:`numpy.broadcast_arrays`).
+
+    Raises
+    ------
+    ModelArgumentError
+        Shapes that do not broadcast, naming the arguments (the keywords) and their shapes.
+    """
+    values = [_asfloat(v) for v in arrays.values()]
+    try:
+        return np.broadcast_arrays(*values)
+    except ValueError:
+        raise _shape_error(dict(zip(arrays, values, strict=True)), where=where) from None
+
+
 def _check_tolerance(value: Any, name: str, *, where: str) -> float:
     """A tolerance: a finite number > 0 (0 or less can never be met; -1 was a math error)."""
     ok = not isinstance(value, bool) and isinstance(value, int | float | np.integer | np.floating)
@@ -689,10 +713,13 @@ def tendon_path_length(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> tu
     ------
     ModelDomainError
         Curvature or bending length outside the model's domain.
+    ModelArgumentError
+        Shapes of ``kappa_per_m`` and ``x_b_mm`` that do not broadcast together.
     """
     scalar = _is_scalar(kappa_per_m, x_b_mm)
-    k = _check_kappa(_asfloat(kappa_per_m), params, low_pc=False)
-    xb = _check_xb(_asfloat(x_b_mm), params)
+    k, xb = _broadcast(kappa_per_m=kappa_per_m, x_b_mm=x_b_mm, where="tendon_path_length")
+    k = _check_kappa(k, params, low_pc=False)
+    xb = _check_xb(xb, params)
     length, l_cur, l_str = _path_length(k, xb, params)
     return _out(length, scalar), _out(l_cur, scalar), _out(l_str, scalar)
 
@@ -843,10 +870,13 @@ def york_stroke(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> Any:
     ------
     ModelDomainError
         Curvature or bending length outside the model's domain.
+    ModelArgumentError
+        Shapes of ``kappa_per_m`` and ``x_b_mm`` that do not broadcast together.
     """
     scalar = _is_scalar(kappa_per_m, x_b_mm)
-    k = _check_kappa(_asfloat(kappa_per_m), params)
-    xb = _check_xb(_asfloat(x_b_mm), params)
+    k, xb = _broadcast(kappa_per_m=kappa_per_m, x_b_mm=x_b_mm, where="york_stroke")
+    k = _check_kappa(k, params)
+    xb = _check_xb(xb, params)
     return _out(_york(k, xb, params), scalar)
 
 
@@ -878,10 +908,13 @@ def geometric_stroke(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> Any:
     ------
     ModelDomainError
         Curvature or bending length outside the model's domain.
+    ModelArgumentError
+        Shapes of ``kappa_per_m`` and ``x_b_mm`` that do not broadcast together.
     """
     scalar = _is_scalar(kappa_per_m, x_b_mm)
-    k = _check_kappa(_asfloat(kappa_per_m), params)
-    xb = _check_xb(_asfloat(x_b_mm), params)
+    k, xb = _broadcast(kappa_per_m=kappa_per_m, x_b_mm=x_b_mm, where="geometric_stroke")
+    k = _check_kappa(k, params)
+    xb = _check_xb(xb, params)
     return _out(np.asarray(_geometric(k, xb, params)), scalar)
 
 
@@ -987,9 +1020,16 @@ def friction_factor(x_b_mm: Any, x_d_mm: Any, params: ModelParams) -> Any:
     -------
     float or ndarray
         F >= 1 (exactly 1 when eta = 1 and mu_inn = mu_poly = 0).
+
+    Raises
+    ------
+    ModelDomainError
+        Bending length or advancement outside the model's domain.
+    ModelArgumentError
+        Shapes of ``x_b_mm`` and ``x_d_mm`` that do not broadcast together.
     """
     scalar = _is_scalar(x_b_mm, x_d_mm)
-    xb, xd = np.broadcast_arrays(_asfloat(x_b_mm), _asfloat(x_d_mm))
+    xb, xd = _broadcast(x_b_mm=x_b_mm, x_d_mm=x_d_mm, where="friction_factor")
     f = (
         np.asarray(notch_friction_factor(xb, params))
         * np.asarray(spool_friction_factor(xd, params))
@@ -1043,9 +1083,13 @@ def stroke_parts(kappa_per_m: Any, x_b_mm: Any, x_d_mm: Any, params: ModelParams
     ------
     ModelDomainError
         An input outside the model's domain (the message names it).
+    ModelArgumentError
+        Input shapes that do not broadcast together.
     """
     scalar = _is_scalar(kappa_per_m, x_b_mm, x_d_mm)
-    k, xb, xd = np.broadcast_arrays(_asfloat(kappa_per_m), _asfloat(x_b_mm), _asfloat(x_d_mm))
+    k, xb, xd = _broadcast(
+        kappa_per_m=kappa_per_m, x_b_mm=x_b_mm, x_d_mm=x_d_mm, where="tendon_stroke/stroke_parts"
+    )
     k = _check_kappa(k, params)
     xb = _check_xb(xb, params)
     f = np.asarray(friction_factor(xb, xd, params), dtype=float)
@@ -1133,13 +1177,14 @@ def curvature(
     ModelDomainError
         Bending length or advancement outside the model's domain.
     ModelArgumentError
-        ``tol_per_m`` not a finite number > 0, ``max_iter`` not an integer >= 1, or a point not
-        converged within ``max_iter`` iterations (no unconverged value is returned).
+        ``tol_per_m`` not a finite number > 0, ``max_iter`` not an integer >= 1, a point not
+        converged within ``max_iter`` iterations (no unconverged value is returned), or input
+        shapes that do not broadcast together.
     """
     tol_per_m = _check_tolerance(tol_per_m, "tol_per_m", where="curvature")
     max_iter = _check_count(max_iter, "max_iter", where="curvature")
     scalar = _is_scalar(x_t_mm, x_b_mm, x_d_mm)
-    xt, xb, xd = np.broadcast_arrays(_asfloat(x_t_mm), _asfloat(x_b_mm), _asfloat(x_d_mm))
+    xt, xb, xd = _broadcast(x_t_mm=x_t_mm, x_b_mm=x_b_mm, x_d_mm=x_d_mm, where="curvature")
     shape = xt.shape
     xt, xb, xd = xt.ravel(), xb.ravel(), xd.ravel()
     xb = _check_xb(xb, params)
@@ -1694,13 +1739,39 @@ def _param_value(p: ModelParams, key: str) -> float:
     return float({"e0_mm": props.e0_mm, "e1_mm": props.e1_mm, "i_out_mm4": props.i_out_mm4}[key])
 
 
+def _check_free_keys(keys: tuple[str, ...], *, where: str) -> None:
+    """Refuse keys that are not ModelParams keys, and the options (string keys)."""
+    _check_keys(dict.fromkeys(keys), where=where)
+    bad = [k for k in keys if k in _FIXED_KEYS]
+    if bad:
+        raise ParamsError(f"cannot fit the option(s) {', '.join(bad)}; free keys must be numeric")
+
+
 def fit_bounds(key: str, params: ModelParams) -> tuple[float, float]:
     """Physical bounds of a free parameter for :func:`fit_params`.
 
     Friction and angle keys use their validation ranges; tube, notch and tendon dimensions,
     moduli and lengths are kept within 0.5 to 1.5 times their starting value (and their range),
     so that trial steps stay inside the geometry's consistency checks.
+
+    Parameters
+    ----------
+    key : str
+        A numeric :class:`ModelParams` key.
+    params : ModelParams
+        The starting values.
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bound.
+
+    Raises
+    ------
+    ParamsError
+        An unknown key (the message lists the valid ones) or an option (a string key).
     """
+    _check_free_keys((key,), where="fit_bounds")
     start = _param_value(params, key)
     if key in ("e0_mm", "e1_mm"):
         r = params.id_in_mm / 2 if key == "e0_mm" else params.id_out_mm / 2
@@ -1774,10 +1845,7 @@ def fit_params(
     free = tuple(free)
     if not free:
         raise ParamsError("fit_params needs at least one free parameter")
-    _check_keys(dict.fromkeys(free), where="free")
-    bad = [k for k in free if k in _FIXED_KEYS]
-    if bad:
-        raise ParamsError(f"cannot fit the option(s) {', '.join(bad)}; free keys must be numeric")
+    _check_free_keys(free, where="free")
     if len(set(free)) != len(free):
         raise ParamsError(f"free keys repeat: {', '.join(free)}")
     n, p = int(data.n), len(free)
@@ -1959,15 +2027,48 @@ def sweep_design(
     """The seed's validation design: at each (X_d, X_b), ``n_strokes`` strokes from 0 to the
     stroke that gives ``kappa_end_per_m`` under ``params``.
 
+    Parameters
+    ----------
+    params : ModelParams
+    x_b_mm, x_d_mm : float or sequence of float
+        Bending lengths and advancements [mm] (finite, at least one of each, in the model's
+        domain).
+    n_strokes : int
+        Strokes per (X_d, X_b), ``>= 2`` (the first is 0, the last the end stroke).
+    kappa_end_per_m : float
+        Curvature reached by the last stroke [1/m], finite, in ``[kappa_pc, kappa_max]``.
+
     Returns
     -------
     x_t_mm, x_b_mm, x_d_mm, kappa_per_m : ndarray
         One row per point (X_d outer, X_b inner, stroke innermost); ``kappa_per_m`` is the
         model's noise-free curvature.
+
+    Raises
+    ------
+    ModelArgumentError
+        ``n_strokes`` not an integer >= 2, no or non-finite X_b or X_d, more than one axis, or a
+        non-finite ``kappa_end_per_m``.
+    ModelDomainError
+        A bending length, advancement or end curvature outside the model's domain.
     """
+    n_strokes = _check_count(n_strokes, "n_strokes", where="sweep_design", minimum=2)
+    axes = {}
+    for name, value in (("x_b_mm", x_b_mm), ("x_d_mm", x_d_mm)):
+        arr = np.atleast_1d(_asfloat(value))
+        if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
+            raise ModelArgumentError(
+                f"sweep_design: {name} = {value!r} must be a finite number or a non-empty 1-D "
+                "sequence of finite numbers"
+            )
+        axes[name] = arr
+    if np.ndim(kappa_end_per_m) != 0 or not math.isfinite(float(kappa_end_per_m)):
+        raise ModelArgumentError(
+            f"sweep_design: kappa_end_per_m = {kappa_end_per_m!r} must be one finite number"
+        )
     rows = []
-    for xd in np.atleast_1d(np.asarray(x_d_mm, dtype=float)):
-        for xb in np.atleast_1d(np.asarray(x_b_mm, dtype=float)):
+    for xd in axes["x_d_mm"]:
+        for xb in axes["x_b_mm"]:
             x_end = tendon_stroke(kappa_end_per_m, xb, xd, params)
             xt = np.linspace(0.0, x_end, n_strokes)
             rows.append((xt, np.full(n_strokes, xb), np.full(n_strokes, xd)))

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from coast_vision.model import (
     ModelParams,
     curvature,
     elastic_stroke_unit,
+    fit_bounds,
     fit_params,
     friction_factor,
     geometric_stroke,
@@ -429,6 +431,48 @@ def test_domain_errors_name_the_input():
     with pytest.raises(ModelDomainError, match="hard stop"):
         tendon_stroke(5000.0, 40.0, 0.0, P)
     assert issubclass(ModelDomainError, PlanError)
+
+
+@pytest.mark.parametrize(
+    "call,names",
+    [
+        (lambda: tendon_stroke([1.0, 2.0, 3.0], [30.0, 40.0], 200.0, P), "kappa_per_m (3,), x_b"),
+        (lambda: stroke_parts(1.0, [30.0, 40.0], [0.0, 1.0, 2.0], P), "x_b_mm (2,), x_d_mm (3,)"),
+        (lambda: curvature([0.1, 0.2, 0.3], [30.0, 40.0], 200.0, P), "x_t_mm (3,), x_b_mm (2,)"),
+        (lambda: geometric_stroke([1.0, 2.0, 3.0], [30.0, 40.0], P), "kappa_per_m (3,), x_b"),
+        (lambda: tendon_path_length(np.ones((2, 3)), [30.0, 40.0], P), "kappa_per_m (2, 3)"),
+        (lambda: york_stroke([1.0, 2.0, 3.0], [30.0, 40.0], P), "x_b_mm (2,)"),
+        (lambda: friction_factor([30.0, 40.0], [0.0, 1.0, 2.0], P), "x_b_mm (2,), x_d_mm (3,)"),
+    ],
+    ids=["tendon_stroke", "stroke_parts", "curvature", "geometric", "path", "york", "friction"],
+)
+def test_mismatched_shapes_name_the_arguments(call, names):
+    with pytest.raises(ModelArgumentError, match=re.escape(names) + ".*do not broadcast"):
+        call()
+
+
+def test_sweep_design_refuses_designs_without_points():
+    for kwargs, match in (
+        ({"n_strokes": -1}, "n_strokes = -1 must be an integer >= 2"),
+        ({"n_strokes": 1}, "n_strokes = 1"),
+        ({"n_strokes": 2.5}, "n_strokes = 2.5"),
+        ({"x_b_mm": ()}, r"x_b_mm = \(\) must be"),
+        ({"x_d_mm": []}, r"x_d_mm = \[\] must be"),
+        ({"x_b_mm": [30.0, float("nan")]}, "x_b_mm = .* finite"),
+        ({"kappa_end_per_m": float("nan")}, "kappa_end_per_m = nan"),
+    ):
+        with pytest.raises(ModelArgumentError, match=match):
+            sweep_design(P, **kwargs)
+    xt, xb, xd, k = sweep_design(P, x_b_mm=40.0, x_d_mm=200.0, n_strokes=2)
+    assert xt.shape == (2,) and xt[0] == 0.0 and k[-1] == pytest.approx(30.0, abs=1e-6)
+
+
+def test_fit_bounds_of_an_unknown_key_lists_the_known_ones():
+    with pytest.raises(ParamsError, match="unknown model parameter.*bogus.*valid keys are: E_gpa"):
+        fit_bounds("bogus", P)
+    with pytest.raises(ParamsError, match="cannot fit the option"):
+        fit_bounds("stroke_model", P)
+    assert fit_bounds("eta", P) == (1.0, 1.1)
 
 
 # ---------------------------------------------------------------- parameters and files
