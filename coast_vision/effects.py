@@ -194,13 +194,28 @@ class OperatingPoints:
     def build(
         cls, x_b_mm: Any, x_d_mm: Any, direction: Any, params: ModelParams
     ) -> OperatingPoints:
-        """Operating points from arrays (broadcast together) and the base geometry ``params``."""
-        xb, xd = np.broadcast_arrays(np.asarray(x_b_mm, float), np.asarray(x_d_mm, float))
+        """Operating points from arrays (broadcast together) and the base geometry ``params``.
+
+        Raises
+        ------
+        ModelArgumentError
+            Shapes of ``x_b_mm``, ``x_d_mm`` and ``direction`` that do not broadcast together
+            (``direction`` to the shape of the other two).
+        ModelDomainError
+            Bending length or advancement outside the model's domain.
+        """
+        xb, xd = _model._broadcast(x_b_mm=x_b_mm, x_d_mm=x_d_mm, where="OperatingPoints.build")
         xb, xd = xb.copy(), xd.copy()
         if direction is None:
             d = np.zeros(xb.shape)
         else:
-            d = np.broadcast_to(direction_sign(direction), xb.shape).astype(float)
+            d = direction_sign(direction)
+            try:
+                d = np.broadcast_to(d, xb.shape).astype(float)
+            except ValueError:
+                raise _model._shape_error(
+                    {"x_b_mm": xb, "x_d_mm": xd, "direction": d}, where="OperatingPoints.build"
+                ) from None
         props = _model.section_properties(params)
         a_inn, a_poly = _model.path_split(xb, params)
         return cls(
@@ -711,11 +726,18 @@ class EffectModel:
 
         ``kappa_per_m`` broadcasts against ``pts`` arrays; it is clipped to
         ``[kappa_rest, kappa_max]``. Returns an ndarray of the broadcast shape.
+
+        Raises
+        ------
+        ModelArgumentError
+            A shape of ``kappa_per_m`` that does not broadcast against ``pts``.
         """
         p = self.effective_params
         props = _model.section_properties(p)
-        k = np.clip(np.asarray(kappa_per_m, float), p.kappa_pc_per_m, props.kappa_max_per_m)
-        k, xb = np.broadcast_arrays(k, pts.x_b_mm)
+        k, xb = _model._broadcast(
+            kappa_per_m=kappa_per_m, pts=pts.x_b_mm, where="EffectModel.stroke"
+        )
+        k = np.clip(k, p.kappa_pc_per_m, props.kappa_max_per_m)
         geo = _model.geometric_stroke(k, xb, p)
         logf = np.zeros(np.broadcast(pts.x_b_mm, pts.x_d_mm).shape)
         for eff, v in self.effects:
@@ -753,14 +775,14 @@ class EffectModel:
         Raises
         ------
         ModelArgumentError
-            ``tol_per_m`` not a finite number > 0.
+            ``tol_per_m`` not a finite number > 0, or a shape of ``x_t_mm`` that does not
+            broadcast against ``pts``.
         """
         tol_per_m = _model._check_tolerance(tol_per_m, "tol_per_m", where="EffectModel.curvature")
         p = self.effective_params
         props = _model.section_properties(p)
-        xt = np.asarray(x_t_mm, float)
-        shape = np.broadcast(xt, pts.x_b_mm).shape
-        xt = np.broadcast_to(xt, shape)
+        xt, _ = _model._broadcast(x_t_mm=x_t_mm, pts=pts.x_b_mm, where="EffectModel.curvature")
+        shape = xt.shape
         lo = np.full(shape, p.kappa_pc_per_m)
         hi = np.full(shape, props.kappa_max_per_m)
         x_lo = self.stroke(lo, pts)

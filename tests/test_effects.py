@@ -104,6 +104,20 @@ def test_effect_model_curvature_tolerance_is_met(eq1, pts):
         assert np.abs(em.curvature(xt, pts, tol_per_m=tol) - k).max() <= max(tol, 1e-9)
 
 
+def test_mismatched_shapes_name_the_arguments(eq1, pts):
+    with pytest.raises(M.ModelArgumentError, match=r"x_b_mm \(3,\), x_d_mm \(2,\)"):
+        E.OperatingPoints.build([30.0, 40.0, 50.0], [0.0, 1.0], None, eq1)
+    with pytest.raises(M.ModelArgumentError, match=r"direction \(2,\) do not broadcast"):
+        E.OperatingPoints.build([30.0, 40.0, 50.0], 0.0, ["up", "down"], eq1)
+    em = E.EffectModel.create(eq1)
+    with pytest.raises(M.ModelArgumentError, match=r"kappa_per_m \(4,\), pts \(6,\)"):
+        em.stroke(np.ones(4), pts)
+    with pytest.raises(M.ModelArgumentError, match=r"x_t_mm \(4,\), pts \(6,\)"):
+        em.curvature(np.ones(4), pts)
+    grid = em.stroke(np.array([[1.0], [2.0]]) * np.ones(6), pts)  # broadcasting shapes still work
+    assert grid.shape == (2, 6)
+
+
 def test_direction_sign():
     assert E.direction_sign(["up", "down", "pull", "release"]).tolist() == [1, -1, 1, -1]
     assert E.direction_sign(np.array([1, -1, 0])).tolist() == [1, -1, 0]
