@@ -332,27 +332,95 @@ def _longest_path(ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
     return np.array(path[::-1])
 
 
-def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float):
+def _downsample(u8: np.ndarray, w_px: float, s: TipSettings) -> tuple[np.ndarray, int]:
+    """The detection image: ``u8`` shrunk by an integer factor so that the wire is about
+    ``s.coarse_width_px`` wide; (image, factor)."""
+    h, w = u8.shape
+    f = max(1, int(round(w_px / s.coarse_width_px)))
+    if f == 1:
+        return u8, f
+    return cv2.resize(u8, (max(8, w // f), max(8, h // f)), interpolation=cv2.INTER_AREA), f
+
+
+def _thin_response(small: np.ndarray, wc: float, polarity: str) -> np.ndarray:
+    """Black-hat (top-hat for ``polarity`` "bright") of the detection image: the thin
+    structures about ``wc`` pixels wide, in grey levels."""
+    k = int(2 * math.ceil(1.5 * wc + 1) + 1)
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    op = cv2.MORPH_BLACKHAT if polarity == "dark" else cv2.MORPH_TOPHAT
+    return cv2.morphologyEx(small, op, kernel)
+
+
+def _line_score(resp: np.ndarray, pts: np.ndarray, scale: tuple[float, float]) -> tuple:
+    """(score, median contrast in grey levels) of a centreline ``pts`` (full-resolution pixels)
+    in a thin-structure response ``resp`` of the detection image (``scale``: full-resolution
+    pixels per detection pixel, x and y): :func:`_best_first`'s score, length (detection
+    pixels) times median contrast."""
+    q = np.stack([(pts[:, 0] + 0.5) / scale[0] - 0.5, (pts[:, 1] + 0.5) / scale[1] - 0.5], 1)
+    xs = np.clip(np.rint(q[:, 0]).astype(int), 0, resp.shape[1] - 1)
+    ys = np.clip(np.rint(q[:, 1]).astype(int), 0, resp.shape[0] - 1)
+    length = float(np.sum(np.hypot(*np.diff(q, axis=0).T))) if len(q) > 1 else 0.0
+    contrast = float(np.median(resp[ys, xs]))
+    return length * contrast, contrast
+
+
+def _check_polarity(u8: np.ndarray, small: np.ndarray, pts: np.ndarray, w_px: float,
+                    s: TipSettings, mm_per_px: float) -> None:
+    """Raise NoWireFound when the frame holds a thin line of the other polarity that scores
+    higher (length times contrast, as candidates are ranked) than the line ``pts`` (its
+    coarse centreline, full-resolution pixels) taken as the wire (``small``: the detection
+    image, :func:`_downsample`).
+
+    With the wrong polarity the "wire" found is the background between the wire and its
+    shadow, or the shadow itself, and the real wire, of the other polarity, has several times
+    its contrast: on the rendered samples and benchmark frames (every condition of
+    benchmarks/tip_accuracy.py, with either polarity) the other polarity's best line scores
+    at most 0.5 times the wire, and at least twice the line found with the wrong polarity.
+    """
+    f = max(1, int(round(w_px / s.coarse_width_px)))
+    scale = (u8.shape[1] / small.shape[1], u8.shape[0] / small.shape[0])
+    score, contrast = _line_score(_thin_response(small, w_px / f, s.polarity), pts, scale)
+    other = "bright" if s.polarity == "dark" else "dark"
+    so = TipSettings(polarity=other, coarse_width_px=s.coarse_width_px,
+                     min_length_mm=s.min_length_mm)
+    try:  # only a line that could outscore the wire is traced
+        opp = next(_detect(u8, w_px, so, mm_per_px, small=small, beat=score), None)
+    except NoWireFound:
+        return
+    if opp is None:
+        return
+    score_o, contrast_o = _line_score(_thin_response(small, w_px / f, other), opp, scale)
+    if score_o > score:
+        seen = "darker" if s.polarity == "dark" else "brighter"
+        seen_o = "brighter" if s.polarity == "dark" else "darker"
+        raise NoWireFound(
+            f"the wire looks {other}, not {s.polarity}: the thin {s.polarity} line found is "
+            f"{contrast:.0f} grey levels {seen} than its surroundings, but a thin {seen_o} line "
+            f"of {contrast_o:.0f} grey levels outscores it {score_o / max(score, 1e-12):.1f} "
+            "times (length times contrast; with the wrong polarity the gap between the wire "
+            f"and its shadow, or the shadow, is found); try polarity='{other}' (--polarity "
+            f"{other}), or, if the wire is {s.polarity}, a roi without the {seen_o} line"
+        )
+
+
+def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float, *,
+            small: np.ndarray | None = None, beat: float = 0.0):
     """Coarse centrelines (N, 2) of up to 3 wire candidates, best first, in full-resolution
     pixels, each in path order (end to end): an iterator that finds the next candidate only
     when it is asked for (most frames need only the first). Raises NoWireFound (at once when
-    nothing thin and dark is in the frame, else on the first ``next``) when there is none."""
+    nothing thin and dark is in the frame, else on the first ``next``) when there is none.
+    ``small``: the detection image, if already made (:func:`_downsample`); ``beat``: skip the
+    candidates whose score cannot exceed this (none left: an empty iterator, no error)."""
     from skimage.morphology import skeletonize
 
     h, w = u8.shape
     f = max(1, int(round(w_px / s.coarse_width_px)))
-    small = (
-        cv2.resize(u8, (max(8, w // f), max(8, h // f)), interpolation=cv2.INTER_AREA)
-        if f > 1
-        else u8
-    )
+    if small is None:
+        small, f = _downsample(u8, w_px, s)
     fx = w / small.shape[1]
     fy = h / small.shape[0]
     wc = w_px / f
-    k = int(2 * math.ceil(1.5 * wc + 1) + 1)
-    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-    op = cv2.MORPH_BLACKHAT if s.polarity == "dark" else cv2.MORPH_TOPHAT
-    resp = cv2.morphologyEx(small, op, kernel)
+    resp = _thin_response(small, wc, s.polarity)
     p50, p75, p25, ptop = _hist_percentiles(resp, (0.5, 0.75, 0.25, 0.9995))
     sigma = max((p75 - p25) / 1.35, 1.0)
     # above the noise, and above a third of the strongest thin structure (drops soft shadows)
@@ -368,10 +436,10 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float):
         )
     min_len_c = s.min_length_mm / mm_per_px / f
     order = np.argsort(-stats[1:, cv2.CC_STAT_AREA])[:8] + 1
-    best_len = 0.0
     # skeletons first; the (costlier) longest path only for candidates that could still be the
     # next best: skeleton length * sqrt(2) * peak response bounds a candidate's score
     skels = []
+    short = []  # skeletons too short to be the wire, largest first: for the error message
     for lab in order:
         x0, y0, bw, bh, area = stats[lab]
         if area < 0.5 * min_len_c * wc or max(bw, bh) < 0.3 * min_len_c:
@@ -384,21 +452,45 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float):
         if area / len(xs) > 3.0 * wc + 2.0:  # a blob, not a wire
             continue
         bound = len(xs) * math.sqrt(2) * float(resp[ys + y0, xs + x0].max())
-        best_len = max(best_len, len(xs) * math.sqrt(2))
-        if len(xs) * math.sqrt(2) >= min_len_c:
+        if len(xs) * math.sqrt(2) < min_len_c:
+            short.append((ys, xs))
+        elif bound > beat:
             skels.append((bound, x0, y0, ys, xs))
     skels.sort(key=lambda c: -c[0])
+    if beat > 0 and not skels:
+        return iter(())
+
+    def none_error(traced: float = 0.0, rim: float = 0.0) -> NoWireFound:
+        # lengths along the lines' longest paths, what min_length_mm is held against (the
+        # skeleton's size, sqrt(2) px a pixel, only bounds it: a 6.4 mm line along the image
+        # border was said to be a 9.2 mm line, too short for 5 mm)
+        longest = max([traced] + [_path_length(ys, xs) for ys, xs in short[:3]])
+        return _no_long_wire(longest * f * mm_per_px, rim * f * mm_per_px, s, w_px)
+
     if not skels:
-        raise _no_long_wire(best_len * f * mm_per_px, s, w_px)
-    return _best_first(skels, resp, small.shape, wc, min_len_c, (fx, fy),
-                       lambda: _no_long_wire(best_len * f * mm_per_px, s, w_px))
+        raise none_error()
+    return _best_first(skels, resp, small.shape, wc, min_len_c, (fx, fy), none_error)
 
 
-def _no_long_wire(seen_mm: float, s: TipSettings, w_px: float) -> NoWireFound:
+def _path_length(ys: np.ndarray, xs: np.ndarray) -> float:
+    """Length (pixels) of the longest path through a skeleton."""
+    path = _longest_path(ys, xs)
+    return float(np.sum(np.hypot(np.diff(xs[path]), np.diff(ys[path]))))
+
+
+def _no_long_wire(seen_mm: float, rim_mm: float, s: TipSettings, w_px: float) -> NoWireFound:
+    """The error for no line as long as ``min_length_mm``: ``seen_mm`` the longest line away
+    from the image border, ``rim_mm`` the longest along it (0: none)."""
+    kind = "dark" if s.polarity == "dark" else "bright"
+    other = "bright" if s.polarity == "dark" else "dark"
+    seen = (f"the longest thin {kind} line is {seen_mm:.1f} mm long" if seen_mm > 0
+            else f"no thin {kind} line was found")
+    rim = (f" (a {rim_mm:.1f} mm one runs along the image border, as the rim of an "
+           "undistorted frame does, and is not taken as the wire)" if rim_mm > 0 else "")
     return NoWireFound(
-        f"no wire long enough: the longest thin dark line is {seen_mm:.1f} mm, at least "
-        f"{s.min_length_mm:g} mm is needed; check mm_per_px (wire expected {w_px:.1f} px "
-        "wide), the roi, and that the wire is in focus"
+        f"no wire long enough: {seen}, at least {s.min_length_mm:g} mm is needed{rim}; check "
+        f"the polarity (is the wire {other}?), mm_per_px (wire expected {w_px:.1f} px wide), "
+        "the roi, and that the wire is in focus"
     )
 
 
@@ -407,10 +499,12 @@ def _best_first(skels, resp, small_shape, wc, min_len_c, scale, none_error, limi
     ``limit``, computed lazily: a candidate's longest path (the costly part) is computed only
     when its bound (skeleton length * sqrt(2) * peak response, sorted in ``skels``) could still
     beat the best score not yet yielded. The order is that of computing every score and
-    sorting. Raises ``none_error()`` when no skeleton gives a candidate."""
+    sorting. Raises ``none_error(traced, rim)`` when no skeleton gives a candidate (the
+    longest paths, detection pixels, of the lines too short and of those along the border)."""
     hs, ws = small_shape
     fx, fy = scale
     pending: list[tuple[float, np.ndarray]] = []  # scored, not yet yielded
+    traced = rim_len = 0.0  # longest paths traced too short, and along the border (message)
     k = 0  # next skeleton to score
     given = 0
     while given < limit:
@@ -429,15 +523,18 @@ def _best_first(skels, resp, small_shape, wc, min_len_c, scale, none_error, limi
                 | (pts[:, 1] > hs - 3 - wc)
             )
             if rim.mean() > 0.2:
+                rim_len = max(rim_len, length)
                 continue
             # score: length times contrast, so that a wire beats its own (longer, fainter)
             # shadow
             score = length * float(np.median(resp[ys[path] + y0, xs[path] + x0]))
             if length >= min_len_c:
                 pending.append((score, pts))
+            else:
+                traced = max(traced, length)
         if not pending:
             if given == 0:
-                raise none_error()
+                raise none_error(traced, rim_len)
             return
         j = max(range(len(pending)), key=lambda i: pending[i][0])
         _, pts = pending.pop(j)
@@ -657,7 +754,8 @@ def wire_centreline(
         ox, oy = x0, y0
     dark = s.polarity == "dark"
     w_px = s.wire_diameter_mm / mm_per_px
-    candidates = _detect(u8, w_px, s, mm_per_px)
+    small, _ = _downsample(u8, w_px, s)
+    candidates = _detect(u8, w_px, s, mm_per_px, small=small)
     shape = u8.shape
     full_img = img  # a float frame (undistorted), or None: each candidate gets its own crop
 
@@ -701,6 +799,7 @@ def wire_centreline(
             c, t, nrm, mid, ok, wmed = pass_(coarse, max(2.0, 1.0 * w_px), 2.0 * step)
             if ok.sum() < max(3, 0.3 * len(ok)):
                 raise NoWireFound("too few clean cross-sections of the wire (is it in focus?)")
+            _check_polarity(u8, small, coarse, w_px, s, mm_per_px)
             break
         except NoWireFound as exc:
             first_error = first_error or exc
@@ -918,10 +1017,21 @@ def measure_tip(
         s0 = s0 + s.junction_margin_mm / mm_per_px
     bend = sv >= s0
     if bend.sum() < s.min_bending_points:
+        if source == "bending-length" and s0 > sv[0]:
+            # the junction is in view: the bending length is too short for the stations (a
+            # bending length longer than the wire in view fits the whole wire, with a warning)
+            need = (cl.tip_s_px - sv[-1] + (s.min_bending_points - 1) * st_px) * mm_per_px
+            raise NoWireFound(
+                f"bending_length_mm={bending_length_mm:g} puts the junction so close to the "
+                f"tip that the bending part has only {int(bend.sum())} clean centreline points "
+                f"(at least {s.min_bending_points} needed, about {need:.1f} mm of bending "
+                "length): check the bending length (millimetres), or leave it out to find the "
+                "junction as a change point in curvature"
+            )
         raise NoWireFound(
             f"the bending part has only {int(bend.sum())} clean centreline points (at least "
-            f"{s.min_bending_points} needed): the wire is too short in view, or bending_length_mm "
-            f"({bending_length_mm}) is longer than the visible wire"
+            f"{s.min_bending_points} needed): the wire in view is too short "
+            f"({(sv[-1] - sv[0]) * mm_per_px:.1f} mm of clean centreline)"
         )
     bp = pts[bend]
     fit = fit_circle(bp, method="geometric")

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import math
+import re
+from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -307,3 +311,58 @@ def test_station_step_grows_with_the_wire_width():
         TipSettings(station_step_diameters=-1.0)
     with pytest.raises(SettingsError, match="base_px"):
         TipSettings(base_px=(1.0, 2.0, 3.0))
+
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_images" / "camera"
+
+
+def _sample(name):
+    truth = json.loads((SAMPLES / f"{name}.json").read_text())
+    return cv2.imread(str(SAMPLES / f"{name}.png"), cv2.IMREAD_GRAYSCALE), truth
+
+
+@pytest.mark.parametrize("name", ["tip_k10_xb50", "tip_k40_xb30_clutter"])
+def test_the_wrong_polarity_is_refused_not_measured(name):
+    """An inverted frame read as a dark wire gave kappa -9.09 for +10 (tip_k10_xb50) and 0.43
+    for 40 (tip_k40_xb30_clutter), with no error: the line found was the gap between the wire
+    and its shadow. The real wire, of the other polarity, outscores it: NoWireFound, saying
+    which polarity to try; with that polarity the truth is measured."""
+    img, truth = _sample(name)
+    mm = truth["mm_per_px"]
+    for frame, asked, other in ((255 - img, "dark", "bright"), (img, "bright", "dark")):
+        with pytest.raises(NoWireFound, match=rf"the wire looks {other}, not {asked}.*"
+                                              rf"try polarity='{other}' \(--polarity {other}\)"):
+            measure_tip(frame, mm_per_px=mm, settings=TipSettings(polarity=asked))
+    m = measure_tip(255 - img, mm_per_px=mm, settings=TipSettings(polarity="bright"))
+    assert m.kappa_per_m == pytest.approx(truth["kappa_per_m"], abs=0.3)
+
+
+def test_a_bright_wire_read_as_dark_is_refused_not_its_shadow_measured():
+    """A rendered bright wire read as dark (a benchmark frame's conditions): its dark shadow,
+    2 mm off, was the line found (kappa -0.08 for 28.8, rms 0.5 px)."""
+    case = dict(kappa_per_m=28.765, x_b_mm=65.231, mm_per_px=0.064, seed=15, noise=1.546,
+                blur=1.723, direction=-1, heading_deg=16.941, clutter=8, polarity="bright")
+    img, truth = camera.render(**case)
+    with pytest.raises(NoWireFound, match="the wire looks bright, not dark"):
+        measure_tip(img, mm_per_px=0.064)
+    st = TipSettings(polarity="bright", notch_side=truth["notch_side"])
+    assert measure_tip(img, mm_per_px=0.064, settings=st).kappa_per_m == pytest.approx(
+        28.765, rel=0.03)
+
+
+def test_too_short_messages_say_what_was_measured():
+    """The inverted ruler sample said 'the longest thin dark line is 9.2 mm, at least 5 mm is
+    needed' (a skeleton-size bound of a line along the image border, which is never taken);
+    bending_length_mm=0.001 said it was 'longer than the visible wire'."""
+    img, truth = _sample("tip_k3_xb60_ruler")
+    with pytest.raises(NoWireFound) as exc:
+        measure_tip(255 - img, mm_per_px=truth["mm_per_px"])
+    msg = str(exc.value)
+    seen = float(re.search(r"the longest thin dark line is ([\d.]+) mm long", msg).group(1))
+    assert seen < 5.0 and "at least 5 mm is needed" in msg
+    assert re.search(r"a ([\d.]+) mm one runs along the image border", msg)
+    assert "check the polarity (is the wire bright?)" in msg
+    img, truth = _sample("tip_k10_xb50")
+    with pytest.raises(NoWireFound, match=r"bending_length_mm=0.001 puts the junction so close "
+                                          r"to the tip .* about [\d.]+ mm of bending length"):
+        measure_tip(img, mm_per_px=0.06, bending_length_mm=0.001)
