@@ -46,7 +46,7 @@ from scipy.ndimage import gaussian_filter1d, uniform_filter1d
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .errors import CoastError, NoWireFound, SettingsError
+from .errors import CoastError, NoWireFound, RoiError, SettingsError
 from .fitting import fit_circle
 
 __all__ = [
@@ -266,9 +266,32 @@ class Centreline:
 # --------------------------------------------------------------------------------------------
 # step 1: segmentation
 # --------------------------------------------------------------------------------------------
+def _check_roi(roi) -> tuple[int, int, int, int]:
+    """A roi (x, y, width, height) as whole pixels; RoiError unless four finite numbers with
+    a positive width and height."""
+    try:
+        vals = tuple(float(v) for v in roi)
+    except (TypeError, ValueError):
+        vals = ()
+    if len(vals) != 4 or not all(math.isfinite(v) for v in vals):
+        raise RoiError(f"roi must be four finite numbers (x, y, width, height) in pixels, got "
+                       f"{roi!r}")
+    if not (vals[2] > 0 and vals[3] > 0):
+        raise RoiError(f"roi {roi!r}: width and height must be > 0 (x, y, width, height)")
+    return tuple(int(round(v)) for v in vals)  # type: ignore[return-value]
+
+
 def _as_gray(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(uint8 detection image, float32 measurement image) from any grey or colour frame."""
-    img = np.asarray(image)
+    img = np.asarray(image) if isinstance(image, np.ndarray) else None
+    if img is None:
+        try:
+            img = np.asarray(image)
+        except (TypeError, ValueError):
+            img = None
+    if img is None or img.dtype.kind not in "biuf":
+        raise NoWireFound(f"expected an image array (grey or colour), got "
+                          f"{type(image).__name__}")
     if img.ndim == 3:
         if img.shape[2] == 1:
             img = img[:, :, 0]
@@ -736,7 +759,11 @@ def wire_centreline(
     Raises
     ------
     NoWireFound
-        No wire, or one shorter than ``settings.min_length_mm``.
+        No wire, or one shorter than ``settings.min_length_mm``; an image that is not an
+        array of numbers; a wire that looks of the other polarity than ``settings.polarity``.
+    RoiError
+        A roi that is not four finite numbers with a positive width and height, or that
+        leaves less than 16 x 16 pixels of the frame (a ValueError too).
     """
     s = settings or TipSettings()
     if not (mm_per_px and mm_per_px > 0 and math.isfinite(mm_per_px)):
@@ -744,11 +771,12 @@ def wire_centreline(
     u8, img = _as_gray(image)
     ox = oy = 0
     if roi is not None:
-        x, y, rw, rh = (int(round(v)) for v in roi)
+        x, y, rw, rh = _check_roi(roi)
         H, W = u8.shape
         x0, y0, x1, y1 = max(0, x), max(0, y), min(W, x + rw), min(H, y + rh)
         if x1 - x0 < 16 or y1 - y0 < 16:
-            raise NoWireFound(f"roi {roi} leaves less than 16 x 16 pixels of the {W} x {H} frame")
+            raise RoiError(f"roi {roi} leaves less than 16 x 16 pixels of the {W} x {H} frame; "
+                           "give x, y, width, height in pixels of this frame")
         u8 = u8[y0:y1, x0:x1]
         img = None if img is None else img[y0:y1, x0:x1]
         ox, oy = x0, y0
@@ -943,7 +971,12 @@ def measure_tip(
     ------
     NoWireFound
         No wire in the frame (or roi), the wire is shorter than ``settings.min_length_mm``, or
-        the bending part has fewer than ``settings.min_bending_points`` clean stations.
+        the bending part has fewer than ``settings.min_bending_points`` clean stations; a
+        line of the other polarity outscores the one found (the wire looks bright when dark
+        was asked, or the reverse).
+    RoiError
+        A roi that is not four finite numbers with a positive width and height, or that
+        leaves less than 16 x 16 pixels of the frame.
     """
     s = settings or TipSettings()
     if bending_length_mm is not None and not (
@@ -1176,11 +1209,21 @@ def measure_tip_sequence(
     Returns
     -------
     list of TipRow
-        One row per frame, status "ok" or "error" (with the message).
+        One row per frame, status "ok" or "error" (with the message; a frame that is not an
+        image array, e.g. None, is an error row).
+
+    Raises
+    ------
+    RoiError
+        A roi that is not four finite numbers with a positive width and height (one that
+        leaves too little of a frame is that frame's error row).
     """
+    if roi is not None:
+        _check_roi(roi)  # the same for every frame: an error, not a row per frame
     rows = []
     for pos, fr in enumerate(frames):
-        if isinstance(fr, np.ndarray):
+        if isinstance(fr, np.ndarray) or not hasattr(fr, "image"):
+            # a plain array; anything else (None, a path) is an error row, from measure_tip
             image, index, t_s, own = fr, pos, math.nan, None
         else:
             image = fr.image

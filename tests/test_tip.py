@@ -366,3 +366,26 @@ def test_too_short_messages_say_what_was_measured():
     with pytest.raises(NoWireFound, match=r"bending_length_mm=0.001 puts the junction so close "
                                           r"to the tip .* about [\d.]+ mm of bending length"):
         measure_tip(img, mm_per_px=0.06, bending_length_mm=0.001)
+
+
+def test_a_bad_roi_is_a_roi_error_and_a_frame_that_is_no_array_an_error_row():
+    """A NaN roi was 'cannot convert float NaN to integer', three values an unpack ValueError,
+    one off the frame a NoWireFound; measure_tip_sequence([img, None]) an AttributeError."""
+    from coast_vision.errors import RoiError
+
+    img, _ = camera.render(kappa_per_m=10.0, x_b_mm=30.0, mm_per_px=0.08, seed=31, width=800,
+                           height=600)
+    for bad in ((0, 0, math.nan, 100), (0, 0, 100), (0, 0, -5, 100), "0,0,9,9", 7):
+        with pytest.raises(RoiError, match="roi must be four finite numbers|must be > 0"):
+            measure_tip(img, mm_per_px=0.08, roi=bad)
+        with pytest.raises(RoiError):
+            measure_tip_sequence([img], mm_per_px=0.08, roi=bad)
+    with pytest.raises(RoiError, match="leaves less than 16 x 16 pixels of the 800 x 600"):
+        measure_tip(img, mm_per_px=0.08, roi=(2000, 0, 100, 100))
+    rows = measure_tip_sequence([img, None, "frame.png"], mm_per_px=0.08)
+    assert [r.status for r in rows] == ["ok", "error", "error"]
+    assert rows[0].kappa_per_m == pytest.approx(10.0, abs=0.3)
+    assert "expected an image array (grey or colour), got NoneType" in rows[1].message
+    assert "got str" in rows[2].message
+    with pytest.raises(NoWireFound, match="got NoneType"):
+        measure_tip(None, mm_per_px=0.08)
