@@ -15,7 +15,7 @@ top-left pixel.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -109,15 +109,59 @@ class CameraCalibration:
         }
 
 
-def _gray_u8(image: np.ndarray) -> np.ndarray:
-    img = np.asarray(image)
+def _gray_u8(image: Any, what: str = "image") -> np.ndarray:
+    """A view as 2-D uint8 (the corner finder's input), or CalibrationError saying what it is.
+
+    Grey (H, W) or (H, W, 1), colour (H, W, 3|4, BGR) or grey + alpha (H, W, 2), any real
+    dtype: uint8 as is, others windowed to 8 bits by :func:`coast_vision.frames.to_uint8`
+    (floats in 0..1 or 0..255 alike: robust percentiles, as the rest of the project does).
+    """
+    from .errors import FrameReadError
+    from .frames import _to_gray, to_uint8
+
+    try:
+        img = np.asarray(image)
+    except (TypeError, ValueError):
+        img = np.asarray(None)
+    if img.dtype.kind not in "biuf":
+        raise CalibrationError(f"{what}: expected an image array, got {type(image).__name__}")
     if img.ndim == 3:
-        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-    if img.dtype != np.uint8:
-        f = img.astype(np.float64)
-        lo, hi = np.percentile(f, [0.5, 99.5])
-        img = np.clip((f - lo) * 255.0 / max(hi - lo, 1e-12), 0, 255).astype(np.uint8)
-    return img
+        try:
+            img = _to_gray(img, order="bgr")
+        except FrameReadError as exc:
+            raise CalibrationError(f"{what}: {exc} (shape {img.shape})") from None
+    if img.ndim != 2:
+        raise CalibrationError(
+            f"{what}: expected a grey (H, W) or colour (H, W, 3) image, got shape {img.shape}"
+        )
+    if min(img.shape) < 16:
+        raise CalibrationError(
+            f"{what}: a {img.shape[1]} x {img.shape[0]} px image is too small to show a "
+            "checkerboard (at least 16 px a side)"
+        )
+    return np.ascontiguousarray(to_uint8(img))
+
+
+def _pattern(pattern: Any) -> tuple[int, int]:
+    """(cols, rows) inner corners as ints, at least 3 x 3; CalibrationError otherwise."""
+    try:
+        cols, rows = pattern
+        ok = all(float(v) == int(v) and not isinstance(v, (str, bytes)) for v in (cols, rows))
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise CalibrationError(
+            f"pattern must be two whole numbers (inner corners per row, per column), e.g. "
+            f"(9, 6), got {pattern!r}"
+        )
+    cols, rows = int(cols), int(rows)
+    if min(cols, rows) < 3:
+        # OpenCV's corner finder asserts on fewer than 3 a side (a 2 x 2 pattern)
+        raise CalibrationError(
+            f"pattern must be at least 3x3 inner corners (squares minus one per row and per "
+            f"column), got {cols}x{rows}"
+        )
+    return cols, rows
 
 
 def find_corners(image: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | None:
@@ -126,17 +170,25 @@ def find_corners(image: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | No
     Parameters
     ----------
     image : ndarray
-        Grey or colour view.
+        Grey (H, W) or (H, W, 1), or colour (H, W, 3) view, any real dtype (not uint8:
+        windowed to 8 bits by :func:`coast_vision.frames.to_uint8`).
     pattern : (cols, rows)
-        Inner corners per row and per column.
+        Inner corners per row and per column, whole numbers, at least 3 each.
 
     Returns
     -------
     (cols * rows, 2) float array of (x, y) pixels, or None.
+
+    Raises
+    ------
+    CalibrationError
+        Not an image array, a shape that is not an image, an image smaller than 16 px a side,
+        or a pattern that is not two whole numbers of at least 3.
     """
+    pattern = _pattern(pattern)
     g = _gray_u8(image)
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
-    ok, corners = cv2.findChessboardCorners(g, tuple(pattern), flags=flags)
+    ok, corners = cv2.findChessboardCorners(g, pattern, flags=flags)
     if not ok:
         return None
     win = max(3, int(0.2 * _corner_spacing(corners.reshape(-1, 2), pattern)))
@@ -160,7 +212,7 @@ def _board_points(pattern: tuple[int, int], square_mm: float) -> np.ndarray:
 
 
 def calibrate_checkerboard(
-    images: Sequence[np.ndarray],
+    images: Iterable[np.ndarray],
     *,
     square_mm: float,
     pattern: tuple[int, int] = (9, 6),
@@ -170,8 +222,9 @@ def calibrate_checkerboard(
 
     Parameters
     ----------
-    images : sequence of ndarray
-        Views of one board by one camera, all the same size. Use views tilted in different
+    images : iterable of ndarray
+        Views of one board by one camera, all the same size (any iterable, a generator too;
+        each as :func:`find_corners` takes it). Use views tilted in different
         directions and covering the frame, so that focal length and distortion separate.
     square_mm : float
         Side of one square.
@@ -188,18 +241,26 @@ def calibrate_checkerboard(
     Raises
     ------
     CalibrationError
-        A square size outside :data:`SQUARE_MM_RANGE`, fewer than 3 views with the board found,
+        A square size outside :data:`SQUARE_MM_RANGE`, a bad pattern or view (as in
+        :func:`find_corners`), fewer than 3 views with the board found,
         a reference index out of range or a reference view without a board, images of different
         sizes, or a failed calibration.
     """
     lo, hi = SQUARE_MM_RANGE
     if not lo <= square_mm <= hi:
         raise CalibrationError(f"square size must be {lo:g} to {hi:g} mm, got {square_mm}")
-    pattern = (int(pattern[0]), int(pattern[1]))
-    if min(pattern) < 2:
-        raise CalibrationError(f"pattern must be at least 2x2 inner corners, got {pattern}")
+    pattern = _pattern(pattern)
+    if isinstance(images, np.ndarray) and images.ndim == 2:
+        raise CalibrationError("images must be a sequence of views, got one 2-D image")
+    try:
+        images = list(images)  # a generator or any iterable: read once
+    except TypeError:
+        raise CalibrationError(
+            f"images must be a sequence of views, got {type(images).__name__}"
+        ) from None
     if not images:
         raise CalibrationError("no images given")
+    images = [_gray_u8(im, f"view {i}") for i, im in enumerate(images)]
     if not 0 <= reference < len(images):
         raise CalibrationError(
             f"the reference view {reference} is out of range: {len(images)} views were given, "
@@ -369,6 +430,23 @@ def load_calibration(path: str | Path) -> CameraCalibration:
             f"{path}: camera_matrix must be 3x3, dist_coeffs 4/5/8/12/14 numbers, image_size "
             f"[width, height] and mm_per_px > 0 (got shapes {k.shape}, {d.size}, {size}, {mmpp})"
         )
+    # a NaN in K undistorted every frame to black; a zero focal length divides by zero
+    if not (np.all(np.isfinite(k)) and k[0, 0] > 0 and k[1, 1] > 0
+            and np.allclose(k[2], (0.0, 0.0, 1.0)) and k[1, 0] == 0):
+        raise CalibrationError(
+            f"{path}: [camera] camera_matrix must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] "
+            f"with finite numbers and focal lengths fx, fy > 0, got {k.tolist()}; calibrate "
+            "again ('coast calibrate checkerboard')"
+        )
+    for key, v in (("dist_coeffs", d), ("mm_per_px", np.array([mmpp]))):
+        if not np.all(np.isfinite(v)):
+            raise CalibrationError(
+                f"{path}: [camera] {key} must be finite numbers, got {v.tolist()}"
+            )
+    if min(size) < 1:
+        raise CalibrationError(
+            f"{path}: [camera] image_size must be [width, height] > 0 pixels, got {list(size)}"
+        )
     return CameraCalibration(
         camera_matrix=tuple(tuple(float(v) for v in row) for row in k),
         dist_coeffs=tuple(float(v) for v in d),
@@ -395,13 +473,36 @@ def _check_size(shape: tuple[int, ...], calib: CameraCalibration) -> None:
 def undistort(image: np.ndarray, calib: CameraCalibration) -> np.ndarray:
     """Remove the lens distortion; the result keeps K, so ``calib.mm_per_px`` applies to it.
 
+    The result has the frame's shape and dtype: bool and integer dtypes OpenCV does not
+    remap (int32, int64, ...) are undistorted as float64 and rounded back (bool: as 0/1,
+    then > 0.5).
+
     Raises
     ------
     CalibrationError
-        The frame size differs from the calibration's.
+        Not an image array (grey (H, W), or (H, W, C) with 1 to 4 channels, real dtype), or
+        a frame size that differs from the calibration's.
     """
-    _check_size(image.shape, calib)
-    return cv2.undistort(image, calib.K, calib.dist)
+    try:
+        img = np.asarray(image)
+    except (TypeError, ValueError):
+        img = np.asarray(None)
+    if img.dtype.kind not in "biuf":
+        raise CalibrationError(f"undistort: expected an image array, got {type(image).__name__}")
+    if not (img.ndim == 2 or (img.ndim == 3 and 1 <= img.shape[2] <= 4)):
+        raise CalibrationError(
+            f"undistort: expected a grey (H, W) or colour (H, W, 3) frame, got shape {img.shape}"
+        )
+    _check_size(img.shape, calib)
+    if img.dtype in (np.uint8, np.uint16, np.int16, np.float32, np.float64):
+        return cv2.undistort(img, calib.K, calib.dist)
+    out = cv2.undistort(img.astype(np.float64), calib.K, calib.dist)
+    if img.dtype == np.bool_:
+        return out > 0.5
+    if img.dtype.kind in "iu":
+        info = np.iinfo(img.dtype)
+        return np.clip(np.rint(out), info.min, info.max).astype(img.dtype)
+    return out.astype(img.dtype)  # float16, longdouble
 
 
 def undistort_points(points: np.ndarray, calib: CameraCalibration) -> np.ndarray:

@@ -166,3 +166,74 @@ def test_cli_writes_a_calibration_that_loads_back(tmp_path):
     assert back.n_views == 5 and back.pattern == (9, 6) and back.square_mm == 5.0
     assert back.rms_px < 0.2
     assert back.mm_per_px == pytest.approx(0.130208, rel=0.005)  # truth.json mm_per_px_center
+
+
+def test_load_refuses_a_camera_matrix_that_cannot_undistort(calib, tmp_path):
+    """A NaN in camera_matrix was taken (undistort then gave an all-black frame); a zero or
+    negative focal length, a last row other than 0 0 1, a NaN distortion or an infinite
+    mm_per_px too."""
+    p = tmp_path / "camera.toml"
+    cal.save_calibration(p, calib)
+    good = p.read_text()
+    fx = repr(calib.camera_matrix[0][0])
+    k_line = next(line for line in good.splitlines() if line.startswith("camera_matrix"))
+    d_line = next(line for line in good.splitlines() if line.startswith("dist_coeffs"))
+    for old, new, said in (
+        (fx, "nan", "camera_matrix must be"),
+        (fx, "0.0", "focal lengths fx, fy > 0"),
+        (fx, "-500.0", "focal lengths fx, fy > 0"),
+        (k_line, "camera_matrix = [[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 0.0]]",
+         r"\[0, 0, 1\]"),
+        (d_line, "dist_coeffs = [nan, 0.0, 0.0, 0.0, 0.0]", "dist_coeffs must be finite"),
+        (f"mm_per_px = {calib.mm_per_px!r}", "mm_per_px = inf", "mm_per_px must be finite"),
+    ):
+        p.write_text(good.replace(old, new, 1))
+        with pytest.raises(CalibrationError, match=rf"camera.toml: \[camera\] .*{said}"):
+            cal.load_calibration(p)
+
+
+def test_find_corners_takes_what_converts_and_refuses_the_rest_clearly(views):
+    """(H, W, 1), float RGB (0..1 or 0..255), bool and 16-bit views find the same corners;
+    a 2-channel view is grey + alpha. A 5 x 5 or 4 x 4000 image, a 1-D array, None, and a
+    pattern (2, 2), (9.5, 6) or '9x6' were raw cv2 errors (or a TypeError): CalibrationError."""
+    img = views[0][0]
+    ref = cal.find_corners(img, (9, 6))
+    assert ref is not None
+    bgr = np.dstack([img] * 3)
+    for same in (img[:, :, None], bgr.astype(np.float64) / 255.0, bgr.astype(np.float32),
+                 img.astype(np.uint16) * 257, np.dstack([img, np.full_like(img, 255)])):
+        c = cal.find_corners(same, (9, 6))
+        assert c is not None and np.max(np.abs(c - ref)) < 0.05
+    for bad, said in ((np.zeros((5, 5), np.uint8), "too small"),
+                      (np.zeros((4, 4000), np.uint8), "too small"),
+                      (np.zeros(100, np.uint8), "got shape"),
+                      (np.zeros((48, 64, 5), np.uint8), "colour channels"),
+                      (None, "expected an image array")):
+        with pytest.raises(CalibrationError, match=said):
+            cal.find_corners(bad, (9, 6))
+    for bad in ((2, 2), (9.5, 6), "9x6", (9,), None):
+        with pytest.raises(CalibrationError, match="pattern must"):
+            cal.find_corners(img, bad)
+    with pytest.raises(CalibrationError, match="pattern must"):
+        cal.calibrate_checkerboard([img] * 3, square_mm=5.0, pattern=(9.5, 6))
+
+
+def test_calibrate_takes_a_generator_and_undistort_any_image_dtype(views, calib):
+    """A generator of views was a TypeError (no len()); undistort of a bool or int64 frame a
+    cv2 error, of a 1-D array an IndexError."""
+    gen = cal.calibrate_checkerboard((v for v, _ in views), square_mm=5.0, pattern=(9, 6))
+    assert gen == calib
+    with pytest.raises(CalibrationError, match="sequence of views"):
+        cal.calibrate_checkerboard(5, square_mm=5.0)
+    img = views[0][0]
+    und = cal.undistort(img, calib)
+    as64 = cal.undistort(img.astype(np.int64), calib)
+    assert as64.dtype == np.int64 and as64.shape == img.shape
+    assert np.max(np.abs(as64 - und.astype(np.int64))) <= 1
+    mask = img > 128
+    und_mask = cal.undistort(mask, calib)
+    assert und_mask.dtype == np.bool_ and und_mask.shape == mask.shape
+    assert np.mean(und_mask == (und > 128)) > 0.98
+    for bad, said in ((np.zeros(640), "got shape"), (None, "expected an image array")):
+        with pytest.raises(CalibrationError, match=said):
+            cal.undistort(bad, calib)
