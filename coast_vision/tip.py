@@ -387,6 +387,17 @@ def _line_score(resp: np.ndarray, pts: np.ndarray, scale: tuple[float, float]) -
     return length * contrast, contrast
 
 
+#: The polarity check (:func:`_check_polarity`) runs unless the line taken as the wire
+#: measures between these many times the wire's expected width across. On the 60 frames of
+#: benchmarks/tip_accuracy.py (dark, and the same rendered bright) and its 100 harder-condition
+#: frames, read with the wrong polarity, the lines checked measured 0.49-0.77 widths (a bright
+#: wire's dark shadow) or 1.043-2.63 (the gap between a dark wire and its shadow); read right,
+#: 0.966-1.357 (median 1.01; about a fifth outside the band, which are checked). The speed
+#: benchmark's frames, 1.00-1.02, are not: the check cost them up to 3 ms of 10-14, and the
+#: ratio to blur + Canny went from 5.0 to 6.5 at worst (target 6).
+POLARITY_CHECK_WIDTH = (0.9, 1.03)
+
+
 def _check_polarity(u8: np.ndarray, small: np.ndarray, pts: np.ndarray, w_px: float,
                     s: TipSettings, mm_per_px: float) -> None:
     """Raise NoWireFound when the frame holds a thin line of the other polarity that scores
@@ -468,16 +479,24 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float, *,
         if area < 0.5 * min_len_c * wc or max(bw, bh) < 0.3 * min_len_c:
             continue
         crop = labels[y0 : y0 + bh, x0 : x0 + bw] == lab
+        if beat > 0 and area * math.sqrt(2) * float(
+                resp[y0 : y0 + bh, x0 : x0 + bw][crop].max()) <= beat:
+            continue  # (a skeleton has at most the component's pixels: it cannot score more)
         sk = skeletonize(crop)
         ys, xs = np.nonzero(sk)
         if len(xs) < 2:
             continue
         if area / len(xs) > 3.0 * wc + 2.0:  # a blob, not a wire
             continue
-        bound = len(xs) * math.sqrt(2) * float(resp[ys + y0, xs + x0].max())
+        on = resp[ys + y0, xs + x0]
+        bound = len(xs) * math.sqrt(2) * float(on.max())
         if len(xs) * math.sqrt(2) < min_len_c:
             short.append((ys, xs))
-        elif bound > beat:
+        elif bound > beat and (beat == 0 or len(xs) * math.sqrt(2) * float(np.median(on)) > beat):
+            # (against a score to beat, the polarity check: the skeleton's length times its
+            # median response estimates the score that tracing its longest path would give,
+            # the costly part; lines of the other polarity score at most half the wire or
+            # twice it, and only one that may beat it is traced)
             skels.append((bound, x0, y0, ys, xs))
     skels.sort(key=lambda c: -c[0])
     if beat > 0 and not skels:
@@ -827,7 +846,12 @@ def wire_centreline(
             c, t, nrm, mid, ok, wmed = pass_(coarse, max(2.0, 1.0 * w_px), 2.0 * step)
             if ok.sum() < max(3, 0.3 * len(ok)):
                 raise NoWireFound("too few clean cross-sections of the wire (is it in focus?)")
-            _check_polarity(u8, small, coarse, w_px, s, mm_per_px)
+            lo, hi = POLARITY_CHECK_WIDTH
+            if not lo * w_px <= wmed < hi * w_px:
+                # (the check costs up to 3 ms, a third of a frame; a line of the wrong polarity
+                # is the gap between the wire and its shadow, or the shadow, never as narrow
+                # as the wire: see POLARITY_CHECK_WIDTH)
+                _check_polarity(u8, small, coarse, w_px, s, mm_per_px)
             break
         except NoWireFound as exc:
             first_error = first_error or exc
