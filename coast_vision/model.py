@@ -665,6 +665,16 @@ def _broadcast(*, where: str, **arrays: Any) -> list[np.ndarray]:
         raise _shape_error(dict(zip(arrays, values, strict=True)), where=where) from None
 
 
+def _kappa_xb(kappa_per_m: Any, x_b_mm: Any, params: ModelParams, where: str, *,
+              low_pc: bool = True) -> tuple[bool, np.ndarray, np.ndarray]:
+    """(scalar, kappa, x_b) of a function of curvature and bending length: the two broadcast
+    together (``where`` names the function in a shape error) and checked against the model's
+    domain (:func:`_check_kappa`, :func:`_check_xb`)."""
+    scalar = _is_scalar(kappa_per_m, x_b_mm)
+    k, xb = _broadcast(kappa_per_m=kappa_per_m, x_b_mm=x_b_mm, where=where)
+    return scalar, _check_kappa(k, params, low_pc=low_pc), _check_xb(xb, params)
+
+
 def _check_tolerance(value: Any, name: str, *, where: str) -> float:
     """A tolerance: a finite number > 0 (0 or less can never be met; -1 was a math error)."""
     ok = not isinstance(value, bool) and isinstance(value, int | float | np.integer | np.floating)
@@ -716,10 +726,7 @@ def tendon_path_length(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> tu
     ModelArgumentError
         Shapes of ``kappa_per_m`` and ``x_b_mm`` that do not broadcast together.
     """
-    scalar = _is_scalar(kappa_per_m, x_b_mm)
-    k, xb = _broadcast(kappa_per_m=kappa_per_m, x_b_mm=x_b_mm, where="tendon_path_length")
-    k = _check_kappa(k, params, low_pc=False)
-    xb = _check_xb(xb, params)
+    scalar, k, xb = _kappa_xb(kappa_per_m, x_b_mm, params, "tendon_path_length", low_pc=False)
     length, l_cur, l_str = _path_length(k, xb, params)
     return _out(length, scalar), _out(l_cur, scalar), _out(l_str, scalar)
 
@@ -873,10 +880,7 @@ def york_stroke(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> Any:
     ModelArgumentError
         Shapes of ``kappa_per_m`` and ``x_b_mm`` that do not broadcast together.
     """
-    scalar = _is_scalar(kappa_per_m, x_b_mm)
-    k, xb = _broadcast(kappa_per_m=kappa_per_m, x_b_mm=x_b_mm, where="york_stroke")
-    k = _check_kappa(k, params)
-    xb = _check_xb(xb, params)
+    scalar, k, xb = _kappa_xb(kappa_per_m, x_b_mm, params, "york_stroke")
     return _out(_york(k, xb, params), scalar)
 
 
@@ -911,10 +915,7 @@ def geometric_stroke(kappa_per_m: Any, x_b_mm: Any, params: ModelParams) -> Any:
     ModelArgumentError
         Shapes of ``kappa_per_m`` and ``x_b_mm`` that do not broadcast together.
     """
-    scalar = _is_scalar(kappa_per_m, x_b_mm)
-    k, xb = _broadcast(kappa_per_m=kappa_per_m, x_b_mm=x_b_mm, where="geometric_stroke")
-    k = _check_kappa(k, params)
-    xb = _check_xb(xb, params)
+    scalar, k, xb = _kappa_xb(kappa_per_m, x_b_mm, params, "geometric_stroke")
     return _out(np.asarray(_geometric(k, xb, params)), scalar)
 
 
