@@ -1418,14 +1418,25 @@ def measurements_from_frames(
     Measurements
         With ``kappa_std_per_m`` from the tip stage; frames where no wire is found are dropped
         (an error if none is left).
+
+    Raises
+    ------
+    DataError
+        No pixel spacing, or a bad one; no frame whose index the log names (the log's frame
+        range said); or none of those frames measured (the first one's reason said).
     """
     from .errors import NoWireFound
     from .measurements import Measurements
     from .tip import measure_tip
 
+    if mm_per_px is not None and not (math.isfinite(mm_per_px) and mm_per_px > 0):
+        raise DataError(f"mm_per_px must be a positive number, got {mm_per_px!r}")
     want = {int(f): i for i, f in enumerate(log["frame"])}
+    if not want:
+        raise DataError("the command log has no rows")
     kappa = np.full(len(log["frame"]), np.nan)
     kstd = np.full(len(log["frame"]), np.nan)
+    seen, failed = [], []  # frames the log names, and the first failures' reasons
     for j, fr in enumerate(frames):
         image = getattr(fr, "image", fr)
         idx = int(getattr(fr, "index", j))
@@ -1435,6 +1446,7 @@ def measurements_from_frames(
         if scale is None:
             raise DataError("no pixel spacing for the camera frames; pass --mm-per-px")
         row = want[idx]
+        seen.append(idx)
         try:
             tm = measure_tip(
                 image,
@@ -1442,7 +1454,9 @@ def measurements_from_frames(
                 bending_length_mm=float(log["x_b_mm"][row]),
                 settings=tip_settings,
             )
-        except NoWireFound:
+        except NoWireFound as exc:
+            if len(failed) < 1:
+                failed.append(f"frame {idx}: {exc}")
             if on_frame:
                 on_frame(idx, None)
             continue
@@ -1452,9 +1466,14 @@ def measurements_from_frames(
             on_frame(idx, tm.kappa_per_m)
     ok = np.isfinite(kappa)
     if ok.sum() == 0:
+        if not seen:
+            raise DataError(
+                f"no frame of the source has an index the command log names (the log's "
+                f"frames {min(want)}-{max(want)}): check --log frame numbers (0 is the first "
+                "frame)")
         raise DataError(
-            "no frame of the command log gave a tip curvature (check --log frame numbers)"
-        )
+            f"none of the {len(seen)} frames the command log names gave a tip curvature; the "
+            f"first: {failed[0]}")
     kw = dict(
         x_t_mm=log["x_t_mm"][ok],
         x_b_mm=log["x_b_mm"][ok],

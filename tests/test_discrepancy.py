@@ -320,3 +320,21 @@ def test_effect_outside_the_candidates_is_not_misnamed_but_described():
     assert rep.rmse_after_per_m > 3 * rep.noise_per_m
     assert "times the noise level" in rep.where_after[0]
     assert any(w.startswith("Direction matters") for w in rep.where_after)
+
+
+def test_measurements_from_frames_says_why_no_frame_gave_a_curvature():
+    """It said 'check --log frame numbers' whatever the reason: frames without a wire now give
+    the first one's reason, a log naming no frame of the source its frame range, and a bad
+    spacing is refused up front."""
+    blank = [np.full((240, 320), 180, np.uint8) for _ in range(3)]
+    log = {"frame": np.array([0, 1, 2]), "x_t_mm": np.array([0.1, 0.2, 0.3]),
+           "x_b_mm": np.full(3, 40.0), "x_d_mm": np.full(3, 200.0)}
+    with pytest.raises(DataError, match=r"none of the 3 frames the command log names gave a tip "
+                                        r"curvature; the first: frame 0: no wire"):
+        D.measurements_from_frames(blank, log, mm_per_px=0.05)
+    far = {**log, "frame": np.array([10, 11, 12])}
+    with pytest.raises(DataError, match=r"no frame of the source has an index the command log "
+                                        r"names \(the log's frames 10-12\)"):
+        D.measurements_from_frames(blank, far, mm_per_px=0.05)
+    with pytest.raises(DataError, match="mm_per_px must be a positive number, got 0"):
+        D.measurements_from_frames(blank, log, mm_per_px=0)
