@@ -117,14 +117,9 @@ def _gray_u8(image: Any, what: str = "image") -> np.ndarray:
     (floats in 0..1 or 0..255 alike: robust percentiles, as the rest of the project does).
     """
     from .errors import FrameReadError
-    from .frames import _to_gray, to_uint8
+    from .frames import _image_array, _to_gray, to_uint8
 
-    try:
-        img = np.asarray(image)
-    except (TypeError, ValueError):
-        img = np.asarray(None)
-    if img.dtype.kind not in "biuf":
-        raise CalibrationError(f"{what}: expected an image array, got {type(image).__name__}")
+    img = _image_array(image, CalibrationError, what)
     if img.ndim == 3:
         try:
             img = _to_gray(img, order="bgr")
@@ -483,12 +478,9 @@ def undistort(image: np.ndarray, calib: CameraCalibration) -> np.ndarray:
         Not an image array (grey (H, W), or (H, W, C) with 1 to 4 channels, real dtype), or
         a frame size that differs from the calibration's.
     """
-    try:
-        img = np.asarray(image)
-    except (TypeError, ValueError):
-        img = np.asarray(None)
-    if img.dtype.kind not in "biuf":
-        raise CalibrationError(f"undistort: expected an image array, got {type(image).__name__}")
+    from .frames import _image_array
+
+    img = _image_array(image, CalibrationError, "undistort")
     if not (img.ndim == 2 or (img.ndim == 3 and 1 <= img.shape[2] <= 4)):
         raise CalibrationError(
             f"undistort: expected a grey (H, W) or colour (H, W, 3) frame, got shape {img.shape}"

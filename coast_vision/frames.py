@@ -520,6 +520,22 @@ def _quiet_opencv() -> Iterator[None]:
         logging.setLogLevel(old)
 
 
+def _image_array(image: Any, error: type[Exception], what: str = "") -> np.ndarray:
+    """``image`` as an ndarray of real numbers (bool, integers or floats), or ``error`` saying
+    what it is instead (None, a path, an array of strings or objects): the stages' one check
+    of what they were given, before reading it as a frame. ``what`` prefixes the message."""
+    try:
+        img = np.asarray(image)
+    except (TypeError, ValueError):
+        img = None
+    if img is None or img.dtype.kind not in "biuf":
+        got = f"an array of {img.dtype}" if isinstance(image, np.ndarray) else \
+            type(image).__name__
+        raise error(f"{what + ': ' if what else ''}expected an image array (grey or colour), "
+                    f"got {got}")
+    return img
+
+
 def _to_gray(img: np.ndarray, *, order: str) -> np.ndarray:
     """(rows, cols, channels) colour -> 2-D gray with BT.601 weights; depth kept."""
     if img.ndim == 2:

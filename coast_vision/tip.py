@@ -283,15 +283,9 @@ def _check_roi(roi) -> tuple[int, int, int, int]:
 
 def _as_gray(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(uint8 detection image, float32 measurement image) from any grey or colour frame."""
-    img = np.asarray(image) if isinstance(image, np.ndarray) else None
-    if img is None:
-        try:
-            img = np.asarray(image)
-        except (TypeError, ValueError):
-            img = None
-    if img is None or img.dtype.kind not in "biuf":
-        raise NoWireFound(f"expected an image array (grey or colour), got "
-                          f"{type(image).__name__}")
+    from .frames import _image_array
+
+    img = _image_array(image, NoWireFound)
     if img.ndim == 3:
         if img.shape[2] == 1:
             img = img[:, :, 0]

@@ -588,11 +588,11 @@ def _numbers(value, n: int, name: str, form: str, error: type[Exception]) -> tup
 def _to_gray8(image: np.ndarray) -> np.ndarray:
     import cv2
 
-    img = np.asarray(image)
+    from .frames import _image_array
+
+    img = _image_array(image, NoVesselFound)
     if img.dtype == bool:
         img = img.astype(np.uint8) * np.uint8(255)
-    elif not (np.issubdtype(img.dtype, np.integer) or np.issubdtype(img.dtype, np.floating)):
-        raise NoVesselFound(f"expected a frame of numbers, got an array of {img.dtype}")
     if img.ndim == 3:
         if img.shape[2] in (1, 2):  # gray, or gray and alpha
             img = img[:, :, 0]
