@@ -105,7 +105,7 @@ import numpy as np
 
 from .errors import PlanError, SettingsError, StartPointError
 from .io import write_json_atomic, write_text_atomic
-from .settings import load_toml, settings_from_mapping, unknown_names
+from .settings import loads_toml, settings_from_mapping, unknown_names
 
 __all__ = [
     "Straight",
@@ -564,7 +564,7 @@ def load_path(file: str | os.PathLike) -> Path:
         except json.JSONDecodeError as exc:
             raise SettingsError(f"{p}: not valid JSON ({exc})") from exc
     else:
-        data = load_toml(p)
+        data = loads_toml(text, where=str(p))
     return Path.from_mapping(data, where=str(p))
 
 

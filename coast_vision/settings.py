@@ -149,7 +149,8 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     try:
         with p.open("rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read()
+        return loads_toml(data.decode("utf-8"), where=str(p))
     except FileNotFoundError as exc:
         raise SettingsError(f"{p}: no such file") from exc
     except IsADirectoryError:
@@ -161,5 +162,17 @@ def load_toml(path: str | Path) -> dict[str, Any]:
                             "as UTF-8") from None
     except OSError as exc:
         raise SettingsError(f"cannot read {p}: {exc.strerror or exc}") from None
+
+
+def loads_toml(text: str, *, where: str) -> dict[str, Any]:
+    """Parse TOML ``text`` (read from ``where``, which the error names).
+
+    Raises
+    ------
+    SettingsError
+        A syntax error.
+    """
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SettingsError(f"{p}: not valid TOML ({exc})") from exc
+        raise SettingsError(f"{where}: not valid TOML ({exc})") from exc
