@@ -349,11 +349,17 @@ def _longest_path(ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
     return np.array(path[::-1])
 
 
+def _factor(w_px: float, s: TipSettings) -> int:
+    """The detection image's shrink factor: the wire ``w_px`` wide becomes about
+    ``s.coarse_width_px``."""
+    return max(1, int(round(w_px / s.coarse_width_px)))
+
+
 def _downsample(u8: np.ndarray, w_px: float, s: TipSettings) -> tuple[np.ndarray, int]:
     """The detection image: ``u8`` shrunk by an integer factor so that the wire is about
     ``s.coarse_width_px`` wide; (image, factor)."""
     h, w = u8.shape
-    f = max(1, int(round(w_px / s.coarse_width_px)))
+    f = _factor(w_px, s)
     if f == 1:
         return u8, f
     return cv2.resize(u8, (max(8, w // f), max(8, h // f)), interpolation=cv2.INTER_AREA), f
@@ -392,12 +398,12 @@ def _line_score(resp: np.ndarray, pts: np.ndarray, scale: tuple[float, float]) -
 POLARITY_CHECK_WIDTH = (0.9, 1.03)
 
 
-def _check_polarity(u8: np.ndarray, small: np.ndarray, pts: np.ndarray, w_px: float,
-                    s: TipSettings, mm_per_px: float) -> None:
+def _check_polarity(u8: np.ndarray, small: np.ndarray, resp: np.ndarray, pts: np.ndarray,
+                    w_px: float, s: TipSettings, mm_per_px: float) -> None:
     """Raise NoWireFound when the frame holds a thin line of the other polarity that scores
     higher (length times contrast, as candidates are ranked) than the line ``pts`` (its
     coarse centreline, full-resolution pixels) taken as the wire (``small``: the detection
-    image, :func:`_downsample`).
+    image, :func:`_downsample`; ``resp``: its thin-structure response of ``s.polarity``).
 
     With the wrong polarity the "wire" found is the background between the wire and its
     shadow, or the shadow itself, and the real wire, of the other polarity, has several times
@@ -405,19 +411,19 @@ def _check_polarity(u8: np.ndarray, small: np.ndarray, pts: np.ndarray, w_px: fl
     benchmarks/tip_accuracy.py, with either polarity) the other polarity's best line scores
     at most 0.5 times the wire, and at least twice the line found with the wrong polarity.
     """
-    f = max(1, int(round(w_px / s.coarse_width_px)))
     scale = (u8.shape[1] / small.shape[1], u8.shape[0] / small.shape[0])
-    score, contrast = _line_score(_thin_response(small, w_px / f, s.polarity), pts, scale)
+    score, contrast = _line_score(resp, pts, scale)
     other = "bright" if s.polarity == "dark" else "dark"
     so = TipSettings(polarity=other, coarse_width_px=s.coarse_width_px,
                      min_length_mm=s.min_length_mm)
+    resp_o = _thin_response(small, w_px / _factor(w_px, s), other)
     try:  # only a line that could outscore the wire is traced
-        opp = next(_detect(u8, w_px, so, mm_per_px, small=small, beat=score), None)
+        opp = next(_detect(u8, w_px, so, mm_per_px, small=small, resp=resp_o, beat=score), None)
     except NoWireFound:
         return
     if opp is None:
         return
-    score_o, contrast_o = _line_score(_thin_response(small, w_px / f, other), opp, scale)
+    score_o, contrast_o = _line_score(resp_o, opp, scale)
     if score_o > score:
         seen = "darker" if s.polarity == "dark" else "brighter"
         seen_o = "brighter" if s.polarity == "dark" else "darker"
@@ -432,23 +438,26 @@ def _check_polarity(u8: np.ndarray, small: np.ndarray, pts: np.ndarray, w_px: fl
 
 
 def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float, *,
-            small: np.ndarray | None = None, beat: float = 0.0):
+            small: np.ndarray | None = None, resp: np.ndarray | None = None,
+            beat: float = 0.0):
     """Coarse centrelines (N, 2) of up to 3 wire candidates, best first, in full-resolution
     pixels, each in path order (end to end): an iterator that finds the next candidate only
     when it is asked for (most frames need only the first). Raises NoWireFound (at once when
     nothing thin and dark is in the frame, else on the first ``next``) when there is none.
-    ``small``: the detection image, if already made (:func:`_downsample`); ``beat``: skip the
+    ``small``: the detection image, if already made (:func:`_downsample`), and ``resp`` its
+    thin-structure response of ``s.polarity`` (:func:`_thin_response`); ``beat``: skip the
     candidates whose score cannot exceed this (none left: an empty iterator, no error)."""
     from skimage.morphology import skeletonize
 
     h, w = u8.shape
-    f = max(1, int(round(w_px / s.coarse_width_px)))
+    f = _factor(w_px, s)
     if small is None:
         small, f = _downsample(u8, w_px, s)
     fx = w / small.shape[1]
     fy = h / small.shape[0]
     wc = w_px / f
-    resp = _thin_response(small, wc, s.polarity)
+    if resp is None:
+        resp = _thin_response(small, wc, s.polarity)
     p50, p75, p25, ptop = _hist_percentiles(resp, (0.5, 0.75, 0.25, 0.9995))
     sigma = max((p75 - p25) / 1.35, 1.0)
     # above the noise, and above a third of the strongest thin structure (drops soft shadows)
@@ -795,8 +804,9 @@ def wire_centreline(
         ox, oy = x0, y0
     dark = s.polarity == "dark"
     w_px = s.wire_diameter_mm / mm_per_px
-    small, _ = _downsample(u8, w_px, s)
-    candidates = _detect(u8, w_px, s, mm_per_px, small=small)
+    small, f = _downsample(u8, w_px, s)
+    resp = _thin_response(small, w_px / f, s.polarity)  # (the polarity check scores with it)
+    candidates = _detect(u8, w_px, s, mm_per_px, small=small, resp=resp)
     shape = u8.shape
     full_img = img  # a float frame (undistorted), or None: each candidate gets its own crop
 
@@ -845,7 +855,7 @@ def wire_centreline(
                 # (the check costs up to 3 ms, a third of a frame; a line of the wrong polarity
                 # is the gap between the wire and its shadow, or the shadow, never as narrow
                 # as the wire: see POLARITY_CHECK_WIDTH)
-                _check_polarity(u8, small, coarse, w_px, s, mm_per_px)
+                _check_polarity(u8, small, resp, coarse, w_px, s, mm_per_px)
             break
         except NoWireFound as exc:
             first_error = first_error or exc
