@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import math
@@ -430,8 +429,7 @@ def fit_cmd(data_file, free, params_file, sets, out_file, report_dir, as_json) -
     |corr| > 0.95), and the RMSE overall and per (X_d, X_b) group, as the seed's Table II.
     """
     from coast_vision import model
-    from coast_vision.errors import CoastError
-    from coast_vision.io import check_output_paths, write_outputs
+    from coast_vision.io import check_output_paths, render_to_bytes, write_outputs
     from coast_vision.measurements import load_measurements
 
     report_names = {"json": "fit.json", "groups_csv": "group_rmse.csv", "figure": "fit.png"}
@@ -453,28 +451,21 @@ def fit_cmd(data_file, free, params_file, sets, out_file, report_dir, as_json) -
         + "\n".join(f"{k} = {fit.estimates[k]:.6g} +- {fit.std_errors[k]:.3g}" for k in fit.free)
     )
     # model.py's writers write files: they render into a scratch folder, then all the files
-    # are written together (or, on an error, none left)
-    files: list[tuple[Path, bytes]] = []
+    # are written together (or, on an error, none left, nor the report folder)
+    made: dict[str, Path] = {}  # the report's files, by write_fit_report's keys
 
-    def render() -> None:
-        with tempfile.TemporaryDirectory(prefix="coast-fit-") as tmp:
-            model.write_params_toml(Path(tmp) / "params.toml", fit.params, comment=comment)
-            files.append((targets[0], (Path(tmp) / "params.toml").read_bytes()))
-            if report_dir:
-                made = model.write_fit_report(Path(tmp) / "report", fit, data)
-                files.extend((Path(report_dir) / report_names[k], made[k].read_bytes())
-                             for k in report_names)
+    def draw(d: Path) -> None:
+        model.write_params_toml(d / "params.toml", fit.params, comment=comment)
+        if report_dir:
+            made.update(model.write_fit_report(d / "report", fit, data))
 
-    _write_or_say(render, f"{out_file} (rendering in the temporary folder "
-                          f"{tempfile.gettempdir()}; nothing was written)")
-    new_dir = bool(report_dir) and not Path(report_dir).exists()
-    try:
-        write_outputs(files)
-    except CoastError:
-        if new_dir:  # nor the report folder write_outputs made for them
-            with contextlib.suppress(OSError):
-                Path(report_dir).rmdir()
-        raise
+    rendered: dict[str, bytes] = {}
+    _write_or_say(lambda: rendered.update(render_to_bytes(draw)),
+                  f"{out_file} (rendering in the temporary folder {tempfile.gettempdir()}; "
+                  "nothing was written)")
+    write_outputs([(targets[0], rendered["params.toml"])]
+                  + [(Path(report_dir) / n, rendered[f"report/{made[k].name}"])
+                     for k, n in report_names.items() if report_dir])
     paths = {k: Path(report_dir) / n for k, n in report_names.items()} if report_dir else None
     if as_json:
         for w in fit.warnings:

@@ -77,15 +77,12 @@ def _overlay_bytes(image, measurement, suffix: str, **kwargs) -> bytes:
     """The overlay drawn by :func:`coast_vision.plots.tip.plot_tip_overlay`, as the bytes of a
     ``suffix`` file (drawn into a temporary folder, so that the command's files are then written
     all or none)."""
-    import tempfile
-    from pathlib import Path
-
+    from coast_vision.io import render_to_bytes
     from coast_vision.plots.tip import plot_tip_overlay
 
-    with tempfile.TemporaryDirectory(prefix="coast-tip-") as tmp:
-        path = Path(tmp) / f"overlay{suffix or '.png'}"
-        plot_tip_overlay(image, measurement, path, **kwargs)
-        return path.read_bytes()
+    name = f"overlay{suffix or '.png'}"
+    return render_to_bytes(lambda d: plot_tip_overlay(image, measurement, d / name,
+                                                      **kwargs))[name]
 
 
 def _csv_bytes(rows) -> bytes:

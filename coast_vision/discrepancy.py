@@ -1581,9 +1581,8 @@ def write_report(rep: DiscrepancyReport, folder: str | Path) -> list[Path]:
         when this call made it).
     """
     import json
-    import tempfile
 
-    from .io import write_outputs
+    from .io import render_to_bytes, write_outputs
     from .plots.discrepancy import plot_model_vs_data, plot_residuals, plot_rmse_steps
 
     out = Path(folder)
@@ -1612,21 +1611,13 @@ def write_report(rep: DiscrepancyReport, folder: str | Path) -> list[Path]:
         lines.append(",".join(f"{v:.6g}" for v in row))
     texts["residuals.csv"] = "\n".join(lines) + "\n"
     data = {name: text.encode("utf-8") for name, text in texts.items()}
-    # the figures drawn into a temporary folder first, then every file written together
-    with tempfile.TemporaryDirectory(prefix="coast-report-") as tmp:
-        for name, plot in (("residuals.png", plot_residuals),
-                           ("model_vs_data.png", plot_model_vs_data),
-                           ("rmse_steps.png", plot_rmse_steps)):
-            plot(rep, Path(tmp) / name)
-            data[name] = (Path(tmp) / name).read_bytes()
-    made = [a for a in (out, *out.parents) if not a.exists()]
-    try:
-        write_outputs([(out / name, data[name]) for name in REPORT_FILES])
-    except Exception:
-        for a in made:  # the folders this call made, innermost first, if left empty
-            try:
-                a.rmdir()
-            except OSError:
-                break
-        raise
+    # the figures drawn into a temporary folder first, then every file written together (on
+    # a failure none is left, nor a folder made for them)
+    def draw(d: Path) -> None:
+        plot_residuals(rep, d / "residuals.png")
+        plot_model_vs_data(rep, d / "model_vs_data.png")
+        plot_rmse_steps(rep, d / "rmse_steps.png")
+
+    data.update(render_to_bytes(draw))
+    write_outputs([(out / name, data[name]) for name in REPORT_FILES])
     return [out / name for name in REPORT_FILES]

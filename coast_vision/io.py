@@ -14,7 +14,7 @@ import contextlib
 import json
 import os
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -143,6 +143,16 @@ def check_output_paths(paths: Sequence[str | os.PathLike]) -> None:
             raise OutputWriteError(f"cannot write {p}: no permission to write in {q}")
 
 
+def render_to_bytes(draw: Callable[[Path], object]) -> dict[str, bytes]:
+    """The files a writer that can only write to paths makes, as bytes, for
+    :func:`write_outputs`: ``draw(folder)`` writes them into a temporary folder, which is then
+    removed. Returns ``{path relative to the folder (/-separated): bytes}``."""
+    with tempfile.TemporaryDirectory(prefix="coast-render-") as tmp:
+        draw(Path(tmp))
+        return {p.relative_to(tmp).as_posix(): p.read_bytes()
+                for p in sorted(Path(tmp).rglob("*")) if p.is_file()}
+
+
 def write_outputs(files: Sequence[tuple[str | os.PathLike, bytes]]) -> None:
     """Write a set of files all or none: each to a temporary file beside it first (flushed and
     fsynced), then all renamed onto their names; on any failure the temporary files and the
@@ -156,10 +166,12 @@ def write_outputs(files: Sequence[tuple[str | os.PathLike, bytes]]) -> None:
     Raises
     ------
     OutputWriteError
-        Naming the file that could not be written and why (none of the set is left).
+        Naming the file that could not be written and why (none of the set is left, nor a
+        folder this call made for them).
     """
     staged: list[tuple[str, Path]] = []
     done: list[Path] = []
+    made: list[Path] = []  # the folders this call made, outermost first
     dest = None
     try:
         mode = 0o666 & ~_umask()
@@ -167,6 +179,8 @@ def write_outputs(files: Sequence[tuple[str | os.PathLike, bytes]]) -> None:
             dest = Path(d)
             if dest.is_dir():
                 raise IsADirectoryError(21, "a folder of that name is in the way", str(dest))
+            made += reversed([q for q in (dest.parent, *dest.parent.parents)
+                              if not q.exists()])
             dest.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
             staged.append((tmp, dest))
@@ -186,6 +200,9 @@ def write_outputs(files: Sequence[tuple[str | os.PathLike, bytes]]) -> None:
         for d in done:
             with contextlib.suppress(OSError):
                 d.unlink()
+        for q in reversed(made):  # innermost first; only when left empty
+            with contextlib.suppress(OSError):
+                q.rmdir()
         why = exc.strerror or str(exc)
         if exc.filename is not None and Path(exc.filename) != dest:
             why += f" ({exc.filename})"

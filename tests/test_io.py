@@ -79,3 +79,30 @@ def test_atomic_write_in_a_folder_without_permission_names_the_folder(read_only_
         write_text_atomic(read_only_folder / "plan.csv", "t_s\n")
     assert str(ei.value) == f"Permission denied (the folder {read_only_folder})"
     assert list(read_only_folder.iterdir()) == []
+
+
+def test_write_outputs_leaves_no_file_nor_folder_it_made_when_one_cannot_be_written(tmp_path):
+    """The second file's place is taken by a folder: neither file stays, nor the folders made
+    for the first (the callers removed them one by one, or not at all)."""
+    from coast_vision.errors import OutputWriteError
+    from coast_vision.io import write_outputs
+
+    (tmp_path / "keep").mkdir()
+    (tmp_path / "keep" / "b.txt").mkdir()  # in the way of the second file
+    with pytest.raises(OutputWriteError, match="a folder of that name is in the way"):
+        write_outputs([(tmp_path / "new" / "deep" / "a.txt", b"a"),
+                       (tmp_path / "keep" / "b.txt", b"b")])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep"]
+    write_outputs([(tmp_path / "new" / "deep" / "a.txt", b"a")])
+    assert (tmp_path / "new" / "deep" / "a.txt").read_bytes() == b"a"
+
+
+def test_render_to_bytes_gives_every_file_the_writer_made():
+    from coast_vision.io import render_to_bytes
+
+    def draw(d):
+        (d / "a.png").write_bytes(b"png")
+        (d / "report").mkdir()
+        (d / "report" / "fit.json").write_text("{}")
+
+    assert render_to_bytes(draw) == {"a.png": b"png", "report/fit.json": b"{}"}
