@@ -485,15 +485,13 @@ def _number(data: Mapping[str, Any], key: str, where: str) -> float:
         (a NaN straight length was planned as no straight; ``"forty"`` was a traceback).
     """
     value = data[key]
-    v = math.nan
-    if isinstance(value, int | float) and not isinstance(value, bool):
-        v = float(value)
-    elif isinstance(value, str):
+    v = value
+    if isinstance(value, str):
         with contextlib.suppress(ValueError):
             v = float(value)
-    if not math.isfinite(v):
+    if not _is_number(v):
         raise SettingsError(f"{where}: {key} must be a finite number, got {value!r}")
-    return v
+    return float(v)
 
 
 #: top-level keys of a segments path file: what Path.to_dict writes (a plan's sidecar "path")
