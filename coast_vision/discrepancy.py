@@ -1580,14 +1580,12 @@ def write_report(rep: DiscrepancyReport, folder: str | Path) -> list[Path]:
         A file that could not be written, and why; none of the set is left (nor the folder,
         when this call made it).
     """
-    import json
-
-    from .io import render_to_bytes, write_outputs
+    from .io import json_text, render_to_bytes, write_outputs
     from .plots.discrepancy import plot_model_vs_data, plot_residuals, plot_rmse_steps
 
     out = Path(folder)
     texts = {
-        "report.json": json.dumps(rep.to_dict(), indent=2, sort_keys=False) + "\n",
+        "report.json": json_text(rep.to_dict()),
         "report.md": report_markdown(rep),
     }
     cols = [s.replace(" ", "_").replace("+", "plus_") for s in rep.stage_names]

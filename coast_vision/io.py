@@ -82,9 +82,15 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
         fh.write(text)
 
 
+def json_text(obj: Any) -> str:
+    """``obj`` as the project's JSON files hold it: indented, keys in their order, a final
+    newline."""
+    return json.dumps(obj, indent=2, sort_keys=False) + "\n"
+
+
 def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
-    """Write ``obj`` as indented JSON to ``path`` atomically."""
-    write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+    """Write ``obj`` as indented JSON (:func:`json_text`) to ``path`` atomically."""
+    write_text_atomic(path, json_text(obj))
 
 
 def save_figure_atomic(fig: Any, path: str | os.PathLike, **savefig_kwargs: Any) -> None:
