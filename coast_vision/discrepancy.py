@@ -1429,8 +1429,10 @@ def measurements_from_frames(
     from .measurements import Measurements
     from .tip import measure_tip
 
-    if mm_per_px is not None and not (math.isfinite(mm_per_px) and mm_per_px > 0):
-        raise DataError(f"mm_per_px must be a positive number, got {mm_per_px!r}")
+    if mm_per_px is not None:
+        from .frames import _positive_spacing
+
+        mm_per_px = _positive_spacing(mm_per_px, DataError)
     want = {int(f): i for i, f in enumerate(log["frame"])}
     if not want:
         raise DataError("the command log has no rows")

@@ -493,14 +493,18 @@ def natural_key(name: str) -> tuple:
 
 
 def _check_user_spacing(mm_per_px: float | None) -> float | None:
-    if mm_per_px is None:
-        return None
+    return None if mm_per_px is None else _positive_spacing(mm_per_px, SettingsError)
+
+
+def _positive_spacing(mm_per_px: Any, error: type[Exception]) -> float:
+    """``mm_per_px`` as a float, a finite number > 0, or ``error`` saying what it is (the
+    stages' one check of a pixel spacing given to them)."""
     try:
         value = float(mm_per_px)
     except (TypeError, ValueError):
-        raise SettingsError(f"mm_per_px must be a positive number, got {mm_per_px!r}") from None
+        raise error(f"mm_per_px must be a positive number, got {mm_per_px!r}") from None
     if not math.isfinite(value) or value <= 0:
-        raise SettingsError(f"mm_per_px must be a positive number, got {mm_per_px!r}")
+        raise error(f"mm_per_px must be a positive number, got {mm_per_px!r}")
     return value
 
 

@@ -788,8 +788,9 @@ def wire_centreline(
         leaves less than 16 x 16 pixels of the frame (a ValueError too).
     """
     s = settings or TipSettings()
-    if not (mm_per_px and mm_per_px > 0 and math.isfinite(mm_per_px)):
-        raise NoWireFound(f"mm_per_px must be a positive number, got {mm_per_px!r}")
+    from .frames import _positive_spacing
+
+    mm_per_px = _positive_spacing(mm_per_px, NoWireFound)
     u8, img = _as_gray(image)
     ox = oy = 0
     if roi is not None:

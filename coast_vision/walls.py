@@ -565,13 +565,9 @@ def _check_spacing(mm_per_px) -> float:
             np.ndim(mm_per_px) != 0:
         raise ValueError(f"mm_per_px must be a positive number, got {mm_per_px!r} (a "
                          f"{type(mm_per_px).__name__})")
-    try:
-        v = float(mm_per_px)
-    except (TypeError, ValueError):
-        raise ValueError(f"mm_per_px must be a positive number, got {mm_per_px!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise ValueError(f"mm_per_px must be a positive number, got {mm_per_px!r}")
-    return v
+    from .frames import _positive_spacing
+
+    return _positive_spacing(mm_per_px, ValueError)
 
 
 def _numbers(value, n: int, name: str, form: str, error: type[Exception]) -> tuple[float, ...]:
