@@ -254,16 +254,6 @@ def command(
         from coast_vision.calibration import load_calibration
 
         calib = load_calibration(calibration)
-    if mm_per_px is None and calib is None:
-        # before any work, as a bad option is (exit 2): every frame would fail for it
-        from coast_vision.errors import SpacingMissing
-        from coast_vision.frames import probe
-
-        with command_line_errors(), warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # skipped files: said once, by the reading below
-            if probe(source).mm_per_px is None:
-                raise SpacingMissing(f"{source}: the frames carry no pixel spacing; pass "
-                                     "--mm-per-px or --calibration CAMERA.toml")
     settings = TipSettings(notch_side=notch_side, polarity=polarity)
     if csv_path is None:
         selection = [frame if frame is not None else 0]
@@ -286,16 +276,25 @@ def command(
 
     def frames_kept() -> Iterator:
         for fr in _frames(source, selection, mm_per_px, calib):
+            if "frame" not in last and mm_per_px is None and calib is None \
+                    and fr.mm_per_px is None:
+                # at the first frame, before any is measured, as a bad option is (exit 2):
+                # every frame would fail for it
+                raise SpacingMissing(f"{source}: the frames carry no pixel spacing; pass "
+                                     "--mm-per-px or --calibration CAMERA.toml")
             last["frame"] = fr
             yield fr
 
-    rows = measure_tip_sequence(
-        frames_kept(),
-        bending_length_mm=bending_length,
-        roi=roi_t,
-        settings=settings,
-        on_frame=on_frame,
-    )
+    from coast_vision.errors import SpacingMissing
+
+    with command_line_errors():
+        rows = measure_tip_sequence(
+            frames_kept(),
+            bending_length_mm=bending_length,
+            roi=roi_t,
+            settings=settings,
+            on_frame=on_frame,
+        )
     if not rows:
         raise NoWireFound(f"{source}: no frames to measure")
 
