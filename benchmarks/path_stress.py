@@ -32,6 +32,10 @@ those bounds with no error: what a user must not get).
   mostly begins inside the view. Without a start point a is checked against the rounded end's
   tip (a + lead-in + half the diameter), or against where the centreline enters the field of
   view when the vessel reaches the rim, whichever start the stage says it took.
+- "scaled up": the issue's ranges on 512 and 640 px frames scaled up 2, 3 or 4 times
+  (bicubic, at a pixel spacing as many times finer): vessels 20-200 px wide whose walls fall
+  over 5-15 px, as a fine detector with a blurred focal spot shows them, which the stage's
+  pixel thresholds are not tuned to (its coarser reading, ``WallSettings.coarser_levels``).
 
 For every path with the right turn it also prints how the stage's standard errors compare
 with its actual errors (median and 95th percentile of |error| / std, and the share over 3; a
@@ -81,7 +85,27 @@ SETS = {
     # centreline enters the field of view when the vessel reaches the rim (see a_truth)
     "begins in view": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.15, 0.4),
                            photons=(600.0, 1500.0, 4000.0), exit=(20, 40), lead=(5, 20)),
+    # the issue's ranges scaled up after rendering: walls many pixels wide and soft
+    "scaled up": dict(a=(20, 60), delta=(50, 400), theta=(20, 90), mm=(0.15, 0.4),
+                      photons=(600.0, 1500.0, 4000.0), exit=(20, 40), sizes=(512, 640),
+                      upscale=(2, 3, 4)),
 }
+
+
+def _scaled_up(img: np.ndarray, truth: dict, k: int) -> tuple[np.ndarray, dict]:
+    """The frame scaled up ``k`` times (bicubic) and its truth in the new pixels (OpenCV's
+    resize puts source pixel u at k u + (k - 1) / 2; lengths in mm do not change)."""
+    import cv2
+
+    def px(p):
+        return None if p is None else [k * v + (k - 1) / 2 for v in p]
+
+    t = dict(truth, mm_per_px=truth["mm_per_px"] / k, start_px=px(truth["start_px"]),
+             center_px=px(truth["center_px"]), fov_entry_px=px(truth.get("fov_entry_px")),
+             tangent_px=[px(p) for p in truth["tangent_px"]],
+             fov_center_px=px(truth["fov_center_px"]),
+             fov_radius_px=None if truth["fov_radius_px"] is None else truth["fov_radius_px"] * k)
+    return cv2.resize(img, None, fx=k, fy=k, interpolation=cv2.INTER_CUBIC), t
 
 
 def _draw(i: int, rng: np.random.Generator, r: dict):
@@ -108,11 +132,15 @@ def _draw(i: int, rng: np.random.Generator, r: dict):
             kw["fov_radius_frac"] = float(rng.uniform(*r["fov"]))
         if "lead" in r:
             kw["lead_in_mm"] = float(rng.uniform(*r["lead"]))
+        k = int(rng.choice(r["upscale"])) if "upscale" in r else 1
         try:
             img, truth = render(**kw)
-            return img, truth, kw
         except ValueError:
             continue
+        if k > 1:
+            img, truth = _scaled_up(img, truth, k)
+            kw["upscale"] = k
+        return img, truth, kw
     return None
 
 
@@ -143,6 +171,8 @@ def a_truth(e, t: dict, kw: dict, with_start: bool) -> float | None:
 def run_set(name: str, n: int, seed: int, show: bool) -> None:
     rng = np.random.default_rng(seed)
     out = collections.Counter()
+    coarser = 0  # frames read only at a coarser resolution (walls many pixels wide)
+    unflagged = 0  # reversed paths whose estimate did not say the entry was a guess
     silent = []
     zs: dict[str, list[float]] = {"delta": [], "theta": [], "a": [], "a (start found)": []}
     for i in range(n):
@@ -157,6 +187,7 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
         except CoastError:
             out["raised"] += 1
             continue
+        coarser += getattr(e, "downsample", 1) > 1
         dd = 100 * abs(e.delta_mm - t["delta_mm"]) / t["delta_mm"]
         dth = abs(e.theta_deg - t["theta_deg"])
         a_true = a_truth(e, t, kw, with_start)
@@ -178,6 +209,7 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
             out["ok"] += 1
         elif close and not with_start:
             out["reversed"] += 1
+            unflagged += not getattr(e, "entry_guessed", True)
         elif low and (e.turn == t["turn"] or not with_start):
             out["cut"] += 1
         else:
@@ -189,7 +221,9 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
     total = sum(out.values())
     print(f"{name:13s} {total:4d} frames: {out['ok']:4d} ok  {out['raised']:4d} raised  "
           f"{out['reversed']:4d} reversed (no start)  {out['cut']:4d} cut (theta said to be a "
-          f"lower bound)  {out['silent']:4d} silent")
+          f"lower bound)  {out['silent']:4d} silent"
+          + (f"  ({coarser} read at a coarser resolution)" if coarser else "")
+          + (f"  ({unflagged} reversed NOT flagged entry_guessed)" if unflagged else ""))
     cal = [f"{k} {np.median(v):.2f} / {np.percentile(v, 95):.2f} "
            f"({100 * np.mean(np.array(v) > 3):.1f} % over 3)" for k, v in zs.items() if v]
     print("    |error| / stated std (about 0.67 median and 2 p95 if right): " + ", ".join(cal))

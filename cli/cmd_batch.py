@@ -82,6 +82,8 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
                    if row.blur_px != base.blur_sigma_px else "")
                 + (f" (read with vessel_fraction {row.vessel_fraction:g}: faint walls)"
                    if row.vessel_fraction != base.vessel_fraction else "")
+                + (f" (read at 1/{row.downsample:g} of the resolution: soft walls)"
+                   if row.downsample > 1 else "")
                 if row.status == "ok" else f"error: {row.message}")
         of = "?" if total is None else total  # a file whose frames could not be counted
         progress(f"[{done}/{of}] {row.source} #{row.frame}: {what}")

@@ -118,6 +118,10 @@ def command(source: str, frame: int, mm_per_px: float | None, start: str | None,
     if est.blur_sigma_px != settings.blur_sigma_px:
         rows.append(("blur", f"{est.blur_sigma_px:g} px (soft wall edges: not readable at "
                              f"{settings.blur_sigma_px:g} px)"))
+    if est.downsample > 1:
+        rows.append(("scale", f"read at 1/{est.downsample} of the frame's resolution (its walls "
+                              "could not be read at full resolution: soft edges many pixels "
+                              "wide)"))
     if overlay:
         rows.append(("overlay", overlay))
     width = max(len(k) for k, _ in rows)

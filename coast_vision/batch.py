@@ -12,7 +12,9 @@ overlay), and writes into the output folder
   overridden), blur_px and vessel_fraction (the blur and the outer-wall test's
   vessel fraction the walls were read with: the settings', unless the edges were too soft or
   the walls too faint, see ``soft_edge_blur_px`` and ``faint_vessel_fraction`` of
-  :class:`coast_vision.walls.WallSettings`), status ("ok" or "error"), message, overlay;
+  :class:`coast_vision.walls.WallSettings`), downsample (1, or 2, 4: the walls could only be
+  read at that fraction of the frame's resolution, ``coarser_levels``), status ("ok" or
+  "error"), message, overlay;
 * ``overlays/`` - one PNG per frame (the path drawn on it, or the reason it failed with what the
   stage had found: edges, outer-wall points, the walls chosen, their arcs);
 * ``summary.json`` - per source as given (a folder of single-frame files is one source, as a
@@ -71,11 +73,12 @@ __all__ = ["BatchRow", "BatchResult", "Task", "expand_sources", "process_task", 
 #: Columns of ``results.csv``, in order.
 COLUMNS = ("source", "frame", "a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm",
            "theta_std_deg", "turn", "bend_cut", "entry_guessed", "mm_per_px", "mm_per_px_source",
-           "file_mm_per_px", "blur_px", "vessel_fraction", "status", "message", "overlay")
+           "file_mm_per_px", "blur_px", "vessel_fraction", "downsample", "status", "message",
+           "overlay")
 
 #: Columns :func:`read_results` does without (results written before they were added).
 _OPTIONAL_COLUMNS = ("blur_px", "vessel_fraction", "mm_per_px_source", "file_mm_per_px",
-                     "bend_cut", "entry_guessed")
+                     "bend_cut", "entry_guessed", "downsample")
 
 _SINGLE_FRAME_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".pnm", ".pbm"}
 _IMAGE_SUFFIXES = _SINGLE_FRAME_SUFFIXES | {".tif", ".tiff", ".dcm", ".dicom", ""}
@@ -113,6 +116,7 @@ class BatchRow:
     file_mm_per_px: float = math.nan
     bend_cut: bool = False
     entry_guessed: bool = False
+    downsample: float = math.nan  # 1: at the frame's resolution, 2: at half, ... (NaN: not read)
 
     @property
     def spacing_overridden(self) -> bool:
@@ -433,7 +437,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                                  mm, "ok", "; ".join(n for n in (*estimate_notes(est),
                                                                  override) if n), ov,
                                  est.blur_sigma_px, est.vessel_fraction, *spacing,
-                                 bend_cut=est.bend_cut, entry_guessed=est.entry_guessed))
+                                 bend_cut=est.bend_cut, entry_guessed=est.entry_guessed,
+                                 downsample=float(est.downsample)))
             if out_dir:
                 img = render_overlay(fr.image, est, title=title, min_size_px=min_px,
                                      max_size_px=max_px, levels=OVERLAY_LEVELS, zoom_px=zoom)
@@ -480,6 +485,8 @@ def _summary(rows: Iterable[BatchRow], series: Iterable[str] | None = None) -> d
         # how many frames each blur read (more than one key: some had soft wall edges)
         blurs = sorted({r.blur_px for r in ok if math.isfinite(r.blur_px)})
         d["blur_px"] = {f"{b:g}": sum(1 for r in ok if r.blur_px == b) for b in blurs}
+        # and how many frames only a coarser reading read (soft walls many pixels wide)
+        d["coarser"] = sum(1 for r in ok if r.downsample > 1)
         out[src] = d
     return out
 

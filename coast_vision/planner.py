@@ -504,7 +504,7 @@ _PARAMS_KEYS = frozenset({"a_mm", "delta_mm", "theta_deg", "turn"})
 _ESTIMATE_KEYS = frozenset({
     "start_px", "mm_per_px", "a_std_mm", "delta_std_mm", "theta_std_deg", "walls",
     "start_source", "tangent_px", "center_px", "heading_deg", "width_mm", "exit_seen",
-    "entry_guessed", "blur_sigma_px", "roi_px", "vessel_fraction", "bend_cut",
+    "entry_guessed", "blur_sigma_px", "roi_px", "vessel_fraction", "bend_cut", "downsample",
     "source", "frame", "mm_per_px_source", "planner_path",
 })
 

@@ -106,9 +106,15 @@ of 20-30 deg each wall's own circle is ill-determined, and two of them can disag
 widths where the points fit concentric circles as closely as their own. The refit is used only
 when its RMS is within 1.25 times the walls' own (+0.05 px), the result then passes every
 check and turns through at least ``CONCENTRIC_MIN_THETA_DEG`` (20 deg; below it the arc points
-of a short bend do not pin a radius). The first error is the one raised; a frame without
-contrast or with two equally good vessels is not tried again.
-``PathEstimate.blur_sigma_px`` and ``PathEstimate.vessel_fraction`` say which reading read it.
+of a short bend do not pin a radius). When none of that reads the walls, all of it runs once
+more on the frame (or the ROI) at half its resolution, then at a quarter
+(``coarser_levels``): the thresholds in pixels suit vessels some 10-60 px wide, and a vessel
+85 px wide whose walls fall over 10 px (the seed frame scaled up 3x) broke into chains too
+short to pair at every blur; at half the size it reads as the seed frame does. Not on a frame
+whose reading paired walls closer than ``coarser_min_width_px``, nor below ``coarser_min_px``.
+The first error is the one raised; a frame without contrast or with two equally good vessels
+is not tried again. ``PathEstimate.blur_sigma_px``, ``PathEstimate.vessel_fraction`` and
+``PathEstimate.downsample`` say which reading read it.
 
 Standard errors: ``delta_std_mm`` combines the two arcs' ``radius_std``, half the distance
 between their centres and the edge locator's bias as a short arc magnifies it
@@ -197,6 +203,9 @@ _SETTING_RANGES = (
     ("max_points_per_wall", _ge(1), _ANY, ">= 1"),
     ("refine_iterations", _ge(1), _ANY, ">= 1"),
     ("theta_agreement_deg", _gt(0), _ANY, "> 0 deg"),
+    ("coarser_levels", _ge(0), _ANY, ">= 0 (0: off)"),
+    ("coarser_min_px", _ge(64), _ANY, ">= 64 px"),
+    ("coarser_min_width_px", _ge(0), _ANY, ">= 0 px"),
 )
 
 
@@ -283,6 +292,21 @@ class WallSettings:
     theta_agreement_deg : float
         The two walls' turning angles may differ by this much (or by 2.5 of their combined
         standard errors, if more) before the frame is refused as unclear.
+    coarser_levels : int
+        When no reading at full resolution reads the walls (every blur, the faint fraction and
+        the concentric refit; a frame without contrast or with two equally good vessels
+        excepted), the frame (or the ROI) is read again at half its resolution (means of 2x2
+        pixels), and so on, up to this many halvings. Every threshold above that is in pixels
+        (the blur, the probes, the chain length, the rays' spacing) is tuned to vessels some
+        10-60 px wide with edges a few pixels soft; a vessel 85 px wide whose edges fall over
+        10 px (the seed frame scaled up 3x: 0.12 mm/px) broke into chains too short to pair
+        at every blur, and read at half size as well as the frame itself does. Frames read
+        at full resolution are not affected. 0: off.
+    coarser_min_px : int
+        A halving is tried only when it leaves at least this many pixels on the short side.
+    coarser_min_width_px : float
+        Nor when the failed reading had paired walls narrower than this (px): half as wide,
+        they would be thinner than the vessels the stage is tuned to.
     """
 
     blur_sigma_px: float = 1.5
@@ -315,6 +339,9 @@ class WallSettings:
     refine_iterations: int = 2
     subpixel: bool = True
     theta_agreement_deg: float = 3.0
+    coarser_levels: int = 2
+    coarser_min_px: int = 256
+    coarser_min_width_px: float = 32.0
 
     def __post_init__(self) -> None:
         for name, lo, hi, what in _SETTING_RANGES:
@@ -494,6 +521,10 @@ class PathEstimate:
         points than a straight needs, which run into that edge): the turn may go on out of
         view, so ``theta_deg`` (and T2) are where the view cuts it, a lower bound; delta and a
         are read as usual (see :data:`BEND_CUT_NOTE`).
+    downsample : int
+        1 when the walls were read at the frame's resolution; 2, 4, ... when they could not be
+        and were read at that fraction of it (:attr:`WallSettings.coarser_levels`; every pixel
+        quantity above is in the frame's pixels, ``blur_sigma_px`` in those of the reading).
     """
 
     a_mm: float
@@ -518,6 +549,7 @@ class PathEstimate:
     roi_px: tuple[int, int, int, int] | None = None
     vessel_fraction: float = WallSettings.vessel_fraction
     bend_cut: bool = False
+    downsample: int = 1
 
     def to_dict(self) -> dict[str, Any]:
         """The CLI's ``--json``: a_mm, delta_mm, theta_deg, turn, start_px, mm_per_px, the stds,
@@ -535,6 +567,7 @@ class PathEstimate:
             "entry_guessed": self.entry_guessed, "blur_sigma_px": self.blur_sigma_px,
             "roi_px": list(self.roi_px) if self.roi_px is not None else None,
             "vessel_fraction": self.vessel_fraction, "bend_cut": self.bend_cut,
+            "downsample": self.downsample,
         }
 
 
@@ -2427,13 +2460,14 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         stay in the full frame.
     settings : WallSettings, optional
         Every threshold. When the walls cannot be read at ``blur_sigma_px``, the frame is tried
-        again at each of ``soft_edge_blur_px``, then with ``faint_vessel_fraction`` (see the
-        module docstring).
+        again at each of ``soft_edge_blur_px``, then with ``faint_vessel_fraction``, then all
+        of that at half the resolution and a quarter (``coarser_levels``; see the module
+        docstring).
 
     Returns
     -------
     PathEstimate
-        ``blur_sigma_px`` and ``vessel_fraction`` say which reading read it.
+        ``blur_sigma_px``, ``vessel_fraction`` and ``downsample`` say which reading read it.
 
     Raises
     ------
@@ -2495,6 +2529,32 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
             f"{s.max_width_mm / mm_per_px:.3g} px wide, which cannot be seen in a "
             f"{gray.shape[1]}x{gray.shape[0]} px frame; check the pixel spacing (millimetres "
             "per pixel, e.g. 0.1-1 for a C-arm) or min_width_mm / max_width_mm")
+    try:
+        return _read_frame(gray, (ox, oy), roi, roi_px, (W, H), mm_per_px=mm_per_px,
+                           start_px=start_px, settings=s)
+    except NoVesselFound as exc:
+        coarser: list[int] = []
+        if not isinstance(exc, (_LowContrast, _Ambiguous)) and s.coarser_levels >= 1:
+            # last, the frame at half its resolution, a quarter, ... (soft walls many pixels
+            # wide, see WallSettings.coarser_levels)
+            est, coarser = _read_coarser(gray, exc, (ox, oy), roi_px, mm_per_px=mm_per_px,
+                                         start_px=start_px, settings=s)
+            if est is not None:
+                return est
+        err = _failure(exc, s, coarser, start_px, roi_px, W, H)
+        if err is exc:
+            raise
+        raise err from None
+
+
+def _read_frame(gray: np.ndarray, offset: tuple[int, int], roi, roi_px, frame_wh: tuple[int, int],
+                *, mm_per_px: float, start_px, settings: WallSettings) -> PathEstimate:
+    """Steps 1-8 of :func:`extract_path` on ``gray`` (the frame, or its ROI ``roi_px``, at
+    ``offset`` in the ``frame_wh`` frame), with every try of the settings (see the module
+    docstring); the first try's error when none reads it, with ``.seen``."""
+    s = settings
+    ox, oy = offset
+    W, H = frame_wh
     # 1. field of view (on a quarter-resolution copy) and the background
     small, f = _downsample(gray)
     fov_s, inner_s = _small_masks(small, f, s)
@@ -2534,12 +2594,15 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     tried: list[WallSettings] = []
     first_seen: dict = {}
     disagree: list[WallSettings] = []  # the tries whose walls' arcs disagreed
+    widths: list[float] = []  # the walls' distance, in each try that paired them
     for st in tries:
         seen: dict = {}
         try:
             return read(st, seen=seen)
         except NoVesselFound as exc:
             tried.append(st)
+            if "width_px" in seen:
+                widths.append(float(seen["width_px"]))
             if first is None:
                 first, first_seen = exc, seen
             if isinstance(exc, _ArcsDisagree):
@@ -2554,23 +2617,115 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
         except NoVesselFound:
             pass
     assert first is not None
+    # what the first reading had found, for the failure overlay; the tries, for its message
+    # (:func:`_failure`, once the coarser readings are known)
+    first.seen = _walls_seen(first_seen, (ox, oy, ox + box[2] - box[0], oy + box[3] - box[1]),
+                             s.blur_sigma_px)
+    first._tried = tried
+    first._paired_width_px = widths[0] if widths else math.nan  # the first try that paired
+    raise first
+
+
+def _failure(first: NoVesselFound, settings: WallSettings, coarser: list[int], start_px,
+             roi_px, w: int, h: int) -> NoVesselFound:
+    """The error :func:`extract_path` raises: ``first`` (the first try's, from
+    :func:`_read_frame`), saying which other tries did not read the frame either (the wider
+    blurs, the faint fraction, the ``coarser`` factors) and where a given start lies off the
+    frame or the ROI; ``first`` itself when there is nothing to add."""
+    s = settings
+    tried = getattr(first, "_tried", [s])
+    blurs = [f"{t.blur_sigma_px:g}" for t in tried[1:] if t.blur_sigma_px != s.blur_sigma_px]
+    also = ([f"at {', '.join(blurs)} px"] if blurs else []) + \
+        [f"with vessel_fraction {t.vessel_fraction:g}" for t in tried[1:]
+         if t.vessel_fraction != s.vessel_fraction] + \
+        ([f"at {' or '.join(f'1/{k}' for k in coarser)} of the resolution"] if coarser else [])
     err = first
-    if len(tried) > 1:  # say that the other tries did not read it either
-        blurs = [f"{t.blur_sigma_px:g}" for t in tried[1:] if t.blur_sigma_px != s.blur_sigma_px]
-        also = ([f"at {', '.join(blurs)} px"] if blurs else []) + \
-            [f"with vessel_fraction {t.vessel_fraction:g}" for t in tried[1:]
-             if t.vessel_fraction != s.vessel_fraction]
+    if also:  # say that the other tries did not read it either
         err = type(first)(f"{first} (at blur {s.blur_sigma_px:g} px; not read "
                           f"{' or '.join(also)} either)")
-    where = _start_outside(start_px, roi_px, W, H)
+    where = _start_outside(start_px, roi_px, w, h)
     if where:  # a start the reading could not have used is worth a word
         err = type(first)(f"{err} (note: the start point given lies {where})")
-    # what the first reading had found, for the failure overlay
-    err.seen = _walls_seen(first_seen, (ox, oy, ox + box[2] - box[0], oy + box[3] - box[1]),
-                           s.blur_sigma_px)
-    if err is first:
-        raise err
-    raise err from None
+    if err is not first:
+        err.seen = getattr(first, "seen", None)
+    return err
+
+
+def _halve(gray8: np.ndarray) -> np.ndarray:
+    """The uint8 frame at half its resolution: the rounded mean of each 2x2 block (an odd last
+    row or column is left out). Pixel (x, y) of the result is centred on (2x + 0.5, 2y + 0.5)
+    of ``gray8``."""
+    import cv2
+
+    h, w = gray8.shape
+    return cv2.resize(gray8[:h // 2 * 2, :w // 2 * 2], (w // 2, h // 2),
+                      interpolation=cv2.INTER_AREA)
+
+
+def _read_coarser(gray: np.ndarray, exc: NoVesselFound, offset: tuple[int, int], roi_px, *,
+                  mm_per_px: float, start_px, settings: WallSettings
+                  ) -> tuple[PathEstimate | None, list[int]]:
+    """The reading of ``gray`` (the frame or its ROI, at ``offset`` in the frame) at half its
+    resolution, then a quarter, ... (``settings.coarser_levels`` halvings, each leaving at least
+    ``coarser_min_px`` on the short side), after the full resolution's reading failed with
+    ``exc``; not when the first of its tries that paired walls (:func:`_read_frame`) found them
+    closer than ``coarser_min_width_px``.
+
+    Returns
+    -------
+    estimate : PathEstimate or None
+        The first that reads, in the frame's pixels (``downsample`` says at which), or None.
+    tried : list of int
+        The factors tried (2, 4, ...).
+    """
+    s = settings
+    width = getattr(exc, "_paired_width_px", math.nan)
+    tried: list[int] = []
+    if math.isfinite(width) and width < s.coarser_min_width_px:
+        return None, tried
+    ox, oy = offset
+    g = gray
+    k = 1
+    for _ in range(int(s.coarser_levels)):
+        if min(g.shape) // 2 < s.coarser_min_px:
+            break
+        g = _halve(g)
+        k *= 2
+        tried.append(k)
+        c = (k - 1) / 2.0  # pixel x of the halved frame is centred on k x + c of gray
+        sp = None if start_px is None else ((float(start_px[0]) - ox - c) / k,
+                                           (float(start_px[1]) - oy - c) / k)
+        try:
+            est = _read_frame(g, (0, 0), None, None, (g.shape[1], g.shape[0]),
+                              mm_per_px=mm_per_px * k, start_px=sp, settings=s)
+        except NoVesselFound:
+            continue
+        return _enlarged(est, k, (ox + c, oy + c), mm_per_px, roi_px), tried
+    return None, tried
+
+
+def _enlarged(est: PathEstimate, k: int, shift: tuple[float, float], mm_per_px: float,
+              roi_px) -> PathEstimate:
+    """``est`` read on a frame ``k`` times smaller, in the frame's pixels: x -> k x + shift."""
+    sx, sy = shift
+
+    def pt(p) -> tuple[float, float]:
+        return (float(k * p[0] + sx), float(k * p[1] + sy))
+
+    def pts(a: np.ndarray) -> np.ndarray:
+        return a * k + np.array([sx, sy])
+
+    walls = tuple(replace(w, radius_px=w.radius_px * k, center_px=pt(w.center_px),
+                          rms_px=w.rms_px * k, line_point_px=pt(w.line_point_px),
+                          line_rms_px=w.line_rms_px * k, arc_points_px=pts(w.arc_points_px),
+                          line_points_px=pts(w.line_points_px),
+                          exit_points_px=pts(w.exit_points_px)) for w in est.walls)
+    edges = (est.edges_px.astype(np.int64) * k
+             + np.array([int(sx), int(sy)])).astype(np.int32)
+    return replace(est, start_px=pt(est.start_px),
+                   tangent_px=(pt(est.tangent_px[0]), pt(est.tangent_px[1])),
+                   center_px=pt(est.center_px), walls=walls, mm_per_px=float(mm_per_px),
+                   edges_px=edges, roi_px=roi_px, downsample=k * est.downsample)
 
 
 def _start_outside(start_px, roi_px, w: int, h: int) -> str:
@@ -2662,6 +2817,7 @@ def _read_path(gray, box, bg_s, dev_s, fov, valid, inner, inner_s, f, polarity, 
             f"a vessel {s.min_width_mm:g}-{s.max_width_mm:g} mm wide (at least {s.min_votes} "
             "rays); widen the ROI or check mm/px")
     members, width_px, votes, second, rival = pr
+    seen["width_px"] = width_px
     if rival is not None:
         cands = [np.column_stack([xo[m] + ox, yo[m] + oy]).astype(np.int32)
                  for m in (members, rival)]

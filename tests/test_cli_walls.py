@@ -420,3 +420,37 @@ def test_walls_says_when_mm_per_px_overrides_the_files_own(tmp_path):
     r = run("walls", SEED, "--mm-per-px", "0.35", "--json")
     assert r.exit_code == 0 and "overrides" not in r.stderr
 
+
+
+def test_walls_and_batch_say_a_frame_was_read_at_a_coarser_resolution(tmp_path):
+    """The seed frame scaled up 3x (walls 85 px apart, falling over some 10 px) is read at half
+    its resolution: the table's scale row, the JSON's downsample, the batch's column, count and
+    progress line say so."""
+    img = cv2.resize(cv2.imread(str(SEED), cv2.IMREAD_UNCHANGED), None, fx=3, fy=3,
+                     interpolation=cv2.INTER_CUBIC)
+    big = tmp_path / "frames" / "seed_x3.png"
+    big.parent.mkdir()
+    cv2.imwrite(str(big), img)
+    mm = TRUTH["mm_per_px"] / 3
+    start = ",".join(f"{3 * v + 1:.2f}" for v in TRUTH["start_px"])  # resize: u -> 3 u + 1
+    r = run("walls", big, "--mm-per-px", mm, "--start", start)
+    assert r.exit_code == 0, r.output
+    assert re.search(r"^scale\s+read at 1/2 of the frame's resolution", r.stdout, re.M)
+    assert re.search(r"^delta\s+159\.\d", r.stdout, re.M)
+    d = json.loads(run("walls", big, "--mm-per-px", mm, "--start", start, "--json").stdout)
+    assert d["downsample"] == 2 and d["mm_per_px"] == pytest.approx(mm)
+    assert d["a_mm"] == pytest.approx(TRUTH["a_mm"], abs=0.5)
+    # the seed frame itself: read at its own resolution, no scale row
+    r = run("walls", SEED, "--mm-per-px", TRUTH["mm_per_px"], "--start", START)
+    assert "scale" not in r.stdout and json.loads(
+        run("walls", SEED, "--mm-per-px", TRUTH["mm_per_px"], "--json").stdout)["downsample"] == 1
+    out = tmp_path / "out"
+    r = run("batch", big.parent, "--out", out, "--mm-per-px", mm, "--start", start,
+            "--no-overlays")
+    assert r.exit_code == 0, r.output
+    assert "(read at 1/2 of the resolution: soft walls)" in r.stderr
+    with (out / "results.csv").open() as fh:
+        row = next(csv.DictReader(fh))
+    assert row["status"] == "ok" and row["downsample"] == "2"
+    summary = json.loads((out / "summary.json").read_text())
+    assert next(iter(summary["sources"].values()))["coarser"] == 1

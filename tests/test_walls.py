@@ -858,10 +858,15 @@ def test_soft_wall_edges_are_read_at_a_wider_blur(soft_edged_frame):
     img, t = soft_edged_frame
     kw = dict(mm_per_px=t["mm_per_px"], start_px=t["start_px"])
     with pytest.raises(NoVesselFound, match="no curved part"):
-        extract_path(img, **kw, settings=WallSettings(soft_edge_blur_px=()))
+        extract_path(img, **kw, settings=WallSettings(soft_edge_blur_px=(), coarser_levels=0))
     e = extract_path(img, **kw)
     _check(e, t)
     assert e.blur_sigma_px == 2.0 and e.to_dict()["blur_sigma_px"] == 2.0
+    assert e.downsample == 1
+    # without the wider blurs, the frame at half its resolution reads it (as soft there)
+    e2 = extract_path(img, **kw, settings=WallSettings(soft_edge_blur_px=()))
+    _check(e2, t)
+    assert e2.downsample == 2 and e2.blur_sigma_px == 1.5
     # the first sigma that reads the walls is taken; sigmas at or below the settings' own are
     # not tried again
     assert extract_path(img, **kw, settings=WallSettings(soft_edge_blur_px=(1.0, 3.0))
@@ -1008,24 +1013,26 @@ def test_a_frame_without_contrast_is_not_tried_at_wider_blurs(monkeypatch, soft_
         extract_path(img, mm_per_px=t["mm_per_px"], settings=WallSettings(min_contrast=250.0))
     assert calls == [1.5]
     # another error after the contrast check is tried at each wider sigma, then at the
-    # settings' blur with faint_vessel_fraction, and the first error (about the settings
-    # given) is the one raised
+    # settings' blur with faint_vessel_fraction, then all of that on the frame at half its
+    # resolution (the 640 px frame: one halving leaves 320 px, a second would leave fewer
+    # than coarser_min_px), and the first error (about the settings given) is the one raised
     # (on the soft-edged frame, asking for 300 arc points: 1.5 finds too few outer-wall
     # pixels, 2 and 3 too few on one arc); a sigma below the settings' own is skipped
     calls.clear()
     img, t = soft_edged_frame
     with pytest.raises(NoVesselFound, match=r"look like an outer wall.*\(at blur 1\.5 px; not "
                                              r"read at 2, 3 px or with vessel_fraction 0\.15 "
-                                             r"either\)$"):
+                                             r"or at 1/2 of the resolution either\)$"):
         extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
                      settings=WallSettings(soft_edge_blur_px=(0.5, 2.0, 3.0, 2.0),
                                            min_arc_points=300))
-    assert calls == [1.5, 2.0, 3.0, 1.5]  # each sigma once, in the order given; then faint
+    # each sigma once, in the order given; then faint; then the same at half the resolution
+    assert calls == [1.5, 2.0, 3.0, 1.5] * 2
     calls.clear()
     with pytest.raises(NoVesselFound, match=r"\(at blur 1\.5 px; not read at 2 px either\)$"):
         extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"],
                      settings=WallSettings(soft_edge_blur_px=(2.0,), min_arc_points=300,
-                                           faint_vessel_fraction=0.0))
+                                           faint_vessel_fraction=0.0, coarser_levels=0))
     assert calls == [1.5, 2.0]
 
 
@@ -2334,3 +2341,119 @@ def test_overlay_zoomed_to_a_rectangle_draws_in_place():
     assert np.array_equal(back.edges_px, e.edges_px)
     with pytest.raises(ValueError, match="holds no part"):
         render_overlay(img, e, zoom_px=(700, 700, 800, 800))
+
+
+# --------------------------------------------------------------------------------------------
+# walls many pixels wide: the coarser reading (WallSettings.coarser_levels)
+
+
+def _seed_scaled_up(k: int):
+    """The seed frame scaled up k times (bicubic): an 85 px wide vessel (k = 3) whose walls
+    fall over some 10 px, and ``to_big`` that maps the truth's pixels onto it (OpenCV's resize
+    puts source pixel u at k u + (k - 1) / 2)."""
+    img, t = _load("seed_path")
+    big = cv2.resize(img, None, fx=k, fy=k, interpolation=cv2.INTER_CUBIC)
+
+    def to_big(p):
+        return (k * p[0] + (k - 1) / 2, k * p[1] + (k - 1) / 2)
+
+    return big, t, to_big
+
+
+@pytest.mark.parametrize("k", [3, 4])
+def test_soft_walls_many_pixels_wide_are_read_at_a_coarser_resolution(k):
+    big, t, to_big = _seed_scaled_up(k)
+    mm = t["mm_per_px"] / k
+    kw = dict(mm_per_px=mm, start_px=to_big(t["start_px"]))
+    # at the frame's own resolution no blur reads it (the walls break into short chains)
+    with pytest.raises(NoVesselFound, match=r"not read at 2, 3 px or with vessel_fraction "
+                                            r"0\.15 either\)$"):
+        extract_path(big, **kw, settings=WallSettings(coarser_levels=0))
+    e = extract_path(big, **kw)
+    _check(e, t, a_tol=0.5, delta_rel=0.005, theta_tol=0.2)
+    assert e.downsample == 2 and e.to_dict()["downsample"] == 2
+    assert e.mm_per_px == pytest.approx(mm) and e.blur_sigma_px == 1.5
+    # every pixel quantity in the frame's own pixels
+    for got, want in zip(e.tangent_px, t["tangent_px"], strict=True):
+        assert math.dist(got, to_big(want)) < 2.0 * k
+    assert math.dist(e.start_px, to_big(t["start_px"])) < 2.0 * k
+    r_px = sorted(w.radius_px for w in e.walls)
+    assert r_px == pytest.approx(sorted(r / mm for r in t["outer_wall_radii_mm"]), rel=0.01)
+    for w in e.walls:
+        q = w.arc_points_px
+        d = np.hypot(q[:, 0] - w.center_px[0], q[:, 1] - w.center_px[1]) - w.radius_px
+        assert np.sqrt(np.mean(d ** 2)) == pytest.approx(w.rms_px, rel=1e-6)
+        assert w.rms_px < 1.0 * k
+    assert e.edges_px.max() < big.shape[0] and e.edges_px.max() > big.shape[0] / 2
+
+
+def test_the_coarser_reading_maps_back_exactly(monkeypatch):
+    """A frame of 2x2 copies of the seed's pixels halves back to the seed frame itself: read
+    there (the full resolution's reading refused by a patch), the estimate is the seed's
+    reading with every pixel quantity at 2 x + 0.5 (and the same with an ROI)."""
+    import coast_vision.walls as W
+
+    img, t = _load("seed_path")
+    big = np.repeat(np.repeat(img, 2, axis=0), 2, axis=1)
+    assert np.array_equal(W._halve(big), img)
+    real = W._read_frame
+
+    def refuse_full(gray, *a, **k):
+        if gray.shape[0] > img.shape[0]:
+            raise NoVesselFound("refused at full resolution (test)")
+        return real(gray, *a, **k)
+
+    monkeypatch.setattr(W, "_read_frame", refuse_full)
+    mm = t["mm_per_px"]
+    for roi in (None, (100, 40, 560, 620)):
+        ref = extract_path(img, mm_per_px=mm, start_px=t["start_px"], roi=roi)
+        e = extract_path(big, mm_per_px=mm / 2,
+                         start_px=(2 * t["start_px"][0] + 0.5, 2 * t["start_px"][1] + 0.5),
+                         roi=None if roi is None else tuple(2 * v for v in roi))
+        assert e.downsample == 2 and ref.downsample == 1
+        for f in ("a_mm", "delta_mm", "theta_deg", "a_std_mm", "delta_std_mm", "theta_std_deg",
+                  "turn", "width_mm", "heading_deg", "exit_seen", "bend_cut"):
+            assert getattr(e, f) == getattr(ref, f), f
+        assert e.mm_per_px == mm / 2
+        assert e.roi_px == (None if roi is None else tuple(2 * v for v in roi))
+
+        def big_px(p):
+            return pytest.approx((2 * p[0] + 0.5, 2 * p[1] + 0.5), abs=1e-9)
+
+        assert e.start_px == big_px(ref.start_px) and e.center_px == big_px(ref.center_px)
+        assert e.tangent_px[0] == big_px(ref.tangent_px[0])
+        assert e.tangent_px[1] == big_px(ref.tangent_px[1])
+        for w, wr in zip(e.walls, ref.walls, strict=True):
+            assert w.radius_px == pytest.approx(2 * wr.radius_px)
+            assert w.rms_px == pytest.approx(2 * wr.rms_px)
+            assert w.center_px == big_px(wr.center_px)
+            assert w.line_point_px == big_px(wr.line_point_px)
+            assert w.radius_mm == wr.radius_mm and w.n_points == wr.n_points
+            np.testing.assert_allclose(w.arc_points_px, 2 * wr.arc_points_px + 0.5)
+            np.testing.assert_allclose(w.exit_points_px, 2 * wr.exit_points_px + 0.5)
+        np.testing.assert_array_equal(e.edges_px, 2 * ref.edges_px)
+
+
+def test_the_coarser_reading_is_skipped_for_thin_walls_and_small_frames(monkeypatch,
+                                                                       soft_edged_frame):
+    calls = _record_blurs(monkeypatch)
+    img, t = soft_edged_frame  # 640 px: one halving at most (320 >= 256, 160 is not)
+    kw = dict(mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    # walls paired narrower than coarser_min_width_px: not tried at half the resolution
+    with pytest.raises(NoVesselFound, match=r"vessel_fraction 0\.15 either\)$"):
+        extract_path(img, **kw, settings=WallSettings(min_arc_points=300,
+                                                      coarser_min_width_px=1000.0))
+    assert calls == [1.5, 2.0, 3.0, 1.5]
+    # nor when a halving would leave fewer than coarser_min_px pixels
+    calls.clear()
+    with pytest.raises(NoVesselFound, match=r"vessel_fraction 0\.15 either\)$"):
+        extract_path(img, **kw, settings=WallSettings(min_arc_points=300, coarser_min_px=321))
+    assert calls == [1.5, 2.0, 3.0, 1.5]
+    # an ROI is halved as the frame is: its 300 px are too few
+    calls.clear()
+    with pytest.raises(NoVesselFound):
+        extract_path(img, **kw, roi=(0, 0, 300, 640), settings=WallSettings(min_arc_points=300))
+    assert len(calls) == 4
+    for bad in ({"coarser_levels": -1}, {"coarser_min_px": 10}, {"coarser_min_width_px": -1.0}):
+        with pytest.raises(SettingsError, match=next(iter(bad))):
+            WallSettings(**bad)

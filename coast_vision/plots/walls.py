@@ -362,7 +362,8 @@ def render_overlay(image: np.ndarray, estimate, *, title: str | None = None,
             f"walls R = {', '.join(f'{w.radius_mm:.1f}' for w in e.walls)} mm, "
             f"width {e.width_mm:.1f} mm, {e.mm_per_px:.4g} mm/px, blur {e.blur_sigma_px:g} px"
             + (f", vessel fraction {e.vessel_fraction:g}"
-               if getattr(e, "vessel_fraction", _VF) != _VF else ""),
+               if getattr(e, "vessel_fraction", _VF) != _VF else "")
+            + (f", read at 1/{e.downsample}" if getattr(e, "downsample", 1) > 1 else ""),
         ]
     _text_block(img, lines, (12, int(30 * sc / 0.8)), sc)
     keys = [("edges", _EDGE), ("arc pts", _ARC_PTS), ("line pts", _LINE_PTS)]
