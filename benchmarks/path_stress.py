@@ -209,7 +209,10 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
             out["ok"] += 1
         elif close and not with_start:
             out["reversed"] += 1
-            unflagged += not getattr(e, "entry_guessed", True)
+            if not getattr(e, "entry_guessed", True):
+                unflagged += 1
+                silent.append((i, dd, dth, math.nan, math.nan, False, with_start,
+                               {**kw, "reversed": "not flagged entry_guessed"}))
         elif low and (e.turn == t["turn"] or not with_start):
             out["cut"] += 1
         else:

@@ -417,10 +417,11 @@ class WallFit:
 
 
 #: What the CLI, the batch and the pipeline say when :attr:`PathEstimate.entry_guessed`.
-ENTRY_GUESSED_NOTE = ("no start point given and the vessel runs out of the view past the bend "
+ENTRY_GUESSED_NOTE = ("no start point given, and the vessel runs out of the view past the bend "
                       "(along its exit straight, or in the bend itself when that runs off the "
-                      "view): which end the wire comes in at is a guess (the path may be "
-                      "reversed); give --start X,Y on the straight it comes in by")
+                      "view) or begins inside the view: which end the wire comes in at is a "
+                      "guess (the path may be reversed); give --start X,Y on the straight it "
+                      "comes in by")
 
 
 #: What the CLI, the batch and the pipeline say when :attr:`PathEstimate.bend_cut`.
@@ -496,13 +497,14 @@ class PathEstimate:
     exit_seen : bool
         True when theta came from an exit straight, False when from the arc's last point.
     entry_guessed : bool
-        True when no start point was given and the vessel runs out of the view beyond the bend
-        (along the exit straight, or along T2's tangent when no exit straight is seen, e.g. a
-        bend that runs off the view, ``bend_cut``): at both straights (the frame cannot tell
-        which end the wire comes in at), or only there (the vessel begins inside the view
-        behind the entry taken, but could not be read from the other side). The entry taken
-        may be the exit, which reverses the path (turn, a and the start). Give ``start_px`` to
-        choose.
+        True when no start point was given and the frame does not tell which end the wire
+        comes in at: the vessel runs out of the view beyond the bend (along the exit straight,
+        or along T2's tangent when no exit straight is seen, e.g. a bend that runs off the
+        view, ``bend_cut``) as well as before it, or the vessel begins inside the view behind
+        the entry taken (``start_source`` "vessel_start": it then either leaves the view past
+        the bend, where the wire more likely comes in but the walls could not be read from,
+        or ends inside the view there too). The entry taken may be the exit, which reverses
+        the path (turn, a and the start). Give ``start_px`` to choose.
     blur_sigma_px : float
         The blur the walls were read at: the settings' ``blur_sigma_px``, or one of their
         ``soft_edge_blur_px`` when the walls could not be read at it (soft edges).
@@ -3438,13 +3440,14 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         source = "vessel_start" if ended else "fov_entry"
     # without a start point the direction of travel is read from the image: the entry is the
     # straight whose vessel comes in from outside the view. When the vessel leaves the view
-    # along the exit straight too, nothing in the frame tells the two ends apart; when only
-    # there (it begins inside the view behind this entry), the wire more likely comes in at
-    # the exit, but the walls could not be split from that side (see extract_path). Either
-    # way the entry taken is a guess. With no exit straight seen, the line followed is the
-    # tangent at T2 (only when the vessel begins inside the view behind the entry)
-    entry_guessed = False
-    if start_px is None and (exit_seen or source == "vessel_start"):
+    # along the exit straight too, nothing in the frame tells the two ends apart. When it
+    # begins inside the view behind this entry, the entry is a guess either way: if it leaves
+    # the view past the bend, the wire more likely comes in there, but the walls could not be
+    # split from that side (see extract_path); if it ends inside the view there too, nothing
+    # tells the two ends apart (path_stress "begins in view", seed 17 #31, #68 and #117:
+    # vessels with both ends in view, read reversed without the flag)
+    entry_guessed = start_px is None and source == "vessel_start"
+    if start_px is None and exit_seen and not entry_guessed:
         p_end, ended, p_fov = _fov_entry(t2, -u2, valid, opac, lev)
         # the opacity falls off over the field's dim rim: a vessel that stops within a width
         # of the border is taken to leave the view

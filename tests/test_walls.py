@@ -2173,6 +2173,28 @@ def test_an_entry_is_a_guess_when_the_vessel_leaves_the_view_at_its_exit_too():
     assert e.exit_seen and not e.entry_guessed
 
 
+def test_an_entry_is_a_guess_when_both_ends_of_the_vessel_lie_in_the_view():
+    """A vessel that begins inside the view (its rounded end 15 mm before S) and ends inside
+    it after a 35 mm exit straight (path_stress "begins in view", seed 17 #68): neither end
+    comes in from outside the view, so which one the wire comes in at is a guess, whichever
+    the stage took (three such frames of 150 were read reversed, and said nothing)."""
+    from coast_vision.walls import ENTRY_GUESSED_NOTE, estimate_notes
+
+    img, t = carm.render(a_mm=20.92, delta_mm=361.54, theta_deg=34.13, turn="left",
+                         mm_per_px=0.39, seed=5068, size_px=1024, heading_deg=40.6,
+                         exit_mm=35.18, photons=4000.0, guidewire=True, vessel_diameter_mm=5.9,
+                         wall_mm=0.53, lead_in_mm=15.41)
+    e = extract_path(img, mm_per_px=t["mm_per_px"])
+    assert e.start_source == "vessel_start" and e.entry_guessed
+    assert ENTRY_GUESSED_NOTE in estimate_notes(e) and "begins inside the view" in \
+        ENTRY_GUESSED_NOTE
+    if e.turn == t["turn"]:  # from the rounded end's tip, as the renderer's S is 15 mm in
+        assert e.a_mm == pytest.approx(t["a_mm"] + 15.41 + t["vessel_diameter_mm"] / 2, abs=1.0)
+    given = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert not given.entry_guessed and given.turn == t["turn"]
+    assert given.a_mm == pytest.approx(t["a_mm"], abs=1.0)
+
+
 def test_a_reversed_entry_behind_a_vessel_that_begins_in_view_is_flagged():
     """The path_stress frame (seeded render, 'issue ranges'): without a start the stage took
     the straight behind which the vessel begins inside the view as the entry (the other side
