@@ -3445,8 +3445,11 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # the view past the bend, the wire more likely comes in there, but the walls could not be
     # split from that side (see extract_path); if it ends inside the view there too, nothing
     # tells the two ends apart (path_stress "begins in view", seed 17 #31, #68 and #117:
-    # vessels with both ends in view, read reversed without the flag)
-    entry_guessed = start_px is None and source == "vessel_start"
+    # vessels with both ends in view, read reversed without the flag). And a bend that runs
+    # off the view (bend_cut) leaves it in the bend itself, as a vessel coming in from outside
+    # at the entry does (small field, seed 7 #12: a bend across the field, read from the wrong
+    # end without the flag)
+    entry_guessed = start_px is None and (source == "vessel_start" or bend_cut)
     if start_px is None and exit_seen and not entry_guessed:
         p_end, ended, p_fov = _fov_entry(t2, -u2, valid, opac, lev)
         # the opacity falls off over the field's dim rim: a vessel that stops within a width

@@ -2195,6 +2195,23 @@ def test_an_entry_is_a_guess_when_both_ends_of_the_vessel_lie_in_the_view():
     assert given.a_mm == pytest.approx(t["a_mm"], abs=1.0)
 
 
+def test_an_entry_is_a_guess_when_the_bend_runs_off_the_view():
+    """A bend across a small field (path_stress "small field", seed 7 #12): the vessel comes
+    in from outside the view at one end and leaves it in the bend at the other, so nothing
+    tells the ends apart. It was read from the wrong end (turn right for left) and said only
+    that theta is a lower bound; now it also says the entry is a guess."""
+    from coast_vision.walls import ENTRY_GUESSED_NOTE, estimate_notes
+
+    img, t = carm.render(a_mm=21.56, delta_mm=170.66, theta_deg=31.62, turn="left",
+                         mm_per_px=0.32, seed=5012, size_px=512, heading_deg=-68.19,
+                         exit_mm=38.77, photons=600.0, text=True, vessel_diameter_mm=10.89,
+                         wall_mm=0.56, fov_radius_frac=0.73, require_in_view_mm=0.0)
+    e = extract_path(img, mm_per_px=t["mm_per_px"])
+    assert e.bend_cut and e.start_source == "fov_entry" and e.entry_guessed
+    assert ENTRY_GUESSED_NOTE in estimate_notes(e)
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.02)
+
+
 def test_a_reversed_entry_behind_a_vessel_that_begins_in_view_is_flagged():
     """The path_stress frame (seeded render, 'issue ranges'): without a start the stage took
     the straight behind which the vessel begins inside the view as the entry (the other side
