@@ -237,7 +237,7 @@ def command(
     in view, when the whole visible wire is fitted.
     """
     from coast_vision.io import check_output_paths, write_outputs
-    from coast_vision.tip import TipSettings, measure_tip_sequence
+    from coast_vision.tip import TipSettings, measure_tip_sequence, roi_box
 
     if mm_per_px is not None and calibration is not None:
         raise click.UsageError("give either --mm-per-px or --calibration, not both")
@@ -276,12 +276,14 @@ def command(
 
     def frames_kept() -> Iterator:
         for fr in _frames(source, selection, mm_per_px, calib):
-            if "frame" not in last and mm_per_px is None and calib is None \
-                    and fr.mm_per_px is None:
+            if "frame" not in last:
                 # at the first frame, before any is measured, as a bad option is (exit 2):
-                # every frame would fail for it
-                raise SpacingMissing(f"{source}: the frames carry no pixel spacing; pass "
-                                     "--mm-per-px or --calibration CAMERA.toml")
+                # every frame would fail for it (a sequence's frames share one size)
+                if mm_per_px is None and calib is None and fr.mm_per_px is None:
+                    raise SpacingMissing(f"{source}: the frames carry no pixel spacing; pass "
+                                         "--mm-per-px or --calibration CAMERA.toml")
+                if roi_t is not None:
+                    roi_box(roi_t, fr.image.shape)
             last["frame"] = fr
             yield fr
 

@@ -55,6 +55,7 @@ __all__ = [
     "TipRow",
     "measure_tip",
     "measure_tip_sequence",
+    "roi_box",
     "Centreline",
     "wire_centreline",
 ]
@@ -279,6 +280,36 @@ def _check_roi(roi) -> tuple[int, int, int, int]:
     if not (vals[2] > 0 and vals[3] > 0):
         raise RoiError(f"roi {roi!r}: width and height must be > 0 (x, y, width, height)")
     return tuple(int(round(v)) for v in vals)  # type: ignore[return-value]
+
+
+def roi_box(roi, frame_shape: tuple[int, ...]) -> tuple[int, int, int, int]:
+    """The rectangle of a frame that a tip ``roi`` analyses.
+
+    Parameters
+    ----------
+    roi : (x, y, width, height)
+        In pixels (x right, y down), as :func:`measure_tip` takes it.
+    frame_shape : tuple
+        The frame's ``shape`` ((H, W) or (H, W, channels)).
+
+    Returns
+    -------
+    (x0, y0, x1, y1) : tuple of int
+        The ROI clipped to the frame (x1, y1 exclusive).
+
+    Raises
+    ------
+    RoiError
+        Not four finite numbers with a positive width and height, or less than 16 x 16 pixels
+        of the frame left (an ROI off the frame, or of another frame size).
+    """
+    x, y, rw, rh = _check_roi(roi)
+    H, W = int(frame_shape[0]), int(frame_shape[1])
+    x0, y0, x1, y1 = max(0, x), max(0, y), min(W, x + rw), min(H, y + rh)
+    if x1 - x0 < 16 or y1 - y0 < 16:
+        raise RoiError(f"roi {roi} leaves less than 16 x 16 pixels of the {W} x {H} frame; "
+                       "give x, y, width, height in pixels of this frame")
+    return x0, y0, x1, y1
 
 
 def _as_gray(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -794,12 +825,7 @@ def wire_centreline(
     u8, img = _as_gray(image)
     ox = oy = 0
     if roi is not None:
-        x, y, rw, rh = _check_roi(roi)
-        H, W = u8.shape
-        x0, y0, x1, y1 = max(0, x), max(0, y), min(W, x + rw), min(H, y + rh)
-        if x1 - x0 < 16 or y1 - y0 < 16:
-            raise RoiError(f"roi {roi} leaves less than 16 x 16 pixels of the {W} x {H} frame; "
-                           "give x, y, width, height in pixels of this frame")
+        x0, y0, x1, y1 = roi_box(roi, u8.shape)
         u8 = u8[y0:y1, x0:x1]
         img = None if img is None else img[y0:y1, x0:x1]
         ox, oy = x0, y0

@@ -122,6 +122,28 @@ def test_errors_exit_1_with_a_message_and_bad_options_exit_2(tmp_path):
     assert res.exit_code == 2
 
 
+def test_an_roi_off_the_frame_is_a_usage_error(tmp_path):
+    """An --roi that leaves less than 16 x 16 px of the frame is the command line's error (exit
+    2, naming --roi), as in coast walls: for one frame (it was exit 1, a failed measurement)
+    and for a sequence, at its first frame, before any is measured and with no CSV written."""
+    png = sample_path("camera", "tip_k10_xb50.png")
+    res = run(["tip", str(png), "--mm-per-px", "0.06", "--roi", "5000,5000,100,100"])
+    assert res.exit_code == 2 and "--roi" in res.stderr
+    assert "leaves less than 16 x 16 pixels" in res.stderr and "Traceback" not in res.output
+    seq = tmp_path / "seq"
+    seq.mkdir()
+    for i in range(2):
+        cv2.imwrite(str(seq / f"f{i}.png"), cv2.imread(str(png)))
+    out = tmp_path / "k.csv"
+    res = run(["tip", str(seq), "--mm-per-px", "0.06", "--roi", "5000,5000,100,100", "--csv",
+               str(out)])
+    assert res.exit_code == 2 and "--roi" in res.stderr and not out.exists()
+    assert "frame 0: error" not in res.stderr  # refused before the first measurement
+    # an ROI inside the frame is measured as before
+    res = run(["tip", str(png), "--mm-per-px", "0.06", "--roi", "0,0,5000,5000", "--json"])
+    assert res.exit_code == 0, res.output
+
+
 def test_calibrate_then_measure_through_the_calibration(tmp_path):
     k = np.array([[900.0, 0, 322.0], [0, 900.0, 236.0], [0, 0, 1]])
     d = np.array([-0.25, 0.08, 0.0, 0.0, 0.0])

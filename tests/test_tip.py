@@ -389,3 +389,18 @@ def test_a_bad_roi_is_a_roi_error_and_a_frame_that_is_no_array_an_error_row():
     assert "got str" in rows[2].message
     with pytest.raises(NoWireFound, match="got NoneType"):
         measure_tip(None, mm_per_px=0.08)
+
+
+def test_roi_box_is_the_rectangle_measure_tip_analyses():
+    from coast_vision.errors import RoiError
+    from coast_vision.tip import roi_box
+
+    assert roi_box((10, 20, 30, 40), (100, 200)) == (10, 20, 40, 60)
+    assert roi_box((-5, 90, 300, 300), (120, 200, 3)) == (0, 90, 200, 120)  # clipped
+    for bad in ((5000, 5000, 100, 100), (190, 0, 100, 100), (0, 0, 0, 50), (1, 2, 3)):
+        with pytest.raises(RoiError):
+            roi_box(bad, (100, 200))
+    # the same test measure_tip applies: what roi_box refuses, it refuses
+    img = np.zeros((100, 200), np.uint8)
+    with pytest.raises(RoiError, match="16 x 16"):
+        measure_tip(img, mm_per_px=0.1, roi=(190, 0, 100, 100))
