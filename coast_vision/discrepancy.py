@@ -486,13 +486,13 @@ def estimate_noise(data: Any, *, noise_per_m: float | None = None) -> tuple[floa
     Raises
     ------
     ParamsError
-        ``noise_per_m`` is not positive.
+        ``noise_per_m`` is not a finite positive number.
     DataError
         No source of a noise level exists in the data and none was given.
     """
     if noise_per_m is not None:
-        if not (noise_per_m > 0):
-            raise ParamsError(f"--noise-per-m must be > 0, got {noise_per_m}")
+        if not (noise_per_m > 0 and math.isfinite(noise_per_m)):  # (inf was taken)
+            raise ParamsError(f"--noise-per-m must be a finite number > 0, got {noise_per_m}")
         return float(noise_per_m), "--noise-per-m"
     d = data if isinstance(data, _Data) else _as_data(data)
     # replicate trials: equal commanded point, different trials

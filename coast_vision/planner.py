@@ -677,6 +677,9 @@ class PlanSettings:
             raise SettingsError(
                 f"max_step_mm must be in (0, {_MAX_STEP_MM:g}], got {self.max_step_mm!r}"
             )
+        if not isinstance(self.rolled, bool | np.bool_):
+            # ("yes", "false" and 1 were taken by truth value: "false" planned a rolled wire)
+            raise SettingsError(f"rolled must be True or False, got {self.rolled!r}")
 
 
 @dataclass(frozen=True, eq=False)

@@ -357,6 +357,9 @@ class WallSettings:
         if self.polarity not in ("auto", "dark", "bright"):
             raise SettingsError(f"WallSettings.polarity must be auto, dark or bright, "
                                 f"got {self.polarity!r}")
+        if not isinstance(self.subpixel, bool | np.bool_):  # ("no" was taken as true)
+            raise SettingsError(f"WallSettings.subpixel must be True or False, "
+                                f"got {self.subpixel!r}")
         if not 0 < self.canny_low <= self.canny_high:
             raise SettingsError("WallSettings needs 0 < canny_low <= canny_high, got "
                                 f"{self.canny_low}, {self.canny_high}")

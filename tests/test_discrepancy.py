@@ -338,3 +338,10 @@ def test_measurements_from_frames_says_why_no_frame_gave_a_curvature():
         D.measurements_from_frames(blank, far, mm_per_px=0.05)
     with pytest.raises(DataError, match="mm_per_px must be a positive number, got 0"):
         D.measurements_from_frames(blank, log, mm_per_px=0)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("inf"), float("nan")])
+def test_a_given_noise_level_must_be_finite_and_positive(bad):
+    # (an infinite one was taken as the noise of every measurement)
+    with pytest.raises(ParamsError, match="finite number > 0"):
+        D.estimate_noise(None, noise_per_m=bad)

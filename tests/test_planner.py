@@ -775,3 +775,14 @@ def test_property_every_plan_respects_every_limit_or_raises(segs, rate, xd0, xt_
         assert plan.x_d_mm[-1] == pytest.approx(xd0 + path.length_mm, abs=1e-9)
     elif len(path.arcs) == 1 and isinstance(segs[-1], Arc):  # the seed's form: free tip on path
         assert simulate_plan(plan, body="free").max_deviation_mm < 0.1
+
+
+@pytest.mark.parametrize("bad", ["false", "yes", 1, None])
+def test_rolled_must_be_a_bool(bad):
+    """A string or a number for ``rolled`` was taken by its truth value ("false" planned for
+    a rolled wire); a recipe's TOML was already refused (settings_from_mapping)."""
+    from coast_vision.planner import PlanSettings
+
+    with pytest.raises(SettingsError, match="rolled must be True or False"):
+        PlanSettings(rolled=bad)
+    assert PlanSettings(rolled=np.bool_(True)).rolled and not PlanSettings().rolled

@@ -1006,6 +1006,13 @@ def test_a_vessel_whose_contrast_fades_is_read_with_the_faint_fraction(seed, fad
         WallSettings(faint_vessel_fraction=1.5)
 
 
+@pytest.mark.parametrize("bad", ["no", "false", 0, None])
+def test_subpixel_must_be_a_bool(bad):
+    # ("no" was taken as true; a recipe's TOML was already refused)
+    with pytest.raises(SettingsError, match="subpixel must be True or False"):
+        WallSettings(subpixel=bad)
+
+
 def test_a_frame_without_contrast_is_not_tried_at_wider_blurs(monkeypatch, soft_edged_frame):
     calls = _record_blurs(monkeypatch)
     img, t = _load("seed_path")
