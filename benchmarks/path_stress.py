@@ -187,7 +187,7 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
         except CoastError:
             out["raised"] += 1
             continue
-        coarser += getattr(e, "downsample", 1) > 1
+        coarser += e.downsample > 1
         dd = 100 * abs(e.delta_mm - t["delta_mm"]) / t["delta_mm"]
         dth = abs(e.theta_deg - t["theta_deg"])
         a_true = a_truth(e, t, kw, with_start)
@@ -209,7 +209,7 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
             out["ok"] += 1
         elif close and not with_start:
             out["reversed"] += 1
-            if not getattr(e, "entry_guessed", True):
+            if not e.entry_guessed:
                 unflagged += 1
                 silent.append((i, dd, dth, math.nan, math.nan, False, with_start,
                                {**kw, "reversed": "not flagged entry_guessed"}))

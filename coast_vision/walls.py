@@ -667,17 +667,24 @@ def _to_gray8(image: np.ndarray) -> np.ndarray:
 
 
 def _downsample(gray8: np.ndarray) -> tuple[np.ndarray, int]:
-    import cv2
-
     h, w = gray8.shape
     f = 4 if min(h, w) >= 256 else 1
     if f == 1:
         return gray8, 1
     # two 2x area steps: the 4x4 block means to within one gray level (the middle step
     # rounds), at a seventh of the time OpenCV takes for one 4x step
-    half = cv2.resize(gray8[:h // f * f, :w // f * f], (w // f * 2, h // f * 2),
+    return _halve(_halve(gray8)), f
+
+
+def _halve(gray8: np.ndarray) -> np.ndarray:
+    """The uint8 frame at half its resolution: the rounded mean of each 2x2 block (an odd last
+    row or column is left out). Pixel (x, y) of the result is centred on (2x + 0.5, 2y + 0.5)
+    of ``gray8``."""
+    import cv2
+
+    h, w = gray8.shape
+    return cv2.resize(gray8[:h // 2 * 2, :w // 2 * 2], (w // 2, h // 2),
                       interpolation=cv2.INTER_AREA)
-    return cv2.resize(half, (w // f, h // f), interpolation=cv2.INTER_AREA), f
 
 
 def _hist_percentiles(hist: np.ndarray, qs) -> list[float]:
@@ -1047,6 +1054,11 @@ class _LowContrast(NoVesselFound):
 class _Ambiguous(NoVesselFound):
     """Two vessels about equally good: what is in the frame, not how its edges came out (a
     wider blur would only tip the balance at random)."""
+
+
+#: Errors after which no other reading is tried: a wider blur, or a coarser resolution, only
+#: lowers the contrast, or picks one of two vessels
+_NOT_RETRIED = (_LowContrast, _Ambiguous)
 
 
 def _opacity(gray8, box, bg_s, dev_s, valid, inner_s, f, polarity, settings):
@@ -2539,7 +2551,7 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
                            start_px=start_px, settings=s)
     except NoVesselFound as exc:
         coarser: list[int] = []
-        if not isinstance(exc, (_LowContrast, _Ambiguous)) and s.coarser_levels >= 1:
+        if not isinstance(exc, _NOT_RETRIED) and s.coarser_levels >= 1:
             # last, the frame at half its resolution, a quarter, ... (soft walls many pixels
             # wide, see WallSettings.coarser_levels)
             est, coarser = _read_coarser(gray, exc, (ox, oy), roi_px, mm_per_px=mm_per_px,
@@ -2599,20 +2611,20 @@ def _read_frame(gray: np.ndarray, offset: tuple[int, int], roi, roi_px, frame_wh
     tried: list[WallSettings] = []
     first_seen: dict = {}
     disagree: list[WallSettings] = []  # the tries whose walls' arcs disagreed
-    widths: list[float] = []  # the walls' distance, in each try that paired them
+    paired_width = math.nan  # the walls' distance in the first try that paired them
     for st in tries:
         seen: dict = {}
         try:
             return read(st, seen=seen)
         except NoVesselFound as exc:
             tried.append(st)
-            if "width_px" in seen:
-                widths.append(float(seen["width_px"]))
+            if math.isnan(paired_width) and "width_px" in seen:
+                paired_width = float(seen["width_px"])
             if first is None:
                 first, first_seen = exc, seen
             if isinstance(exc, _ArcsDisagree):
                 disagree.append(st)
-            if isinstance(exc, (_LowContrast, _Ambiguous)):
+            if isinstance(exc, _NOT_RETRIED):
                 break  # a wider blur only lowers the contrast, or picks one of two vessels
     for st in disagree:
         # last, those tries again (in order) with the walls' arcs refitted as concentric
@@ -2627,7 +2639,7 @@ def _read_frame(gray: np.ndarray, offset: tuple[int, int], roi, roi_px, frame_wh
     first.seen = _walls_seen(first_seen, (ox, oy, ox + box[2] - box[0], oy + box[3] - box[1]),
                              s.blur_sigma_px)
     first._tried = tried
-    first._paired_width_px = widths[0] if widths else math.nan  # the first try that paired
+    first._paired_width_px = paired_width
     raise first
 
 
@@ -2654,17 +2666,6 @@ def _failure(first: NoVesselFound, settings: WallSettings, coarser: list[int], s
     if err is not first:
         err.seen = getattr(first, "seen", None)
     return err
-
-
-def _halve(gray8: np.ndarray) -> np.ndarray:
-    """The uint8 frame at half its resolution: the rounded mean of each 2x2 block (an odd last
-    row or column is left out). Pixel (x, y) of the result is centred on (2x + 0.5, 2y + 0.5)
-    of ``gray8``."""
-    import cv2
-
-    h, w = gray8.shape
-    return cv2.resize(gray8[:h // 2 * 2, :w // 2 * 2], (w // 2, h // 2),
-                      interpolation=cv2.INTER_AREA)
 
 
 def _read_coarser(gray: np.ndarray, exc: NoVesselFound, offset: tuple[int, int], roi_px, *,
