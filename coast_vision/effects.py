@@ -709,9 +709,15 @@ class EffectModel:
     params: ModelParams
     effects: tuple[tuple[type[Effect], np.ndarray], ...] = ()
 
+    def __post_init__(self) -> None:
+        # every form the docstring names, checked against the effects' bounds, however the
+        # model is built (built directly, it took a value outside its effect's bounds as given,
+        # and a mapping was stored unconverted, failing only when the model was evaluated)
+        object.__setattr__(self, "effects", _as_effect_list(self.effects))
+
     @classmethod
     def create(cls, params: ModelParams, effects: Any = None) -> EffectModel:
-        return cls(params=params, effects=_as_effect_list(effects))
+        return cls(params=params, effects=effects)
 
     @property
     def effective_params(self) -> ModelParams:

@@ -74,6 +74,18 @@ def test_unknown_effect_and_bad_values_raise():
 def test_every_form_of_the_effects_is_bounds_checked(eq1, effects):
     with pytest.raises(ParamsError, match="outside its bounds"):
         E.EffectModel.create(eq1, effects)
+    with pytest.raises(ParamsError, match="outside its bounds"):  # built directly, too
+        E.EffectModel(params=eq1, effects=effects)
+
+
+def test_the_constructor_takes_every_form_create_does(eq1, pts):
+    k = np.array([1.0, 4.0, 9.0, 16.0, 25.0, 36.0])
+    ref = E.EffectModel.create(eq1, {"notch_friction": {"eta": 1.01}}).stroke(k, pts)
+    for form in ({"notch_friction": {"eta": 1.01}}, [("notch_friction", [1.01])],
+                 ((E.get_effect("notch_friction"), np.array([1.01])),)):
+        em = E.EffectModel(params=eq1, effects=form)
+        assert isinstance(em.effects, tuple) and em.effects[0][0].name == "notch_friction"
+        assert np.array_equal(em.stroke(k, pts), ref)
 
 
 def test_list_and_dict_forms_build_the_same_model(eq1, pts):
