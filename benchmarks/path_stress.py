@@ -1,6 +1,7 @@
 """How the wall stage fails beyond the accuracy benchmark's frames (issue 3; no target).
 
     python benchmarks/path_stress.py [--n 100] [--seed 7] [--list] [--sets SET ...]
+                                     [--jsonl FILE] [--compare OLD_FILE]
 
 ``path_accuracy.py`` renders the issue's ranges with a 10 mm vessel and the true start point.
 This script varies what it holds fixed and goes past its ranges, and counts for each set how
@@ -44,14 +45,24 @@ from a start the stage found apart from a from a given one).
 ``--list`` prints every frame that ended silently wrong, with its render settings and how many
 of the stage's own standard errors its largest error is (under 3: the stage reported the
 path as that uncertain).
+
+``--jsonl FILE`` writes every frame's outcome, one JSON object a line (set, seed, frame, class,
+the reading and its errors, or the error's type). ``--compare OLD_FILE`` takes such a file from
+a run of other code with the same ``--n`` and ``--seed`` and prints which frames changed class
+(e.g. "raised -> ok: 10, ok -> silent: 1" per set, then each frame): a change to the stage
+that reads more frames but makes one silent shows as such, where the totals alone can hide
+it. For an A/B of a change: run with ``--jsonl`` before it, then with ``--compare`` after.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import json
 import math
+import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -168,7 +179,58 @@ def a_truth(e, t: dict, kw: dict, with_start: bool) -> float | None:
     return None
 
 
-def run_set(name: str, n: int, seed: int, show: bool) -> None:
+def frame_record(name: str, seed: int, i: int, cls: str, *, est=None, errors=None,
+                 error: str | None = None) -> dict:
+    """One frame's outcome for ``--jsonl``: the set, seed and frame number (which identify the
+    frame: each set draws from its own seeded generator), its class (ok, raised, reversed, cut,
+    silent), and the reading (delta, theta, a, their errors against the truth, which reading
+    read it) or the error's type."""
+    rec = {"set": name, "seed": seed, "frame": i, "class": cls}
+    if est is not None:
+        dd, dth, da = errors
+        rec.update(delta_mm=round(est.delta_mm, 4), theta_deg=round(est.theta_deg, 4),
+                   a_mm=round(est.a_mm, 4), turn=est.turn, delta_err_pct=round(dd, 4),
+                   theta_err_deg=round(dth, 4), a_err_mm=round(da, 4),
+                   downsample=est.downsample, blur_sigma_px=est.blur_sigma_px,
+                   vessel_fraction=est.vessel_fraction)
+    if error is not None:
+        rec["error"] = error
+    return rec
+
+
+def compare(old: list[dict], new: list[dict]) -> None:
+    """Print how the frames' classes moved from ``old`` records to ``new`` (per set: a count for
+    every class change, then the frames that changed class; frames in only one of them are
+    left out), and how many kept their class but read other numbers."""
+    key = lambda r: (r["set"], r["seed"], r["frame"])  # noqa: E731
+    before = {key(r): r for r in old}
+    moves: dict[str, collections.Counter] = {}
+    changed, other = [], 0
+    for r in new:
+        o = before.get(key(r))
+        if o is None:
+            continue
+        if o["class"] != r["class"]:
+            moves.setdefault(r["set"], collections.Counter())[(o["class"], r["class"])] += 1
+            changed.append((o, r))
+        elif o != r:
+            other += 1
+    print(f"\ncompared with the old records: {len(changed)} frames changed class, {other} more "
+          "kept it with other numbers")
+    for name, c in moves.items():
+        print(f"  {name:13s} " + ", ".join(f"{a} -> {b}: {k}" for (a, b), k in sorted(c.items())))
+    for o, r in changed:
+        def what(x: dict) -> str:
+            if "error" in x:
+                return f"{x['class']} ({x['error']})"
+            return (f"{x['class']} (delta {x['delta_err_pct']:.1f} %, theta "
+                    f"{x['theta_err_deg']:.1f} deg, a {x['a_err_mm']:.1f} mm, 1/{x['downsample']})")
+        print(f"    {r['set']} seed {r['seed']} #{r['frame']}: {what(o)} -> {what(r)}")
+
+
+def run_set(name: str, n: int, seed: int, show: bool, record: list | None = None) -> None:
+    """Run one set and print its counts; with ``record`` (a list), append each frame's
+    outcome to it (see :func:`frame_record`)."""
     rng = np.random.default_rng(seed)
     out = collections.Counter()
     coarser = 0  # frames read only at a coarser resolution (walls many pixels wide)
@@ -184,8 +246,10 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
         try:
             e = extract_path(img, mm_per_px=t["mm_per_px"],
                              start_px=t["start_px"] if with_start else None)
-        except CoastError:
+        except CoastError as exc:
             out["raised"] += 1
+            if record is not None:
+                record.append(frame_record(name, seed, i, "raised", error=type(exc).__name__))
             continue
         coarser += e.downsample > 1
         dd = 100 * abs(e.delta_mm - t["delta_mm"]) / t["delta_mm"]
@@ -206,17 +270,22 @@ def run_set(name: str, n: int, seed: int, show: bool) -> None:
         # only a lower bound
         low = e.bend_cut and dd <= 9 and da <= 7.5 and e.theta_deg <= t["theta_deg"] + 4.5
         if close and e.turn == t["turn"]:
-            out["ok"] += 1
+            cls = "ok"
         elif close and not with_start:
-            out["reversed"] += 1
+            cls = "reversed"
+        elif low and (e.turn == t["turn"] or not with_start):
+            cls = "cut"
+        else:
+            cls = "silent"
+        out[cls] += 1
+        if record is not None:
+            record.append(frame_record(name, seed, i, cls, est=e, errors=(dd, dth, da)))
+        if cls == "reversed":
             if not e.entry_guessed:
                 unflagged += 1
                 silent.append((i, dd, dth, math.nan, math.nan, False, with_start,
                                {**kw, "reversed": "not flagged entry_guessed"}))
-        elif low and (e.turn == t["turn"] or not with_start):
-            out["cut"] += 1
-        else:
-            out["silent"] += 1
+        elif cls == "silent":
             # how far off in the stage's own standard errors: a frame it flags as uncertain
             # (|z| < 3) differs from one it reports as precise
             z = max(z_d, z_t, z_a)
@@ -246,9 +315,25 @@ def main(argv=None) -> int:
     ap.add_argument("--list", action="store_true", help="print the silent failures")
     ap.add_argument("--sets", nargs="+", choices=list(SETS), default=list(SETS),
                     metavar="SET", help=f"which sets (default all: {', '.join(SETS)})")
+    ap.add_argument("--jsonl", type=Path, metavar="FILE",
+                    help="write every frame's outcome to FILE, one JSON object a line (set, "
+                         "seed, frame, class, the reading and its errors, or the error)")
+    ap.add_argument("--compare", type=Path, metavar="FILE",
+                    help="a --jsonl file of an earlier run (other code, the same --n and "
+                         "--seed): print which frames changed class")
     args = ap.parse_args(argv)
+    old = None
+    if args.compare is not None:  # read first: a missing file fails before the long run
+        old = [json.loads(line) for line in args.compare.read_text().splitlines() if line]
+    record: list[dict] = []
     for name in args.sets:
-        run_set(name, args.n, args.seed, args.list)
+        run_set(name, args.n, args.seed, args.list, record)
+    if args.jsonl is not None:
+        tmp = args.jsonl.with_name(args.jsonl.name + ".tmp")
+        tmp.write_text("".join(json.dumps(r) + "\n" for r in record))
+        os.replace(tmp, args.jsonl)
+    if old is not None:
+        compare(old, record)
     return 0
 
 
