@@ -3,24 +3,12 @@ the wall stage be compared frame by frame with the code before it."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
-def _bench():
-    spec = importlib.util.spec_from_file_location(
-        "path_stress", ROOT / "benchmarks" / "path_stress.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_records_match_the_printed_counts_and_compare_names_the_frames_that_moved(tmp_path, capsys):
-    ps = _bench()
+def test_records_match_the_printed_counts_and_compare_names_the_frames_that_moved(
+        tmp_path, capsys, load_benchmark):
+    ps = load_benchmark("path_stress")
     out = tmp_path / "run.jsonl"
     assert ps.main(["--n", "3", "--seed", "7", "--sets", "issue ranges", "--jsonl", str(out)]) == 0
     printed = capsys.readouterr().out

@@ -6,7 +6,6 @@ benchmark and the test cannot drift apart).
 
 from __future__ import annotations
 
-import importlib.util
 import os
 from pathlib import Path
 
@@ -23,24 +22,19 @@ FOLDER = REAL / "xa_phantom_vukicevic2018"
 pytestmark = pytest.mark.skipif(not FOLDER.is_dir(), reason="real XA frames not available")
 
 
-def _bench():
-    spec = importlib.util.spec_from_file_location(
-        "real_frames", ROOT / "benchmarks" / "real_frames.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+@pytest.fixture(scope="module")
+def bench(load_benchmark):
+    return load_benchmark("real_frames")
 
 
-def _run(name):
-    bench = _bench()
+def _run(bench, name):
     settings = settings_from_mapping(WallSettings, bench.TUBE_SETTINGS)
     frames = list(read_frames(FOLDER / f"{name}.dcm"))
     return bench.run_file(frames, bench.ROIS[name], settings), frames
 
 
-def test_im8_every_frame_and_delta_cv_within_one_percent():
-    rows, frames = _run("IM8")
+def test_im8_every_frame_and_delta_cv_within_one_percent(bench):
+    rows, frames = _run(bench, "IM8")
     assert len(rows) == 8
     errors = [err for _, e, err in rows if e is None]
     assert not errors, errors
@@ -54,11 +48,11 @@ def test_im8_every_frame_and_delta_cv_within_one_percent():
     assert not any(e.bend_cut for _, e, _ in rows)
 
 
-def test_im6_every_frame_and_delta_cv_within_one_percent():
+def test_im6_every_frame_and_delta_cv_within_one_percent(bench):
     """IM6 meets the 1 % CV target at its ROI with the tube recipe, but only just (0.93 %; the
     same box shifted or grown by 5 px mostly gives 1.0-1.7 %, see docs/real_frames.md): every
     frame gives a result, the same turn, and no delta strays from the others."""
-    rows, _ = _run("IM6")
+    rows, _ = _run(bench, "IM6")
     assert len(rows) == 9
     errors = [err for _, e, err in rows if e is None]
     assert not errors, errors
@@ -76,7 +70,7 @@ def test_im6_every_frame_and_delta_cv_within_one_percent():
     assert th.min() > 72.0 and th.max() - th.min() < 6.0
 
 
-def test_short_exits_read_as_the_bends_end_are_kept_on_the_strict_cut_test_only():
+def test_short_exits_read_as_the_bends_end_are_kept_on_the_strict_cut_test_only(bench):
     """IM6 frame 6 in a neighbouring ROI (30, 125, 160, 255): its walls end in short exits at
     68 deg, which the stage also reads as the bend's last points. That second reading is kept
     only when each wall's circle leaves the view near its arc's end; with the test for a wall
@@ -85,7 +79,7 @@ def test_short_exits_read_as_the_bends_end_are_kept_on_the_strict_cut_test_only(
     from coast_vision.errors import NoVesselFound
     from coast_vision.walls import extract_path
 
-    settings = settings_from_mapping(WallSettings, _bench().TUBE_SETTINGS)
+    settings = settings_from_mapping(WallSettings, bench.TUBE_SETTINGS)
     frames = list(read_frames(FOLDER / "IM6.dcm", frames=[5, 6]))
     e = extract_path(frames[0].image, mm_per_px=frames[0].mm_per_px, roi=(30, 125, 160, 255),
                      settings=settings)
@@ -106,7 +100,7 @@ def test_a_whole_tree_phantom_frame_says_to_give_an_roi():
         extract_path(fr.image, mm_per_px=fr.mm_per_px)
 
 
-def test_the_documented_batch_command_gives_the_im8_figure(tmp_path):
+def test_the_documented_batch_command_gives_the_im8_figure(tmp_path, bench):
     """docs/real_frames.md's `coast batch IM8.dcm --roi ... --settings tube_phantom`: every
     frame ok and the summary's delta CV within 1 % (the benchmark's figure, from the CLI)."""
     import json
@@ -115,7 +109,7 @@ def test_the_documented_batch_command_gives_the_im8_figure(tmp_path):
 
     from coast_vision.cli.main import cli
 
-    roi = ",".join(str(v) for v in _bench().ROIS["IM8"])
+    roi = ",".join(str(v) for v in bench.ROIS["IM8"])
     r = CliRunner().invoke(cli, ["batch", str(FOLDER / "IM8.dcm"), "--out", str(tmp_path / "o"),
                                  "--roi", roi, "--settings", "tube_phantom", "--quiet",
                                  "--no-overlays"])
