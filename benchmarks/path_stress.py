@@ -60,13 +60,13 @@ import argparse
 import collections
 import json
 import math
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from coast_vision.errors import CoastError
+from coast_vision.io import write_text_atomic
 from coast_vision.sim.carm import render
 from coast_vision.walls import extract_path
 
@@ -202,7 +202,15 @@ def compare(old: list[dict], new: list[dict]) -> None:
     """Print how the frames' classes moved from ``old`` records to ``new`` (per set: a count for
     every class change, then the frames that changed class; frames in only one of them are
     left out), and how many kept their class but read other numbers."""
-    key = lambda r: (r["set"], r["seed"], r["frame"])  # noqa: E731
+    def key(r: dict) -> tuple:
+        return r["set"], r["seed"], r["frame"]
+
+    def what(x: dict) -> str:
+        if "error" in x:
+            return f"{x['class']} ({x['error']})"
+        return (f"{x['class']} (delta {x['delta_err_pct']:.1f} %, theta "
+                f"{x['theta_err_deg']:.1f} deg, a {x['a_err_mm']:.1f} mm, 1/{x['downsample']})")
+
     before = {key(r): r for r in old}
     moves: dict[str, collections.Counter] = {}
     changed, other = [], 0
@@ -220,11 +228,6 @@ def compare(old: list[dict], new: list[dict]) -> None:
     for name, c in moves.items():
         print(f"  {name:13s} " + ", ".join(f"{a} -> {b}: {k}" for (a, b), k in sorted(c.items())))
     for o, r in changed:
-        def what(x: dict) -> str:
-            if "error" in x:
-                return f"{x['class']} ({x['error']})"
-            return (f"{x['class']} (delta {x['delta_err_pct']:.1f} %, theta "
-                    f"{x['theta_err_deg']:.1f} deg, a {x['a_err_mm']:.1f} mm, 1/{x['downsample']})")
         print(f"    {r['set']} seed {r['seed']} #{r['frame']}: {what(o)} -> {what(r)}")
 
 
@@ -329,9 +332,7 @@ def main(argv=None) -> int:
     for name in args.sets:
         run_set(name, args.n, args.seed, args.list, record)
     if args.jsonl is not None:
-        tmp = args.jsonl.with_name(args.jsonl.name + ".tmp")
-        tmp.write_text("".join(json.dumps(r) + "\n" for r in record))
-        os.replace(tmp, args.jsonl)
+        write_text_atomic(args.jsonl, "".join(json.dumps(r) + "\n" for r in record))
     if old is not None:
         compare(old, record)
     return 0

@@ -19,7 +19,7 @@ from coast_vision.cli._common import (
     nonempty_name,
     progress,
 )
-from coast_vision.errors import CoastError, NoWireFound
+from coast_vision.errors import CoastError, NoWireFound, SpacingMissing
 
 #: The overlay's formats (matplotlib draws it, by suffix; none: PNG). Not
 #: ``_common.check_image_path``, which asks OpenCV: it passes .bmp, which matplotlib cannot
@@ -286,8 +286,6 @@ def command(
                     roi_box(roi_t, fr.image.shape)
             last["frame"] = fr
             yield fr
-
-    from coast_vision.errors import SpacingMissing
 
     with command_line_errors():
         rows = measure_tip_sequence(
