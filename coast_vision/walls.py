@@ -92,7 +92,9 @@ Steps (one function each, in this order)
    edge of the view (the frame, the ROI or the field of view) on the vessel, with no exit
    straight or only exits too short for a straight that run into that edge (their points on
    the walls' circles are then read as the bend's last, and no exit is seen), is read but
-   flagged ``bend_cut``: its theta is where the view cuts it, a lower bound.
+   flagged ``bend_cut``: its theta is where the view cuts it, a lower bound. So is one whose
+   only exits run into that edge lying on their walls' circles as closely as on their lines
+   (a line and the bend fit them alike; theta is then read from them, the exit is seen).
 
 When steps 3-8 cannot read the walls, they run again on the opacity blurred at each sigma of
 ``soft_edge_blur_px`` in turn (2 and 3 px; the default blur is 1.5): the projected edge of a
@@ -429,9 +431,9 @@ ENTRY_GUESSED_NOTE = ("no start point given, and the vessel runs out of the view
 
 #: What the CLI, the batch and the pipeline say when :attr:`PathEstimate.bend_cut`.
 BEND_CUT_NOTE = ("the bend runs off the edge of the view (the frame, the ROI or the field of "
-                 "view) before any exit straight: theta is only a lower bound (delta and a are "
-                 "read as usual); widen --roi, if one was given, to take in the whole bend and "
-                 "some of the straight after it")
+                 "view) before any exit straight that can be told from it: theta is only a "
+                 "lower bound (delta and a are read as usual); widen --roi, if one was given, "
+                 "to take in the whole bend and some of the straight after it")
 
 
 @dataclass(frozen=True)
@@ -523,7 +525,8 @@ class PathEstimate:
     bend_cut : bool
         True when the bend runs off the view (the frame, the ROI or the field of view) where its
         walls' arcs end, on the vessel, with no exit straight seen (or only exits of fewer
-        points than a straight needs, which run into that edge): the turn may go on out of
+        points than a straight needs, which run into that edge, or exits that run into it and
+        lie on their walls' circles as closely as on their lines): the turn may go on out of
         view, so ``theta_deg`` (and T2) are where the view cuts it, a lower bound; delta and a
         are read as usual (see :data:`BEND_CUT_NOTE`).
     downsample : int
@@ -3394,6 +3397,23 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
                 "probably the last of the bend's edges (low contrast or thin walls beyond); "
                 "try --roi around the whole bend, lower Canny thresholds or another frame")
 
+    # an exit straight whose points lie on their wall's circle as closely as on their line (the
+    # entries' test above) and that runs into the view's edge is as likely the bend's last
+    # edges before the view cuts it as an exit: theta, read from its direction, is then only a
+    # lower bound (path_stress "small field" seed 11 #147: 22 exit points, 0.16 px from their
+    # line and 0.14 from the circle, at the field's edge, theta 28.1 deg for 37.1)
+    if exit_seen and not bend_cut:
+        steps = np.arange(1.0, max(near_px, 2.0), 1.0)
+        bend_cut = True
+        for f in fits:
+            if f.exit is None:
+                continue
+            oc = circle_distances(f.exit_pts, f.circle.center_x, f.circle.center_y,
+                                  f.circle.radius)
+            last = f.exit_pts[int(np.argmax(f.exit_pts @ u2))]
+            bend_cut &= (math.sqrt(float(np.mean(oc ** 2))) < 1.3 * f.exit.rms
+                         and _in_view_run(last[0] + steps * u2[0], last[1] + steps * u2[1],
+                                          valid) < steps.size)
     # the vessel leaves the bend along the exit straight read. Where it does not (off vessel
     # within a few widths) but runs on in a direction turned clearly more or less from T2, the
     # "exit" was a few edges of the bend before a gap in its walls (path_stress beyond #41,

@@ -1685,6 +1685,30 @@ def test_a_bend_that_leaves_the_field_at_a_slant_says_theta_is_a_lower_bound(wit
         assert e.a_mm == pytest.approx(kw["a_mm"], abs=1.0)
 
 
+def test_an_exit_that_lies_on_the_bends_circle_at_the_view_edge_says_theta_is_a_lower_bound():
+    """A bend cut by a small field (T2 lies 25 px outside it), whose last 22 edge points on
+    one wall, before the field's edge, were read as an exit straight: 0.16 px from their line,
+    0.14 px from their wall's circle, so a line and the bend fit them alike. Theta from that
+    "exit" read 28.1 deg for 37.1 with nothing said. An exit that lies on the circle as closely
+    as on its line and runs into the view's edge proves no end of the bend: the reading says
+    theta is a lower bound; delta and a are read as before. (A path_stress "small field"
+    frame, seed 11, #147, to the last digit.)"""
+    kw = dict(a_mm=58.099376232239514, delta_mm=64.02596259365852,
+              theta_deg=37.05476986268229, turn="right", mm_per_px=0.16921252576852067,
+              seed=5147, size_px=640, heading_deg=162.32192634398177,
+              exit_mm=31.13513605786665, photons=4000.0, branch=True, guidewire=False,
+              table_edge=False, inverted=False, text=True, vessel_diameter_mm=5.747084559333677,
+              require_in_view_mm=0.0, wall_mm=0.6048740043248789,
+              fov_radius_frac=0.543468350462141)
+    img, t = carm.render(**kw)
+    assert math.dist(t["tangent_px"][1], t["fov_center_px"]) > t["fov_radius_px"] + 20
+    e = extract_path(img, mm_per_px=kw["mm_per_px"], start_px=t["start_px"])
+    assert e.exit_seen and e.bend_cut
+    assert t["theta_deg"] - 15 < e.theta_deg < t["theta_deg"] - 5
+    assert e.delta_mm == pytest.approx(kw["delta_mm"], rel=0.01)
+    assert e.a_mm == pytest.approx(kw["a_mm"], abs=1.0)
+
+
 def test_edge_distance_is_the_distance_to_the_nearest_point_out_of_view():
     """_edge_distance: to the nearest 0 of the mask or the array's edge, inf beyond ``within``
     (a disc of radius 100 about (150, 120) in a 300 x 260 array)."""
