@@ -183,16 +183,20 @@ def frame_record(name: str, seed: int, i: int, cls: str, *, est=None, errors=Non
                  error: str | None = None) -> dict:
     """One frame's outcome for ``--jsonl``: the set, seed and frame number (which identify the
     frame: each set draws from its own seeded generator), its class (ok, raised, reversed, cut,
-    silent), and the reading (delta, theta, a, their errors against the truth, which reading
-    read it) or the error's type."""
+    silent), and the reading (delta, theta, a, their stated standard errors and their errors
+    against the truth, which reading read it, whether it said the bend is cut) or the error's
+    type."""
     rec = {"set": name, "seed": seed, "frame": i, "class": cls}
     if est is not None:
         dd, dth, da = errors
         rec.update(delta_mm=round(est.delta_mm, 4), theta_deg=round(est.theta_deg, 4),
-                   a_mm=round(est.a_mm, 4), turn=est.turn, delta_err_pct=round(dd, 4),
-                   theta_err_deg=round(dth, 4), a_err_mm=round(da, 4),
-                   downsample=est.downsample, blur_sigma_px=est.blur_sigma_px,
-                   vessel_fraction=est.vessel_fraction)
+                   a_mm=round(est.a_mm, 4), turn=est.turn,
+                   delta_std_mm=round(est.delta_std_mm, 4),
+                   theta_std_deg=round(est.theta_std_deg, 4), a_std_mm=round(est.a_std_mm, 4),
+                   delta_err_pct=round(dd, 4), theta_err_deg=round(dth, 4),
+                   a_err_mm=round(da, 4), downsample=est.downsample,
+                   blur_sigma_px=est.blur_sigma_px, vessel_fraction=est.vessel_fraction,
+                   bend_cut=est.bend_cut)
     if error is not None:
         rec["error"] = error
     return rec
@@ -201,7 +205,8 @@ def frame_record(name: str, seed: int, i: int, cls: str, *, est=None, errors=Non
 def compare(old: list[dict], new: list[dict]) -> None:
     """Print how the frames' classes moved from ``old`` records to ``new`` (per set: a count for
     every class change, then the frames that changed class; frames in only one of them are
-    left out), and how many kept their class but read other numbers."""
+    left out), and how many kept their class but read other numbers (in the fields both
+    records have: records of an older tool may lack some)."""
     def key(r: dict) -> tuple:
         return r["set"], r["seed"], r["frame"]
 
@@ -221,7 +226,7 @@ def compare(old: list[dict], new: list[dict]) -> None:
         if o["class"] != r["class"]:
             moves.setdefault(r["set"], collections.Counter())[(o["class"], r["class"])] += 1
             changed.append((o, r))
-        elif o != r:
+        elif any(o[k] != r[k] for k in o.keys() & r.keys()):
             other += 1
     print(f"\ncompared with the old records: {len(changed)} frames changed class, {other} more "
           "kept it with other numbers")

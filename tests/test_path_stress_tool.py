@@ -22,6 +22,8 @@ def test_records_match_the_printed_counts_and_compare_names_the_frames_that_move
             assert r["error"]
         else:  # a reading: its numbers and the errors the class was decided by
             assert r["delta_mm"] > 0 and r["downsample"] in (1, 2, 4)
+            assert r["delta_std_mm"] > 0 and r["theta_std_deg"] > 0 and r["a_std_mm"] > 0
+            assert isinstance(r["bend_cut"], bool)
             if r["class"] == "ok":
                 assert r["delta_err_pct"] <= 9 and r["theta_err_deg"] <= 4.5
     assert not list(tmp_path.glob("*.tmp"))  # written under a temporary name, then renamed
@@ -32,6 +34,9 @@ def test_records_match_the_printed_counts_and_compare_names_the_frames_that_move
               "error": "NoVesselFound"}
     if "delta_mm" in old[2]:
         old[2]["delta_mm"] += 1.0
+    # a record of an older tool, without the stated stds: the fields it has are compared
+    for k in ("delta_std_mm", "theta_std_deg", "a_std_mm", "bend_cut"):
+        old[0].pop(k, None)
     old_file = tmp_path / "old.jsonl"
     old_file.write_text("".join(json.dumps(r) + "\n" for r in old))
     ps.main(["--n", "3", "--seed", "7", "--sets", "issue ranges", "--compare", str(old_file)])
