@@ -82,7 +82,9 @@ Steps (one function each, in this order)
    are not concentric, walls that turn through different angles, a bend that runs on (on vessel
    opacity) past its walls' last edges with no exit straight, or along the arc's circle rather
    than the short exit straight read where its edges stop, an exit straight the vessel does
-   not leave the bend by (it runs on from T2 clearly more or less turned), a start past T1 or
+   not leave the bend by (it runs on from T2 clearly more or less turned, or its centre, found
+   across the exit line, runs off that line by more than ``theta_agreement_deg``:
+   :func:`_exit_course`), a start past T1 or
    far off the straight, arc points that lie behind T1 or an entry straight whose points lie on
    their wall's circle as closely as on their line (the pieces taken in the wrong order: a
    stretch of the bend read as the straight) are refused (``NoVesselFound``). Arcs that are not
@@ -3126,6 +3128,79 @@ def _on_vessel(px: np.ndarray, py: np.ndarray, valid: np.ndarray, opac: np.ndarr
     return float(np.mean(_sample(opac, px[:n], py[:n]) >= level))
 
 
+def _exit_course(t2: np.ndarray, u2: np.ndarray, sgn: float, opac: np.ndarray,
+                 valid: np.ndarray, level: float, width_px: float, s_from: float, s_to: float,
+                 rim_px: float = 0.0) -> tuple[float, float, float] | None:
+    """The direction the vessel takes past T2, against the exit straight read (``u2``).
+
+    Across the exit line, every 2 px of travel from ``s_from`` to ``s_to`` (px from T2; at
+    most 48 rows, evenly spaced, on a longer stretch), the run of vessel opacity
+    (>= ``level``) that holds the line is found within 1.5 widths each side; its middle is the
+    vessel's centre there. Rows where the line is off the vessel (a course turned by a from it
+    leaves a vessel of width w after about w / 2 sin(a)) or whose run is not as wide as the
+    vessel (0.6-1.5 ``width_px``: its rounded end, a branch or a crossing vessel joining it)
+    are left out; the rows stop at the first whose run comes within ``rim_px`` of the view's
+    edge. A line through the centres gives the vessel's course.
+
+    Returns
+    -------
+    (angle, std, span) or None
+        The course's angle from ``u2`` (rad, positive turned further toward the bend's turn,
+        ``sgn`` its image-sense rotation), its standard error, and the travel (px) the rows
+        used span; None with fewer than 8 rows.
+    """
+    nx, ny = -sgn * u2[1], sgn * u2[0]  # across the exit, toward the turn
+    n_rows = min(int((s_to - s_from) // 2.0) + 1, 48)  # every 2 px, at most 48 rows
+    if n_rows < 8:
+        return None
+    s = _grid(s_from, s_from + 2.0 * (n_rows - 1) if n_rows < 48 else s_to, n_rows)
+    half = int(math.ceil(1.5 * width_px))
+    o = np.arange(-half, half + 1, 1.0)
+    px = t2[0] + s[:, None] * u2[0] + o[None, :] * nx
+    py = t2[1] + s[:, None] * u2[1] + o[None, :] * ny
+    h, w = valid.shape
+    inside = ((px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)).all(axis=1)
+    rows = np.flatnonzero(inside)
+    if rows.size < 8:
+        return None
+    px, py = px[rows], py[rows]
+    on = (_sample(opac, px.ravel(), py.ravel()) >= level).reshape(px.shape)
+    c = half  # the exit line's column
+    idx = np.arange(o.size)
+    # the run holding column c: from the last column off vessel before it to the first after
+    left = np.where(~on & (idx < c), idx, -1).max(axis=1) + 1
+    right = np.where(~on & (idx > c), idx, o.size).min(axis=1) - 1
+    wid = (right - left + 1).astype(float)
+    ok = (on[:, c] & (left > 0) & (right < o.size - 1)
+          & (wid >= 0.6 * width_px) & (wid <= 1.5 * width_px))
+    # the opacity is 0 out of the view: a run ends on the vessel's edge only where the view
+    # goes on past it, by rim_px, where the field's dim rim fades the opacity (the centre read
+    # in it ran 7-9 deg off a right exit that crossed the rim at a slant: path_stress "small
+    # field" seed 17 #17). The rows stop at the first that fails so
+    r = np.flatnonzero(ok)
+    ss = s[rows]
+    for edge in (o[left[r]] - 1.0 - rim_px, o[right[r]] + 1.0 + rim_px):
+        qx = t2[0] + ss[r] * u2[0] + edge * nx
+        qy = t2[1] + ss[r] * u2[1] + edge * ny
+        ok[r] &= ((qx >= 0) & (qx <= w - 1) & (qy >= 0) & (qy <= h - 1)
+                  & (_sample(valid, qx, qy) > 0))
+    gone = np.flatnonzero(~ok[r])
+    if gone.size:
+        ok[r[gone[0]]:] = False
+    if np.count_nonzero(ok) < 8:
+        return None
+    ss = ss[ok]
+    mid = o[left[ok]] + 0.5 * (wid[ok] - 1.0)
+    ds = ss - ss.mean()
+    sxx = float(ds @ ds)
+    if sxx <= 0:
+        return None
+    k = float(ds @ mid) / sxx  # the least-squares line through the centres
+    res = mid - mid.mean() - k * ds
+    k_std = math.sqrt(float(res @ res) / max(ss.size - 2, 1) / sxx)
+    return math.atan(k), k_std, float(ss.max() - ss.min())
+
+
 def _fold_short_exit(f: _Wall, cc: np.ndarray, t1: np.ndarray, thr: float) -> _Wall:
     """The wall with its (short) exit's points that lie on its arc's circle (within ``thr``,
     as the arc's own points do) taken as the bend's last points: the arc then ends at the
@@ -3440,6 +3515,25 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
                 "edges of the bend before a gap in its walls; try --roi around the whole bend, "
                 "lower Canny thresholds or another frame")
 
+    # and where it does stay on the vessel, its centre past T2 must run along the exit read:
+    # a wide vessel holds an exit line a few degrees off for hundreds of px, and one that ends
+    # in view cuts every ray short, so the tests above cannot tell. The exit's edges not
+    # taken, a few edges of the bend's end (or of the exit's start) read as the exit gave
+    # theta 5-10 deg short with nothing said (path_stress "scaled up": seed 7 #46, 17 #45 and
+    # #55, 13 #97; the centres' course 5.3-7.8 deg from the exit read, 0.0-0.1 on readings
+    # of the right exit)
+    if exit_seen and steps.size >= 3:
+        crs = _exit_course(t2, u2, sgn, opac, valid, lev, width_px, float(steps[0]),
+                           float(steps[-1]) + 2.0, rim_px=max(width_px, 10.0))
+        if crs is not None and crs[2] >= width_px and abs(crs[0]) > max(
+                math.radians(settings.theta_agreement_deg), 3.0 * crs[1]):
+            raise NoVesselFound(
+                f"the vessel's centre runs on past the bend {abs(math.degrees(crs[0])):.0f} "
+                f"deg {'further' if crs[0] > 0 else 'less'} turned than the exit straight read "
+                f"({math.degrees(theta):.0f} deg into the bend), over "
+                f"{crs[2] * mm_per_px:.0f} mm: the exit's wall edges were probably not found, "
+                "and the last edges of the bend taken for them; try --roi around the whole "
+                "bend and its exit, lower Canny thresholds or another frame")
     # start point and a
     if start_px is not None:
         sp = np.array(start_px, float) - off

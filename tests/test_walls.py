@@ -1709,6 +1709,80 @@ def test_an_exit_that_lies_on_the_bends_circle_at_the_view_edge_says_theta_is_a_
     assert e.a_mm == pytest.approx(kw["a_mm"], abs=1.0)
 
 
+@pytest.mark.parametrize("turn_deg", [0.0, 6.0, -8.0])
+def test_exit_course_is_the_angle_of_the_vessels_centre_from_the_exit_read(turn_deg):
+    """_exit_course on a drawn band 30 px wide that leaves T2 turned by ``turn_deg`` from the
+    exit read (toward the bend's turn for positive; image-sense rotation sgn = 1), ending in
+    view 250 px on: the centres' course is that angle, over the rows from 20 px on where the
+    exit line is still in the band (to 15 / sin(turn) px) and the band has not ended; no band
+    at all gives None."""
+    from coast_vision.walls import _exit_course
+
+    h = w = 400
+    t2, sgn = np.array([60.0, 200.0]), 1.0
+    u2 = np.array([1.0, 0.0])
+    a = math.radians(turn_deg)  # turned toward the turn: rotated by sgn * a in image sense
+    d = np.array([math.cos(sgn * a), math.sin(sgn * a)])
+    yy, xx = np.mgrid[0:h, 0:w].astype(float)
+    along = (xx - t2[0]) * d[0] + (yy - t2[1]) * d[1]
+    across = -(xx - t2[0]) * d[1] + (yy - t2[1]) * d[0]
+    opac = ((np.abs(across) <= 15) & (along >= -20) & (along <= 250)).astype(np.uint8) * 200
+    valid = np.ones((h, w), np.uint8)
+    crs = _exit_course(t2, u2, sgn, opac, valid, 100.0, 30.0, 20.0, 300.0)
+    assert crs is not None
+    ang, std, span = crs
+    assert math.degrees(ang) == pytest.approx(turn_deg, abs=0.3)
+    assert std < math.radians(0.5)
+    reach = 250.0 if turn_deg == 0 else min(250.0, 15.0 / math.sin(abs(a)))
+    assert span == pytest.approx(reach - 20.0, abs=8.0)  # (48 rows, 6 px apart)
+    assert _exit_course(t2, u2, sgn, np.zeros_like(opac), valid, 100.0, 30.0, 20.0,
+                        300.0) is None
+
+
+def test_exit_course_stops_a_rim_before_the_view_edge():
+    """The same band (straight on, 30 px wide) running at a slant into the view's edge (x + y
+    = 460): the rows stop at the first whose run, widened by ``rim_px`` each side, leaves the
+    view (s = 184 - rim_px px from T2), and rows up to there give the course."""
+    from coast_vision.walls import _exit_course
+
+    h = w = 400
+    t2, u2 = np.array([60.0, 200.0]), np.array([1.0, 0.0])
+    yy, xx = np.mgrid[0:h, 0:w]
+    opac = ((np.abs(yy - 200) <= 15) & (xx >= 40) & (xx <= 310)).astype(np.uint8) * 200
+    valid = (xx + yy < 460).astype(np.uint8)
+    opac *= valid
+    for rim in (0.0, 20.0):
+        ang, _, span = _exit_course(t2, u2, 1.0, opac, valid, 100.0, 30.0, 20.0, 300.0,
+                                    rim_px=rim)
+        assert span == pytest.approx(184.0 - rim - 20.0, abs=8.0)
+        assert abs(math.degrees(ang)) < 0.3
+
+
+def test_an_exit_read_a_few_degrees_off_the_vessels_course_is_refused():
+    """A wide vessel (73 px between its outer walls) scaled up 2x, whose exit's wall edges
+    were not found at blur 2 px: one wall's last 40 edges of the bend were read as its exit,
+    theta 38.9 deg for 44.6 with nothing said (a line 6 deg off stays on so wide a vessel up
+    to its rounded end, so the run-on tests passed). The vessel's centre past T2 runs 5.7 deg
+    further turned than that exit: the reading is refused, and with the default tries (3 px)
+    the whole bend reads. (A path_stress "scaled up" frame, seed 7, #46.)"""
+    img, t = carm.render(a_mm=57.17591198093488, delta_mm=181.46297412000368,
+                         theta_deg=44.62480962233684, turn="left",
+                         mm_per_px=0.3751465120589713, seed=5046, size_px=640,
+                         heading_deg=159.43192321433418, exit_mm=26.945678237056832,
+                         photons=4000.0, branch=False, guidewire=False, table_edge=True,
+                         inverted=False, text=True, vessel_diameter_mm=15.030260524104921,
+                         require_in_view_mm=10.0, wall_mm=1.0131720741409176)
+    img = cv2.resize(img, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
+    mm, start = t["mm_per_px"] / 2, [2 * v + 0.5 for v in t["start_px"]]
+    only = WallSettings(blur_sigma_px=2.0, soft_edge_blur_px=(), coarser_levels=0)
+    with pytest.raises(NoVesselFound, match="centre runs on past the bend 6 deg further turned"):
+        extract_path(img, mm_per_px=mm, start_px=start, settings=only)
+    e = extract_path(img, mm_per_px=mm, start_px=start)
+    assert e.exit_seen and not e.bend_cut
+    assert e.theta_deg == pytest.approx(t["theta_deg"], abs=0.5)
+    assert e.delta_mm == pytest.approx(t["delta_mm"], rel=0.01)
+
+
 def test_edge_distance_is_the_distance_to_the_nearest_point_out_of_view():
     """_edge_distance: to the nearest 0 of the mask or the array's edge, inf beyond ``within``
     (a disc of radius 100 about (150, 120) in a 300 x 260 array)."""
