@@ -3519,13 +3519,14 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # a wide vessel holds an exit line a few degrees off for hundreds of px, and one that ends
     # in view cuts every ray short, so the tests above cannot tell. The exit's edges not
     # taken, a few edges of the bend's end (or of the exit's start) read as the exit gave
-    # theta 5-10 deg short with nothing said (path_stress "scaled up": seed 7 #46, 17 #45 and
+    # theta 5-21 deg short with nothing said (path_stress "scaled up": seed 7 #46, 17 #45 and
     # #55, 13 #97; the centres' course 5.3-7.8 deg from the exit read, 0.0-0.1 on readings
-    # of the right exit)
+    # of the right exit). Over half a width of travel at least: on a vessel 174 px wide
+    # (seed 7 #106, 12.5 deg short, its course 12.3 +- 0.2 deg off) the rows used spanned 103 px
     if exit_seen and steps.size >= 3:
         crs = _exit_course(t2, u2, sgn, opac, valid, lev, width_px, float(steps[0]),
                            float(steps[-1]) + 2.0, rim_px=max(width_px, 10.0))
-        if crs is not None and crs[2] >= width_px and abs(crs[0]) > max(
+        if crs is not None and crs[2] >= 0.5 * width_px and abs(crs[0]) > max(
                 math.radians(settings.theta_agreement_deg), 3.0 * crs[1]):
             raise NoVesselFound(
                 f"the vessel's centre runs on past the bend {abs(math.degrees(crs[0])):.0f} "
