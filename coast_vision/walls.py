@@ -3174,9 +3174,10 @@ def _exit_course(t2: np.ndarray, u2: np.ndarray, sgn: float, opac: np.ndarray,
     ok = (on[:, c] & (left > 0) & (right < o.size - 1)
           & (wid >= 0.6 * width_px) & (wid <= 1.5 * width_px))
     # the opacity is 0 out of the view: a run ends on the vessel's edge only where the view
-    # goes on past it, by rim_px, where the field's dim rim fades the opacity (the centre read
-    # in it ran 7-9 deg off a right exit that crossed the rim at a slant: path_stress "small
-    # field" seed 17 #17). The rows stop at the first that fails so
+    # goes on past it, by rim_px: nearer the view's edge the centres read went wrong (7-9 deg
+    # off a right exit that ran into the field's edge at a slant: path_stress "small field"
+    # seed 17 #17; the rendered rim is 3 px, so it is not the rim's ramp alone, and the cause
+    # is not known). The rows stop at the first that fails so
     r = np.flatnonzero(ok)
     ss = s[rows]
     for edge in (o[left[r]] - 1.0 - rim_px, o[right[r]] + 1.0 + rim_px):
