@@ -3128,6 +3128,22 @@ def _on_vessel(px: np.ndarray, py: np.ndarray, valid: np.ndarray, opac: np.ndarr
     return float(np.mean(_sample(opac, px[:n], py[:n]) >= level))
 
 
+def _lies_on_circle(pts: np.ndarray, line: LineFit, circle) -> bool:
+    """Whether a straight's points lie on their wall's circle as closely as on their line (rms
+    distance to the circle under 1.3 times the line's rms): a line and the bend fit them
+    alike, so they do not show a straight."""
+    d = circle_distances(pts, circle.center_x, circle.center_y, circle.radius)
+    return math.sqrt(float(np.mean(d ** 2))) < 1.3 * line.rms
+
+
+def _exit_at_view_edge(f: _Wall, u2: np.ndarray, near_px: float, valid: np.ndarray) -> bool:
+    """Whether a wall's exit runs into the view's edge: from its farthest point along the exit
+    direction ``u2``, the view ends within ``near_px``."""
+    steps = np.arange(1.0, max(near_px, 2.0), 1.0)
+    last = f.exit_pts[int(np.argmax(f.exit_pts @ u2))]
+    return _in_view_run(last[0] + steps * u2[0], last[1] + steps * u2[1], valid) < steps.size
+
+
 def _exit_course(t2: np.ndarray, u2: np.ndarray, sgn: float, opac: np.ndarray,
                  valid: np.ndarray, level: float, width_px: float, s_from: float, s_to: float,
                  rim_px: float = 0.0) -> tuple[float, float, float] | None:
@@ -3380,9 +3396,7 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # ratio of the two rms 0.76-1.21 on at least one wall, against 1.6-50 on 77 frames with a
     # real straight)
     for f in fits:
-        on_circle = circle_distances(f.line_pts, f.circle.center_x, f.circle.center_y,
-                                     f.circle.radius)
-        if math.sqrt(float(np.mean(on_circle ** 2))) < 1.3 * f.line.rms:
+        if _lies_on_circle(f.line_pts, f.line, f.circle):
             raise _PiecesOutOfOrder(
                 "the straight part found before the bend lies on the bend's circle as closely "
                 "as on a line: it is a stretch of the bend (the straight it comes in by is out "
@@ -3427,13 +3441,8 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
         # exit (IM6 frame 8: exits of 5 and 9 points at the ROI's edge, on their walls' circles
         # to 0.04-0.17 px, gave theta 69.1 +- 1.3 deg from their directions where the other
         # frames' arcs end at 73-78 deg)
-        steps = np.arange(1.0, max(near_px, 2.0), 1.0)
-        bend_cut = True
-        for f in fits:
-            if f.exit is not None:
-                last = f.exit_pts[int(np.argmax(f.exit_pts @ u2))]
-                bend_cut &= _in_view_run(last[0] + steps * u2[0], last[1] + steps * u2[1],
-                                         valid) < steps.size
+        bend_cut = all(_exit_at_view_edge(f, u2, near_px, valid) for f in fits
+                       if f.exit is not None)
         if bend_cut:
             # then they are read as the bend's last points, as such edges are on the frames
             # where the arc takes them in: theta from the farthest of them on the wall's
@@ -3479,17 +3488,9 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
     # lower bound (path_stress "small field" seed 11 #147: 22 exit points, 0.16 px from their
     # line and 0.14 from the circle, at the field's edge, theta 28.1 deg for 37.1)
     if exit_seen and not bend_cut:
-        steps = np.arange(1.0, max(near_px, 2.0), 1.0)
-        bend_cut = True
-        for f in fits:
-            if f.exit is None:
-                continue
-            oc = circle_distances(f.exit_pts, f.circle.center_x, f.circle.center_y,
-                                  f.circle.radius)
-            last = f.exit_pts[int(np.argmax(f.exit_pts @ u2))]
-            bend_cut &= (math.sqrt(float(np.mean(oc ** 2))) < 1.3 * f.exit.rms
-                         and _in_view_run(last[0] + steps * u2[0], last[1] + steps * u2[1],
-                                          valid) < steps.size)
+        bend_cut = all(_lies_on_circle(f.exit_pts, f.exit, f.circle)
+                       and _exit_at_view_edge(f, u2, near_px, valid)
+                       for f in fits if f.exit is not None)
     # the vessel leaves the bend along the exit straight read. Where it does not (off vessel
     # within a few widths) but runs on in a direction turned clearly more or less from T2, the
     # "exit" was a few edges of the bend before a gap in its walls (path_stress beyond #41,
