@@ -1066,6 +1066,26 @@ class _Ambiguous(NoVesselFound):
 _NOT_RETRIED = (_LowContrast, _Ambiguous)
 
 
+class _Unread(Exception):
+    """What :func:`_read_frame` raises when none of its tries reads the frame (internal: the
+    caller raises ``first``, or a copy that says more).
+
+    Attributes
+    ----------
+    first : NoVesselFound
+        The first try's error (the one about the user's settings), with ``.seen`` when the
+        tries got as far as the edges.
+    tried : list of WallSettings
+        The tries made, in order (only the settings when the frame failed before them).
+    paired_width_px : float
+        The walls' distance in the first try that paired them (NaN: none did).
+    """
+
+    def __init__(self, first: NoVesselFound, tried: list, paired_width_px: float = math.nan):
+        super().__init__(str(first))
+        self.first, self.tried, self.paired_width_px = first, tried, paired_width_px
+
+
 def _opacity(gray8, box, bg_s, dev_s, valid, inner_s, f, polarity, settings):
     """The opacity image inside ``box`` (``valid`` is the box's) and the vessel contrast.
 
@@ -2554,38 +2574,44 @@ def extract_path(image: np.ndarray, *, mm_per_px: float,
     try:
         return _read_frame(gray, (ox, oy), roi, roi_px, (W, H), mm_per_px=mm_per_px,
                            start_px=start_px, settings=s)
-    except NoVesselFound as exc:
+    except _Unread as unread:
         coarser: list[int] = []
-        if not isinstance(exc, _NOT_RETRIED) and s.coarser_levels >= 1:
+        if not isinstance(unread.first, _NOT_RETRIED) and s.coarser_levels >= 1:
             # last, the frame at half its resolution, a quarter, ... (soft walls many pixels
             # wide, see WallSettings.coarser_levels)
-            est, coarser = _read_coarser(gray, exc, (ox, oy), roi_px, mm_per_px=mm_per_px,
-                                         start_px=start_px, settings=s)
+            est, coarser = _read_coarser(gray, unread.paired_width_px, (ox, oy), roi_px,
+                                         mm_per_px=mm_per_px, start_px=start_px, settings=s)
             if est is not None:
                 return est
-        err = _failure(exc, s, coarser, start_px, roi_px, W, H)
-        if err is exc:
-            raise
-        raise err from None
+        raise _failure(unread, s, coarser, start_px, roi_px, W, H) from None
 
 
 def _read_frame(gray: np.ndarray, offset: tuple[int, int], roi, roi_px, frame_wh: tuple[int, int],
                 *, mm_per_px: float, start_px, settings: WallSettings) -> PathEstimate:
     """Steps 1-8 of :func:`extract_path` on ``gray`` (the frame, or its ROI ``roi_px``, at
     ``offset`` in the ``frame_wh`` frame), with every try of the settings (see the module
-    docstring); the first try's error when none reads it, with ``.seen``."""
+    docstring).
+
+    Raises
+    ------
+    _Unread
+        No try reads it: the first try's error (with ``.seen``), the tries, the walls' width.
+    """
     s = settings
     ox, oy = offset
     W, H = frame_wh
     # 1. field of view (on a quarter-resolution copy) and the background
     small, f = _downsample(gray)
-    fov_s, inner_s = _small_masks(small, f, s)
     region = "" if roi_px is None else (
         f"the ROI {tuple(roi)}" + (f" (its {gray.shape[1]}x{gray.shape[0]} px inside the {W}x{H} "
                                    "px frame)" if tuple(roi_px) != tuple(roi) else
                                    f" ({gray.shape[1]}x{gray.shape[0]} px)"))
-    bg_s, polarity, dev_s = _background(small, f, fov_s, mm_per_px=mm_per_px, settings=s,
-                                        region=region)
+    try:
+        fov_s, inner_s = _small_masks(small, f, s)
+        bg_s, polarity, dev_s = _background(small, f, fov_s, mm_per_px=mm_per_px, settings=s,
+                                            region=region)
+    except NoVesselFound as exc:  # before any try
+        raise _Unread(exc, [s]) from None
     # the full-resolution steps only run in the box around what stands out from the background
     box = _vessel_box(dev_s, fov_s, inner_s, f, gray.shape, mm_per_px=mm_per_px, settings=s)
     fov, valid, inner, _ = _full_masks(gray, fov_s, inner_s, f, box, s)
@@ -2643,19 +2669,17 @@ def _read_frame(gray: np.ndarray, offset: tuple[int, int], roi, roi_px, frame_wh
     # (:func:`_failure`, once the coarser readings are known)
     first.seen = _walls_seen(first_seen, (ox, oy, ox + box[2] - box[0], oy + box[3] - box[1]),
                              s.blur_sigma_px)
-    first._tried = tried
-    first._paired_width_px = paired_width
-    raise first
+    raise _Unread(first, tried, paired_width)
 
 
-def _failure(first: NoVesselFound, settings: WallSettings, coarser: list[int], start_px,
+def _failure(unread: _Unread, settings: WallSettings, coarser: list[int], start_px,
              roi_px, w: int, h: int) -> NoVesselFound:
-    """The error :func:`extract_path` raises: ``first`` (the first try's, from
+    """The error :func:`extract_path` raises: the first try's (``unread.first``, from
     :func:`_read_frame`), saying which other tries did not read the frame either (the wider
     blurs, the faint fraction, the ``coarser`` factors) and where a given start lies off the
-    frame or the ROI; ``first`` itself when there is nothing to add."""
+    frame or the ROI; the first try's itself when there is nothing to add."""
     s = settings
-    tried = getattr(first, "_tried", [s])
+    first, tried = unread.first, unread.tried
     blurs = [f"{t.blur_sigma_px:g}" for t in tried[1:] if t.blur_sigma_px != s.blur_sigma_px]
     also = ([f"at {', '.join(blurs)} px"] if blurs else []) + \
         [f"with vessel_fraction {t.vessel_fraction:g}" for t in tried[1:]
@@ -2673,14 +2697,14 @@ def _failure(first: NoVesselFound, settings: WallSettings, coarser: list[int], s
     return err
 
 
-def _read_coarser(gray: np.ndarray, exc: NoVesselFound, offset: tuple[int, int], roi_px, *,
+def _read_coarser(gray: np.ndarray, width: float, offset: tuple[int, int], roi_px, *,
                   mm_per_px: float, start_px, settings: WallSettings
                   ) -> tuple[PathEstimate | None, list[int]]:
     """The reading of ``gray`` (the frame or its ROI, at ``offset`` in the frame) at half its
     resolution, then a quarter, ... (``settings.coarser_levels`` halvings, each leaving at least
-    ``coarser_min_px`` on the short side), after the full resolution's reading failed with
-    ``exc``; not when the first of its tries that paired walls (:func:`_read_frame`) found them
-    closer than ``coarser_min_width_px``.
+    ``coarser_min_px`` on the short side), after the full resolution's reading failed; not
+    when the first of its tries that paired walls (:func:`_read_frame`) found them ``width`` px
+    apart, closer than ``coarser_min_width_px`` (NaN: none paired them).
 
     Returns
     -------
@@ -2690,7 +2714,6 @@ def _read_coarser(gray: np.ndarray, exc: NoVesselFound, offset: tuple[int, int],
         The factors tried (2, 4, ...).
     """
     s = settings
-    width = getattr(exc, "_paired_width_px", math.nan)
     tried: list[int] = []
     if math.isfinite(width) and width < s.coarser_min_width_px:
         return None, tried
@@ -2709,7 +2732,7 @@ def _read_coarser(gray: np.ndarray, exc: NoVesselFound, offset: tuple[int, int],
         try:
             est = _read_frame(g, (0, 0), None, None, (g.shape[1], g.shape[0]),
                               mm_per_px=mm_per_px * k, start_px=sp, settings=s)
-        except NoVesselFound:
+        except _Unread:
             continue
         return _enlarged(est, k, (ox + c, oy + c), mm_per_px, roi_px), tried
     return None, tried

@@ -2543,8 +2543,8 @@ def test_the_coarser_reading_maps_back_exactly(monkeypatch):
     real = W._read_frame
 
     def refuse_full(gray, *a, **k):
-        if gray.shape[0] > img.shape[0]:
-            raise NoVesselFound("refused at full resolution (test)")
+        if gray.shape[0] > img.shape[0]:  # (as _read_frame says that no try read it)
+            raise W._Unread(NoVesselFound("refused at full resolution (test)"), [WallSettings()])
         return real(gray, *a, **k)
 
     monkeypatch.setattr(W, "_read_frame", refuse_full)
