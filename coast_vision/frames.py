@@ -103,6 +103,7 @@ VIDEO_SUFFIXES = frozenset(
     {".avi", ".mp4", ".mov", ".mkv", ".mpg", ".mpeg", ".m4v", ".wmv", ".webm", ".ogv", ".mjpeg"}
 )
 _TIFF_SUFFIXES = frozenset({".tif", ".tiff"})
+_JPEG_SUFFIXES = frozenset({".jpg", ".jpeg", ".jpe"})
 
 #: The values of ``Frame.mm_per_px_source`` (those set here in order of precedence).
 SPACING_SOURCES = (
@@ -603,7 +604,7 @@ def _image_decode_reason(path: Path, data: bytes) -> str:
         if b"IEND" not in data[-16:]:
             return f"truncated PNG ({len(data)} bytes, no IEND chunk at the end)"
         return "corrupt PNG data"
-    if suffix in (".jpg", ".jpeg", ".jpe"):
+    if suffix in _JPEG_SUFFIXES:
         if not data.startswith(b"\xff\xd8"):
             return "not a JPEG file (no start-of-image marker)"
         if b"\xff\xd9" not in data[-16:]:
@@ -613,6 +614,32 @@ def _image_decode_reason(path: Path, data: bytes) -> str:
         return "not a TIFF file (no TIFF header)"
     fmt = suffix.lstrip(".").upper() or "image"
     return f"truncated or corrupt {fmt} data (OpenCV could not decode it)"
+
+
+def _check_jpeg_end(path: Path, data: bytes | None = None) -> None:
+    """Refuse a JPEG file cut short, which OpenCV decodes without an error: libjpeg fills the
+    rows it did not get with gray and only warns on stderr (a third of a 512 px frame gave a
+    frame whose lower two thirds were a flat 128, and the wall stage ran on it).
+
+    The end-of-image marker must lie in the last 4 KB (data a camera or an editor appends
+    after it are allowed that much). Only files named as JPEGs are checked.
+    """
+    if path.suffix.lower() not in _JPEG_SUFFIXES:
+        return
+    if data is not None:
+        size, tail = len(data), data[-4096:]
+    else:
+        try:
+            with path.open("rb") as fh:
+                size = fh.seek(0, os.SEEK_END)
+                fh.seek(max(0, size - 4096))
+                tail = fh.read()
+        except OSError as exc:
+            raise FrameReadError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    if b"\xff\xd9" not in tail:
+        raise FrameReadError(f"{path}: cannot read: truncated JPEG ({size} bytes, no "
+                             "end-of-image marker at its end); copy the file again from where "
+                             "it came from")
 
 
 # --------------------------------------------------------------------------------------------
@@ -928,6 +955,7 @@ class _ImageReader(_Reader):
                 with _quiet_opencv():
                     img = cv2.imread(name, cv2.IMREAD_UNCHANGED)
             if img is not None:
+                _check_jpeg_end(self.path)
                 return _to_gray(img, order="bgr")
             try:  # the bytes, decoded in memory; on failure they tell what is wrong
                 data = self.path.read_bytes()
@@ -943,6 +971,7 @@ class _ImageReader(_Reader):
                 raise FrameReadError(
                     f"{self.path}: cannot read: {_image_decode_reason(self.path, data)}"
                 )
+            _check_jpeg_end(self.path, data)
         return _to_gray(img, order="bgr")
 
     def read(self, index: int) -> Frame:

@@ -712,6 +712,27 @@ def test_truncated_png(tmp_path):
         probe(tmp_path / "t.png")
 
 
+@pytest.mark.parametrize("name", ["t.jpg", "réseau_t.jpeg"])
+def test_a_truncated_jpeg_is_refused(tmp_path, name):
+    """A JPEG cut to its first third: OpenCV decodes it without an error, the rows it did not
+    get a flat gray, and it was read as a frame. It is refused, by path and from its bytes (a
+    non-ASCII name); data after the end-of-image marker are allowed."""
+    rng = np.random.default_rng(3)
+    px = cv2.GaussianBlur(rng.integers(0, 256, (256, 256), dtype=np.uint8), (0, 0), 2)
+    path = tmp_path / name
+    ok, buf = cv2.imencode(".jpg", px)
+    assert ok
+    data = buf.tobytes()
+    path.write_bytes(data + bytes(100))  # padding after the marker: still a whole file
+    (f,) = read_frames(path)
+    assert f.image.shape == px.shape
+    path.write_bytes(data[: len(data) // 3])
+    with pytest.raises(FrameReadError, match=r"t\.jpe?g: cannot read: truncated JPEG"):
+        list(read_frames(path))
+    with pytest.raises(FrameReadError, match="truncated JPEG"):
+        probe(path)
+
+
 def test_a_corrupt_png_is_decoded_once(tmp_path, capfd):
     """A PNG whose pixel data are damaged: one message from libpng on stderr (it printed two:
     the file was decoded by name and then its bytes again, to the same end), and the error."""
