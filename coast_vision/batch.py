@@ -64,7 +64,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CoastError, FrameReadError
+from .errors import CoastError, FrameReadError, OutputWriteError
 from .io import write_json_atomic, write_text_atomic
 
 __all__ = ["BatchRow", "BatchResult", "Task", "expand_sources", "process_task", "process_tasks",
@@ -395,59 +395,82 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     rows: list[BatchRow] = []
     names = dict(zip(task.frames or (), task.overlay_names or (), strict=False))
     suffix = "." + str(config.get("overlay_format", "png"))
-    done: set[int] = set()
-    try:
-        # read with the file's own spacing, so that a --mm-per-px that overrides a different one
-        # can be said on the row (a folder of PNGs with a DICOM among them)
-        given = config.get("mm_per_px")
-        frames_iter = read_frames(task.source, frames=list(task.frames) if task.frames else None)
-        for fr in frames_iter:
-            done.add(fr.index)
-            stem = task.overlay_base or Path(task.source).stem
-            name = str(Path(names.get(fr.index, f"{stem}_f{fr.index:04d}.png"))
-                       .with_suffix(suffix))
-            ov = f"overlays/{name}" if out_dir else ""
-            title = f"{Path(fr.source).name} #{fr.index}"
-            own = fr.mm_per_px
-            mm = given or own
-            spacing = ("user" if given else fr.mm_per_px_source, own if own else math.nan)
-            override = (f"--mm-per-px {given:g} overrides the file's {own:g} mm/px (its "
-                        f"{fr.mm_per_px_source})" if _overrides(given, own) else "")
-            zoom, min_px = _overlay_view(fr.image.shape, config.get("roi"),
-                                         int(config.get("overlay_min_px", 0)), max_px)
-            try:
-                if not mm:
-                    raise CoastError(f"{fr.source}: no pixel spacing in the file; give "
-                                     "--mm-per-px")
-                est = extract_path(fr.image, mm_per_px=mm, start_px=config.get("start_px"),
-                                   roi=config.get("roi"), settings=settings)
-            except (CoastError, ValueError) as exc:
-                rows.append(_nan_row(task.label, fr.index, mm,
-                                     "; ".join(m for m in (str(exc), override) if m), ov,
-                                     spacing))
-                if out_dir:
-                    _write_overlay(Path(out_dir) / name,
-                                   render_failure(fr.image, str(exc), title=title,
-                                                  seen=getattr(exc, "seen", None),
-                                                  min_size_px=min_px, max_size_px=max_px,
-                                                  levels=OVERLAY_LEVELS, zoom_px=zoom))
-                continue
-            rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
-                                 est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
-                                 mm, "ok", "; ".join(n for n in (*estimate_notes(est),
-                                                                 override) if n), ov,
-                                 est.blur_sigma_px, est.vessel_fraction, *spacing,
-                                 bend_cut=est.bend_cut, entry_guessed=est.entry_guessed,
-                                 downsample=float(est.downsample)))
+    # read with the file's own spacing, so that a --mm-per-px that overrides a different one
+    # can be said on the row (a folder of PNGs with a DICOM among them)
+    given = config.get("mm_per_px")
+
+    def one(fr) -> None:
+        """The row (and the overlay) of one frame read."""
+        stem = task.overlay_base or Path(task.source).stem
+        name = str(Path(names.get(fr.index, f"{stem}_f{fr.index:04d}.png"))
+                   .with_suffix(suffix))
+        ov = f"overlays/{name}" if out_dir else ""
+        title = f"{Path(fr.source).name} #{fr.index}"
+        own = fr.mm_per_px
+        mm = given or own
+        spacing = ("user" if given else fr.mm_per_px_source, own if own else math.nan)
+        override = (f"--mm-per-px {given:g} overrides the file's {own:g} mm/px (its "
+                    f"{fr.mm_per_px_source})" if _overrides(given, own) else "")
+        zoom, min_px = _overlay_view(fr.image.shape, config.get("roi"),
+                                     int(config.get("overlay_min_px", 0)), max_px)
+        try:
+            if not mm:
+                raise CoastError(f"{fr.source}: no pixel spacing in the file; give "
+                                 "--mm-per-px")
+            est = extract_path(fr.image, mm_per_px=mm, start_px=config.get("start_px"),
+                               roi=config.get("roi"), settings=settings)
+        except (CoastError, ValueError) as exc:
+            rows.append(_nan_row(task.label, fr.index, mm,
+                                 "; ".join(m for m in (str(exc), override) if m), ov,
+                                 spacing))
             if out_dir:
-                img = render_overlay(fr.image, est, title=title, min_size_px=min_px,
-                                     max_size_px=max_px, levels=OVERLAY_LEVELS, zoom_px=zoom)
-                _write_overlay(Path(out_dir) / name, img)
-    except CoastError as exc:  # the file (or, of all its frames, the next one) could not be read
-        missing = ([i for i in task.frames if i not in done] if task.frames
-                   else [max(done) + 1 if done else 0])
-        for i in missing:
-            rows.append(_nan_row(task.label, i, config.get("mm_per_px"), str(exc), ""))
+                _write_overlay(Path(out_dir) / name,
+                               render_failure(fr.image, str(exc), title=title,
+                                              seen=getattr(exc, "seen", None),
+                                              min_size_px=min_px, max_size_px=max_px,
+                                              levels=OVERLAY_LEVELS, zoom_px=zoom))
+            return
+        rows.append(BatchRow(task.label, fr.index, est.a_mm, est.delta_mm, est.theta_deg,
+                             est.a_std_mm, est.delta_std_mm, est.theta_std_deg, est.turn,
+                             mm, "ok", "; ".join(n for n in (*estimate_notes(est),
+                                                             override) if n), ov,
+                             est.blur_sigma_px, est.vessel_fraction, *spacing,
+                             bend_cut=est.bend_cut, entry_guessed=est.entry_guessed,
+                             downsample=float(est.downsample)))
+        if out_dir:
+            img = render_overlay(fr.image, est, title=title, min_size_px=min_px,
+                                 max_size_px=max_px, levels=OVERLAY_LEVELS, zoom_px=zoom)
+            _write_overlay(Path(out_dir) / name, img)
+
+    done: set[int] = set()
+    pending = list(task.frames) if task.frames else None  # None: every frame of the source
+    while True:
+        frames = None
+        while True:
+            try:
+                if frames is None:
+                    frames = iter(read_frames(task.source, frames=pending))
+                fr = next(frames, None)
+            except CoastError as exc:  # the file, or of its frames the next one, is unreadable
+                why = str(exc)
+                break
+            if fr is None:
+                return rows
+            done.add(fr.index)
+            one(fr)  # (its errors are not the file's: a full disk ends the batch)
+        if pending is None:  # the frames after it are not known: the source's rows end
+            rows.append(_nan_row(task.label, max(done) + 1 if done else 0,
+                                 config.get("mm_per_px"), why, ""))
+            return rows
+        # that frame is a row that says why, and the task goes on with the frames after it (they
+        # were rows with its message: a cine with one bad frame lost up to chunk_frames - 1 good
+        # ones)
+        bad = next(i for i in pending if i not in done)
+        rows.append(_nan_row(task.label, bad, config.get("mm_per_px"), why, ""))
+        done.add(bad)
+        pending = [i for i in pending if i not in done]
+        if not pending:
+            return rows
     return rows
 
 
@@ -864,6 +887,9 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
     CoastError
         No frames in the sources, a missing source, an output folder that is not a batch
         folder, or Dask not installed / not reachable with ``scheduler``.
+    OutputWriteError
+        A file of the output could not be written (a full disk, a file-size limit); the work
+        folder is removed (a CoastError).
     """
     from .walls import WallSettings
 
@@ -961,6 +987,12 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
 
             plot_batch(rows, tmp / "summary.png")
         _swap(tmp, out)
+    except OSError as exc:  # a full disk, a file-size limit, a folder gone: in a worker or here
+        shutil.rmtree(tmp, ignore_errors=True)
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        raise OutputWriteError(
+            f"cannot write the batch's output: {exc.strerror or exc}{where}; free space on the "
+            f"disk of {out}, or give another --out") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -292,6 +292,53 @@ def test_a_truncated_multiframe_file_gives_its_frames_and_an_error_row(tmp_path)
                                                   "overlays/cine_f0001.png"]
 
 
+def test_a_frame_that_cannot_be_decoded_is_one_error_row_and_the_frames_after_it_are_read(
+        tmp_path):
+    """An RLE cine whose frame 1 is damaged, four frames a task: frame 1 is an error row that
+    says why, and frames 2 and 3 of its task are read (they were error rows with frame 1's
+    message, the good frames of the rest of the task lost)."""
+    from pydicom.encaps import encapsulate, generate_frames
+    from pydicom.uid import RLELossless
+
+    img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
+    p = tmp_path / "cine.dcm"
+    write_dicom(p, img, mm_per_px=TRUTH["mm_per_px"])
+    ds = pydicom.dcmread(p)
+    ds.NumberOfFrames = 6
+    ds.PixelData = np.stack([img] * 6).tobytes()
+    ds.compress(RLELossless)
+    frags = [bytearray(f) for f in generate_frames(ds.PixelData, number_of_frames=6)]
+    frags[1][0:4] = (99).to_bytes(4, "little")  # an RLE header of 99 segments: undecodable
+    ds.PixelData = encapsulate([bytes(f) for f in frags])
+    ds.save_as(p)
+    res = run_batch([p], tmp_path / "out", start_px=TRUTH["start_px"], chunk_frames=4)
+    assert [(r.frame, r.status) for r in res.rows] == [
+        (0, "ok"), (1, "error"), (2, "ok"), (3, "ok"), (4, "ok"), (5, "ok")]
+    assert "frame 1" in res.rows[1].message
+    assert all(abs(r.delta_mm - TRUTH["delta_mm"]) < 0.02 * TRUTH["delta_mm"]
+               for r in res.rows if r.status == "ok")
+
+
+def test_a_write_that_fails_ends_the_batch_with_an_output_error(folder, tmp_path, monkeypatch):
+    """An overlay that cannot be written (a full disk, a file-size limit: errno 27) ends the
+    batch with an OutputWriteError that says what to do, and leaves no work folder (it was an
+    OSError and a traceback)."""
+    import errno
+
+    import coast_vision.batch as B
+    from coast_vision.errors import OutputWriteError
+
+    def full(path, image):
+        raise OSError(errno.EFBIG, "File too large", str(path))
+
+    monkeypatch.setattr(B, "_write_overlay", full)
+    out = tmp_path / "out"
+    with pytest.raises(OutputWriteError, match=r"File too large.*free space on the disk of"):
+        run_batch([folder], out, mm_per_px=TRUTH["mm_per_px"], start_px=TRUTH["start_px"])
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name != folder.name] == []
+
+
 def test_an_unreadable_file_is_an_error_row_and_the_batch_goes_on(tmp_path):
     """A truncated DICOM, given by name or inside a folder, is a row with status=error and the
     reader's message (it stopped the whole batch, or was left out of a folder as 'skipped');
