@@ -482,9 +482,13 @@ def _hist_percentiles(img: np.ndarray, ps: tuple[float, float]) -> tuple[float, 
 
 
 def natural_key(name: str) -> tuple:
-    """Sort key for natural order: digit runs compare as numbers ("f2" < "f10"), case-blind."""
+    """Sort key for natural order: digit runs compare as numbers ("f2" < "f10"), case-blind
+    ("IMG2" after "img1"); names that differ only in case or in leading zeros come in their
+    character order."""
     parts = re.split(r"(\d+)", name)
-    key = tuple((0, int(p), p) if p.isdigit() else (1, p.lower(), p) for p in parts if p != "")
+    # (the case and the zeros only at the end: kept in each part, "IMG" < "img" decided
+    # before the numbers did, and IMG2 came before img1)
+    key = tuple((0, int(p)) if p.isdigit() else (1, p.lower()) for p in parts if p != "")
     return (key, name)
 
 

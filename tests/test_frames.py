@@ -614,6 +614,9 @@ def test_folder_natural_order_and_skips_with_warning(tmp_path):
     assert [f.index for f in frames] == [0, 1, 2]
     assert not any(".DS_Store" in str(w.message) for w in rec)
     assert sorted(["f10", "f2", "f1"], key=natural_key) == ["f1", "f2", "f10"]
+    # case-blind before the numbers ("IMG2" came before "img1"); case and zeros break ties
+    assert sorted(["img10", "IMG2", "img1"], key=natural_key) == ["img1", "IMG2", "img10"]
+    assert sorted(["a02", "a2", "A2"], key=natural_key) == ["A2", "a02", "a2"]
 
 
 def test_folder_bad_file_is_reported_and_others_come(tmp_path):
