@@ -14,6 +14,7 @@ import contextlib
 import json
 import os
 import tempfile
+import zlib
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -93,11 +94,48 @@ def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
     write_text_atomic(path, json_text(obj))
 
 
+#: What the PNG files this package writes say in their ``Software`` text chunk
+#: (:func:`png_tagged`, :func:`figure_metadata`): ``coast run`` tells the files an earlier run
+#: left in its folder from a user's own by it.
+PNG_SOFTWARE = "coast-vision"
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_TAG = b"Software\x00" + PNG_SOFTWARE.encode("latin-1")
+
+
+def png_tagged(data: bytes) -> bytes:
+    """PNG bytes with a ``tEXt`` chunk ``Software`` = :data:`PNG_SOFTWARE` after the header
+    chunk (OpenCV's encoder writes none); other bytes unchanged."""
+    if not data.startswith(_PNG_SIGNATURE) or data[12:16] != b"IHDR":
+        return data
+    end = 33  # signature 8, IHDR: length 4, type 4, data 13, CRC 4
+    chunk = (len(_PNG_TAG).to_bytes(4, "big") + b"tEXt" + _PNG_TAG
+             + zlib.crc32(b"tEXt" + _PNG_TAG).to_bytes(4, "big"))
+    return data[:end] + chunk + data[end:]
+
+
+def is_tagged_png(path: str | os.PathLike) -> bool:
+    """Whether the file is a PNG that this package wrote (its ``Software`` chunk, which comes
+    before the pixel data, in its first 4 KB)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    return head.startswith(_PNG_SIGNATURE) and b"tEXt" + _PNG_TAG in head
+
+
+def figure_metadata(fmt: str) -> dict[str, Any]:
+    """``savefig``'s ``metadata`` for ``fmt``: the Software entry for a PNG (matplotlib's
+    own otherwise), nothing for the other formats."""
+    return {"metadata": {"Software": PNG_SOFTWARE}} if fmt.lower() == "png" else {}
+
+
 def save_figure_atomic(fig: Any, path: str | os.PathLike, **savefig_kwargs: Any) -> None:
-    """Save a matplotlib figure atomically; the format follows ``path``'s suffix."""
+    """Save a matplotlib figure atomically; the format follows ``path``'s suffix (a PNG says
+    :data:`PNG_SOFTWARE` wrote it)."""
     fmt = Path(path).suffix.lstrip(".") or "png"
     with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format=fmt, **savefig_kwargs)
+        fig.savefig(fh, format=fmt, **{**figure_metadata(fmt), **savefig_kwargs})
 
 
 def write_image_atomic(path: str | os.PathLike, image: Any, *, params: Any = None,
@@ -105,7 +143,7 @@ def write_image_atomic(path: str | os.PathLike, image: Any, *, params: Any = Non
     """Encode ``image`` (a numpy array, BGR or gray) with OpenCV and write it atomically.
 
     ``params`` are OpenCV's encoder flags (e.g. ``[cv2.IMWRITE_PNG_COMPRESSION, 1]``);
-    ``fsync`` as for :func:`atomic_write`.
+    ``fsync`` as for :func:`atomic_write`. A PNG says :data:`PNG_SOFTWARE` wrote it.
     """
     import cv2
 
@@ -118,7 +156,7 @@ def write_image_atomic(path: str | os.PathLike, image: Any, *, params: Any = Non
     if not ok:
         raise ValueError(f"OpenCV could not encode an image as {ext!r}")
     with atomic_write(path, "wb", fsync=fsync) as fh:
-        fh.write(buf.tobytes())
+        fh.write(png_tagged(buf.tobytes()) if ext.lower() == ".png" else buf.tobytes())
 
 
 def check_output_paths(paths: Sequence[str | os.PathLike]) -> None:

@@ -48,7 +48,7 @@ from .errors import (
     SettingsError,
     SpacingMissing,
 )
-from .io import check_output_paths, write_outputs
+from .io import check_output_paths, figure_metadata, is_tagged_png, png_tagged, write_outputs
 from .settings import load_toml, settings_from_mapping, unknown_names
 
 __all__ = [
@@ -406,8 +406,9 @@ def _figure_bytes(fig: Any, suffix: str) -> bytes:
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
+    fmt = (suffix.lstrip(".") or "png").lower()
     try:
-        fig.savefig(buf, format=(suffix.lstrip(".") or "png").lower())
+        fig.savefig(buf, format=fmt, **figure_metadata(fmt))
     finally:
         plt.close(fig)
     return buf.getvalue()
@@ -709,7 +710,9 @@ def run_recipe(
     OutputWriteError
         OUT cannot be made, or one of its files cannot be written (checked before any work
         where it can be: a folder of a file's name, a parent that is a file, no permission;
-        else when writing, after which none of the five files is left).
+        else when writing, after which none of the five files is left). Before any work too:
+        OUT holds a file of one of the five names that no run wrote (a user's own plan.csv,
+        which the run would replace or remove).
     CoastError
         The recipe or the mechanism (SettingsError, ParamsError: before any work, nothing
         written), or from a stage: FrameReadError (source), SettingsError (no pixel spacing),
@@ -727,6 +730,12 @@ def run_recipe(
     out = FsPath(out_dir)
     # what can be checked before any work: the output files' places and the mechanism
     check_output_paths([out / name for name in OUTPUT_FILES])
+    foreign = _not_a_runs(out)
+    if foreign:  # a run replaces its files, and removes them when it fails
+        raise OutputWriteError(
+            f"{out} holds {', '.join(foreign)}, which no coast run wrote; a run replaces (or, "
+            "when it fails, removes) the files of those names: give another --out, or move "
+            "them")
     mech, mech_file = _mechanism(mechanism if mechanism is not None else (rec.mechanism or None))
     made = [q for q in (out, *out.parents) if not q.exists()]  # the folders this run makes
     try:
@@ -792,6 +801,36 @@ def _frame_title(frame) -> str:
     return f"{FsPath(str(frame.source)).name} frame {frame.index}"
 
 
+def _not_a_runs(out: FsPath) -> list[str]:
+    """The files of :data:`OUTPUT_FILES` in ``out`` that no run wrote, by their content: a
+    plan.csv with the plan's header, a plan.json that names this software, a path.json with
+    the estimate's keys, a PNG with this software's tag (:func:`~coast_vision.io.png_tagged`;
+    or, written before the tag was, beside one of those). A user's own plan.csv there was
+    removed by a run that failed (the files of an earlier run are, so that its plan cannot be
+    taken for this one's) and replaced by one that did not."""
+    present = [n for n in OUTPUT_FILES if (out / n).is_file()]
+
+    def ours(name: str) -> bool:
+        p = out / name
+        try:
+            if name == "plan.csv":
+                with p.open(encoding="utf-8") as fh:
+                    return fh.readline().startswith("t_s,x_t_mm,x_b_mm,x_d_mm,")
+            if name.endswith(".json"):
+                d = json.loads(p.read_text(encoding="utf-8"))
+                if name == "plan.json":
+                    return isinstance(d, dict) and isinstance(d.get("software"), dict) \
+                        and d["software"].get("name") == "coast-vision"
+                return isinstance(d, dict) and {"a_mm", "delta_mm", "theta_deg", "walls"} <= set(d)
+        except (OSError, ValueError):  # (UnicodeDecodeError is a ValueError)
+            return False
+        return is_tagged_png(p)
+
+    mine = {n: ours(n) for n in present}
+    run_folder = any(mine[n] for n in present if not n.endswith(".png"))
+    return [n for n in present if not (mine[n] or (run_folder and n.endswith(".png")))]
+
+
 def _remove_outputs(out: FsPath, keep: tuple[str, ...]) -> None:
     """Remove the run files (:data:`OUTPUT_FILES`) an earlier run left in ``out``."""
     for name in OUTPUT_FILES:
@@ -834,7 +873,7 @@ def _png_bytes(image: np.ndarray) -> bytes:
     ok, buf = cv2.imencode(".png", image)
     if not ok:  # pragma: no cover - PNG always encodes
         raise OutputWriteError("OpenCV could not encode the overlay as PNG")
-    return buf.tobytes()
+    return png_tagged(buf.tobytes())
 
 
 def _write_walls_only(frame, est, mm: float, out: FsPath) -> None:

@@ -129,3 +129,31 @@ def read_only_folder(tmp_path, monkeypatch):
         monkeypatch.setattr(tempfile, "mkdtemp", refusing(tempfile.mkdtemp))
     yield ro
     ro.chmod(0o755)
+
+
+@pytest.fixture
+def earlier_run():
+    """``write(out)``: files of an earlier run (see :func:`write_earlier_run`)."""
+    return write_earlier_run
+
+
+def write_earlier_run(out):
+    """Files of the five names an earlier ``coast run`` wrote into ``out`` (by their content,
+    as :func:`coast_vision.pipeline.run_recipe` tells them from a user's), and a user's own
+    ``notes.txt`` beside them."""
+    import json
+
+    import cv2
+    import numpy as np
+
+    from coast_vision.io import png_tagged
+
+    out.mkdir(parents=True, exist_ok=True)
+    png = png_tagged(cv2.imencode(".png", np.zeros((4, 4), np.uint8))[1].tobytes())
+    (out / "path.json").write_text(json.dumps({"a_mm": 1.0, "delta_mm": 2.0, "theta_deg": 3.0,
+                                               "walls": []}))
+    (out / "plan.json").write_text(json.dumps({"software": {"name": "coast-vision"}}))
+    (out / "plan.csv").write_text("t_s,x_t_mm,x_b_mm,x_d_mm,kappa_target_per_m,phase\n")
+    for name in ("overlay.png", "plan.png"):
+        (out / name).write_bytes(png)
+    (out / "notes.txt").write_text("the user's own")

@@ -305,14 +305,13 @@ def test_run_output_errors_are_said_before_any_work(tmp_path):
     assert _plan_files(out) == ["plan.json"]
 
 
-def test_run_write_failure_leaves_no_plan(tmp_path, disk_full_at):
+def test_run_write_failure_leaves_no_plan(tmp_path, disk_full_at, earlier_run):
     """The disk fails at plan.png: exit 1, none of the five files left (not this run's, not an
     earlier run's), the user's own file kept."""
     png, start, mm = demo_inputs()
     out = tmp_path / "o"
     out.mkdir()
-    for name in OUTPUT_FILES + ("notes.txt",):
-        (out / name).write_text("an earlier run")
+    earlier_run(out)
     disk_full_at("plan.png")
     r = runs("run", "aorta_to_plan", png, "--start", f"{start[0]},{start[1]}", "--mm-per-px", mm,
              "--out", out)

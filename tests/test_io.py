@@ -106,3 +106,31 @@ def test_render_to_bytes_gives_every_file_the_writer_made():
         (d / "report" / "fit.json").write_text("{}")
 
     assert render_to_bytes(draw) == {"a.png": b"png", "report/fit.json": b"{}"}
+
+
+def test_pngs_this_package_writes_say_so_and_decode_the_same(tmp_path):
+    """write_image_atomic tags a PNG (Software = coast-vision, a tEXt chunk after IHDR) that
+    decodes to the same pixels; an untagged PNG, a JPEG and a text file are not ours; a
+    matplotlib PNG saved with figure_metadata is."""
+    import cv2
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from coast_vision.io import figure_metadata, is_tagged_png, save_figure_atomic
+
+    rng = np.random.default_rng(2)
+    img = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    write_image_atomic(tmp_path / "a.png", img)
+    np.testing.assert_array_equal(cv2.imread(str(tmp_path / "a.png")), img)
+    assert is_tagged_png(tmp_path / "a.png")
+    cv2.imwrite(str(tmp_path / "plain.png"), img)
+    write_image_atomic(tmp_path / "a.jpg", img)
+    (tmp_path / "t.png").write_text("not a png")
+    assert not any(is_tagged_png(tmp_path / n) for n in ("plain.png", "a.jpg", "t.png", "none"))
+    fig = plt.figure()
+    save_figure_atomic(fig, tmp_path / "f.png")
+    plt.close(fig)
+    assert is_tagged_png(tmp_path / "f.png")
+    assert figure_metadata("pdf") == {}

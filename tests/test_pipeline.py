@@ -207,13 +207,6 @@ def test_no_pixel_spacing_is_an_error(tmp_path):
         estimate_path(png)
 
 
-def _stale_run(out):
-    """An earlier run's five files (and a user's own) in ``out``."""
-    out.mkdir()
-    for name in OUTPUT_FILES + ("notes.txt",):
-        (out / name).write_text("an earlier run")
-
-
 def test_a_failure_overlay_that_cannot_be_written_is_said_in_the_error(tmp_path):
     """The wall stage's reason stays the error, with what went wrong with its overlay added
     (not an OSError that hides it); what the stage found is still on the error."""
@@ -227,12 +220,12 @@ def test_a_failure_overlay_that_cannot_be_written_is_said_in_the_error(tmp_path)
     assert ei.value.seen is not None and len(ei.value.seen.walls_px) == 2
 
 
-def test_a_run_whose_walls_fail_leaves_the_overlay_of_why(tmp_path):
+def test_a_run_whose_walls_fail_leaves_the_overlay_of_why(tmp_path, earlier_run):
     """No path in the frame (an ROI that cuts the bend off): OUT holds the failure overlay
     (a new PNG) and no earlier run's path or plan, which could be taken for this run's; the
     user's own file stays, and the message names the overlay."""
     out = tmp_path / "run"
-    _stale_run(out)
+    earlier_run(out)
     truth = json.loads(sample_path("carm", "seed_path.json").read_text())
     with pytest.raises(NoVesselFound, match=r"no curved part.*overlay\.png shows what the "
                                             r"wall stage found") as ei:
@@ -243,11 +236,38 @@ def test_a_run_whose_walls_fail_leaves_the_overlay_of_why(tmp_path):
     assert cv2.imread(str(out / "overlay.png")) is not None
 
 
-def test_a_run_whose_plan_fails_leaves_the_walls(tmp_path):
+def test_a_run_refuses_a_folder_with_files_of_its_names_that_no_run_wrote(tmp_path,
+                                                                            earlier_run):
+    """A user's own plan.csv (or an overlay.png of another program) in OUT: refused before
+    any work, the file kept (a failed run removed it, a run that worked replaced it). An
+    earlier run's files are taken (the run replaces them), also PNGs written before they were
+    tagged when the run's JSON or CSV lies beside them."""
+    from coast_vision.errors import OutputWriteError
+
+    truth = json.loads(sample_path("carm", "seed_path.json").read_text())
+    png = sample_path("carm", "seed_path.png")
+    for name, text in (("plan.csv", "my own plan\n"), ("overlay.png", "another program's")):
+        out = tmp_path / name
+        out.mkdir()
+        (out / name).write_text(text)
+        with pytest.raises(OutputWriteError, match=rf"holds {name}, which no coast run wrote"):
+            run_recipe("aorta_to_plan", png, out, mm_per_px=truth["mm_per_px"],
+                       roi=(200, 60, 330, 630))
+        assert (out / name).read_text() == text and len(list(out.iterdir())) == 1
+    out = tmp_path / "old"
+    earlier_run(out)
+    cv2.imwrite(str(out / "overlay.png"), np.zeros((4, 4), np.uint8))  # untagged, beside ours
+    r = run_recipe("aorta_to_plan", png, out, mm_per_px=truth["mm_per_px"],
+                   start_px=tuple(truth["start_px"]))
+    assert r.estimate.delta_mm == pytest.approx(truth["delta_mm"], rel=0.01)
+    assert (out / "notes.txt").read_text() == "the user's own"
+
+
+def test_a_run_whose_plan_fails_leaves_the_walls(tmp_path, earlier_run):
     """The walls read but the plan refused (the seed path turns left, the wire rolled bends
     right): OUT holds this run's path.json and walls overlay, no plan files."""
     out = tmp_path / "run"
-    _stale_run(out)
+    earlier_run(out)
     truth = json.loads(sample_path("carm", "seed_path.json").read_text())
     with pytest.raises(PlanError, match=r"rolled.*\(no plan written; the walls' path\.json "
                                         r"and overlay\.png are in"):
