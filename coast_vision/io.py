@@ -171,8 +171,19 @@ def check_output_paths(paths: Sequence[str | os.PathLike]) -> None:
     ------
     OutputWriteError
         A path is an existing folder, the nearest existing folder above it is a file, or that
-        folder is not writable; the message says which and what to do.
+        folder is not writable, or two of the paths are one file (one output would overwrite
+        the other: ``coast model fit --out r/fit.json --report r`` kept the report's fit.json
+        and said it wrote the parameters); the message says which and what to do.
     """
+    seen: dict[str, Path] = {}
+    for p in map(Path, paths):
+        key = os.path.normcase(os.path.realpath(p))
+        if key in seen:
+            raise OutputWriteError(
+                f"cannot write {p}: two of this command's outputs are that file"
+                + (f" ({seen[key]} and {p})" if str(seen[key]) != str(p) else "")
+                + "; give them different names (or another folder)")
+        seen[key] = p
     for p in map(Path, paths):
         if p.is_dir():
             raise OutputWriteError(f"cannot write {p}: a folder of that name is in the way; "

@@ -151,6 +151,17 @@ def test_fit_writes_params_and_report(tmp_path):
     assert r.exit_code == 1 and "foo" in r.output
 
 
+def test_fit_refuses_an_out_that_is_one_of_the_report_s_files(tmp_path):
+    """--out r/fit.json with --report r: refused before any work, nothing written (the
+    report's fit.json replaced the parameters, and the command said it wrote them)."""
+    data = _data(tmp_path, P, seed=4)
+    rep = tmp_path / "r"
+    r = run("fit", data, "--free", "mu_inn", "--out", rep / "fit.json", "--report", rep)
+    assert r.exit_code == 1
+    assert "two of this command's outputs are that file" in r.output
+    assert not rep.exists()
+
+
 def test_fit_rejects_bad_data(tmp_path):
     f = tmp_path / "bad.csv"
     f.write_text("x_t_mm,x_b_mm,x_d,kappa_per_m\n0.1,30,200,1\n")

@@ -134,3 +134,12 @@ def test_pngs_this_package_writes_say_so_and_decode_the_same(tmp_path):
     plt.close(fig)
     assert is_tagged_png(tmp_path / "f.png")
     assert figure_metadata("pdf") == {}
+
+
+def test_check_output_paths_refuses_one_file_given_twice(tmp_path):
+    from coast_vision.errors import OutputWriteError
+    from coast_vision.io import check_output_paths
+
+    check_output_paths([tmp_path / "a.csv", tmp_path / "a.png"])
+    with pytest.raises(OutputWriteError, match=r"two of this command's outputs are that file"):
+        check_output_paths([tmp_path / "a.csv", tmp_path / "sub" / ".." / "a.csv"])
