@@ -12,6 +12,7 @@ from coast_vision.cli._common import (
     echo_json,
     figure_path,
     nonempty_name,
+    parse_roi,
     parse_xy,
     progress,
 )
@@ -51,6 +52,8 @@ from coast_vision.planner import STRATEGIES
 )
 @click.option("--start", "start", default=None, metavar="X,Y",
               help="With --from-image: path start X,Y [px].")
+@click.option("--roi", "roi", default=None, metavar="X0,Y0,X1,Y1",
+              help="With --from-image: only analyse this rectangle (pixels), as coast walls.")
 @click.option(
     "--mm-per-px",
     type=FiniteFloatRange(min=0.0, min_open=True),
@@ -123,6 +126,7 @@ def command(
     path_file,
     frame_file,
     start,
+    roi,
     mm_per_px,
     frame_index,
     out,
@@ -156,8 +160,9 @@ def command(
             "give the path exactly one way: --a/--delta/--theta/--turn, --path FILE, or "
             "--from-image FRAME"
         )
-    if (start is not None or mm_per_px is not None) and frame_file is None:
-        raise click.UsageError("--start and --mm-per-px go with --from-image")
+    if (start is not None or mm_per_px is not None or roi is not None) and frame_file is None:
+        raise click.UsageError("--start, --roi and --mm-per-px go with --from-image")
+    roi_t = parse_roi(roi)
     out_p = FsPath(out)
     side = out_p.with_suffix(".json")
     if side == out_p:
@@ -200,6 +205,7 @@ def command(
                 frame=frame_index,
                 start_px=parse_xy(start),
                 mm_per_px=mm_per_px,
+                roi=roi_t,
                 progress=progress,
             )
         path = Path.from_estimate(est, source=f"walls on {frame.source} frame {frame.index}")

@@ -459,7 +459,9 @@ def render_plan_files(
     if plot_file is not None:
         from .plots.planner import plot_plan
 
-        fig = plot_plan(plan, None, sims=sims, title=title)
+        est = (inputs or {}).get("path_estimate") or {}
+        fig = plot_plan(plan, None, sims=sims, title=title,
+                        theta_lower_bound=bool(est.get("bend_cut", False)))
         out.append((FsPath(plot_file), _figure_bytes(fig, FsPath(plot_file).suffix)))
     return out
 
@@ -646,7 +648,7 @@ def estimate_path(
     t2 = time.perf_counter()
     say(
         f"walls: a = {est.a_mm:.2f} mm, delta = {est.delta_mm:.2f} mm, "
-        f"theta = {est.theta_deg:.2f} deg, turn {est.turn}"
+        f"theta {'>=' if est.bend_cut else '='} {est.theta_deg:.2f} deg, turn {est.turn}"
     )
     from .walls import estimate_notes
 

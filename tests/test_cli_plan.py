@@ -363,6 +363,8 @@ def test_a_plan_of_a_cut_bend_says_so_in_every_record(tmp_path):
     assert r.exit_code == 0, r.output
     assert "warning: it covers only the" in r.stderr and "of the bend in view" in r.stderr
     assert "theta >= " in r.stdout and "lower bound" in r.stdout
+    # the progress line too (it said "theta = " where stdout said "theta >= ")
+    assert "walls: a = " in r.stderr and "theta >= " in r.stderr and "theta = " not in r.stderr
     r = runs("run", "aorta_to_plan", frame, "--start", xy, "--mm-per-px", mm,
              "--out", tmp_path / "o", "--json")
     path = json.loads(r.stdout)["path"]
@@ -502,3 +504,23 @@ def test_plan_refuses_an_empty_out_name_as_a_usage_error(tmp_path, monkeypatch, 
     assert "--out" in r.stderr and "an empty file name" in r.stderr
     assert r.exception is None or isinstance(r.exception, SystemExit)
     assert _plan_files(tmp_path) == []
+
+
+def test_plan_from_image_takes_an_roi(tmp_path):
+    """--roi with --from-image, as the wall stage's messages ask for (coast plan had none):
+    the seed frame's bend cut by an ROI reads as a cut bend; --roi without --from-image is a
+    usage error."""
+    from coast_vision.sample_images import sample_path
+
+    dcm = sample_path("carm", "dicom_path.dcm")  # truth: a 35 mm, delta 120 mm, theta 55 deg
+    r = runs("plan", "--from-image", dcm, "--start", "29,406", "--roi", "0,300,300,450",
+             "--out", tmp_path / "p.csv", "--json")
+    assert r.exit_code == 0, r.output
+    est = json.loads(r.stdout)["path_estimate"]
+    assert est["bend_cut"] is True and est["theta_deg"] < 50.0
+    assert est["delta_mm"] == pytest.approx(120.0, rel=0.02)
+    side = json.loads((tmp_path / "p.json").read_text())
+    assert side["inputs"]["path_estimate"]["roi_px"] == [0, 300, 300, 450]
+    r = runs("plan", "--a", 40, "--delta", 160, "--theta", 40, "--turn", "left",
+             "--roi", "0,0,10,10", "--out", tmp_path / "q.csv")
+    assert r.exit_code == 2 and "--roi and --mm-per-px go with --from-image" in r.stderr

@@ -92,3 +92,19 @@ def test_dashes_cut_a_polyline_into_its_pattern():
     # a phase shifts the pattern back: the first dash is the rest of one that began earlier
     shifted = _dashes(pts, 4.0, 6.0, phase=8.0)
     assert tuple(shifted[0][0]) == (2.0, 0.0) and tuple(shifted[0][-1]) == (6.0, 0.0)
+
+
+def test_a_plan_of_a_cut_bend_says_so_on_its_figure():
+    """theta_lower_bound: the last arc's angle in the path panel's title reads "≥", and the
+    panel says in red that the plan covers only the part in view; not without it."""
+    from coast_vision.model import load_mechanism
+    from coast_vision.planner import Path, plan_ftl
+    from coast_vision.plots.planner import plot_plan
+
+    plan = plan_ftl(Path.from_params(30.0, 120.0, 20.0, "left"), load_mechanism())
+    for cut in (False, True):
+        fig = plot_plan(plan, theta_lower_bound=cut)
+        texts = [t.get_text() for ax in fig.axes for t in (ax.title, *ax.texts)]
+        assert any("arc R120.0 ≥20.00°" in t for t in texts) == cut
+        assert any("theta is a lower bound" in t for t in texts) == cut
+        assert any("arc R120.0" in t for t in texts)

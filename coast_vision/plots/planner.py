@@ -53,6 +53,7 @@ def plot_plan(
     *,
     sims: Mapping[str, Any] | None = None,
     title: str | None = None,
+    theta_lower_bound: bool = False,
 ):
     """Plot X_t, X_b, X_d against time and the path with the predicted tip trajectories.
 
@@ -64,6 +65,9 @@ def plot_plan(
     sims : mapping of body name to TipSimulation, optional
         Default: :func:`~coast_vision.planner.simulate_plan` under both bodies.
     title : str, optional
+    theta_lower_bound : bool, optional
+        The path's last arc is only the part of a bend in view (the wall stage's ``bend_cut``):
+        its angle is shown as "≥" and the path panel says so in red.
 
     Returns
     -------
@@ -174,13 +178,21 @@ def plot_plan(
     ax.set_xlabel("x [mm] (start heading)")
     ax.set_ylabel("y [mm] (left of travel)")
     strat = plan.meta.get("strategy", {})
+    last_arc = max((i for i, sg in enumerate(plan.path.segments) if sg.kind != "straight"),
+                   default=-1)
     segtxt = ", ".join(
         f"straight {sg.length_mm:.1f}"
         if sg.kind == "straight"
-        else f"arc R{sg.radius_mm:.1f} {sg.angle_deg:.2f}° {sg.turn}"
-        for sg in plan.path.segments
+        else f"arc R{sg.radius_mm:.1f} "
+        f"{'≥' if theta_lower_bound and i == last_arc else ''}{sg.angle_deg:.2f}° {sg.turn}"
+        for i, sg in enumerate(plan.path.segments)
     )
     ax.set_title(f"path: {segtxt}", fontsize=10)
+    if theta_lower_bound:
+        ax.text(0.01, 0.01, "the bend runs off the view: theta is a lower bound,\n"
+                "and the plan covers only the part in view", transform=ax.transAxes,
+                ha="left", va="bottom", fontsize=9, color="#c00000",
+                bbox={"facecolor": "white", "edgecolor": "#c00000", "alpha": 0.9})
     ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
     note = f"strategy: {strat.get('name', '?')}"
     beyond = strat.get("arcs_beyond_limit") or []
