@@ -109,6 +109,10 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
         progress(f"warning: skipped {what}")
     if len(skipped) > 10:
         progress(f"warning: skipped {len(skipped) - 10} more (summary.json lists them all)")
+    # what reading the files warned of (a detector spacing, ...): once each, its rows say it too
+    for said in dict.fromkeys(w for d in res.summary["sources"].values()
+                              for w in d.get("warnings", ())):
+        progress(f"warning: {said}")
     if as_json:
         echo_json(res.to_dict())
         _fail_if_nothing_read(res, with_reason=True)

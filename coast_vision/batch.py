@@ -57,8 +57,9 @@ import re
 import shutil
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -117,6 +118,9 @@ class BatchRow:
     bend_cut: bool = False
     entry_guessed: bool = False
     downsample: float = math.nan  # 1: at the frame's resolution, 2: at half, ... (NaN: not read)
+    #: what reading the file warned of (a detector spacing, non-square pixels; also at the end
+    #: of ``message``); not a column of results.csv (``summary.json`` lists them per source)
+    warnings: tuple[str, ...] = ()
 
     @property
     def spacing_overridden(self) -> bool:
@@ -211,7 +215,7 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
     FrameReadError
         A source that does not exist (a typo in a name is better said before any work).
     """
-    from .frames import probe
+    from .frames import PixelSpacingWarning, probe
 
     files: list[tuple[Path, str]] = []  # (path, the source given: a folder for its files)
     skipped: list[str] = []
@@ -252,7 +256,9 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
             n = 1
         else:
             try:
-                n = probe(path).frames
+                with warnings.catch_warnings():  # (its spacing: the task's rows say it)
+                    warnings.simplefilter("ignore", PixelSpacingWarning)
+                    n = probe(path).frames
             except CoastError:  # read in its task as far as it goes; its rows then say why
                 n = None
         stem = path.stem or path.name
@@ -383,7 +389,7 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     """
     import cv2
 
-    from .frames import read_frames
+    from .frames import FrameReadWarning, PixelSpacingWarning
     from .plots.walls import render_failure, render_overlay
     from .settings import settings_from_mapping
     from .walls import WallSettings, estimate_notes, extract_path
@@ -442,6 +448,30 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                                  max_size_px=max_px, levels=OVERLAY_LEVELS, zoom_px=zoom)
             _write_overlay(Path(out_dir) / name, img)
 
+    # what reading the file warns of (a detector spacing, non-square pixels) goes on its rows
+    # (it went to the worker's stderr as a Python warning with a source line, once a task)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        _read_task(task, config, rows, one)
+    said: list[str] = []
+    for w in caught:
+        if issubclass(w.category, (FrameReadWarning, PixelSpacingWarning)):
+            if str(w.message) not in said:
+                said.append(str(w.message))
+        else:  # not the reader's: as it came
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if said:
+        rows = [replace(r, message="; ".join(m for m in (r.message, *said) if m),
+                        warnings=tuple(said)) for r in rows]
+    return rows
+
+
+def _read_task(task: Task, config: dict[str, Any], rows: list[BatchRow], one) -> None:
+    """Read the frames of ``task`` and hand each to ``one``; a frame that cannot be read is a
+    row in ``rows`` that says why, and the frames after it are read (of a file whose frames are
+    not known beforehand, the rows end there)."""
+    from .frames import read_frames
+
     done: set[int] = set()
     pending = list(task.frames) if task.frames else None  # None: every frame of the source
     while True:
@@ -455,13 +485,13 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                 why = str(exc)
                 break
             if fr is None:
-                return rows
+                return
             done.add(fr.index)
             one(fr)  # (its errors are not the file's: a full disk ends the batch)
         if pending is None:  # the frames after it are not known: the source's rows end
             rows.append(_nan_row(task.label, max(done) + 1 if done else 0,
                                  config.get("mm_per_px"), why, ""))
-            return rows
+            return
         # that frame is a row that says why, and the task goes on with the frames after it (they
         # were rows with its message: a cine with one bad frame lost up to chunk_frames - 1 good
         # ones)
@@ -470,8 +500,8 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
         done.add(bad)
         pending = [i for i in pending if i not in done]
         if not pending:
-            return rows
-    return rows
+            return
+    return
 
 
 # --------------------------------------------------------------------------------------------
@@ -505,6 +535,8 @@ def _summary(rows: Iterable[BatchRow], series: Iterable[str] | None = None) -> d
         d["messages"] = [m for m, _ in sorted(errs.items(), key=lambda kv: (-kv[1], kv[0]))][:5]
         d["entry_guessed"] = sum(1 for r in ok if r.entry_guessed)
         d["bend_cut"] = sum(1 for r in ok if r.bend_cut)
+        # what reading the files warned of (a detector spacing, ...), each once, in order
+        d["warnings"] = list(dict.fromkeys(w for r in rs for w in r.warnings))
         # how many frames each blur read (more than one key: some had soft wall edges)
         blurs = sorted({r.blur_px for r in ok if math.isfinite(r.blur_px)})
         d["blur_px"] = {f"{b:g}": sum(1 for r in ok if r.blur_px == b) for b in blurs}

@@ -339,6 +339,39 @@ def test_a_write_that_fails_ends_the_batch_with_an_output_error(folder, tmp_path
     assert [p.name for p in tmp_path.iterdir() if p.name != folder.name] == []
 
 
+def test_what_reading_a_file_warns_of_is_on_its_rows_and_said_once(tmp_path):
+    """A cine with only ImagerPixelSpacing (the detector's spacing): every row's message ends
+    with the reader's warning, summary.json lists it once for the source, and coast batch
+    says it once, with --quiet too (it went to stderr as a Python warning with a source line,
+    once a task, and the rows said nothing)."""
+    from click.testing import CliRunner
+
+    from coast_vision.cli.main import cli
+
+    img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
+    p = tmp_path / "det.dcm"
+    write_dicom(p, img, mm_per_px=TRUTH["mm_per_px"])
+    ds = pydicom.dcmread(p)
+    del ds.PixelSpacing
+    del ds.EstimatedRadiographicMagnificationFactor
+    ds.NumberOfFrames = 5
+    ds.PixelData = np.stack([img] * 5).tobytes()
+    ds.save_as(p)
+    res = run_batch([p], tmp_path / "out", start_px=TRUTH["start_px"], overlays=False)
+    assert [r.status for r in res.rows] == ["ok"] * 5
+    for r in res.rows:
+        assert r.message.endswith("give --mm-per-px for true millimetres")
+        assert len(r.warnings) == 1 and "only ImagerPixelSpacing" in r.warnings[0]
+    assert res.summary["sources"][str(p)]["warnings"] == list(res.rows[0].warnings)
+    assert all(row["message"].endswith("true millimetres") for row in _rows(tmp_path / "out"))
+    r = CliRunner().invoke(cli, ["batch", str(p), "--out", str(tmp_path / "c"), "--quiet",
+                                 "--start", ",".join(map(str, TRUTH["start_px"])),
+                                 "--no-overlays"])
+    assert r.exit_code == 0, r.output
+    assert r.stderr.count("only ImagerPixelSpacing") == 1
+    assert "warning: " in r.stderr and "PixelSpacingWarning" not in r.stderr
+
+
 def test_an_unreadable_file_is_an_error_row_and_the_batch_goes_on(tmp_path):
     """A truncated DICOM, given by name or inside a folder, is a row with status=error and the
     reader's message (it stopped the whole batch, or was left out of a folder as 'skipped');
