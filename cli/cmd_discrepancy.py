@@ -6,7 +6,13 @@ import warnings
 
 import click
 
-from coast_vision.cli._common import FiniteFloatRange, echo_json, nonempty_name, progress
+from coast_vision.cli._common import (
+    FiniteFloatRange,
+    command_line_errors,
+    echo_json,
+    nonempty_name,
+    progress,
+)
 
 
 def _names(value: str | None, what: str) -> tuple[str, ...] | None:
@@ -132,7 +138,9 @@ def command(
                 if kappa is None:
                     progress(f"frame {idx}: no wire found, skipped")
 
-            meas = D.measurements_from_frames(frames, log, mm_per_px=mm_per_px, on_frame=on_frame)
+            with command_line_errors(roi_hint=None, start_hint=None):  # no spacing: exit 2
+                meas = D.measurements_from_frames(frames, log, mm_per_px=mm_per_px,
+                                                  on_frame=on_frame)
         for w in caught:
             click.echo(f"warning: {w.message}", err=True)
         progress(f"{meas.n} frames measured")

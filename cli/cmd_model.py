@@ -99,9 +99,19 @@ def _point_options(f):
 
 
 def _mechanism(params_file, sets):
+    """The mechanism of ``--params`` (a bad file: exit 1) with the ``--set`` overrides (a bad
+    one is a usage error, exit 2: only the command line can fix it)."""
+    from coast_vision.errors import ParamsError
     from coast_vision.model import load_mechanism, parse_overrides
 
-    return load_mechanism(params_file, overrides=parse_overrides(sets))
+    mech = load_mechanism(params_file)
+    if not sets:
+        return mech
+    try:
+        return load_mechanism(params_file, overrides=parse_overrides(sets))
+    except ParamsError as exc:
+        said = str(exc)
+        raise click.BadParameter(said.removeprefix("--set: "), param_hint="--set") from None
 
 
 def _point_dict(kappa, x_b, x_d, params):

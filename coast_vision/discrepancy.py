@@ -1421,11 +1421,13 @@ def measurements_from_frames(
 
     Raises
     ------
+    SpacingMissing
+        No pixel spacing (a SettingsError: the CLI's usage error, as for the other stages).
     DataError
-        No pixel spacing, or a bad one; no frame whose index the log names (the log's frame
-        range said); or none of those frames measured (the first one's reason said).
+        A bad pixel spacing; no frame whose index the log names (the log's frame range said);
+        or none of those frames measured (the first one's reason said).
     """
-    from .errors import NoWireFound
+    from .errors import NoWireFound, SpacingMissing
     from .measurements import Measurements
     from .tip import measure_tip
 
@@ -1446,7 +1448,7 @@ def measurements_from_frames(
             continue
         scale = mm_per_px if mm_per_px is not None else getattr(fr, "mm_per_px", None)
         if scale is None:
-            raise DataError("no pixel spacing for the camera frames; pass --mm-per-px")
+            raise SpacingMissing("no pixel spacing for the camera frames; pass --mm-per-px")
         row = want[idx]
         seen.append(idx)
         try:

@@ -187,3 +187,16 @@ def test_a_bad_command_log_is_refused_before_the_frames_are_measured(tmp_path):
     res = r.invoke(cli, ["discrepancy", "--frames", ramp, "--mm-per-px", "0.06", "--log", dcm])
     assert res.exit_code == 1 and "Traceback" not in res.output
     assert "dicom_path.dcm: cannot read ('utf-8' codec" in res.stderr
+
+
+def test_frames_without_pixel_spacing_are_a_usage_error(tmp_path):
+    """--frames of PNGs without --mm-per-px: exit 2 with what to pass, as walls, tip and plan
+    say it (it was exit 1)."""
+    from coast_vision.sample_images import sample_path
+
+    log = tmp_path / "log.csv"
+    log.write_text("frame,x_t_mm,x_b_mm,x_d_mm\n0,0.1,40,200\n")
+    res = CliRunner().invoke(cli, ["discrepancy", "--frames", str(sample_path("camera", "ramp")),
+                                   "--log", str(log)])
+    assert res.exit_code == 2, res.output
+    assert "no pixel spacing for the camera frames; pass --mm-per-px" in res.stderr

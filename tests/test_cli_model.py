@@ -61,13 +61,17 @@ def test_set_and_params_file(tmp_path):
 
 
 def test_errors_exit_one_with_a_message_and_bad_options_exit_two():
+    # a bad --set is the command line's: a usage error (exit 2), as a bad option value is
     r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--set", "etaa=1")
-    assert r.exit_code == 1 and "unknown model parameter(s) in --set: etaa" in r.output
+    assert r.exit_code == 2 and "unknown model parameter(s) in --set: etaa" in r.output
     assert "Traceback" not in r.output
     r = run("stroke", "--kappa", 10, "--xb", 90, "--xd", 330)
     assert r.exit_code == 1 and "x_b_mm = 90" in r.output
     r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--set", "eta=0.5")
-    assert r.exit_code == 1 and "eta = 0.5" in r.output
+    assert r.exit_code == 2 and "eta = 0.5" in r.output
+    r = run("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--set", "mu_inn=abc")
+    assert r.exit_code == 2 and "mu_inn must be a number, got 'abc'" in r.output
+    assert "--set: --set" not in r.output
     r = run("stroke", "--kappa", "ten", "--xb", 40, "--xd", 330)
     assert r.exit_code == 2
     r = run("curvature", "--xb", 40, "--xd", 330)
