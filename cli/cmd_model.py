@@ -26,7 +26,8 @@ _PARAMS_HELP = (
 
 
 def _warn_past_limits(mech, values, *, rows: bool = False) -> None:
-    """A ``warning:`` line on stderr for each axis with a value above the mechanism's max.
+    """A ``warning:`` line on stderr for each axis with a value above the mechanism's max, and
+    for a stroke below its min.
 
     These are model evaluations, not commands to the hardware, so they are made all the same.
     Below the min, x_b and x_d are refused by the model and a stroke is slack (kappa_pc).
@@ -44,6 +45,13 @@ def _warn_past_limits(mech, values, *, rows: bool = False) -> None:
     for axis, v in values.items():
         lim = mech.limits[axis]
         v = np.atleast_1d(np.asarray(v, dtype=float))
+        below = np.flatnonzero(v < lim.min_mm) if axis == "x_t" else np.zeros(0, int)
+        if below.size:  # (it printed the pre-curvature, 0 by default, and said nothing)
+            at = (f"in {below.size} row{'s' if below.size > 1 else ''} (first row "
+                  f"{below[0] + 1}: {v[below[0]]:g} mm)" if rows else f"= {v[below[0]]:g} mm")
+            progress(f"warning: x_t {at} is below the mechanism's x_t min {lim.min_mm:g} mm: "
+                     "the tendon is slack there, and the curvature is the wire's "
+                     "pre-curvature (kappa_pc_per_m)")
         above = np.flatnonzero(v > lim.max_mm)
         if not above.size:
             continue
@@ -354,7 +362,12 @@ def table_cmd(in_file, out_file, params_file, sets) -> None:
 )
 @_model_options
 def plot_cmd(x_b, x_d, out_file, data_file, kappa_end, params_file, sets) -> None:
-    """Curvature against tendon stroke for each X_b at each X_d (the seed's Fig. 5)."""
+    """Curvature against tendon stroke for each X_b at each X_d (the seed's Fig. 5).
+
+    With --data the measurements are drawn over the curves: without --xb / --xd at every
+    X_b and X_d they hold (a curve and a panel each); with them, only the points at the
+    values given (the others are counted on stderr).
+    """
     from coast_vision.io import check_output_paths
     from coast_vision.measurements import load_measurements
     from coast_vision.plots import model as plots
@@ -367,6 +380,26 @@ def plot_cmd(x_b, x_d, out_file, data_file, kappa_end, params_file, sets) -> Non
     mech = _mechanism(params_file, sets)
     _warn_past_limits(mech, {"x_b": xbs, "x_d": xds})
     data = load_measurements(data_file, limits=mech) if data_file else None
+    import numpy as np
+
+    ctx = click.get_current_context()
+    given = [ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE
+             for k in ("x_b", "x_d")]
+    if data is not None and any(given):
+        # the grid asked for: the data's other X_b / X_d would add curves and panels to it
+        keep = np.ones(data.n, bool)
+        for on, col, vals in zip(given, (data.x_b_mm, data.x_d_mm), (xbs, xds), strict=True):
+            if on:
+                keep &= np.isclose(np.asarray(col)[:, None], np.asarray(vals)[None, :],
+                                   rtol=0, atol=1e-6).any(axis=1)
+        if not keep.any():
+            raise click.BadParameter(
+                f"none of the {data.n} measurements in {data_file} lies at the --xb / --xd "
+                "given; leave them out to draw the data's own", param_hint="--xb/--xd")
+        if not keep.all():
+            progress(f"{int((~keep).sum())} of {data.n} measurements lie off the --xb / --xd "
+                     "given and are not drawn (leave those options out to draw all)")
+        data = data.subset(np.flatnonzero(keep))
     # one file, written atomically (all or nothing) by plot_curves
     _write_or_say(lambda: plots.plot_curves(mech.params, x_b_mm=xbs, x_d_mm=xds, out=out_file,
                                             data=data, kappa_end_per_m=kappa_end), out_file)

@@ -33,8 +33,8 @@ def test_stroke_and_curvature_worked_example():
     c = json.loads(r.output)
     assert c["kappa_per_m"] == pytest.approx(10.0, abs=1e-6) and c["slack"] is False
     assert c["friction_factor"] == pytest.approx(d["friction_factor"])
-    r = run("curvature", "--xt", -0.1, "--xb", 40, "--xd", 330, "--json")
-    assert json.loads(r.output)["slack"] is True
+    r = runs("curvature", "--xt", -0.1, "--xb", 40, "--xd", 330, "--json")
+    assert json.loads(r.stdout)["slack"] is True and "is below" in r.stderr
 
 
 def test_set_and_params_file(tmp_path):
@@ -211,9 +211,13 @@ def test_point_commands_warn_past_the_mechanism_limits_and_print_the_bare_number
     assert r.stderr.startswith("warning: x_t = 7.18589 mm is above the mechanism's x_t max 5 mm")
     r = runs("stroke", "--kappa", 10, "--xb", 40, "--xd", 330, "--set", "limits.x_d.max_mm=300")
     assert "x_d = 330 mm is above the mechanism's x_d max 300 mm" in r.stderr
-    for args in (("--xt", 0.3, "--xb", 40, "--xd", 1500), ("--xt", -0.1, "--xb", 40, "--xd", 0)):
-        r = runs("curvature", *args)  # at the limit, and a slack stroke: no warning
+    for args in (("--xt", 0.3, "--xb", 40, "--xd", 1500), ("--xt", 0, "--xb", 40, "--xd", 0)):
+        r = runs("curvature", *args)  # at the limits: no warning
         assert r.exit_code == 0 and r.stderr == "", r.output
+    # a stroke below the axis's min (a slack tendon) is said too, as one above its max: it
+    # printed the pre-curvature and nothing else
+    r = runs("curvature", "--xt", -0.1, "--xb", 40, "--xd", 0)
+    assert r.exit_code == 0 and "x_t = -0.1 mm is below the mechanism's x_t min" in r.stderr
     # below the range, the model refuses as before
     r = runs("curvature", "--xt", 0.3, "--xb", 40, "--xd", -1)
     assert r.exit_code == 1 and "x_d_mm = -1 is negative" in r.stderr
@@ -347,3 +351,33 @@ def test_model_help_points_to_what_is_in_the_repository():
     from pathlib import Path
 
     assert (Path(__file__).parents[1] / "docs" / "architecture.md").is_file()
+
+
+def test_plot_with_data_keeps_to_the_xb_and_xd_given(tmp_path):
+    """--data with --xb / --xd: only the measurements at those values are drawn (the data's
+    other X_b and X_d added curves and panels the user had not asked for), the rest counted;
+    none there is a usage error; without them the data's grid is drawn."""
+    from coast_vision.measurements import load_measurements
+    from coast_vision.sample_images import sample_path
+
+    csv_file = sample_path("bending", "seed_eq4.csv")
+    m = load_measurements(csv_file)
+    on = np.isin(np.round(m.x_b_mm, 6), [30.0, 60.0]) & np.isclose(m.x_d_mm, 200.0)
+    assert 0 < on.sum() < m.n
+    r = runs("plot", "--data", csv_file, "--xb", "30,60", "--xd", 200, "--out", tmp_path / "a.png")
+    assert r.exit_code == 0, r.output
+    assert f"{m.n - int(on.sum())} of {m.n} measurements lie off the --xb / --xd" in r.stderr
+    r = runs("plot", "--data", csv_file, "--xd", 999, "--out", tmp_path / "b.png")
+    assert r.exit_code == 2 and "none of the" in r.stderr and not (tmp_path / "b.png").exists()
+    r = runs("plot", "--data", csv_file, "--out", tmp_path / "c.png")
+    assert r.exit_code == 0 and "lie off" not in r.stderr
+
+
+def test_a_stroke_below_the_mechanism_s_min_is_said():
+    """curvature --xt -1: the model's answer (the pre-curvature: the tendon is slack) with a
+    warning, as for a value above the max (it printed 0 and said nothing)."""
+    r = runs("curvature", "--xt", -1, "--xb", 40, "--xd", 200)
+    assert r.exit_code == 0 and float(r.stdout) == pytest.approx(P.kappa_pc_per_m, abs=1e-9)
+    assert "x_t = -1 mm is below the mechanism's x_t min 0 mm: the tendon is slack" in r.stderr
+    r = runs("curvature", "--xt", 0.5, "--xb", 40, "--xd", 200)
+    assert r.exit_code == 0 and "warning" not in r.stderr
