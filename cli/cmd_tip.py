@@ -103,12 +103,23 @@ def _frames(source: str, selection, mm_per_px, calib) -> Iterator:
         it = read_frames(source, frames=selection, mm_per_px=mm_per_px)
     for w in caught:
         progress(f"warning: {w.message}")
+    from coast_vision.errors import FrameReadError
+    from coast_vision.frames import FrameReadWarning
+
     while True:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             fr = next(it, None)
         for w in caught:
-            progress(f"warning: {w.message}")
+            msg = w.message
+            if isinstance(msg, FrameReadWarning) and msg.index is not None:
+                # a frame of the folder that cannot be read: an error row of its own (it was
+                # left out of the CSV, and the count said "10 of 10" for 11 files)
+                bad = FrameReadError(f"{msg.path}: {msg.reason}")
+                bad.index = msg.index
+                yield bad
+            else:
+                progress(f"warning: {msg}")
         if fr is None:
             return
         if calib is not None:

@@ -132,12 +132,17 @@ class FrameReadWarning(UserWarning):
         The file that was skipped.
     reason : str
         Why.
+    index : int or None
+        The frame index the file held in its folder (a frame skipped while reading one), or
+        None (a file left out when the folder was listed: it holds no frame index).
     """
 
-    def __init__(self, message: str, *, path: str = "", reason: str = "") -> None:
+    def __init__(self, message: str, *, path: str = "", reason: str = "",
+                 index: int | None = None) -> None:
         super().__init__(message)
         self.path = path
         self.reason = reason
+        self.index = index
 
 
 class PixelSpacingWarning(UserWarning):
@@ -1573,13 +1578,14 @@ class _FolderReader(_Reader):
             FrameReadWarning(f"{p}: {verb}: {reason}", path=str(p), reason=reason), stacklevel=5
         )
 
-    def _fail(self, p: Path, exc: FrameReadError) -> None:
+    def _fail(self, p: Path, exc: FrameReadError, index: int | None = None) -> None:
         if self.on_error == "raise":
             raise exc
         msg = str(exc)
         reason = msg[len(str(p)) + 2 :] if msg.startswith(f"{p}: ") else msg
         warnings.warn(
-            FrameReadWarning(f"{p}: skipped, cannot be read: {reason}", path=str(p), reason=reason),
+            FrameReadWarning(f"{p}: skipped, cannot be read: {reason}", path=str(p), reason=reason,
+                             index=index),
             stacklevel=4,
         )
 
@@ -1603,7 +1609,7 @@ class _FolderReader(_Reader):
                 return reader.frame_from(reader._decode(local), local, source_index=index)
             frame = reader.read(local)
         except FrameReadError as exc:
-            self._fail(entry.path, exc)
+            self._fail(entry.path, exc, index)
             return None
         return Frame(
             image=frame.image,

@@ -1253,7 +1253,9 @@ def measure_tip_sequence(
     frames : iterable
         :class:`coast_vision.frames.Frame` objects (``image``, ``index``, ``time_s``,
         ``mm_per_px``) or plain arrays (index = position, t_s = NaN); a Frame whose source
-        has no timing (``time_source == "index"``) gets t_s NaN too.
+        has no timing (``time_source == "index"``) gets t_s NaN too. A CoastError in their
+        place is a frame that could not be read: an error row with its message, at its
+        ``index`` attribute if it has one (else the position).
     mm_per_px : float, optional
         Overrides each frame's own ``mm_per_px``; one of the two is needed.
     bending_length_mm, roi, settings
@@ -1277,6 +1279,13 @@ def measure_tip_sequence(
         _check_roi(roi)  # the same for every frame: an error, not a row per frame
     rows = []
     for pos, fr in enumerate(frames):
+        if isinstance(fr, CoastError):  # a frame that could not be read
+            index = getattr(fr, "index", None)
+            row = TipRow(pos if index is None else int(index), math.nan, "error", str(fr), None)
+            rows.append(row)
+            if on_frame is not None:
+                on_frame(row)
+            continue
         if isinstance(fr, np.ndarray) or not hasattr(fr, "image"):
             # a plain array; anything else (None, a path) is an error row, from measure_tip
             image, index, t_s, own = fr, pos, math.nan, None

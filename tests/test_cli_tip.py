@@ -106,6 +106,27 @@ def test_csv_keeps_failed_frames_as_error_rows(tmp_path):
     assert "frame 1: error" in res.stderr
 
 
+def test_csv_keeps_a_file_that_cannot_be_read_as_an_error_row(tmp_path):
+    """A truncated PNG in the folder is its frame's error row with the reader's reason, and
+    the count is of every frame (it was left out of the CSV: '2 of 2 frames' for 3 files)."""
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    for i in range(3):
+        img, _ = camera.render(kappa_per_m=8.0, x_b_mm=30.0, mm_per_px=0.1, seed=i, width=640,
+                               height=480)
+        cv2.imwrite(str(folder / f"f{i}.png"), img)
+    data = (folder / "f1.png").read_bytes()
+    (folder / "f1.png").write_bytes(data[: len(data) // 3])
+    out = tmp_path / "seq.csv"
+    res = run(["tip", str(folder), "--mm-per-px", "0.1", "--csv", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open()))
+    assert [(r["frame"], r["status"]) for r in rows] == [("0", "ok"), ("1", "error"), ("2", "ok")]
+    assert rows[1]["message"].endswith("f1.png: cannot read: truncated PNG "
+                                       f"({len(data) // 3} bytes, no IEND chunk at the end)")
+    assert "2 of 3 frames measured" in res.stderr and "frame 1: error" in res.stderr
+
+
 def test_errors_exit_1_with_a_message_and_bad_options_exit_2(tmp_path):
     blank = tmp_path / "blank.png"
     cv2.imwrite(str(blank), np.full((480, 640), 175, np.uint8))
