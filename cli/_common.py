@@ -22,6 +22,12 @@ class FiniteFloatRange(click.FloatRange):
             self.fail(f"{value!r} is not a finite number", param, ctx)
         return rv
 
+    def _describe_range(self) -> str:
+        # without bounds click's own reads "x<=None" in --help
+        if self.min is None and self.max is None:
+            return "finite"
+        return super()._describe_range()
+
 
 def nonempty_name(example: str, what: str = "file"):
     """A click callback for an output option: an empty (or blank) name is a usage error

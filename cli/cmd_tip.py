@@ -207,7 +207,9 @@ def _csv_row(row) -> dict:
     show_default=True,
     help="Dark wire on a bright background, or the reverse.",
 )
-@click.option("--roi", default=None, help="Search only X,Y,WIDTH,HEIGHT (pixels).")
+@click.option("--roi", default=None, metavar="X,Y,W,H",
+              help="Search only this rectangle: its top-left corner X,Y and its WIDTH,HEIGHT "
+                   "in pixels (not the corners X0,Y0,X1,Y1 that walls, run and batch take).")
 @click.option(
     "--overlay",
     type=click.Path(dir_okay=False),

@@ -381,3 +381,8 @@ def test_a_stroke_below_the_mechanism_s_min_is_said():
     assert "x_t = -1 mm is below the mechanism's x_t min 0 mm: the tendon is slack" in r.stderr
     r = runs("curvature", "--xt", 0.5, "--xb", 40, "--xd", 200)
     assert r.exit_code == 0 and "warning" not in r.stderr
+
+
+def test_help_says_finite_where_click_said_none():
+    r = runs("stroke", "--help")
+    assert r.exit_code == 0 and "x<=None" not in r.stdout and "[finite; required]" in r.stdout

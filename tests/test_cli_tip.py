@@ -332,3 +332,9 @@ def test_a_bending_length_longer_than_the_wire_in_view_is_said(tmp_path):
     for bad in ("0", "-5", "nan", "inf"):
         res = run(["tip", png, "--mm-per-px", "0.06", "--bending-length", bad])
         assert res.exit_code == 2 and "--bending-length" in res.stderr
+
+
+def test_help_gives_the_roi_s_form_and_tells_it_from_the_walls():
+    res = run(["tip", "--help"])
+    assert res.exit_code == 0 and "--roi X,Y,W,H" in res.stdout and "--roi TEXT" not in res.stdout
+    assert "X0,Y0,X1,Y1" in res.stdout
