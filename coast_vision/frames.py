@@ -40,7 +40,8 @@ Frame times (``Frame.time_s``, ``Frame.time_source``)
 -----------------------------------------------------
 DICOM FrameTime (``"FrameTime"``, ms per frame) or FrameTimeVector (``"FrameTimeVector"``, the
 increments in ms, the first being 0) as pointed to by FrameIncrementPointer, else CineRate
-(``"CineRate"``, frames per second); a video's frame rate (``"fps"``); a live device's monotonic
+(``"CineRate"``, frames per second), else RecommendedDisplayFrameRate
+(``"RecommendedDisplayFrameRate"``); a video's frame rate (``"fps"``); a live device's monotonic
 clock from its first frame (``"clock"``); otherwise the frame index itself (``"index"``, so
 ``time_s`` is then a frame number, not seconds). Frames of a folder are always timed by their
 index in the folder (the files carry no common clock).
@@ -180,7 +181,8 @@ class Frame:
         DICOM (WindowCenter, WindowWidth) in stored-value units of ``image`` when present, for
         :func:`to_uint8`.
     time_source : str
-        "FrameTime", "FrameTimeVector", "CineRate", "fps", "clock" or "index".
+        "FrameTime", "FrameTimeVector", "CineRate", "RecommendedDisplayFrameRate", "fps",
+        "clock" or "index".
     """
 
     image: np.ndarray
@@ -227,7 +229,8 @@ class SourceInfo:
     Attributes
     ----------
     frames : int or None
-        Number of frames (None for a live device, or a video whose container does not say).
+        Number of frames (None for a live device; a video whose container does not say is
+        counted by grabbing its frames, and the container's own count may be off).
     width, height : int
         Frame size in pixels (of the first readable frame for a folder).
     dtype : str
@@ -290,8 +293,10 @@ def read_frames(
     """Read frames from a file, folder, video or live device.
 
     The source is opened, and the frame selection checked, when this function is called (so a
-    missing file or an out-of-range index raises here); the pixels are decoded lazily, one frame
-    per step of the returned iterator.
+    missing file raises here, and so does an index past the end of a source whose length is
+    known exactly; a video's container may miscount its frames, so there such an index raises
+    when the iteration reaches it); the pixels are decoded lazily, one frame per step of the
+    returned iterator.
 
     Parameters
     ----------
@@ -407,6 +412,9 @@ def to_uint8(
     ------
     ValueError
         Not a 2-D (or colour) image, or a window width <= 0.
+    FrameReadError
+        A 3-D array whose last axis is not 1-4 channels (the message says when it looks like
+        channels first), as the readers say it of a file's pixels.
     """
     img = np.asarray(image)
     if img.ndim == 3:
@@ -689,6 +697,10 @@ def _resolve_selection(frames: Any, reader: _Reader) -> _Selection:
         hint = reader.count  # a video container's frame count: approximate, but usable here
         if hint and hint + i >= 0:
             return hint + i
+        if hint:  # (it said that negative indices need a known length, which it has)
+            raise FrameReadError(
+                f"frame {i} requested but {name} has about {hint} frame(s) (its container's "
+                f"count; valid indices: 0-{hint - 1}, or -1 to -{hint})")
         raise FrameReadError(
             f"frame {i} requested from {name}: negative indices need a source of known length"
         )
@@ -1156,10 +1168,11 @@ def _dicom_times(ds: Any, count: int) -> tuple[np.ndarray | None, float | None, 
     if ft and math.isfinite(ft[0]) and ft[0] > 0:
         dt = ft[0] / 1000.0
         return np.arange(count) * dt, dt, "FrameTime"
-    rate = _floats(ds.get("CineRate")) or _floats(ds.get("RecommendedDisplayFrameRate"))
-    if rate and math.isfinite(rate[0]) and rate[0] > 0:
-        dt = 1.0 / rate[0]
-        return np.arange(count) * dt, dt, "CineRate"
+    for tag in ("CineRate", "RecommendedDisplayFrameRate"):  # (the second was said CineRate)
+        rate = _floats(ds.get(tag))
+        if rate and math.isfinite(rate[0]) and rate[0] > 0:
+            dt = 1.0 / rate[0]
+            return np.arange(count) * dt, dt, tag
     return None, None, "index"
 
 

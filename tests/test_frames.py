@@ -451,6 +451,11 @@ def test_frame_time_vector(tmp_path):
 def test_cine_rate_then_index(tmp_path):
     cine = make_dicom(tmp_path / "cine.dcm", stack(3), CineRate=25)
     assert [f.time_s for f in read_frames(cine)] == pytest.approx([0.0, 0.04, 0.08])
+    assert next(read_frames(cine)).time_source == "CineRate"
+    shown = make_dicom(tmp_path / "shown.dcm", stack(3), RecommendedDisplayFrameRate=10)
+    frames = list(read_frames(shown))
+    assert [f.time_s for f in frames] == pytest.approx([0.0, 0.1, 0.2])
+    assert frames[0].time_source == "RecommendedDisplayFrameRate"  # (it was said CineRate)
     plain = make_dicom(tmp_path / "plain.dcm", stack(3))
     frames = list(read_frames(plain))
     assert [f.time_s for f in frames] == [0.0, 1.0, 2.0]
@@ -1111,3 +1116,14 @@ def test_a_channels_first_array_is_said_to_be_one():
     with pytest.raises(FrameReadError, match=r"shape \(3, 64, 640\).*channels first\? .*"
                                              r"np\.moveaxis\(img, 0, -1\)"):
         to_uint8(np.zeros((3, 64, 640), np.uint16))
+
+
+def test_a_negative_index_past_a_video_s_start_says_its_length(tmp_path):
+    """-20 of an 8-frame video: the container's count and the valid indices (it said negative
+    indices need a source of known length, which the video has)."""
+    path = tmp_path / "clip.avi"
+    write_video(path)
+    with pytest.raises(FrameReadError, match=r"frame -20 requested but .*clip\.avi has about 8 "
+                                             r"frame\(s\).*-1 to -8"):
+        list(read_frames(path, frames=-20))
+    assert bar_x(next(read_frames(path, frames=-8)).image) == pytest.approx(10.5, abs=1.0)
