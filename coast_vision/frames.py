@@ -1195,6 +1195,81 @@ def _dcmread(path: Path, *, defer_size: str | None) -> Any:
     return ds
 
 
+#: Explicit VR little endian header of an encapsulated Pixel Data element of undefined length
+_ENCAPSULATED_PIXELS = b"\xe0\x7f\x10\x00OB\x00\x00\xff\xff\xff\xff"
+_ITEM = b"\xfe\xff\x00\xe0"
+#: what a frame's first fragment begins with, by codec: JPEG (SOI), JPEG 2000 (SOC, or a JP2
+#: box), RLE (a 64-byte header whose first word is its 1-15 segments)
+_FRAME_STARTS = (b"\xff\xd8", b"\xff\x4f\xff\x51", b"\x00\x00\x00\x0cjP")
+
+
+def _salvage_encapsulated(path: Path) -> tuple[Any, int, int] | None:
+    """The frames that are whole in a truncated file of encapsulated (compressed) pixel data.
+
+    pydicom gives up on such a file as a whole (the fragments' sequence has no end), so a
+    cine cut short by a copy lost every frame. The fragments are read here up to the first
+    incomplete one; the frames they make are those the Basic Offset Table ends before it, or,
+    without a table, one a fragment when every whole fragment begins as a frame does
+    (:data:`_FRAME_STARTS`: the usual layout of an X-ray cine).
+
+    Returns
+    -------
+    (dataset, whole frames, frames in the header), or None
+        The header with pixel data of the whole frames only (decoded as any file is), or None
+        when nothing can be salvaged: not encapsulated, no whole frame, or frames that span
+        fragments without a table to tell where.
+    """
+    import pydicom
+    from pydicom.encaps import encapsulate
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ds = pydicom.dcmread(str(path), stop_before_pixels=True)
+        ts = ds.file_meta.TransferSyntaxUID
+        count = int(ds.get("NumberOfFrames") or 1)
+        if not ts.is_encapsulated or count < 1:
+            return None
+        data = path.read_bytes()
+    except Exception:  # a header that does not parse: nothing to salvage
+        return None
+    at = data.rfind(_ENCAPSULATED_PIXELS)
+    if at < 0:
+        return None
+    pos, items = at + len(_ENCAPSULATED_PIXELS), []
+    while pos + 8 <= len(data) and data[pos:pos + 4] == _ITEM:
+        n = int.from_bytes(data[pos + 4:pos + 8], "little")
+        if pos + 8 + n > len(data):
+            break  # the item the file is cut in
+        items.append((pos - (at + len(_ENCAPSULATED_PIXELS)), data[pos + 8:pos + 8 + n]))
+        pos += 8 + n
+    if len(items) < 2:  # the offset table and at least one fragment
+        return None
+    bot, frags = items[0][1], items[1:]
+    first = frags[0][0]  # offsets in the table count from the first fragment's item
+    if bot and len(bot) % 4 == 0 and len(bot) // 4 == count:
+        starts = [int.from_bytes(bot[4 * k:4 * k + 4], "little") for k in range(count)]
+        whole_end = frags[-1][0] + 8 + len(frags[-1][1]) - first  # after the last whole item
+        frames = []
+        for k in range(count):
+            end = starts[k + 1] if k + 1 < count else None
+            if end is None or end > whole_end:
+                break  # (the last frame's end is the sequence's, which was cut off)
+            frames.append(b"".join(f for off, f in frags if starts[k] <= off - first < end))
+    elif all(f.startswith(_FRAME_STARTS) or (len(f) >= 64 and 0 < int.from_bytes(f[:4], "little")
+                                             <= 15) for _, f in frags):
+        frames = [f for _, f in frags[:count]]  # (a frame per fragment)
+    else:
+        return None
+    if not frames:
+        return None
+    ds.NumberOfFrames = len(frames)
+    ds.PixelData = encapsulate(frames)
+    ds["PixelData"].VR = "OB"
+    ds["PixelData"].is_undefined_length = True
+    return ds, len(frames), count
+
+
 class _DicomReader(_Reader):
     kind = "dicom"
 
@@ -1211,10 +1286,14 @@ class _DicomReader(_Reader):
         self.path = path
         self.name = str(path)
         self._loaded = False  # the header is parsed now, the pixel data on the first decode
+        salvaged = None
         try:
             self.ds = _dcmread(path, defer_size="64 KB")
-        except FrameReadError:
-            raise
+        except FrameReadError as exc:
+            salvaged = _salvage_encapsulated(path) if "truncated" in str(exc) else None
+            if salvaged is None:
+                raise
+            self.ds, self._loaded = salvaged[0], True  # (the pixels of its whole frames)
         except InvalidDicomError:
             raise FrameReadError(
                 f"{path}: not a DICOM file (no 'DICM' marker at byte 128 and no file meta "
@@ -1256,6 +1335,8 @@ class _DicomReader(_Reader):
             self.count = int(ds.get("NumberOfFrames") or 1)
         except (TypeError, ValueError):
             self.count = 1
+        if salvaged is not None:
+            self.count = salvaged[2]  # the header's (ds now holds the whole frames only)
         if self.count < 1:
             raise FrameReadError(f"{path}: NumberOfFrames is {self.count}; no frames to read")
         self.samples = int(ds.get("SamplesPerPixel") or 1)
@@ -1273,6 +1354,11 @@ class _DicomReader(_Reader):
             self.times, self.frame_time_s, self.time_source = _dicom_times(ds, self.count)
         self.window = self._window()
         self.complete_frames = self._check_length(size)
+        if salvaged is not None and salvaged[1] < self.count:
+            self.complete_frames = salvaged[1]
+            self.truncation = (
+                f"the DICOM file is truncated ({size} bytes): its compressed pixel data end in "
+                f"frame {salvaged[1]} of {self.count} ({salvaged[1]} complete)")
 
     # -- checks -------------------------------------------------------------------------------
     def _check_decoder(self) -> None:

@@ -783,10 +783,20 @@ def test_truncated_compressed_dicom(tmp_path, syntax):
         gdcm_compress(src, dst, syntax)
     data = dst.read_bytes()
     dst.write_bytes(data[: len(data) - 400])
-    with pytest.raises(FrameReadError, match=r"comp\.dcm: the DICOM file is truncated"):
-        read_frames(dst)
+    # the whole frames are read (pydicom gives up on the file as a whole: every frame of a cine
+    # cut short by a copy was lost), then the cut one says so
+    got = []
+    with pytest.raises(FrameReadError, match=r"comp\.dcm: frame 2: the DICOM file is truncated "
+                                             r".*end in frame 2 of 3 \(2 complete\)"):
+        for f in read_frames(dst):
+            got.append(f)
+    np.testing.assert_array_equal(images(got), stack(3)[:2])
+    np.testing.assert_array_equal(next(read_frames(dst, frames=1)).image, stack(3)[1])
     with pytest.raises(FrameReadError, match="truncated"):
         probe(dst)
+    dst.write_bytes(data[:1000])  # cut in the header's end or the first frame: nothing whole
+    with pytest.raises(FrameReadError, match=r"comp\.dcm: the DICOM file is truncated"):
+        read_frames(dst)
 
 
 def test_truncated_in_header_dicom(tmp_path):
