@@ -771,6 +771,27 @@ def test_truncated_dicom_yields_complete_frames_then_fails(tmp_path):
         probe(path)
 
 
+def test_a_truncated_compressed_dicom_without_an_offset_table_gives_its_whole_frames(tmp_path):
+    """No Basic Offset Table (it is optional): a frame a fragment, each beginning as an RLE
+    frame does, so the whole fragments are the whole frames."""
+    from pydicom.encaps import encapsulate, generate_frames
+
+    src = make_dicom(tmp_path / "u.dcm", stack(4))
+    ds = pydicom.dcmread(src)
+    ds.compress(RLELossless)
+    frags = list(generate_frames(ds.PixelData, number_of_frames=4))
+    ds.PixelData = encapsulate(frags, has_bot=False)
+    dst = tmp_path / "nobot.dcm"
+    ds.save_as(dst)
+    data = dst.read_bytes()
+    dst.write_bytes(data[: len(data) - len(frags[-1]) // 2])  # cut inside the last frame
+    got = []
+    with pytest.raises(FrameReadError, match=r"frame 3: .*end in frame 3 of 4 \(3 complete\)"):
+        for f in read_frames(dst):
+            got.append(f)
+    np.testing.assert_array_equal(images(got), stack(4)[:3])
+
+
 @pytest.mark.parametrize("syntax", ["RLE", "JPEGLosslessProcess14_1"])
 def test_truncated_compressed_dicom(tmp_path, syntax):
     src = make_dicom(tmp_path / "u.dcm", stack(3))
