@@ -81,8 +81,8 @@ COLUMNS = ("source", "frame", "a_mm", "delta_mm", "theta_deg", "a_std_mm", "delt
 _OPTIONAL_COLUMNS = ("blur_px", "vessel_fraction", "mm_per_px_source", "file_mm_per_px",
                      "bend_cut", "entry_guessed", "downsample")
 
-_SINGLE_FRAME_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".pnm", ".pbm"}
-_IMAGE_SUFFIXES = _SINGLE_FRAME_SUFFIXES | {".tif", ".tiff", ".dcm", ".dicom", ""}
+_SINGLE_FRAME_SUFFIXES = {".png", ".jpg", ".jpeg", ".jpe", ".bmp", ".dib", ".pgm", ".ppm", ".pnm",
+                          ".pbm"}
 
 
 @dataclass(frozen=True)
@@ -200,9 +200,10 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
     -------
     tasks : list of Task
     skipped : list of str
-        What was left out, with the reason: files in folders that are not frames by their
-        suffix, folders inside a folder given (not searched: give them as sources), and a file
-        given twice (read once).
+        What was left out, with the reason: files in folders that are not frames (by their
+        suffix, as the readers take them, or by their content when the suffix is not one of
+        theirs), folders inside a folder given (not searched: give them as sources), and a file
+        given twice (read once). A folder's videos are read, each a multi-frame file.
 
     A file whose frames cannot be counted (corrupt, truncated, no decoder) is one task of all
     its frames: :func:`process_task` reads what it can and turns the first frame it cannot read
@@ -215,7 +216,7 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
     FrameReadError
         A source that does not exist (a typo in a name is better said before any work).
     """
-    from .frames import PixelSpacingWarning, probe
+    from .frames import PixelSpacingWarning, _file_kind, probe
 
     files: list[tuple[Path, str]] = []  # (path, the source given: a folder for its files)
     skipped: list[str] = []
@@ -240,10 +241,13 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
                                    "source to include it")
                 elif not e.is_file():
                     continue
-                elif e.suffix.lower() in _IMAGE_SUFFIXES:
+                elif _file_kind(e) in ("image", "dicom", "video"):
+                    # what the readers take, by suffix or, without a known one, by content
+                    # (a DICOM without a suffix); it was a list of its own here, in which a
+                    # README without a suffix was a frame that failed and a .jpe none
                     add(e, str(p))
                 else:
-                    skipped.append(f"{e}: not an image or DICOM file")
+                    skipped.append(f"{e}: not an image, DICOM or video file")
         elif p.exists():
             add(p, str(p))
         else:

@@ -6,6 +6,7 @@ import builtins
 import csv
 import json
 import shutil
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -370,6 +371,34 @@ def test_what_reading_a_file_warns_of_is_on_its_rows_and_said_once(tmp_path):
     assert r.exit_code == 0, r.output
     assert r.stderr.count("only ImagerPixelSpacing") == 1
     assert "warning: " in r.stderr and "PixelSpacingWarning" not in r.stderr
+
+
+def test_a_folder_s_files_are_taken_as_the_readers_take_them(tmp_path):
+    """A README without a suffix is left out (it was a frame that failed and counted as a
+    failure), a .jpe is read (it was left out), and so is a video in the folder, each of its
+    frames a row (the batch refused a folder of videos)."""
+    d = tmp_path / "mixed"
+    d.mkdir()
+    img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
+    assert cv2.imwrite(str(d / "a.jpg"), img, [cv2.IMWRITE_JPEG_QUALITY, 98])
+    (d / "a.jpg").rename(d / "b.jpe")
+    (d / "README").write_text("frames of the phantom\n")
+    writer = cv2.VideoWriter(str(d / "clip.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 10,
+                             (img.shape[1], img.shape[0]), False)
+    if not writer.isOpened():
+        pytest.skip("OpenCV cannot write MJPG video here")
+    for _ in range(3):
+        writer.write(img)
+    writer.release()
+    tasks, skipped = expand_sources([d])
+    assert sorted({Path(t.source).name for t in tasks}) == ["b.jpe", "clip.avi"]
+    assert any("README: not an image, DICOM or video file" in m for m in skipped)
+    res = run_batch([d], tmp_path / "out", mm_per_px=TRUTH["mm_per_px"],
+                    start_px=TRUTH["start_px"], overlays=False)
+    assert [(Path(r.source).name, r.frame) for r in res.rows] == [
+        ("b.jpe", 0), ("clip.avi", 0), ("clip.avi", 1), ("clip.avi", 2)]
+    ok = [r for r in res.rows if r.status == "ok"]
+    assert ok and all(abs(r.delta_mm - TRUTH["delta_mm"]) < 0.05 * TRUTH["delta_mm"] for r in ok)
 
 
 def test_an_unreadable_file_is_an_error_row_and_the_batch_goes_on(tmp_path):
