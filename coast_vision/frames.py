@@ -633,30 +633,43 @@ def _image_decode_reason(path: Path, data: bytes) -> str:
     return f"truncated or corrupt {fmt} data (OpenCV could not decode it)"
 
 
-def _check_jpeg_end(path: Path, data: bytes | None = None) -> None:
-    """Refuse a JPEG file cut short, which OpenCV decodes without an error: libjpeg fills the
-    rows it did not get with gray and only warns on stderr (a third of a 512 px frame gave a
-    frame whose lower two thirds were a flat 128, and the wall stage ran on it).
+def _check_image_ends(path: Path) -> None:
+    """Refuse a single image that cannot be a whole one, from its first and last bytes alone
+    (no decoding):
 
-    The end-of-image marker must lie in the last 4 KB (data a camera or an editor appends
-    after it are allowed that much). Only files named as JPEGs are checked.
+    - a PNG without its IEND chunk, or a JPEG without its end-of-image marker, in its last
+      4 KB: cut short (OpenCV decodes a cut JPEG without an error, the rows it did not get a
+      flat gray: a third of a 512 px frame was read as a frame, and the wall stage ran on it);
+    - a DICOM file under an image's name;
+    - a file with an image's suffix that holds no image signature (a text file named .png).
+
+    Used after a JPEG decodes, and by a folder's :meth:`info`, which counts the files that
+    will not give a frame without decoding them. (Not when a folder is opened: a file that
+    fails there holds no frame index, and the indices of the files after it would move.)
     """
-    if path.suffix.lower() not in _JPEG_SUFFIXES:
-        return
-    if data is not None:
-        size, tail = len(data), data[-4096:]
-    else:
-        try:
-            with path.open("rb") as fh:
-                size = fh.seek(0, os.SEEK_END)
-                fh.seek(max(0, size - 4096))
-                tail = fh.read()
-        except OSError as exc:
-            raise FrameReadError(f"{path}: cannot read: {exc.strerror or exc}") from exc
-    if b"\xff\xd9" not in tail:
-        raise FrameReadError(f"{path}: cannot read: truncated JPEG ({size} bytes, no "
-                             "end-of-image marker at its end); copy the file again from where "
-                             "it came from")
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(132)
+            size = fh.seek(0, os.SEEK_END)
+            fh.seek(max(0, size - 4096))
+            tail = fh.read()
+    except OSError as exc:
+        raise FrameReadError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    if len(head) >= 132 and head[128:132] == b"DICM":
+        raise FrameReadError(f"{path}: a DICOM file under an image's name ({path.suffix}); "
+                             "rename it .dcm to read it as one")
+    suffix = path.suffix.lower()
+    reason = None
+    if head.startswith(b"\x89PNG\r\n\x1a\n"):
+        if b"IEND" not in tail:
+            reason = f"truncated PNG ({size} bytes, no IEND chunk at the end)"
+    elif head.startswith(b"\xff\xd8"):
+        if b"\xff\xd9" not in tail:
+            reason = f"truncated JPEG ({size} bytes, no end-of-image marker)"
+    elif _sniff(path) is None and suffix in (".png", *_JPEG_SUFFIXES, ".bmp", ".dib"):
+        reason = _image_decode_reason(path, head)  # (not a PNG / JPEG file: its signature)
+    if reason is not None:
+        raise FrameReadError(f"{path}: cannot read: {reason}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -976,7 +989,8 @@ class _ImageReader(_Reader):
                 with _quiet_opencv():
                     img = cv2.imread(name, cv2.IMREAD_UNCHANGED)
             if img is not None:
-                _check_jpeg_end(self.path)
+                if self.path.suffix.lower() in _JPEG_SUFFIXES:
+                    _check_image_ends(self.path)  # (a JPEG cut short decodes)
                 return _to_gray(img, order="bgr")
             try:  # the bytes, decoded in memory; on failure they tell what is wrong
                 data = self.path.read_bytes()
@@ -992,7 +1006,8 @@ class _ImageReader(_Reader):
                 raise FrameReadError(
                     f"{self.path}: cannot read: {_image_decode_reason(self.path, data)}"
                 )
-            _check_jpeg_end(self.path, data)
+            if self.path.suffix.lower() in _JPEG_SUFFIXES:
+                _check_image_ends(self.path)
         return _to_gray(img, order="bgr")
 
     def read(self, index: int) -> Frame:
@@ -1739,6 +1754,19 @@ class _FolderReader(_Reader):
             ("first file", Path(first.source).name),
             ("size from", "the first readable frame"),
         ]
+        # files that will not give a frame, told from their ends (a cut PNG, a DICOM named
+        # .png): the count holds their indices, reading skips them (it said 19 frames of a
+        # folder that gave 17, with nothing about the two)
+        bad = []
+        for e in self.entries:
+            if e.kind == "image":
+                try:
+                    _check_image_ends(e.path)
+                except FrameReadError:
+                    bad.append(e.path.name)
+        if bad:
+            details.append(("will not read", f"{len(bad)} file(s), skipped when read: "
+                            f"{', '.join(bad[:5])}{', ...' if len(bad) > 5 else ''}"))
         spacings = _spacing_groups(self.entries)
         if len(spacings) > 1:  # the first frame's spacing is not the folder's
             details.append(("mm/px varies", "; ".join(spacings)))

@@ -1158,3 +1158,23 @@ def test_a_negative_index_past_a_video_s_start_says_its_length(tmp_path):
                                              r"frame\(s\).*-1 to -8"):
         list(read_frames(path, frames=-20))
     assert bar_x(next(read_frames(path, frames=-8)).image) == pytest.approx(10.5, abs=1.0)
+
+
+def test_a_folder_s_info_names_the_files_that_will_not_read(tmp_path):
+    """A cut PNG and a DICOM named .png among good frames: probe counts their indices, as
+    reading keeps them (skipped with a warning), and names them, told from their first and
+    last bytes without decoding (it said 4 frames and nothing about the two)."""
+    px = stack(4)
+    for i in range(4):
+        cv2.imwrite(str(tmp_path / f"im{i}.png"), px[i])
+    data = (tmp_path / "im1.png").read_bytes()
+    (tmp_path / "im1.png").write_bytes(data[: len(data) // 2])
+    make_dicom(tmp_path / "d.dcm", px[:1])
+    (tmp_path / "d.dcm").rename(tmp_path / "im3.png")
+    info = probe(tmp_path)
+    assert info.frames == 4
+    said = dict(info.details)["will not read"]
+    assert said.startswith("2 file(s)") and "im1.png" in said and "im3.png" in said
+    with pytest.warns(FrameReadWarning):
+        got = list(read_frames(tmp_path))
+    assert [f.index for f in got] == [0, 2]
