@@ -291,6 +291,8 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
 def _nan_row(source: str, frame: int, mm: float | None, message: str, overlay: str,
              spacing: tuple[str, float] = ("", math.nan)) -> BatchRow:
     nan = math.nan
+    # one line (pydicom's messages can hold several: the progress line and a CSV cell broke)
+    message = " ".join(message.split())
     return BatchRow(source, frame, nan, nan, nan, nan, nan, nan, "", mm if mm else nan, "error",
                     message, overlay, mm_per_px_source=spacing[0], file_mm_per_px=spacing[1])
 
