@@ -44,6 +44,18 @@ def _rows(out):
     return list(csv.DictReader((out / "results.csv").open()))
 
 
+def _seed_cine(path, n):
+    """A dataset of ``n`` copies of the seed frame (uncompressed, its spacing tags), written to
+    ``path`` as it is; the seed frame too, for the tests that change the dataset further."""
+    img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
+    write_dicom(path, img, mm_per_px=TRUTH["mm_per_px"])
+    ds = pydicom.dcmread(path)
+    ds.NumberOfFrames = n
+    ds.PixelData = np.stack([img] * n).tobytes()
+    ds.save_as(path)
+    return ds, img
+
+
 def test_rows_summary_and_failures(folder, tmp_path):
     out = tmp_path / "out"
     seen = []
@@ -271,13 +283,8 @@ def test_overlay_names_are_unique_and_no_overlays_writes_no_folder(tmp_path):
 def test_a_truncated_multiframe_file_gives_its_frames_and_an_error_row(tmp_path):
     """A cine cut after two of its four frames: rows for the two and an error row for the
     third saying how much is there (it was one row for frame 0 and nothing else)."""
-    img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
     p = tmp_path / "cine.dcm"
-    write_dicom(p, img, mm_per_px=TRUTH["mm_per_px"])
-    ds = pydicom.dcmread(p)
-    ds.NumberOfFrames = 4
-    ds.PixelData = np.stack([img] * 4).tobytes()
-    ds.save_as(p)
+    _, img = _seed_cine(p, 4)
     data = p.read_bytes()
     p.write_bytes(data[:len(data) - 2 * img.size])  # the last two frames cut off
     seen = []
@@ -301,12 +308,8 @@ def test_a_frame_that_cannot_be_decoded_is_one_error_row_and_the_frames_after_it
     from pydicom.encaps import encapsulate, generate_frames
     from pydicom.uid import RLELossless
 
-    img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
     p = tmp_path / "cine.dcm"
-    write_dicom(p, img, mm_per_px=TRUTH["mm_per_px"])
-    ds = pydicom.dcmread(p)
-    ds.NumberOfFrames = 6
-    ds.PixelData = np.stack([img] * 6).tobytes()
+    ds, _ = _seed_cine(p, 6)
     ds.compress(RLELossless)
     frags = [bytearray(f) for f in generate_frames(ds.PixelData, number_of_frames=6)]
     frags[1][0:4] = (99).to_bytes(4, "little")  # an RLE header of 99 segments: undecodable
@@ -349,14 +352,10 @@ def test_what_reading_a_file_warns_of_is_on_its_rows_and_said_once(tmp_path):
 
     from coast_vision.cli.main import cli
 
-    img = cv2.imread(str(sample_path("carm", "seed_path.png")), 0)
     p = tmp_path / "det.dcm"
-    write_dicom(p, img, mm_per_px=TRUTH["mm_per_px"])
-    ds = pydicom.dcmread(p)
+    ds, _ = _seed_cine(p, 5)
     del ds.PixelSpacing
     del ds.EstimatedRadiographicMagnificationFactor
-    ds.NumberOfFrames = 5
-    ds.PixelData = np.stack([img] * 5).tobytes()
     ds.save_as(p)
     res = run_batch([p], tmp_path / "out", start_px=TRUTH["start_px"], overlays=False)
     assert [r.status for r in res.rows] == ["ok"] * 5
