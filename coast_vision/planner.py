@@ -451,8 +451,16 @@ class Path:
                 cx, cy = x0 - sgn * r * math.sin(h0), y0 + sgn * r * math.cos(h0)
                 r0x, r0y = x0 - cx, y0 - cy
                 vx, vy = px - cx, py - cy
-                ang = np.arctan2(r0x * vy - r0y * vx, r0x * vx + r0y * vy) * sgn
-                cand = [np.clip(ang, 0.0, L / r) * r, np.zeros_like(px), np.full(px.shape, L)]
+                # the point's angle about the centre from the arc's start, in the turn's sense,
+                # in [0, 2 pi); an arc of more than a full turn passes it once a turn. (Taken in
+                # (-pi, pi] and clipped to the arc, a point past 180 deg along it snapped to
+                # the arc's start: a tip on a 200 deg path read 17 mm off it)
+                ang = np.mod(np.arctan2(r0x * vy - r0y * vx, r0x * vx + r0y * vy) * sgn,
+                             2.0 * math.pi)
+                phi = L / r
+                cand = [np.zeros_like(px), np.full(px.shape, L)]
+                cand += [np.clip(ang + 2.0 * math.pi * turn, 0.0, phi) * r
+                         for turn in range(int(phi // (2.0 * math.pi)) + 1)]
             for t in cand:
                 qx, qy, _ = _arc_end(x0, y0, h0, seg.curvature_per_mm, t)
                 d = np.hypot(px - qx, py - qy)

@@ -786,3 +786,26 @@ def test_rolled_must_be_a_bool(bad):
     with pytest.raises(SettingsError, match="rolled must be True or False"):
         PlanSettings(rolled=bad)
     assert PlanSettings(rolled=np.bool_(True)).rolled and not PlanSettings().rolled
+
+
+@pytest.mark.parametrize("theta", [200.0, 270.0, 359.0])
+def test_nearest_finds_points_past_half_a_turn_along_an_arc(theta, mech):
+    """Points on an arc of more than 180 deg are on the path (distance 0, their own arc
+    length): they were taken as past the arc's start and snapped to it (a point 200 deg along
+    a 50 mm arc read 34.9 mm off the path), and a conforming tip on a 200 deg plan read
+    17 mm off."""
+    p = Path.from_params(10.0, 50.0, theta, "left")
+    s = np.linspace(0.0, p.length_mm, 97)
+    x, y, h = p.sample(s)
+    d, s_near, h_near = p.nearest(x, y)
+    np.testing.assert_allclose(d, 0.0, atol=1e-9)
+    np.testing.assert_allclose(s_near, s, atol=1e-6)
+    # a point 1 mm outside the arc, 250 deg along: 1 mm off
+    if theta > 250.0:
+        s1 = 10.0 + math.radians(250.0) * 50.0
+        (x1,), (y1,), (h1,) = p.sample(np.array([s1]))
+        d1, s1n, _ = p.nearest(np.array([x1 + math.sin(h1)]), np.array([y1 - math.cos(h1)]))
+        assert d1[0] == pytest.approx(1.0, abs=1e-9) and s1n[0] == pytest.approx(s1, abs=1e-6)
+    plan = plan_ftl(p, mech)
+    sim = simulate_plan(plan, body="conforming")
+    assert sim.max_deviation_mm < 1e-6
