@@ -492,6 +492,8 @@ def fit_cmd(data_file, free, params_file, sets, out_file, report_dir, as_json) -
         f"{', '.join(fit.free)}; RMSE {fit.rmse_per_m:.4g} 1/m (initial "
         f"{fit.rmse_initial_per_m:.4g})\n"
         + "\n".join(f"{k} = {fit.estimates[k]:.6g} +- {fit.std_errors[k]:.3g}" for k in fit.free)
+        # (so that whoever loads the file later sees them too)
+        + "".join(f"\nwarning: {w}" for w in fit.warnings)
     )
     # model.py's writers write files: they render into a scratch folder, then all the files
     # are written together (or, on an error, none left, nor the report folder)

@@ -1930,6 +1930,29 @@ def fit_params(
                     f"(correlation {cs}); fix one of them (leave it out of --free) or measure at "
                     "more X_b / X_d settings"
                 )
+    # a combination of three or more keys that the data do not fix, where no pair's
+    # correlation passes the line (six keys: no pair over 0.94, eta +- 126 in [1, 1.1])
+    finite = np.all(np.isfinite(corr))
+    if p >= 3 and finite and not any("not separately identifiable" in w for w in warns):
+        lam, vec = np.linalg.eigh(corr)
+        if lam[0] < 1.0 - _IDENT_CORR:
+            v = np.abs(vec[:, 0])
+            who = [free[j] for j in np.argsort(-v) if v[j] >= 0.25 * v.max()]
+            warns.append(
+                f"{', '.join(who[:-1])} and {who[-1]} are not separately identifiable from "
+                f"these data together (a combination of them is not fixed by them: the "
+                f"correlation matrix's smallest eigenvalue is {lam[0]:.2g}); fix one of them "
+                "(leave it out of --free) or measure at more X_b / X_d settings")
+    for j, k in enumerate(free):
+        if not np.isfinite(se[j]):
+            warns.append(
+                f"{k} is not determined by these data (standard error infinite: the model's "
+                "curvature at the measured points does not change with it, e.g. points where "
+                "the tendon is slack); its value is the start's, not a fit")
+        elif se[j] > span[j]:
+            warns.append(
+                f"{k}'s standard error ({se[j]:.3g}) is larger than its whole allowed range "
+                f"[{lo[j]:g}, {hi[j]:g}]: these data do not fix it")
     for j, k in enumerate(free):
         if (
             res.active_mask[j] != 0

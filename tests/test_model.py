@@ -716,6 +716,32 @@ def test_fit_warns_when_parameters_are_not_identifiable():
     assert any("not separately identifiable" in w for w in fit.warnings)
 
 
+def test_fit_warns_of_keys_the_data_do_not_fix():
+    """Three or more keys whose combination the data do not fix, with no pair past the
+    correlation line (six keys on one sweep: eta +- 126 in [1, 1.1], and no warning), and a
+    key the data do not depend on at all (only slack points: a standard error of inf, and no
+    warning), are said."""
+    from coast_vision.measurements import Measurements
+
+    truth = P.replace(mu_inn=0.3, alpha_o_rad=1.2, wound_length_mm=300.0)
+    xt, xb, xd, k = sweep_design(truth, n_strokes=15)
+    rng = np.random.default_rng(0)
+    data = Measurements.from_arrays(xt, xb, xd, k + rng.normal(0.0, 1.0, k.size))
+    six = ("eta", "mu_inn", "mu_poly", "alpha_o_rad", "alpha_path_rad", "wound_length_mm")
+    fit = fit_params(data, free=six, params=P)
+    off = np.abs(fit.correlation[np.triu_indices(6, 1)])
+    assert off.max() < 0.95  # the pairs alone say nothing
+    together = [w for w in fit.warnings if "identifiable from these data together" in w]
+    assert len(together) == 1 and "eta" in together[0] and "mu_inn" not in together[0]
+    assert any(w.startswith("eta's standard error") and "whole allowed range" in w
+               for w in fit.warnings)
+    slack = Measurements.from_arrays(np.zeros(8), np.full(8, 40.0), np.full(8, 200.0),
+                                     rng.normal(0.0, 1.0, 8))
+    fit = fit_params(slack, free="mu_inn", params=P)
+    assert math.isinf(fit.std_errors["mu_inn"])
+    assert any(w.startswith("mu_inn is not determined by these data") for w in fit.warnings)
+
+
 def test_fit_warns_at_a_bound_and_rejects_bad_requests():
     data = _synthetic(P.replace(mu_poly=0.5), sigma=0.1, seed=5)
     fit = fit_params(data, free=("mu_poly",), params=P, bounds={"mu_poly": (0.68, 0.9)})
