@@ -242,6 +242,8 @@ def command(
         notes = plan_notes(est)
         for note in notes:
             click.echo(f"warning: the plan: {note}", err=True)
+    for note in plan.meta.get("warnings", ()):
+        click.echo(f"warning: the plan: {note}", err=True)
     if as_json:
         extra = {"path_estimate": estimate_summary(est)} if est is not None else {}
         echo_json({"files": files, **extra, **plan.to_dict()})

@@ -622,6 +622,8 @@ def _check_kappa(kappa: np.ndarray, p: ModelParams, *, low_pc: bool = True) -> n
         if low_pc
         else "negative (curvature is positive toward the notch side)"
     )
+    k = np.asarray(kappa, dtype=float)
+    gentle = bool(low_pc and p.kappa_pc_per_m > 0 and np.any((k >= 0) & (k < lo)))
     return _check_domain(
         kappa,
         "kappa_per_m",
@@ -631,7 +633,11 @@ def _check_kappa(kappa: np.ndarray, p: ModelParams, *, low_pc: bool = True) -> n
         what="curvature",
         low=low,
         high=f"past the notch hard stop {kmax:.4g} 1/m",
-        hint="the tendon bends the joint only toward the notch side, from its rest shape up to "
+        # (a gentler bend than the rest shape was told to roll the wire, which does not help)
+        hint="the tendon only bends the joint further than its rest shape (the pre-curvature "
+        "kappa_pc), so an arc gentler than that cannot be held: plan it as a straight, or check "
+        "kappa_pc_per_m" if gentle else
+        "the tendon bends the joint only toward the notch side, from its rest shape up to "
         "the notches closing (roll the wire 180 deg for the other side)",
         tol=1e-9 * max(1.0, lo),
     )

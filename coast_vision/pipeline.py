@@ -914,7 +914,7 @@ def _plan_and_write(rec, frame, est, mm, out, timings, say, mech, mech_file, rol
         f"plan: {plan.n} rows at {plan.settings.rate_hz:g} Hz, {plan.duration_s:.1f} s, "
         f"strategy {plan.meta['strategy']['name']}"
     )
-    for note in plan_notes(est):
+    for note in [*plan_notes(est), *plan.meta.get("warnings", ())]:
         say(f"plan: warning: {note}")
 
     # ---- write -------------------------------------------------------------------------------

@@ -1010,7 +1010,9 @@ def plan_ftl(
     -------
     Plan
         Rows at ``rate_hz``; ``plan.meta["predicted"]`` holds the deviations that
-        :func:`simulate_plan` predicts under the "free" and "conforming" body models.
+        :func:`simulate_plan` predicts under the "free" and "conforming" body models, and
+        ``plan.meta["warnings"]`` what the plan does that the model does not vouch for (an
+        X_d past the wire wound on the spool).
 
     Raises
     ------
@@ -1210,8 +1212,19 @@ def plan_ftl(
         for i, s in enumerate(segs)
         if isinstance(s, Arc) and s.length_mm > xb_max
     ]
+    warns = []
+    wound = float(mech.params.wound_length_mm)
+    if float(np.max(xd_r)) > wound:
+        # (the packaged X_d range is 1.5 m, its wound length 330 mm: a plan past it asked for
+        # wire the model says is not there, and extrapolated its friction without a word)
+        warns.append(
+            f"X_d reaches {float(np.max(xd_r)):.1f} mm, past the {wound:g} mm of guidewire the "
+            "model takes to be wound on the spool at X_d = 0 (wound_length_mm): the model has no "
+            "turns left there (n_rot = 0) and holds the friction at that value; set "
+            "wound_length_mm to your spool's, or keep X_d below it")
     plan.meta.update(
         {
+            "warnings": warns,
             "strategy": {
                 "name": settings.strategy,
                 "description": STRATEGY_TEXT[settings.strategy],

@@ -788,3 +788,14 @@ def test_weighted_fit_discounts_uncertain_points():
     assert err_w < 0.01 < err_p
     with pytest.raises(DataError, match="no kappa_std_per_m"):
         fit_params(Measurements.from_arrays(xt, xb, xd, kap), params=P, weighted=True)
+
+
+def test_an_arc_gentler_than_the_pre_curvature_is_not_told_to_roll_the_wire():
+    """Below kappa_pc (> 0) the hint says the tendon cannot hold a gentler bend (it said to
+    roll the wire 180 deg, which does not help); below 0 with kappa_pc 0 it still says roll."""
+    with pytest.raises(ModelDomainError, match=r"below the pre-curvature kappa_pc = 5.*cannot be "
+                                               r"held: plan it as a straight") as ei:
+        tendon_stroke(2.0, 40.0, 200.0, P.replace(kappa_pc_per_m=5.0))
+    assert "roll the wire" not in str(ei.value)
+    with pytest.raises(ModelDomainError, match="roll the wire 180 deg"):
+        tendon_stroke(-3.0, 40.0, 200.0, P)

@@ -809,3 +809,15 @@ def test_nearest_finds_points_past_half_a_turn_along_an_arc(theta, mech):
     plan = plan_ftl(p, mech)
     sim = simulate_plan(plan, body="conforming")
     assert sim.max_deviation_mm < 1e-6
+
+
+def test_a_plan_past_the_wound_wire_says_so(mech):
+    """X_d past wound_length_mm (330 mm packaged; X_d's range is 1.5 m): a warning in the
+    plan's meta, the sidecar and on stderr (it planned 613 mm of X_d without a word); the
+    seed's path, within it, has none."""
+    assert plan_ftl(Path.from_params(**SEED), mech).meta["warnings"] == []
+    plan = plan_ftl(Path.from_params(500.0, 159.6, 40.45, "left"), mech)
+    (w,) = plan.meta["warnings"]
+    assert f"X_d reaches {plan.x_d_mm.max():.1f} mm, past the 330 mm" in w
+    assert "wound_length_mm" in w
+    assert plan.sidecar(inputs={})["warnings"] == [w]
