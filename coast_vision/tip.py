@@ -428,6 +428,12 @@ def _line_score(resp: np.ndarray, pts: np.ndarray, scale: tuple[float, float]) -
 #: ratio to blur + Canny went from 5.0 to 6.5 at worst (target 6).
 POLARITY_CHECK_WIDTH = (0.9, 1.03)
 
+#: A wire measured narrower than this fraction of the width its diameter gives at the pixel
+#: spacing is said (:attr:`TipMeasurement.warnings`): blur only widens it. Read right, 250
+#: random frames (0.03-0.2 mm/px, blur 0-3 px, noise, clutter, either polarity) measured
+#: 0.956-2.38 widths; the wide end is blur on a 2-3 px wire, so there is no upper line.
+NARROW_WIRE = 0.75
+
 
 def _check_polarity(u8: np.ndarray, small: np.ndarray, resp: np.ndarray, pts: np.ndarray,
                     w_px: float, s: TipSettings, mm_per_px: float) -> None:
@@ -1055,6 +1061,15 @@ def measure_tip(
     min_bend = s.min_bending_points * st_px
     source = "change-point"
     notes = []
+    if cl.width_px < NARROW_WIRE * w_px:
+        # blur only widens a wire: one narrower than its diameter gives is not at this spacing
+        # (--mm-per-px 0.03 for a 0.06 mm/px frame read twice the curvature, and said nothing)
+        notes.append(
+            f"the wire measures {cl.width_px:.1f} px across, {cl.width_px / w_px:.2f} times the "
+            f"{w_px:.1f} px its {s.wire_diameter_mm:g} mm diameter gives at {mm_per_px:g} mm/px: "
+            "the pixel spacing is probably too small (the curvature read scales with it), or "
+            "wire_diameter_mm is not this wire's"
+        )
     if bending_length_mm is not None and cl.tip_in_view:
         s0 = cl.tip_s_px - bending_length_mm / mm_per_px
         source = "bending-length"

@@ -404,3 +404,18 @@ def test_roi_box_is_the_rectangle_measure_tip_analyses():
     img = np.zeros((100, 200), np.uint8)
     with pytest.raises(RoiError, match="16 x 16"):
         measure_tip(img, mm_per_px=0.1, roi=(190, 0, 100, 100))
+
+
+def test_a_wire_narrower_than_its_diameter_allows_says_the_spacing_is_off():
+    """The sample read at half its pixel spacing: twice the curvature, and a warning that
+    the wire measures half the width its diameter gives (it said nothing); at its own
+    spacing no warning."""
+    from coast_vision.sample_images import sample_path
+
+    img = cv2.imread(str(sample_path("camera", "tip_k10_xb50.png")), cv2.IMREAD_GRAYSCALE)
+    right = measure_tip(img, mm_per_px=0.06)
+    assert not any("measures" in w for w in right.warnings)
+    half = measure_tip(img, mm_per_px=0.03)
+    assert half.kappa_per_m == pytest.approx(2 * right.kappa_per_m, rel=0.01)
+    (w,) = [w for w in half.warnings if "measures" in w]
+    assert "0.51 times the 16.0 px its 0.48 mm diameter gives at 0.03 mm/px" in w
