@@ -206,6 +206,10 @@ def _board_points(pattern: tuple[int, int], square_mm: float) -> np.ndarray:
     return obj
 
 
+#: Two views whose board corners lie within this RMS distance (px) of each other are one pose.
+SAME_POSE_PX = 1.0
+
+
 def calibrate_checkerboard(
     images: Iterable[np.ndarray],
     *,
@@ -237,7 +241,8 @@ def calibrate_checkerboard(
     ------
     CalibrationError
         A square size outside :data:`SQUARE_MM_RANGE`, a bad pattern or view (as in
-        :func:`find_corners`), fewer than 3 views with the board found,
+        :func:`find_corners`), fewer than 3 views with the board found, or fewer than 3
+        different poses among them (:data:`SAME_POSE_PX`),
         a reference index out of range or a reference view without a board, images of different
         sizes, or a failed calibration.
     """
@@ -275,11 +280,35 @@ def calibrate_checkerboard(
         else:
             found.append((i, c))
     if len(found) < 3:
+        if len(found) == len(images):  # (the pattern is right: it was found in every view)
+            raise CalibrationError(
+                f"the {pattern[0]}x{pattern[1]} checkerboard was found in all {len(images)} "
+                "view(s) given; at least 3 are needed: take more views of it, tilted different "
+                "ways and covering the frame")
         raise CalibrationError(
             f"the {pattern[0]}x{pattern[1]} checkerboard was found in {len(found)} of "
             f"{len(images)} views; at least 3 are needed (check --pattern: it counts inner "
             "corners, i.e. squares minus one, per row and per column)"
         )
+    # views of one pose (a file given twice, a camera that did not move) add nothing: three
+    # copies of one view calibrated "fine" (rms 0.03 px) to a focal length 2.6x the truth and a
+    # k3 of 12570, which left 15 % of an undistorted frame black
+    poses: list[tuple[int, np.ndarray]] = []
+    same: list[tuple[int, int]] = []
+    for i, c in found:
+        twin = next((j for j, q in poses
+                     if float(np.sqrt(np.mean(np.sum((c - q) ** 2, axis=1)))) < SAME_POSE_PX),
+                    None)
+        if twin is None:
+            poses.append((i, c))
+        else:
+            same.append((twin, i))
+    if len(poses) < 3:
+        pairs = ", ".join(f"{a} and {b}" for a, b in same[:3])
+        raise CalibrationError(
+            f"the checkerboard was found in {len(found)} views, but they show only {len(poses)} "
+            f"different pose(s) (views {pairs} are the same to within {SAME_POSE_PX:g} px); at "
+            "least 3 different ones are needed: move or tilt the board between views")
     if reference in skipped:
         raise CalibrationError(
             f"the reference view {reference} has no detected board; the first view (or "

@@ -237,3 +237,19 @@ def test_calibrate_takes_a_generator_and_undistort_any_image_dtype(views, calib)
     for bad, said in ((np.zeros(640), "got shape"), (None, "expected an image array")):
         with pytest.raises(CalibrationError, match=said):
             cal.undistort(bad, calib)
+
+
+def test_views_of_one_pose_are_refused_and_too_few_views_say_so(views, calib):
+    """Three copies of one view (a file given thrice): refused, the copies named (it
+    calibrated to rms 0.03 px with a focal length 2.6x the truth); two copies among three
+    other poses are taken; one or two views that all show the board are not told to check
+    the pattern."""
+    one = views[0][0]
+    with pytest.raises(CalibrationError, match=r"found in 3 views, but they show only 1 "
+                                               r"different pose.*views 0 and 1, 0 and 2"):
+        cal.calibrate_checkerboard([one, one, one], square_mm=5.0)
+    c = cal.calibrate_checkerboard([one, one] + [v for v, _ in views[1:5]], square_mm=5.0)
+    assert c.n_views >= 4 and c.mm_per_px == pytest.approx(calib.mm_per_px, rel=0.01)
+    with pytest.raises(CalibrationError, match=r"found in all 2 view\(s\) given; at least 3") as ei:
+        cal.calibrate_checkerboard([one, views[1][0]], square_mm=5.0)
+    assert "--pattern" not in str(ei.value)
