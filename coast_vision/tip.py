@@ -434,6 +434,12 @@ POLARITY_CHECK_WIDTH = (0.9, 1.03)
 #: 0.956-2.38 widths; the wide end is blur on a 2-3 px wire, so there is no upper line.
 NARROW_WIRE = 0.75
 
+#: A line wider than this many times the wire's expected width is not taken for the wire (the
+#: next candidate is tried): a ruler's tick edge, 4.1 widths at 0.2 mm/px, outscored a bent
+#: wire and was read as a straight one with a tight std. Right readings of the 250 random
+#: frames above measured at most 2.38 (blur 3 px on a 2.4 px wire).
+WIDE_LINE = 3.0
+
 
 def _check_polarity(u8: np.ndarray, small: np.ndarray, resp: np.ndarray, pts: np.ndarray,
                     w_px: float, s: TipSettings, mm_per_px: float) -> None:
@@ -883,6 +889,12 @@ def wire_centreline(
             c, t, nrm, mid, ok, wmed = pass_(coarse, max(2.0, 1.0 * w_px), 2.0 * step)
             if ok.sum() < max(3, 0.3 * len(ok)):
                 raise NoWireFound("too few clean cross-sections of the wire (is it in focus?)")
+            if wmed > WIDE_LINE * w_px:  # not the wire: the next candidate is tried
+                raise NoWireFound(
+                    f"the line found is {wmed:.1f} px across, {wmed / w_px:.1f} times the "
+                    f"{w_px:.1f} px of the wire's {s.wire_diameter_mm:g} mm at {mm_per_px:g} "
+                    "mm/px: not the wire (a ruler's or a table's edge?), or the pixel spacing "
+                    "is too large; check --mm-per-px, or give a roi around the wire")
             lo, hi = POLARITY_CHECK_WIDTH
             if not lo * w_px <= wmed < hi * w_px:
                 # (the check costs up to 3 ms, a third of a frame; a line of the wrong polarity
