@@ -57,7 +57,7 @@ def command(sources: tuple[str, ...], out_dir: str, workers: int, scheduler: str
 
     Writes DIR/results.csv (one row per frame: source, frame, a_mm, delta_mm, theta_deg, their
     std, turn, bend_cut, entry_guessed, mm_per_px, mm_per_px_source, file_mm_per_px, blur_px,
-    vessel_fraction, status, message, overlay), DIR/overlays/ and
+    vessel_fraction, downsample, status, message, overlay), DIR/overlays/ and
     DIR/summary.json (per SOURCE, a folder being one: count, failures, mean and std of each
     parameter, delta's CV), and with --plot DIR/summary.png.
     A frame that fails is a row with status=error; the batch goes on. Exit 1 (after writing

@@ -982,7 +982,8 @@ def diagnose(
     base : {"seed-eq1", "seed-eq4"}, path or ModelParams
         The base model. Its contained effects (non-neutral Eq. 4 keys) are not candidates.
     noise_per_m : float, optional
-        Noise level [1/m], used when the data have neither replicates nor a std column.
+        Noise level [1/m]. Given, it is used (it wins over the replicates' spread and a std
+        column); else the level is estimated from those (see :func:`estimate_noise`).
     free : sequence of str, optional
         Base keys refitted at every step (``eta``, ``mu_inn``, ``mu_poly``, ``kappa_pc_per_m``).
         Default: the keys of the effects the base contains (none for seed-eq1).

@@ -59,9 +59,11 @@ class CircleFit:
     Attributes
     ----------
     center_x, center_y : float
-        Centre, in the points' units (pixels for image points). Infinite for an exact line.
+        Centre, in the points' units (pixels for image points). Far off (or infinite) for
+        points on a line.
     radius : float
-        Radius (``inf`` for an exact line).
+        Radius (huge, e.g. 1e32, or ``inf`` for points on a line: use ``curvature``, which is
+        then about 0).
     rms : float
         RMS geometric (point-to-circle) distance.
     n_points : int

@@ -755,8 +755,10 @@ class Plan:
     mechanism : coast_vision.model.Mechanism
     settings : PlanSettings
     meta : dict
-        Strategy, notch side, moves (phase, times, arc lengths), limit usage, predicted
-        deviations under both body models.
+        ``warnings`` (what the model does not vouch for), ``strategy``, ``bend_side``,
+        ``x_t_on_straights``, ``predicted`` (deviations under both body models) and ``moves``
+        (phase, times, target curvature). The limits' usage is :meth:`limit_usage` (the
+        sidecar's ``summary``).
     """
 
     t_s: np.ndarray
