@@ -53,10 +53,10 @@ from coast_vision.cli._common import (
     help="Mechanism file (wins over the recipe's).",
 )
 @click.option(
-    "--rolled",
-    is_flag=True,
+    "--rolled/--not-rolled",
     default=None,
-    help="The wire was rolled 180 deg: it bends away from notch_side (wins over the recipe).",
+    help="The wire was rolled 180 deg: it bends away from notch_side (or not); either wins "
+    "over the recipe's [plan] rolled.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print what was done as JSON.")
 def command(recipe, source, out_dir, start, mm_per_px, roi, frame, mechanism, rolled,

@@ -103,10 +103,18 @@ class IngestSettings:
     roi: tuple = ()
 
     def __post_init__(self) -> None:
+        if isinstance(self.frame, bool):  # (a bool is an int: true ran frame 1)
+            raise SettingsError(f"[ingest] frame must be a whole number, got {self.frame!r}")
         if not (math.isfinite(self.mm_per_px) and self.mm_per_px >= 0):
             raise SettingsError(
                 f"[ingest] mm_per_px must be >= 0 (0 = from the source), got {self.mm_per_px}"
             )
+        for key in ("start_px", "roi"):  # (strings were a TypeError in the stage, bools taken)
+            vals = getattr(self, key)
+            if any(isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+                   for v in vals):
+                raise SettingsError(
+                    f"[ingest] {key} must hold finite numbers (pixels), got {list(vals)!r}")
         if len(self.start_px) not in (0, 2):
             raise SettingsError(
                 f"[ingest] start_px must be [] or [x, y], got {list(self.start_px)}"
@@ -320,6 +328,9 @@ def load_settings_table(spec: str | os.PathLike, table: str) -> dict[str, Any]:
                                 "or an installed recipe's name") from None
         raise
     data = load_toml(file)
+    if not data:  # (an empty file gave the defaults without a word)
+        raise SettingsError(f"{file}: the settings file is empty; give the [{table}] keys to "
+                            "change, or an installed recipe's name")
     if table not in data and not any(isinstance(v, Mapping) for v in data.values()):
         return data  # one stage's keys at the top level
     extra = sorted(set(data) - set(TABLES))
@@ -329,11 +340,11 @@ def load_settings_table(spec: str | os.PathLike, table: str) -> dict[str, Any]:
             f"holds its keys in [{table}] (or at the top level, with no tables), a recipe the "
             f"tables {', '.join(TABLES)}"
         )
-    if table not in data:  # a recipe that keeps the stage's defaults
-        return {}
-    if not isinstance(data[table], Mapping):
+    if not isinstance(data.get(table, {}), Mapping):
         raise SettingsError(f"{file}: [{table}] must be a table")
-    return dict(data[table])
+    # a recipe: all of it checked, as coast run would (a misspelt [plan] key in it went unread)
+    load_recipe(file)
+    return dict(data.get(table, {}))  # (none: a recipe that keeps the stage's defaults)
 
 
 def load_recipe(recipe: str | os.PathLike) -> Recipe:
@@ -349,6 +360,9 @@ def load_recipe(recipe: str | os.PathLike) -> Recipe:
 
     file = _resolve_recipe_file(recipe)
     data = load_toml(file)
+    if not data:  # (an empty file ran every stage at its defaults, under the file's name)
+        raise SettingsError(f"{file}: the recipe is empty; copy an installed one (coast "
+                            "pipelines lists them) and change what you need")
     unknown = sorted(set(data) - set(TABLES))
     if unknown:
         raise SettingsError(
@@ -365,6 +379,12 @@ def load_recipe(recipe: str | os.PathLike) -> Recipe:
             f"{file} [recipe]: unknown key(s) {', '.join(bad)}; valid keys are "
             f"{', '.join(sorted(allowed))}"
         )
+    for key, kind in (("name", str), ("description", str), ("mechanism", str),
+                      ("stages", list)):
+        if key in head and not isinstance(head[key], kind):  # (5 became the path "5")
+            raise SettingsError(
+                f"{file} [recipe]: {key} must be {'text' if kind is str else 'a list'}, got "
+                f"{head[key]!r}")
     stages = tuple(head.get("stages", ("ingest", "walls", "path", "plan")))
     if stages != ("ingest", "walls", "path", "plan"):
         raise SettingsError(
@@ -725,10 +745,17 @@ def run_recipe(
     """
     say = progress or (lambda _m: None)
     rec = recipe if isinstance(recipe, Recipe) else load_recipe(recipe)
-    if roi is not None or frame is not None:  # what runs is what plan.json records
-        rec = dataclasses.replace(rec, ingest=dataclasses.replace(
-            rec.ingest, roi=tuple(roi) if roi is not None else rec.ingest.roi,
-            frame=int(frame) if frame is not None else rec.ingest.frame))
+    # what runs is what plan.json records: the arguments (the command line's options) win
+    # over the recipe's values, in the recipe recorded too (a --start, --mm-per-px or --rolled
+    # that won was recorded as the recipe's value that lost)
+    ingest = {k: v for k, v in (("roi", None if roi is None else tuple(roi)),
+                                ("frame", None if frame is None else int(frame)),
+                                ("start_px", None if start_px is None else tuple(start_px)),
+                                ("mm_per_px", mm_per_px)) if v is not None}
+    if ingest:
+        rec = dataclasses.replace(rec, ingest=dataclasses.replace(rec.ingest, **ingest))
+    if rolled is not None:
+        rec = dataclasses.replace(rec, plan=dataclasses.replace(rec.plan, rolled=bool(rolled)))
     out = FsPath(out_dir)
     # what can be checked before any work: the output files' places and the mechanism
     check_output_paths([out / name for name in OUTPUT_FILES])

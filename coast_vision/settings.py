@@ -150,6 +150,9 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     try:
         with p.open("rb") as fh:
             data = fh.read()
+        if data.startswith(b"\xef\xbb\xbf"):  # (tomllib: "Invalid statement at line 1")
+            raise SettingsError(f"{p}: the file begins with a UTF-8 byte-order mark, which TOML "
+                                "does not allow; save it as UTF-8 without a BOM")
         return loads_toml(data.decode("utf-8"), where=str(p))
     except FileNotFoundError as exc:
         raise SettingsError(f"{p}: no such file") from exc

@@ -205,9 +205,11 @@ _SETTING_RANGES = (
     ("min_line_points", _ge(3), _ANY, ">= 3"),
     ("min_arc_points", _ge(5), _ANY, ">= 5"),
     ("max_points_per_wall", _ge(1), _ANY, ">= 1"),
-    ("refine_iterations", _ge(1), _ANY, ">= 1"),
+    ("refine_iterations", _ge(1), _le(20), "1-20 (each pass refits every wall)"),
     ("theta_agreement_deg", _gt(0), _ANY, "> 0 deg"),
-    ("coarser_levels", _ge(0), _ANY, ">= 0 (0: off)"),
+    ("coarser_levels", _ge(0), _le(8), "0-8 (0: off)"),
+    ("min_width_mm", _gt(0), _ANY, "> 0 mm"),
+    ("max_width_mm", _gt(0), _ANY, "> 0 mm"),
     ("coarser_min_px", _ge(64), _ANY, ">= 64 px"),
     ("coarser_min_width_px", _ge(0), _ANY, ">= 0 px"),
 )
@@ -352,7 +354,9 @@ class WallSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or not lo(v) or not hi(v):
-                raise SettingsError(f"WallSettings.{name} must be {what}, got {v!r}")
+                fin = "" if isinstance(v, bool) or not isinstance(v, int | float) or \
+                    math.isfinite(v) else "finite and "
+                raise SettingsError(f"WallSettings.{name} must be {fin}{what}, got {v!r}")
         if self.max_points_per_wall < self.min_line_points + self.min_arc_points:
             raise SettingsError(
                 "WallSettings.max_points_per_wall must be at least min_line_points + "
@@ -367,7 +371,7 @@ class WallSettings:
         if not 0 < self.canny_low <= self.canny_high:
             raise SettingsError("WallSettings needs 0 < canny_low <= canny_high, got "
                                 f"{self.canny_low}, {self.canny_high}")
-        if any(not b > 0 for b in self.soft_edge_blur_px):
+        if any(not (b > 0 and math.isfinite(b)) for b in self.soft_edge_blur_px):
             raise SettingsError("WallSettings.soft_edge_blur_px must hold sigmas > 0, got "
                                 f"{list(self.soft_edge_blur_px)}")
         if self.blur_sigma_px < 0 or self.ransac_threshold_px <= 0:

@@ -524,3 +524,24 @@ def test_plan_from_image_takes_an_roi(tmp_path):
     r = runs("plan", "--a", 40, "--delta", 160, "--theta", 40, "--turn", "left",
              "--roi", "0,0,10,10", "--out", tmp_path / "q.csv")
     assert r.exit_code == 2 and "--roi and --mm-per-px go with --from-image" in r.stderr
+
+
+def test_run_not_rolled_wins_over_a_recipe_s_rolled(tmp_path):
+    """A recipe with [plan] rolled = true: the seed's left turn is refused (the rolled wire
+    bends right), and --not-rolled turns it off from the command line (--rolled was a flag
+    only, so a recipe's true could not be undone)."""
+    from coast_vision.pipeline import list_recipes
+
+    src = {r.name: r for r in list_recipes()}["aorta_to_plan"].file
+    body = open(src).read()
+    assert "rolled = false" in body
+    (tmp_path / "rolled.toml").write_text(body.replace("rolled = false", "rolled = true"))
+    png, start, mm = demo_inputs()
+    args = ("run", tmp_path / "rolled.toml", png, "--start", f"{start[0]},{start[1]}",
+            "--mm-per-px", mm)
+    r = runs(*args, "--out", tmp_path / "a")
+    assert r.exit_code == 1 and "rolled" in r.stderr
+    r = runs(*args, "--out", tmp_path / "b", "--not-rolled")
+    assert r.exit_code == 0, r.output
+    side = json.loads((tmp_path / "b" / "plan.json").read_text())
+    assert side["inputs"]["recipe"]["settings"]["plan"]["rolled"] is False

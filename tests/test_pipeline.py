@@ -6,6 +6,7 @@ import csv
 import dataclasses
 import json
 import math
+import re
 import tomllib
 
 import cv2
@@ -424,3 +425,66 @@ def test_demo_records_where_its_spacing_came_from(demo):
     assert json.loads((out / "path.json").read_text())["mm_per_px_source"] == "sample truth"
     assert not any("from user" in m for m in lines)
     assert not any(m.startswith("wrote") for m in lines)
+
+
+def test_plan_json_records_the_values_that_won_over_the_recipe(tmp_path):
+    """--start, --mm-per-px and --rolled over a recipe's [ingest] start_px / mm_per_px and
+    [plan] rolled: plan.json's recipe settings hold the winners (they held the recipe's values,
+    which lost), as they did for --roi and --frame."""
+    src = {r.name: r for r in list_recipes()}["aorta_to_plan"].file
+    body = open(src).read()
+    assert "start_px = []" in body and "mm_per_px = 0.0" in body
+    body = body.replace("start_px = []", "start_px = [29, 406]").replace(
+        "mm_per_px = 0.0", "mm_per_px = 0.5")
+    (tmp_path / "mine.toml").write_text(body)
+    png = sample_path("carm", "right_wire.png")
+    truth = json.loads(sample_path("carm", "right_wire.json").read_text())
+    out = tmp_path / "o"
+    run_recipe(tmp_path / "mine.toml", png, out, start_px=tuple(truth["start_px"]),
+               mm_per_px=truth["mm_per_px"], rolled=True)
+    side = json.loads((out / "plan.json").read_text())
+    ingest = side["inputs"]["recipe"]["settings"]["ingest"]
+    assert ingest["start_px"] == list(map(float, truth["start_px"]))
+    assert ingest["mm_per_px"] == truth["mm_per_px"]
+    assert side["inputs"]["recipe"]["settings"]["plan"]["rolled"] is True
+
+
+@pytest.mark.parametrize("text, said", [
+    ("", "the recipe is empty"),
+    ("\ufeff[walls]\nblur_sigma_px = 1.5\n", "byte-order mark"),
+    ("[recipe]\nstages = 5\n", "[recipe]: stages must be a list, got 5"),
+    ("[recipe]\nmechanism = 5\n", "[recipe]: mechanism must be text, got 5"),
+    ("[recipe]\nname = 5\n", "[recipe]: name must be text"),
+    ("[ingest]\nframe = true\n", "[ingest] frame must be a whole number, got True"),
+    ('[ingest]\nstart_px = ["29", "406"]\n', "start_px must hold finite numbers"),
+    ("[ingest]\nstart_px = [true, false]\n", "start_px must hold finite numbers"),
+    ("[ingest]\nroi = [0, 0, 100, nan]\n", "roi must hold finite numbers"),
+    ("[walls]\nmax_width_mm = inf\n", "max_width_mm must be finite and > 0 mm, got inf"),
+    ("[walls]\nsoft_edge_blur_px = [2.0, inf]\n", "soft_edge_blur_px must hold sigmas > 0"),
+    ("[walls]\nrefine_iterations = 1000000000\n", "refine_iterations must be 1-20"),
+])
+def test_a_recipe_s_mistakes_are_refused_with_the_file_and_the_key(tmp_path, text, said):
+    """Each was a traceback (inf, strings, true for a frame, a number for the stages), a
+    silent run (an empty file at the defaults, [true, false] as (1, 0), 5 as the path '5'),
+    a run without end (10^9 refinements), or 'invalid statement' for a BOM."""
+    f = tmp_path / "mine.toml"
+    f.write_bytes(text.encode("utf-8"))
+    with pytest.raises(SettingsError, match=re.escape(said)) as ei:
+        load_recipe(f)
+    assert "mine.toml" in str(ei.value)
+
+
+def test_a_settings_file_is_checked_whole(tmp_path):
+    """--settings with a recipe whose [plan] key is misspelt is refused (its [walls] was taken
+    and the rest never read), and an empty settings file too (it gave the defaults)."""
+    f = tmp_path / "s.toml"
+    f.write_text("[walls]\nblur_sigma_px = 1.5\n[plan]\nratehz = 5\n")
+    with pytest.raises(SettingsError, match=r"ratehz \(did you mean 'rate_hz'\?\)"):
+        load_settings_table(f, "walls")
+    f.write_text("")
+    with pytest.raises(SettingsError, match="the settings file is empty"):
+        load_settings_table(f, "walls")
+    f.write_text("[walls]\nblur_sigma_px = 2.0\n[plan]\nrate_hz = 5\n")
+    assert load_settings_table(f, "walls") == {"blur_sigma_px": 2.0}
+    f.write_text("blur_sigma_px = 2.5\n")  # one stage's keys at the top level
+    assert load_settings_table(f, "walls") == {"blur_sigma_px": 2.5}

@@ -48,7 +48,7 @@ def test_wall_settings_out_of_range_are_refused_with_where_they_came_from():
 
     for key, value, said in (("max_points_per_wall", 0, ">= 1"),
                              ("max_points_per_wall", 40, "at least min_line_points"),
-                             ("refine_iterations", -1, ">= 1"),
+                             ("refine_iterations", -1, "1-20"),
                              ("vessel_fraction", 2.0, r"a fraction in \(0, 1\]"),
                              ("heading_tolerance_deg", 90.0, r"in \(0, 45\) deg"),
                              ("min_arc_points", 2, ">= 5"),
