@@ -135,9 +135,9 @@ def command_line_errors(*, roi_hint: str | None = "--roi",
     """What reading a frame finds wrong with the command line itself, as usage errors (exit 2,
     as for a bad option) with the stage's message: a frame without pixel spacing
     (:class:`~coast_vision.errors.SpacingMissing`), an ROI or a start point that misses the
-    frame. ``roi_hint`` / ``start_hint``: the option to name (None: name none, e.g. when the
-    value may have come from a recipe)."""
-    from coast_vision.errors import RoiError, SpacingMissing, StartPointError
+    frame. ``roi_hint`` / ``start_hint``: the option to name; None: the value came from a
+    recipe's ``[ingest]``, and the error (exit 1) says so instead of showing the usage."""
+    from coast_vision.errors import CoastError, RoiError, SpacingMissing, StartPointError
 
     try:
         yield
@@ -145,8 +145,10 @@ def command_line_errors(*, roi_hint: str | None = "--roi",
         raise click.UsageError(str(exc)) from exc
     except (RoiError, StartPointError) as exc:
         hint = roi_hint if isinstance(exc, RoiError) else start_hint
-        if hint is None:
-            raise click.UsageError(str(exc)) from exc
+        if hint is None:  # the recipe's value, not the command line's: exit 1, named there
+            key = "roi" if isinstance(exc, RoiError) else "start_px"
+            raise CoastError(f"{exc} (the recipe's [ingest] {key}: fix it there, or give "
+                             f"--{'roi' if key == 'roi' else 'start'} to override it)") from exc
         raise click.BadParameter(str(exc), param_hint=hint) from exc
 
 

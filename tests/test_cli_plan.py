@@ -545,3 +545,21 @@ def test_run_not_rolled_wins_over_a_recipe_s_rolled(tmp_path):
     assert r.exit_code == 0, r.output
     side = json.loads((tmp_path / "b" / "plan.json").read_text())
     assert side["inputs"]["recipe"]["settings"]["plan"]["rolled"] is False
+
+
+def test_a_recipe_roi_off_the_frame_is_said_as_the_recipe_s(tmp_path):
+    """[ingest] roi off the frame: exit 1 naming the recipe's key (it was a usage error, as if
+    the command line were wrong); --roi off the frame stays a usage error (exit 2)."""
+    from coast_vision.pipeline import list_recipes
+
+    src = {r.name: r for r in list_recipes()}["aorta_to_plan"].file
+    body = open(src).read()
+    assert body.count("roi = []") == 1
+    (tmp_path / "r.toml").write_text(body.replace("roi = []", "roi = [1000, 1000, 2000, 2000]"))
+    png, start, mm = demo_inputs()
+    r = runs("run", tmp_path / "r.toml", png, "--mm-per-px", mm, "--out", tmp_path / "a")
+    assert r.exit_code == 1 and "the recipe's [ingest] roi: fix it there" in r.stderr
+    assert "Usage:" not in r.stderr
+    r = runs("run", "aorta_to_plan", png, "--mm-per-px", mm, "--roi", "1000,1000,2000,2000",
+             "--out", tmp_path / "b")
+    assert r.exit_code == 2 and "--roi" in r.stderr
