@@ -394,6 +394,11 @@ def load_recipe(recipe: str | os.PathLike) -> Recipe:
     mech = str(head.get("mechanism", ""))
     if mech and not FsPath(mech).is_absolute():
         mech = str((file.parent / mech).resolve())
+    if mech and not FsPath(mech).is_file():  # (the error named only the resolved path)
+        raise SettingsError(
+            f"{file} [recipe]: mechanism = {head['mechanism']!r}: no such file {mech} (a "
+            "relative path is taken from the recipe's folder); fix the path, leave the key "
+            "out for the packaged mechanism, or give --mechanism")
 
     def build(cls, table):
         return settings_from_mapping(cls, data.get(table), where=f"{file.name} [{table}]")

@@ -1064,7 +1064,8 @@ def plan_ftl(
     for i, seg in enumerate(path.segments, 1):
         if isinstance(seg, Arc) and seg.turn != side:
             how = (
-                "plan without --rolled" if settings.rolled else "plan with --rolled (rolled = true)"
+                "plan unrolled (rolled = false, --not-rolled)" if settings.rolled
+                else "plan with --rolled (rolled = true)"
             )
             raise PlanError(
                 f"segment {i} turns {seg.turn} but the wire bends only toward its notch side, "

@@ -462,6 +462,8 @@ def test_plan_json_records_the_values_that_won_over_the_recipe(tmp_path):
     ("[walls]\nmax_width_mm = inf\n", "max_width_mm must be finite and > 0 mm, got inf"),
     ("[walls]\nsoft_edge_blur_px = [2.0, inf]\n", "soft_edge_blur_px must hold sigmas > 0"),
     ("[walls]\nrefine_iterations = 1000000000\n", "refine_iterations must be 1-20"),
+    ('[recipe]\nmechanism = "nope/mech.toml"\n',
+     "[recipe]: mechanism = 'nope/mech.toml': no such file"),
 ])
 def test_a_recipe_s_mistakes_are_refused_with_the_file_and_the_key(tmp_path, text, said):
     """Each was a traceback (inf, strings, true for a frame, a number for the stages), a
