@@ -205,6 +205,8 @@ def test_batch_cli(tmp_path):
     assert summary["ok"] == 1 and summary["errors"] == 1
     # one frame per source: a mean without a spread
     line = next(ln for ln in r.stdout.splitlines() if "seed_path.png" in ln)
+    line = line.split("seed_path.png: ", 1)[1]  # (the path's own letters: a clone in
+    # /tmp/tmp.r7QYuCTBCV failed "CV not in line")
     assert "delta 159." in line and "+-" not in line and "CV" not in line
     # a source whose every frame failed says why on its line
     line = next(ln for ln in r.stdout.splitlines() if "empty_fov.png" in ln)
