@@ -838,10 +838,12 @@ def _frame_title(frame) -> str:
 def _not_a_runs(out: FsPath) -> list[str]:
     """The files of :data:`OUTPUT_FILES` in ``out`` that no run wrote, by their content: a
     plan.csv with the plan's header, a plan.json that names this software, a path.json with
-    the estimate's keys, a PNG with this software's tag (:func:`~coast_vision.io.png_tagged`;
-    or, written before the tag was, beside one of those). A user's own plan.csv there was
-    removed by a run that failed (the files of an earlier run are, so that its plan cannot be
-    taken for this one's) and replaced by one that did not."""
+    the estimate's keys; of the PNG names, a file that is not a PNG at all. A user's own
+    plan.csv there was removed by a run that failed (the files of an earlier run are, so that
+    its plan cannot be taken for this one's) and replaced by one that did not. (A PNG is taken
+    as a run's without its ``Software`` tag, :func:`~coast_vision.io.png_tagged`: a run of an
+    earlier version that failed at the walls left only an untagged overlay.png, and its
+    folder would be refused for it.)"""
     present = [n for n in OUTPUT_FILES if (out / n).is_file()]
 
     def ours(name: str) -> bool:
@@ -856,13 +858,12 @@ def _not_a_runs(out: FsPath) -> list[str]:
                     return isinstance(d, dict) and isinstance(d.get("software"), dict) \
                         and d["software"].get("name") == "coast-vision"
                 return isinstance(d, dict) and {"a_mm", "delta_mm", "theta_deg", "walls"} <= set(d)
+            with p.open("rb") as fh:
+                return is_tagged_png(p) or fh.read(8) == b"\x89PNG\r\n\x1a\n"
         except (OSError, ValueError):  # (UnicodeDecodeError is a ValueError)
             return False
-        return is_tagged_png(p)
 
-    mine = {n: ours(n) for n in present}
-    run_folder = any(mine[n] for n in present if not n.endswith(".png"))
-    return [n for n in present if not (mine[n] or (run_folder and n.endswith(".png")))]
+    return [n for n in present if not ours(n)]
 
 
 def _remove_outputs(out: FsPath, keep: tuple[str, ...]) -> None:

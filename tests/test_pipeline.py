@@ -239,11 +239,12 @@ def test_a_run_whose_walls_fail_leaves_the_overlay_of_why(tmp_path, earlier_run)
 
 def test_a_run_refuses_a_folder_with_files_of_its_names_that_no_run_wrote(tmp_path,
                                                                             earlier_run):
-    """A user's own plan.csv (or an overlay.png of another program) in OUT: refused before
-    any work, the file kept (a failed run removed it, a run that worked replaced it). An
-    earlier run's files are taken (the run replaces them), also PNGs written before they were
-    tagged when the run's JSON or CSV lies beside them."""
+    """A user's own plan.csv (or a text file named overlay.png) in OUT: refused before any
+    work, the file kept (a failed run removed it, a run that worked replaced it). An earlier
+    run's files are taken (the run replaces them), also PNGs written before they were tagged,
+    and a lone one (what a failed run of an earlier version left)."""
     from coast_vision.errors import OutputWriteError
+    from coast_vision.io import is_tagged_png
 
     truth = json.loads(sample_path("carm", "seed_path.json").read_text())
     png = sample_path("carm", "seed_path.png")
@@ -262,6 +263,12 @@ def test_a_run_refuses_a_folder_with_files_of_its_names_that_no_run_wrote(tmp_pa
                    start_px=tuple(truth["start_px"]))
     assert r.estimate.delta_mm == pytest.approx(truth["delta_mm"], rel=0.01)
     assert (out / "notes.txt").read_text() == "the user's own"
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    cv2.imwrite(str(lone / "overlay.png"), np.zeros((4, 4), np.uint8))
+    run_recipe("aorta_to_plan", png, lone, mm_per_px=truth["mm_per_px"],
+               start_px=tuple(truth["start_px"]))
+    assert is_tagged_png(lone / "overlay.png") and (lone / "plan.csv").is_file()
 
 
 def test_a_run_whose_plan_fails_leaves_the_walls(tmp_path, earlier_run):
