@@ -48,7 +48,7 @@ from .errors import (
     SettingsError,
     SpacingMissing,
 )
-from .io import check_output_paths, figure_metadata, is_tagged_png, png_tagged, write_outputs
+from .io import check_output_paths, figure_metadata, png_tagged, write_outputs
 from .settings import load_toml, settings_from_mapping, unknown_names
 
 __all__ = [
@@ -858,8 +858,8 @@ def _not_a_runs(out: FsPath) -> list[str]:
                     return isinstance(d, dict) and isinstance(d.get("software"), dict) \
                         and d["software"].get("name") == "coast-vision"
                 return isinstance(d, dict) and {"a_mm", "delta_mm", "theta_deg", "walls"} <= set(d)
-            with p.open("rb") as fh:
-                return is_tagged_png(p) or fh.read(8) == b"\x89PNG\r\n\x1a\n"
+            with p.open("rb") as fh:  # a PNG (this package's say so; older ones do not)
+                return fh.read(8) == b"\x89PNG\r\n\x1a\n"
         except (OSError, ValueError):  # (UnicodeDecodeError is a ValueError)
             return False
 
