@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import collections
 import csv
+import errno
 import io
 import math
 import os
@@ -288,6 +289,13 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
 # the work
 
 
+#: The OSErrors of writing the output that the batch says as an OutputWriteError (what to
+#: do is the same: room, or another --out): a full disk, a file-size limit, a quota, a
+#: read-only file system, no permission, an I/O error.
+_WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS, errno.EACCES,
+                           errno.EPERM, errno.EIO})
+
+
 def _nan_row(source: str, frame: int, mm: float | None, message: str, overlay: str,
              spacing: tuple[str, float] = ("", math.nan)) -> BatchRow:
     nan = math.nan
@@ -395,7 +403,6 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
     """
     import cv2
 
-    from .frames import FrameReadWarning, PixelSpacingWarning
     from .plots.walls import render_failure, render_overlay
     from .settings import settings_from_mapping
     from .walls import WallSettings, estimate_notes, extract_path
@@ -454,18 +461,17 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
                                  max_size_px=max_px, levels=OVERLAY_LEVELS, zoom_px=zoom)
             _write_overlay(Path(out_dir) / name, img)
 
-    # what reading the file warns of (a detector spacing, non-square pixels) goes on its rows
-    # (it went to the worker's stderr as a Python warning with a source line, once a task)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        _read_task(task, config, rows, one)
-    said: list[str] = []
-    for w in caught:
-        if issubclass(w.category, (FrameReadWarning, PixelSpacingWarning)):
-            if str(w.message) not in said:
-                said.append(str(w.message))
-        else:  # not the reader's: as it came
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    # what reading the file warns of (a detector spacing, non-square pixels) goes on its rows:
+    # the frames carry it (Frame.warnings). (It went to the worker's stderr as a raw Python
+    # warning with a source line, once a task; capturing the warnings themselves is not safe
+    # in a Dask worker's threads, where one task's landed in another's rows)
+    said: dict[str, None] = {}
+
+    def one_said(fr) -> None:
+        said.update(dict.fromkeys(getattr(fr, "warnings", ())))
+        one(fr)
+
+    _read_task(task, config, rows, one_said)
     if said:
         rows = [replace(r, message="; ".join(m for m in (r.message, *said) if m),
                         warnings=tuple(said)) for r in rows]
@@ -802,6 +808,15 @@ def task_groups(n: int, workers: int, *, max_size: int = 8) -> list[list[int]]:
     return groups
 
 
+def _worker_init(parent_pid: int) -> None:
+    """A pool worker's start: the readers' spacing warnings are not printed raw (the rows carry
+    them, and the batch says each once), and the worker ends with the batch."""
+    from .frames import PixelSpacingWarning
+
+    warnings.simplefilter("ignore", PixelSpacingWarning)
+    _exit_with_parent(parent_pid)
+
+
 def _exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
     """A pool child's initializer: end this process when the batch's process is gone.
 
@@ -842,7 +857,7 @@ def _run_local_pool(tasks: Sequence[Task], config: dict[str, Any], workers: int,
     ctx = mp.get_context("spawn")
     try:
         ex = ProcessPoolExecutor(max_workers=n_child, mp_context=ctx,
-                                 initializer=_exit_with_parent, initargs=(os.getpid(),))
+                                 initializer=_worker_init, initargs=(os.getpid(),))
         try:
             pending: dict[Any, list[int]] = {}
             nxt = 0
@@ -1002,10 +1017,14 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
         else:
             import cv2
 
+            from .frames import PixelSpacingWarning
+
             n_threads = cv2.getNumThreads()
             try:
-                for i, t in enumerate(tasks):
-                    collect(i, process_task(t, {**config, "cv2_threads": n_threads}))
+                with warnings.catch_warnings():  # (the rows carry them; said once at the end)
+                    warnings.simplefilter("ignore", PixelSpacingWarning)
+                    for i, t in enumerate(tasks):
+                        collect(i, process_task(t, {**config, "cv2_threads": n_threads}))
             finally:
                 cv2.setNumThreads(n_threads)
 
@@ -1025,8 +1044,10 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
 
             plot_batch(rows, tmp / "summary.png")
         _swap(tmp, out)
-    except OSError as exc:  # a full disk, a file-size limit, a folder gone: in a worker or here
+    except OSError as exc:
         shutil.rmtree(tmp, ignore_errors=True)
+        if exc.errno not in _WRITE_ERRNOS:  # (a dropped connection is not a full disk)
+            raise
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
         raise OutputWriteError(
             f"cannot write the batch's output: {exc.strerror or exc}{where}; free space on the "

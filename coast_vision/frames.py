@@ -183,6 +183,10 @@ class Frame:
     time_source : str
         "FrameTime", "FrameTimeVector", "CineRate", "RecommendedDisplayFrameRate", "fps",
         "clock" or "index".
+    warnings : tuple of str
+        What reading the frame's file warned of (its pixel spacing: only the detector's,
+        non-square pixels, a bad tag), as :class:`PixelSpacingWarning` says it too (in a
+        folder, once), so that who keeps the frame can keep that with it.
     """
 
     image: np.ndarray
@@ -194,6 +198,7 @@ class Frame:
     modality: str | None = None
     window: tuple[float, float] | None = None
     time_source: str = "index"
+    warnings: tuple[str, ...] = ()
 
     @property
     def height(self) -> int:
@@ -633,19 +638,23 @@ def _image_decode_reason(path: Path, data: bytes) -> str:
     return f"truncated or corrupt {fmt} data (OpenCV could not decode it)"
 
 
-def _check_image_ends(path: Path) -> None:
-    """Refuse a single image that cannot be a whole one, from its first and last bytes alone
-    (no decoding):
+def _check_image_ends(path: Path, decoded: np.ndarray | None = None) -> None:
+    """Refuse a single image that cannot be a whole one, from its first and last bytes (no
+    decoding), or from them and the pixels OpenCV ``decoded`` of it:
 
-    - a PNG without its IEND chunk, or a JPEG without its end-of-image marker, in its last
-      4 KB: cut short (OpenCV decodes a cut JPEG without an error, the rows it did not get a
-      flat gray: a third of a 512 px frame was read as a frame, and the wall stage ran on it);
+    - a PNG without its IEND chunk in its last 4 KB: cut short;
+    - a JPEG without its end-of-image marker in its last 4 KB whose ``decoded`` last row
+      holds a run of 16 pixels of exactly 128: cut short. OpenCV decodes a cut JPEG without
+      an error, the rows it did not get a flat 128 (a third of a 512 px frame was read as a
+      frame, and the wall stage ran on it). Data after the marker alone is no cut: a motion
+      photo carries a video there, and vendors pad;
     - a DICOM file under an image's name;
-    - a file with an image's suffix that holds no image signature (a text file named .png).
+    - without ``decoded``, a file with an image's suffix that holds no image signature (a
+      text file named .png; decoded, it is what OpenCV found it to be, e.g. a WebP).
 
-    Used after a JPEG decodes, and by a folder's :meth:`info`, which counts the files that
-    will not give a frame without decoding them. (Not when a folder is opened: a file that
-    fails there holds no frame index, and the indices of the files after it would move.)
+    Used after a JPEG decodes (``decoded``), and by a folder's :meth:`info`, which counts the
+    files that will not give a frame without decoding them. (Not when a folder is opened: a
+    file that fails there holds no frame index, and the indices after it would move.)
     """
     try:
         with path.open("rb") as fh:
@@ -664,12 +673,25 @@ def _check_image_ends(path: Path) -> None:
         if b"IEND" not in tail:
             reason = f"truncated PNG ({size} bytes, no IEND chunk at the end)"
     elif head.startswith(b"\xff\xd8"):
-        if b"\xff\xd9" not in tail:
-            reason = f"truncated JPEG ({size} bytes, no end-of-image marker)"
-    elif _sniff(path) is None and suffix in (".png", *_JPEG_SUFFIXES, ".bmp", ".dib"):
+        if b"\xff\xd9" not in tail and decoded is not None and _gray_filled(decoded):
+            reason = (f"truncated JPEG ({size} bytes, no end-of-image marker, and the last rows "
+                      "decoded as a flat 128: the part the file does not hold)")
+    elif decoded is None and _sniff(path) is None and \
+            suffix in (".png", *_JPEG_SUFFIXES, ".bmp", ".dib"):
         reason = _image_decode_reason(path, head)  # (not a PNG / JPEG file: its signature)
     if reason is not None:
         raise FrameReadError(f"{path}: cannot read: {reason}")
+
+
+def _gray_filled(img: np.ndarray, run: int = 16) -> bool:
+    """Whether the image's last row holds ``run`` pixels in a row of exactly 128 in every
+    channel (libjpeg's fill of what a cut file does not hold)."""
+    last = np.asarray(img)[-1]
+    flat = (last == 128) if last.ndim == 1 else np.all(last == 128, axis=-1)
+    if flat.sum() < run:
+        return False
+    edges = np.diff(np.concatenate([[0], flat.astype(np.int8), [0]]))
+    return int((np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)).max()) >= run
 
 
 # --------------------------------------------------------------------------------------------
@@ -990,7 +1012,7 @@ class _ImageReader(_Reader):
                     img = cv2.imread(name, cv2.IMREAD_UNCHANGED)
             if img is not None:
                 if self.path.suffix.lower() in _JPEG_SUFFIXES:
-                    _check_image_ends(self.path)  # (a JPEG cut short decodes)
+                    _check_image_ends(self.path, img)  # (a JPEG cut short decodes)
                 return _to_gray(img, order="bgr")
             try:  # the bytes, decoded in memory; on failure they tell what is wrong
                 data = self.path.read_bytes()
@@ -1007,7 +1029,7 @@ class _ImageReader(_Reader):
                     f"{self.path}: cannot read: {_image_decode_reason(self.path, data)}"
                 )
             if self.path.suffix.lower() in _JPEG_SUFFIXES:
-                _check_image_ends(self.path)
+                _check_image_ends(self.path, img)
         return _to_gray(img, order="bgr")
 
     def read(self, index: int) -> Frame:
@@ -1091,8 +1113,12 @@ def _floats(value: Any) -> list[float] | None:
     return out or None
 
 
-def _spacing_warning(text: str, kind: str, warned: set[str] | None, stacklevel: int) -> None:
-    """Warn once per ``kind`` when ``warned`` is a set (a folder), else every time."""
+def _spacing_warning(text: str, kind: str, warned: set[str] | None, stacklevel: int,
+                     said: list[str] | None = None) -> None:
+    """Warn once per ``kind`` when ``warned`` is a set (a folder), else every time; ``said``
+    (a list) receives the text every time (the frames of the file carry it)."""
+    if said is not None:
+        said.append(text)
     if warned is not None:
         if kind in warned:
             return
@@ -1102,15 +1128,16 @@ def _spacing_warning(text: str, kind: str, warned: set[str] | None, stacklevel: 
 
 
 def _square_spacing(
-    values: list[float] | None, tag: str, name: str, warned: set[str] | None
+    values: list[float] | None, tag: str, name: str, warned: set[str] | None,
+    said: list[str] | None = None
 ) -> float | None:
     if not values:
         return None
     vals = values[:2] if len(values) >= 2 else values * 2
     if not all(math.isfinite(v) and v > 0 for v in vals):
         _spacing_warning(
-            f"{name}: {tag} {values!r} is not a positive spacing; ignored", "bad", warned, 6
-        )
+            f"{name}: {tag} {values!r} is not a positive spacing; ignored", "bad", warned, 6,
+            said)
         return None
     row, col = vals
     if abs(row - col) > 0.01 * max(row, col):
@@ -1120,14 +1147,17 @@ def _square_spacing(
             "non-square",
             warned,
             6,
+            said,
         )
     return 0.5 * (row + col)
 
 
 def _dicom_spacing(
-    ds: Any, name: str, user: float | None, warned: set[str] | None = None
+    ds: Any, name: str, user: float | None, warned: set[str] | None = None,
+    said: list[str] | None = None
 ) -> tuple[float | None, str]:
-    """(mm_per_px, source) by the precedence of the module docstring."""
+    """(mm_per_px, source) by the precedence of the module docstring; ``said`` (a list)
+    receives what it warns of."""
     if user is not None:
         return user, "user"
     ps = _floats(ds.get("PixelSpacing"))
@@ -1138,11 +1168,11 @@ def _dicom_spacing(
                 measures = shared[0].get("PixelMeasuresSequence")
                 if measures:
                     ps = _floats(measures[0].get("PixelSpacing"))
-    value = _square_spacing(ps, "PixelSpacing", name, warned)
+    value = _square_spacing(ps, "PixelSpacing", name, warned, said)
     if value is not None:
         return value, "PixelSpacing"
     ips = _floats(ds.get("ImagerPixelSpacing"))
-    value = _square_spacing(ips, "ImagerPixelSpacing", name, warned)
+    value = _square_spacing(ips, "ImagerPixelSpacing", name, warned, said)
     if value is not None:
         mag = _floats(ds.get("EstimatedRadiographicMagnificationFactor"))
         if mag and math.isfinite(mag[0]) and mag[0] > 0:
@@ -1158,6 +1188,7 @@ def _dicom_spacing(
             "detector",
             warned,
             5,
+            said,
         )
         return value, "ImagerPixelSpacing"
     return None, "none"
@@ -1265,6 +1296,12 @@ def _salvage_encapsulated(path: Path) -> tuple[Any, int, int] | None:
     if bot and len(bot) % 4 == 0 and len(bot) // 4 == count:
         starts = [int.from_bytes(bot[4 * k:4 * k + 4], "little") for k in range(count)]
         whole_end = frags[-1][0] + 8 + len(frags[-1][1]) - first  # after the last whole item
+        bounds = {off - first for off, _ in frags} | {whole_end}
+        # a table that does not mark fragments' starts, from the first, in order, is not
+        # trusted (offsets shifted by 8 bytes salvaged frame 1's pixels as frame 0's)
+        if starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:], strict=False)) \
+                or any(st not in bounds for st in starts if st <= whole_end):
+            return None
         frames = []
         for k in range(count):
             end = starts[k + 1] if k + 1 < count else None
@@ -1360,8 +1397,9 @@ class _DicomReader(_Reader):
         self.signed = int(ds.get("PixelRepresentation") or 0) == 1
         self.photometric = str(ds.get("PhotometricInterpretation") or "MONOCHROME2").strip()
         self.modality = str(ds.get("Modality")).strip() if ds.get("Modality") else None
+        self.spacing_said: list[str] = []  # what the spacing warned of: on every frame
         self.mm_per_px, self.mm_per_px_source = _dicom_spacing(
-            ds, self.name, user_mm_per_px, warned=spacing_warned
+            ds, self.name, user_mm_per_px, warned=spacing_warned, said=self.spacing_said
         )
         if time_from_index:
             self.times, self.frame_time_s, self.time_source = None, None, "index"
@@ -1543,6 +1581,7 @@ class _DicomReader(_Reader):
             modality=self.modality,
             window=self.window,
             time_source=self.time_source if source_index is None else "index",
+            warnings=tuple(self.spacing_said),
         )
 
     def dtype(self) -> str:

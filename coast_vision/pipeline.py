@@ -29,6 +29,7 @@ import hashlib
 import io
 import json
 import math
+import numbers
 import os
 import time
 from collections.abc import Callable, Mapping
@@ -111,8 +112,8 @@ class IngestSettings:
             )
         for key in ("start_px", "roi"):  # (strings were a TypeError in the stage, bools taken)
             vals = getattr(self, key)
-            if any(isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
-                   for v in vals):
+            if any(isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Real)
+                   or not math.isfinite(v) for v in vals):  # (numpy numbers taken)
                 raise SettingsError(
                     f"[ingest] {key} must hold finite numbers (pixels), got {list(vals)!r}")
         if len(self.start_px) not in (0, 2):
@@ -753,10 +754,14 @@ def run_recipe(
     # what runs is what plan.json records: the arguments (the command line's options) win
     # over the recipe's values, in the recipe recorded too (a --start, --mm-per-px or --rolled
     # that won was recorded as the recipe's value that lost)
-    ingest = {k: v for k, v in (("roi", None if roi is None else tuple(roi)),
+    def floats(v):  # (numpy numbers too, as plain floats for plan.json)
+        return None if v is None else tuple(float(x) for x in v)
+
+    ingest = {k: v for k, v in (("roi", floats(roi)),
                                 ("frame", None if frame is None else int(frame)),
-                                ("start_px", None if start_px is None else tuple(start_px)),
-                                ("mm_per_px", mm_per_px)) if v is not None}
+                                ("start_px", floats(start_px)),
+                                ("mm_per_px", None if mm_per_px is None else float(mm_per_px)))
+              if v is not None}
     if ingest:
         rec = dataclasses.replace(rec, ingest=dataclasses.replace(rec.ingest, **ingest))
     if rolled is not None:

@@ -400,6 +400,34 @@ def test_a_folder_s_files_are_taken_as_the_readers_take_them(tmp_path):
     assert ok and all(abs(r.delta_mm - TRUTH["delta_mm"]) < 0.05 * TRUTH["delta_mm"] for r in ok)
 
 
+def test_the_readers_warnings_stay_on_their_own_task_s_rows_across_threads(tmp_path):
+    """process_task in eight threads at once (as a Dask worker runs tasks): every row of the
+    detector-spacing cine carries its warning and no row of the clean one does (capturing the
+    warnings themselves lost it from 5 of 48 rows and could move it to another task's)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from coast_vision.batch import Task, process_task
+
+    det = tmp_path / "det.dcm"
+    ds, _ = _seed_cine(det, 3)
+    del ds.PixelSpacing
+    del ds.EstimatedRadiographicMagnificationFactor
+    ds.save_as(det)
+    clean = tmp_path / "clean.dcm"
+    _seed_cine(clean, 3)
+    tasks = [Task(str(p), (0, 1, 2), None, str(p)) for p in (det, clean) * 8]
+    config = {"start_px": tuple(TRUTH["start_px"]), "overlay_dir": None}
+    with ThreadPoolExecutor(8) as ex:
+        results = list(ex.map(lambda t: process_task(t, config), tasks))
+    for t, rows in zip(tasks, results, strict=True):
+        assert len(rows) == 3
+        for r in rows:
+            if t.source == str(det):
+                assert len(r.warnings) == 1 and "only ImagerPixelSpacing" in r.warnings[0]
+            else:
+                assert r.warnings == () and "ImagerPixelSpacing" not in r.message
+
+
 def test_an_unreadable_file_is_an_error_row_and_the_batch_goes_on(tmp_path):
     """A truncated DICOM, given by name or inside a folder, is a row with status=error and the
     reader's message (it stopped the whole batch, or was left out of a folder as 'skipped');

@@ -731,9 +731,11 @@ def test_a_truncated_jpeg_is_refused(tmp_path, name):
     ok, buf = cv2.imencode(".jpg", px)
     assert ok
     data = buf.tobytes()
-    path.write_bytes(data + bytes(100))  # padding after the marker: still a whole file
-    (f,) = read_frames(path)
-    assert f.image.shape == px.shape
+    for trailer in (bytes(100), bytes(5000), b"\x00\x00\x00\x18ftypmp42" + bytes(9000)):
+        # padding, or a motion photo's video, after the marker: still a whole image
+        path.write_bytes(data + trailer)
+        (f,) = read_frames(path)
+        assert f.image.shape == px.shape
     path.write_bytes(data[: len(data) // 3])
     with pytest.raises(FrameReadError, match=r"t\.jpe?g: cannot read: truncated JPEG"):
         list(read_frames(path))
@@ -790,6 +792,30 @@ def test_a_truncated_compressed_dicom_without_an_offset_table_gives_its_whole_fr
         for f in read_frames(dst):
             got.append(f)
     np.testing.assert_array_equal(images(got), stack(4)[:3])
+
+
+def test_a_truncated_compressed_dicom_with_an_offset_table_that_does_not_fit_is_not_salvaged(
+        tmp_path):
+    """A Basic Offset Table whose offsets are 8 bytes off the fragments' starts: the cut file
+    raises that it is truncated (the salvage gave frame 1's pixels as frame 0's)."""
+    from pydicom.encaps import encapsulate, generate_frames
+
+    src = make_dicom(tmp_path / "u.dcm", stack(4))
+    ds = pydicom.dcmread(src)
+    ds.compress(RLELossless)
+    frags = list(generate_frames(ds.PixelData, number_of_frames=4))
+    enc = bytearray(encapsulate(frags))
+    n = int.from_bytes(enc[4:8], "little")  # the table: item tag, length, offsets
+    for k in range(n // 4):
+        off = int.from_bytes(enc[8 + 4 * k:12 + 4 * k], "little")
+        enc[8 + 4 * k:12 + 4 * k] = (off + 8).to_bytes(4, "little")
+    ds.PixelData = bytes(enc)
+    dst = tmp_path / "badbot.dcm"
+    ds.save_as(dst)
+    data = dst.read_bytes()
+    dst.write_bytes(data[: len(data) - 30])
+    with pytest.raises(FrameReadError, match=r"badbot\.dcm: the DICOM file is truncated"):
+        read_frames(dst)
 
 
 @pytest.mark.parametrize("syntax", ["RLE", "JPEGLosslessProcess14_1"])
@@ -1178,3 +1204,36 @@ def test_a_folder_s_info_names_the_files_that_will_not_read(tmp_path):
     with pytest.warns(FrameReadWarning):
         got = list(read_frames(tmp_path))
     assert [f.index for f in got] == [0, 2]
+
+
+def test_an_image_of_another_format_under_a_jpeg_name_is_read_as_opencv_finds_it(tmp_path):
+    """A WebP saved as .jpg decodes (OpenCV reads by content); the end checks of a JPEG do
+    not refuse it for having no JPEG signature."""
+    rng = np.random.default_rng(4)
+    px = rng.integers(0, 256, (40, 60), dtype=np.uint8)
+    ok, buf = cv2.imencode(".webp", px, [cv2.IMWRITE_WEBP_QUALITY, 101])
+    if not ok:
+        pytest.skip("OpenCV has no WebP encoder here")
+    path = tmp_path / "photo.jpg"
+    path.write_bytes(buf.tobytes())
+    (f,) = read_frames(path)
+    np.testing.assert_array_equal(f.image, px)
+
+
+def test_frames_carry_what_their_file_s_spacing_warned_of(tmp_path):
+    """Only ImagerPixelSpacing: each frame's ``warnings`` holds the detector warning (as
+    PixelSpacingWarning says it), also the second file of a folder, where the Python warning
+    is given once; a frame with PixelSpacing has none."""
+    px = stack(2)
+    make_dicom(tmp_path / "a.dcm", px, ImagerPixelSpacing=[0.4, 0.4])
+    make_dicom(tmp_path / "b.dcm", px, ImagerPixelSpacing=[0.4, 0.4])
+    with pytest.warns(PixelSpacingWarning, match="only ImagerPixelSpacing"):
+        frames = list(read_frames(tmp_path))
+    assert len(frames) == 4
+    for f in frames:
+        (w,) = f.warnings
+        assert "only ImagerPixelSpacing (0.4 mm)" in w and "said once" not in w
+        assert Path(f.source).name in w
+    (tmp_path / "p").mkdir()
+    plain = make_dicom(tmp_path / "p" / "c.dcm", px, PixelSpacing=[0.2, 0.2])
+    assert all(f.warnings == () for f in read_frames(plain))

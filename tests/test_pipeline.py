@@ -447,8 +447,10 @@ def test_plan_json_records_the_values_that_won_over_the_recipe(tmp_path):
     png = sample_path("carm", "right_wire.png")
     truth = json.loads(sample_path("carm", "right_wire.json").read_text())
     out = tmp_path / "o"
-    run_recipe(tmp_path / "mine.toml", png, out, start_px=tuple(truth["start_px"]),
-               mm_per_px=truth["mm_per_px"], rolled=True)
+    # (numpy numbers as a caller's may be: the recipe's type check refused np.int64)
+    run_recipe(tmp_path / "mine.toml", png, out, start_px=np.array(truth["start_px"]),
+               mm_per_px=np.float64(truth["mm_per_px"]), rolled=True,
+               roi=np.array([0, 0, 640, 640], np.int64))
     side = json.loads((out / "plan.json").read_text())
     ingest = side["inputs"]["recipe"]["settings"]["ingest"]
     assert ingest["start_px"] == list(map(float, truth["start_px"]))
