@@ -1,7 +1,8 @@
 """Measured curvature-vs-stroke data: one loader that validates, one writer.
 
 A measurement CSV has the columns ``x_t_mm, x_b_mm, x_d_mm, kappa_per_m`` and optionally
-``direction`` (+1 while pulling, -1 while releasing), ``trial`` (an integer label) and
+``direction`` (+1 while pulling, -1 while releasing; also written as a word, see
+:data:`DIRECTION_WORDS`), ``trial`` (an integer label) and
 ``kappa_std_per_m`` (the standard error of each curvature, > 0). Lines starting with ``#`` and
 blank lines are comments. Everything else is checked: a missing or misspelt column, a
 non-numeric or non-finite value, a bad direction, and a value outside the mechanism's limits are
@@ -34,6 +35,12 @@ __all__ = [
 
 REQUIRED_COLUMNS = ("x_t_mm", "x_b_mm", "x_d_mm", "kappa_per_m")
 OPTIONAL_COLUMNS = ("direction", "trial", "kappa_std_per_m")
+
+#: The words a ``direction`` cell may hold for +1 and -1 (any case): a sweep's loading and
+#: unloading as lab logs write them (they were refused as non-numeric).
+DIRECTION_WORDS = {"up": 1.0, "pull": 1.0, "pulling": 1.0, "load": 1.0, "loading": 1.0,
+                   "down": -1.0, "release": -1.0, "releasing": -1.0, "unload": -1.0,
+                   "unloading": -1.0}
 _ALL = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
 _AXES = {"x_t_mm": "x_t", "x_b_mm": "x_b", "x_d_mm": "x_d"}
 _MAX_LISTED = 12
@@ -215,7 +222,8 @@ def _build(
         for i, text in enumerate(cells):
             t = text.strip()
             try:
-                v = float(t)
+                v = DIRECTION_WORDS[t.lower()] if col == "direction" and \
+                    t.lower() in DIRECTION_WORDS else float(t)
             except ValueError:
                 non_numeric.append(f"{_row_label(i, line_offset, lines)} {t!r}")
                 continue
@@ -224,7 +232,10 @@ def _build(
                 continue
             arr[i] = v
         if non_numeric:
-            problems.append(_summarise(f"column {col} has non-numeric values", non_numeric))
+            what = (" (it takes +1 / -1, or up / down, pull / release, load / unload)"
+                    if col == "direction" else "")
+            problems.append(_summarise(f"column {col} has non-numeric values{what}",
+                                       non_numeric))
         if non_finite:
             problems.append(_summarise(f"column {col} has non-finite values", non_finite))
         values[col] = arr
@@ -240,7 +251,8 @@ def _build(
         d = values["direction"]
         rows = bad_rows("direction", ~np.isin(d, (1.0, -1.0)))
         if rows:
-            problems.append(_summarise("column direction must be +1 or -1", rows))
+            problems.append(_summarise("column direction must be +1 or -1 (or up / down, "
+                                       "pull / release)", rows))
     if "trial" in values:
         t = values["trial"]
         rows = bad_rows("trial", t != np.round(t))

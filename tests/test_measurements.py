@@ -91,7 +91,7 @@ def test_bad_values_are_listed_with_row_numbers(tmp_path):
     assert "column x_t_mm has non-numeric values: row 2 (line 3) 'abc'" in msg
     assert "column kappa_per_m has non-finite values: row 3 (line 4) 'nan'" in msg
     assert "x_b_mm outside the mechanism's x_b limits [0, 75] mm: row 4 (line 5) 90" in msg
-    assert "direction must be +1 or -1: row 5 (line 6) 0" in msg
+    assert "direction must be +1 or -1 (or up / down, pull / release): row 5 (line 6) 0" in msg
     assert "x_t_mm outside the mechanism's x_t limits [0, 5] mm: row 6 (line 7) 7.0" in msg
 
 
@@ -140,3 +140,18 @@ def test_mapping_input_and_from_arrays_validation():
     sub = m.subset(np.array([False, True]))
     assert sub.n == 1 and sub.kappa_per_m.tolist() == [2.0]
     assert m.to_dict()["x_t_mm"] == [0.1, 0.2]
+
+
+def test_direction_as_a_word(tmp_path):
+    """up / down (pull / release, load / unload, any case) read as +1 / -1 (they were refused
+    as non-numeric); another word is refused, naming the row and the words taken."""
+    f = tmp_path / "m.csv"
+    f.write_text("x_t_mm,x_b_mm,x_d_mm,kappa_per_m,direction\n"
+                 "0.1,30,200,1.0,up\n0.2,30,200,2.0,Pull\n0.2,30,200,2.1,DOWN\n"
+                 "0.1,30,200,1.1,releasing\n")
+    assert load_measurements(f).direction.tolist() == [1, 1, -1, -1]
+    f.write_text("x_t_mm,x_b_mm,x_d_mm,kappa_per_m,direction\n0.1,30,200,1.0,sideways\n")
+    with pytest.raises(DataError, match=r"column direction has non-numeric values \(it takes "
+                                        r"\+1 / -1, or up / down.*\): row 1 \(line 2\) "
+                                        r"'sideways'"):
+        load_measurements(f)
