@@ -96,7 +96,10 @@ def centreline_px(
         Where the wire leaves the clamp (pixels, y down).
     heading_deg : float
         Direction of travel of the non-bending segment, degrees counter-clockwise on screen
-        from +x.
+        from +x, where the wire begins: ``hidden_length_mm`` inside the clamp. With
+        ``precurvature_per_m`` the wire turns along that hidden part as well, so it leaves the
+        clamp face turned by ``direction * precurvature_per_m * hidden_length_mm`` (about 1 deg
+        at 1.5 1/m and 12 mm), and the clamp, drawn along ``heading_deg``, is that much off it.
     direction : {+1, -1}
         +1: the notch side is on the screen-left of the direction of travel (a positive kappa
         turns left on screen); -1: on the screen-right.
@@ -274,8 +277,9 @@ def render(
         Seed of every random choice (noise, lighting, clutter).
     **options
         ``width``, ``height`` (default 1440 x 1080);
-        ``heading_deg`` (0: travel direction of the straight segment, degrees counter-clockwise on
-        screen from +x);
+        ``heading_deg`` (0: travel direction of the straight segment where it begins inside the
+        clamp, degrees counter-clockwise on screen from +x; with ``precurvature_per_m`` the wire
+        leaves the clamp face turned from it, see :func:`centreline_px`);
         ``direction`` (+1: the notch side is screen-left of the travel direction, so a positive
         kappa turns left on screen; -1: screen-right);
         ``precurvature_per_m`` (0: residual curvature of the non-bending segment);
