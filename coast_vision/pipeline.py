@@ -782,9 +782,9 @@ def run_recipe(
     except OSError as exc:
         raise OutputWriteError(f"cannot make the folder {out}: {exc.strerror or exc}") from None
     try:
-        return _run_into(rec, source, out, start_px=start_px, mm_per_px=mm_per_px,
+        return _run_into(rec, source, out, mm_per_px=mm_per_px,
                          mm_per_px_source=mm_per_px_source, say=say, mech=mech,
-                         mech_file=mech_file, rolled=rolled)
+                         mech_file=mech_file)
     except BaseException:
         # a run that failed before writing anything leaves no empty folder of its own behind
         # (it writes all its files or none; the folder was one of them)
@@ -794,9 +794,10 @@ def run_recipe(
         raise
 
 
-def _run_into(rec, source, out: FsPath, *, start_px, mm_per_px, mm_per_px_source, say, mech,
-              mech_file, rolled) -> RunResult:
-    """:func:`run_recipe` once its output folder exists."""
+def _run_into(rec, source, out: FsPath, *, mm_per_px, mm_per_px_source, say, mech,
+              mech_file) -> RunResult:
+    """:func:`run_recipe` once its output folder exists (``rec`` holds the arguments that won
+    over the recipe's values: the start, the ROI, the frame, ``rolled``)."""
     timings: dict[str, float] = {}
     if mm_per_px is None and rec.ingest.mm_per_px:
         mm_per_px, mm_per_px_source = rec.ingest.mm_per_px, "recipe"
@@ -808,7 +809,7 @@ def _run_into(rec, source, out: FsPath, *, start_px, mm_per_px, mm_per_px_source
         frame, est = estimate_path(
             source,
             frame=rec.ingest.frame,
-            start_px=start_px if start_px is not None else (tuple(rec.ingest.start_px) or None),
+            start_px=tuple(rec.ingest.start_px) or None,
             mm_per_px=mm_per_px,
             mm_per_px_source=mm_per_px_source,
             roi=tuple(rec.ingest.roi) or None,
@@ -823,7 +824,7 @@ def _run_into(rec, source, out: FsPath, *, start_px, mm_per_px, mm_per_px_source
         raise
     mm = float(est.mm_per_px)
     try:
-        return _plan_and_write(rec, frame, est, mm, out, timings, say, mech, mech_file, rolled)
+        return _plan_and_write(rec, frame, est, mm, out, timings, say, mech, mech_file)
     except OutputWriteError:  # none of this run's files was written: no earlier run's either
         _remove_outputs(out, keep=())
         raise
@@ -926,7 +927,7 @@ def _write_walls_only(frame, est, mm: float, out: FsPath) -> None:
                    (out / "overlay.png", _png_bytes(img))])
 
 
-def _plan_and_write(rec, frame, est, mm, out, timings, say, mech, mech_file, rolled):
+def _plan_and_write(rec, frame, est, mm, out, timings, say, mech, mech_file):
     """The path, plan and write stages of :func:`run_recipe`: every file rendered first, then
     all five written (:func:`write_outputs`)."""
     from .planner import Path, Straight, plan_ftl, simulate_plan
@@ -945,8 +946,7 @@ def _plan_and_write(rec, frame, est, mm, out, timings, say, mech, mech_file, rol
 
     # ---- plan --------------------------------------------------------------------------------
     t0 = time.perf_counter()
-    plan_settings = rec.plan if rolled is None else dataclasses.replace(rec.plan, rolled=rolled)
-    plan = plan_ftl(path, mech, settings=plan_settings)
+    plan = plan_ftl(path, mech, settings=rec.plan)  # (a rolled given: in rec.plan already)
     timings["plan"] = time.perf_counter() - t0
     say(
         f"plan: {plan.n} rows at {plan.settings.rate_hz:g} Hz, {plan.duration_s:.1f} s, "
