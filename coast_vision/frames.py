@@ -1003,34 +1003,37 @@ class _ImageReader(_Reader):
         if self.is_tiff:
             img = self._tiff_page(index, ahead=ahead)
         else:
-            img = None
-            name = str(self.path)
-            by_name = name.isascii()
-            if by_name:  # OpenCV opens the file itself (not every platform takes other
-                # paths): 0.2 ms less per 1024 px PNG than reading the bytes first
-                with _quiet_opencv():
-                    img = cv2.imread(name, cv2.IMREAD_UNCHANGED)
-            if img is not None:
-                if self.path.suffix.lower() in _JPEG_SUFFIXES:
-                    _check_image_ends(self.path, img)  # (a JPEG cut short decodes)
-                return _to_gray(img, order="bgr")
-            try:  # the bytes, decoded in memory; on failure they tell what is wrong
-                data = self.path.read_bytes()
-            except OSError as exc:
-                raise FrameReadError(f"{self.path}: cannot read: {exc.strerror or exc}") from exc
-            if not data:
-                raise FrameReadError(f"{self.path}: the file is empty (0 bytes)")
-            if not by_name:  # (decoding the same bytes again would fail again, and libpng
-                # prints its error on stderr once more)
-                with _quiet_opencv():
-                    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-            if img is None:
-                raise FrameReadError(
-                    f"{self.path}: cannot read: {_image_decode_reason(self.path, data)}"
-                )
+            img = self._decode_single()
             if self.path.suffix.lower() in _JPEG_SUFFIXES:
-                _check_image_ends(self.path, img)
+                _check_image_ends(self.path, img)  # (a JPEG cut short decodes)
         return _to_gray(img, order="bgr")
+
+    def _decode_single(self) -> np.ndarray:
+        """The pixels of a single-image file as OpenCV decodes them (any channels, depth)."""
+        img = None
+        name = str(self.path)
+        by_name = name.isascii()
+        if by_name:  # OpenCV opens the file itself (not every platform takes other paths):
+            # 0.2 ms less per 1024 px PNG than reading the bytes first
+            with _quiet_opencv():
+                img = cv2.imread(name, cv2.IMREAD_UNCHANGED)
+        if img is not None:
+            return img
+        try:  # the bytes, decoded in memory; on failure they tell what is wrong
+            data = self.path.read_bytes()
+        except OSError as exc:
+            raise FrameReadError(f"{self.path}: cannot read: {exc.strerror or exc}") from exc
+        if not data:
+            raise FrameReadError(f"{self.path}: the file is empty (0 bytes)")
+        if not by_name:  # (decoding the same bytes again would fail again, and libpng prints
+            # its error on stderr once more)
+            with _quiet_opencv():
+                img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise FrameReadError(
+                f"{self.path}: cannot read: {_image_decode_reason(self.path, data)}"
+            )
+        return img
 
     def read(self, index: int) -> Frame:
         img = self._decode(index)
