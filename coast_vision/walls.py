@@ -2259,9 +2259,7 @@ def _fov_entry(t1: np.ndarray, u: np.ndarray, valid: np.ndarray, opac: np.ndarra
     ts = np.arange(0.0, float(h + w), 1.0)
     px = t1[0] - ts * u[0]
     py = t1[1] - ts * u[1]
-    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
-    ok = inside.copy()
-    ok[inside] = _sample(valid, px[inside], py[inside]) > 0
+    ok = _in_view(px, py, valid)
     j_fov = int(np.argmin(ok)) if not ok.all() else ts.size
     j = j_fov
     if opac is not None and j_fov > 0:
@@ -3046,14 +3044,18 @@ def _circle_walk(c: np.ndarray, p0: np.ndarray, sgn: float, s: np.ndarray,
             c[1] + np.sin(phis) * vx + np.cos(phis) * vy)
 
 
+def _in_view(px: np.ndarray, py: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Which of the positions lie in the view: in the array analysed and on ``valid``."""
+    h, w = valid.shape
+    return ((px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
+            & (_sample(valid, px, py) > 0))  # (_sample clips: no position is read outside)
+
+
 def _in_view_run(px: np.ndarray, py: np.ndarray, valid: np.ndarray) -> int:
     """How many of the positions (in order) lie in the view (the array analysed, then
     ``valid``) before the first that does not."""
-    h, w = valid.shape
-    inside = (px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
-    n = int(np.argmin(inside)) if not inside.all() else inside.size
-    inv = _sample(valid, px[:n], py[:n]) > 0
-    return int(np.argmin(inv)) if not inv.all() else n
+    inv = _in_view(px, py, valid)
+    return int(np.argmin(inv)) if not inv.all() else inv.size
 
 
 def _edge_distance(valid: np.ndarray, x: float, y: float, within: float) -> float:
@@ -3135,9 +3137,7 @@ def _run_from(p: np.ndarray, turns: np.ndarray, u: np.ndarray, steps: np.ndarray
     ang = math.atan2(u[1], u[0]) + sgn * np.asarray(turns, float)
     px = p[0] + np.cos(ang)[:, None] * steps[None, :]
     py = p[1] + np.sin(ang)[:, None] * steps[None, :]
-    h, w = opac.shape
-    on = ((px >= 0) & (px <= w - 1) & (py >= 0) & (py <= h - 1)
-          & (_sample(opac, px, py) >= level) & (_sample(valid, px, py) > 0))
+    on = _in_view(px, py, valid) & (_sample(opac, px, py) >= level)
     return np.where(on.all(axis=1), steps.size, np.argmin(on, axis=1)) / steps.size
 
 
@@ -3226,8 +3226,7 @@ def _exit_course(t2: np.ndarray, u2: np.ndarray, sgn: float, opac: np.ndarray,
     for edge in (o[left[r]] - 1.0 - rim_px, o[right[r]] + 1.0 + rim_px):
         qx = t2[0] + ss[r] * u2[0] + edge * nx
         qy = t2[1] + ss[r] * u2[1] + edge * ny
-        ok[r] &= ((qx >= 0) & (qx <= w - 1) & (qy >= 0) & (qy <= h - 1)
-                  & (_sample(valid, qx, qy) > 0))
+        ok[r] &= _in_view(qx, qy, valid)
     gone = np.flatnonzero(~ok[r])
     if gone.size:
         ok[r[gone[0]]:] = False
