@@ -115,9 +115,7 @@ def _frames(source: str, selection, mm_per_px, calib) -> Iterator:
             if isinstance(msg, FrameReadWarning) and msg.index is not None:
                 # a frame of the folder that cannot be read: an error row of its own (it was
                 # left out of the CSV, and the count said "10 of 10" for 11 files)
-                bad = FrameReadError(f"{msg.path}: {msg.reason}")
-                bad.index = msg.index
-                yield bad
+                yield FrameReadError(f"{msg.path}: {msg.reason}", index=msg.index)
             else:
                 progress(f"warning: {msg}")
         if fr is None:

@@ -16,7 +16,15 @@ class CoastError(Exception):
 
 
 class FrameReadError(CoastError):
-    """A frame source could not be read (missing, corrupt, truncated, empty, or no decoder)."""
+    """A frame source could not be read (missing, corrupt, truncated, empty, or no decoder).
+
+    ``index``: the frame index the error is of, when it is one frame's (a file of a folder
+    that was skipped), else None.
+    """
+
+    def __init__(self, *args: object, index: int | None = None) -> None:
+        super().__init__(*args)
+        self.index = index
 
 
 class DecoderMissingError(FrameReadError):

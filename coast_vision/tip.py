@@ -1306,42 +1306,44 @@ def measure_tip_sequence(
         _check_roi(roi)  # the same for every frame: an error, not a row per frame
     rows = []
     for pos, fr in enumerate(frames):
-        if isinstance(fr, CoastError):  # a frame that could not be read
-            index = getattr(fr, "index", None)
-            row = TipRow(pos if index is None else int(index), math.nan, "error", str(fr), None)
-            rows.append(row)
-            if on_frame is not None:
-                on_frame(row)
-            continue
-        if isinstance(fr, np.ndarray) or not hasattr(fr, "image"):
-            # a plain array; anything else (None, a path) is an error row, from measure_tip
-            image, index, t_s, own = fr, pos, math.nan, None
-        else:
-            image = fr.image
-            index = int(getattr(fr, "index", pos))
-            # a source without timing gives its frame indices as times (time_source
-            # "index"): not seconds, so NaN here (a folder of PNGs put 0, 1, 2 ... under t_s)
-            t_s = (math.nan if getattr(fr, "time_source", "") == "index"
-                   else float(getattr(fr, "time_s", math.nan)))
-            own = getattr(fr, "mm_per_px", None)
-        scale = mm_per_px if mm_per_px is not None else own
-        try:
-            if scale is None:
-                raise NoWireFound(
-                    "no pixel spacing for this frame: pass mm_per_px (--mm-per-px) or a camera "
-                    "calibration (--calibration)"
-                )
-            m = measure_tip(
-                image,
-                mm_per_px=float(scale),
-                bending_length_mm=bending_length_mm,
-                roi=roi,
-                settings=settings,
-            )
-            row = TipRow(index, t_s, "ok", "; ".join(m.warnings), m)
-        except CoastError as exc:
-            row = TipRow(index, t_s, "error", str(exc), None)
+        row = _tip_row(fr, pos, mm_per_px, bending_length_mm, roi, settings)
         rows.append(row)
         if on_frame is not None:
             on_frame(row)
     return rows
+
+
+def _tip_row(fr: Any, pos: int, mm_per_px: float | None, bending_length_mm: float | None,
+             roi, settings: TipSettings | None) -> TipRow:
+    """The row of :func:`measure_tip_sequence` of one item ``fr`` at position ``pos``."""
+    if isinstance(fr, CoastError):  # a frame that could not be read
+        index = getattr(fr, "index", None)
+        return TipRow(pos if index is None else int(index), math.nan, "error", str(fr), None)
+    if isinstance(fr, np.ndarray) or not hasattr(fr, "image"):
+        # a plain array; anything else (None, a path) is an error row, from measure_tip
+        image, index, t_s, own = fr, pos, math.nan, None
+    else:
+        image = fr.image
+        index = int(getattr(fr, "index", pos))
+        # a source without timing gives its frame indices as times (time_source
+        # "index"): not seconds, so NaN here (a folder of PNGs put 0, 1, 2 ... under t_s)
+        t_s = (math.nan if getattr(fr, "time_source", "") == "index"
+               else float(getattr(fr, "time_s", math.nan)))
+        own = getattr(fr, "mm_per_px", None)
+    scale = mm_per_px if mm_per_px is not None else own
+    try:
+        if scale is None:
+            raise NoWireFound(
+                "no pixel spacing for this frame: pass mm_per_px (--mm-per-px) or a camera "
+                "calibration (--calibration)"
+            )
+        m = measure_tip(
+            image,
+            mm_per_px=float(scale),
+            bending_length_mm=bending_length_mm,
+            roi=roi,
+            settings=settings,
+        )
+        return TipRow(index, t_s, "ok", "; ".join(m.warnings), m)
+    except CoastError as exc:
+        return TipRow(index, t_s, "error", str(exc), None)
