@@ -43,6 +43,7 @@ __all__ = [
     "render",
     "render_checkerboard",
     "checkerboard_views",
+    "cluttered_sweep",
     "write_samples",
 ]
 
@@ -778,6 +779,27 @@ RAMP = {
     "straight_length_mm": 8.0,
     "noise": 1.0,
 }
+
+
+def cluttered_sweep(seed: int, n: int) -> list[dict[str, Any]]:
+    """:func:`render`'s keyword arguments for ``n`` random frames far from the accuracy
+    benchmark's: curvature 0-60 1/m (a tenth straight), X_b 10-80 mm, 0.03-0.2 mm/px, noise
+    0-8, blur 0-3 px, both directions, any heading, both polarities, 0, 5 or 15 clutter items,
+    a ruler in a quarter of them, uneven lighting; 960 x 720 px. The same ``seed`` gives the
+    same frames (``benchmarks/tip_stress.py``; the tests take single frames of it)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        out.append(dict(
+            kappa_per_m=float(rng.choice([0, rng.uniform(0, 60)], p=[0.1, 0.9])),
+            x_b_mm=float(rng.uniform(10, 80)), mm_per_px=float(rng.uniform(0.03, 0.2)),
+            seed=int(rng.integers(1e6)), noise=float(rng.uniform(0, 8)),
+            blur=float(rng.uniform(0, 3)), direction=int(rng.choice([-1, 1])),
+            heading_deg=float(rng.uniform(-180, 180)),
+            polarity=str(rng.choice(["dark", "bright"])),
+            clutter=int(rng.choice([0, 0, 5, 15])), ruler=bool(rng.random() < 0.25),
+            lighting=float(rng.uniform(0, 1)), width=960, height=720))
+    return out
 
 
 def ramp_render(frame: int, kappa_per_m: float) -> tuple[np.ndarray, dict[str, Any]]:

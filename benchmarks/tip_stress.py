@@ -1,0 +1,84 @@
+"""How the tip stage fares on random cluttered frames (no target; issue 4's figures are
+``tip_accuracy.py``'s).
+
+    python benchmarks/tip_stress.py [--seeds 3 4] [--n 300] [--join-gap-mm 10] [--list]
+
+Frames of :func:`coast_vision.sim.camera.cluttered_sweep` (any heading and curvature, both
+polarities, blobs, scratches, rulers, uneven lighting), each measured with
+``TipSettings(notch_side, polarity)`` as the renderer drew it and no ``base_px``. A reading is
+"ok" within 3 of its stated standard errors + 0.3 1/m, else "wrong"; "flipped" is a wrong one
+of the wrong sign (the base taken for the tip); "guess said" counts the readings that carry
+the warning that which end is the base was guessed. ``--join-gap-mm 0`` measures as the stage
+did before it joined a wire's pieces across occluders.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import cv2
+
+from coast_vision.errors import CoastError
+from coast_vision.sim import camera
+from coast_vision.tip import TipSettings, measure_tip
+
+
+def sweep(seed: int, n: int, join_gap_mm: float) -> list[tuple]:
+    rows = []
+    for i, c in enumerate(camera.cluttered_sweep(seed, n)):
+        img, tr = camera.render(**c)
+        st = TipSettings(notch_side=tr["notch_side"], polarity=tr["options"]["polarity"],
+                         join_gap_mm=join_gap_mm)
+        k = c["kappa_per_m"]
+        try:
+            m = measure_tip(img, mm_per_px=c["mm_per_px"], settings=st)
+        except CoastError as exc:
+            rows.append((i, "raised", k, None, False, str(exc).split(";")[0]))
+            continue
+        err = abs(m.kappa_per_m - k)
+        cls = "ok" if err < 3 * m.kappa_std_per_m + 0.3 else "wrong"
+        guess = any("guessed" in w for w in m.warnings)
+        rows.append((i, cls, k, m.kappa_per_m, guess, ""))
+        print(f"\r  seed {seed}: {i + 1}/{n}", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[3, 4])
+    ap.add_argument("--n", type=int, default=300, help="frames per seed")
+    ap.add_argument("--join-gap-mm", type=float, default=TipSettings().join_gap_mm)
+    ap.add_argument("--list", action="store_true", help="print every wrong reading")
+    a = ap.parse_args(argv)
+    print(f"cv2.getNumThreads() = {cv2.getNumThreads()}; join_gap_mm = {a.join_gap_mm:g}")
+    print(f"{'seed':>5} {'frames':>7} {'ok':>5} {'raised':>7} {'wrong':>6} {'flipped':>8} "
+          f"{'guess said':>11} {'(of them wrong)':>16}")
+    t0 = time.perf_counter()
+    tot = [0] * 6
+    for seed in a.seeds:
+        rows = sweep(seed, a.n, a.join_gap_mm)
+        ok = sum(r[1] == "ok" for r in rows)
+        raised = sum(r[1] == "raised" for r in rows)
+        wrong = [r for r in rows if r[1] == "wrong"]
+        flipped = sum(r[2] * r[3] < 0 for r in wrong)
+        guess = sum(r[4] for r in rows)
+        guess_wrong = sum(r[4] for r in wrong)
+        line = [ok, raised, len(wrong), flipped, guess, guess_wrong]
+        tot = [x + y for x, y in zip(tot, line, strict=True)]
+        print(f"{seed:>5} {len(rows):>7} {ok:>5} {raised:>7} {len(wrong):>6} {flipped:>8} "
+              f"{guess:>11} {guess_wrong:>16}")
+        if a.list:
+            for i, _, k, km, g, _ in wrong:
+                print(f"      frame {i}: {km:.3f} 1/m for {k:.3f}"
+                      + ("  (guess said)" if g else ""))
+    print(f"{'all':>5} {a.n * len(a.seeds):>7} {tot[0]:>5} {tot[1]:>7} {tot[2]:>6} {tot[3]:>8} "
+          f"{tot[4]:>11} {tot[5]:>16}")
+    print(f"{time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
