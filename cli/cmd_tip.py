@@ -17,6 +17,7 @@ from coast_vision.cli._common import (
     command_line_errors,
     echo_json,
     nonempty_name,
+    parse_xy,
     progress,
 )
 from coast_vision.errors import CoastError, NoWireFound, SpacingMissing
@@ -205,6 +206,10 @@ def _csv_row(row) -> dict:
     show_default=True,
     help="Dark wire on a bright background, or the reverse.",
 )
+@click.option("--base", "base", default=None, metavar="X,Y",
+              help="A point near the wire's base (clamp) end, pixels (y down): which end is "
+                   "the base is then not guessed (a guess is warned of, and a wrong one flips "
+                   "kappa's sign).")
 @click.option("--roi", default=None, metavar="X,Y,W,H",
               help="Search only this rectangle: its top-left corner X,Y and its WIDTH,HEIGHT "
                    "in pixels (not the corners X0,Y0,X1,Y1 that walls, run and batch take).")
@@ -232,6 +237,7 @@ def command(
     bending_length,
     notch_side,
     polarity,
+    base,
     roi,
     overlay,
     csv_path,
@@ -265,7 +271,9 @@ def command(
         from coast_vision.calibration import load_calibration
 
         calib = load_calibration(calibration)
-    settings = TipSettings(notch_side=notch_side, polarity=polarity)
+    base_xy = parse_xy(base, "--base")
+    settings = TipSettings(notch_side=notch_side, polarity=polarity,
+                           base_px=base_xy if base_xy is not None else ())
     if csv_path is None:
         selection = [frame if frame is not None else 0]
     else:

@@ -63,7 +63,8 @@ __all__ = [
 
 @dataclass(frozen=True)
 class TipSettings:
-    """Settings of :func:`measure_tip` (a recipe's ``[tip]`` table maps onto these keys).
+    """Settings of :func:`measure_tip` (``coast tip`` sets ``notch_side``, ``polarity`` and
+    ``base_px`` from its options; the recipes have no ``[tip]`` table).
 
     Attributes
     ----------
@@ -98,6 +99,9 @@ class TipSettings:
         Relative floor (fraction of |kappa|) added in quadrature to kappa_std_per_m.
     base_px : tuple
         Optional (x, y) near the base (clamp) end of the wire; empty = decide automatically.
+    join_gap_mm : float
+        Longest gap across which the pieces of a wire that an occluder (a blob, a ruler's
+        edge, a shadow) cut apart are joined, in the wire's direction; 0 takes one piece only.
     """
 
     notch_side: str = "left"
@@ -114,6 +118,7 @@ class TipSettings:
     std_floor_per_m: float = 0.02
     std_rel_floor: float = 0.003
     base_px: tuple = ()
+    join_gap_mm: float = 10.0
 
     def __post_init__(self) -> None:
         if self.notch_side not in ("left", "right"):
@@ -139,6 +144,8 @@ class TipSettings:
             )
         if len(self.base_px) not in (0, 2):
             raise SettingsError(f"TipSettings.base_px must be () or (x, y), got {self.base_px!r}")
+        if not self.join_gap_mm >= 0:
+            raise SettingsError(f"TipSettings.join_gap_mm must be >= 0, got {self.join_gap_mm}")
 
     def station_step(self, mm_per_px: float) -> float:
         """The spacing of the profiles along the wire (pixels) at this pixel spacing."""
@@ -253,6 +260,12 @@ class Centreline:
     tip_in_view : bool
     base_px : (x, y)
         First visible centre point at the base end.
+    base_end : str
+        How the base end was told from the tip end: "given" (``TipSettings.base_px``),
+        "clamp" (one end runs into something unlike the background, the other does not),
+        "view" (one end is free, the other runs off the image), or "shape" (neither: both ends
+        blocked, as by a clamp and a blob over the tip, or both free or both off the image; the
+        straighter end was taken, a guess, which can flip the curvature's sign).
     """
 
     points_px: np.ndarray
@@ -262,6 +275,7 @@ class Centreline:
     tip_s_px: float
     tip_in_view: bool
     base_px: tuple[float, float]
+    base_end: str = "shape"
 
 
 # --------------------------------------------------------------------------------------------
@@ -482,14 +496,16 @@ def _check_polarity(u8: np.ndarray, small: np.ndarray, resp: np.ndarray, pts: np
 
 def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float, *,
             small: np.ndarray | None = None, resp: np.ndarray | None = None,
-            beat: float = 0.0):
+            beat: float = 0.0, join_gap_mm: float = 0.0):
     """Coarse centrelines (N, 2) of up to 3 wire candidates, best first, in full-resolution
     pixels, each in path order (end to end): an iterator that finds the next candidate only
     when it is asked for (most frames need only the first). Raises NoWireFound (at once when
     nothing thin and dark is in the frame, else on the first ``next``) when there is none.
     ``small``: the detection image, if already made (:func:`_downsample`), and ``resp`` its
     thin-structure response of ``s.polarity`` (:func:`_thin_response`); ``beat``: skip the
-    candidates whose score cannot exceed this (none left: an empty iterator, no error)."""
+    candidates whose score cannot exceed this (none left: an empty iterator, no error);
+    ``join_gap_mm``: > 0 joins each candidate to the pieces of the wire beyond its ends that
+    an occluder cut off, across gaps up to this long (:class:`_Joiner`)."""
     from skimage.morphology import skeletonize
 
     h, w = u8.shape
@@ -543,7 +559,7 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float, *,
             # median response estimates the score that tracing its longest path would give,
             # the costly part; lines of the other polarity score at most half the wire or
             # twice it, and only one that may beat it is traced)
-            skels.append((bound, x0, y0, ys, xs))
+            skels.append((bound, x0, y0, ys, xs, lab))
     skels.sort(key=lambda c: -c[0])
     if beat > 0 and not skels:
         return iter(())
@@ -557,7 +573,11 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float, *,
 
     if not skels:
         raise none_error()
-    return _best_first(skels, resp, small.shape, wc, min_len_c, (fx, fy), none_error)
+    join = None
+    if join_gap_mm > 0:
+        join = _Joiner(labels, stats, resp, wc, join_gap_mm / mm_per_px / f, small.shape)
+    return _best_first(skels, resp, small.shape, wc, min_len_c, (fx, fy), none_error,
+                       join=join)
 
 
 def _path_length(ys: np.ndarray, xs: np.ndarray) -> float:
@@ -582,23 +602,205 @@ def _no_long_wire(seen_mm: float, rim_mm: float, s: TipSettings, w_px: float) ->
     )
 
 
-def _best_first(skels, resp, small_shape, wc, min_len_c, scale, none_error, limit: int = 3):
+#: Joining a piece across an occluder (:class:`_Joiner`): the wire's direction from the
+#: candidate's end to the piece's may differ by at most ``JOIN_TURN_TOL_DEG`` from the turn the
+#: candidate's own curvature at its end predicts over that distance (a ruler's tick at the
+#: wire's end turns 30-50 deg, a fragment of a wire bent to 17 mm across a 6 mm blob 21 deg, as
+#: predicted); the gap's direction may differ from either end's by at most
+#: ``JOIN_MAX_TURN_DEG``, and those two angles from each other by at most
+#: ``JOIN_MAX_ASYMMETRY_DEG`` (a circle's chord makes equal angles with its two end tangents;
+#: the wire's shadow, parallel beside it, makes opposite ones). Pieces shorter than
+#: ``JOIN_MIN_PIECE_WIDTHS`` wire widths are not joined (their direction is a pixel's step, and
+#: a ruler's ticks are that short): the gap is bridged to the next piece.
+JOIN_TURN_TOL_DEG = 15.0
+JOIN_MAX_TURN_DEG = 30.0
+JOIN_MAX_ASYMMETRY_DEG = 12.0
+JOIN_MIN_PIECE_WIDTHS = 4.0
+
+
+def _out_direction(q: np.ndarray, length: float) -> np.ndarray | None:
+    """Unit direction of the path ``q`` (N, 2) out of its last point: from the point about
+    ``length`` back along it (or its first point) to the last; None for a path of one point."""
+    if len(q) < 2:
+        return None
+    v = q[-1] - q[min(_back(q, length), len(q) - 2)]
+    n = math.hypot(v[0], v[1])
+    return v / n if n > 0 else None
+
+
+def _back(q: np.ndarray, length: float) -> int:
+    """Index of the point about ``length`` back along the path ``q`` from its last point."""
+    d = np.hypot(*np.diff(q, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(d)])
+    return max(int(np.searchsorted(s, s[-1] - length, side="right")) - 1, 0)
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Signed angle (deg) that turns the unit vector ``a`` onto ``b``."""
+    return math.degrees(math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1]))
+
+
+class _Joiner:
+    """Extends a wire candidate across occluders: a blob, a ruler's edge or a shadow lying on
+    the wire darkens the background around it, its thin-line response falls below the
+    threshold there, and the wire falls apart into pieces. The tracer took one piece, and with
+    both its ends at an occluder it could take the wrong one for the base (the curvature's sign
+    flipped: 10 of benchmarks/tip_stress.py's 600 random cluttered frames, 7 when joined).
+
+    A piece of the detection image (at least :data:`JOIN_MIN_PIECE_WIDTHS` wire widths long)
+    is joined at an end of the candidate when one of its ends lies within ``gap_px`` of it, in
+    the direction the candidate runs out in, with its own direction there continuing the
+    candidate's curve (:data:`JOIN_TURN_TOL_DEG`, :data:`JOIN_MAX_TURN_DEG`,
+    :data:`JOIN_MAX_ASYMMETRY_DEG`), and with a response at least a quarter of the candidate's
+    (not a faint scratch); the nearest such piece, then again from the new end. The gap is
+    bridged by a straight chord; the cross-sections there that do not find the wire are
+    dropped as any are. Blobs and lines along the image border are not pieces, as for the
+    candidates. The pieces' skeletons and longest paths are made only for components near an
+    end, once each. Coordinates are the detection image's (x, y), y down.
+    """
+
+    def __init__(self, labels: np.ndarray, stats: np.ndarray, resp: np.ndarray, wc: float,
+                 gap_px: float, shape: tuple[int, int]) -> None:
+        self.labels, self.stats, self.resp = labels, stats, resp
+        self.wc, self.gap = wc, gap_px
+        self.shape = shape
+        self._paths: dict[int, np.ndarray | None] = {}
+
+    def _path(self, lab: int) -> np.ndarray | None:
+        """The component's longest skeleton path (N, 2), or None when it is no piece of a
+        wire."""
+        if lab in self._paths:
+            return self._paths[lab]
+        from skimage.morphology import skeletonize
+
+        x0, y0, bw, bh, area = self.stats[lab]
+        path = q = None
+        shortest = JOIN_MIN_PIECE_WIDTHS * self.wc
+        if area < shortest or math.hypot(bw, bh) < shortest:  # (too small to be that long)
+            self._paths[lab] = None
+            return None
+        crop = self.labels[y0:y0 + bh, x0:x0 + bw] == lab
+        ys, xs = np.nonzero(skeletonize(crop))
+        if len(xs) >= shortest and area / len(xs) <= 3.0 * self.wc + 2.0:
+            order = _longest_path(ys, xs)
+            q = np.stack([xs[order] + x0, ys[order] + y0], axis=1).astype(np.float64)
+            if _length(q) < shortest:
+                q = None
+        if q is not None:
+            hs, ws = self.shape
+            wc = self.wc
+            rim = ((q[:, 0] < 2 + wc) | (q[:, 1] < 2 + wc) | (q[:, 0] > ws - 3 - wc)
+                   | (q[:, 1] > hs - 3 - wc))
+            if rim.mean() <= 0.2:
+                path = q
+        self._paths[lab] = path
+        return path
+
+    def _near(self, p: np.ndarray, used: set[int]) -> list[int]:
+        """Labels of the components whose bounding box lies within the gap of ``p``."""
+        st = self.stats[1:]
+        x0, y0 = st[:, 0], st[:, 1]
+        dx = np.maximum(0, np.maximum(x0 - p[0], p[0] - (x0 + st[:, 2] - 1)))
+        dy = np.maximum(0, np.maximum(y0 - p[1], p[1] - (y0 + st[:, 3] - 1)))
+        near = np.flatnonzero(np.hypot(dx, dy) <= self.gap) + 1
+        return [int(k) for k in near if int(k) not in used]
+
+    def _level(self, q: np.ndarray) -> float:
+        xi = np.clip(np.rint(q[:, 0]).astype(np.intp), 0, self.shape[1] - 1)
+        yi = np.clip(np.rint(q[:, 1]).astype(np.intp), 0, self.shape[0] - 1)
+        return float(np.median(self.resp[yi, xi]))
+
+    def _next(self, pts: np.ndarray, used: set[int], level: Callable[[], float]
+              ) -> tuple[int, np.ndarray] | None:
+        """The piece that continues ``pts`` beyond its last point (its label and its path, from
+        the joining end on), or None. ``level()``: the candidate's response."""
+        near = self._near(pts[-1], used)
+        if not near:  # (most ends: checked before the directions, a clean frame's cost)
+            return None
+        tail = 5.0 * self.wc
+        t = _out_direction(pts, tail)
+        if t is None:
+            return None
+        # the candidate's curvature at its end (deg per pixel): the turn from the direction of
+        # the stretch one tail before the last to the last's
+        t0 = _out_direction(pts[:_back(pts, tail) + 1], tail)
+        bend = _angle(t0, t) / tail if t0 is not None and _length(pts) >= 2.5 * tail else 0.0
+        p = pts[-1]
+        best = None
+        for lab in near:
+            q = self._path(lab)
+            if q is None:
+                continue
+            for qq in (q, q[::-1]):  # qq runs from its joining end into the piece
+                g = qq[0] - p
+                gl = math.hypot(g[0], g[1])
+                if gl > self.gap:
+                    continue
+                lq = min(tail, 0.5 * _length(qq))
+                out = _out_direction(qq[::-1], lq)
+                if out is None:
+                    continue
+                t_in = -out  # the piece's direction at its joining end, into it
+                # (t and t_in are chords: their directions are the tangents half a chord from
+                # the end on either side of the gap)
+                ok = abs(_angle(t, t_in) - bend * (0.5 * tail + gl + 0.5 * lq)) \
+                    <= JOIN_TURN_TOL_DEG
+                if ok and gl >= 3.0 * self.wc:  # (a shorter gap has no direction of its own)
+                    a, b = _angle(t, g / gl), _angle(g / gl, t_in)
+                    ok = (abs(a) <= JOIN_MAX_TURN_DEG and abs(b) <= JOIN_MAX_TURN_DEG
+                          and abs(a - b) <= JOIN_MAX_ASYMMETRY_DEG)
+                if ok and (best is None or gl < best[0]) and self._level(qq) >= 0.25 * level():
+                    best = (gl, lab, qq)
+        return None if best is None else (best[1], best[2])
+
+    def __call__(self, pts: np.ndarray, lab: int) -> np.ndarray:
+        """``pts`` (the candidate's path, component ``lab``) with the pieces joined at both
+        ends, in path order (a new array)."""
+        if len(self.stats) <= 2:  # the candidate is the only component
+            return pts.copy()
+        used = {lab}
+        own: list[float] = []
+
+        def level() -> float:  # (made once, when a piece is near)
+            if not own:
+                own.append(self._level(pts0))
+            return own[0]
+
+        pts0 = pts
+        for _ in range(2):  # the last point's end, then (reversed) the first's
+            for _ in range(16):
+                nxt = self._next(pts, used, level)
+                if nxt is None:
+                    break
+                used.add(nxt[0])
+                pts = np.concatenate([pts, nxt[1]])
+            pts = pts[::-1]
+        return pts.copy()
+
+
+def _length(q: np.ndarray) -> float:
+    return float(np.sum(np.hypot(*np.diff(q, axis=0).T))) if len(q) > 1 else 0.0
+
+
+def _best_first(skels, resp, small_shape, wc, min_len_c, scale, none_error, limit: int = 3,
+                join: _Joiner | None = None):
     """Candidates (N, 2) in full-resolution pixels, in path order, best score first, at most
     ``limit``, computed lazily: a candidate's longest path (the costly part) is computed only
     when its bound (skeleton length * sqrt(2) * peak response, sorted in ``skels``) could still
     beat the best score not yet yielded. The order is that of computing every score and
     sorting. Raises ``none_error(traced, rim)`` when no skeleton gives a candidate (the
-    longest paths, detection pixels, of the lines too short and of those along the border)."""
+    longest paths, detection pixels, of the lines too short and of those along the border).
+    ``join``: each candidate yielded is first extended across occluders by it."""
     hs, ws = small_shape
     fx, fy = scale
-    pending: list[tuple[float, np.ndarray]] = []  # scored, not yet yielded
+    pending: list[tuple[float, np.ndarray, int]] = []  # scored, not yet yielded (and label)
     traced = rim_len = 0.0  # longest paths traced too short, and along the border (message)
     k = 0  # next skeleton to score
     given = 0
     while given < limit:
         # score skeletons until the best pending score beats every bound left
-        while k < len(skels) and (not pending or skels[k][0] > max(sc for sc, _ in pending)):
-            _, x0, y0, ys, xs = skels[k]
+        while k < len(skels) and (not pending or skels[k][0] > max(c[0] for c in pending)):
+            _, x0, y0, ys, xs, lab = skels[k]
             k += 1
             path = _longest_path(ys, xs)
             pts = np.stack([xs[path] + x0, ys[path] + y0], axis=1).astype(np.float64)
@@ -617,7 +819,7 @@ def _best_first(skels, resp, small_shape, wc, min_len_c, scale, none_error, limi
             # shadow
             score = length * float(np.median(resp[ys[path] + y0, xs[path] + x0]))
             if length >= min_len_c:
-                pending.append((score, pts))
+                pending.append((score, pts, lab))
             else:
                 traced = max(traced, length)
         if not pending:
@@ -625,8 +827,8 @@ def _best_first(skels, resp, small_shape, wc, min_len_c, scale, none_error, limi
                 raise none_error(traced, rim_len)
             return
         j = max(range(len(pending)), key=lambda i: pending[i][0])
-        _, pts = pending.pop(j)
-        pts = pts.copy()
+        _, pts, lab = pending.pop(j)
+        pts = join(pts, lab) if join is not None else pts.copy()
         pts[:, 0] = (pts[:, 0] + 0.5) * fx - 0.5
         pts[:, 1] = (pts[:, 1] + 0.5) * fy - 0.5
         given += 1
@@ -845,7 +1047,8 @@ def wire_centreline(
     w_px = s.wire_diameter_mm / mm_per_px
     small, f = _downsample(u8, w_px, s)
     resp = _thin_response(small, w_px / f, s.polarity)  # (the polarity check scores with it)
-    candidates = _detect(u8, w_px, s, mm_per_px, small=small, resp=resp)
+    candidates = _detect(u8, w_px, s, mm_per_px, small=small, resp=resp,
+                         join_gap_mm=s.join_gap_mm)
     shape = u8.shape
     full_img = img  # a float frame (undistorted), or None: each candidate gets its own crop
 
@@ -919,13 +1122,17 @@ def wire_centreline(
     if len(s.base_px) == 2:
         bp = np.array(s.base_px, float) - (ox, oy)
         flip = np.hypot(*(refined[-1] - bp)) < np.hypot(*(refined[0] - bp))
+        base_end = "given"
     else:
         a, b = info
         if a["blocked"] != b["blocked"]:
             flip = b["blocked"]
+            base_end = "clamp"
         elif a["free"] != b["free"]:
             flip = a["free"]
+            base_end = "view"
         else:  # the straighter end is the base
+            base_end = "shape"
             ang = np.unwrap(np.arctan2(t[ok][:, 1], t[ok][:, 0]))
             q = max(2, len(ang) // 4)
             flip = abs(ang[-1] - ang[-q]) < abs(ang[q - 1] - ang[0])
@@ -959,6 +1166,7 @@ def wire_centreline(
         tip_s_px=float(tip_s),
         tip_in_view=bool(tip_in_view),
         base_px=(float(pts[first, 0] + ox), float(pts[first, 1] + oy)),
+        base_end=base_end,
     )
 
 
@@ -1073,6 +1281,16 @@ def measure_tip(
     min_bend = s.min_bending_points * st_px
     source = "change-point"
     notes = []
+    if cl.base_end == "shape":
+        # (a blob over the tip end reads as a clamp, a tip fading into a bright background as
+        # a wire that runs on: of benchmarks/tip_stress.py's 600 frames 7 read the sign wrong,
+        # 6 of them with this warning, which 11 right readings carry too)
+        notes.append(
+            f"which end is the base was guessed: neither end of the wire in view runs into "
+            f"the clamp alone or off the image alone, and the straighter end, at "
+            f"({cl.base_px[0]:.0f}, {cl.base_px[1]:.0f}) px, was taken; if that is the tip, "
+            "the curvature's sign is wrong: give the base end (--base X,Y, TipSettings.base_px)"
+        )
     if cl.width_px < NARROW_WIRE * w_px:
         # blur only widens a wire: one narrower than its diameter gives is not at this spacing
         # (--mm-per-px 0.03 for a 0.06 mm/px frame read twice the curvature, and said nothing)

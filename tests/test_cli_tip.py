@@ -143,6 +143,32 @@ def test_errors_exit_1_with_a_message_and_bad_options_exit_2(tmp_path):
     assert res.exit_code == 2
 
 
+def test_a_guessed_base_is_warned_and_base_makes_it_certain(tmp_path):
+    """Both ends of this wire read as blocked (the clamp, and a tip fading into the bright
+    background): the base is guessed, wrongly here, and said; --base gives it."""
+    # (frame 170 of benchmarks/tip_stress.py's seed 3, as in test_tip)
+    img, truth = camera.render(**camera.cluttered_sweep(3, 171)[170])
+    png = tmp_path / "f.png"
+    write_image_atomic(png, img)
+    args = ["tip", str(png), "--mm-per-px", str(truth["mm_per_px"]), "--polarity", "bright",
+            "--notch-side", truth["notch_side"], "--json"]
+    res = run(args)
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert d["kappa_per_m"] * truth["kappa_per_m"] < 0
+    assert any("guessed" in w and "--base X,Y" in w for w in d["warnings"])
+    assert "guessed" in res.stderr
+    bx, by = truth["start_px"]
+    res = run(args + ["--base", f"{bx:.0f},{by:.0f}"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert d["kappa_per_m"] == pytest.approx(truth["kappa_per_m"], abs=3 * d["kappa_std_per_m"]
+                                             + 0.3)
+    assert not any("guessed" in w for w in d["warnings"])
+    res = run(args + ["--base", "1,2,3"])
+    assert res.exit_code == 2 and "--base" in res.stderr
+
+
 def test_an_roi_off_the_frame_is_a_usage_error(tmp_path):
     """An --roi that leaves less than 16 x 16 px of the frame is the command line's error (exit
     2, naming --roi), as in coast walls: for one frame (it was exit 1, a failed measurement)

@@ -302,6 +302,55 @@ def test_candidates_are_scored_lazily_in_the_eager_order(monkeypatch):
         np.testing.assert_array_equal(a, b)
 
 
+# frames of benchmarks/tip_stress.py's random sweep (camera.cluttered_sweep, seed 3): a wire
+# cut into pieces by blobs lying over it (103, 223), and one whose ends both read as blocked
+# (170; test_cli_tip takes it too)
+_SWEEP3 = camera.cluttered_sweep(3, 224)
+BOTH_ENDS_BLOCKED = _SWEEP3[170]
+
+
+@pytest.mark.parametrize("case", [_SWEEP3[103], _SWEEP3[223]], ids=["blobs-over", "blob-at-base"])
+def test_pieces_cut_by_blobs_are_joined_and_the_sign_holds(case):
+    """Blobs over the wire cut its thin-line response into pieces; the tracer took the middle
+    (or the tip-side) piece, whose both ends are blocked, and read the sign of kappa wrong.
+    Joined across the blobs, the wire runs from the clamp to its free tip again."""
+    img, truth = camera.render(**case)
+    mm = case["mm_per_px"]
+    st = TipSettings(notch_side=truth["notch_side"], polarity="dark")
+    m = measure_tip(img, mm_per_px=mm, settings=st)
+    k = truth["kappa_per_m"]
+    assert abs(m.kappa_per_m - k) <= 3 * m.kappa_std_per_m + 0.3
+    if truth["tip_in_view"]:
+        assert np.hypot(*np.subtract(m.tip_px, truth["tip_px"])) < 3.0 / mm  # 3 mm
+    else:  # it runs off the image's left edge: the wire is traced to that edge
+        assert not m.tip_in_view and m.tip_px[0] < 30
+    assert not any("guessed" in w for w in m.warnings)
+    # one piece only (join_gap_mm 0, as before): the sign flips
+    one = measure_tip(img, mm_per_px=mm,
+                      settings=TipSettings(notch_side=truth["notch_side"], join_gap_mm=0.0))
+    assert one.kappa_per_m * k < 0
+
+
+def test_a_guessed_base_end_is_said_and_a_given_one_is_not():
+    """A wire whose tip end fades into a bright, graded background and whose base runs into the
+    clamp reads both ends as blocked: the straighter end is taken, which here is the tip, and
+    the sign flips. That is said in the warnings; with the base given it is right."""
+    c = BOTH_ENDS_BLOCKED
+    img, truth = camera.render(**c)
+    st = TipSettings(notch_side=truth["notch_side"], polarity=truth["options"]["polarity"])
+    m = measure_tip(img, mm_per_px=c["mm_per_px"], settings=st)
+    said = [w for w in m.warnings if "guessed" in w]
+    assert len(said) == 1 and "--base X,Y" in said[0]
+    assert m.kappa_per_m * truth["kappa_per_m"] < 0  # the guess was wrong here
+    given = TipSettings(notch_side=truth["notch_side"], polarity=truth["options"]["polarity"],
+                        base_px=tuple(truth["start_px"]))
+    g = measure_tip(img, mm_per_px=c["mm_per_px"], settings=given)
+    assert abs(g.kappa_per_m - truth["kappa_per_m"]) <= 3 * g.kappa_std_per_m + 0.3
+    assert not any("guessed" in w for w in g.warnings)
+    with pytest.raises(SettingsError, match="join_gap_mm"):
+        TipSettings(join_gap_mm=-1.0)
+
+
 def test_station_step_grows_with_the_wire_width():
     st = TipSettings()
     assert st.station_step(0.1) == 1.0  # a 4.8 px wire: 1 px stations
