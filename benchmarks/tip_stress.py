@@ -8,8 +8,10 @@ polarities, blobs, scratches, rulers, uneven lighting), each measured with
 ``TipSettings(notch_side, polarity)`` as the renderer drew it and no ``base_px``. A reading is
 "ok" within 3 of its stated standard errors + 0.3 1/m, else "wrong"; "flipped" is a wrong one
 of the wrong sign (the base taken for the tip); "guess said" counts the readings that carry
-the warning that which end is the base was guessed. ``--join-gap-mm 0`` measures as the stage
-did before it joined a wire's pieces across occluders.
+the warning that which end is the base was guessed, "bend unseen said" those that carry the
+warning that the tip is out of view and the visible wire does not change curvature (the bend
+may be beyond the image); "wrong unsaid" the wrong readings with neither. ``--join-gap-mm 0``
+measures as the stage did before it joined a wire's pieces across occluders.
 """
 
 from __future__ import annotations
@@ -34,13 +36,14 @@ def sweep(seed: int, n: int, join_gap_mm: float) -> list[tuple]:
         k = c["kappa_per_m"]
         try:
             m = measure_tip(img, mm_per_px=c["mm_per_px"], settings=st)
-        except CoastError as exc:
-            rows.append((i, "raised", k, None, False, str(exc).split(";")[0]))
+        except CoastError:
+            rows.append((i, "raised", k, None, False, False))
             continue
         err = abs(m.kappa_per_m - k)
         cls = "ok" if err < 3 * m.kappa_std_per_m + 0.3 else "wrong"
         guess = any("guessed" in w for w in m.warnings)
-        rows.append((i, cls, k, m.kappa_per_m, guess, ""))
+        unseen = any("frame the tip" in w for w in m.warnings)
+        rows.append((i, cls, k, m.kappa_per_m, guess, unseen))
         print(f"\r  seed {seed}: {i + 1}/{n}", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
     return rows
@@ -54,28 +57,30 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--list", action="store_true", help="print every wrong reading")
     a = ap.parse_args(argv)
     print(f"cv2.getNumThreads() = {cv2.getNumThreads()}; join_gap_mm = {a.join_gap_mm:g}")
-    print(f"{'seed':>5} {'frames':>7} {'ok':>5} {'raised':>7} {'wrong':>6} {'flipped':>8} "
-          f"{'guess said':>11} {'(of them wrong)':>16}")
+    head = ("seed", "frames", "ok", "raised", "wrong", "flipped", "guess said", "(wrong)",
+            "bend unseen said", "(wrong)", "wrong unsaid")
+    print(" ".join(f"{h:>{max(6, len(h))}}" for h in head))
     t0 = time.perf_counter()
-    tot = [0] * 6
+    tot = [0] * 9
     for seed in a.seeds:
         rows = sweep(seed, a.n, a.join_gap_mm)
         ok = sum(r[1] == "ok" for r in rows)
         raised = sum(r[1] == "raised" for r in rows)
         wrong = [r for r in rows if r[1] == "wrong"]
         flipped = sum(r[2] * r[3] < 0 for r in wrong)
-        guess = sum(r[4] for r in rows)
-        guess_wrong = sum(r[4] for r in wrong)
-        line = [ok, raised, len(wrong), flipped, guess, guess_wrong]
+        line = [ok, raised, len(wrong), flipped, sum(r[4] for r in rows),
+                sum(r[4] for r in wrong), sum(r[5] for r in rows), sum(r[5] for r in wrong),
+                sum(not (r[4] or r[5]) for r in wrong)]
         tot = [x + y for x, y in zip(tot, line, strict=True)]
-        print(f"{seed:>5} {len(rows):>7} {ok:>5} {raised:>7} {len(wrong):>6} {flipped:>8} "
-              f"{guess:>11} {guess_wrong:>16}")
+        print(" ".join(f"{v:>{max(6, len(h))}}" for v, h in zip([seed, len(rows), *line], head,
+                                                                  strict=True)))
         if a.list:
-            for i, _, k, km, g, _ in wrong:
-                print(f"      frame {i}: {km:.3f} 1/m for {k:.3f}"
-                      + ("  (guess said)" if g else ""))
-    print(f"{'all':>5} {a.n * len(a.seeds):>7} {tot[0]:>5} {tot[1]:>7} {tot[2]:>6} {tot[3]:>8} "
-          f"{tot[4]:>11} {tot[5]:>16}")
+            for i, _, k, km, g, u in wrong:
+                said = ", ".join(w for w, f in (("guess said", g), ("bend unseen said", u)) if f)
+                print(f"      frame {i}: {km:.3f} 1/m for {k:.3f}" + (f"  ({said})" if said
+                                                                     else ""))
+    print(" ".join(f"{v:>{max(6, len(h))}}" for v, h in zip(["all", a.n * len(a.seeds), *tot],
+                                                              head, strict=True)))
     print(f"{time.perf_counter() - t0:.0f} s")
     return 0
 

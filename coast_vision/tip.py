@@ -196,9 +196,12 @@ class TipMeasurement:
         Screen turn along the travel direction: "left", "right" or "straight" (|kappa| below
         its uncertainty).
     warnings : tuple of str
-        What the measurement did other than asked, in words (empty when nothing): a
-        ``bending_length_mm`` longer than the wire in view (the whole visible wire was fitted),
-        or one not used because the tip is out of view (the change point was).
+        What the measurement did other than asked, or could not tell, in words (empty when
+        nothing): a ``bending_length_mm`` longer than the wire in view (the whole visible wire
+        was fitted), or one not used because the tip is out of view (the change point was); a
+        wire narrower than its diameter gives; which end is the base guessed
+        (:attr:`Centreline.base_end` "shape": the sign may be wrong); a tip out of view with no
+        change of curvature in view (the bend may lie beyond the image).
     """
 
     kappa_per_m: float
@@ -1347,6 +1350,15 @@ def measure_tip(
             # from its base): the whole visible wire is the bending part
             s0, s0_std = float(sv[0]), 0.0
             source = "whole-wire"
+            if not cl.tip_in_view:
+                # (the wire in view may be all straight part: a wire that runs off the image
+                # before its bend read 0.01 1/m for 48, and said nothing)
+                notes.append(
+                    "the tip is out of view and the curvature does not change along the wire "
+                    "in view: the whole visible wire was fitted, which is the bending part only "
+                    "if the wire bends from where it enters the view; if the bend lies beyond "
+                    "the image, kappa is not of it: frame the tip"
+                )
         s0 = s0 + s.junction_margin_mm / mm_per_px
     bend = sv >= s0
     if bend.sum() < s.min_bending_points:

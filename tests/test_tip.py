@@ -351,6 +351,24 @@ def test_a_guessed_base_end_is_said_and_a_given_one_is_not():
         TipSettings(join_gap_mm=-1.0)
 
 
+def test_a_bend_beyond_the_image_is_said():
+    """The wire runs off the image before its junction: the visible wire is straight and reads
+    about 0 for a 40 1/m bend. That cannot be measured, but it is said; with the bend in view
+    the same wire reads right and says nothing."""
+    kw = dict(kappa_per_m=40.0, x_b_mm=30.0, mm_per_px=0.05, seed=11, start_px=(200.0, 540.0),
+              heading_deg=0.0)
+    img, truth = camera.render(straight_length_mm=80.0, **kw)  # junction at x = 1800 px
+    assert not truth["tip_in_view"] and truth["junction_px"][0] > img.shape[1]
+    m = measure_tip(img, mm_per_px=0.05)
+    assert abs(m.kappa_per_m) < 0.1 and m.junction_source == "whole-wire"
+    said = [w for w in m.warnings if "frame the tip" in w]
+    assert len(said) == 1 and "out of view" in said[0]
+    img, truth = camera.render(straight_length_mm=20.0, **kw)
+    m = measure_tip(img, mm_per_px=0.05)
+    assert m.kappa_per_m == pytest.approx(40.0, abs=3 * m.kappa_std_per_m + 0.3)
+    assert m.warnings == ()
+
+
 def test_station_step_grows_with_the_wire_width():
     st = TipSettings()
     assert st.station_step(0.1) == 1.0  # a 4.8 px wire: 1 px stations
