@@ -225,6 +225,10 @@ def calibrate_checkerboard(
         Views of one board by one camera, all the same size (any iterable, a generator too;
         each as :func:`find_corners` takes it). Use views tilted in different
         directions and covering the frame, so that focal length and distortion separate.
+        Views of a board lying flat on the table (shifted and turned in its plane only) do
+        not: the camera matrix saved is then not the camera's (a rendered set gave fx 1620 px
+        for 792, k1 -0.75 for -0.18), but the mapping of the board's plane, where the wire
+        lies, still holds (0.2 px at worst over the frame in that set; the tests check it).
     square_mm : float
         Side of one square.
     pattern : (cols, rows)

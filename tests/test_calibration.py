@@ -253,3 +253,46 @@ def test_views_of_one_pose_are_refused_and_too_few_views_say_so(views, calib):
     with pytest.raises(CalibrationError, match=r"found in all 2 view\(s\) given; at least 3") as ei:
         cal.calibrate_checkerboard([one, views[1][0]], square_mm=5.0)
     assert "--pattern" not in str(ei.value)
+
+
+def test_flat_views_leave_the_focal_length_open_but_map_the_board_plane():
+    """Views of a board lying flat on the table (fronto-parallel, shifted and turned in its
+    plane: what a top-view camera over a table gets) do not fix the focal length: it comes out
+    far off, with a distortion to match. The calibration is still right where the wire is, in
+    the board's plane: every pixel of the frame maps to that plane within about a pixel."""
+    import cv2
+
+    rng = np.random.default_rng(1)
+    w, h, cols, rows, sq = 720, 540, 9, 6, 5.0
+    imgs, truths = [], []
+    for i in range(8):
+        z = 1.1 * w * (cols + 1) * sq / (rng.uniform(0.55, 0.75) * w)
+        tv = (-(cols - 1) * sq / 2 + rng.uniform(-0.12, 0.12) * z / 1.1,
+              -(rows - 1) * sq / 2 + rng.uniform(-0.12, 0.12) * z * h / (1.1 * w), z)
+        img, tr = camera.render_checkerboard(rvec=(0.0, 0.0, float(rng.uniform(-0.3, 0.3))),
+                                             tvec=tv, seed=100 + i)
+        imgs.append(img)
+        truths.append(tr)
+    c = cal.calibrate_checkerboard(imgs, square_mm=sq)
+    kt, dt = np.array(truths[0]["camera_matrix"]), np.array(truths[0]["dist_coeffs"])
+    # (the focal length came out 1620 px for 792, k1 -0.75 for -0.18, when this was written)
+    # where each pixel of a grid over the whole frame sees the reference board's plane: truth
+    # (the renderer's camera) against the calibration (undistort, then the reference view's
+    # homography to board millimetres)
+    rv, tv = np.array(truths[0]["rvec"], float), np.array(truths[0]["tvec"], float)
+    rot, _ = cv2.Rodrigues(rv)
+    gx, gy = np.meshgrid(np.linspace(20, w - 20, 18), np.linspace(20, h - 20, 14))
+    pix = np.stack([gx.ravel(), gy.ravel()], 1)
+    ray = np.column_stack([cv2.undistortPoints(pix.reshape(-1, 1, 2), kt, dt).reshape(-1, 2),
+                           np.ones(pix.shape[0])])
+    nrm = rot[:, 2]
+    world = ray * ((nrm @ tv) / (ray @ nrm))[:, None]
+    board = (rot.T @ (world - tv).T).T[:, :2]
+    ref = cal.find_corners(imgs[0], (cols, rows)).astype(np.float64)
+    hom, _ = cv2.findHomography(cv2.undistortPoints(ref.reshape(-1, 1, 2), c.K, c.dist, None,
+                                                    c.K).reshape(-1, 2),
+                                cal._board_points((cols, rows), sq)[:, :2], 0)
+    und = cv2.undistortPoints(pix.reshape(-1, 1, 2), c.K, c.dist, None, c.K).reshape(-1, 2)
+    q = hom @ np.column_stack([und, np.ones(len(und))]).T
+    err_px = np.hypot(*((q[:2] / q[2]).T - board).T) / c.mm_per_px
+    assert np.median(err_px) < 0.1 and err_px.max() < 2.0  # (0.012 and 0.21 px when written)
