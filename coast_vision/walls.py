@@ -740,19 +740,26 @@ def _small_masks(small: np.ndarray, f: int, settings: WallSettings):
     m = (small > settings.fov_threshold).astype(np.uint8)
     m = cv2.morphologyEx(m, cv2.MORPH_OPEN, _ones(3))
     # the largest bright component: its labels, and the areas counted from them (OpenCV's
-    # statistics cost 0.28-0.42 ms on a 256 px mask, the labels 0.06 and the count 0.16)
-    n, lab = cv2.connectedComponentsWithAlgorithm(m, 8, cv2.CV_32S, cv2.CCL_DEFAULT)
+    # statistics cost 0.28-0.42 ms on a 256 px mask, the labels 0.06 and np.bincount's count
+    # 0.11; a histogram of 16-bit labels 0.05, the same counts)
+    try:
+        n, lab = cv2.connectedComponentsWithAlgorithm(m, 8, cv2.CV_16U, cv2.CCL_DEFAULT)
+        count = (lambda: cv2.calcHist([lab], [0], None, [n], [0, n]).ravel()) if n > 1 else None
+    except cv2.error:  # more than 65535 components
+        n, lab = cv2.connectedComponentsWithAlgorithm(m, 8, cv2.CV_32S, cv2.CCL_DEFAULT)
+        count = lambda: np.bincount(lab.ravel(), minlength=n)  # noqa: E731
     if n > 1:
-        k = 1 + int(np.argmax(np.bincount(lab.ravel(), minlength=n)[1:]))
+        k = 1 + int(np.argmax(count()[1:]))
         m = (lab == k).astype(np.uint8)
-    # fill holes (dark structures inside the field): background parts not touching the border
-    n, lab = cv2.connectedComponents(1 - m, connectivity=4)
-    if n > 2:
-        border = np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))
-        outside = np.zeros(n, bool)
-        outside[border] = True
-        outside[0] = False  # label 0 is the field itself
-        m = (~outside[lab]).astype(np.uint8)
+    # fill holes (dark structures inside the field): background parts not touching the border,
+    # as those a flood from a 1 px background rim around the mask does not reach (4-connected;
+    # the background's components labelled and sorted by whether they touch the border gave
+    # the same mask at three times the cost)
+    h, w = m.shape
+    pad = np.ones((h + 2, w + 2), np.uint8)
+    np.subtract(1, m, out=pad[1:-1, 1:-1])
+    cv2.floodFill(pad, None, (0, 0), 2, flags=4)
+    m = (pad[1:-1, 1:-1] != 2).view(np.uint8)
     mg = int(math.ceil(max(settings.fov_margin_px, 1) / f))
     inner_s = cv2.erode(m, _ones(2 * mg + 1), borderType=cv2.BORDER_CONSTANT, borderValue=0)
     return m, inner_s
