@@ -7,11 +7,13 @@ Frames of :func:`coast_vision.sim.camera.cluttered_sweep` (any heading and curva
 polarities, blobs, scratches, rulers, uneven lighting), each measured with
 ``TipSettings(notch_side, polarity)`` as the renderer drew it and no ``base_px``. A reading is
 "ok" within 3 of its stated standard errors + 0.3 1/m, else "wrong"; "flipped" is a wrong one
-of the wrong sign (the base taken for the tip); "guess said" counts the readings that carry
+of the wrong sign by more than 3 of its standard errors (the base taken for the tip);
+"guess said" counts the readings that carry
 the warning that which end is the base was guessed, "bend unseen said" those that carry the
-warning that the tip is out of view and the visible wire does not change curvature (the bend
-may be beyond the image); "wrong unsaid" the wrong readings with neither. ``--join-gap-mm 0``
-measures as the stage did before it joined a wire's pieces across occluders.
+warning that the tip's end was not found and the visible wire does not change curvature (the
+bend may be beyond the image or hidden); "wrong unsaid" the wrong readings with neither.
+``--join-gap-mm 0`` measures as the stage did before it joined a wire's pieces across
+occluders.
 """
 
 from __future__ import annotations
@@ -37,13 +39,13 @@ def sweep(seed: int, n: int, join_gap_mm: float) -> list[tuple]:
         try:
             m = measure_tip(img, mm_per_px=c["mm_per_px"], settings=st)
         except CoastError:
-            rows.append((i, "raised", k, None, False, False))
+            rows.append((i, "raised", k, None, False, False, None))
             continue
         err = abs(m.kappa_per_m - k)
         cls = "ok" if err < 3 * m.kappa_std_per_m + 0.3 else "wrong"
         guess = any("guessed" in w for w in m.warnings)
         unseen = any("frame the tip" in w for w in m.warnings)
-        rows.append((i, cls, k, m.kappa_per_m, guess, unseen))
+        rows.append((i, cls, k, m.kappa_per_m, guess, unseen, m.kappa_std_per_m))
         print(f"\r  seed {seed}: {i + 1}/{n}", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
     return rows
@@ -67,7 +69,9 @@ def main(argv: list[str] | None = None) -> int:
         ok = sum(r[1] == "ok" for r in rows)
         raised = sum(r[1] == "raised" for r in rows)
         wrong = [r for r in rows if r[1] == "wrong"]
-        flipped = sum(r[2] * r[3] < 0 for r in wrong)
+        # (a confident reading of the wrong sign: the base taken for the tip, not a reading of
+        # about 0 that the noise put on the other side)
+        flipped = sum(r[2] * r[3] < 0 and abs(r[3]) > 3 * r[6] for r in wrong)
         line = [ok, raised, len(wrong), flipped, sum(r[4] for r in rows),
                 sum(r[4] for r in wrong), sum(r[5] for r in rows), sum(r[5] for r in wrong),
                 sum(not (r[4] or r[5]) for r in wrong)]
@@ -75,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         print(" ".join(f"{v:>{max(6, len(h))}}" for v, h in zip([seed, len(rows), *line], head,
                                                                   strict=True)))
         if a.list:
-            for i, _, k, km, g, u in wrong:
+            for i, _, k, km, g, u, _ in wrong:
                 said = ", ".join(w for w, f in (("guess said", g), ("bend unseen said", u)) if f)
                 print(f"      frame {i}: {km:.3f} 1/m for {k:.3f}" + (f"  ({said})" if said
                                                                      else ""))

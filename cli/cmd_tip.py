@@ -207,9 +207,9 @@ def _csv_row(row) -> dict:
     help="Dark wire on a bright background, or the reverse.",
 )
 @click.option("--base", "base", default=None, metavar="X,Y",
-              help="A point near the wire's base (clamp) end, pixels (y down): which end is "
-                   "the base is then not guessed (a guess is warned of, and a wrong one flips "
-                   "kappa's sign).")
+              help="A point near the wire's base (clamp) end, in the frame's pixels (y down; "
+                   "also with --roi): which end is the base is then not guessed (a guess is "
+                   "warned of, and a wrong one flips kappa's sign).")
 @click.option("--roi", default=None, metavar="X,Y,W,H",
               help="Search only this rectangle: its top-left corner X,Y and its WIDTH,HEIGHT "
                    "in pixels (not the corners X0,Y0,X1,Y1 that walls, run and batch take).")

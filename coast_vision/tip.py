@@ -195,6 +195,9 @@ class TipMeasurement:
     turn : str
         Screen turn along the travel direction: "left", "right" or "straight" (|kappa| below
         its uncertainty).
+    base_end : str
+        How the base end was told from the tip end (:attr:`Centreline.base_end`): "given",
+        "clamp", "blocked", "view" or "shape" (a guess, also in ``warnings``).
     warnings : tuple of str
         What the measurement did other than asked, or could not tell, in words (empty when
         nothing): a ``bending_length_mm`` longer than the wire in view (the whole visible wire
@@ -218,6 +221,7 @@ class TipMeasurement:
     straight_length_mm: float = math.nan
     junction_source: str = "change-point"
     turn: str = "straight"
+    base_end: str = "shape"
     warnings: tuple[str, ...] = ()
     centreline_px: np.ndarray | None = field(default=None, repr=False, compare=False)
     bending_mask: np.ndarray | None = field(default=None, repr=False, compare=False)
@@ -240,6 +244,7 @@ class TipMeasurement:
             "straight_length_mm": self.straight_length_mm,
             "junction_source": self.junction_source,
             "turn": self.turn,
+            "base_end": self.base_end,
             "warnings": list(self.warnings),
         }
 
@@ -265,8 +270,11 @@ class Centreline:
         First visible centre point at the base end.
     base_end : str
         How the base end was told from the tip end: "given" (``TipSettings.base_px``),
-        "clamp" (one end runs into something unlike the background, the other does not),
-        "view" (one end is free, the other runs off the image), or "shape" (neither: both ends
+        "clamp" (one end runs into something unlike the background, the clamp, and the other
+        ends free in view), "blocked" (one end runs into something, the other off the image:
+        the first is taken for the base, which is right when the clamp is in view and the tip
+        beyond the image, and wrong for a blob over a tip whose clamp is beyond it), "view"
+        (one end is free, the other runs off the image), or "shape" (neither: both ends
         blocked, as by a clamp and a blob over the tip, or both free or both off the image; the
         straighter end was taken, a guess, which can flip the curvature's sign).
     """
@@ -578,7 +586,7 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float, *,
         raise none_error()
     join = None
     if join_gap_mm > 0:
-        join = _Joiner(labels, stats, resp, wc, join_gap_mm / mm_per_px / f, small.shape)
+        join = _Joiner(labels, stats, resp, wc, join_gap_mm / mm_per_px / f, small.shape, small)
     return _best_first(skels, resp, small.shape, wc, min_len_c, (fx, fy), none_error,
                        join=join)
 
@@ -619,6 +627,13 @@ JOIN_TURN_TOL_DEG = 15.0
 JOIN_MAX_TURN_DEG = 30.0
 JOIN_MAX_ASYMMETRY_DEG = 12.0
 JOIN_MIN_PIECE_WIDTHS = 4.0
+#: A gap is bridged only over an occluder: along the gap's chord the detection image's grey
+#: level must differ from the background beside the candidate's end by more than this fraction
+#: of the wire's own contrast there, on at least half the chord (a blob, a ruler's edge, a
+#: shadow, or the wire itself where only its response broke). Over clean background it is a
+#: free tip with a scratch or a line beyond it, which joined read 35.9 for 33.3 1/m with the
+#: tip 10 mm off, and said nothing.
+JOIN_OCCLUDER_CONTRAST = 0.3
 
 
 def _out_direction(q: np.ndarray, length: float) -> np.ndarray | None:
@@ -648,7 +663,7 @@ class _Joiner:
     the wire darkens the background around it, its thin-line response falls below the
     threshold there, and the wire falls apart into pieces. The tracer took one piece, and with
     both its ends at an occluder it could take the wrong one for the base (the curvature's sign
-    flipped: 10 of benchmarks/tip_stress.py's 600 random cluttered frames, 7 when joined).
+    flipped: 9 of benchmarks/tip_stress.py's 600 random cluttered frames, 6 when joined).
 
     A piece of the detection image (at least :data:`JOIN_MIN_PIECE_WIDTHS` wire widths long)
     is joined at an end of the candidate when one of its ends lies within ``gap_px`` of it, in
@@ -663,10 +678,11 @@ class _Joiner:
     """
 
     def __init__(self, labels: np.ndarray, stats: np.ndarray, resp: np.ndarray, wc: float,
-                 gap_px: float, shape: tuple[int, int]) -> None:
+                 gap_px: float, shape: tuple[int, int], small: np.ndarray) -> None:
         self.labels, self.stats, self.resp = labels, stats, resp
         self.wc, self.gap = wc, gap_px
         self.shape = shape
+        self.small = small
         self._paths: dict[int, np.ndarray | None] = {}
 
     def _path(self, lab: int) -> np.ndarray | None:
@@ -708,6 +724,33 @@ class _Joiner:
         near = np.flatnonzero(np.hypot(dx, dy) <= self.gap) + 1
         return [int(k) for k in near if int(k) not in used]
 
+    def _gray(self, q: np.ndarray) -> np.ndarray:
+        """The detection image at the points ``q`` (N, 2), nearest pixel, clipped."""
+        xi = np.clip(np.rint(q[:, 0]).astype(np.intp), 0, self.shape[1] - 1)
+        yi = np.clip(np.rint(q[:, 1]).astype(np.intp), 0, self.shape[0] - 1)
+        return self.small[yi, xi].astype(np.float64)
+
+    def _occluded(self, pts: np.ndarray, t: np.ndarray, q0: np.ndarray) -> bool:
+        """Whether the chord from the candidate's end ``pts[-1]`` (its direction there ``t``)
+        to ``q0`` lies over something unlike the background beside that end
+        (:data:`JOIN_OCCLUDER_CONTRAST`)."""
+        p = pts[-1]
+        wc = self.wc
+        nrm = np.array([-t[1], t[0]])
+        back = p - t[None, :] * np.linspace(0.0, 4.0 * wc, 5)[:, None]
+        side = np.concatenate([back + 3.0 * wc * nrm, back - 3.0 * wc * nrm])
+        bg = float(np.median(self._gray(side)))
+        wire = float(np.median(self._gray(pts[_back(pts, 4.0 * wc):])))
+        contrast = abs(bg - wire)
+        if contrast <= 0:
+            return False
+        g = q0 - p
+        n = max(2, int(math.ceil(math.hypot(g[0], g[1]))) + 1)
+        chord = p + g[None, :] * np.linspace(0.0, 1.0, n)[1:-1, None]
+        if len(chord) == 0:  # (adjacent pixels: nothing between them)
+            return True
+        return float(np.median(np.abs(self._gray(chord) - bg))) > JOIN_OCCLUDER_CONTRAST * contrast
+
     def _level(self, q: np.ndarray) -> float:
         xi = np.clip(np.rint(q[:, 0]).astype(np.intp), 0, self.shape[1] - 1)
         yi = np.clip(np.rint(q[:, 1]).astype(np.intp), 0, self.shape[0] - 1)
@@ -748,11 +791,15 @@ class _Joiner:
                 # the end on either side of the gap)
                 ok = abs(_angle(t, t_in) - bend * (0.5 * tail + gl + 0.5 * lq)) \
                     <= JOIN_TURN_TOL_DEG
-                if ok and gl >= 3.0 * self.wc:  # (a shorter gap has no direction of its own)
+                if ok and gl >= 3.0 * self.wc:
                     a, b = _angle(t, g / gl), _angle(g / gl, t_in)
                     ok = (abs(a) <= JOIN_MAX_TURN_DEG and abs(b) <= JOIN_MAX_TURN_DEG
                           and abs(a - b) <= JOIN_MAX_ASYMMETRY_DEG)
-                if ok and (best is None or gl < best[0]) and self._level(qq) >= 0.25 * level():
+                elif ok:  # a short gap's direction is a pixel's step: ahead, and not aside
+                    # (a parallel line 1.2 mm beside the tip was joined, the tip 8 mm off)
+                    ok = float(t @ g) > 0 and abs(float(t[0] * g[1] - t[1] * g[0])) <= 1.5 * self.wc
+                if ok and (best is None or gl < best[0]) and self._level(qq) >= 0.25 * level() \
+                        and self._occluded(pts, t, qq[0]):
                     best = (gl, lab, qq)
         return None if best is None else (best[1], best[2])
 
@@ -1130,7 +1177,9 @@ def wire_centreline(
         a, b = info
         if a["blocked"] != b["blocked"]:
             flip = b["blocked"]
-            base_end = "clamp"
+            # the other end free in view: the tip; else it runs off the image (a blob over a
+            # tip whose clamp is beyond the image would look the same)
+            base_end = "clamp" if (b if a["blocked"] else a)["free"] else "blocked"
         elif a["free"] != b["free"]:
             flip = a["free"]
             base_end = "view"
@@ -1286,8 +1335,8 @@ def measure_tip(
     notes = []
     if cl.base_end == "shape":
         # (a blob over the tip end reads as a clamp, a tip fading into a bright background as
-        # a wire that runs on: of benchmarks/tip_stress.py's 600 frames 7 read the sign wrong,
-        # 6 of them with this warning, which 11 right readings carry too)
+        # a wire that runs on: of benchmarks/tip_stress.py's 600 frames 6 read the sign wrong,
+        # all of them with this warning, which 11 right readings carry too)
         notes.append(
             f"which end is the base was guessed: neither end of the wire in view runs into "
             f"the clamp alone or off the image alone, and the straighter end, at "
@@ -1352,12 +1401,14 @@ def measure_tip(
             source = "whole-wire"
             if not cl.tip_in_view:
                 # (the wire in view may be all straight part: a wire that runs off the image
-                # before its bend read 0.01 1/m for 48, and said nothing)
+                # before its bend read 0.01 1/m for 48, and said nothing; tip_in_view is also
+                # False where the wire runs into an occluder in view)
                 notes.append(
-                    "the tip is out of view and the curvature does not change along the wire "
+                    "the tip's end was not found (the wire runs off the image, or into "
+                    "something that hides it) and the curvature does not change along the wire "
                     "in view: the whole visible wire was fitted, which is the bending part only "
-                    "if the wire bends from where it enters the view; if the bend lies beyond "
-                    "the image, kappa is not of it: frame the tip"
+                    "if the wire bends from where it enters the view; if the bend lies beyond, "
+                    "kappa is not of it: frame the tip, or clear what hides it"
                 )
         s0 = s0 + s.junction_margin_mm / mm_per_px
     bend = sv >= s0
@@ -1446,6 +1497,7 @@ def measure_tip(
         straight_length_mm=float(max(0.0, s0 - sv[0]) * mm_per_px),
         junction_source=source,
         turn=turn,
+        base_end=cl.base_end,
         warnings=tuple(notes),
         centreline_px=pts,
         bending_mask=bend,

@@ -351,6 +351,56 @@ def test_a_guessed_base_end_is_said_and_a_given_one_is_not():
         TipSettings(join_gap_mm=-1.0)
 
 
+def _line_beyond_tip(kappa, along_mm, lat_mm, len_mm, turn_deg=0.0, mm=0.08):
+    """A frame with a dark straight line (as wide as the wire) drawn near its free tip:
+    ``along_mm`` past the tip along its heading (turned by ``turn_deg``), ``lat_mm`` aside."""
+    img, tr = camera.render(kappa_per_m=kappa, x_b_mm=30, mm_per_px=mm, seed=5,
+                            heading_deg=20.0, width=960, height=720)
+    h = math.radians(tr["tip_heading_deg"] + turn_deg)
+    t = np.array([math.cos(h), -math.sin(h)])
+    p0 = np.array(tr["tip_px"]) + (t * along_mm + np.array([-t[1], t[0]]) * lat_mm) / mm
+    p1 = p0 + t * len_mm / mm
+    canvas = np.zeros(img.shape, np.uint8)
+    cv2.line(canvas, tuple(int(v) for v in p0), tuple(int(v) for v in p1), 255,
+             max(1, round(0.48 / mm)), cv2.LINE_AA)
+    cov = canvas.astype(np.float32) / 255
+    return np.clip(img * (1 - cov) + cov * 70, 0, 255).astype(np.uint8), tr
+
+
+@pytest.mark.parametrize("kappa, along, lat, turn", [
+    (5.0, 8.0, 0.0, 0.0),   # a line 8 mm beyond a free tip, straight on
+    (10.0, 6.0, 0.0, -3.0),  # ... 6 mm beyond, turned to continue the bend
+    (5.0, 0.0, 1.2, 0.0),   # a parallel line 1.2 mm beside the tip
+])
+def test_a_line_beyond_or_beside_a_free_tip_is_not_joined(kappa, along, lat, turn):
+    """Only a gap over something unlike the background is bridged, only ahead of the end:
+    joined, such lines moved the tip 8-14 mm and read 4.4 for 5 or 2.0 for 5, silently."""
+    img, tr = _line_beyond_tip(kappa, along, lat, 10.0, turn)
+    st = TipSettings(notch_side=tr["notch_side"])
+    m = measure_tip(img, mm_per_px=0.08, settings=st)
+    assert m.kappa_per_m == pytest.approx(kappa, abs=3 * m.kappa_std_per_m + 0.3)
+    assert np.hypot(*np.subtract(m.tip_px, tr["tip_px"])) * 0.08 < 0.5  # mm
+    assert m.base_end == "clamp" and m.warnings == ()
+
+
+def test_base_end_says_which_rule_told_the_base():
+    """The clamp with a free tip; the clamp with the tip beyond the image; a free tip with the
+    clamp beyond it; a given base point."""
+    img, tr = _sample("tip_k10_xb50")
+    assert measure_tip(img, mm_per_px=tr["mm_per_px"]).base_end == "clamp"
+    img, tr = camera.render(kappa_per_m=15.0, x_b_mm=75.0, mm_per_px=0.03, seed=6,
+                            heading_deg=-15.0, start_px=(60.0, 700.0))
+    assert not tr["tip_in_view"]
+    assert measure_tip(img, mm_per_px=0.03).base_end == "blocked"
+    img, tr = camera.render(kappa_per_m=30.0, x_b_mm=30.0, mm_per_px=0.08, seed=2,
+                            start_px=(-60.0, 400.0), heading_deg=0.0)
+    m = measure_tip(img, mm_per_px=0.08)
+    assert m.base_end == "view" and m.kappa_per_m == pytest.approx(30.0, abs=0.5)
+    given = TipSettings(base_px=(0.0, 400.0))
+    m = measure_tip(img, mm_per_px=0.08, settings=given)
+    assert m.base_end == "given" and m.to_dict()["base_end"] == "given"
+
+
 def test_a_bend_beyond_the_image_is_said():
     """The wire runs off the image before its junction: the visible wire is straight and reads
     about 0 for a 40 1/m bend. That cannot be measured, but it is said; with the bend in view
@@ -362,7 +412,7 @@ def test_a_bend_beyond_the_image_is_said():
     m = measure_tip(img, mm_per_px=0.05)
     assert abs(m.kappa_per_m) < 0.1 and m.junction_source == "whole-wire"
     said = [w for w in m.warnings if "frame the tip" in w]
-    assert len(said) == 1 and "out of view" in said[0]
+    assert len(said) == 1 and "runs off the image" in said[0]
     img, truth = camera.render(straight_length_mm=20.0, **kw)
     m = measure_tip(img, mm_per_px=0.05)
     assert m.kappa_per_m == pytest.approx(40.0, abs=3 * m.kappa_std_per_m + 0.3)
