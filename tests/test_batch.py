@@ -400,6 +400,8 @@ def test_a_folder_s_files_are_taken_as_the_readers_take_them(tmp_path):
     assert ok and all(abs(r.delta_mm - TRUTH["delta_mm"]) < 0.05 * TRUTH["delta_mm"] for r in ok)
 
 
+# (the reader also warns as Python does, which coast batch's workers silence: the rows carry it)
+@pytest.mark.filterwarnings("ignore::coast_vision.frames.PixelSpacingWarning")
 def test_the_readers_warnings_stay_on_their_own_task_s_rows_across_threads(tmp_path):
     """process_task in eight threads at once (as a Dask worker runs tasks): every row of the
     detector-spacing cine carries its warning and no row of the clean one does (capturing the

@@ -818,6 +818,8 @@ def test_a_truncated_compressed_dicom_with_an_offset_table_that_does_not_fit_is_
         read_frames(dst)
 
 
+# (gdcm's writer keeps the spacing as ImagerPixelSpacing only, which the reader warns of)
+@pytest.mark.filterwarnings("ignore::coast_vision.frames.PixelSpacingWarning")
 @pytest.mark.parametrize("syntax", ["RLE", "JPEGLosslessProcess14_1"])
 def test_truncated_compressed_dicom(tmp_path, syntax):
     src = make_dicom(tmp_path / "u.dcm", stack(3))
