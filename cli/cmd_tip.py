@@ -249,9 +249,11 @@ def command(
     (a change point in curvature, or --bending-length back from the tip), and a geometric circle
     is fitted to the bending part. kappa is in 1/m, positive toward the notch side. JSON keys:
     kappa_per_m, radius_mm, kappa_std_per_m, bend_angle_deg, junction_px, tip_px,
-    tip_heading_deg, rms_px, n_points, tip_in_view (pixels (x, y), y down), and warnings (also
-    on stderr; with --csv in an ok row's message): e.g. a --bending-length longer than the wire
-    in view, when the whole visible wire is fitted.
+    tip_heading_deg, rms_px, n_points, tip_in_view (pixels (x, y), y down), base_end (how the
+    base end was told from the tip: given, clamp, blocked, view, or shape, a guess) and warnings
+    (also on stderr; with --csv in an ok row's message): e.g. a --bending-length longer than
+    the wire in view, when the whole visible wire is fitted, or a guessed base end (give
+    --base).
     """
     from coast_vision.io import check_output_paths, write_outputs
     from coast_vision.tip import TipSettings, measure_tip_sequence, roi_box
