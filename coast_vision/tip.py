@@ -1482,6 +1482,14 @@ def measure_tip(
     tip_heading = math.degrees(math.atan2(-tan[1], tan[0]))
     bend_len = ((cl.tip_s_px if cl.tip_in_view else sv[-1]) - max(s0, sv[0])) * mm_per_px
     turn = "straight" if abs(kappa) < 2 * k_std else ("left" if screen_sign > 0 else "right")
+    if source == "whole-wire" and cl.tip_in_view and turn != "straight":
+        # (a gentle bend, 6 deg over 14 mm behind a straight part, shows no significant change
+        # point: the whole wire's mean curvature read 4.3 for 6.8 and 4.4 for 7.7, silently)
+        notes.append(
+            "no junction was found (the curvature does not change significantly along the "
+            "wire in view): the whole visible wire was fitted as the bending part; if part of "
+            "it is straight, kappa is too low: give the bending length (--bending-length)"
+        )
     return TipMeasurement(
         kappa_per_m=float(kappa),
         radius_mm=float(fit.radius * mm_per_px) if math.isfinite(fit.radius) else math.inf,

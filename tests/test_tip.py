@@ -401,6 +401,26 @@ def test_base_end_says_which_rule_told_the_base():
     assert m.base_end == "given" and m.to_dict()["base_end"] == "given"
 
 
+def test_a_gentle_bend_without_a_junction_found_is_said():
+    """A 6 deg bend over 14 mm behind a straight part, tip in view (tip_stress seed 3 frame
+    121): no change point is significant, the whole wire is fitted and reads low. That is
+    said; with the bending length given it reads right."""
+    c = camera.cluttered_sweep(3, 122)[121]
+    img, truth = camera.render(**c)
+    st = TipSettings(notch_side=truth["notch_side"], polarity=truth["options"]["polarity"])
+    m = measure_tip(img, mm_per_px=c["mm_per_px"], settings=st)
+    assert m.junction_source == "whole-wire" and m.tip_in_view
+    assert abs(m.kappa_per_m - c["kappa_per_m"]) > 3 * m.kappa_std_per_m + 0.3
+    said = [w for w in m.warnings if "no junction was found" in w]
+    assert len(said) == 1 and "--bending-length" in said[0]
+    g = measure_tip(img, mm_per_px=c["mm_per_px"], bending_length_mm=c["x_b_mm"], settings=st)
+    assert g.kappa_per_m == pytest.approx(c["kappa_per_m"], abs=3 * g.kappa_std_per_m + 0.3)
+    # a straight wire fitted whole is right, and says nothing
+    img, truth = _sample("tip_straight_xb50")
+    m = measure_tip(img, mm_per_px=truth["mm_per_px"])
+    assert m.junction_source == "whole-wire" and m.warnings == ()
+
+
 def test_a_bend_beyond_the_image_is_said():
     """The wire runs off the image before its junction: the visible wire is straight and reads
     about 0 for a 40 1/m bend. That cannot be measured, but it is said; with the bend in view
