@@ -270,13 +270,15 @@ class Centreline:
         First visible centre point at the base end.
     base_end : str
         How the base end was told from the tip end: "given" (``TipSettings.base_px``),
-        "clamp" (one end runs into something unlike the background, the clamp, and the other
-        ends free in view), "blocked" (one end runs into something, the other off the image:
-        the first is taken for the base, which is right when the clamp is in view and the tip
-        beyond the image, and wrong for a blob over a tip whose clamp is beyond it), "view"
-        (one end is free, the other runs off the image), or "shape" (neither: both ends
-        blocked, as by a clamp and a blob over the tip, or both free or both off the image; the
-        straighter end was taken, a guess, which can flip the curvature's sign).
+        "clamp" (one end runs into something unlike the background that runs on to the
+        image's edge, as the clamp or its tube does, and the other does not; or one end runs
+        into something and the other ends free in view), "blocked" (one end runs into
+        something that ends in the view, the other off the image: the first is taken for the
+        base, right for a short clamp with the tip beyond the image, wrong for a blob over a
+        tip whose clamp is beyond it; a warning says so), "view" (one end is free, the other
+        runs off the image), or "shape" (none of these: both ends blocked, or both free, or
+        both off the image; the straighter end was taken, a guess, which can flip the
+        curvature's sign; a warning says so).
     """
 
     points_px: np.ndarray
@@ -1050,6 +1052,47 @@ def _tip_end(
     return float(ts[0] + 0.5 * off + 0.25), darkness
 
 
+def _runs_to_border(u8: np.ndarray, p: np.ndarray, t: np.ndarray, w_px: float, dark: bool,
+                    mm_per_px: float) -> bool:
+    """Whether what the wire's end at ``p`` (direction out of the wire ``t``; pixels of ``u8``,
+    y down) runs into is unlike the background all the way to the image's edge and at least
+    2 mm wide: the clamp, or the tube it sits on, which the wire leaves from outside the view;
+    not a blob lying over the wire's tip. Unlike: beyond the background by more than 0.3 of
+    the wire's contrast, toward the wire's side, on 90 % of the samples of a march along ``t``
+    to the edge (on the line and 1 mm to either side)."""
+    h, w = u8.shape
+    sgn = 1.0 if dark else -1.0
+    nrm = np.array([-t[1], t[0]])
+
+    def at(q: np.ndarray) -> np.ndarray:
+        xi = np.clip(np.rint(q[:, 0]).astype(np.intp), 0, w - 1)
+        yi = np.clip(np.rint(q[:, 1]).astype(np.intp), 0, h - 1)
+        return u8[yi, xi].astype(np.float64)
+
+    back = p[None, :] - t[None, :] * np.linspace(0.0, 2.0 * w_px, 5)[:, None]
+    bg = float(np.median(at(np.concatenate([back + 3.0 * w_px * nrm, back - 3.0 * w_px * nrm]))))
+    core = float(np.median(at(back)))
+    contrast = sgn * (bg - core)
+    if contrast <= 0:
+        return False
+    # the march: from 3 wire widths beyond the end (past the clamp face, its chamfer and the
+    # blur) to the image's edge, every wire width; nearer the end, in 8 steps, when the edge is
+    # near (a clamp 2 mm in view)
+    with np.errstate(divide="ignore"):
+        reach = min((w - 1 - p[0]) / t[0] if t[0] > 0 else (-p[0] / t[0] if t[0] < 0 else np.inf),
+                    (h - 1 - p[1]) / t[1] if t[1] > 0 else (-p[1] / t[1] if t[1] < 0 else np.inf))
+    start = min(3.0 * w_px, 0.3 * reach)
+    d = np.arange(start, reach, max(1.0, min(w_px, (reach - start) / 8.0)))
+    if d.size < 3:
+        return False
+    lat = np.array([0.0, -1.0, 1.0]) / mm_per_px
+    q = (p[None, None, :] + d[:, None, None] * t[None, None, :]
+         + lat[None, :, None] * nrm[None, None, :]).reshape(-1, 2)
+    inside = (q[:, 0] >= 0) & (q[:, 0] <= w - 1) & (q[:, 1] >= 0) & (q[:, 1] <= h - 1)
+    unlike = sgn * (bg - at(q)) > 0.3 * contrast
+    return bool(np.mean(unlike[inside]) >= 0.9) if inside.any() else False
+
+
 def wire_centreline(
     image: np.ndarray,
     *,
@@ -1167,7 +1210,9 @@ def wire_centreline(
     info = []
     for p, tang in ends:
         off, darkness = _tip_end(img, p, tang, w_px, dark, shape, origin)
-        info.append({"blocked": bool(abs(darkness) > 0.3), "free": off is not None})
+        blocked = bool(abs(darkness) > 0.3)
+        info.append({"blocked": blocked, "free": off is not None,
+                     "clamp": blocked and _runs_to_border(u8, p, tang, w_px, dark, mm_per_px)})
     flip = None
     if len(s.base_px) == 2:
         bp = np.array(s.base_px, float) - (ox, oy)
@@ -1175,7 +1220,12 @@ def wire_centreline(
         base_end = "given"
     else:
         a, b = info
-        if a["blocked"] != b["blocked"]:
+        if a["clamp"] != b["clamp"]:
+            # one end runs into something that runs on to the image's edge, as the clamp (or
+            # the tube it sits on) does; a blob over the other end does not
+            flip = b["clamp"]
+            base_end = "clamp"
+        elif a["blocked"] != b["blocked"]:
             flip = b["blocked"]
             # the other end free in view: the tip; else it runs off the image (a blob over a
             # tip whose clamp is beyond the image would look the same)
@@ -1333,6 +1383,14 @@ def measure_tip(
     min_bend = s.min_bending_points * st_px
     source = "change-point"
     notes = []
+    if cl.base_end == "blocked":
+        notes.append(
+            f"the base end, at ({cl.base_px[0]:.0f}, {cl.base_px[1]:.0f}) px, was taken to be "
+            "the one that runs into something, but that ends in the view where a clamp (or its "
+            "tube) would run on to the image's edge, and the other end runs off the image: if "
+            "it is a blob over the tip, the curvature's sign is wrong: give the base end "
+            "(--base X,Y, TipSettings.base_px)"
+        )
     if cl.base_end == "shape":
         # (a blob over the tip end reads as a clamp, a tip fading into a bright background as
         # a wire that runs on: of benchmarks/tip_stress.py's 600 frames 6 read the sign wrong,

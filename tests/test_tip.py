@@ -312,8 +312,9 @@ BOTH_ENDS_BLOCKED = _SWEEP3[170]
 @pytest.mark.parametrize("case", [_SWEEP3[103], _SWEEP3[223]], ids=["blobs-over", "blob-at-base"])
 def test_pieces_cut_by_blobs_are_joined_and_the_sign_holds(case):
     """Blobs over the wire cut its thin-line response into pieces; the tracer took the middle
-    (or the tip-side) piece, whose both ends are blocked, and read the sign of kappa wrong.
-    Joined across the blobs, the wire runs from the clamp to its free tip again."""
+    (or the clamp-side) piece, and read the sign of kappa wrong (the middle piece's lower end
+    looks free, so its upper one, at a blob, was taken for the clamp) or traced the wire only
+    up to a blob. Joined across the blobs, the wire runs from the clamp to its tip again."""
     img, truth = camera.render(**case)
     mm = case["mm_per_px"]
     st = TipSettings(notch_side=truth["notch_side"], polarity="dark")
@@ -325,10 +326,25 @@ def test_pieces_cut_by_blobs_are_joined_and_the_sign_holds(case):
     else:  # it runs off the image's left edge: the wire is traced to that edge
         assert not m.tip_in_view and m.tip_px[0] < 30
     assert not any("guessed" in w for w in m.warnings)
-    # one piece only (join_gap_mm 0, as before): the sign flips
+    # one piece only (join_gap_mm 0, as before)
     one = measure_tip(img, mm_per_px=mm,
                       settings=TipSettings(notch_side=truth["notch_side"], join_gap_mm=0.0))
-    assert one.kappa_per_m * k < 0
+    if truth["tip_in_view"]:
+        assert one.kappa_per_m * k < 0  # the sign flips
+    else:
+        assert one.tip_px[0] > 300  # the wire is traced up to the blob only
+
+
+def test_the_end_whose_blocker_runs_to_the_image_edge_is_the_base():
+    """Both ends of this wire run into something (tip_stress seed 4 frame 267: the clamp, and
+    clutter over the tip): the clamp's block runs on to the image's edge, the clutter does not.
+    Taken by the straighter end, the sign flipped."""
+    c = camera.cluttered_sweep(4, 268)[267]
+    img, truth = camera.render(**c)
+    st = TipSettings(notch_side=truth["notch_side"], polarity=truth["options"]["polarity"])
+    m = measure_tip(img, mm_per_px=c["mm_per_px"], settings=st)
+    assert m.base_end == "clamp"
+    assert m.kappa_per_m == pytest.approx(c["kappa_per_m"], abs=3 * m.kappa_std_per_m + 0.3)
 
 
 def test_a_guessed_base_end_is_said_and_a_given_one_is_not():
@@ -384,21 +400,34 @@ def test_a_line_beyond_or_beside_a_free_tip_is_not_joined(kappa, along, lat, tur
 
 
 def test_base_end_says_which_rule_told_the_base():
-    """The clamp with a free tip; the clamp with the tip beyond the image; a free tip with the
-    clamp beyond it; a given base point."""
+    """The clamp with a free tip; the clamp, 2 mm of it in view, with the tip beyond the
+    image; a free tip with the clamp beyond it; a given base point; and a blob over the tip
+    with the clamp beyond the image, which is not told from a short clamp in view with the
+    tip beyond it: the blob is taken for the base, the sign flips, and that is said."""
     img, tr = _sample("tip_k10_xb50")
     assert measure_tip(img, mm_per_px=tr["mm_per_px"]).base_end == "clamp"
     img, tr = camera.render(kappa_per_m=15.0, x_b_mm=75.0, mm_per_px=0.03, seed=6,
                             heading_deg=-15.0, start_px=(60.0, 700.0))
     assert not tr["tip_in_view"]
-    assert measure_tip(img, mm_per_px=0.03).base_end == "blocked"
-    img, tr = camera.render(kappa_per_m=30.0, x_b_mm=30.0, mm_per_px=0.08, seed=2,
-                            start_px=(-60.0, 400.0), heading_deg=0.0)
+    m = measure_tip(img, mm_per_px=0.03)
+    assert m.base_end == "clamp" and m.warnings == ()
+    img, tr = camera.render(kappa_per_m=30.0, x_b_mm=30.0, mm_per_px=0.08, seed=5,
+                            start_px=(-60.0, 400.0), heading_deg=0.0, width=960, height=720)
     m = measure_tip(img, mm_per_px=0.08)
     assert m.base_end == "view" and m.kappa_per_m == pytest.approx(30.0, abs=0.5)
     given = TipSettings(base_px=(0.0, 400.0))
     m = measure_tip(img, mm_per_px=0.08, settings=given)
     assert m.base_end == "given" and m.to_dict()["base_end"] == "given"
+    disc = np.zeros(img.shape, np.uint8)
+    cv2.circle(disc, tuple(int(v) for v in tr["tip_px"]), int(1.5 / 0.08), 255, -1, cv2.LINE_AA)
+    cov = cv2.GaussianBlur(disc, (0, 0), 2).astype(np.float32) / 255
+    blob = np.clip(img * (1 - cov) + cov * 110, 0, 255).astype(np.uint8)
+    m = measure_tip(blob, mm_per_px=0.08)
+    assert m.base_end == "blocked" and m.kappa_per_m < 0
+    said = [w for w in m.warnings if "blob over the tip" in w]
+    assert len(said) == 1 and "--base X,Y" in said[0]
+    m = measure_tip(blob, mm_per_px=0.08, settings=given)
+    assert m.kappa_per_m == pytest.approx(30.0, abs=3 * m.kappa_std_per_m + 0.5)
 
 
 def test_a_gentle_bend_without_a_junction_found_is_said():
