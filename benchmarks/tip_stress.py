@@ -8,8 +8,9 @@ polarities, blobs, scratches, rulers, uneven lighting), each measured with
 ``TipSettings(notch_side, polarity)`` as the renderer drew it and no ``base_px``. A reading is
 "ok" within 3 of its stated standard errors + 0.3 1/m, else "wrong"; "flipped" is a wrong one
 of the wrong sign by more than 3 of its standard errors (the base taken for the tip);
-"guess said" counts the readings that carry
-the warning that which end is the base was guessed, "no junction said" those that carry a
+"base said" counts the readings that carry
+a warning that which end is the base may be wrong (guessed from the wire's shape, or a blocked
+end that may be a blob over the tip), "no junction said" those that carry a
 warning that no junction was found, with the tip's end not found (the bend may be beyond the
 image or hidden) or in view (the wire in view fitted whole, a straight part with it); "wrong
 unsaid" the wrong readings with neither.
@@ -44,7 +45,7 @@ def sweep(seed: int, n: int, join_gap_mm: float) -> list[tuple]:
             continue
         err = abs(m.kappa_per_m - k)
         cls = "ok" if err < 3 * m.kappa_std_per_m + 0.3 else "wrong"
-        guess = any("guessed" in w for w in m.warnings)
+        guess = any("guessed" in w or "blob over the tip" in w for w in m.warnings)
         unseen = any("frame the tip" in w or "no junction was found" in w for w in m.warnings)
         rows.append((i, cls, k, m.kappa_per_m, guess, unseen, m.kappa_std_per_m))
         print(f"\r  seed {seed}: {i + 1}/{n}", end="", file=sys.stderr, flush=True)
@@ -60,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--list", action="store_true", help="print every wrong reading")
     a = ap.parse_args(argv)
     print(f"cv2.getNumThreads() = {cv2.getNumThreads()}; join_gap_mm = {a.join_gap_mm:g}")
-    head = ("seed", "frames", "ok", "raised", "wrong", "flipped", "guess said", "(wrong)",
+    head = ("seed", "frames", "ok", "raised", "wrong", "flipped", "base said", "(wrong)",
             "no junction said", "(wrong)", "wrong unsaid")
     print(" ".join(f"{h:>{max(6, len(h))}}" for h in head))
     t0 = time.perf_counter()
@@ -81,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
                                                                   strict=True)))
         if a.list:
             for i, _, k, km, g, u, _ in wrong:
-                said = ", ".join(w for w, f in (("guess said", g), ("no junction said", u)) if f)
+                said = ", ".join(w for w, f in (("base said", g), ("no junction said", u)) if f)
                 print(f"      frame {i}: {km:.3f} 1/m for {k:.3f}" + (f"  ({said})" if said
                                                                      else ""))
     print(" ".join(f"{v:>{max(6, len(h))}}" for v, h in zip(["all", a.n * len(a.seeds), *tot],

@@ -665,7 +665,8 @@ class _Joiner:
     the wire darkens the background around it, its thin-line response falls below the
     threshold there, and the wire falls apart into pieces. The tracer took one piece, and with
     both its ends at an occluder it could take the wrong one for the base (the curvature's sign
-    flipped: 9 of benchmarks/tip_stress.py's 600 random cluttered frames, 6 when joined).
+    flipped: 9 of benchmarks/tip_stress.py's 600 random cluttered frames; 6 with the clamp
+    rule of :func:`_runs_to_border`, 5 with it and joined).
 
     A piece of the detection image (at least :data:`JOIN_MIN_PIECE_WIDTHS` wire widths long)
     is joined at an end of the candidate when one of its ends lies within ``gap_px`` of it, in
@@ -1393,8 +1394,8 @@ def measure_tip(
         )
     if cl.base_end == "shape":
         # (a blob over the tip end reads as a clamp, a tip fading into a bright background as
-        # a wire that runs on: of benchmarks/tip_stress.py's 600 frames 6 read the sign wrong,
-        # all of them with this warning, which 11 right readings carry too)
+        # a wire that runs on: of benchmarks/tip_stress.py's 600 frames 5 read the sign wrong,
+        # all of them with this warning, which 7 right readings carry too)
         notes.append(
             f"which end is the base was guessed: neither end of the wire in view runs into "
             f"the clamp alone or off the image alone, and the straighter end, at "
