@@ -1053,6 +1053,12 @@ def _tip_end(
     return float(ts[0] + 0.5 * off + 0.25), darkness
 
 
+def _end_chords(q: np.ndarray, length: float) -> list[np.ndarray | None]:
+    """Unit directions out of the path ``q`` (N, 2) at its first and its last point, each the
+    chord from the point ``length`` in from that end (None for a path too short)."""
+    return [_out_direction(q[::-1], length), _out_direction(q, length)]
+
+
 def _runs_to_border(u8: np.ndarray, p: np.ndarray, t: np.ndarray, w_px: float, dark: bool,
                     mm_per_px: float) -> bool:
     """Whether what the wire's end at ``p`` (direction out of the wire ``t``; pixels of ``u8``,
@@ -1131,6 +1137,7 @@ def wire_centreline(
 
     mm_per_px = _positive_spacing(mm_per_px, NoWireFound)
     u8, img = _as_gray(image)
+    frame_u8 = u8  # (the clamp is looked for up to the frame's edge, not the roi's)
     ox = oy = 0
     if roi is not None:
         x0, y0, x1, y1 = roi_box(roi, u8.shape)
@@ -1209,11 +1216,17 @@ def wire_centreline(
     ends = [(refined[0], -t[ok][0]), (refined[-1], t[ok][-1])]
     H, W = shape
     info = []
-    for p, tang in ends:
+    # the march toward the frame's edge follows the chord of the refined centreline's last
+    # 2 mm (at most 0.3 of the wire), not the first pass's end tangent, 3-24 deg off: over the
+    # 35-50 mm to the edge a 5 mm clamp sampled 1 mm to either side tolerates about 2 deg (the
+    # clamp end was missed in 28 of 60 clean frames, and a dark strip over the tip taken for it)
+    chords = _end_chords(refined, min(2.0 / mm_per_px, 0.3 * _length(refined)))
+    for (p, tang), chord in zip(ends, chords, strict=True):
         off, darkness = _tip_end(img, p, tang, w_px, dark, shape, origin)
         blocked = bool(abs(darkness) > 0.3)
         info.append({"blocked": blocked, "free": off is not None,
-                     "clamp": blocked and _runs_to_border(u8, p, tang, w_px, dark, mm_per_px)})
+                     "clamp": blocked and chord is not None
+                     and _runs_to_border(frame_u8, p + (ox, oy), chord, w_px, dark, mm_per_px)})
     flip = None
     if len(s.base_px) == 2:
         bp = np.array(s.base_px, float) - (ox, oy)

@@ -335,6 +335,34 @@ def test_pieces_cut_by_blobs_are_joined_and_the_sign_holds(case):
         assert one.tip_px[0] > 300  # the wire is traced up to the blob only
 
 
+def test_the_clamp_is_found_along_the_wire_and_to_the_frame_s_edge():
+    """The march to the edge follows the wire's last 2 mm, not the first pass's end tangent
+    (up to 24 deg off: a clamp 25 mm long in view was missed and the reading warned of a blob
+    over the tip), and goes to the frame's edge, not the roi's (a roi cutting a blob over the
+    tip made the blob 'run to the edge', and the sign flipped silently)."""
+    c = dict(kappa_per_m=12.53, x_b_mm=75.0, mm_per_px=0.0444, seed=101, heading_deg=-13.6,
+             start_px=(554.0, 540.0), direction=-1)
+    img, tr = camera.render(**c)
+    assert not tr["tip_in_view"]
+    m = measure_tip(img, mm_per_px=c["mm_per_px"],
+                    settings=TipSettings(notch_side=tr["notch_side"]))
+    assert m.base_end == "clamp" and m.warnings == ()
+    mm = 0.06
+    img, tr = camera.render(kappa_per_m=10.0, x_b_mm=30.0, mm_per_px=mm, seed=1, width=960,
+                            height=720)
+    psi = math.radians(tr["tip_heading_deg"])
+    cen = np.array(tr["tip_px"]) + 2 / mm * np.array([math.cos(psi), -math.sin(psi)])
+    disc = np.zeros(img.shape, np.uint8)
+    cv2.circle(disc, tuple(int(v) for v in cen), int(3 / mm), 255, -1, cv2.LINE_AA)
+    cov = cv2.GaussianBlur(disc, (0, 0), 2).astype(np.float32) / 255
+    blob = np.clip(img * (1 - cov) + cov * 110, 0, 255).astype(np.uint8)
+    st = TipSettings(notch_side=tr["notch_side"])
+    for roi in (None, (0, 100, int(cen[0] + 1 / mm), 500)):  # (the roi's edge cuts the blob)
+        m = measure_tip(blob, mm_per_px=mm, roi=roi, settings=st)
+        assert m.base_end == "clamp"
+        assert m.kappa_per_m == pytest.approx(10.0, abs=3 * m.kappa_std_per_m + 0.3)
+
+
 def test_the_end_whose_blocker_runs_to_the_image_edge_is_the_base():
     """Both ends of this wire run into something (tip_stress seed 4 frame 267: the clamp, and
     clutter over the tip): the clamp's block runs on to the image's edge, the clutter does not.
