@@ -471,7 +471,13 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
         said.update(dict.fromkeys(getattr(fr, "warnings", ())))
         one(fr)
 
-    _read_task(task, config, rows, one_said)
+    from .frames import QUIET_SPACING
+
+    token = QUIET_SPACING.set(True)  # (the rows carry the reader's spacing warnings)
+    try:
+        _read_task(task, config, rows, one_said)
+    finally:
+        QUIET_SPACING.reset(token)
     if said:
         rows = [replace(r, message="; ".join(m for m in (r.message, *said) if m),
                         warnings=tuple(said)) for r in rows]
@@ -809,11 +815,9 @@ def task_groups(n: int, workers: int, *, max_size: int = 8) -> list[list[int]]:
 
 
 def _worker_init(parent_pid: int) -> None:
-    """A pool worker's start: the readers' spacing warnings are not printed raw (the rows carry
-    them, and the batch says each once), and the worker ends with the batch."""
-    from .frames import PixelSpacingWarning
-
-    warnings.simplefilter("ignore", PixelSpacingWarning)
+    """A pool worker's start: the worker ends with the batch. (The readers' spacing warnings
+    are not printed raw: :func:`process_task` reads with ``frames.QUIET_SPACING`` set, the rows
+    carry them, and the batch says each once.)"""
     _exit_with_parent(parent_pid)
 
 
@@ -1017,14 +1021,10 @@ def run_batch(sources: Sequence[str | os.PathLike], out_dir: str | os.PathLike, 
         else:
             import cv2
 
-            from .frames import PixelSpacingWarning
-
             n_threads = cv2.getNumThreads()
             try:
-                with warnings.catch_warnings():  # (the rows carry them; said once at the end)
-                    warnings.simplefilter("ignore", PixelSpacingWarning)
-                    for i, t in enumerate(tasks):
-                        collect(i, process_task(t, {**config, "cv2_threads": n_threads}))
+                for i, t in enumerate(tasks):
+                    collect(i, process_task(t, {**config, "cv2_threads": n_threads}))
             finally:
                 cv2.setNumThreads(n_threads)
 

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import bisect
 import contextlib
+import contextvars
 import itertools
 import math
 import os
@@ -1116,12 +1117,23 @@ def _floats(value: Any) -> list[float] | None:
     return out or None
 
 
+#: True while the caller collects the spacing warnings from :attr:`Frame.warnings` and the
+#: reader is not to warn as Python does too (the batch's tasks: their rows carry them). A
+#: context variable, so that it holds for one thread's reads only: a Dask worker runs tasks in
+#: threads, where a warnings filter is the process's, and each catch_warnings undoes another's.
+QUIET_SPACING: contextvars.ContextVar[bool] = contextvars.ContextVar("quiet_spacing",
+                                                                     default=False)
+
+
 def _spacing_warning(text: str, kind: str, warned: set[str] | None, stacklevel: int,
                      said: list[str] | None = None) -> None:
     """Warn once per ``kind`` when ``warned`` is a set (a folder), else every time; ``said``
-    (a list) receives the text every time (the frames of the file carry it)."""
+    (a list) receives the text every time (the frames of the file carry it). No Python
+    warning while :data:`QUIET_SPACING` is set."""
     if said is not None:
         said.append(text)
+    if QUIET_SPACING.get():
+        return
     if warned is not None:
         if kind in warned:
             return

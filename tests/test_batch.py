@@ -400,15 +400,16 @@ def test_a_folder_s_files_are_taken_as_the_readers_take_them(tmp_path):
     assert ok and all(abs(r.delta_mm - TRUTH["delta_mm"]) < 0.05 * TRUTH["delta_mm"] for r in ok)
 
 
-# (the reader also warns as Python does, which coast batch's workers silence: the rows carry it)
-@pytest.mark.filterwarnings("ignore::coast_vision.frames.PixelSpacingWarning")
 def test_the_readers_warnings_stay_on_their_own_task_s_rows_across_threads(tmp_path):
     """process_task in eight threads at once (as a Dask worker runs tasks): every row of the
     detector-spacing cine carries its warning and no row of the clean one does (capturing the
-    warnings themselves lost it from 5 of 48 rows and could move it to another task's)."""
+    warnings themselves lost it from 5 of 48 rows and could move it to another task's), and
+    none is printed raw as a Python warning (a Dask worker's stderr showed them)."""
+    import warnings
     from concurrent.futures import ThreadPoolExecutor
 
     from coast_vision.batch import Task, process_task
+    from coast_vision.frames import PixelSpacingWarning
 
     det = tmp_path / "det.dcm"
     ds, _ = _seed_cine(det, 3)
@@ -419,8 +420,11 @@ def test_the_readers_warnings_stay_on_their_own_task_s_rows_across_threads(tmp_p
     _seed_cine(clean, 3)
     tasks = [Task(str(p), (0, 1, 2), None, str(p)) for p in (det, clean) * 8]
     config = {"start_px": tuple(TRUTH["start_px"]), "overlay_dir": None}
-    with ThreadPoolExecutor(8) as ex:
-        results = list(ex.map(lambda t: process_task(t, config), tasks))
+    with warnings.catch_warnings(record=True) as raw:
+        warnings.simplefilter("always")
+        with ThreadPoolExecutor(8) as ex:
+            results = list(ex.map(lambda t: process_task(t, config), tasks))
+    assert not [w for w in raw if issubclass(w.category, PixelSpacingWarning)]
     for t, rows in zip(tasks, results, strict=True):
         assert len(rows) == 3
         for r in rows:
