@@ -35,6 +35,7 @@ Headings (``tip_heading_deg``) are degrees counter-clockwise on screen from +x,
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -432,17 +433,41 @@ def _thin_response(small: np.ndarray, wc: float, polarity: str) -> np.ndarray:
     return cv2.morphologyEx(small, op, kernel)
 
 
+def _nearest(img: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Values of ``img`` at the points ``q`` (N, 2) (x, y), nearest pixel, clipped to it."""
+    xi = np.clip(np.rint(q[:, 0]).astype(np.intp), 0, img.shape[1] - 1)
+    yi = np.clip(np.rint(q[:, 1]).astype(np.intp), 0, img.shape[0] - 1)
+    return img[yi, xi]
+
+
+def _length(q: np.ndarray) -> float:
+    """Length of the polyline ``q`` (N, 2), pixels."""
+    return float(np.sum(np.hypot(*np.diff(q, axis=0).T))) if len(q) > 1 else 0.0
+
+
+def _is_blob(area: float, n_skeleton: int, wc: float) -> bool:
+    """A component of ``area`` pixels whose skeleton has ``n_skeleton`` is a blob, not a
+    line ``wc`` wide."""
+    return area / n_skeleton > 3.0 * wc + 2.0
+
+
+def _along_border(q: np.ndarray, wc: float, shape: tuple[int, int]) -> bool:
+    """The path ``q`` (detection pixels) runs along the image's border (more than a fifth of
+    it within ``2 + wc`` of an edge): the dark rim of an undistorted frame, not a wire."""
+    hs, ws = shape
+    rim = ((q[:, 0] < 2 + wc) | (q[:, 1] < 2 + wc) | (q[:, 0] > ws - 3 - wc)
+           | (q[:, 1] > hs - 3 - wc))
+    return bool(rim.mean() > 0.2)
+
+
 def _line_score(resp: np.ndarray, pts: np.ndarray, scale: tuple[float, float]) -> tuple:
     """(score, median contrast in grey levels) of a centreline ``pts`` (full-resolution pixels)
     in a thin-structure response ``resp`` of the detection image (``scale``: full-resolution
     pixels per detection pixel, x and y): :func:`_best_first`'s score, length (detection
     pixels) times median contrast."""
     q = np.stack([(pts[:, 0] + 0.5) / scale[0] - 0.5, (pts[:, 1] + 0.5) / scale[1] - 0.5], 1)
-    xs = np.clip(np.rint(q[:, 0]).astype(int), 0, resp.shape[1] - 1)
-    ys = np.clip(np.rint(q[:, 1]).astype(int), 0, resp.shape[0] - 1)
-    length = float(np.sum(np.hypot(*np.diff(q, axis=0).T))) if len(q) > 1 else 0.0
-    contrast = float(np.median(resp[ys, xs]))
-    return length * contrast, contrast
+    contrast = float(np.median(_nearest(resp, q)))
+    return _length(q) * contrast, contrast
 
 
 #: The polarity check (:func:`_check_polarity`) runs unless the line taken as the wire
@@ -561,7 +586,7 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float, *,
         ys, xs = np.nonzero(sk)
         if len(xs) < 2:
             continue
-        if area / len(xs) > 3.0 * wc + 2.0:  # a blob, not a wire
+        if _is_blob(area, len(xs), wc):
             continue
         on = resp[ys + y0, xs + x0]
         bound = len(xs) * math.sqrt(2) * float(on.max())
@@ -588,7 +613,7 @@ def _detect(u8: np.ndarray, w_px: float, s: TipSettings, mm_per_px: float, *,
         raise none_error()
     join = None
     if join_gap_mm > 0:
-        join = _Joiner(labels, stats, resp, wc, join_gap_mm / mm_per_px / f, small.shape, small)
+        join = _Joiner(labels, stats, resp, wc, join_gap_mm / mm_per_px / f, small)
     return _best_first(skels, resp, small.shape, wc, min_len_c, (fx, fy), none_error,
                        join=join)
 
@@ -681,11 +706,9 @@ class _Joiner:
     """
 
     def __init__(self, labels: np.ndarray, stats: np.ndarray, resp: np.ndarray, wc: float,
-                 gap_px: float, shape: tuple[int, int], small: np.ndarray) -> None:
-        self.labels, self.stats, self.resp = labels, stats, resp
+                 gap_px: float, small: np.ndarray) -> None:
+        self.labels, self.stats, self.resp, self.small = labels, stats, resp, small
         self.wc, self.gap = wc, gap_px
-        self.shape = shape
-        self.small = small
         self._paths: dict[int, np.ndarray | None] = {}
 
     def _path(self, lab: int) -> np.ndarray | None:
@@ -696,24 +719,17 @@ class _Joiner:
         from skimage.morphology import skeletonize
 
         x0, y0, bw, bh, area = self.stats[lab]
-        path = q = None
+        path = None
         shortest = JOIN_MIN_PIECE_WIDTHS * self.wc
         if area < shortest or math.hypot(bw, bh) < shortest:  # (too small to be that long)
             self._paths[lab] = None
             return None
         crop = self.labels[y0:y0 + bh, x0:x0 + bw] == lab
         ys, xs = np.nonzero(skeletonize(crop))
-        if len(xs) >= shortest and area / len(xs) <= 3.0 * self.wc + 2.0:
+        if len(xs) >= shortest and not _is_blob(area, len(xs), self.wc):
             order = _longest_path(ys, xs)
             q = np.stack([xs[order] + x0, ys[order] + y0], axis=1).astype(np.float64)
-            if _length(q) < shortest:
-                q = None
-        if q is not None:
-            hs, ws = self.shape
-            wc = self.wc
-            rim = ((q[:, 0] < 2 + wc) | (q[:, 1] < 2 + wc) | (q[:, 0] > ws - 3 - wc)
-                   | (q[:, 1] > hs - 3 - wc))
-            if rim.mean() <= 0.2:
+            if _length(q) >= shortest and not _along_border(q, self.wc, self.small.shape):
                 path = q
         self._paths[lab] = path
         return path
@@ -727,24 +743,23 @@ class _Joiner:
         near = np.flatnonzero(np.hypot(dx, dy) <= self.gap) + 1
         return [int(k) for k in near if int(k) not in used]
 
-    def _gray(self, q: np.ndarray) -> np.ndarray:
-        """The detection image at the points ``q`` (N, 2), nearest pixel, clipped."""
-        xi = np.clip(np.rint(q[:, 0]).astype(np.intp), 0, self.shape[1] - 1)
-        yi = np.clip(np.rint(q[:, 1]).astype(np.intp), 0, self.shape[0] - 1)
-        return self.small[yi, xi].astype(np.float64)
-
-    def _occluded(self, pts: np.ndarray, t: np.ndarray, q0: np.ndarray) -> bool:
-        """Whether the chord from the candidate's end ``pts[-1]`` (its direction there ``t``)
-        to ``q0`` lies over something unlike the background beside that end
-        (:data:`JOIN_OCCLUDER_CONTRAST`)."""
-        p = pts[-1]
-        wc = self.wc
+    def _end_levels(self, pts: np.ndarray, t: np.ndarray) -> tuple[float, float]:
+        """The detection image's background beside the candidate's end ``pts[-1]`` (its
+        direction there ``t``) and the wire's contrast against it there."""
+        p, wc = pts[-1], self.wc
         nrm = np.array([-t[1], t[0]])
         back = p - t[None, :] * np.linspace(0.0, 4.0 * wc, 5)[:, None]
         side = np.concatenate([back + 3.0 * wc * nrm, back - 3.0 * wc * nrm])
-        bg = float(np.median(self._gray(side)))
-        wire = float(np.median(self._gray(pts[_back(pts, 4.0 * wc):])))
-        contrast = abs(bg - wire)
+        bg = float(np.median(_nearest(self.small, side).astype(np.float64)))
+        wire = float(np.median(_nearest(self.small, pts[_back(pts, 4.0 * wc):])
+                               .astype(np.float64)))
+        return bg, abs(bg - wire)
+
+    def _occluded(self, p: np.ndarray, levels: tuple[float, float], q0: np.ndarray) -> bool:
+        """Whether the chord from the candidate's end ``p`` to ``q0`` lies over something
+        unlike the background beside that end (:data:`JOIN_OCCLUDER_CONTRAST`; ``levels``:
+        :meth:`_end_levels` there)."""
+        bg, contrast = levels
         if contrast <= 0:
             return False
         g = q0 - p
@@ -752,12 +767,11 @@ class _Joiner:
         chord = p + g[None, :] * np.linspace(0.0, 1.0, n)[1:-1, None]
         if len(chord) == 0:  # (adjacent pixels: nothing between them)
             return True
-        return float(np.median(np.abs(self._gray(chord) - bg))) > JOIN_OCCLUDER_CONTRAST * contrast
+        gray = _nearest(self.small, chord).astype(np.float64)
+        return float(np.median(np.abs(gray - bg))) > JOIN_OCCLUDER_CONTRAST * contrast
 
     def _level(self, q: np.ndarray) -> float:
-        xi = np.clip(np.rint(q[:, 0]).astype(np.intp), 0, self.shape[1] - 1)
-        yi = np.clip(np.rint(q[:, 1]).astype(np.intp), 0, self.shape[0] - 1)
-        return float(np.median(self.resp[yi, xi]))
+        return float(np.median(_nearest(self.resp, q)))
 
     def _next(self, pts: np.ndarray, used: set[int], level: Callable[[], float]
               ) -> tuple[int, np.ndarray] | None:
@@ -775,6 +789,7 @@ class _Joiner:
         t0 = _out_direction(pts[:_back(pts, tail) + 1], tail)
         bend = _angle(t0, t) / tail if t0 is not None and _length(pts) >= 2.5 * tail else 0.0
         p = pts[-1]
+        levels = functools.cache(lambda: self._end_levels(pts, t))  # (once, when needed)
         best = None
         for lab in near:
             q = self._path(lab)
@@ -802,7 +817,7 @@ class _Joiner:
                     # (a parallel line 1.2 mm beside the tip was joined, the tip 8 mm off)
                     ok = float(t @ g) > 0 and abs(float(t[0] * g[1] - t[1] * g[0])) <= 1.5 * self.wc
                 if ok and (best is None or gl < best[0]) and self._level(qq) >= 0.25 * level() \
-                        and self._occluded(pts, t, qq[0]):
+                        and self._occluded(p, levels(), qq[0]):
                     best = (gl, lab, qq)
         return None if best is None else (best[1], best[2])
 
@@ -812,14 +827,8 @@ class _Joiner:
         if len(self.stats) <= 2:  # the candidate is the only component
             return pts.copy()
         used = {lab}
-        own: list[float] = []
-
-        def level() -> float:  # (made once, when a piece is near)
-            if not own:
-                own.append(self._level(pts0))
-            return own[0]
-
-        pts0 = pts
+        first = pts
+        level = functools.cache(lambda: self._level(first))  # (made once, when a piece is near)
         for _ in range(2):  # the last point's end, then (reversed) the first's
             for _ in range(16):
                 nxt = self._next(pts, used, level)
@@ -831,10 +840,6 @@ class _Joiner:
         return pts.copy()
 
 
-def _length(q: np.ndarray) -> float:
-    return float(np.sum(np.hypot(*np.diff(q, axis=0).T))) if len(q) > 1 else 0.0
-
-
 def _best_first(skels, resp, small_shape, wc, min_len_c, scale, none_error, limit: int = 3,
                 join: _Joiner | None = None):
     """Candidates (N, 2) in full-resolution pixels, in path order, best score first, at most
@@ -844,7 +849,6 @@ def _best_first(skels, resp, small_shape, wc, min_len_c, scale, none_error, limi
     sorting. Raises ``none_error(traced, rim)`` when no skeleton gives a candidate (the
     longest paths, detection pixels, of the lines too short and of those along the border).
     ``join``: each candidate yielded is first extended across occluders by it."""
-    hs, ws = small_shape
     fx, fy = scale
     pending: list[tuple[float, np.ndarray, int]] = []  # scored, not yet yielded (and label)
     traced = rim_len = 0.0  # longest paths traced too short, and along the border (message)
@@ -857,15 +861,9 @@ def _best_first(skels, resp, small_shape, wc, min_len_c, scale, none_error, limi
             k += 1
             path = _longest_path(ys, xs)
             pts = np.stack([xs[path] + x0, ys[path] + y0], axis=1).astype(np.float64)
-            length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T))) if len(pts) > 1 else 0.0
+            length = _length(pts)
             # a line running along the image border is the dark rim of an undistorted frame
-            rim = (
-                (pts[:, 0] < 2 + wc)
-                | (pts[:, 1] < 2 + wc)
-                | (pts[:, 0] > ws - 3 - wc)
-                | (pts[:, 1] > hs - 3 - wc)
-            )
-            if rim.mean() > 0.2:
+            if _along_border(pts, wc, small_shape):
                 rim_len = max(rim_len, length)
                 continue
             # score: length times contrast, so that a wire beats its own (longer, fainter)
@@ -1072,9 +1070,7 @@ def _runs_to_border(u8: np.ndarray, p: np.ndarray, t: np.ndarray, w_px: float, d
     nrm = np.array([-t[1], t[0]])
 
     def at(q: np.ndarray) -> np.ndarray:
-        xi = np.clip(np.rint(q[:, 0]).astype(np.intp), 0, w - 1)
-        yi = np.clip(np.rint(q[:, 1]).astype(np.intp), 0, h - 1)
-        return u8[yi, xi].astype(np.float64)
+        return _nearest(u8, q).astype(np.float64)
 
     back = p[None, :] - t[None, :] * np.linspace(0.0, 2.0 * w_px, 5)[:, None]
     bg = float(np.median(at(np.concatenate([back + 3.0 * w_px * nrm, back - 3.0 * w_px * nrm]))))
