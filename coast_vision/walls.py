@@ -732,6 +732,19 @@ def _masked_percentiles(img: np.ndarray, mask: np.ndarray, qs) -> list[float]:
     return _hist_percentiles(_masked_hist(img, mask if cv2.countNonZero(mask) else None), qs)
 
 
+def _labels(mask: np.ndarray) -> tuple[int, np.ndarray]:
+    """8-connected component labels of ``mask``: (count with the background, label image).
+    16-bit labels (half the memory a 1024 px box's label image writes: 0.54 -> 0.33 ms in the
+    pipeline), 32-bit when there are more than 65535 components (OpenCV refuses the 16-bit
+    type then)."""
+    import cv2
+
+    try:
+        return cv2.connectedComponentsWithAlgorithm(mask, 8, cv2.CV_16U, cv2.CCL_DEFAULT)
+    except cv2.error:
+        return cv2.connectedComponentsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_DEFAULT)
+
+
 def _small_masks(small: np.ndarray, f: int, settings: WallSettings):
     """Field of view on the quarter-resolution copy: (m, inner_s), uint8 0/1 (inner_s eroded
     by the margin)."""
@@ -742,14 +755,11 @@ def _small_masks(small: np.ndarray, f: int, settings: WallSettings):
     # the largest bright component: its labels, and the areas counted from them (OpenCV's
     # statistics cost 0.28-0.42 ms on a 256 px mask, the labels 0.06 and np.bincount's count
     # 0.11; a histogram of 16-bit labels 0.05, the same counts)
-    try:
-        n, lab = cv2.connectedComponentsWithAlgorithm(m, 8, cv2.CV_16U, cv2.CCL_DEFAULT)
-        count = (lambda: cv2.calcHist([lab], [0], None, [n], [0, n]).ravel()) if n > 1 else None
-    except cv2.error:  # more than 65535 components
-        n, lab = cv2.connectedComponentsWithAlgorithm(m, 8, cv2.CV_32S, cv2.CCL_DEFAULT)
-        count = lambda: np.bincount(lab.ravel(), minlength=n)  # noqa: E731
+    n, lab = _labels(m)
     if n > 1:
-        k = 1 + int(np.argmax(count()[1:]))
+        areas = (cv2.calcHist([lab], [0], None, [n], [0, n]).ravel() if lab.dtype == np.uint16
+                 else np.bincount(lab.ravel(), minlength=n))
+        k = 1 + int(np.argmax(areas[1:]))
         m = (lab == k).astype(np.uint8)
     # fill holes (dark structures inside the field): background parts not touching the border,
     # as those a flood from a 1 px background rim around the mask does not reach (4-connected;
@@ -1182,13 +1192,8 @@ def _edge_chains(edges: np.ndarray, settings: WallSettings):
     import cv2
 
     # labels only: the chains' sizes are counted over the edge pixels, which is far cheaper
-    # than OpenCV's per-pixel statistics on a sparse edge image. 16-bit labels (half the
-    # memory a 1024 px box's label image writes: 0.54 -> 0.33 ms in the pipeline), 32-bit
-    # when a frame has more than 65535 chains (OpenCV refuses the 16-bit type then)
-    try:
-        n, lab = cv2.connectedComponentsWithAlgorithm(edges, 8, cv2.CV_16U, cv2.CCL_DEFAULT)
-    except cv2.error:
-        n, lab = cv2.connectedComponentsWithAlgorithm(edges, 8, cv2.CV_32S, cv2.CCL_DEFAULT)
+    # than OpenCV's per-pixel statistics on a sparse edge image
+    n, lab = _labels(edges)
     nz = cv2.findNonZero(edges)
     if nz is None:
         e = np.zeros(0, np.intp)
