@@ -58,7 +58,6 @@ import re
 import shutil
 import tempfile
 import time
-import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
@@ -81,9 +80,6 @@ COLUMNS = ("source", "frame", "a_mm", "delta_mm", "theta_deg", "a_std_mm", "delt
 #: Columns :func:`read_results` does without (results written before they were added).
 _OPTIONAL_COLUMNS = ("blur_px", "vessel_fraction", "mm_per_px_source", "file_mm_per_px",
                      "bend_cut", "entry_guessed", "downsample")
-
-_SINGLE_FRAME_SUFFIXES = {".png", ".jpg", ".jpeg", ".jpe", ".bmp", ".dib", ".pgm", ".ppm", ".pnm",
-                          ".pbm"}
 
 
 @dataclass(frozen=True)
@@ -217,8 +213,9 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
     FrameReadError
         A source that does not exist (a typo in a name is better said before any work).
     """
-    from .frames import PixelSpacingWarning, _file_kind, probe
+    from .frames import _TIFF_SUFFIXES, IMAGE_SUFFIXES, QUIET_SPACING, _file_kind, probe
 
+    single = IMAGE_SUFFIXES - _TIFF_SUFFIXES  # one frame a file (a TIFF can hold pages)
     files: list[tuple[Path, str]] = []  # (path, the source given: a folder for its files)
     skipped: list[str] = []
     seen: set[Path] = set()
@@ -257,15 +254,16 @@ def expand_sources(sources: Sequence[str | os.PathLike], *, chunk_frames: int = 
     used: set[str] = set()  # overlay stems taken (a.png and a.tif; a-1.png after them)
     for path, series in files:
         label = str(path)
-        if path.suffix.lower() in _SINGLE_FRAME_SUFFIXES:
+        if path.suffix.lower() in single:
             n = 1
         else:
+            token = QUIET_SPACING.set(True)  # (its spacing: the task's rows say it)
             try:
-                with warnings.catch_warnings():  # (its spacing: the task's rows say it)
-                    warnings.simplefilter("ignore", PixelSpacingWarning)
-                    n = probe(path).frames
+                n = probe(path).frames
             except CoastError:  # read in its task as far as it goes; its rows then say why
                 n = None
+            finally:
+                QUIET_SPACING.reset(token)
         stem = path.stem or path.name
         base, k = stem, 0
         while base in used:
