@@ -1356,8 +1356,8 @@ class _DicomReader(_Reader):
         salvaged = None
         try:
             self.ds = _dcmread(path, defer_size="64 KB")
-        except FrameReadError as exc:
-            salvaged = _salvage_encapsulated(path) if "truncated" in str(exc) else None
+        except FrameReadError:
+            salvaged = _salvage_encapsulated(path)  # (both of _dcmread's errors: truncation)
             if salvaged is None:
                 raise
             self.ds, self._loaded = salvaged[0], True  # (the pixels of its whole frames)
