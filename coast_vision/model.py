@@ -1939,7 +1939,7 @@ def fit_params(
     # a combination of three or more keys that the data do not fix, where no pair's
     # correlation passes the line (six keys: no pair over 0.94, eta +- 126 in [1, 1.1])
     finite = np.all(np.isfinite(corr))
-    if p >= 3 and finite and not any("not separately identifiable" in w for w in warns):
+    if p >= 3 and finite and not warns:  # (warns holds the pairs' warnings only, so far)
         lam, vec = np.linalg.eigh(corr)
         if lam[0] < 1.0 - _IDENT_CORR:
             v = np.abs(vec[:, 0])
