@@ -602,6 +602,11 @@ def _sniff(path: Path) -> str | None:
             head = fh.read(132)
     except OSError:
         return None
+    return _sniff_head(head)
+
+
+def _sniff_head(head: bytes) -> str | None:
+    """:func:`_sniff` of a file's first 132 bytes."""
     if len(head) >= 132 and head[128:132] == b"DICM":
         return "dicom"
     if head.startswith((b"\x89PNG", b"\xff\xd8\xff", b"BM", b"II*\x00", b"MM\x00*")):
@@ -665,7 +670,8 @@ def _check_image_ends(path: Path, decoded: np.ndarray | None = None) -> None:
             tail = fh.read()
     except OSError as exc:
         raise FrameReadError(f"{path}: cannot read: {exc.strerror or exc}") from exc
-    if len(head) >= 132 and head[128:132] == b"DICM":
+    kind = _sniff_head(head)
+    if kind == "dicom":
         raise FrameReadError(f"{path}: a DICOM file under an image's name ({path.suffix}); "
                              "rename it .dcm to read it as one")
     suffix = path.suffix.lower()
@@ -677,8 +683,7 @@ def _check_image_ends(path: Path, decoded: np.ndarray | None = None) -> None:
         if b"\xff\xd9" not in tail and decoded is not None and _gray_filled(decoded):
             reason = (f"truncated JPEG ({size} bytes, no end-of-image marker, and the last rows "
                       "decoded as a flat 128: the part the file does not hold)")
-    elif decoded is None and _sniff(path) is None and \
-            suffix in (".png", *_JPEG_SUFFIXES, ".bmp", ".dib"):
+    elif decoded is None and kind is None and suffix in (".png", *_JPEG_SUFFIXES, ".bmp", ".dib"):
         reason = _image_decode_reason(path, head)  # (not a PNG / JPEG file: its signature)
     if reason is not None:
         raise FrameReadError(f"{path}: cannot read: {reason}")
