@@ -112,12 +112,12 @@ def _mechanism(params_file, sets):
     from coast_vision.errors import ParamsError
     from coast_vision.model import load_mechanism, parse_overrides
 
-    mech = load_mechanism(params_file)
     if not sets:
-        return mech
+        return load_mechanism(params_file)
     try:
         return load_mechanism(params_file, overrides=parse_overrides(sets))
     except ParamsError as exc:
+        load_mechanism(params_file)  # a bad file is said as such (exit 1), before the --set
         said = str(exc)
         raise click.BadParameter(said.removeprefix("--set: "), param_hint="--set") from None
 
