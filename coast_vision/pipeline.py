@@ -344,7 +344,7 @@ def load_settings_table(spec: str | os.PathLike, table: str) -> dict[str, Any]:
     if not isinstance(data.get(table, {}), Mapping):
         raise SettingsError(f"{file}: [{table}] must be a table")
     # a recipe: all of it checked, as coast run would (a misspelt [plan] key in it went unread)
-    load_recipe(file)
+    _recipe_from(file, data)
     return dict(data.get(table, {}))  # (none: a recipe that keeps the stage's defaults)
 
 
@@ -356,11 +356,15 @@ def load_recipe(recipe: str | os.PathLike) -> Recipe:
     SettingsError
         No such recipe, bad TOML, an unknown table or key, or a value of the wrong type.
     """
+    file = _resolve_recipe_file(recipe)
+    return _recipe_from(file, load_toml(file))
+
+
+def _recipe_from(file: FsPath, data: dict[str, Any]) -> Recipe:
+    """:func:`load_recipe` of the file ``file`` whose TOML is ``data``."""
     from .planner import PlanSettings
     from .walls import WallSettings
 
-    file = _resolve_recipe_file(recipe)
-    data = load_toml(file)
     if not data:  # (an empty file ran every stage at its defaults, under the file's name)
         raise SettingsError(f"{file}: the recipe is empty; copy an installed one (coast "
                             "pipelines lists them) and change what you need")
