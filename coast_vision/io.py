@@ -95,8 +95,9 @@ def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
 
 
 #: What the PNG files this package writes say in their ``Software`` text chunk
-#: (:func:`png_tagged`, :func:`figure_metadata`): ``coast run`` tells the files an earlier run
-#: left in its folder from a user's own by it.
+#: (:func:`png_tagged`, :func:`figure_metadata`), for whoever looks at a file later.
+#: (``coast run`` takes any PNG under its output names for a run's, tagged or not: an older
+#: version's were not; see ``pipeline._not_a_runs``.)
 PNG_SOFTWARE = "coast-vision"
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_TAG = b"Software\x00" + PNG_SOFTWARE.encode("latin-1")

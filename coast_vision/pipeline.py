@@ -854,14 +854,18 @@ def _not_a_runs(out: FsPath) -> list[str]:
     as a run's without its ``Software`` tag, :func:`~coast_vision.io.png_tagged`: a run of an
     earlier version that failed at the walls left only an untagged overlay.png, and its
     folder would be refused for it.)"""
+    from .io import _PNG_SIGNATURE
+    from .planner import CSV_COLUMNS
+
     present = [n for n in OUTPUT_FILES if (out / n).is_file()]
+    csv_head = ",".join(CSV_COLUMNS[:4]) + ","
 
     def ours(name: str) -> bool:
         p = out / name
         try:
             if name == "plan.csv":
                 with p.open(encoding="utf-8") as fh:
-                    return fh.readline().startswith("t_s,x_t_mm,x_b_mm,x_d_mm,")
+                    return fh.readline().startswith(csv_head)
             if name.endswith(".json"):
                 d = json.loads(p.read_text(encoding="utf-8"))
                 if name == "plan.json":
@@ -869,7 +873,7 @@ def _not_a_runs(out: FsPath) -> list[str]:
                         and d["software"].get("name") == "coast-vision"
                 return isinstance(d, dict) and {"a_mm", "delta_mm", "theta_deg", "walls"} <= set(d)
             with p.open("rb") as fh:  # a PNG (this package's say so; older ones do not)
-                return fh.read(8) == b"\x89PNG\r\n\x1a\n"
+                return fh.read(8) == _PNG_SIGNATURE
         except (OSError, ValueError):  # (UnicodeDecodeError is a ValueError)
             return False
 
