@@ -488,22 +488,26 @@ def _read_task(task: Task, config: dict[str, Any], rows: list[BatchRow], one) ->
     not known beforehand, the rows end there)."""
     from .frames import read_frames
 
+    def frames_then_error(frames):
+        # the frames, then the error that ended them (the file, or of its frames the next
+        # one, is unreadable) as the last item; one()'s errors are not caught here
+        try:
+            yield from read_frames(task.source, frames=frames)
+        except CoastError as exc:
+            yield exc
+
     done: set[int] = set()
     pending = list(task.frames) if task.frames else None  # None: every frame of the source
     while True:
-        frames = None
-        while True:
-            try:
-                if frames is None:
-                    frames = iter(read_frames(task.source, frames=pending))
-                fr = next(frames, None)
-            except CoastError as exc:  # the file, or of its frames the next one, is unreadable
-                why = str(exc)
+        why = None
+        for fr in frames_then_error(pending):
+            if isinstance(fr, CoastError):
+                why = str(fr)
                 break
-            if fr is None:
-                return
             done.add(fr.index)
             one(fr)  # (its errors are not the file's: a full disk ends the batch)
+        if why is None:
+            return
         if pending is None:  # the frames after it are not known: the source's rows end
             rows.append(_nan_row(task.label, max(done) + 1 if done else 0,
                                  config.get("mm_per_px"), why, ""))
@@ -517,7 +521,6 @@ def _read_task(task: Task, config: dict[str, Any], rows: list[BatchRow], one) ->
         pending = [i for i in pending if i not in done]
         if not pending:
             return
-    return
 
 
 # --------------------------------------------------------------------------------------------
