@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import NamedTuple
 
 import cv2
 
@@ -31,7 +32,17 @@ from coast_vision.sim import camera
 from coast_vision.tip import TipSettings, measure_tip
 
 
-def sweep(seed: int, n: int, join_gap_mm: float) -> list[tuple]:
+class Row(NamedTuple):
+    frame: int
+    cls: str  # ok, wrong, raised
+    kappa_true: float
+    kappa: float | None
+    base_said: bool
+    junction_said: bool
+    kappa_std: float | None
+
+
+def sweep(seed: int, n: int, join_gap_mm: float) -> list[Row]:
     rows = []
     for i, c in enumerate(camera.cluttered_sweep(seed, n)):
         img, tr = camera.render(**c)
@@ -41,13 +52,13 @@ def sweep(seed: int, n: int, join_gap_mm: float) -> list[tuple]:
         try:
             m = measure_tip(img, mm_per_px=c["mm_per_px"], settings=st)
         except CoastError:
-            rows.append((i, "raised", k, None, False, False, None))
+            rows.append(Row(i, "raised", k, None, False, False, None))
             continue
         err = abs(m.kappa_per_m - k)
         cls = "ok" if err < 3 * m.kappa_std_per_m + 0.3 else "wrong"
         guess = any("guessed" in w or "blob over the tip" in w for w in m.warnings)
         unseen = any("frame the tip" in w or "no junction was found" in w for w in m.warnings)
-        rows.append((i, cls, k, m.kappa_per_m, guess, unseen, m.kappa_std_per_m))
+        rows.append(Row(i, cls, k, m.kappa_per_m, guess, unseen, m.kappa_std_per_m))
         print(f"\r  seed {seed}: {i + 1}/{n}", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
     return rows
@@ -68,23 +79,26 @@ def main(argv: list[str] | None = None) -> int:
     tot = [0] * 9
     for seed in a.seeds:
         rows = sweep(seed, a.n, a.join_gap_mm)
-        ok = sum(r[1] == "ok" for r in rows)
-        raised = sum(r[1] == "raised" for r in rows)
-        wrong = [r for r in rows if r[1] == "wrong"]
+        ok = sum(r.cls == "ok" for r in rows)
+        raised = sum(r.cls == "raised" for r in rows)
+        wrong = [r for r in rows if r.cls == "wrong"]
         # (a confident reading of the wrong sign: the base taken for the tip, not a reading of
         # about 0 that the noise put on the other side)
-        flipped = sum(r[2] * r[3] < 0 and abs(r[3]) > 3 * r[6] for r in wrong)
-        line = [ok, raised, len(wrong), flipped, sum(r[4] for r in rows),
-                sum(r[4] for r in wrong), sum(r[5] for r in rows), sum(r[5] for r in wrong),
-                sum(not (r[4] or r[5]) for r in wrong)]
+        flipped = sum(r.kappa_true * r.kappa < 0 and abs(r.kappa) > 3 * r.kappa_std
+                      for r in wrong)
+        line = [ok, raised, len(wrong), flipped, sum(r.base_said for r in rows),
+                sum(r.base_said for r in wrong), sum(r.junction_said for r in rows),
+                sum(r.junction_said for r in wrong),
+                sum(not (r.base_said or r.junction_said) for r in wrong)]
         tot = [x + y for x, y in zip(tot, line, strict=True)]
         print(" ".join(f"{v:>{max(6, len(h))}}" for v, h in zip([seed, len(rows), *line], head,
                                                                   strict=True)))
         if a.list:
-            for i, _, k, km, g, u, _ in wrong:
-                said = ", ".join(w for w, f in (("base said", g), ("no junction said", u)) if f)
-                print(f"      frame {i}: {km:.3f} 1/m for {k:.3f}" + (f"  ({said})" if said
-                                                                     else ""))
+            for r in wrong:
+                said = ", ".join(w for w, f in (("base said", r.base_said),
+                                                ("no junction said", r.junction_said)) if f)
+                print(f"      frame {r.frame}: {r.kappa:.3f} 1/m for {r.kappa_true:.3f}"
+                      + (f"  ({said})" if said else ""))
     print(" ".join(f"{v:>{max(6, len(h))}}" for v, h in zip(["all", a.n * len(a.seeds), *tot],
                                                               head, strict=True)))
     print(f"{time.perf_counter() - t0:.0f} s")
