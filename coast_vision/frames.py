@@ -8,6 +8,9 @@ Sources (``source`` argument of :func:`read_frames` and :func:`probe`):
 * a DICOM file (single- or multi-frame; XA, RF, secondary capture or any other image storage
   class; uncompressed or compressed: RLE, JPEG baseline, JPEG lossless, JPEG-LS, JPEG 2000),
   decoded by pydicom with whichever decoder plugin is installed (python-gdcm is a dependency);
+  with or without Part 10's 128-byte preamble and "DICM" (a file without them, its file meta
+  first or a bare data set without file meta as older equipment writes, is told by its first
+  element, with any name; a bare one's transfer syntax is the encoding its elements are in);
 * a video file (anything the installed OpenCV/FFmpeg reads: AVI, MP4, MOV, MKV, ...);
 * a live device written ``"camera:N"`` (``cv2.VideoCapture(N)``: frame grabbers, webcams).
 
@@ -595,19 +598,51 @@ def _to_gray(img: np.ndarray, *, order: str) -> np.ndarray:
     return gray.astype(img.dtype)
 
 
-def _sniff(path: Path) -> str | None:
-    """Guess a file's kind from its first bytes: "dicom", "image" or None."""
+def _file_head(path: Path, n: int = 132) -> bytes:
+    """A file's first ``n`` bytes (empty when it cannot be read)."""
     try:
         with path.open("rb") as fh:
-            head = fh.read(132)
+            return fh.read(n)
     except OSError:
-        return None
-    return _sniff_head(head)
+        return b""
+
+
+def _sniff(path: Path) -> str | None:
+    """Guess a file's kind from its first bytes: "dicom", "image" or None."""
+    return _sniff_head(_file_head(path))
+
+
+#: Value representations of DICOM's explicit-VR encodings (PS3.5 6.2), for
+#: :func:`_bare_dicom_head`.
+_VRS = frozenset(
+    b"AE AS AT CS DA DS DT FD FL IS LO LT OB OD OF OL OV OW PN SH SL SQ SS ST SV TM UC UI UL "
+    b"UN UR US UT UV".split()
+)
+
+
+def _bare_dicom_head(head: bytes) -> bool:
+    """Whether ``head`` (a file's first bytes) begins as a DICOM data set does when it is stored
+    without the 128-byte preamble and ``DICM`` (Part 10's file header): a file of the file meta
+    group (0002) alone, or a bare data set (ACR-NEMA style, no file meta) whose first element is
+    of the identifying group (0008), in explicit VR (little or big endian) or implicit VR little
+    endian (a short, even length). pydicom reads such files only when forced."""
+    if len(head) < 8:
+        return False
+    for order in ("<", ">"):
+        group, elem = struct.unpack(order + "HH", head[:4])
+        if group not in (0x0002, 0x0008) or elem > 0x0100:
+            continue
+        if head[4:6] in _VRS:
+            return True
+        (length,) = struct.unpack("<I", head[4:8])
+        if order == "<" and length % 2 == 0 and length < 1024:
+            return True
+    return False
 
 
 def _sniff_head(head: bytes) -> str | None:
     """:func:`_sniff` of a file's first 132 bytes."""
-    if len(head) >= 132 and head[128:132] == b"DICM":
+    if len(head) >= 132 and head[128:132] == b"DICM" or _bare_dicom_head(head):
         return "dicom"
     if head.startswith((b"\x89PNG", b"\xff\xd8\xff", b"BM", b"II*\x00", b"MM\x00*")):
         return "image"
@@ -1242,13 +1277,13 @@ def _dicom_times(ds: Any, count: int) -> tuple[np.ndarray | None, float | None, 
     return None, None, "index"
 
 
-def _dcmread(path: Path, *, defer_size: str | None) -> Any:
+def _dcmread(path: Path, *, defer_size: str | None, force: bool = False) -> Any:
     """pydicom.dcmread, turning its end-of-file warnings into a FrameReadError (truncation)."""
     import pydicom
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")  # pydicom reports truncation only as a warning
-        ds = pydicom.dcmread(str(path), defer_size=defer_size)
+        ds = pydicom.dcmread(str(path), defer_size=defer_size, force=force)
     for w in caught:
         text = str(w.message)
         if re.search(r"end of file|EOF|unexpected end|truncat", text, re.IGNORECASE):
@@ -1358,6 +1393,7 @@ class _DicomReader(_Reader):
         self.path = path
         self.name = str(path)
         self._loaded = False  # the header is parsed now, the pixel data on the first decode
+        self.forced = False  # read without Part 10's preamble (see _bare_dicom_head)
         salvaged = None
         try:
             self.ds = _dcmread(path, defer_size="64 KB")
@@ -1367,10 +1403,16 @@ class _DicomReader(_Reader):
                 raise
             self.ds, self._loaded = salvaged[0], True  # (the pixels of its whole frames)
         except InvalidDicomError:
-            raise FrameReadError(
-                f"{path}: not a DICOM file (no 'DICM' marker at byte 128 and no file meta "
-                "information); is it another format with a .dcm name?"
-            ) from None
+            # no preamble and "DICM": a bare data set, or one that begins with its file meta,
+            # which pydicom reads only when forced (old equipment and some exports write them;
+            # they were refused as "not a DICOM file")
+            if not _bare_dicom_head(_file_head(path)):
+                raise FrameReadError(
+                    f"{path}: not a DICOM file (no 'DICM' marker at byte 128, and it does not "
+                    "begin with a DICOM data element either); is it another format with a .dcm "
+                    "name?"
+                ) from None
+            self.ds, self.forced = self._read_forced(path), True
         except Exception as exc:  # pydicom raises many kinds on broken files
             raise FrameReadError(
                 f"{path}: cannot parse the DICOM file ({type(exc).__name__}: {exc}); it may be "
@@ -1385,15 +1427,17 @@ class _DicomReader(_Reader):
             hint = (
                 f"; the file ({size} bytes) may be truncated before its pixel data"
                 if looks_image
+                else " (it has no Part 10 preamble either: it may not be a DICOM file at all, or "
+                "be corrupt)" if self.forced
                 else " (it may be a report, presentation state, DICOMDIR or other non-image object)"
             )
             raise FrameReadError(f"{path}: the DICOM file has no pixel data ({sop}){hint}")
         meta = getattr(ds, "file_meta", None)
         ts = meta.get("TransferSyntaxUID") if meta is not None else None
+        #: the transfer syntax is not in the file: the one its elements were read in
+        self.ts_inferred = ts is None
         if ts is None:
-            raise FrameReadError(
-                f"{path}: the DICOM file has no Transfer Syntax UID in its file meta information"
-            )
+            ts = self._inferred_syntax(ds)
         self.ts = ts
         self._check_decoder()
         try:
@@ -1432,6 +1476,46 @@ class _DicomReader(_Reader):
             self.truncation = (
                 f"the DICOM file is truncated ({size} bytes): its compressed pixel data end in "
                 f"frame {salvaged[1]} of {self.count} ({salvaged[1]} complete)")
+
+    def _read_forced(self, path: Path) -> Any:
+        """The data set of a file without Part 10's preamble (see :func:`_bare_dicom_head`)."""
+        try:
+            ds = _dcmread(path, defer_size="64 KB", force=True)
+        except FrameReadError:
+            raise
+        except Exception as exc:
+            raise FrameReadError(
+                f"{path}: cannot parse the DICOM file, which has no preamble ({type(exc).__name__}"
+                f": {exc}); it may be truncated or corrupt"
+            ) from exc
+        if len(ds) == 0 or all(t.group == 0x0002 for t in ds.keys()):
+            raise FrameReadError(f"{path}: no DICOM data elements could be read (the file has "
+                                 "no preamble, and nothing after its file meta information)")
+        return ds
+
+    def _inferred_syntax(self, ds: Any) -> Any:
+        """The transfer syntax of a file that does not say it (no file meta, or none in it):
+        the encoding pydicom read its elements in, when its pixel data are native. Set in the
+        data set's file meta, where pydicom's pixel decoding looks for it."""
+        from pydicom.dataset import FileMetaDataset
+        from pydicom.uid import ExplicitVRBigEndian, ExplicitVRLittleEndian, ImplicitVRLittleEndian
+
+        elem = ds.get_item(self.pixel_tag, keep_deferred=True)  # (a raw element: no parsing)
+        if getattr(elem, "is_undefined_length", False) or getattr(elem, "length", 0) == 0xFFFFFFFF:
+            raise FrameReadError(
+                f"{self.path}: the DICOM file does not say its transfer syntax (no (0002,0010) "
+                "Transfer Syntax UID) and its pixel data are compressed, so their codec cannot "
+                "be told; have the file exported again with its file meta information"
+            )
+        implicit, little = getattr(ds, "original_encoding", (None, None))
+        if implicit is None:  # (pydicom < 3)
+            implicit, little = ds.is_implicit_VR, ds.is_little_endian
+        uid = (ImplicitVRLittleEndian if implicit else
+               ExplicitVRLittleEndian if little else ExplicitVRBigEndian)
+        if getattr(ds, "file_meta", None) is None:
+            ds.file_meta = FileMetaDataset()
+        ds.file_meta.TransferSyntaxUID = uid
+        return uid
 
     # -- checks -------------------------------------------------------------------------------
     def _check_decoder(self) -> None:
@@ -1511,7 +1595,7 @@ class _DicomReader(_Reader):
     def _ensure_loaded(self) -> None:
         if not self._loaded:
             try:
-                self.ds = _dcmread(self.path, defer_size=None)
+                self.ds = _dcmread(self.path, defer_size=None, force=self.forced)
             except FrameReadError:
                 raise
             except Exception as exc:
@@ -1519,6 +1603,8 @@ class _DicomReader(_Reader):
                     f"{self.path}: cannot parse the DICOM file ({type(exc).__name__}: {exc}); it "
                     "may be truncated or corrupt"
                 ) from exc
+            if self.ts_inferred:
+                self._inferred_syntax(self.ds)
             self._loaded = True
 
     def _decode(self, index: int) -> np.ndarray:
@@ -1632,7 +1718,8 @@ class _DicomReader(_Reader):
         sop = getattr(self.ds.get("SOPClassUID"), "name", None) or "?"
         details = (
             ("SOP class", str(sop)),
-            ("transfer syntax", f"{self.ts.name}"),
+            ("transfer syntax", f"{self.ts.name}" + (
+                " (not in the file: the encoding of its elements)" if self.ts_inferred else "")),
             ("photometric", self.photometric),
             ("bits stored", f"{self.bits_stored} of {self.bits_allocated}"),
             ("frame times from", self.time_source),

@@ -861,6 +861,79 @@ def test_random_bytes_named_dcm(tmp_path):
         read_frames(tmp_path / "noise.dcm")
 
 
+def bare_dicom(src: Path, dst: Path, *, implicit: bool) -> Path:
+    """``src``'s data set written without Part 10's preamble, "DICM" and file meta (an
+    ACR-NEMA-style file), in implicit or explicit VR little endian."""
+    from pydicom.filebase import DicomBytesIO
+    from pydicom.filewriter import write_dataset
+
+    ds = pydicom.dcmread(src)
+    del ds.file_meta
+    buf = DicomBytesIO()
+    buf.is_little_endian, buf.is_implicit_VR = True, implicit
+    write_dataset(buf, ds)
+    dst.write_bytes(buf.getvalue())
+    return dst
+
+
+@pytest.mark.parametrize("how", ["no preamble", "bare implicit", "bare explicit"])
+def test_dicom_without_preamble_reads_as_with_it(tmp_path, how):
+    """A DICOM file without the 128-byte preamble and "DICM" (its file meta first, or a bare
+    data set without file meta, as older equipment writes) gives the frames, spacing and times
+    of the Part 10 file it was made from; pydicom reads them only when forced, and they were
+    refused as "not a DICOM file"."""
+    px = stack(3)
+    src = make_dicom(tmp_path / "src.dcm", px, PixelSpacing=[0.3, 0.3], FrameTime=40.0)
+    dst = tmp_path / "IM_0001"  # no suffix (as a PACS export names them): told by its bytes
+    if how == "no preamble":
+        data = src.read_bytes()
+        assert data[128:132] == b"DICM"
+        dst.write_bytes(data[132:])
+    else:
+        bare_dicom(src, dst, implicit=how == "bare implicit")
+    with pytest.raises(pydicom.errors.InvalidDicomError):
+        pydicom.dcmread(dst)  # (what made it be refused)
+    frames = list(read_frames(dst))
+    np.testing.assert_array_equal(images(frames), px)
+    assert frames[0].mm_per_px == pytest.approx(0.3)
+    assert [f.time_s for f in frames] == pytest.approx([0.0, 0.04, 0.08])
+    syntax = dict(probe(dst).details)["transfer syntax"]
+    if how == "no preamble":  # its file meta says the syntax
+        assert syntax == "Explicit VR Little Endian"
+    else:
+        assert syntax == (("Implicit" if how == "bare implicit" else "Explicit")
+                          + " VR Little Endian (not in the file: the encoding of its elements)")
+    # in a folder it is one of the frames, not a skipped "not an image"
+    folder = tmp_path / "series"
+    folder.mkdir()
+    dst.rename(folder / dst.name)
+    cv2.imwrite(str(folder / "z.png"), px[0])
+    assert len(list(read_frames(folder))) == 4
+
+
+def test_bare_dicom_with_compressed_pixels_says_why_it_cannot_be_read(tmp_path):
+    """Without file meta, compressed pixel data do not say their codec: a clear refusal."""
+    src = make_dicom(tmp_path / "u.dcm", stack(2))
+    ds = pydicom.dcmread(src)
+    ds.compress(RLELossless)
+    ds.save_as(tmp_path / "rle.dcm")
+    bare = bare_dicom(tmp_path / "rle.dcm", tmp_path / "bare.dcm", implicit=False)
+    with pytest.raises(FrameReadError, match=r"bare\.dcm: the DICOM file does not say its "
+                       r"transfer syntax .* compressed, so their codec cannot be told"):
+        list(read_frames(bare))
+
+
+def test_bytes_that_begin_like_a_dicom_element_but_are_not_one(tmp_path):
+    """A head that looks like a bare data set's first element, then garbage: a FrameReadError
+    (no pydicom exception, no traceback), which says the file has no preamble."""
+    rng = np.random.default_rng(5)
+    path = tmp_path / "odd.dcm"
+    path.write_bytes(b"\x08\x00\x05\x00CS\x0a\x00ISO_IR 100" + rng.bytes(300))
+    with pytest.raises(FrameReadError, match=r"odd\.dcm: the DICOM file has no pixel data .*no "
+                       r"Part 10 preamble either: it may not be a DICOM file at all"):
+        list(read_frames(path))
+
+
 def test_dicom_without_pixel_data(tmp_path):
     meta = FileMetaDataset()
     meta.TransferSyntaxUID = ExplicitVRLittleEndian
