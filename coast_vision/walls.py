@@ -2074,6 +2074,7 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
     exit_line = None
     arc_end = 0.0
     beyond_px = 0.0
+    cut = None  # (rho, ang_t, phi2, R, mr) of the last pass that assigned the pieces
     for it in range(max(1, settings.refine_iterations)):
         c = np.array(geom[:2])
         u, _, f1 = _toward(line, c)  # toward the arc; f1 the tangent point
@@ -2095,9 +2096,6 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         phi2 = _arc_end_search(rho, ang_t, R, mr, settings.ransac_threshold_px)
         in_line = (t_in < -m) & (d_line < thr)
         in_arc = (ang_t > mr) & (ang_t < phi2 - mr) & (d_arc < thr)
-        # exit straight: on the tangent line at phi2, beyond it
-        d_exit = np.abs(rho * np.cos(ang_t - phi2) - R)
-        in_exit = (ang_t > phi2 + mr) & (ang_t - phi2 < 0.5 * math.pi) & (d_exit < thr)
         if (np.count_nonzero(in_line) < settings.min_line_points
                 or np.count_nonzero(in_arc) < settings.min_arc_points):
             break
@@ -2126,17 +2124,22 @@ def _split_wall(p: np.ndarray, psi: np.ndarray, peaks: list[float], entry_peak: 
         arc_sel = in_arc
         line_pts, arc_pts = lp, ap
         arc_end = s_ang * phi2
-        past = ang_t[ang_t > phi2]
-        beyond_px = float(past.max() - phi2) * R if past.size else 0.0
+        cut = (rho, ang_t, phi2, R, mr)
+    if cut is not None:
+        # the exit straight of the last pass's pieces: on the tangent line at phi2, beyond it
+        # (cut once, here: a pass's exit is used only when no later pass assigns the pieces)
+        rho_c, ang_c, phi_c, R_c, mr_c = cut  # (a pass that broke off may follow it)
+        past = ang_c[ang_c > phi_c]
+        beyond_px = float(past.max() - phi_c) * R_c if past.size else 0.0
+        d_exit = np.abs(rho_c * np.cos(ang_c - phi_c) - R_c)
+        in_exit = (ang_c > phi_c + mr_c) & (ang_c - phi_c < 0.5 * math.pi) & (d_exit < thr)
         if exit_trim_px > 0 and np.count_nonzero(in_exit):
             ie = np.flatnonzero(in_exit)
-            along = rho[ie] * np.sin(ang_t[ie] - phi2)  # distance along the exit from T2
+            along = rho_c[ie] * np.sin(ang_c[ie] - phi_c)  # distance along the exit from T2
             in_exit[ie[along > float(along.max()) - exit_trim_px]] = False
         if np.count_nonzero(in_exit) >= settings.min_line_points:
             exit_pts = p[in_exit]
             exit_line = _line_fit(exit_pts)
-        else:
-            exit_line, exit_pts = None, np.zeros((0, 2))
     if exit_line is None and pk_out is not None and arc_pts.shape[0] > 0:
         # a short exit straight: the points at the exit heading beyond the arc's end
         sel = (np.abs(_angdiff(psi, pk_out)) <= tol) & (ang_t > phi2 - mr)
