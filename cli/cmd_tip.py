@@ -20,7 +20,7 @@ from coast_vision.cli._common import (
     parse_xy,
     progress,
 )
-from coast_vision.errors import CoastError, NoWireFound, SpacingMissing
+from coast_vision.errors import CoastError, FrameReadError, NoWireFound, SpacingMissing
 
 #: The overlay's formats (matplotlib draws it, by suffix; none: PNG). Not
 #: ``_common.check_image_path``, which asks OpenCV: it passes .bmp, which matplotlib cannot
@@ -96,32 +96,28 @@ def _csv_bytes(rows) -> bytes:
 
 
 def _frames(source: str, selection, mm_per_px, calib) -> Iterator:
+    """The frames of ``source`` (undistorted with ``calib``), and in the place of each frame
+    that cannot be read its FrameReadError (an error row of its own: a folder's file that
+    cannot be read had been left out of the CSV, and a DICOM frame cut off by a truncated file
+    ended the run before the CSV was written, losing the frames measured); the reader's
+    warnings go to stderr."""
     from coast_vision.calibration import undistort
     from coast_vision.frames import read_frames
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        it = read_frames(source, frames=selection, mm_per_px=mm_per_px)
+        it = read_frames(source, frames=selection, mm_per_px=mm_per_px, on_error="yield")
     for w in caught:
         progress(f"warning: {w.message}")
-    from coast_vision.errors import FrameReadError
-    from coast_vision.frames import FrameReadWarning
-
     while True:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             fr = next(it, None)
         for w in caught:
-            msg = w.message
-            if isinstance(msg, FrameReadWarning) and msg.index is not None:
-                # a frame of the folder that cannot be read: an error row of its own (it was
-                # left out of the CSV, and the count said "10 of 10" for 11 files)
-                yield FrameReadError(f"{msg.path}: {msg.reason}", index=msg.index)
-            else:
-                progress(f"warning: {msg}")
+            progress(f"warning: {w.message}")
         if fr is None:
             return
-        if calib is not None:
+        if calib is not None and not isinstance(fr, FrameReadError):
             fr = dataclasses.replace(
                 fr,
                 image=undistort(fr.image, calib),
@@ -297,6 +293,11 @@ def command(
 
     def frames_kept() -> Iterator:
         for fr in _frames(source, selection, mm_per_px, calib):
+            if isinstance(fr, FrameReadError):
+                if csv_path is None:
+                    raise fr  # the one frame asked for: the reader's error, as it says it
+                yield fr  # its error row
+                continue
             if "frame" not in last:
                 # at the first frame, before any is measured, as a bad option is (exit 2):
                 # every frame would fail for it (a sequence's frames share one size)

@@ -484,43 +484,28 @@ def process_task(task: Task, config: dict[str, Any]) -> list[BatchRow]:
 
 def _read_task(task: Task, config: dict[str, Any], rows: list[BatchRow], one) -> None:
     """Read the frames of ``task`` and hand each to ``one``; a frame that cannot be read is a
-    row in ``rows`` that says why, and the frames after it are read (of a file whose frames are
-    not known beforehand, the rows end there)."""
+    row in ``rows`` that says why, and the frames after it are read (the reader yields its
+    error in its place: ``read_frames(on_error="yield")``). A source that cannot be opened is
+    a row for each of the task's frames (one, at frame 0, when they are not known)."""
     from .frames import read_frames
 
-    def frames_then_error(frames):
-        # the frames, then the error that ended them (the file, or of its frames the next
-        # one, is unreadable) as the last item; one()'s errors are not caught here
-        try:
-            yield from read_frames(task.source, frames=frames)
-        except CoastError as exc:
-            yield exc
-
-    done: set[int] = set()
-    pending = list(task.frames) if task.frames else None  # None: every frame of the source
-    while True:
-        why = None
-        for fr in frames_then_error(pending):
-            if isinstance(fr, CoastError):
-                why = str(fr)
-                break
-            done.add(fr.index)
-            one(fr)  # (its errors are not the file's: a full disk ends the batch)
-        if why is None:
-            return
-        if pending is None:  # the frames after it are not known: the source's rows end
-            rows.append(_nan_row(task.label, max(done) + 1 if done else 0,
-                                 config.get("mm_per_px"), why, ""))
-            return
-        # that frame is a row that says why, and the task goes on with the frames after it (they
-        # were rows with its message: a cine with one bad frame lost up to chunk_frames - 1 good
-        # ones)
-        bad = next(i for i in pending if i not in done)
-        rows.append(_nan_row(task.label, bad, config.get("mm_per_px"), why, ""))
-        done.add(bad)
-        pending = [i for i in pending if i not in done]
-        if not pending:
-            return
+    mm = config.get("mm_per_px")
+    try:
+        items = read_frames(task.source, frames=task.frames, on_error="yield")
+    except CoastError as exc:
+        for i in task.frames or [0]:
+            rows.append(_nan_row(task.label, i, mm, str(exc), ""))
+        return
+    last = -1
+    for item in items:
+        if isinstance(item, CoastError):
+            # (an index the reader did not know: the one after the last frame read)
+            i = item.index if getattr(item, "index", None) is not None else last + 1
+            rows.append(_nan_row(task.label, i, mm, str(item), ""))
+        else:
+            i = item.index
+            one(item)  # (its errors are not the file's: a full disk ends the batch)
+        last = i
 
 
 # --------------------------------------------------------------------------------------------

@@ -319,14 +319,22 @@ def read_frames(
     mm_per_px : float, optional
         Pixel spacing given by the user; it wins over anything in the file
         (``mm_per_px_source == "user"``).
-    on_error : {"warn", "raise"}, optional
-        For folders: a file that cannot be read is reported with a :class:`FrameReadWarning`
-        naming it and the reason and the other frames still come ("warn", the default), or it
-        raises :class:`FrameReadError` ("raise"). A single-file source always raises.
+    on_error : {"warn", "raise", "yield"}, optional
+        A frame that cannot be read once the source is open. "warn" (the default): of a
+        folder, the file is reported with a :class:`FrameReadWarning` naming it and the reason,
+        and the other frames still come; of a single file (a DICOM frame, a TIFF page, a video
+        frame), it raises :class:`FrameReadError`. "raise": it raises, of a folder too.
+        "yield": it is yielded in the frame's place as a :class:`FrameReadError` whose
+        ``index`` is the frame's, and the frames after it still come where the source holds
+        them (a DICOM's other frames, a folder's other files; each frame a truncated file
+        does not hold is such an item). A video or a live device that stops cannot go on: its
+        error is the last item. (A file of a folder that cannot be opened holds no frame
+        index: it is warned of, as with "warn".) Errors of the source itself, e.g. a missing
+        file, raise here in every mode.
 
     Yields
     ------
-    Frame
+    Frame, or FrameReadError (``on_error="yield"``)
 
     Raises
     ------
@@ -340,8 +348,8 @@ def read_frames(
     SettingsError
         ``mm_per_px`` not a positive finite number.
     """
-    if on_error not in ("warn", "raise"):
-        raise ValueError(f"on_error must be 'warn' or 'raise', not {on_error!r}")
+    if on_error not in ("warn", "raise", "yield"):
+        raise ValueError(f"on_error must be 'warn', 'raise' or 'yield', not {on_error!r}")
     user = _check_user_spacing(mm_per_px)
     reader = _open(source, user_mm_per_px=user, on_error=on_error)
     try:
@@ -350,7 +358,40 @@ def read_frames(
     except BaseException:
         reader.close()
         raise
+    if on_error == "yield":
+        return _errors_yielded(reader, selection)
     return reader.iterate(selection)
+
+
+def _errors_yielded(reader: _Reader, selection: _Selection) -> Iterator[Frame | FrameReadError]:
+    """``reader.iterate(selection)`` with each frame that cannot be read yielded in its place
+    as its :class:`FrameReadError` (``index`` set); see :func:`read_frames`' ``on_error``."""
+    if type(reader).iterate is not _Reader.iterate:  # a sequential source: an error ends it
+        k = 0  # frames given so far
+        try:
+            for frame in reader.iterate(selection):
+                yield frame
+                k += 1
+        except FrameReadError as exc:
+            if exc.index is None:  # the frame it was reading: the selection's next
+                exc.index = (selection.indices[k] if selection.indices is not None
+                             else selection.start + k * selection.step)
+            yield exc
+        return
+    assert selection.indices is not None  # (a source of exact length: its indices resolved)
+    try:
+        for i in selection.indices:
+            try:
+                frame = reader.read(i)
+            except FrameReadError as exc:
+                if exc.index is None:
+                    exc.index = i
+                yield exc
+                continue
+            if frame is not None:
+                yield frame
+    finally:
+        reader.close()
 
 
 def probe(source: str | os.PathLike, *, mm_per_px: float | None = None) -> SourceInfo:
@@ -1839,8 +1880,9 @@ class _FolderReader(_Reader):
         )
 
     def _fail(self, p: Path, exc: FrameReadError, index: int | None = None) -> None:
-        if self.on_error == "raise":
-            raise exc
+        if self.on_error == "raise" or (self.on_error == "yield" and index is not None):
+            exc.index = index
+            raise exc  # ("yield": read_frames yields it in the frame's place)
         msg = str(exc)
         reason = msg[len(str(p)) + 2 :] if msg.startswith(f"{p}: ") else msg
         warnings.warn(

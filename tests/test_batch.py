@@ -280,9 +280,11 @@ def test_overlay_names_are_unique_and_no_overlays_writes_no_folder(tmp_path):
     assert all(r["overlay"] == "" for r in _rows(tmp_path / "out"))
 
 
-def test_a_truncated_multiframe_file_gives_its_frames_and_an_error_row(tmp_path):
-    """A cine cut after two of its four frames: rows for the two and an error row for the
-    third saying how much is there (it was one row for frame 0 and nothing else)."""
+def test_a_truncated_multiframe_file_gives_its_frames_and_an_error_row_for_each_missing_one(
+        tmp_path):
+    """A cine cut after two of its four frames: rows for the two and an error row for each of
+    the other two, saying how much is there (it was one row for frame 0 and nothing else;
+    then one error row for the third frame, and the fourth was not in the results)."""
     p = tmp_path / "cine.dcm"
     _, img = _seed_cine(p, 4)
     data = p.read_bytes()
@@ -291,11 +293,16 @@ def test_a_truncated_multiframe_file_gives_its_frames_and_an_error_row(tmp_path)
     res = run_batch([sample_path("carm", "seed_path.png"), p], tmp_path / "out",
                     start_px=TRUTH["start_px"], mm_per_px=TRUTH["mm_per_px"],
                     progress=lambda done, total, row: seen.append((done, total)))
-    assert [(r.frame, r.status) for r in res.rows[1:]] == [(0, "ok"), (1, "ok"), (2, "error")]
+    assert [(r.frame, r.status) for r in res.rows[1:]] == [(0, "ok"), (1, "ok"), (2, "error"),
+                                                            (3, "error")]
     # the total is unknown until the cine is done (its rows were counted as one: "[2/2]",
     # "[3/3]", "[4/4]"), then exact
-    assert seen == [(1, None), (2, 4), (3, 4), (4, 4)]
-    assert "truncated" in res.rows[3].message and "(2 complete)" in res.rows[3].message
+    assert seen == [(1, None), (2, 5), (3, 5), (4, 5), (5, 5)]
+    for r in res.rows[3:]:
+        assert f"frame {r.frame}: the pixel data are truncated" in r.message
+        assert "(2 complete)" in r.message
+    cine = res.summary["sources"][str(p)]
+    assert (cine["count"], cine["failures"]) == (4, 2)
     assert [r.overlay for r in res.rows[1:3]] == ["overlays/cine_f0000.png",
                                                   "overlays/cine_f0001.png"]
 

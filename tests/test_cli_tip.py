@@ -127,6 +127,44 @@ def test_csv_keeps_a_file_that_cannot_be_read_as_an_error_row(tmp_path):
     assert "2 of 3 frames measured" in res.stderr and "frame 1: error" in res.stderr
 
 
+def test_csv_of_a_truncated_dicom_keeps_its_frames_and_an_error_row_for_the_missing_one(
+        tmp_path):
+    """A three-frame DICOM cut in its last frame: the CSV has the two measured frames and an
+    error row for the third (the run ended with exit 1 at the third frame and wrote no CSV,
+    losing the two measured); asked for alone, that frame is the reader's error (exit 1)."""
+    from pydicom.dataset import Dataset, FileMetaDataset
+    from pydicom.uid import ExplicitVRLittleEndian, SecondaryCaptureImageStorage, generate_uid
+
+    imgs = [camera.render(kappa_per_m=k, x_b_mm=30.0, mm_per_px=0.1, seed=i, width=640,
+                          height=480)[0] for i, k in enumerate((8.0, 12.0, 16.0))]
+    meta = FileMetaDataset()
+    meta.TransferSyntaxUID = ExplicitVRLittleEndian
+    meta.MediaStorageSOPClassUID = SecondaryCaptureImageStorage
+    meta.MediaStorageSOPInstanceUID = generate_uid()
+    ds = Dataset()
+    ds.file_meta = meta
+    ds.SOPClassUID, ds.SOPInstanceUID = meta.MediaStorageSOPClassUID, generate_uid()
+    ds.Rows, ds.Columns, ds.NumberOfFrames = 480, 640, 3
+    ds.SamplesPerPixel, ds.PhotometricInterpretation = 1, "MONOCHROME2"
+    ds.BitsAllocated, ds.BitsStored, ds.HighBit, ds.PixelRepresentation = 8, 8, 7, 0
+    ds.PixelData = np.stack(imgs).tobytes()
+    path = tmp_path / "tip.dcm"
+    ds.save_as(path, enforce_file_format=True)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) - 640 * 240])  # half of frame 2 gone
+    out = tmp_path / "tip.csv"
+    res = run(["tip", str(path), "--mm-per-px", "0.1", "--csv", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open()))
+    assert [(r["frame"], r["status"]) for r in rows] == [("0", "ok"), ("1", "ok"), ("2", "error")]
+    assert [float(r["kappa_per_m"]) for r in rows[:2]] == pytest.approx([8.0, 12.0], abs=0.3)
+    assert "frame 2: the pixel data are truncated" in rows[2]["message"]
+    assert "2 of 3 frames measured" in res.stderr
+    res = run(["tip", str(path), "--mm-per-px", "0.1", "--frame", "2"])
+    assert res.exit_code == 1
+    assert "tip.dcm: frame 2: the pixel data are truncated" in res.stderr
+
+
 def test_errors_exit_1_with_a_message_and_bad_options_exit_2(tmp_path):
     blank = tmp_path / "blank.png"
     cv2.imwrite(str(blank), np.full((480, 640), 175, np.uint8))

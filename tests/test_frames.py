@@ -641,6 +641,65 @@ def test_folder_bad_file_is_reported_and_others_come(tmp_path):
         list(read_frames(tmp_path, on_error="raise"))
 
 
+def test_on_error_yield_gives_each_unreadable_frame_in_its_place(tmp_path):
+    """``on_error="yield"``: a frame that cannot be read comes as its FrameReadError, with its
+    index, and the frames after it still come: a folder's truncated file (no warning then), a
+    DICOM frame whose compressed data are damaged, and each frame a truncated DICOM does not
+    hold (reading stopped at the first of these)."""
+    from pydicom.encaps import encapsulate, generate_frames
+
+    px = stack(4)
+    folder = tmp_path / "pngs"
+    folder.mkdir()
+    for i in range(4):
+        cv2.imwrite(str(folder / f"im{i}.png"), px[i])
+    data = (folder / "im2.png").read_bytes()
+    (folder / "im2.png").write_bytes(data[: len(data) // 2])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no FrameReadWarning: the error is the item
+        items = list(read_frames(folder, on_error="yield"))
+    assert [(type(it).__name__, it.index) for it in items] == [
+        ("Frame", 0), ("Frame", 1), ("FrameReadError", 2), ("Frame", 3)]
+    assert "im2.png" in str(items[2]) and "truncated" in str(items[2])
+    np.testing.assert_array_equal(items[3].image, px[3])
+
+    src = make_dicom(tmp_path / "u.dcm", px)
+    ds = pydicom.dcmread(src)
+    ds.compress(RLELossless)
+    frags = [bytearray(f) for f in generate_frames(ds.PixelData, number_of_frames=4)]
+    frags[1][0:4] = (99).to_bytes(4, "little")  # an RLE header of 99 segments: undecodable
+    ds.PixelData = encapsulate([bytes(f) for f in frags])
+    ds.save_as(tmp_path / "rle.dcm")
+    items = list(read_frames(tmp_path / "rle.dcm", frames=[3, 1, 0], on_error="yield"))
+    assert [(type(it).__name__, it.index) for it in items] == [
+        ("Frame", 3), ("FrameReadError", 1), ("Frame", 0)]
+    assert "frame 1" in str(items[1])
+    np.testing.assert_array_equal(items[2].image, px[0])
+    with pytest.raises(FrameReadError, match="frame 1"):  # the default: it raises
+        list(read_frames(tmp_path / "rle.dcm"))
+
+    cut = make_dicom(tmp_path / "cut.dcm", px)
+    data = cut.read_bytes()
+    cut.write_bytes(data[: len(data) - px[0].size - 10])  # frame 2 cut, frame 3 gone
+    items = list(read_frames(cut, on_error="yield"))
+    assert [(type(it).__name__, it.index) for it in items] == [
+        ("Frame", 0), ("Frame", 1), ("FrameReadError", 2), ("FrameReadError", 3)]
+    assert all("truncated" in str(it) and "(2 complete)" in str(it) for it in items[2:])
+    with pytest.raises(ValueError, match="'warn', 'raise' or 'yield'"):
+        read_frames(cut, on_error="skip")
+
+
+def test_on_error_yield_ends_a_video_with_its_error(tmp_path):
+    """A video cannot skip a frame it cannot read: its error, with the index asked for, is the
+    last item."""
+    path = tmp_path / "clip.avi"
+    write_video(path)
+    items = list(read_frames(path, frames=[1, 20, 3], on_error="yield"))
+    assert [(type(it).__name__, it.index) for it in items] == [
+        ("Frame", 1), ("FrameReadError", 20)]
+    assert "frame 20 requested but the video ended" in str(items[1])
+
+
 def test_folder_of_dicoms_and_multiframe_counts(tmp_path):
     a = make_dicom(tmp_path / "s1.dcm", stack(2, seed=1), PixelSpacing=[0.5, 0.5])
     b = make_dicom(tmp_path / "s2.dcm", stack(3, seed=2), PixelSpacing=[0.5, 0.5])
