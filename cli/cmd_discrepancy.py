@@ -13,6 +13,7 @@ from coast_vision.cli._common import (
     nonempty_name,
     progress,
 )
+from coast_vision.errors import CoastError
 
 
 def _names(value: str | None, what: str) -> tuple[str, ...] | None:
@@ -130,12 +131,21 @@ def command(
 
         log = D.read_command_log(log_path)
         progress(f"{len(log['frame'])} commands from {log_path}; measuring the tip per frame")
+        unread: set[int] = set()
+
+        def said(items):  # a frame that cannot be read is said and dropped, not the run's end
+            for it in items:
+                if isinstance(it, CoastError):
+                    unread.add(it.index)
+                    progress(f"frame {it.index}: cannot be read, skipped: {it}")
+                yield it
+
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            frames = read_frames(frames_source, mm_per_px=mm_per_px)
+            frames = said(read_frames(frames_source, mm_per_px=mm_per_px, on_error="yield"))
 
             def on_frame(idx, kappa):
-                if kappa is None:
+                if kappa is None and idx not in unread:
                     progress(f"frame {idx}: no wire found, skipped")
 
             with command_line_errors(roi_hint=None, start_hint=None):  # no spacing: exit 2

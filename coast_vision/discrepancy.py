@@ -1404,7 +1404,9 @@ def measurements_from_frames(
     ----------
     frames : iterable of Frame or ndarray
         Frames (``coast_vision.frames.Frame`` with ``index``/``mm_per_px``, or plain images
-        numbered from 0).
+        numbered from 0). A CoastError in a frame's place (``read_frames(on_error="yield")``,
+        its ``index`` the frame's) is a frame that could not be read: dropped, as one without a
+        wire is.
     log : mapping
         From :func:`read_command_log`; the ``frame`` column names the frame index of each row.
     mm_per_px : float, optional
@@ -1417,8 +1419,8 @@ def measurements_from_frames(
     Returns
     -------
     Measurements
-        With ``kappa_std_per_m`` from the tip stage; frames where no wire is found are dropped
-        (an error if none is left).
+        With ``kappa_std_per_m`` from the tip stage; frames where no wire is found, or that
+        could not be read, are dropped (an error if none is left).
 
     Raises
     ------
@@ -1428,7 +1430,7 @@ def measurements_from_frames(
         A bad pixel spacing; no frame whose index the log names (the log's frame range said);
         or none of those frames measured (the first one's reason said).
     """
-    from .errors import NoWireFound, SpacingMissing
+    from .errors import CoastError, NoWireFound, SpacingMissing
     from .measurements import Measurements
     from .tip import measure_tip
 
@@ -1444,8 +1446,15 @@ def measurements_from_frames(
     seen, failed = [], []  # frames the log names, and the first failures' reasons
     for j, fr in enumerate(frames):
         image = getattr(fr, "image", fr)
-        idx = int(getattr(fr, "index", j))
+        idx = int(getattr(fr, "index", None) if getattr(fr, "index", None) is not None else j)
         if idx not in want:
+            continue
+        if isinstance(fr, CoastError):  # a frame that could not be read
+            seen.append(idx)
+            if not failed:
+                failed.append(f"frame {idx}: {fr}")
+            if on_frame:
+                on_frame(idx, None)
             continue
         scale = mm_per_px if mm_per_px is not None else getattr(fr, "mm_per_px", None)
         if scale is None:

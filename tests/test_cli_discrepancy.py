@@ -92,7 +92,8 @@ def test_usage_and_user_errors(slack_csv, tmp_path):
 
 
 def test_frames_and_command_log(tmp_path):
-    """Camera frames of a plant with hidden spool friction, through the CLI."""
+    """Camera frames of a plant with hidden spool friction, through the CLI; a frame file that
+    cannot be read is said and left out, as a frame without a wire is."""
     from coast_vision.sim.camera import render
 
     des = PlantDesign(
@@ -110,6 +111,8 @@ def test_frames_and_command_log(tmp_path):
             kappa_per_m=float(k), x_b_mm=float(xb), mm_per_px=0.05, seed=i, width=640, height=480
         )
         write_image_atomic(folder / f"frame_{i:03d}.png", img)
+    cut = folder / "frame_003.png"
+    cut.write_bytes(cut.read_bytes()[:5000])
     lines = ["frame,x_t_mm,x_b_mm,x_d_mm"]
     lines += [
         f"{i},{a!r},{b!r},{c!r}"
@@ -135,6 +138,8 @@ def test_frames_and_command_log(tmp_path):
         ],
     )
     assert res.exit_code == 0, res.output
+    assert "frame 3: cannot be read, skipped: " in res.stderr and "truncated PNG" in res.stderr
+    assert f"{m.n - 1} frames measured" in res.stderr
     out = json.loads(res.stdout)
     assert out["effects_added"][:1] == ["spool_friction"]
     assert out["noise_source"] == "kappa_std_per_m column"

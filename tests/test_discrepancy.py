@@ -345,3 +345,28 @@ def test_a_given_noise_level_must_be_finite_and_positive(bad):
     # (an infinite one was taken as the noise of every measurement)
     with pytest.raises(ParamsError, match="finite number > 0"):
         D.estimate_noise(None, noise_per_m=bad)
+
+
+def test_measurements_from_frames_drops_a_frame_that_could_not_be_read():
+    """A FrameReadError in a frame's place (read_frames(on_error="yield")) is dropped as a frame
+    without a wire is, and said to on_frame; when every frame the log names is one, the error
+    gives the first one's reason."""
+    from coast_vision.errors import FrameReadError
+    from coast_vision.sim.camera import render
+
+    log = {"frame": np.array([0, 1, 2]), "x_t_mm": np.array([0.5, 1.0, 1.5]),
+           "x_b_mm": np.array([40.0, 40.0, 40.0]), "x_d_mm": np.array([200.0, 200.0, 200.0])}
+    imgs = [render(kappa_per_m=k, x_b_mm=40.0, mm_per_px=0.1, seed=i, width=640, height=480)[0]
+            for i, k in enumerate((6.0, 12.0))]
+    items = [imgs[0], FrameReadError("f1.png: cannot read: truncated PNG", index=1), imgs[1]]
+    told = []
+    meas = D.measurements_from_frames(items, log, mm_per_px=0.1,
+                                      on_frame=lambda i, k: told.append((i, k is None)))
+    assert told == [(0, False), (1, True), (2, False)]
+    assert meas.x_t_mm.tolist() == [0.5, 1.5]
+    assert meas.kappa_per_m == pytest.approx([6.0, 12.0], abs=0.3)
+    with pytest.raises(DataError, match=r"none of the 3 frames .* the first: frame 0: a\.png: "
+                       r"cannot read"):
+        D.measurements_from_frames(
+            [FrameReadError(f"{n}.png: cannot read", index=i) for i, n in enumerate("abc")],
+            log, mm_per_px=0.1)
