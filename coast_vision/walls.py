@@ -3178,6 +3178,41 @@ def _lies_on_circle(pts: np.ndarray, line: LineFit, circle) -> bool:
     return math.sqrt(float(np.mean(d ** 2))) < 1.3 * line.rms
 
 
+def _leaves_as_tangent(pts: np.ndarray, line: LineFit, circle) -> bool:
+    """Whether a straight's points show that it leaves its wall's circle as a tangent does.
+
+    A straight tangent to the circle at T1 lies ``sqrt(R**2 + t**2) - R`` outside it at ``t``
+    from T1; points of the bend itself keep one distance to it. The slope ``beta`` of the
+    points' circle distances on that departure, fitted with an offset (edges near the rim of
+    the field sit a tenth of a pixel off the bend's circle), is 1 on a straight and 0 on the
+    bend; the points are a straight when ``beta`` is nearer 1 (over 0.5).
+
+    path_stress "small field" seed 7 #142: the field cut the straight off, and 22-27 px of the
+    bend by the rim, 0.15 px from the circle and 0.10 from their line, passed the rms test of
+    :func:`_lies_on_circle` and read a 23 mm long at 53 stated stds; beta 0.38 +- 0.37 on one
+    wall (0.11-0.13 on both walls of another such reading, seed 13 #127). On the 2,060 readings
+    whose a was right, of path_accuracy and of five path_stress sets at seeds 7, 11, 13 and 17,
+    beta was 0.82-1.20 (median 1.000). Requiring beta above two of its standard errors instead
+    refused two of those (a 14 px straight, 0.86 +- 0.53, and a noisy 27 px one at 0.46 mm/px,
+    0.82 +- 0.42): short straights cannot be told from the bend that well, and what this test
+    catches is points that favour the bend.
+    """
+    n = pts.shape[0]
+    if n < 3:
+        return False
+    c = np.array([circle.center_x, circle.center_y])
+    u = np.array([line.direction_x, line.direction_y])
+    p0 = np.array([line.point_x, line.point_y])
+    t = (pts - (p0 + float((c - p0) @ u) * u)) @ u  # along the line, from T1
+    x = np.sqrt(circle.radius ** 2 + t * t) - circle.radius  # a tangent's departure
+    xm = x - x.mean()
+    sxx = float(xm @ xm)
+    if not sxx > 0:
+        return False
+    d = circle_distances(pts, circle.center_x, circle.center_y, circle.radius)
+    return float(xm @ d) / sxx > 0.5
+
+
 def _exit_at_view_edge(f: _Wall, u2: np.ndarray, near_px: float, valid: np.ndarray) -> bool:
     """Whether a wall's exit runs into the view's edge: from its farthest point along the exit
     direction ``u2``, the view ends within ``near_px``."""
@@ -3442,6 +3477,12 @@ def _combine(fits: list[_Wall], *, opac, valid, offset, mm_per_px, start_px, wid
                 "the straight part found before the bend lies on the bend's circle as closely "
                 "as on a line: it is a stretch of the bend (the straight it comes in by is out "
                 f"of view, or its edges were not found); {_NO_STRAIGHT_HINT}")
+        if not _leaves_as_tangent(f.line_pts, f.line, f.circle):
+            raise _PiecesOutOfOrder(
+                f"the straight part found before the bend ({f.line.n_points} points) does not "
+                "leave the bend's circle as a tangent does: it is a stretch of the bend, or too "
+                "short to be told from it (the straight it comes in by is out of view, or its "
+                f"edges were not found); {_NO_STRAIGHT_HINT}")
 
     # without an exit straight theta is the direction at the arcs' last wall points; when the
     # walls stop soon after them but the vessel runs on along the same circle (all in view, on

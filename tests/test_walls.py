@@ -1812,7 +1812,52 @@ def test_a_straight_that_lies_on_the_bends_circle_is_a_stretch_of_the_bend():
                          photons=600.0, branch=True, guidewire=True, text=True,
                          vessel_diameter_mm=11.432190693150233, require_in_view_mm=0.0,
                          wall_mm=1.7265270299530084, fov_radius_frac=0.5664983776109892)
-    with pytest.raises(NoVesselFound, match="lies on the bend's circle as closely as on a line"):
+    with pytest.raises(NoVesselFound, match="it is a stretch of the bend"):  # (either test)
+        extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+
+
+def test_a_straight_is_told_by_leaving_the_circle_as_a_tangent_does():
+    """_leaves_as_tangent: points on a tangent straight (16-60 px of it, 0.1 px noise) depart
+    from the circle as sqrt(R^2 + t^2) - R does; 30 or 60 px of the bend itself, 0.1 px off
+    its circle as edges by a field's rim are, do not (16 px of it depart by 0.18 px at most:
+    at this noise the slope's standard error is about 0.4, and it cannot be told), and too few
+    points to tell say no."""
+    from coast_vision.fitting import LineFit, fit_line
+    from coast_vision.walls import _Circle, _leaves_as_tangent
+
+    rng = np.random.default_rng(11)
+    R, c = 700.0, np.array([300.0, 900.0])  # T1 at (300, 200); the straight runs along -x
+    circ = _Circle(c[0], c[1], R, 0.1, 100)
+    for length in (16.0, 30.0, 60.0):
+        t = np.arange(0.0, length, 0.8)
+        straight = np.column_stack([300.0 - t, np.full_like(t, 200.0)])
+        straight += rng.normal(0, 0.1, straight.shape)
+        assert _leaves_as_tangent(straight, fit_line(straight), circ)
+        if length < 30:
+            continue
+        ang = -(t / R)  # the same length of the bend, just before T1, 0.1 px outside its circle
+        bend = c + (R + 0.1) * np.column_stack([np.sin(ang), -np.cos(ang)])
+        bend += rng.normal(0, 0.1, bend.shape)
+        assert not _leaves_as_tangent(bend, fit_line(bend), circ)
+    two = np.array([[300.0, 200.0], [290.0, 200.0]])
+    assert not _leaves_as_tangent(two, LineFit(295.0, 200.0, -1.0, 0.0, 0.0, 2), circ)
+
+
+def test_a_stretch_of_the_bend_by_the_fields_rim_is_no_straight():
+    """A small field that cuts the entry straight off, where the bend's first 22-27 px by the
+    rim sit 0.15 px from its circle and 0.10 from their line: they passed the rms test above,
+    and with the start given a read 69.7 mm for 46.6 (53 stated stds; theta flagged as cut,
+    a not). They do not leave the circle as a tangent would: the stage says so. (A
+    path_stress "small field" frame, seed 7, #142, to the last digit.)"""
+    img, t = carm.render(a_mm=46.5927289892423, delta_mm=235.36057289766745,
+                         theta_deg=72.37217644940912, turn="left",
+                         mm_per_px=0.3285053655856667, seed=5142, size_px=1024,
+                         heading_deg=-149.7821557017901, exit_mm=35.456039861471226,
+                         photons=600.0, branch=False, guidewire=True, table_edge=True,
+                         inverted=False, text=True, vessel_diameter_mm=12.980581203008342,
+                         require_in_view_mm=0.0, wall_mm=1.011082871861345,
+                         fov_radius_frac=0.7326175067743683)
+    with pytest.raises(NoVesselFound, match="it is a stretch of the bend"):
         extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
 
 
