@@ -486,7 +486,9 @@ def _read_task(task: Task, config: dict[str, Any], rows: list[BatchRow], one) ->
     """Read the frames of ``task`` and hand each to ``one``; a frame that cannot be read is a
     row in ``rows`` that says why, and the frames after it are read (the reader yields its
     error in its place: ``read_frames(on_error="yield")``). A source that cannot be opened is
-    a row for each of the task's frames (one, at frame 0, when they are not known)."""
+    a row for each of the task's frames (one, at frame 0, when they are not known), and so are
+    the task's frames after an error that ended the source (a video cut short: it cannot skip
+    to the frames after one it cannot read)."""
     from .frames import read_frames
 
     mm = config.get("mm_per_px")
@@ -496,16 +498,22 @@ def _read_task(task: Task, config: dict[str, Any], rows: list[BatchRow], one) ->
         for i in task.frames or [0]:
             rows.append(_nan_row(task.label, i, mm, str(exc), ""))
         return
-    last = -1
+    last, error, done = -1, None, set()
     for item in items:
         if isinstance(item, CoastError):
             # (an index the reader did not know: the one after the last frame read)
             i = item.index if getattr(item, "index", None) is not None else last + 1
             rows.append(_nan_row(task.label, i, mm, str(item), ""))
+            error = str(item)
         else:
             i = item.index
             one(item)  # (its errors are not the file's: a full disk ends the batch)
         last = i
+        done.add(i)
+    if error is not None:
+        for i in task.frames or ():
+            if i not in done:
+                rows.append(_nan_row(task.label, i, mm, error, ""))
 
 
 # --------------------------------------------------------------------------------------------

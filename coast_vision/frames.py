@@ -70,7 +70,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .errors import DecoderMissingError, FrameReadError, SettingsError
+from .errors import CoastError, DecoderMissingError, FrameReadError, SettingsError
 
 __all__ = [
     "Frame",
@@ -328,9 +328,10 @@ def read_frames(
         ``index`` is the frame's, and the frames after it still come where the source holds
         them (a DICOM's other frames, a folder's other files; each frame a truncated file
         does not hold is such an item). A video or a live device that stops cannot go on: its
-        error is the last item. (A file of a folder that cannot be opened holds no frame
-        index: it is warned of, as with "warn".) Errors of the source itself, e.g. a missing
-        file, raise here in every mode.
+        error is the last item (a video read to its end that ends before the frames its
+        container announces is warned of, as with "warn"). A file of a folder that cannot be
+        opened holds no frame index: it is warned of, as with "warn". Errors of the source
+        itself, e.g. a missing file, raise here in every mode.
 
     Yields
     ------
@@ -366,7 +367,8 @@ def read_frames(
 def _errors_yielded(reader: _Reader, selection: _Selection) -> Iterator[Frame | FrameReadError]:
     """``reader.iterate(selection)`` with each frame that cannot be read yielded in its place
     as its :class:`FrameReadError` (``index`` set); see :func:`read_frames`' ``on_error``."""
-    if type(reader).iterate is not _Reader.iterate:  # a sequential source: an error ends it
+    if type(reader).iterate is not _Reader.iterate or selection.indices is None:
+        # a sequential source (a video, a device): an error ends it
         k = 0  # frames given so far
         try:
             for frame in reader.iterate(selection):
@@ -378,7 +380,6 @@ def _errors_yielded(reader: _Reader, selection: _Selection) -> Iterator[Frame | 
                              else selection.start + k * selection.step)
             yield exc
         return
-    assert selection.indices is not None  # (a source of exact length: its indices resolved)
     try:
         for i in selection.indices:
             try:
@@ -663,22 +664,23 @@ _VRS = frozenset(
 
 def _bare_dicom_head(head: bytes) -> bool:
     """Whether ``head`` (a file's first bytes) begins as a DICOM data set does when it is stored
-    without the 128-byte preamble and ``DICM`` (Part 10's file header): a file of the file meta
-    group (0002) alone, or a bare data set (ACR-NEMA style, no file meta) whose first element is
-    of the identifying group (0008), in explicit VR (little or big endian) or implicit VR little
-    endian (a short, even length). pydicom reads such files only when forced."""
+    without the 128-byte preamble and ``DICM`` (Part 10's file header): with its file meta
+    group (0002, always explicit VR little endian), or as a bare data set (ACR-NEMA style, no
+    file meta) whose first element is of the identifying group (0008), in explicit VR (little
+    or big endian: a known VR after the tag) or implicit VR little endian (a short even length,
+    and a second element of the group after it, a higher one: eight bytes of a binary file
+    that begin 02 00 or 08 00 are no DICOM). pydicom reads such files only when forced."""
     if len(head) < 8:
         return False
-    for order in ("<", ">"):
+    for order, groups in (("<", (0x0002, 0x0008)), (">", (0x0008,))):
         group, elem = struct.unpack(order + "HH", head[:4])
-        if group not in (0x0002, 0x0008) or elem > 0x0100:
-            continue
-        if head[4:6] in _VRS:
+        if group in groups and elem <= 0x0100 and head[4:6] in _VRS:
             return True
-        (length,) = struct.unpack("<I", head[4:8])
-        if order == "<" and length % 2 == 0 and length < 1024:
-            return True
-    return False
+    group, elem, length = struct.unpack("<HHI", head[:8])
+    if group != 0x0008 or elem > 0x0100 or length % 2 or 16 + length > len(head):
+        return False
+    group2, elem2, length2 = struct.unpack("<HHI", head[8 + length:16 + length])
+    return group2 == 0x0008 and elem2 > elem and (length2 % 2 == 0 or length2 == 0xFFFFFFFF)
 
 
 def _sniff_head(head: bytes) -> str | None:
@@ -1345,7 +1347,7 @@ _ITEM = b"\xfe\xff\x00\xe0"
 _FRAME_STARTS = (b"\xff\xd8", b"\xff\x4f\xff\x51", b"\x00\x00\x00\x0cjP")
 
 
-def _salvage_encapsulated(path: Path) -> tuple[Any, int, int] | None:
+def _salvage_encapsulated(path: Path, *, force: bool = False) -> tuple[Any, int, int] | None:
     """The frames that are whole in a truncated file of encapsulated (compressed) pixel data.
 
     pydicom gives up on such a file as a whole (the fragments' sequence has no end), so a
@@ -1367,7 +1369,7 @@ def _salvage_encapsulated(path: Path) -> tuple[Any, int, int] | None:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            ds = pydicom.dcmread(str(path), stop_before_pixels=True)
+            ds = pydicom.dcmread(str(path), stop_before_pixels=True, force=force)
         ts = ds.file_meta.TransferSyntaxUID
         count = int(ds.get("NumberOfFrames") or 1)
         if not ts.is_encapsulated or count < 1:
@@ -1437,29 +1439,46 @@ class _DicomReader(_Reader):
         self.forced = False  # read without Part 10's preamble (see _bare_dicom_head)
         salvaged = None
         try:
-            self.ds = _dcmread(path, defer_size="64 KB")
+            try:
+                self.ds = _dcmread(path, defer_size="64 KB")
+            except InvalidDicomError:
+                # no preamble and "DICM": a bare data set, or one that begins with its file
+                # meta, which pydicom reads only when forced (old equipment and some exports
+                # write them; they were refused as "not a DICOM file")
+                if not _bare_dicom_head(_file_head(path)):
+                    raise FrameReadError(
+                        f"{path}: not a DICOM file (no 'DICM' marker at byte 128, and it does "
+                        "not begin with a DICOM data element either); is it another format "
+                        "with a .dcm name?"
+                    ) from None
+                self.forced = True
+                self.ds = _dcmread(path, defer_size="64 KB", force=True)
         except FrameReadError:
-            salvaged = _salvage_encapsulated(path)  # (both of _dcmread's errors: truncation)
+            # (both of _dcmread's own errors: truncation)
+            salvaged = _salvage_encapsulated(path, force=self.forced)
             if salvaged is None:
                 raise
             self.ds, self._loaded = salvaged[0], True  # (the pixels of its whole frames)
-        except InvalidDicomError:
-            # no preamble and "DICM": a bare data set, or one that begins with its file meta,
-            # which pydicom reads only when forced (old equipment and some exports write them;
-            # they were refused as "not a DICOM file")
-            if not _bare_dicom_head(_file_head(path)):
-                raise FrameReadError(
-                    f"{path}: not a DICOM file (no 'DICM' marker at byte 128, and it does not "
-                    "begin with a DICOM data element either); is it another format with a .dcm "
-                    "name?"
-                ) from None
-            self.ds, self.forced = self._read_forced(path), True
         except Exception as exc:  # pydicom raises many kinds on broken files
             raise FrameReadError(
-                f"{path}: cannot parse the DICOM file ({type(exc).__name__}: {exc}); it may be "
-                "truncated or corrupt"
+                f"{path}: cannot parse the DICOM file{', which has no preamble,' * self.forced} "
+                f"({type(exc).__name__}: {exc}); it may be truncated or corrupt"
             ) from exc
-        ds = self.ds
+        try:
+            self._read_header(user_mm_per_px, spacing_warned, time_from_index, salvaged)
+        except CoastError:
+            raise
+        except Exception as exc:  # a header element that does not parse (a corrupt VR, ...)
+            raise FrameReadError(
+                f"{path}: cannot read the DICOM file's header ({type(exc).__name__}: {exc}); it "
+                "may be corrupt"
+            ) from exc
+
+    def _read_header(self, user_mm_per_px: float | None, spacing_warned: set[str] | None,
+                     time_from_index: bool, salvaged: tuple[Any, int, int] | None) -> None:
+        """What the reader needs from the data set's header (pixel data, transfer syntax,
+        geometry, spacing, times, window), checked."""
+        path, ds = self.path, self.ds
         self.pixel_tag = next((t for t in _PIXEL_TAGS if t in ds), None)
         size = path.stat().st_size
         if self.pixel_tag is None:
@@ -1517,22 +1536,6 @@ class _DicomReader(_Reader):
             self.truncation = (
                 f"the DICOM file is truncated ({size} bytes): its compressed pixel data end in "
                 f"frame {salvaged[1]} of {self.count} ({salvaged[1]} complete)")
-
-    def _read_forced(self, path: Path) -> Any:
-        """The data set of a file without Part 10's preamble (see :func:`_bare_dicom_head`)."""
-        try:
-            ds = _dcmread(path, defer_size="64 KB", force=True)
-        except FrameReadError:
-            raise
-        except Exception as exc:
-            raise FrameReadError(
-                f"{path}: cannot parse the DICOM file, which has no preamble ({type(exc).__name__}"
-                f": {exc}); it may be truncated or corrupt"
-            ) from exc
-        if len(ds) == 0 or all(t.group == 0x0002 for t in ds.keys()):
-            raise FrameReadError(f"{path}: no DICOM data elements could be read (the file has "
-                                 "no preamble, and nothing after its file meta information)")
-        return ds
 
     def _inferred_syntax(self, ds: Any) -> Any:
         """The transfer syntax of a file that does not say it (no file meta, or none in it):

@@ -407,6 +407,31 @@ def test_a_folder_s_files_are_taken_as_the_readers_take_them(tmp_path):
     assert ok and all(abs(r.delta_mm - TRUTH["delta_mm"]) < 0.05 * TRUTH["delta_mm"] for r in ok)
 
 
+def test_a_video_cut_short_is_a_row_for_every_frame_its_container_announces(tmp_path):
+    """A video whose last frames are cut off: the frames it holds are rows, and so is each
+    announced frame after them, with the reader's error (a video cannot skip the frame it could
+    not read; its task's later frames were left out of the results, and the summary said
+    nothing was missing)."""
+    img = cv2.resize(cv2.imread(str(sample_path("carm", "seed_path.png")), 0), (320, 320))
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (320, 320), False)
+    if not writer.isOpened():
+        pytest.skip("OpenCV cannot write MJPG video here")
+    for _ in range(12):
+        writer.write(img)
+    writer.release()
+    data = path.read_bytes()
+    path.write_bytes(data[: int(0.6 * len(data))])
+    announced = int(cv2.VideoCapture(str(path)).get(cv2.CAP_PROP_FRAME_COUNT))
+    res = run_batch([path], tmp_path / "out", mm_per_px=2 * TRUTH["mm_per_px"],
+                    overlays=False, chunk_frames=4)
+    assert [r.frame for r in res.rows] == list(range(announced))
+    bad = [r for r in res.rows if "the video ended" in r.message]
+    assert bad and all(r.status == "error" for r in bad)
+    assert bad[-1].frame == announced - 1
+    assert res.summary["sources"][str(path)]["failures"] >= len(bad)
+
+
 def test_the_readers_warnings_stay_on_their_own_task_s_rows_across_threads(tmp_path):
     """process_task in eight threads at once (as a Dask worker runs tasks): every row of the
     detector-spacing cine carries its warning and no row of the clean one does (capturing the

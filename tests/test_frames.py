@@ -993,6 +993,60 @@ def test_bytes_that_begin_like_a_dicom_element_but_are_not_one(tmp_path):
         list(read_frames(path))
 
 
+def test_binary_files_that_begin_02_00_or_08_00_are_not_taken_for_dicom(tmp_path):
+    """The bare-data-set sniffer wants a VR after the tag, or in implicit VR a second element
+    of group 0008 after the first: a binary file whose first words are 2, 16 (a version and a
+    count) or a raw dark frame beginning 2, 0, 0, 0 was taken for a DICOM file and, in a
+    folder, became a frame that failed instead of a file skipped."""
+    import struct
+
+    from coast_vision.frames import _bare_dicom_head
+
+    heads = [struct.pack("<II", 2, 16), struct.pack("<8H", 2, 0, 0, 0, 5, 7, 9, 11),
+             struct.pack("<4I", 8, 16, 3, 4), struct.pack("<4I", 8, 6, 0, 0)]
+    for head in heads:
+        assert not _bare_dicom_head(head + bytes(124)), head
+    folder = tmp_path / "f"
+    folder.mkdir()
+    cv2.imwrite(str(folder / "a.png"), stack(1)[0])
+    (folder / "track.bin").write_bytes(heads[0] + bytes(1024))
+    with pytest.warns(FrameReadWarning, match=r"track\.bin: skipped: not an image file"):
+        assert len(list(read_frames(folder))) == 1
+
+
+def test_a_truncated_compressed_dicom_without_a_preamble_gives_its_whole_frames(tmp_path):
+    """The salvage of a cut compressed file works without the preamble too (it read no frame:
+    the salvage's header read was not forced)."""
+    px = stack(3)
+    src = make_dicom(tmp_path / "u.dcm", px)
+    ds = pydicom.dcmread(src)
+    ds.compress(RLELossless)
+    ds.save_as(tmp_path / "rle.dcm")
+    data = (tmp_path / "rle.dcm").read_bytes()[132:]  # no preamble, "DICM"
+    cut = tmp_path / "cut.dcm"
+    cut.write_bytes(data[:-200])
+    items = list(read_frames(cut, on_error="yield"))
+    assert [(type(it).__name__, it.index) for it in items] == [
+        ("Frame", 0), ("Frame", 1), ("FrameReadError", 2)]
+    np.testing.assert_array_equal(items[1].image, px[1])
+
+
+def test_a_header_element_that_does_not_parse_is_a_frame_read_error(tmp_path):
+    """A corrupt VR (pydicom's NotImplementedError when the element is read) is a
+    FrameReadError that says so, with or without the preamble: it was a traceback, and one
+    such file ended a whole batch."""
+    src = make_dicom(tmp_path / "a.dcm", stack(2), FrameTime=40.0)
+    data = src.read_bytes()
+    at = data.find(b"\x18\x00\x63\x10DS")  # (0018,1063) Frame Time, VR DS
+    bad = data[:at + 4] + b"DF" + data[at + 6:]
+    (tmp_path / "vr.dcm").write_bytes(bad)
+    (tmp_path / "vr_bare").write_bytes(bad[132:])
+    for name in ("vr.dcm", "vr_bare"):
+        with pytest.raises(FrameReadError, match=name + r": cannot read the DICOM file's header "
+                           r"\(NotImplementedError: Unknown Value Representation 'DF'"):
+            probe(tmp_path / name)
+
+
 def test_dicom_without_pixel_data(tmp_path):
     meta = FileMetaDataset()
     meta.TransferSyntaxUID = ExplicitVRLittleEndian
