@@ -3184,8 +3184,11 @@ def _leaves_as_tangent(pts: np.ndarray, line: LineFit, circle) -> bool:
     A straight tangent to the circle at T1 lies ``sqrt(R**2 + t**2) - R`` outside it at ``t``
     from T1; points of the bend itself keep one distance to it. The slope ``beta`` of the
     points' circle distances on that departure, fitted with an offset (edges near the rim of
-    the field sit a tenth of a pixel off the bend's circle), is 1 on a straight and 0 on the
-    bend; the points are a straight when ``beta`` is nearer 1 (over 0.5).
+    the field sit a tenth of a pixel off the bend's circle), is 1 on the tangent (R / D on a
+    line D from the centre) and 0 on the bend; the points are a straight when ``beta`` is
+    nearer 1 (over 0.5), or when they are too few or too short to tell (its standard error over
+    1: a 20 px straight on a 3,000 px radius departs by 0.07 px, under the edges' noise, and
+    such straights were refused one time in 13).
 
     path_stress "small field" seed 7 #142: the field cut the straight off, and 22-27 px of the
     bend by the rim, 0.15 px from the circle and 0.10 from their line, passed the rms test of
@@ -3199,18 +3202,22 @@ def _leaves_as_tangent(pts: np.ndarray, line: LineFit, circle) -> bool:
     """
     n = pts.shape[0]
     if n < 3:
-        return False
+        return True  # (nothing to tell; min_line_points keeps a straight from so few)
     c = np.array([circle.center_x, circle.center_y])
     u = np.array([line.direction_x, line.direction_y])
     p0 = np.array([line.point_x, line.point_y])
     t = (pts - (p0 + float((c - p0) @ u) * u)) @ u  # along the line, from T1
-    x = np.sqrt(circle.radius ** 2 + t * t) - circle.radius  # a tangent's departure
+    x = t * t / (np.hypot(circle.radius, t) + circle.radius)  # sqrt(R^2 + t^2) - R
     xm = x - x.mean()
     sxx = float(xm @ xm)
-    if not sxx > 0:
-        return False
+    if not sxx > 0:  # (a radius so large that no point departs: nothing to tell)
+        return True
     d = circle_distances(pts, circle.center_x, circle.center_y, circle.radius)
-    return float(xm @ d) / sxx > 0.5
+    beta = float(xm @ d) / sxx
+    if beta > 0.5:
+        return True
+    res = d - d.mean() - beta * xm
+    return math.sqrt(float(res @ res) / (n - 2) / sxx) > 1.0  # too short to tell
 
 
 def _exit_at_view_edge(f: _Wall, u2: np.ndarray, near_px: float, valid: np.ndarray) -> bool:

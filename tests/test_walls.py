@@ -1817,30 +1817,40 @@ def test_a_straight_that_lies_on_the_bends_circle_is_a_stretch_of_the_bend():
 
 
 def test_a_straight_is_told_by_leaving_the_circle_as_a_tangent_does():
-    """_leaves_as_tangent: points on a tangent straight (16-60 px of it, 0.1 px noise) depart
-    from the circle as sqrt(R^2 + t^2) - R does; 30 or 60 px of the bend itself, 0.1 px off
-    its circle as edges by a field's rim are, do not (16 px of it depart by 0.18 px at most:
-    at this noise the slope's standard error is about 0.4, and it cannot be told), and too few
-    points to tell say no."""
+    """_leaves_as_tangent, over 200 seeds of 0.1 px edge noise: 30 and 60 px of a tangent
+    straight depart from a 700 px circle as sqrt(R^2 + t^2) - R does and are taken; 60 px of
+    the bend itself, 0.1 px off its circle as edges by a field's rim are, are refused (of 30 px
+    of it, 30 in 200 are taken: the test's reach); a stretch too short to tell (20 px on a
+    3,000 px radius: 0.07 px of departure) is hardly ever refused, whichever it is."""
     from coast_vision.fitting import LineFit, fit_line
     from coast_vision.walls import _Circle, _leaves_as_tangent
 
-    rng = np.random.default_rng(11)
-    R, c = 700.0, np.array([300.0, 900.0])  # T1 at (300, 200); the straight runs along -x
-    circ = _Circle(c[0], c[1], R, 0.1, 100)
-    for length in (16.0, 30.0, 60.0):
+    def points(kind, length, R, rng):
         t = np.arange(0.0, length, 0.8)
-        straight = np.column_stack([300.0 - t, np.full_like(t, 200.0)])
-        straight += rng.normal(0, 0.1, straight.shape)
-        assert _leaves_as_tangent(straight, fit_line(straight), circ)
-        if length < 30:
-            continue
-        ang = -(t / R)  # the same length of the bend, just before T1, 0.1 px outside its circle
-        bend = c + (R + 0.1) * np.column_stack([np.sin(ang), -np.cos(ang)])
-        bend += rng.normal(0, 0.1, bend.shape)
-        assert not _leaves_as_tangent(bend, fit_line(bend), circ)
+        c = np.array([300.0, 200.0 + R])  # T1 at (300, 200); the straight runs along -x
+        if kind == "straight":
+            q = np.column_stack([300.0 - t, np.full_like(t, 200.0)])
+        else:  # the same length of the bend, just before T1, 0.1 px outside its circle
+            q = c + (R + 0.1) * np.column_stack([np.sin(-t / R), -np.cos(-t / R)])
+        q = q + rng.normal(0, 0.1, q.shape)
+        return q, _Circle(c[0], c[1], R, 0.1, 100)
+
+    def taken(kind, length, R):
+        rng = np.random.default_rng(11)
+        n = 0
+        for _ in range(200):
+            q, circ = points(kind, length, R, rng)
+            n += _leaves_as_tangent(q, fit_line(q), circ)
+        return n
+
+    assert taken("straight", 30.0, 700.0) >= 198
+    assert taken("straight", 60.0, 700.0) == 200
+    assert taken("bend", 60.0, 700.0) == 0
+    assert taken("straight", 20.0, 3000.0) == 200
+    assert taken("bend", 20.0, 3000.0) >= 195  # (too short to tell: other tests decide)
     two = np.array([[300.0, 200.0], [290.0, 200.0]])
-    assert not _leaves_as_tangent(two, LineFit(295.0, 200.0, -1.0, 0.0, 0.0, 2), circ)
+    circ = _Circle(300.0, 900.0, 700.0, 0.1, 100)
+    assert _leaves_as_tangent(two, LineFit(295.0, 200.0, -1.0, 0.0, 0.0, 2), circ)
 
 
 def test_a_stretch_of_the_bend_by_the_fields_rim_is_no_straight():
@@ -1859,6 +1869,13 @@ def test_a_stretch_of_the_bend_by_the_fields_rim_is_no_straight():
                          fov_radius_frac=0.7326175067743683)
     with pytest.raises(NoVesselFound, match="it is a stretch of the bend"):
         extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    # it is this test that refuses it (the message may be the rms test's, of a later try)
+    import coast_vision.walls as W
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(W, "_leaves_as_tangent", lambda *a: True)
+        e = extract_path(img, mm_per_px=t["mm_per_px"], start_px=t["start_px"])
+    assert e.a_mm == pytest.approx(69.7, abs=0.5)  # (46.6 true)
 
 
 def test_a_vessel_that_ends_where_its_bend_does_reads_theta_at_the_arcs_end():
