@@ -132,24 +132,18 @@ def test_csv_of_a_truncated_dicom_keeps_its_frames_and_an_error_row_for_the_miss
     """A three-frame DICOM cut in its last frame: the CSV has the two measured frames and an
     error row for the third (the run ended with exit 1 at the third frame and wrote no CSV,
     losing the two measured); asked for alone, that frame is the reader's error (exit 1)."""
-    from pydicom.dataset import Dataset, FileMetaDataset
-    from pydicom.uid import ExplicitVRLittleEndian, SecondaryCaptureImageStorage, generate_uid
+    import pydicom
+
+    from coast_vision.sim.carm import write_dicom
 
     imgs = [camera.render(kappa_per_m=k, x_b_mm=30.0, mm_per_px=0.1, seed=i, width=640,
                           height=480)[0] for i, k in enumerate((8.0, 12.0, 16.0))]
-    meta = FileMetaDataset()
-    meta.TransferSyntaxUID = ExplicitVRLittleEndian
-    meta.MediaStorageSOPClassUID = SecondaryCaptureImageStorage
-    meta.MediaStorageSOPInstanceUID = generate_uid()
-    ds = Dataset()
-    ds.file_meta = meta
-    ds.SOPClassUID, ds.SOPInstanceUID = meta.MediaStorageSOPClassUID, generate_uid()
-    ds.Rows, ds.Columns, ds.NumberOfFrames = 480, 640, 3
-    ds.SamplesPerPixel, ds.PhotometricInterpretation = 1, "MONOCHROME2"
-    ds.BitsAllocated, ds.BitsStored, ds.HighBit, ds.PixelRepresentation = 8, 8, 7, 0
-    ds.PixelData = np.stack(imgs).tobytes()
     path = tmp_path / "tip.dcm"
-    ds.save_as(path, enforce_file_format=True)
+    write_dicom(path, imgs[0], mm_per_px=0.1)  # (a camera's frames, in a DICOM cine)
+    ds = pydicom.dcmread(path)
+    ds.NumberOfFrames = 3
+    ds.PixelData = np.stack(imgs).tobytes()
+    ds.save_as(path)
     data = path.read_bytes()
     path.write_bytes(data[: len(data) - 640 * 240])  # half of frame 2 gone
     out = tmp_path / "tip.csv"
