@@ -1882,8 +1882,11 @@ class _FolderReader(_Reader):
             FrameReadWarning(f"{p}: {verb}: {reason}", path=str(p), reason=reason), stacklevel=5
         )
 
-    def _fail(self, p: Path, exc: FrameReadError, index: int | None = None) -> None:
+    def _fail(self, p: Path, exc: FrameReadError, index: int | None = None,
+              several: bool = False) -> None:
         if self.on_error == "raise" or (self.on_error == "yield" and index is not None):
+            if several:  # a frame of a multi-frame file, which the error numbers in the file
+                exc = FrameReadError(f"{exc} (frame {index} of {self.path})", index=index)
             exc.index = index
             raise exc  # ("yield": read_frames yields it in the frame's place)
         msg = str(exc)
@@ -1914,7 +1917,7 @@ class _FolderReader(_Reader):
                 return reader.frame_from(reader._decode(local), local, source_index=index)
             frame = reader.read(local)
         except FrameReadError as exc:
-            self._fail(entry.path, exc, index)
+            self._fail(entry.path, exc, index, several=entry.count > 1)
             return None
         return Frame(
             image=frame.image,

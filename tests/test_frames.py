@@ -689,6 +689,21 @@ def test_on_error_yield_gives_each_unreadable_frame_in_its_place(tmp_path):
         read_frames(cut, on_error="skip")
 
 
+def test_a_multiframe_file_s_unreadable_frame_in_a_folder_names_both_indices(tmp_path):
+    """Folder frame 2 is frame 1 of the DICOM in it: its error names the file's frame and the
+    folder's (``coast tip DIR --frame 2`` said only "a1.dcm: frame 1: ...")."""
+    cv2.imwrite(str(tmp_path / "a0.png"), stack(1)[0])
+    dcm = make_dicom(tmp_path / "a1.dcm", stack(3))
+    dcm.write_bytes(dcm.read_bytes()[:-3000])  # frame 1 cut, frame 2 gone
+    items = list(read_frames(tmp_path, on_error="yield"))
+    assert [(type(it).__name__, it.index) for it in items] == [
+        ("Frame", 0), ("Frame", 1), ("FrameReadError", 2), ("FrameReadError", 3)]
+    assert "a1.dcm: frame 1: the pixel data are truncated" in str(items[2])
+    assert str(items[2]).endswith(f"(frame 2 of {tmp_path})")
+    with pytest.raises(FrameReadError, match=r"a1\.dcm: frame 2: .*\(frame 3 of "):
+        list(read_frames(tmp_path, frames=[3], on_error="raise"))
+
+
 def test_on_error_yield_ends_a_video_with_its_error(tmp_path):
     """A video cannot skip a frame it cannot read: its error, with the index asked for, is the
     last item."""
