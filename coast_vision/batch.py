@@ -498,18 +498,14 @@ def _read_task(task: Task, config: dict[str, Any], rows: list[BatchRow], one) ->
         for i in task.frames or [0]:
             rows.append(_nan_row(task.label, i, mm, str(exc), ""))
         return
-    last, error, done = -1, None, set()
-    for item in items:
+    error, done = None, set()
+    for item in items:  # (read_frames gives each error the index of its frame)
         if isinstance(item, CoastError):
-            # (an index the reader did not know: the one after the last frame read)
-            i = item.index if getattr(item, "index", None) is not None else last + 1
-            rows.append(_nan_row(task.label, i, mm, str(item), ""))
+            rows.append(_nan_row(task.label, item.index, mm, str(item), ""))
             error = str(item)
         else:
-            i = item.index
             one(item)  # (its errors are not the file's: a full disk ends the batch)
-        last = i
-        done.add(i)
+        done.add(item.index)
     if error is not None:
         for i in task.frames or ():
             if i not in done:

@@ -1446,7 +1446,8 @@ def measurements_from_frames(
     seen, failed = [], []  # frames the log names, and the first failures' reasons
     for j, fr in enumerate(frames):
         image = getattr(fr, "image", fr)
-        idx = int(getattr(fr, "index", None) if getattr(fr, "index", None) is not None else j)
+        index = getattr(fr, "index", None)  # (None: a plain image, or an error without one)
+        idx = j if index is None else int(index)
         if idx not in want:
             continue
         if isinstance(fr, CoastError):  # a frame that could not be read

@@ -1431,30 +1431,14 @@ class _DicomReader(_Reader):
         spacing_warned: set[str] | None = None,
         time_from_index: bool = False,
     ) -> None:
-        from pydicom.errors import InvalidDicomError
-
         self.path = path
         self.name = str(path)
         self._loaded = False  # the header is parsed now, the pixel data on the first decode
         self.forced = False  # read without Part 10's preamble (see _bare_dicom_head)
         salvaged = None
         try:
-            try:
-                self.ds = _dcmread(path, defer_size="64 KB")
-            except InvalidDicomError:
-                # no preamble and "DICM": a bare data set, or one that begins with its file
-                # meta, which pydicom reads only when forced (old equipment and some exports
-                # write them; they were refused as "not a DICOM file")
-                if not _bare_dicom_head(_file_head(path)):
-                    raise FrameReadError(
-                        f"{path}: not a DICOM file (no 'DICM' marker at byte 128, and it does "
-                        "not begin with a DICOM data element either); is it another format "
-                        "with a .dcm name?"
-                    ) from None
-                self.forced = True
-                self.ds = _dcmread(path, defer_size="64 KB", force=True)
-        except FrameReadError:
-            # (both of _dcmread's own errors: truncation)
+            self.ds = self._dataset(path)
+        except FrameReadError:  # (both of _dcmread's own errors: truncation)
             salvaged = _salvage_encapsulated(path, force=self.forced)
             if salvaged is None:
                 raise
@@ -1464,6 +1448,10 @@ class _DicomReader(_Reader):
                 f"{path}: cannot parse the DICOM file{', which has no preamble,' * self.forced} "
                 f"({type(exc).__name__}: {exc}); it may be truncated or corrupt"
             ) from exc
+        if self.ds is None:
+            raise FrameReadError(
+                f"{path}: not a DICOM file (no 'DICM' marker at byte 128, and it does not begin "
+                "with a DICOM data element either); is it another format with a .dcm name?")
         try:
             self._read_header(user_mm_per_px, spacing_warned, time_from_index, salvaged)
         except CoastError:
@@ -1473,6 +1461,21 @@ class _DicomReader(_Reader):
                 f"{path}: cannot read the DICOM file's header ({type(exc).__name__}: {exc}); it "
                 "may be corrupt"
             ) from exc
+
+    def _dataset(self, path: Path) -> Any:
+        """The file's data set, read as Part 10 says, or forced when it has no preamble and
+        "DICM" but begins as a data set does (:func:`_bare_dicom_head`: a bare data set, or one
+        that begins with its file meta, as old equipment and some exports write; they were
+        refused as "not a DICOM file"); None when it is no DICOM file."""
+        from pydicom.errors import InvalidDicomError
+
+        try:
+            return _dcmread(path, defer_size="64 KB")
+        except InvalidDicomError:
+            if not _bare_dicom_head(_file_head(path)):
+                return None
+        self.forced = True
+        return _dcmread(path, defer_size="64 KB", force=True)
 
     def _read_header(self, user_mm_per_px: float | None, spacing_warned: set[str] | None,
                      time_from_index: bool, salvaged: tuple[Any, int, int] | None) -> None:

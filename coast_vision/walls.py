@@ -3203,10 +3203,10 @@ def _leaves_as_tangent(pts: np.ndarray, line: LineFit, circle) -> bool:
     n = pts.shape[0]
     if n < 3:
         return True  # (nothing to tell; min_line_points keeps a straight from so few)
-    c = np.array([circle.center_x, circle.center_y])
     u = np.array([line.direction_x, line.direction_y])
-    p0 = np.array([line.point_x, line.point_y])
-    t = (pts - (p0 + float((c - p0) @ u) * u)) @ u  # along the line, from T1
+    t1 = _foot(np.array([circle.center_x, circle.center_y]),
+               np.array([line.point_x, line.point_y]), u)
+    t = (pts - t1) @ u  # along the line, from T1
     x = t * t / (np.hypot(circle.radius, t) + circle.radius)  # sqrt(R^2 + t^2) - R
     xm = x - x.mean()
     sxx = float(xm @ xm)
